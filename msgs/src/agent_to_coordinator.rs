@@ -1,0 +1,98 @@
+//! What each agent reports to the coordinator: one record per tick, and totals when it leaves.
+
+use serde::{Deserialize, Serialize};
+
+use crate::codec::{Validate, ValidationError};
+use crate::ids::VesselId;
+
+/// The outcome of the agent's controller at one tick, as named in `agents.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SolveStatus {
+    Solved,
+    AlmostSolved,
+    MaxIterations,
+    MaxTime,
+    PrimalInfeasible,
+    DualInfeasible,
+    NumericalError,
+    InsufficientProgress,
+    /// The controller has no optimisation (a baseline law).
+    NotSolved,
+    /// The agent did not compute at this tick (between self-triggered instants).
+    Skipped,
+}
+
+impl SolveStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Solved => "solved",
+            Self::AlmostSolved => "almost_solved",
+            Self::MaxIterations => "max_iterations",
+            Self::MaxTime => "max_time",
+            Self::PrimalInfeasible => "primal_infeasible",
+            Self::DualInfeasible => "dual_infeasible",
+            Self::NumericalError => "numerical_error",
+            Self::InsufficientProgress => "insufficient_progress",
+            Self::NotSolved => "not_solved",
+            Self::Skipped => "skipped",
+        }
+    }
+
+    /// Whether this status means the optimiser failed (and a fallback was needed).
+    pub fn is_failure(self) -> bool {
+        !matches!(self, Self::Solved | Self::AlmostSolved | Self::NotSolved | Self::Skipped)
+    }
+}
+
+/// The documented fallback an agent applied instead of an optimal solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FallbackKind {
+    /// The previous solution shifted by one step, extended with the predesigned law.
+    ShiftedCandidate,
+    /// No previous solution: the predesigned law, saturated to the input bound.
+    PredesignedSaturated,
+}
+
+impl FallbackKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::ShiftedCandidate => "shifted_candidate",
+            Self::PredesignedSaturated => "predesigned_saturated",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepReport {
+    pub agent: VesselId,
+    pub tick: u64,
+    pub triggered: bool,
+    pub solve_time_us: u64,
+    pub status: SolveStatus,
+    pub cost: f64,
+    pub fallback: Option<FallbackKind>,
+}
+
+/// Counters an agent keeps over its whole life.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AgentTotals {
+    pub trajectories_sent: u64,
+    pub trajectories_delivered: u64,
+    pub dropped_invalid: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum AgentReport {
+    Step(StepReport),
+    Finished { agent: VesselId, pid: u32, totals: AgentTotals },
+}
+
+impl Validate for AgentReport {
+    fn validate(&self) -> Result<(), ValidationError> {
+        match self {
+            // A cost may legitimately be +inf only if a controller says so; we do not allow NaN.
+            AgentReport::Step(step) if step.cost.is_nan() => Err(ValidationError::new("cost", "NaN")),
+            _ => Ok(()),
+        }
+    }
+}

@@ -1,0 +1,93 @@
+//! The single codec of the project: bincode (standard config) around a protocol-version header.
+
+use serde::{de::DeserializeOwned, Serialize};
+
+/// Bumped whenever a message layout changes; travels first in every message.
+pub const PROTOCOL_VERSION: u16 = 1;
+
+/// Upper bound on any decoded allocation, so a hostile length prefix cannot exhaust memory.
+const MAX_MESSAGE_BYTES: usize = 64 * 1024 * 1024;
+
+type Config = bincode::config::Configuration<
+    bincode::config::LittleEndian,
+    bincode::config::Varint,
+    bincode::config::Limit<MAX_MESSAGE_BYTES>,
+>;
+
+fn config() -> Config {
+    bincode::config::standard().with_limit::<MAX_MESSAGE_BYTES>()
+}
+
+/// A message whose content can be checked beyond what its type says (finite numbers,
+/// consistent lengths). [`decode`] runs it on every message it returns.
+pub trait Validate {
+    fn validate(&self) -> Result<(), ValidationError>;
+}
+
+/// Why a decoded message was rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct ValidationError {
+    pub field: &'static str,
+    pub reason: String,
+}
+
+impl ValidationError {
+    pub fn new(field: &'static str, reason: impl Into<String>) -> Self {
+        Self { field, reason: reason.into() }
+    }
+}
+
+/// Every way [`decode`] refuses a payload.
+#[derive(Debug, thiserror::Error)]
+pub enum DecodeError {
+    #[error("protocol version {found}, expected {expected}")]
+    Version { found: u16, expected: u16 },
+    #[error("malformed message: {0}")]
+    Malformed(String),
+    #[error("{0} trailing bytes after the message")]
+    TrailingBytes(usize),
+    #[error("invalid message: {0}")]
+    Invalid(#[from] ValidationError),
+}
+
+/// Encodes `message` with the protocol version in front.
+pub fn encode<T: Serialize>(message: &T) -> Vec<u8> {
+    let mut buffer = Vec::new();
+    encode_into(message, &mut buffer);
+    buffer
+}
+
+/// Encodes into a caller-owned buffer (cleared first), so hot loops reuse one allocation.
+pub fn encode_into<T: Serialize>(message: &T, buffer: &mut Vec<u8>) {
+    buffer.clear();
+    // Serialising plain data into a Vec cannot fail: no I/O, no maps with non-string keys, and
+    // every message is far below the size limit. A failure here is a programming error.
+    bincode::serde::encode_into_std_write((PROTOCOL_VERSION, message), buffer, config())
+        .expect("a message of this crate always encodes into a Vec");
+}
+
+/// Decodes one message: version first, then the body, then no trailing bytes, then [`Validate`].
+pub fn decode<T: DeserializeOwned + Validate>(bytes: &[u8]) -> Result<T, DecodeError> {
+    let (version, used): (u16, usize) =
+        bincode::serde::decode_from_slice(bytes, config()).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    if version != PROTOCOL_VERSION {
+        return Err(DecodeError::Version { found: version, expected: PROTOCOL_VERSION });
+    }
+    let body = &bytes[used..];
+    let (message, body_used): (T, usize) =
+        bincode::serde::decode_from_slice(body, config()).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    if body_used != body.len() {
+        return Err(DecodeError::TrailingBytes(body.len() - body_used));
+    }
+    message.validate()?;
+    Ok(message)
+}
+
+/// Checks that every value is finite; `field` names the message field in the error.
+pub(crate) fn check_finite(field: &'static str, values: &[f64]) -> Result<(), ValidationError> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(index) => Err(ValidationError::new(field, format!("element {index} is not finite"))),
+    }
+}

@@ -1,0 +1,191 @@
+//! Each process's part of the scenario, served by the coordinator (the only reader of the
+//! scenario file) at start-up. A restarted process gets the same part again.
+
+use serde::{Deserialize, Serialize};
+
+use crate::codec::{check_finite, Validate, ValidationError};
+use crate::ids::{RunId, VesselId};
+use crate::matrix::{check_vector, Matrix};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Setup {
+    Plant(PlantSetup),
+    Agent(Box<AgentSetup>),
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ModelSetup {
+    /// `x+ = A x + B u + w`, stepped exactly.
+    LinearDiscrete { a: Matrix, b: Matrix },
+    /// `dx/dt = A x + B u + w`, integrated with RK4 at `substeps` sub-steps per tick, input held.
+    LinearContinuous { a: Matrix, b: Matrix, substeps: u32 },
+}
+
+impl ModelSetup {
+    /// (state dimension, input dimension)
+    pub fn dims(&self) -> (usize, usize) {
+        match self {
+            Self::LinearDiscrete { b, .. } | Self::LinearContinuous { b, .. } => b.shape(),
+        }
+    }
+
+    fn check(&self) -> Result<(), ValidationError> {
+        let (Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. }) = self;
+        let (n, m) = b.shape();
+        if n == 0 || m == 0 {
+            return Err(ValidationError::new("model.b", "empty"));
+        }
+        a.check("model.a", Some((n, n)))?;
+        b.check("model.b", None)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum DisturbanceSetup {
+    None,
+    /// `w(t) = amplitude .* sin(angular_frequency .* t + phase)`, t in seconds.
+    Sine { amplitude: Vec<f64>, angular_frequency: Vec<f64>, phase: Vec<f64> },
+    /// i.i.d. per tick, uniform in `[-bound, bound]`, from the vessel's own seeded stream.
+    Uniform { bound: Vec<f64> },
+}
+
+impl DisturbanceSetup {
+    fn check(&self, n: usize) -> Result<(), ValidationError> {
+        match self {
+            Self::None => Ok(()),
+            Self::Sine { amplitude, angular_frequency, phase } => {
+                check_vector("disturbance.amplitude", amplitude, n)?;
+                check_vector("disturbance.angular_frequency", angular_frequency, n)?;
+                check_vector("disturbance.phase", phase, n)
+            }
+            Self::Uniform { bound } => check_vector("disturbance.bound", bound, n),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantVessel {
+    pub id: VesselId,
+    pub model: ModelSetup,
+    pub initial_state: Vec<f64>,
+    pub disturbance: DisturbanceSetup,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantSetup {
+    pub run: RunId,
+    pub seed: u64,
+    pub sampling_period_s: f64,
+    pub duration_ticks: u64,
+    /// Wall-clock time the plant waits for every agent's answer before marking it late.
+    pub tick_deadline_ms: u64,
+    /// How long the plant waits for every agent's `Ready` before giving up.
+    pub startup_timeout_ms: u64,
+    pub input_bound_inf: f64,
+    pub vessels: Vec<PlantVessel>,
+}
+
+/// How long a trajectory on one link takes, in ticks (1 = available at the next tick).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DelaySetup {
+    Fixed { ticks: u32 },
+    Uniform { min_ticks: u32, max_ticks: u32 },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NeighbourSetup {
+    pub id: VesselId,
+    /// `a_ij`
+    pub weight: f64,
+    /// Used only to build the trajectory assumed before the neighbour's first broadcast.
+    pub initial_state: Vec<f64>,
+    /// Delay model of the link from this neighbour to the agent.
+    pub delay: DelaySetup,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ControllerSetup {
+    RobustConsensus {
+        a: Matrix,
+        b: Matrix,
+        gain_k: Matrix,
+        horizon: u32,
+        eta: f64,
+        epsilon_squared: f64,
+        terminal_weight_s: Matrix,
+        cost_weight_p: Matrix,
+        u_max: f64,
+        /// Extra predicted states broadcast beyond the horizon: the largest delay on the
+        /// agent's outgoing links, so receivers can shift by the delay without running out.
+        broadcast_extension: u32,
+    },
+    Predesigned { a: Matrix, b: Matrix, gain_k: Matrix, u_max: f64 },
+    Bounded { a: Matrix, b: Matrix, gain_k: Matrix, u_max: f64 },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentSetup {
+    pub run: RunId,
+    pub id: VesselId,
+    pub seed: u64,
+    pub sampling_period_s: f64,
+    pub duration_ticks: u64,
+    pub fleet_size: u32,
+    pub state_dim: u32,
+    pub input_dim: u32,
+    pub initial_state: Vec<f64>,
+    pub neighbours: Vec<NeighbourSetup>,
+    pub controller: ControllerSetup,
+}
+
+impl Validate for Setup {
+    fn validate(&self) -> Result<(), ValidationError> {
+        match self {
+            Setup::Plant(plant) => plant.check(),
+            Setup::Agent(agent) => agent.check(),
+        }
+    }
+}
+
+impl PlantSetup {
+    fn check(&self) -> Result<(), ValidationError> {
+        check_finite("sampling_period_s", &[self.sampling_period_s, self.input_bound_inf])?;
+        for vessel in &self.vessels {
+            vessel.model.check()?;
+            let (n, _) = vessel.model.dims();
+            check_vector("initial_state", &vessel.initial_state, n)?;
+            vessel.disturbance.check(n)?;
+        }
+        Ok(())
+    }
+}
+
+impl AgentSetup {
+    fn check(&self) -> Result<(), ValidationError> {
+        let n = self.state_dim as usize;
+        check_vector("initial_state", &self.initial_state, n)?;
+        for neighbour in &self.neighbours {
+            check_vector("neighbours.initial_state", &neighbour.initial_state, n)?;
+            check_finite("neighbours.weight", &[neighbour.weight])?;
+        }
+        self.controller.check(n, self.input_dim as usize)
+    }
+}
+
+impl ControllerSetup {
+    fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
+        let (a, b, gain_k, u_max) = match self {
+            Self::RobustConsensus { a, b, gain_k, u_max, terminal_weight_s, cost_weight_p, eta, epsilon_squared, .. } => {
+                terminal_weight_s.check("controller.terminal_weight_s", Some((n, n)))?;
+                cost_weight_p.check("controller.cost_weight_p", Some((m, m)))?;
+                check_finite("controller.eta", &[*eta, *epsilon_squared])?;
+                (a, b, gain_k, u_max)
+            }
+            Self::Predesigned { a, b, gain_k, u_max } | Self::Bounded { a, b, gain_k, u_max } => (a, b, gain_k, u_max),
+        };
+        a.check("controller.a", Some((n, n)))?;
+        b.check("controller.b", Some((n, m)))?;
+        gain_k.check("controller.gain_k", Some((m, n)))?;
+        check_finite("controller.u_max", &[*u_max])
+    }
+}

@@ -1,0 +1,59 @@
+//! The plant's log: what happened to every vessel at every tick.
+
+use serde::{Deserialize, Serialize};
+
+use crate::codec::{check_finite, Validate, ValidationError};
+use crate::ids::VesselId;
+
+/// Where the input the plant applied at a tick came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum InputSource {
+    /// The first input of a sequence the agent sent for this tick.
+    Fresh,
+    /// The next input of the agent's last sequence (the agent sent none for this tick).
+    Held,
+    /// Zero: the agent has sent nothing usable.
+    Zero,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VesselRow {
+    pub vessel: VesselId,
+    /// State at the start of the tick.
+    pub state: Vec<f64>,
+    /// Input applied over the tick.
+    pub input: Vec<f64>,
+    /// Disturbance that entered over the tick.
+    pub disturbance: Vec<f64>,
+    pub input_source: InputSource,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TickRecord {
+    pub tick: u64,
+    pub time_s: f64,
+    pub rows: Vec<VesselRow>,
+    /// Agents that had not answered when the tick's deadline passed.
+    pub late: Vec<VesselId>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum PlantToCoordinator {
+    Record(TickRecord),
+    /// The plant has stopped after `ticks` ticks; `completed` when it reached the scenario's end.
+    Finished { ticks: u64, completed: bool, reason: String },
+}
+
+impl Validate for PlantToCoordinator {
+    fn validate(&self) -> Result<(), ValidationError> {
+        let PlantToCoordinator::Record(record) = self else {
+            return Ok(());
+        };
+        for row in &record.rows {
+            check_finite("rows.state", &row.state)?;
+            check_finite("rows.input", &row.input)?;
+            check_finite("rows.disturbance", &row.disturbance)?;
+        }
+        Ok(())
+    }
+}
