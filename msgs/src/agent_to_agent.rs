@@ -39,7 +39,7 @@ impl Validate for Trajectory {
         if n == 0 {
             return Err(ValidationError::new("state_dim", "zero"));
         }
-        if self.states.is_empty() || self.states.len() % n != 0 {
+        if self.states.is_empty() || !self.states.len().is_multiple_of(n) {
             return Err(ValidationError::new(
                 "states",
                 format!("{} values is not a positive multiple of state_dim {n}", self.states.len()),

@@ -130,6 +130,9 @@ pub struct AgentSetup {
     pub seed: u64,
     pub sampling_period_s: f64,
     pub duration_ticks: u64,
+    /// The plant's per-tick deadline; an agent that hears no tick for much longer than this
+    /// concludes the plant is gone.
+    pub tick_deadline_ms: u64,
     pub fleet_size: u32,
     pub state_dim: u32,
     pub input_dim: u32,

@@ -1,0 +1,418 @@
+//! Robust DMPC consensus controller, thesis Section 4.4, problem (4.16).
+//!
+//! Each step: build the neighbour sums `s(k) = sum_j a_ij x_hat_j(k)` from the delivered
+//! broadcasts (4.7), the own tube centre (previous plan shifted), write them into the conic
+//! program's `b`, solve, and roll the chosen `c` sequence out through the protocol
+//! `u(k) = K (w x(k) - s(k)) + c(k)` (note 5: `+` sign) from the measured state.
+//!
+//! Rolling out (rather than returning the solver's `x`) makes the broadcast exactly consistent
+//! with the inputs; the inputs are clamped to `u_max`, which for a solved problem only removes
+//! solver-tolerance residuals and for the shifted candidate is the documented saturation.
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver};
+use nalgebra::{DMatrix, DVector};
+
+use super::assumed::{
+    free_response_into, own_tube_centre_into, weighted_neighbour_sum_into, PredesignedLaw,
+};
+use super::linalg::{self, Dims};
+use super::qp_layout::{
+    terminal_ball, AffineConstraintValues, ConstraintModel, QpLayout, StepData,
+};
+use super::{
+    Controller, ControllerError, Fallback, RobustConsensusParams, SolveStatus, StepContext,
+    StepOutcome,
+};
+
+/// Weight sum the solver is first built with (thesis convention `a_ij = 1 / |N_i|`); the
+/// constraint values are re-targeted in place if the neighbours' weights sum differently.
+const NOMINAL_WEIGHT_SUM: f64 = 1.0;
+
+/// Robust DMPC consensus controller (problem (4.16)) with a Clarabel solver built once.
+pub struct RobustConsensus {
+    model: Model,
+    layout: QpLayout,
+    solver: DefaultSolver<f64>,
+    constraint_values: AffineConstraintValues,
+    constraint_nzval: Vec<f64>,
+    b: Vec<f64>,
+    /// Predesigned law at the weight sum the solver's constraint matrix currently encodes.
+    law: PredesignedLaw,
+    work: Workspace,
+    memory: Memory,
+}
+
+#[derive(Debug, Clone)]
+struct Model {
+    dims: Dims,
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    gain_k: DMatrix<f64>,
+    cost_weight_p: DMatrix<f64>,
+    /// `L^T` with `S = L L^T`.
+    s_factor_t: DMatrix<f64>,
+    horizon: usize,
+    tube_radius: f64,
+    epsilon_squared: f64,
+    u_max: f64,
+    fleet_size: usize,
+    broadcast_extension: usize,
+}
+
+impl Model {
+    /// States in a broadcast: `x(0..=N)` plus the extension.
+    fn broadcast_len(&self) -> usize {
+        self.horizon + 1 + self.broadcast_extension
+    }
+}
+
+/// Preallocated per-step buffers.
+#[derive(Debug, Clone)]
+struct Workspace {
+    /// One neighbour's assumed trajectory.
+    assumed: Vec<DVector<f64>>,
+    /// `s(k)`, one entry per broadcast state.
+    neighbour_sum: Vec<DVector<f64>>,
+    tube_centre: Vec<DVector<f64>>,
+    terminal_centre: DVector<f64>,
+    /// The `c` sequence being rolled out.
+    plan_c: Vec<DVector<f64>>,
+    states: Vec<DVector<f64>>,
+    inputs: Vec<DVector<f64>>,
+    scratch_n: DVector<f64>,
+    scratch_m: DVector<f64>,
+}
+
+/// What the controller remembers between steps.
+#[derive(Debug, Clone)]
+struct Memory {
+    /// Tick and states `x(0..=N)` of the last applied plan (next tube centre).
+    plan_tick: Option<u64>,
+    plan: Vec<DVector<f64>>,
+    /// Tick and `c*` of the last usable solution (source of the shifted candidate (4.19)).
+    solution_tick: Option<u64>,
+    solution_c: Vec<DVector<f64>>,
+}
+
+impl std::fmt::Debug for RobustConsensus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RobustConsensus")
+            .field("model", &self.model)
+            .field("layout", &self.layout)
+            .field("weight_sum", &self.law.weight_sum())
+            .finish_non_exhaustive()
+    }
+}
+
+impl RobustConsensus {
+    pub fn new(params: &RobustConsensusParams) -> Result<Self, ControllerError> {
+        let model = validate(params)?;
+        let layout = QpLayout::new(model.dims, model.horizon);
+        let constraint_model = ConstraintModel {
+            a: &model.a,
+            b: &model.b,
+            gain_k: &model.gain_k,
+            s_factor_t: &model.s_factor_t,
+        };
+        let (constraint_matrix, constraint_values) = layout.constraint_matrix(&constraint_model);
+        let objective = layout.objective_matrix(&model.cost_weight_p);
+        let solver = build_solver(&layout, &objective, &constraint_matrix)?;
+        let law = PredesignedLaw::new(&model.a, &model.b, &model.gain_k, NOMINAL_WEIGHT_SUM);
+        Ok(Self {
+            constraint_nzval: constraint_matrix.nzval.clone(),
+            b: vec![0.0; layout.num_constraints()],
+            work: Workspace::new(&model),
+            memory: Memory::new(&model),
+            model,
+            layout,
+            solver,
+            constraint_values,
+            law,
+        })
+    }
+
+    /// Points the solver's constraint matrix and the law at the weight sum `w` (first step, or
+    /// a change of neighbour weights; never with the fixed graphs of Chapter 4 after tick 0).
+    fn retarget_weight_sum(&mut self, weight_sum: f64) -> Result<(), ControllerError> {
+        if weight_sum == self.law.weight_sum() {
+            return Ok(());
+        }
+        self.constraint_values
+            .evaluate_into(weight_sum, &mut self.constraint_nzval);
+        self.solver
+            .update_A(&self.constraint_nzval)
+            .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
+        self.law.set_weight_sum(&self.model.a, weight_sum);
+        Ok(())
+    }
+
+    /// Writes `b` for this step and solves; returns the classified status.
+    fn solve(&mut self, state: &DVector<f64>) -> Result<SolveStatus, ControllerError> {
+        let (model, work) = (&self.model, &mut self.work);
+        let terminal_radius = terminal_ball(
+            &model.s_factor_t,
+            &work.neighbour_sum[model.horizon],
+            self.law.weight_sum(),
+            model.epsilon_squared,
+            model.fleet_size,
+            &mut work.terminal_centre,
+        );
+        let data = StepData {
+            x0: state,
+            neighbour_sum: &work.neighbour_sum,
+            tube_centre: &work.tube_centre,
+            law: &self.law,
+            gain_k: &model.gain_k,
+            u_max: model.u_max,
+            tube_radius: model.tube_radius,
+            terminal_radius,
+            terminal_centre: &work.terminal_centre,
+        };
+        self.layout
+            .fill_b(&data, &mut work.scratch_n, &mut work.scratch_m, &mut self.b);
+        linalg::check_finite("conic program data b", &self.b)?;
+        self.solver
+            .update_b(&self.b)
+            .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
+        self.solver.solve();
+        let status = SolveStatus::from(self.solver.solution.status);
+        let solution_finite = self.solver.solution.x.iter().all(|v| v.is_finite());
+        Ok(match (status.is_usable(), solution_finite) {
+            (true, false) => SolveStatus::NumericalError,
+            _ => status,
+        })
+    }
+
+    /// Puts the `c` sequence to roll out into `work.plan_c` and says which fallback, if any.
+    fn choose_plan(&mut self, tick: u64, status: SolveStatus) -> Option<Fallback> {
+        let work = &mut self.work;
+        if status.is_usable() {
+            self.layout
+                .read_inputs(&self.solver.solution.x, &mut work.plan_c);
+            for (kept, new) in self.memory.solution_c.iter_mut().zip(&work.plan_c) {
+                kept.copy_from(new);
+            }
+            self.memory.solution_tick = Some(tick);
+            return None;
+        }
+        match self.memory.solution_tick {
+            Some(solution_tick) => {
+                // (4.19): drop the elements already consumed since t'', append zeros.
+                let shift =
+                    usize::try_from(tick.saturating_sub(solution_tick)).unwrap_or(usize::MAX);
+                for (k, slot) in work.plan_c.iter_mut().enumerate() {
+                    match self.memory.solution_c.get(k.saturating_add(shift)) {
+                        Some(kept) => slot.copy_from(kept),
+                        None => slot.fill(0.0),
+                    }
+                }
+                Some(Fallback::ShiftedCandidate)
+            }
+            None => {
+                work.plan_c.iter_mut().for_each(|c| c.fill(0.0));
+                Some(Fallback::PredesignedSaturated)
+            }
+        }
+    }
+
+    /// Simulates `work.plan_c` through the protocol from `state` (inputs clamped to `u_max`),
+    /// extends the trajectory with the predesigned law, and returns the cost (4.15) of the
+    /// effective `c = u - K (w x - s)`.
+    fn roll_out(&mut self, state: &DVector<f64>) -> f64 {
+        let (model, work) = (&self.model, &mut self.work);
+        let w = self.law.weight_sum();
+        work.states[0].copy_from(state);
+        let mut cost = 0.0;
+        for k in 0..model.horizon {
+            let (done, todo) = work.states.split_at_mut(k + 1);
+            let (x, next) = (&done[k], &mut todo[0]);
+            let u = &mut work.inputs[k];
+            u.copy_from(&work.plan_c[k]);
+            u.gemv(w, &model.gain_k, x, 1.0);
+            u.gemv(-1.0, &model.gain_k, &work.neighbour_sum[k], 1.0);
+            work.scratch_m.copy_from(u);
+            linalg::saturate(u, model.u_max);
+            // effective c = c + (sat(u) - u)
+            work.scratch_m.axpy(1.0, u, -1.0);
+            work.scratch_m.axpy(1.0, &work.plan_c[k], 1.0);
+            cost += linalg::quadratic_form(&model.cost_weight_p, &work.scratch_m);
+            next.gemv(1.0, &model.a, x, 0.0);
+            next.gemv(1.0, &model.b, u, 1.0);
+        }
+        self.law
+            .extend(&mut work.states, model.horizon + 1, &work.neighbour_sum);
+        cost
+    }
+
+    fn remember_plan(&mut self, tick: u64) {
+        for (kept, state) in self.memory.plan.iter_mut().zip(&self.work.states) {
+            kept.copy_from(state);
+        }
+        self.memory.plan_tick = Some(tick);
+    }
+}
+
+impl Controller for RobustConsensus {
+    fn initial_broadcast(&self, initial_state: &DVector<f64>) -> Vec<DVector<f64>> {
+        let mut states = vec![DVector::zeros(initial_state.len()); self.model.broadcast_len()];
+        free_response_into(&self.model.a, initial_state, &mut states);
+        states
+    }
+
+    fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError> {
+        let started = Instant::now();
+        let n = self.model.dims.n;
+        linalg::check_vector("measured state", ctx.state, n)?;
+        let weight_sum = linalg::validate_neighbours(ctx.neighbours, n)?;
+        self.retarget_weight_sum(weight_sum)?;
+        let work = &mut self.work;
+        weighted_neighbour_sum_into(
+            ctx.neighbours,
+            ctx.tick,
+            &self.model.a,
+            &mut work.assumed,
+            &mut work.neighbour_sum,
+        )?;
+        let plan = self
+            .memory
+            .plan_tick
+            .map(|t| (t, self.memory.plan.as_slice()));
+        own_tube_centre_into(
+            plan,
+            ctx.tick,
+            ctx.state,
+            &self.model.a,
+            &self.law,
+            &work.neighbour_sum,
+            &mut work.tube_centre,
+        );
+        let status = self.solve(ctx.state)?;
+        let fallback = self.choose_plan(ctx.tick, status);
+        let cost = self.roll_out(ctx.state);
+        linalg::check_finite_all("planned inputs", &self.work.inputs)?;
+        linalg::check_finite_all("broadcast trajectory", &self.work.states)?;
+        self.remember_plan(ctx.tick);
+        Ok(StepOutcome {
+            inputs: self.work.inputs.clone(),
+            broadcast: self.work.states.clone(),
+            status,
+            cost,
+            fallback,
+            solve_time_us: u64::try_from(started.elapsed().as_micros()).unwrap_or(u64::MAX),
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "robust_consensus"
+    }
+}
+
+impl Workspace {
+    fn new(model: &Model) -> Self {
+        let Dims { n, m } = model.dims;
+        let states = |len: usize| vec![DVector::zeros(n); len];
+        Self {
+            assumed: states(model.broadcast_len()),
+            neighbour_sum: states(model.broadcast_len()),
+            tube_centre: states(model.horizon + 1),
+            terminal_centre: DVector::zeros(n),
+            plan_c: vec![DVector::zeros(m); model.horizon],
+            states: states(model.broadcast_len()),
+            inputs: vec![DVector::zeros(m); model.horizon],
+            scratch_n: DVector::zeros(n),
+            scratch_m: DVector::zeros(m),
+        }
+    }
+}
+
+impl Memory {
+    fn new(model: &Model) -> Self {
+        let Dims { n, m } = model.dims;
+        Self {
+            plan_tick: None,
+            plan: vec![DVector::zeros(n); model.horizon + 1],
+            solution_tick: None,
+            solution_c: vec![DVector::zeros(m); model.horizon],
+        }
+    }
+}
+
+fn validate(params: &RobustConsensusParams) -> Result<Model, ControllerError> {
+    let dims = linalg::validate_system(&params.a, &params.b, &params.gain_k)?;
+    if params.horizon == 0 {
+        return Err(ControllerError::InvalidParameter {
+            name: "horizon",
+            reason: "must be at least 1".into(),
+        });
+    }
+    if params.fleet_size == 0 {
+        return Err(ControllerError::InvalidParameter {
+            name: "fleet_size",
+            reason: "must be at least 1".into(),
+        });
+    }
+    linalg::check_positive("eta", params.eta)?;
+    linalg::check_positive("epsilon_squared", params.epsilon_squared)?;
+    linalg::check_positive("u_max", params.u_max)?;
+    linalg::check_shape("cost_weight_p", &params.cost_weight_p, dims.m, dims.m)?;
+    // Only checks positive definiteness of P (the factor itself is not needed).
+    linalg::cholesky_upper("cost_weight_p", &params.cost_weight_p)?;
+    linalg::check_shape(
+        "terminal_weight_s",
+        &params.terminal_weight_s,
+        dims.n,
+        dims.n,
+    )?;
+    let s_factor_t = linalg::cholesky_upper("terminal_weight_s", &params.terminal_weight_s)?;
+    Ok(Model {
+        dims,
+        a: params.a.clone(),
+        b: params.b.clone(),
+        gain_k: params.gain_k.clone(),
+        cost_weight_p: params.cost_weight_p.clone(),
+        s_factor_t,
+        horizon: params.horizon,
+        tube_radius: params.eta,
+        epsilon_squared: params.epsilon_squared,
+        u_max: params.u_max,
+        fleet_size: params.fleet_size,
+        broadcast_extension: params.broadcast_extension,
+    })
+}
+
+/// Builds the solver once. Presolve and zero dropping are off so that `update_A`/`update_b` are
+/// accepted (chordal decomposition only exists with clarabel's `sdp` feature, which this crate
+/// does not enable, and only acts on PSD cones, which this problem has none of).
+fn build_solver(
+    layout: &QpLayout,
+    objective: &CscMatrix<f64>,
+    constraint_matrix: &CscMatrix<f64>,
+) -> Result<DefaultSolver<f64>, ControllerError> {
+    let settings = DefaultSettings {
+        verbose: false,
+        presolve_enable: false,
+        input_sparse_dropzeros: false,
+        ..DefaultSettings::default()
+    };
+    let q = vec![0.0; layout.num_variables()];
+    let b = vec![0.0; layout.num_constraints()];
+    let solver = DefaultSolver::new(
+        objective,
+        &q,
+        constraint_matrix,
+        &b,
+        &layout.cones(),
+        settings,
+    )
+    .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
+    if solver.is_data_update_allowed() {
+        Ok(solver)
+    } else {
+        Err(ControllerError::SolverSetup(
+            "solver does not accept data updates".into(),
+        ))
+    }
+}

@@ -1,0 +1,132 @@
+//! The delay-injecting inbox: neighbours' trajectories become visible `tau` ticks after they
+//! were sent, `tau` drawn per message from the link's delay model on a seeded stream of that
+//! link, and never out of order (a message is never delivered before an earlier one).
+
+use std::collections::VecDeque;
+
+use msgs::agent_to_agent::Trajectory;
+use msgs::coordinator_to_all::DelaySetup;
+use msgs::VesselId;
+use nalgebra::DVector;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Separates link streams from the plant's per-vessel streams of the same seed.
+const LINK_STREAM_OFFSET: u64 = 1 << 40;
+
+/// The random stream of link `from -> to` for `seed`.
+pub fn link_rng(seed: u64, from: VesselId, to: VesselId) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(LINK_STREAM_OFFSET + (u64::from(from.get()) << 16) + u64::from(to.get()));
+    rng
+}
+
+/// A broadcast that has been delivered.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Delivered {
+    pub sent_tick: u64,
+    pub states: Vec<DVector<f64>>,
+}
+
+/// One incoming link.
+#[derive(Debug)]
+pub struct DelayLine {
+    delay: DelaySetup,
+    rng: ChaCha8Rng,
+    in_flight: VecDeque<(u64, Delivered)>,
+    last_delivery_tick: u64,
+    latest: Option<Delivered>,
+}
+
+impl DelayLine {
+    pub fn new(delay: DelaySetup, rng: ChaCha8Rng) -> Self {
+        Self { delay, rng, in_flight: VecDeque::new(), last_delivery_tick: 0, latest: None }
+    }
+
+    /// Seeds the slot with what is known before the neighbour's first broadcast (delivered now).
+    pub fn seed(&mut self, initial: Delivered) {
+        self.latest = Some(initial);
+    }
+
+    fn draw_delay(&mut self) -> u64 {
+        match self.delay {
+            DelaySetup::Fixed { ticks } => u64::from(ticks),
+            DelaySetup::Uniform { min_ticks, max_ticks } => u64::from(self.rng.random_range(min_ticks..=max_ticks)),
+        }
+    }
+
+    /// Accepts a broadcast sent at `trajectory.sent_tick`; it is delivered `tau` ticks later.
+    pub fn push(&mut self, trajectory: &Trajectory) {
+        let tau = self.draw_delay();
+        // FIFO: a message never overtakes an earlier one on the same link.
+        let delivery_tick = (trajectory.sent_tick + tau).max(self.last_delivery_tick);
+        self.last_delivery_tick = delivery_tick;
+        let states = (0..trajectory.len()).map(|k| DVector::from_column_slice(trajectory.state(k))).collect();
+        self.in_flight.push_back((delivery_tick, Delivered { sent_tick: trajectory.sent_tick, states }));
+    }
+
+    /// Delivers everything due by `tick`; returns how many messages were delivered.
+    pub fn deliver_up_to(&mut self, tick: u64) -> u64 {
+        let mut delivered = 0;
+        while self.in_flight.front().is_some_and(|(due, _)| *due <= tick) {
+            if let Some((_, message)) = self.in_flight.pop_front() {
+                self.latest = Some(message);
+                delivered += 1;
+            }
+        }
+        delivered
+    }
+
+    /// The most recent delivered broadcast.
+    pub fn latest(&self) -> Option<&Delivered> {
+        self.latest.as_ref()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn id(value: u64) -> VesselId {
+        VesselId::new(value).expect("valid id")
+    }
+
+    fn message(sent_tick: u64) -> Trajectory {
+        Trajectory { sender: id(2), sent_tick, state_dim: 1, states: vec![sent_tick as f64] }
+    }
+
+    #[test]
+    fn fixed_delay_of_one_is_the_next_tick() {
+        let mut line = DelayLine::new(DelaySetup::Fixed { ticks: 1 }, link_rng(0, id(2), id(1)));
+        line.push(&message(4));
+        assert_eq!(line.deliver_up_to(4), 0);
+        assert_eq!(line.deliver_up_to(5), 1);
+        assert_eq!(line.latest().map(|d| d.sent_tick), Some(4));
+    }
+
+    #[test]
+    fn uniform_delays_stay_in_range_in_order_and_reproducible() {
+        let run = |seed| {
+            let mut line = DelayLine::new(DelaySetup::Uniform { min_ticks: 1, max_ticks: 3 }, link_rng(seed, id(2), id(1)));
+            let mut seen = Vec::new();
+            for tick in 0..200 {
+                line.push(&message(tick));
+                line.deliver_up_to(tick);
+                seen.push(line.latest().map(|d| d.sent_tick));
+            }
+            seen
+        };
+        let first = run(9);
+        assert_eq!(first, run(9));
+        assert_ne!(first, run(10));
+        let mut previous = None;
+        for (tick, sent) in first.iter().enumerate() {
+            if let Some(sent) = sent {
+                let age = tick as u64 - sent;
+                assert!((1..=3).contains(&age), "age {age} at tick {tick}");
+                assert!(previous <= Some(*sent), "out of order at tick {tick}");
+            }
+            previous = *sent;
+        }
+    }
+}

@@ -1,0 +1,33 @@
+//! `agent --run RUN --id ID`: one vessel's agent process.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Parser;
+use msgs::{RunId, VesselId};
+
+#[derive(Debug, Parser)]
+#[command(about = "Agent process of a DMPC fleet: one vessel's controller")]
+struct Args {
+    /// Run id given by `fleet run`.
+    #[arg(long)]
+    run: RunId,
+    /// Vessel id (1..65535) this agent controls.
+    #[arg(long)]
+    id: VesselId,
+    /// Log file (default: stderr only).
+    #[arg(long)]
+    log_file: Option<PathBuf>,
+    /// Mirror the log file to stderr.
+    #[arg(long)]
+    log_stderr: bool,
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    bus::logging::init(args.log_file.as_deref(), args.log_stderr).context("opening the log file")?;
+    let bus = bus::Bus::new(&args.run, &format!("agent-{}", args.id))?;
+    let setup = agent::runtime::receive_setup(&bus, args.id)?;
+    agent::runtime::run(&bus, setup)?;
+    Ok(())
+}

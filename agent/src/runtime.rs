@@ -1,0 +1,271 @@
+//! The agent process's loop over the bus (lockstep mode).
+//!
+//! Per tick: take the state from the plant's tick message, move neighbours' broadcasts through
+//! the delay lines, compute if the schedule says so, broadcast the predicted trajectory, then
+//! answer the plant (broadcasting first means that every trajectory of tick `k` is in its
+//! receivers' queues before the plant can start tick `k + 1`), and report to the coordinator.
+
+use std::time::{Duration, Instant};
+
+use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
+use msgs::agent_to_agent::Trajectory;
+use msgs::agent_to_coordinator::{AgentReport, AgentTotals, FallbackKind, SolveStatus, StepReport};
+use msgs::agent_to_plant::AgentToPlant;
+use msgs::coordinator_to_all::{AgentSetup, Setup};
+use msgs::plant_to_agent::{PlantTick, RunPhase};
+use msgs::VesselId;
+use nalgebra::DVector;
+
+use crate::controller::{self, Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
+use crate::inbox::{link_rng, DelayLine, Delivered};
+use crate::schedule::Schedule;
+
+const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+/// Polling period for the plant's tick; bounds how quickly an agent reacts to a new tick.
+const POLL: Duration = Duration::from_micros(50);
+
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    #[error("no setup for agent {agent} in run {run} within {waited:?}: wrong run id or agent id?")]
+    NoSetup { agent: VesselId, run: String, waited: Duration },
+    #[error("controller: {0}")]
+    Controller(#[from] ControllerError),
+    #[error("no tick from the plant for {0:?}: the plant is gone")]
+    PlantSilent(Duration),
+}
+
+struct Neighbour {
+    id: VesselId,
+    weight: f64,
+    line: DelayLine,
+    subscriber: Subscriber,
+}
+
+struct Ports {
+    _services: Vec<ServiceHandle>,
+    ticks: Subscriber,
+    answers: Publisher,
+    reports: Publisher,
+    broadcast: Publisher,
+}
+
+/// Receives this agent's part of the scenario; fails clearly when the run or id is wrong.
+pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentError> {
+    let no_setup = || AgentError::NoSetup { agent, run: bus.run().to_string(), waited: OPEN_TIMEOUT };
+    let service = bus.open_service(&Topic::Setup, OPEN_TIMEOUT).map_err(|error| match error {
+        BusError::ServiceMissing { .. } => no_setup(),
+        other => AgentError::Bus(other),
+    })?;
+    let subscriber = service.subscriber()?;
+    let start = Instant::now();
+    while start.elapsed() < OPEN_TIMEOUT {
+        while let Some(received) = subscriber.receive::<Setup>()? {
+            match received {
+                Ok(Setup::Agent(setup)) if setup.id == agent && &setup.run == bus.run() => return Ok(*setup),
+                Ok(_) => {}
+                Err(error) => tracing::warn!(%error, "dropped an invalid setup message"),
+            }
+        }
+        bus.wait(Duration::from_millis(5))?;
+    }
+    Err(no_setup())
+}
+
+fn open_ports(bus: &Bus, setup: &AgentSetup) -> Result<(Ports, Vec<Neighbour>), AgentError> {
+    let open = |topic: Topic| bus.open_service(&topic, OPEN_TIMEOUT);
+    let tick_service = open(Topic::PlantTick)?;
+    let answer_service = open(Topic::AgentToPlant)?;
+    let report_service = open(Topic::AgentReport)?;
+    let own_trajectory = open(Topic::Trajectory(setup.id))?;
+    let mut neighbours = Vec::with_capacity(setup.neighbours.len());
+    let mut services = Vec::new();
+    for neighbour in &setup.neighbours {
+        let service = open(Topic::Trajectory(neighbour.id))?;
+        neighbours.push(Neighbour {
+            id: neighbour.id,
+            weight: neighbour.weight,
+            line: DelayLine::new(neighbour.delay, link_rng(setup.seed, neighbour.id, setup.id)),
+            subscriber: service.subscriber()?,
+        });
+        services.push(service);
+    }
+    let ports = Ports {
+        ticks: tick_service.subscriber()?,
+        answers: answer_service.publisher()?,
+        reports: report_service.publisher()?,
+        broadcast: own_trajectory.publisher()?,
+        _services: {
+            services.extend([tick_service, answer_service, report_service, own_trajectory]);
+            services
+        },
+    };
+    Ok((ports, neighbours))
+}
+
+/// State of one agent across ticks.
+struct Agent {
+    setup: AgentSetup,
+    controller: Box<dyn Controller>,
+    schedule: Schedule,
+    neighbours: Vec<Neighbour>,
+    totals: AgentTotals,
+}
+
+/// Runs the agent until the plant says the run is over.
+pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
+    let controller = controller::build(&crate::controller_params(&setup))?;
+    let (mut ports, neighbours) = open_ports(bus, &setup)?;
+    let mut agent = Agent { setup, controller, schedule: Schedule::new(), neighbours, totals: AgentTotals::default() };
+    agent.seed_initial_trajectories();
+    ports.answers.send(&AgentToPlant::Ready { agent: agent.setup.id })?;
+    tracing::info!(controller = agent.controller.name(), neighbours = agent.neighbours.len(), "ready");
+
+    let silence_limit = Duration::from_millis(3 * agent.setup.tick_deadline_ms + 10_000);
+    let mut last_tick = Instant::now();
+    loop {
+        match ports.ticks.receive::<PlantTick>()? {
+            Some(Ok(tick)) if tick.phase == RunPhase::Finished => break,
+            Some(Ok(tick)) => {
+                agent.on_tick(&mut ports, &tick)?;
+                last_tick = Instant::now();
+            }
+            Some(Err(error)) => {
+                agent.totals.dropped_invalid += 1;
+                tracing::warn!(%error, "dropped an invalid tick message");
+            }
+            None if last_tick.elapsed() > silence_limit => return Err(AgentError::PlantSilent(silence_limit)),
+            None => bus.wait(POLL)?,
+        }
+    }
+    let finished = AgentReport::Finished { agent: agent.setup.id, pid: std::process::id(), totals: agent.totals.clone() };
+    ports.reports.send(&finished)?;
+    tracing::info!(totals = ?agent.totals, "run finished");
+    Ok(agent.totals)
+}
+
+impl Agent {
+    /// Thesis Assumption 4.3 (`tau(0) = 0`): what each neighbour broadcasts at `t_0` is known at
+    /// `t_0`. Every agent runs the same algorithm, so it is computed from the neighbour's
+    /// initial state, which the coordinator serves with the setup.
+    fn seed_initial_trajectories(&mut self) {
+        for (neighbour, spec) in self.neighbours.iter_mut().zip(&self.setup.neighbours) {
+            let states = self.controller.initial_broadcast(&DVector::from_column_slice(&spec.initial_state));
+            neighbour.line.seed(Delivered { sent_tick: 0, states });
+        }
+    }
+
+    fn on_tick(&mut self, ports: &mut Ports, tick: &PlantTick) -> Result<(), AgentError> {
+        self.receive_trajectories(tick.tick)?;
+        let Some(state) = tick.state_of(self.setup.id) else {
+            tracing::warn!(tick = tick.tick, "no state for this vessel in the tick message");
+            return Ok(());
+        };
+        let state = DVector::from_column_slice(state);
+        if !self.schedule.is_due(tick.tick) {
+            ports.answers.send(&AgentToPlant::Done { agent: self.setup.id, tick: tick.tick, inputs: vec![] })?;
+            return ports.reports.send(&AgentReport::Step(self.skipped(tick.tick))).map_err(Into::into);
+        }
+        let outcome = self.compute(tick.tick, &state)?;
+        self.schedule.computed(tick.tick, 1);
+        self.broadcast(ports, tick.tick, &outcome.broadcast)?;
+        let inputs = outcome.inputs.iter().map(|u| u.as_slice().to_vec()).collect();
+        ports.answers.send(&AgentToPlant::Done { agent: self.setup.id, tick: tick.tick, inputs })?;
+        ports.reports.send(&AgentReport::Step(self.report(tick.tick, &outcome)))?;
+        Ok(())
+    }
+
+    fn compute(&mut self, tick: u64, state: &DVector<f64>) -> Result<StepOutcome, AgentError> {
+        let views: Vec<NeighbourInfo<'_>> = self
+            .neighbours
+            .iter()
+            .filter_map(|n| {
+                n.line.latest().map(|d| NeighbourInfo { id: n.id.get(), weight: n.weight, sent_tick: d.sent_tick, states: &d.states })
+            })
+            .collect();
+        let outcome = self.controller.step(&StepContext { tick, state, neighbours: &views })?;
+        if let Some(fallback) = outcome.fallback {
+            tracing::warn!(tick, status = ?outcome.status, ?fallback, "solver gave no usable solution; fallback applied");
+        }
+        Ok(outcome)
+    }
+
+    /// Drains every neighbour's queue into its delay line and delivers what is due.
+    fn receive_trajectories(&mut self, tick: u64) -> Result<(), AgentError> {
+        let state_dim = self.setup.state_dim;
+        for neighbour in &mut self.neighbours {
+            while let Some(received) = neighbour.subscriber.receive::<Trajectory>()? {
+                match received {
+                    Ok(trajectory) if trajectory.sender == neighbour.id && trajectory.state_dim == state_dim => {
+                        neighbour.line.push(&trajectory);
+                    }
+                    Ok(trajectory) => {
+                        self.totals.dropped_invalid += 1;
+                        tracing::warn!(sender = %trajectory.sender, "trajectory with wrong sender or dimension dropped");
+                    }
+                    Err(error) => {
+                        self.totals.dropped_invalid += 1;
+                        tracing::warn!(%error, neighbour = %neighbour.id, "invalid trajectory dropped");
+                    }
+                }
+            }
+            self.totals.trajectories_delivered += neighbour.line.deliver_up_to(tick);
+        }
+        Ok(())
+    }
+
+    fn broadcast(&mut self, ports: &mut Ports, tick: u64, states: &[DVector<f64>]) -> Result<(), AgentError> {
+        let flat = states.iter().flat_map(|x| x.iter().copied()).collect();
+        let message = Trajectory { sender: self.setup.id, sent_tick: tick, state_dim: self.setup.state_dim, states: flat };
+        ports.broadcast.send(&message)?;
+        self.totals.trajectories_sent += 1;
+        Ok(())
+    }
+
+    fn report(&self, tick: u64, outcome: &StepOutcome) -> StepReport {
+        StepReport {
+            agent: self.setup.id,
+            tick,
+            triggered: true,
+            solve_time_us: outcome.solve_time_us,
+            status: wire_status(outcome.status),
+            cost: outcome.cost,
+            fallback: outcome.fallback.map(wire_fallback),
+        }
+    }
+
+    fn skipped(&self, tick: u64) -> StepReport {
+        StepReport {
+            agent: self.setup.id,
+            tick,
+            triggered: false,
+            solve_time_us: 0,
+            status: SolveStatus::Skipped,
+            cost: 0.0,
+            fallback: None,
+        }
+    }
+}
+
+fn wire_status(status: controller::SolveStatus) -> SolveStatus {
+    use controller::SolveStatus as S;
+    match status {
+        S::Solved => SolveStatus::Solved,
+        S::AlmostSolved => SolveStatus::AlmostSolved,
+        S::MaxIterations => SolveStatus::MaxIterations,
+        S::MaxTime => SolveStatus::MaxTime,
+        S::PrimalInfeasible => SolveStatus::PrimalInfeasible,
+        S::DualInfeasible => SolveStatus::DualInfeasible,
+        S::NumericalError => SolveStatus::NumericalError,
+        S::InsufficientProgress => SolveStatus::InsufficientProgress,
+        S::NotSolved => SolveStatus::NotSolved,
+    }
+}
+
+fn wire_fallback(fallback: controller::Fallback) -> FallbackKind {
+    match fallback {
+        controller::Fallback::ShiftedCandidate => FallbackKind::ShiftedCandidate,
+        controller::Fallback::PredesignedSaturated => FallbackKind::PredesignedSaturated,
+    }
+}

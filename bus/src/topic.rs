@@ -1,0 +1,88 @@
+//! The services of a run: their names and their iceoryx2 limits.
+
+use msgs::{RunId, VesselId};
+
+use crate::FleetSizing;
+
+/// Every service a run uses. Its direction is in its name, as in `msgs`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Topic {
+    /// coordinator -> every process: each one's part of the scenario (kept as history, so a
+    /// process that starts late or restarts still gets it).
+    Setup,
+    /// plant -> agents: the measured states, once per tick.
+    PlantTick,
+    /// agents -> plant: ready, and the answer (inputs) to each tick.
+    AgentToPlant,
+    /// one agent -> its neighbours: its predicted trajectory.
+    Trajectory(VesselId),
+    /// agents -> coordinator: per-tick reports and final totals.
+    AgentReport,
+    /// plant -> coordinator: per-tick log of states, inputs, disturbances, late agents.
+    PlantLog,
+}
+
+pub(crate) struct Limits {
+    pub publishers: usize,
+    pub subscribers: usize,
+    pub buffer: usize,
+    pub history: usize,
+    pub safe_overflow: bool,
+}
+
+impl Topic {
+    pub fn service_name(&self, run: &RunId) -> String {
+        match self {
+            Topic::Setup => format!("dmpc/{run}/coordinator-to-all/setup"),
+            Topic::PlantTick => format!("dmpc/{run}/plant-to-agent/tick"),
+            Topic::AgentToPlant => format!("dmpc/{run}/agent-to-plant/answer"),
+            Topic::Trajectory(id) => format!("dmpc/{run}/agent-to-agent/trajectory/{id}"),
+            Topic::AgentReport => format!("dmpc/{run}/agent-to-coordinator/report"),
+            Topic::PlantLog => format!("dmpc/{run}/plant-to-coordinator/log"),
+        }
+    }
+
+    pub(crate) fn limits(&self, sizing: FleetSizing) -> Limits {
+        let processes = sizing.vessels + 1;
+        let spare = FleetSizing::SPARE;
+        match self {
+            // History holds every process's setup; a subscriber's buffer must hold it all.
+            Topic::Setup => Limits {
+                publishers: 1,
+                subscribers: processes + spare,
+                buffer: processes,
+                history: processes,
+                safe_overflow: true,
+            },
+            // Lockstep: the plant never runs more than one tick ahead of an agent that answers.
+            Topic::PlantTick => {
+                Limits { publishers: 1, subscribers: sizing.vessels + spare, buffer: 8, history: 0, safe_overflow: true }
+            }
+            Topic::AgentToPlant => Limits {
+                publishers: sizing.vessels + spare,
+                subscribers: 1 + spare,
+                buffer: 8 * sizing.vessels + 16,
+                history: 0,
+                safe_overflow: false,
+            },
+            Topic::Trajectory(_) => Limits {
+                publishers: 1 + spare,
+                subscribers: sizing.max_degree + spare,
+                buffer: 64,
+                history: 0,
+                safe_overflow: false,
+            },
+            // The coordinator drains continuously; a deep buffer absorbs a slow moment.
+            Topic::AgentReport => Limits {
+                publishers: sizing.vessels + spare,
+                subscribers: 1 + spare,
+                buffer: 64 * sizing.vessels + 256,
+                history: 0,
+                safe_overflow: false,
+            },
+            Topic::PlantLog => {
+                Limits { publishers: 1 + spare, subscribers: 1 + spare, buffer: 4096, history: 0, safe_overflow: false }
+            }
+        }
+    }
+}

@@ -1,0 +1,247 @@
+//! The coordinator's part of a run: create the services, serve the setups, collect everything
+//! the plant and the agents report until the run is over.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::time::{Duration, Instant};
+
+use bus::{Bus, BusError, FleetSizing, Publisher, ServiceHandle, Subscriber, Topic};
+use msgs::agent_to_coordinator::{AgentReport, AgentTotals, StepReport};
+use msgs::coordinator_to_all::Setup;
+use msgs::plant_to_coordinator::{PlantToCoordinator, TickRecord};
+use msgs::{IdError, RunId, VesselId};
+use scenario::Scenario;
+
+use crate::progress;
+use crate::serve;
+
+const POLL: Duration = Duration::from_micros(200);
+/// After the plant's end, how long agents get to send their totals.
+const AGENT_FINISH_GRACE: Duration = Duration::from_secs(5);
+
+#[derive(Debug, thiserror::Error)]
+pub enum CollectError {
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    #[error(transparent)]
+    Id(#[from] IdError),
+}
+
+/// How the plant ended the run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantEnd {
+    pub ticks: u64,
+    pub completed: bool,
+    pub reason: String,
+}
+
+/// An agent's totals and the pid it ran as.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentEnd {
+    pub pid: u32,
+    pub totals: AgentTotals,
+}
+
+/// Everything collected during a run.
+#[derive(Debug, Default)]
+pub struct Collected {
+    pub records: Vec<TickRecord>,
+    pub steps: Vec<StepReport>,
+    pub agents: BTreeMap<VesselId, AgentEnd>,
+    pub plant_end: Option<PlantEnd>,
+    /// Messages to the coordinator that did not decode.
+    pub dropped_invalid: u64,
+    /// Why collection stopped without the plant's end message, if it did.
+    pub abort_reason: Option<String>,
+}
+
+struct Ports {
+    _services: Vec<ServiceHandle>,
+    setup: Publisher,
+    log: Subscriber,
+    reports: Subscriber,
+}
+
+fn sizing(scenario: &Scenario) -> FleetSizing {
+    let max_degree = scenario
+        .vessels
+        .iter()
+        .map(|v| v.neighbours.len())
+        .max()
+        .unwrap_or(0);
+    FleetSizing {
+        vessels: scenario.vessels.len(),
+        max_degree,
+    }
+}
+
+fn create_services(bus: &Bus, scenario: &Scenario) -> Result<Ports, CollectError> {
+    let sizing = sizing(scenario);
+    let mut services = Vec::new();
+    for topic in [Topic::PlantTick, Topic::AgentToPlant] {
+        services.push(bus.create_service(&topic, sizing)?);
+    }
+    for vessel in &scenario.vessels {
+        services.push(bus.create_service(
+            &Topic::Trajectory(VesselId::new(u64::from(vessel.id))?),
+            sizing,
+        )?);
+    }
+    let setup_service = bus.create_service(&Topic::Setup, sizing)?;
+    let log_service = bus.create_service(&Topic::PlantLog, sizing)?;
+    let report_service = bus.create_service(&Topic::AgentReport, sizing)?;
+    let ports = Ports {
+        setup: setup_service.publisher()?,
+        log: log_service.subscriber()?,
+        reports: report_service.subscriber()?,
+        _services: {
+            services.extend([setup_service, log_service, report_service]);
+            services
+        },
+    };
+    Ok(ports)
+}
+
+fn publish_setups(ports: &mut Ports, scenario: &Scenario, run: &RunId) -> Result<(), CollectError> {
+    ports
+        .setup
+        .send(&Setup::Plant(serve::plant_setup(scenario, run)?))?;
+    for agent in serve::agent_setups(scenario, run)? {
+        ports.setup.send(&Setup::Agent(Box::new(agent)))?;
+    }
+    Ok(())
+}
+
+/// Runs the coordinator's side of the run to its end. Prints the stdout protocol lines.
+pub fn run(bus: &Bus, scenario: &Scenario) -> Result<Collected, CollectError> {
+    let mut ports = create_services(bus, scenario)?;
+    publish_setups(&mut ports, scenario, bus.run())?;
+    announce(progress::READY);
+
+    let mut collected = Collected::default();
+    let mut state = Watch::new(scenario);
+    loop {
+        // Delivers the setup history to processes that connected since the last call.
+        ports.setup.update_connections()?;
+        let news = drain(&ports, &mut collected);
+        if news.latest_tick.is_some() || news.any {
+            state.heard();
+        }
+        if let Some(tick) = news.latest_tick {
+            announce(&progress::progress_line(tick + 1, scenario.duration_ticks));
+        }
+        if let Some(reason) = state.should_stop(&collected, scenario.vessels.len()) {
+            collected.abort_reason = reason;
+            break;
+        }
+        bus.wait(POLL)?;
+    }
+    let completed = collected
+        .plant_end
+        .as_ref()
+        .is_some_and(|end| end.completed);
+    announce(&format!("{} {completed}", progress::DONE));
+    Ok(collected)
+}
+
+fn announce(line: &str) {
+    let mut stdout = std::io::stdout().lock();
+    // `fleet` reads these lines; if it is gone there is nobody to tell.
+    let _ = writeln!(stdout, "{line}");
+    let _ = stdout.flush();
+}
+
+struct News {
+    latest_tick: Option<u64>,
+    any: bool,
+}
+
+fn drain(ports: &Ports, collected: &mut Collected) -> News {
+    let mut news = News {
+        latest_tick: None,
+        any: false,
+    };
+    while let Ok(Some(received)) = ports.log.receive::<PlantToCoordinator>() {
+        news.any = true;
+        match received {
+            Ok(PlantToCoordinator::Record(record)) => {
+                news.latest_tick = Some(record.tick);
+                collected.records.push(record);
+            }
+            Ok(PlantToCoordinator::Finished {
+                ticks,
+                completed,
+                reason,
+            }) => {
+                collected.plant_end = Some(PlantEnd {
+                    ticks,
+                    completed,
+                    reason,
+                });
+            }
+            Err(error) => count_invalid(collected, &error),
+        }
+    }
+    while let Ok(Some(received)) = ports.reports.receive::<AgentReport>() {
+        news.any = true;
+        match received {
+            Ok(AgentReport::Step(step)) => collected.steps.push(step),
+            Ok(AgentReport::Finished { agent, pid, totals }) => {
+                collected.agents.insert(agent, AgentEnd { pid, totals });
+            }
+            Err(error) => count_invalid(collected, &error),
+        }
+    }
+    news
+}
+
+fn count_invalid(collected: &mut Collected, error: &msgs::DecodeError) {
+    collected.dropped_invalid += 1;
+    tracing::warn!(%error, "dropped an invalid message");
+}
+
+/// Decides when collection is over, and notices a run that has gone silent.
+struct Watch {
+    last_heard: Instant,
+    silence_limit: Duration,
+    plant_end_seen: Option<Instant>,
+}
+
+impl Watch {
+    fn new(scenario: &Scenario) -> Self {
+        let silence_limit = serve::startup_timeout(scenario)
+            + Duration::from_millis(3 * scenario.clock.tick_deadline_ms)
+            + Duration::from_secs(10);
+        Self {
+            last_heard: Instant::now(),
+            silence_limit,
+            plant_end_seen: None,
+        }
+    }
+
+    fn heard(&mut self) {
+        self.last_heard = Instant::now();
+    }
+
+    /// `Some(None)`: the run is over normally; `Some(Some(reason))`: collection gave up.
+    fn should_stop(&mut self, collected: &Collected, fleet_size: usize) -> Option<Option<String>> {
+        if collected.plant_end.is_some() {
+            let seen = *self.plant_end_seen.get_or_insert_with(Instant::now);
+            if collected.agents.len() >= fleet_size {
+                return Some(None);
+            }
+            if seen.elapsed() > AGENT_FINISH_GRACE {
+                let missing = fleet_size - collected.agents.len();
+                return Some(Some(format!("{missing} agents sent no final report")));
+            }
+            return None;
+        }
+        if self.last_heard.elapsed() > self.silence_limit {
+            return Some(Some(format!(
+                "nothing heard from the fleet for {:?}",
+                self.silence_limit
+            )));
+        }
+        None
+    }
+}

@@ -1,0 +1,205 @@
+//! Renders every figure from synthetic data and checks a real PNG came out.
+//!
+//! Set `COORDINATOR_KEEP_TEST_FIGURES=1` to keep the PNGs (the path is
+//! printed) so they can be looked at by eye.
+
+use std::path::PathBuf;
+
+use super::*;
+
+/// A fresh directory per test so parallel tests never share files.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        let dir =
+            std::env::temp_dir().join(format!("coordinator-figures-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        Self(dir)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if std::env::var_os("COORDINATOR_KEEP_TEST_FIGURES").is_some() {
+            eprintln!("kept test figures in {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// Three vessels converging from different starts, 3 states, 2 inputs,
+/// with the input saturating at the start. Vessel 3 misses some ticks.
+fn synthetic_records() -> Vec<TrajectoryRecord> {
+    let mut records = Vec::new();
+    for vessel in 1..=3u16 {
+        let offset = f64::from(vessel) - 2.0;
+        for tick in 0..200u64 {
+            if vessel == 3 && (50..60).contains(&tick) {
+                continue;
+            }
+            let t = tick as f64 * 0.1;
+            let decay = (-0.3 * t).exp();
+            records.push(TrajectoryRecord {
+                tick,
+                time_s: t,
+                vessel,
+                state: vec![
+                    5.0 * offset * decay + t,
+                    2.0 * offset * decay * (t).cos(),
+                    0.5 * offset * decay,
+                ],
+                input: vec![
+                    (-3.0 * offset * decay).clamp(-1.5, 1.5),
+                    0.8 * offset * decay * (2.0 * t).sin(),
+                ],
+                disturbance: vec![0.0, 0.0],
+            });
+        }
+    }
+    records
+}
+
+fn assert_png(path: &std::path::Path, min_bytes: u64) {
+    let bytes = std::fs::read(path).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "not a PNG");
+    let len = bytes.len() as u64;
+    assert!(len > min_bytes, "{} is only {len} bytes", path.display());
+}
+
+#[test]
+fn states_figure_renders() {
+    let dir = TempDir::new("states");
+    let path = dir.0.join("states.png");
+    plot_states(&path, "Vessel states", &synthetic_records()).unwrap();
+    assert_png(&path, 20_000);
+}
+
+#[test]
+fn inputs_figure_renders() {
+    let dir = TempDir::new("inputs");
+    let path = dir.0.join("inputs.png");
+    plot_inputs(&path, "Control inputs", &synthetic_records(), 1.5).unwrap();
+    assert_png(&path, 20_000);
+}
+
+#[test]
+fn log_series_figure_renders_with_clipped_values() {
+    let dir = TempDir::new("log");
+    let path = dir.0.join("disagreement.png");
+    let protocol = |label: &str, rate: f64| Series {
+        label: label.to_string(),
+        points: (0..=300)
+            .map(|k| {
+                let t = f64::from(k) * 0.1;
+                (t, 10.0 * (-rate * t).exp())
+            })
+            .collect(),
+    };
+    let mut exact = protocol("exact consensus", 2.0);
+    exact.points.push((30.1, 0.0)); // clipped to LOG_FLOOR, must not fail
+    exact.points.push((30.2, f64::NAN)); // dropped
+    let series = [
+        protocol("robust DMPC", 0.5),
+        protocol("nominal DMPC", 0.2),
+        exact,
+    ];
+    plot_series_log(&path, "Disagreement D(t)", "time [s]", "D(t)", &series).unwrap();
+    assert_png(&path, 20_000);
+}
+
+#[test]
+fn empty_inputs_are_errors_not_panics() {
+    let dir = TempDir::new("empty");
+    let path = dir.0.join("empty.png");
+    assert!(matches!(
+        plot_states(&path, "t", &[]),
+        Err(FigureError::NoData(_))
+    ));
+    assert!(matches!(
+        plot_inputs(&path, "t", &[], 1.0),
+        Err(FigureError::NoData(_))
+    ));
+    let empty = [Series {
+        label: "nothing".into(),
+        points: vec![],
+    }];
+    let result = plot_series_log(&path, "t", "x", "y", &empty);
+    assert!(matches!(result, Err(FigureError::NoData(_))));
+}
+
+#[test]
+fn unwritable_path_is_a_drawing_error() {
+    let path = std::path::Path::new("/nonexistent-dir/for/sure/figure.png");
+    let result = plot_states(path, "t", &synthetic_records());
+    assert!(
+        matches!(result, Err(FigureError::Drawing { .. })),
+        "{result:?}"
+    );
+}
+
+#[test]
+fn degenerate_data_still_renders() {
+    let dir = TempDir::new("degenerate");
+    let states = dir.0.join("single_states.png");
+    let inputs = dir.0.join("single_inputs.png");
+    let one = [TrajectoryRecord {
+        tick: 0,
+        time_s: 0.0,
+        vessel: 7,
+        state: vec![1.0],
+        input: vec![0.0],
+        disturbance: vec![],
+    }];
+    plot_states(&states, "single sample", &one).unwrap();
+    plot_inputs(&inputs, "single sample", &one, 0.0).unwrap();
+    assert_png(&states, 1_000);
+    assert_png(&inputs, 1_000);
+    plot_inputs(&inputs, "unbounded", &one, f64::INFINITY).unwrap();
+    plot_inputs(&inputs, "bad bound", &one, f64::NAN).unwrap();
+}
+
+#[test]
+fn zero_order_hold_makes_steps() {
+    let recs = synthetic_records();
+    let rows: Vec<&TrajectoryRecord> = recs.iter().filter(|r| r.vessel == 1).take(3).collect();
+    let points = component_points(&rows, |r| &r.input, 0, true);
+    assert_eq!(points.len(), 5);
+    assert_eq!(points[1], (rows[1].time_s, rows[0].input[0]));
+}
+
+/// `(width, height)` from the PNG's IHDR chunk.
+fn png_size(path: &std::path::Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap();
+    let be = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    (be(16), be(20))
+}
+
+#[test]
+fn many_vessels_and_states_grow_the_figure_and_wrap_the_legend() {
+    let dir = TempDir::new("fleet");
+    let path = dir.0.join("fleet.png");
+    let records: Vec<TrajectoryRecord> = (1..=12u16)
+        .flat_map(|vessel| {
+            (0..100u64).map(move |tick| TrajectoryRecord {
+                tick,
+                time_s: tick as f64,
+                vessel,
+                state: (0..6)
+                    .map(|k| f64::from(vessel) * (k as f64 + tick as f64 * 0.05).sin())
+                    .collect(),
+                input: vec![],
+                disturbance: vec![],
+            })
+        })
+        .collect();
+    plot_states(&path, "Twelve vessels, six states", &records).unwrap();
+    let (width, height) = png_size(&path);
+    assert_eq!(width, WIDTH);
+    // Title, two legend rows and six panels.
+    assert!(
+        height > TITLE_HEIGHT + 6 * PANEL_HEIGHT + 2 * 28,
+        "height {height}"
+    );
+}

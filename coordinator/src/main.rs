@@ -1,0 +1,50 @@
+//! `coordinator --scenario FILE --run RUN --out DIR`: seeds a fleet run and collects it.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Parser;
+use msgs::RunId;
+
+#[derive(Debug, Parser)]
+#[command(about = "Coordinator of a DMPC fleet run: serves the scenario, collects the results")]
+struct Args {
+    #[arg(long)]
+    scenario: PathBuf,
+    #[arg(long)]
+    run: RunId,
+    /// Results directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Overrides the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    #[arg(long)]
+    log_file: Option<PathBuf>,
+    #[arg(long)]
+    log_stderr: bool,
+}
+
+fn main() -> anyhow::Result<ExitCode> {
+    let args = Args::parse();
+    bus::logging::init(args.log_file.as_deref(), args.log_stderr)
+        .context("opening the log file")?;
+    let scenario = scenario::load_with_seed(&args.scenario, args.seed)?;
+    tracing::info!(summary = scenario.summary_line(), "scenario loaded");
+    match bus::cleanup_dead_nodes() {
+        Ok(0) => {}
+        Ok(cleaned) => tracing::info!(cleaned, "removed dead nodes of earlier runs"),
+        Err(error) => tracing::warn!(%error, "could not clean up dead nodes"),
+    }
+    let bus = bus::Bus::new(&args.run, "coordinator")?;
+    let collected = coordinator::collect::run(&bus, &scenario)?;
+    let summary = coordinator::results::write_all(&args.out, &scenario, &collected)?;
+    let completed = summary["completed"].as_bool().unwrap_or(false);
+    tracing::info!(completed, out = %args.out.display(), "results written");
+    Ok(if completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}

@@ -1,0 +1,310 @@
+//! The results directory of a run: resolved scenario, CSVs, events, `summary.json`, figures.
+//!
+//! Everything here is computed from what the plant and the agents reported, sorted by tick
+//! and vessel, and printed with Rust's shortest round-trip float format, so that the same
+//! scenario and seed give byte-identical `trajectories.csv` files.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use msgs::agent_to_coordinator::StepReport;
+use msgs::plant_to_coordinator::TickRecord;
+use scenario::Scenario;
+use serde_json::{json, Value};
+
+use crate::collect::Collected;
+use crate::figures;
+use crate::metrics::{self, Graph, TrajectoryRecord};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ResultsError {
+    #[error("writing {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+}
+
+/// Relative levels `D(t) / D(0)` at which the summary reports the settling tick.
+pub const SETTLING_LEVELS: [f64; 3] = [1e-1, 1e-2, 1e-3];
+
+fn write(dir: &Path, name: &str, contents: &str) -> Result<(), ResultsError> {
+    let path = dir.join(name);
+    std::fs::write(&path, contents).map_err(|source| ResultsError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// Flattens the plant log into rows, sorted by (tick, vessel).
+pub fn trajectory_records(records: &[TickRecord]) -> Vec<TrajectoryRecord> {
+    let mut rows: Vec<TrajectoryRecord> = records
+        .iter()
+        .flat_map(|record| {
+            record.rows.iter().map(move |row| TrajectoryRecord {
+                tick: record.tick,
+                time_s: record.time_s,
+                vessel: row.vessel.get(),
+                state: row.state.clone(),
+                input: row.input.clone(),
+                disturbance: row.disturbance.clone(),
+            })
+        })
+        .collect();
+    rows.sort_by_key(|r| (r.tick, r.vessel));
+    rows
+}
+
+pub fn graph(scenario: &Scenario) -> Graph {
+    Graph {
+        neighbours: scenario
+            .vessels
+            .iter()
+            .map(|v| (v.id, v.neighbours.clone()))
+            .collect(),
+    }
+}
+
+fn trajectories_csv(rows: &[TrajectoryRecord], n: usize, m: usize) -> String {
+    let mut out = String::from("tick,time_s,vessel");
+    (1..=n).for_each(|i| write!(out, ",x{i}").unwrap_or(()));
+    (1..=m).for_each(|i| write!(out, ",u{i}").unwrap_or(()));
+    (1..=n).for_each(|i| write!(out, ",w{i}").unwrap_or(()));
+    out.push('\n');
+    for row in rows {
+        let _ = write!(out, "{},{},{}", row.tick, row.time_s, row.vessel);
+        for value in row.state.iter().chain(&row.input).chain(&row.disturbance) {
+            let _ = write!(out, ",{value}");
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn agents_csv(steps: &[StepReport]) -> String {
+    let mut out = String::from("tick,agent,triggered,solve_time_us,status,cost,fallback\n");
+    for step in steps {
+        let fallback = step.fallback.map_or("", |f| f.as_str());
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{}",
+            step.tick,
+            step.agent,
+            step.triggered,
+            step.solve_time_us,
+            step.status.as_str(),
+            step.cost,
+            fallback
+        );
+    }
+    out
+}
+
+fn series_csv(header: &str, series: &[(u64, f64)], period_s: f64) -> String {
+    let mut out = format!("tick,time_s,{header}\n");
+    for (tick, value) in series {
+        let _ = writeln!(out, "{tick},{},{value}", *tick as f64 * period_s);
+    }
+    out
+}
+
+fn events_jsonl(collected: &Collected) -> String {
+    let mut out = String::new();
+    let mut push = |value: Value| {
+        out.push_str(&value.to_string());
+        out.push('\n');
+    };
+    for record in &collected.records {
+        for agent in &record.late {
+            push(json!({ "tick": record.tick, "kind": "late", "agent": agent.get() }));
+        }
+    }
+    for step in collected.steps.iter().filter(|s| s.fallback.is_some()) {
+        let fallback = step.fallback.map(|f| f.as_str());
+        push(
+            json!({ "tick": step.tick, "kind": "fallback", "agent": step.agent.get(),
+                     "status": step.status.as_str(), "fallback": fallback }),
+        );
+    }
+    if let Some(reason) = &collected.abort_reason {
+        push(json!({ "kind": "aborted", "reason": reason }));
+    }
+    out
+}
+
+/// The `metrics` object of `summary.json`: only numbers that depend on the scenario and the
+/// seed, never on timing, so that it is identical between two runs.
+pub fn metrics_json(
+    scenario: &Scenario,
+    rows: &[TrajectoryRecord],
+    disagreement: &[(u64, f64)],
+) -> Value {
+    let initial = disagreement.first().map_or(0.0, |p| p.1);
+    let final_value = disagreement.last().map_or(0.0, |p| p.1);
+    let settling: BTreeMap<String, Option<u64>> = SETTLING_LEVELS
+        .iter()
+        .map(|&level| {
+            (
+                format!("{level:e}"),
+                metrics::first_tick_staying_below(disagreement, level * initial),
+            )
+        })
+        .collect();
+    json!({
+        "disagreement_initial": initial,
+        "disagreement_final": final_value,
+        "disagreement_ratio_final": if initial > 0.0 { final_value / initial } else { 0.0 },
+        "disagreement_settling_tick": settling,
+        "max_abs_input": metrics::max_abs_input(rows),
+        "input_bound": scenario.input_bound_inf,
+    })
+}
+
+fn agents_json(collected: &Collected) -> Vec<Value> {
+    let mut by_agent: BTreeMap<u16, Vec<&StepReport>> = BTreeMap::new();
+    for step in &collected.steps {
+        by_agent.entry(step.agent.get()).or_default().push(step);
+    }
+    by_agent
+        .iter()
+        .map(|(id, steps)| {
+            let times: Vec<u64> = steps
+                .iter()
+                .filter(|s| s.triggered)
+                .map(|s| s.solve_time_us)
+                .collect();
+            let end = collected
+                .agents
+                .iter()
+                .find(|(agent, _)| agent.get() == *id)
+                .map(|(_, end)| end);
+            json!({
+                "id": id,
+                "pid": end.map(|e| e.pid),
+                "triggers": steps.iter().filter(|s| s.triggered).count(),
+                "solve_time_us": metrics::solve_time_stats(&times),
+                "fallbacks": steps.iter().filter(|s| s.fallback.is_some()).count(),
+                "infeasible": steps.iter().filter(|s| s.status.is_failure()).count(),
+            })
+        })
+        .collect()
+}
+
+fn messages_json(collected: &Collected) -> Value {
+    let totals = collected.agents.values().map(|end| &end.totals);
+    let (mut sent, mut delivered, mut dropped) = (0, 0, collected.dropped_invalid);
+    for t in totals {
+        sent += t.trajectories_sent;
+        delivered += t.trajectories_delivered;
+        dropped += t.dropped_invalid;
+    }
+    json!({ "trajectories_sent": sent, "trajectories_delivered": delivered, "dropped_invalid": dropped })
+}
+
+/// Writes the whole results directory. Returns the summary it wrote.
+pub fn write_all(
+    dir: &Path,
+    scenario: &Scenario,
+    collected: &Collected,
+) -> Result<Value, ResultsError> {
+    std::fs::create_dir_all(dir.join("figures")).map_err(|source| ResultsError::Io {
+        path: dir.display().to_string(),
+        source,
+    })?;
+    let rows = trajectory_records(&collected.records);
+    let disagreement = metrics::disagreement_series(&rows, &graph(scenario));
+    let mut steps = collected.steps.clone();
+    steps.sort_by_key(|s| (s.tick, s.agent));
+
+    write(dir, "scenario.toml", &scenario.resolved_toml)?;
+    write(
+        dir,
+        "trajectories.csv",
+        &trajectories_csv(&rows, scenario.state_dim, scenario.input_dim),
+    )?;
+    write(dir, "agents.csv", &agents_csv(&steps))?;
+    write(
+        dir,
+        "disagreement.csv",
+        &series_csv("disagreement", &disagreement, scenario.sampling_period_s),
+    )?;
+    write(dir, "events.jsonl", &events_jsonl(collected))?;
+
+    let completed = collected.plant_end.as_ref().is_some_and(|e| e.completed)
+        && collected.abort_reason.is_none();
+    let summary = json!({
+        "scenario": scenario.name,
+        "seed": scenario.seed,
+        "ticks": collected.plant_end.as_ref().map_or(collected.records.len() as u64, |e| e.ticks),
+        "completed": completed,
+        "end_reason": collected.abort_reason.clone().or_else(|| collected.plant_end.as_ref().map(|e| e.reason.clone())),
+        "agents": agents_json(collected),
+        "constraints": {
+            "max_input_ratio": metrics::max_input_ratio(&rows, scenario.input_bound_inf),
+            "state_violations": 0,
+        },
+        "messages": messages_json(collected),
+        "events": {
+            "late": collected.records.iter().map(|r| r.late.len()).sum::<usize>(),
+            "fallbacks": steps.iter().filter(|s| s.fallback.is_some()).count(),
+        },
+        "metrics": metrics_json(scenario, &rows, &disagreement),
+    });
+    let pretty = serde_json::to_string_pretty(&summary).unwrap_or_default();
+    write(dir, "summary.json", &(pretty + "\n"))?;
+    draw_figures(dir, scenario, &rows, &disagreement);
+    Ok(summary)
+}
+
+/// Figures are a convenience: a failure to draw one is logged, never fatal to the results.
+fn draw_figures(
+    dir: &Path,
+    scenario: &Scenario,
+    rows: &[TrajectoryRecord],
+    disagreement: &[(u64, f64)],
+) {
+    let figures_dir = dir.join("figures");
+    let name = &scenario.name;
+    let results = [
+        figures::plot_states(
+            &figures_dir.join("states.png"),
+            &format!("{name}: states"),
+            rows,
+        ),
+        figures::plot_inputs(
+            &figures_dir.join("inputs.png"),
+            &format!("{name}: inputs"),
+            rows,
+            scenario.input_bound_inf,
+        ),
+        figures::plot_series_log(
+            &figures_dir.join("disagreement.png"),
+            &format!("{name}: disagreement D(t)"),
+            "time [s]",
+            "D(t)",
+            &[disagreement_series(
+                name,
+                disagreement,
+                scenario.sampling_period_s,
+            )],
+        ),
+    ];
+    for error in results.into_iter().filter_map(Result::err) {
+        tracing::warn!(%error, "figure not drawn");
+    }
+}
+
+pub fn disagreement_series(
+    label: &str,
+    disagreement: &[(u64, f64)],
+    period_s: f64,
+) -> figures::Series {
+    figures::Series {
+        label: label.to_string(),
+        points: disagreement
+            .iter()
+            .map(|&(tick, d)| (tick as f64 * period_s, d))
+            .collect(),
+    }
+}

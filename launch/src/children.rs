@@ -1,0 +1,109 @@
+//! The fleet's child processes: spawning them with their log files, stopping them, and telling
+//! what happened to each.
+
+use std::path::{Path, PathBuf};
+use std::process::{ExitStatus, Stdio};
+use std::time::Duration;
+
+use anyhow::Context;
+use nix::sys::signal::{kill, Signal};
+use nix::unistd::Pid;
+use tokio::process::{Child, Command};
+
+/// Where the sibling binaries (`coordinator`, `plant`, `agent`) are: next to `fleet` itself,
+/// unless `DMPC_BIN_DIR` says otherwise.
+pub fn bin_dir() -> anyhow::Result<PathBuf> {
+    if let Some(dir) = std::env::var_os("DMPC_BIN_DIR") {
+        return Ok(PathBuf::from(dir));
+    }
+    let exe = std::env::current_exe().context("locating the fleet binary")?;
+    exe.parent().map(Path::to_path_buf).context("the fleet binary has no parent directory")
+}
+
+/// One running child.
+#[derive(Debug)]
+pub struct FleetChild {
+    pub name: String,
+    pub child: Child,
+    pub pid: u32,
+    pub log: PathBuf,
+}
+
+pub struct SpawnSpec<'a> {
+    pub name: String,
+    pub binary: &'a str,
+    pub args: Vec<String>,
+    pub logs_dir: &'a Path,
+    pub verbose: bool,
+    pub pipe_stdout: bool,
+}
+
+/// Starts a child with its own log file (and its stderr in `logs/<name>.stderr`, so a panic
+/// message is kept). `kill_on_drop` makes sure no child outlives a `fleet` that errors out.
+pub fn spawn(spec: SpawnSpec<'_>) -> anyhow::Result<FleetChild> {
+    let log = spec.logs_dir.join(format!("{}.log", spec.name));
+    let program = bin_dir()?.join(spec.binary);
+    let mut command = Command::new(&program);
+    command.args(&spec.args).arg("--log-file").arg(&log).stdin(Stdio::null()).kill_on_drop(true);
+    if spec.verbose {
+        command.arg("--log-stderr").stderr(Stdio::inherit());
+    } else {
+        let stderr_path = spec.logs_dir.join(format!("{}.stderr", spec.name));
+        let stderr = std::fs::File::create(&stderr_path).with_context(|| format!("creating {}", stderr_path.display()))?;
+        command.stderr(Stdio::from(stderr));
+    }
+    command.stdout(if spec.pipe_stdout { Stdio::piped() } else { Stdio::null() });
+    let child = command.spawn().with_context(|| format!("starting {}", program.display()))?;
+    let pid = child.id().context("child exited before its pid was read")?;
+    Ok(FleetChild { name: spec.name, child, pid, log })
+}
+
+/// Asks every child still running to stop (SIGTERM: iceoryx2 turns it into a clean exit that
+/// removes the process's shared memory), then kills what is left after `grace`.
+pub async fn stop_all(children: &mut [FleetChild], grace: Duration) {
+    for child in children.iter() {
+        if let Ok(pid) = i32::try_from(child.pid) {
+            let _ = kill(Pid::from_raw(pid), Signal::SIGTERM);
+        }
+    }
+    let deadline = tokio::time::Instant::now() + grace;
+    for child in children.iter_mut() {
+        let remaining = deadline.saturating_duration_since(tokio::time::Instant::now());
+        if tokio::time::timeout(remaining, child.child.wait()).await.is_err() {
+            let _ = child.child.start_kill();
+            let _ = child.child.wait().await;
+        }
+    }
+}
+
+/// "exited with status 3", "killed by signal SIGKILL", ...
+pub fn describe(status: ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exited with status {code}"),
+        (None, Some(signal)) => match Signal::try_from(signal) {
+            Ok(signal) => format!("killed by signal {signal}"),
+            Err(_) => format!("killed by signal {signal}"),
+        },
+        (None, None) => "ended".to_string(),
+    }
+}
+
+/// The last `lines` lines of a child's log and stderr files, for the user to see why it failed.
+pub fn log_tail(child: &FleetChild, lines: usize) -> String {
+    let stderr = child.log.with_extension("stderr");
+    let mut out = String::new();
+    for path in [&child.log, &stderr] {
+        let Ok(text) = std::fs::read_to_string(path) else { continue };
+        let all: Vec<&str> = text.lines().collect();
+        if all.is_empty() {
+            continue;
+        }
+        out.push_str(&format!("--- {} (last {} lines)\n", path.display(), lines.min(all.len())));
+        for line in &all[all.len().saturating_sub(lines)..] {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}

@@ -1,0 +1,87 @@
+//! `fleet`: starts, watches and reproduces DMPC fleet runs.
+
+mod children;
+mod reproduce;
+mod reproduce_ch4;
+mod run;
+mod table;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "fleet", about = "Multi-process DMPC fleet runtime: run, validate and reproduce scenarios")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a scenario: one coordinator, one plant and one agent process per vessel.
+    Run {
+        scenario: PathBuf,
+        /// Results directory (default: runs/<scenario>-<unix time>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Overrides the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Mirror every process's log to the terminal.
+        #[arg(short, long)]
+        verbose: bool,
+    },
+    /// Check a scenario file without running it.
+    Validate { scenario: PathBuf },
+    /// Run a named thesis experiment and write REPORT.md beside the printed results.
+    Reproduce {
+        /// Experiment name: ch4.
+        name: String,
+        /// Output folder (default: runs/reproduce-<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Folder of the scenario files.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
+        Ok(runtime) => runtime,
+        Err(error) => {
+            eprintln!("error: cannot start the async runtime: {error}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let result = match cli.command {
+        Command::Run { scenario, out, seed, verbose } => {
+            runtime.block_on(run::run_and_report(&run::RunOptions { scenario, out, seed, verbose }))
+        }
+        Command::Validate { scenario } => validate(&scenario),
+        Command::Reproduce { name, out, scenarios } => runtime.block_on(reproduce::reproduce(&name, out, &scenarios)),
+    };
+    match result {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn validate(path: &std::path::Path) -> anyhow::Result<ExitCode> {
+    match scenario::load(path) {
+        Ok(scenario) => {
+            println!("ok: {}", scenario.summary_line());
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(error) => {
+            eprintln!("error: {error}");
+            Ok(ExitCode::from(2))
+        }
+    }
+}

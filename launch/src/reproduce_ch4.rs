@@ -1,0 +1,132 @@
+//! `fleet reproduce ch4`: the five Chapter 4 runs, Figure 4.8, and a report that puts each of
+//! our numbers beside what the thesis says. The thesis prints no numeric table for Chapter 4,
+//! only figures and statements, so the "thesis" column quotes those statements.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use coordinator::figures::{self, Series};
+use serde_json::Value;
+
+use crate::run::{run_fleet, RunOptions};
+
+/// `D(T) / D(0)` at or below which a run counts as having reached consensus: three orders of
+/// magnitude below where it started, far below the delay-induced tube radius (eta) the thesis's
+/// robust agreement (4.9) allows, and far above numerical noise.
+pub const CONSENSUS_RATIO: f64 = 1e-3;
+
+struct Experiment {
+    scenario: &'static str,
+    thesis: &'static str,
+}
+
+const EXPERIMENTS: [Experiment; 5] = [
+    Experiment {
+        scenario: "ch4-ex1-proposed",
+        thesis: "reaches consensus (Fig. 4.5); ||u|| <= 0.3 (Fig. 4.7); D(t) falls faster than the bounded protocol's (Fig. 4.8)",
+    },
+    Experiment {
+        scenario: "ch4-ex1-predesigned",
+        thesis: "violates ||u|| <= 0.3 (Fig. 4.6); text of Fig. 4.4: no consensus under delays; text of Fig. 4.8: converges fastest",
+    },
+    Experiment { scenario: "ch4-ex1-bounded", thesis: "satisfies ||u|| <= 0.3; D(t) falls slower than the proposed protocol's (Fig. 4.8)" },
+    Experiment { scenario: "ch4-ex2-proposed", thesis: "reaches consensus (Fig. 4.10); ||u|| <= 0.1 (Fig. 4.12)" },
+    Experiment { scenario: "ch4-ex2-predesigned", thesis: "no consensus (Fig. 4.9); violates ||u|| <= 0.1 (Fig. 4.11)" },
+];
+
+struct Outcome {
+    name: &'static str,
+    thesis: &'static str,
+    summary: Value,
+    disagreement: Vec<(f64, f64)>,
+}
+
+pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut outcomes = Vec::new();
+    for experiment in &EXPERIMENTS {
+        let path = scenarios.join(format!("{}.toml", experiment.scenario));
+        let scenario = scenario::load(&path)?;
+        eprintln!("running {} ...", experiment.scenario);
+        let options = RunOptions { scenario: path, out: Some(out.join(experiment.scenario)), seed: None, verbose: false };
+        let result = run_fleet(&options, &scenario).await?;
+        let summary = result.summary.context("the run wrote no summary.json")?;
+        let disagreement = read_disagreement(&result.out.join("disagreement.csv"))?;
+        outcomes.push(Outcome { name: experiment.scenario, thesis: experiment.thesis, summary, disagreement });
+    }
+    draw_figure_4_8(out, &outcomes)?;
+    let report = report(&outcomes);
+    std::fs::write(out.join("REPORT.md"), &report).context("writing REPORT.md")?;
+    println!("{report}");
+    println!("report: {}", out.join("REPORT.md").display());
+    let all_completed = outcomes.iter().all(|o| o.summary["completed"] == true);
+    Ok(if all_completed { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+fn read_disagreement(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(text
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let fields: Vec<&str> = line.split(',').collect();
+            Some((fields.get(1)?.parse().ok()?, fields.get(2)?.parse().ok()?))
+        })
+        .collect())
+}
+
+fn draw_figure_4_8(out: &Path, outcomes: &[Outcome]) -> anyhow::Result<()> {
+    for (example, file) in [("ch4-ex1", "figure-4.8-ex1.png"), ("ch4-ex2", "figure-4.8-ex2.png")] {
+        let series: Vec<Series> = outcomes
+            .iter()
+            .filter(|o| o.name.starts_with(example))
+            .map(|o| Series { label: o.name.trim_start_matches(example).trim_start_matches('-').to_string(), points: o.disagreement.clone() })
+            .collect();
+        figures::plot_series_log(&out.join(file), &format!("{example}: disagreement D(t) (thesis Fig. 4.8)"), "time [s]", "D(t)", &series)?;
+    }
+    Ok(())
+}
+
+fn consensus(summary: &Value) -> bool {
+    summary["metrics"]["disagreement_ratio_final"].as_f64().is_some_and(|r| r <= CONSENSUS_RATIO)
+}
+
+fn report(outcomes: &[Outcome]) -> String {
+    let mut md = String::from("# Chapter 4 reproduced: robust DMPC consensus under delays\n\n");
+    let _ = writeln!(
+        md,
+        "Each row is a fleet of separate processes (`fleet run`). Consensus means `D(T)/D(0) <= {CONSENSUS_RATIO:e}` \
+         at the end of the run. The thesis prints no numbers for these examples, only figures and statements, \
+         quoted in the last column.\n"
+    );
+    md.push_str("| scenario | ticks | D(0) | D(T) | D(T)/D(0) | tick D < 1e-2 D(0) | consensus | max abs u | bound | within bound | fallbacks | thesis says |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for o in outcomes {
+        let m = &o.summary["metrics"];
+        let fallbacks: u64 = o.summary["agents"].as_array().into_iter().flatten().filter_map(|a| a["fallbacks"].as_u64()).sum();
+        let within = o.summary["constraints"]["max_input_ratio"].as_f64().is_some_and(|r| r <= 1.0 + 1e-6);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.4} | {:.3e} | {:.3e} | {} | {} | {:.4} | {} | {} | {} | {} |",
+            o.name,
+            o.summary["ticks"],
+            m["disagreement_initial"].as_f64().unwrap_or(f64::NAN),
+            m["disagreement_final"].as_f64().unwrap_or(f64::NAN),
+            m["disagreement_ratio_final"].as_f64().unwrap_or(f64::NAN),
+            m["disagreement_settling_tick"]["1e-2"],
+            if consensus(&o.summary) { "yes" } else { "no" },
+            m["max_abs_input"].as_f64().unwrap_or(f64::NAN),
+            m["input_bound"],
+            if within { "yes" } else { "no" },
+            fallbacks,
+            o.thesis
+        );
+    }
+    md.push_str("\n## Figures\n\n![Figure 4.8, example 1](figure-4.8-ex1.png)\n\n![Figure 4.8, example 2](figure-4.8-ex2.png)\n\n");
+    for o in outcomes {
+        let _ = writeln!(md, "- {0}: [states]({0}/figures/states.png), [inputs]({0}/figures/inputs.png)", o.name);
+    }
+    md
+}

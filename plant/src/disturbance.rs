@@ -1,0 +1,60 @@
+//! Disturbance signals, each vessel with its own seeded stream so that runs are reproducible
+//! and one vessel's draws never depend on another's.
+
+use msgs::coordinator_to_all::DisturbanceSetup;
+use nalgebra::DVector;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+#[derive(Debug, Clone)]
+pub struct Disturbance {
+    setup: DisturbanceSetup,
+    rng: ChaCha8Rng,
+    dim: usize,
+}
+
+impl Disturbance {
+    /// `stream` separates vessels: the vessel id.
+    pub fn new(setup: DisturbanceSetup, seed: u64, stream: u64, dim: usize) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(stream);
+        Self { setup, rng, dim }
+    }
+
+    /// The disturbance over the tick starting at `time_s`.
+    pub fn sample(&mut self, time_s: f64) -> DVector<f64> {
+        match &self.setup {
+            DisturbanceSetup::None => DVector::zeros(self.dim),
+            DisturbanceSetup::Sine { amplitude, angular_frequency, phase } => DVector::from_iterator(
+                self.dim,
+                (0..self.dim).map(|i| amplitude[i] * (angular_frequency[i] * time_s + phase[i]).sin()),
+            ),
+            DisturbanceSetup::Uniform { bound } => {
+                let rng = &mut self.rng;
+                DVector::from_iterator(
+                    self.dim,
+                    bound.iter().map(|&b| if b > 0.0 { rng.random_range(-b..=b) } else { 0.0 }),
+                )
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uniform_is_reproducible_and_bounded() {
+        let setup = DisturbanceSetup::Uniform { bound: vec![0.1, 0.0] };
+        let mut first = Disturbance::new(setup.clone(), 5, 1, 2);
+        let mut again = Disturbance::new(setup.clone(), 5, 1, 2);
+        let mut other_vessel = Disturbance::new(setup, 5, 2, 2);
+        let a: Vec<_> = (0..20).map(|k| first.sample(f64::from(k))).collect();
+        let b: Vec<_> = (0..20).map(|k| again.sample(f64::from(k))).collect();
+        let c: Vec<_> = (0..20).map(|k| other_vessel.sample(f64::from(k))).collect();
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        assert!(a.iter().all(|w| w[0].abs() <= 0.1 && w[1] == 0.0));
+    }
+}

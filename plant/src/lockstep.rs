@@ -1,0 +1,237 @@
+//! The lockstep tick protocol, plant side.
+//!
+//! At tick `k` the plant publishes every vessel's state, waits until every agent has answered
+//! `k` (or the wall-clock deadline passes: the agent is then late and its vessel gets the next
+//! input of its last sequence, else zero), logs the tick, and steps the dynamics.
+
+use std::collections::BTreeSet;
+use std::time::{Duration, Instant};
+
+use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
+use msgs::agent_to_plant::AgentToPlant;
+use msgs::coordinator_to_all::{PlantSetup, Setup};
+use msgs::plant_to_agent::{MeasuredState, PlantTick, RunPhase};
+use msgs::plant_to_coordinator::{PlantToCoordinator, TickRecord, VesselRow};
+use msgs::VesselId;
+use nalgebra::DVector;
+
+use crate::disturbance::Disturbance;
+use crate::dynamics::Dynamics;
+use crate::vessel::Vessel;
+
+/// How long a process waits for a service or its setup before concluding the run is broken.
+const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+/// Polling period of the answer queue. Short, because it bounds the lockstep tick rate.
+const POLL: Duration = Duration::from_micros(20);
+/// A state beyond this magnitude (or non-finite) ends the run as diverged.
+const DIVERGENCE_BOUND: f64 = 1e9;
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlantError {
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    #[error("no plant setup received from the coordinator within {0:?}")]
+    NoSetup(Duration),
+    #[error("agents {missing:?} did not report ready within {waited_ms} ms")]
+    AgentsNotReady { missing: Vec<u16>, waited_ms: u64 },
+}
+
+/// How the plant's run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantOutcome {
+    pub ticks: u64,
+    pub completed: bool,
+    pub reason: String,
+    pub dropped_invalid: u64,
+}
+
+struct Ports {
+    _services: Vec<ServiceHandle>,
+    ticks: Publisher,
+    answers: Subscriber,
+    log: Publisher,
+}
+
+/// Receives the plant's part of the scenario from the coordinator.
+pub fn receive_setup(bus: &Bus) -> Result<PlantSetup, PlantError> {
+    let service = bus.open_service(&Topic::Setup, OPEN_TIMEOUT)?;
+    let subscriber = service.subscriber()?;
+    let start = Instant::now();
+    while start.elapsed() < OPEN_TIMEOUT {
+        while let Some(received) = subscriber.receive::<Setup>()? {
+            match received {
+                Ok(Setup::Plant(setup)) if &setup.run == bus.run() => return Ok(setup),
+                Ok(_) => {}
+                Err(error) => tracing::warn!(%error, "dropped an invalid setup message"),
+            }
+        }
+        bus.wait(Duration::from_millis(5))?;
+    }
+    Err(PlantError::NoSetup(OPEN_TIMEOUT))
+}
+
+fn open_ports(bus: &Bus) -> Result<Ports, PlantError> {
+    let tick_service = bus.open_service(&Topic::PlantTick, OPEN_TIMEOUT)?;
+    let answer_service = bus.open_service(&Topic::AgentToPlant, OPEN_TIMEOUT)?;
+    let log_service = bus.open_service(&Topic::PlantLog, OPEN_TIMEOUT)?;
+    Ok(Ports {
+        ticks: tick_service.publisher()?,
+        answers: answer_service.subscriber()?,
+        log: log_service.publisher()?,
+        _services: vec![tick_service, answer_service, log_service],
+    })
+}
+
+fn build_fleet(setup: &PlantSetup) -> Vec<Vessel> {
+    setup
+        .vessels
+        .iter()
+        .map(|v| {
+            let (n, m) = v.model.dims();
+            let disturbance = Disturbance::new(v.disturbance.clone(), setup.seed, u64::from(v.id.get()), n);
+            let state = DVector::from_column_slice(&v.initial_state);
+            Vessel::new(v.id, state, Dynamics::from_setup(&v.model), disturbance, m)
+        })
+        .collect()
+}
+
+/// Runs the whole lockstep protocol: setup, wait for agents, every tick, the end message.
+pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
+    let mut ports = open_ports(bus)?;
+    let mut fleet = build_fleet(setup);
+    let mut dropped_invalid = 0;
+    wait_for_ready(bus, &ports, setup, &mut dropped_invalid)?;
+    tracing::info!(vessels = fleet.len(), ticks = setup.duration_ticks, "all agents ready; starting");
+
+    let mut ended = None;
+    for tick in 0..setup.duration_ticks {
+        let time_s = tick as f64 * setup.sampling_period_s;
+        ports.ticks.send(&tick_message(tick, time_s, RunPhase::Running, &fleet))?;
+        let answered = collect_answers(bus, &ports, setup, tick, &mut fleet, &mut dropped_invalid)?;
+        let record = apply_and_step(tick, time_s, setup.sampling_period_s, &mut fleet, &answered);
+        ports.log.send(&PlantToCoordinator::Record(record))?;
+        if let Some(vessel) = fleet.iter().find(|v| diverged(&v.state)) {
+            ended = Some((tick + 1, false, format!("vessel {} diverged", vessel.id)));
+            break;
+        }
+    }
+    let (ticks, completed, reason) = ended.unwrap_or((setup.duration_ticks, true, "completed".to_string()));
+    let final_time = ticks as f64 * setup.sampling_period_s;
+    // A diverged state cannot travel (the wire rejects non-finite numbers): send none then.
+    let final_states = if completed { tick_message(ticks, final_time, RunPhase::Finished, &fleet).states } else { vec![] };
+    ports.ticks.send(&PlantTick { tick: ticks, time_s: final_time, phase: RunPhase::Finished, states: final_states })?;
+    ports.log.send(&PlantToCoordinator::Finished { ticks, completed, reason: reason.clone() })?;
+    Ok(PlantOutcome { ticks, completed, reason, dropped_invalid })
+}
+
+fn diverged(state: &DVector<f64>) -> bool {
+    state.iter().any(|x| !x.is_finite() || x.abs() > DIVERGENCE_BOUND)
+}
+
+fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Vessel]) -> PlantTick {
+    let states = fleet.iter().map(|v| MeasuredState { vessel: v.id, state: v.state.as_slice().to_vec() }).collect();
+    PlantTick { tick, time_s, phase, states }
+}
+
+fn wait_for_ready(bus: &Bus, ports: &Ports, setup: &PlantSetup, dropped: &mut u64) -> Result<(), PlantError> {
+    let mut waiting: BTreeSet<VesselId> = setup.vessels.iter().map(|v| v.id).collect();
+    let start = Instant::now();
+    let timeout = Duration::from_millis(setup.startup_timeout_ms);
+    while !waiting.is_empty() {
+        while let Some(received) = ports.answers.receive::<AgentToPlant>()? {
+            match received {
+                Ok(AgentToPlant::Ready { agent }) => {
+                    waiting.remove(&agent);
+                }
+                Ok(other) => tracing::debug!(?other, "answer before start ignored"),
+                Err(error) => {
+                    *dropped += 1;
+                    tracing::warn!(%error, "dropped an invalid answer");
+                }
+            }
+        }
+        if start.elapsed() > timeout {
+            let missing = waiting.iter().map(|id| id.get()).collect();
+            return Err(PlantError::AgentsNotReady { missing, waited_ms: setup.startup_timeout_ms });
+        }
+        bus.wait(Duration::from_millis(1))?;
+    }
+    Ok(())
+}
+
+/// Waits for every vessel's answer to `tick`; stores the sequences that came with them.
+/// Returns the set of vessels that answered in time.
+fn collect_answers(
+    bus: &Bus,
+    ports: &Ports,
+    setup: &PlantSetup,
+    tick: u64,
+    fleet: &mut [Vessel],
+    dropped: &mut u64,
+) -> Result<BTreeSet<VesselId>, PlantError> {
+    let deadline = Instant::now() + Duration::from_millis(setup.tick_deadline_ms);
+    let mut answered = BTreeSet::new();
+    while answered.len() < fleet.len() && Instant::now() < deadline {
+        while let Some(received) = ports.answers.receive::<AgentToPlant>()? {
+            match received {
+                Ok(AgentToPlant::Done { agent, tick: answered_tick, inputs }) if answered_tick == tick => {
+                    if let Some(vessel) = fleet.iter_mut().find(|v| v.id == agent) {
+                        if accept(vessel, &inputs) {
+                            answered.insert(agent);
+                        } else {
+                            *dropped += 1;
+                        }
+                    }
+                }
+                Ok(AgentToPlant::Done { agent, tick: stale, .. }) => {
+                    tracing::warn!(%agent, stale, tick, "answer for another tick ignored");
+                }
+                Ok(AgentToPlant::Ready { .. }) => {}
+                Err(error) => {
+                    *dropped += 1;
+                    tracing::warn!(%error, "dropped an invalid answer");
+                }
+            }
+        }
+        if answered.len() < fleet.len() {
+            bus.wait(POLL)?;
+        }
+    }
+    Ok(answered)
+}
+
+/// Takes a sequence whose inputs have the vessel's input dimension; refuses anything else.
+fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>]) -> bool {
+    if inputs.iter().any(|u| u.len() != vessel.input_dim()) {
+        tracing::warn!(vessel = %vessel.id, "input of the wrong dimension dropped");
+        return false;
+    }
+    if !inputs.is_empty() {
+        vessel.accept_sequence(inputs);
+    }
+    true
+}
+
+fn apply_and_step(tick: u64, time_s: f64, dt: f64, fleet: &mut [Vessel], answered: &BTreeSet<VesselId>) -> TickRecord {
+    let mut rows = Vec::with_capacity(fleet.len());
+    let mut late = Vec::new();
+    for vessel in fleet.iter_mut() {
+        let on_time = answered.contains(&vessel.id);
+        if !on_time {
+            late.push(vessel.id);
+            tracing::warn!(vessel = %vessel.id, tick, "agent late: fallback input applied");
+        }
+        let (input, input_source) = vessel.take_input(on_time);
+        let disturbance = vessel.disturbance.sample(time_s);
+        let next = vessel.dynamics.step(&vessel.state, &input, &disturbance, dt);
+        rows.push(VesselRow {
+            vessel: vessel.id,
+            state: vessel.state.as_slice().to_vec(),
+            input: input.as_slice().to_vec(),
+            disturbance: disturbance.as_slice().to_vec(),
+            input_source,
+        });
+        vessel.state = next;
+    }
+    TickRecord { tick, time_s, rows, late }
+}

@@ -1,0 +1,30 @@
+//! Numeric limits enforced by validation.
+//!
+//! They are public so other crates (and error messages) can quote the same
+//! numbers instead of duplicating them. Most exist to turn typos ("horizon =
+//! 10000") into clear errors rather than hour-long runs or huge allocations.
+
+/// Upper bound on `duration_ticks`.
+pub const MAX_DURATION_TICKS: u64 = 10_000_000;
+/// Lower bound on `clock.tick_deadline_ms`.
+pub const MIN_TICK_DEADLINE_MS: u64 = 1;
+/// Upper bound on `clock.tick_deadline_ms` (10 minutes).
+pub const MAX_TICK_DEADLINE_MS: u64 = 600_000;
+/// Default of `clock.tick_deadline_ms`.
+pub const DEFAULT_TICK_DEADLINE_MS: u64 = 5000;
+/// Lower bound on the RK4 sub-steps of a `linear_continuous` model.
+pub const MIN_SUBSTEPS: u32 = 1;
+/// Upper bound on the RK4 sub-steps of a `linear_continuous` model.
+pub const MAX_SUBSTEPS: u32 = 10_000;
+/// Default RK4 sub-steps when `substeps` is omitted.
+pub const DEFAULT_SUBSTEPS: u32 = 10;
+/// Largest fleet (one process per vessel, so this is already generous).
+pub const MAX_VESSELS: usize = 4096;
+/// Largest MPC prediction horizon N.
+pub const MAX_HORIZON: usize = 500;
+/// Largest link delay in ticks.
+pub const MAX_DELAY_TICKS: u32 = 1000;
+/// Deepest chain of `base` files (child → base → base … at most this many bases).
+pub const MAX_BASE_DEPTH: usize = 8;
+/// Relative tolerance of the symmetry check on weight matrices.
+pub const SYMMETRY_RELATIVE_TOLERANCE: f64 = 1e-9;

@@ -1,0 +1,455 @@
+//! The file format: serde structs mirroring the TOML layout exactly.
+//!
+//! These types are private on purpose: the file format can evolve (or keep
+//! backwards-compatible aliases) without touching the typed [`crate::Scenario`]
+//! API. Every struct denies unknown fields so typos are errors, not silently
+//! ignored settings.
+//!
+//! Tables selected by `kind = "..."` are *not* serde internally-tagged enums:
+//! those buffer their content, which defeats `deny_unknown_fields` inside
+//! variants and loses the field path. Instead the table is kept as a
+//! [`Value`], `kind` is split off, and the rest is decoded into the variant's
+//! own struct with the path prefix re-attached.
+
+use serde::de::DeserializeOwned;
+use serde::Deserialize;
+use serde_path_to_error::Segment;
+use toml::{Table, Value};
+
+use crate::error::{join_path, FieldError};
+
+/// A matrix as written in the file: an array of rows.
+pub(crate) type RawMatrix = Vec<Vec<f64>>;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawScenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub seed: u64,
+    pub sampling_period_s: f64,
+    pub duration_ticks: u64,
+    #[serde(default)]
+    pub clock: RawClock,
+    pub model: Value,
+    pub input_bound: RawInputBound,
+    #[serde(default)]
+    pub communication: RawCommunication,
+    #[serde(default)]
+    pub vessel: Vec<RawVessel>,
+    pub controller: Value,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawClock {
+    #[serde(default)]
+    pub mode: RawClockMode,
+    pub tick_deadline_ms: Option<u64>,
+}
+
+#[derive(Debug, Default, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum RawClockMode {
+    #[default]
+    Lockstep,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawInputBound {
+    pub inf_norm: f64,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawCommunication {
+    /// Default delay of every link (tagged table, decoded with [`RawDelay`]).
+    pub delay: Option<Value>,
+    #[serde(default)]
+    pub link: Vec<RawLink>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawLink {
+    pub from: u16,
+    pub to: u16,
+    pub delay: Value,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawVessel {
+    pub id: u16,
+    pub initial_state: Vec<f64>,
+    #[serde(default)]
+    pub neighbours: Vec<u16>,
+    pub weights: Option<Vec<f64>>,
+    pub disturbance: Option<Value>,
+}
+
+// ---- tagged tables -------------------------------------------------------
+
+#[derive(Debug)]
+pub(crate) enum RawModel {
+    LinearDiscrete(RawLinearDiscrete),
+    LinearContinuous(RawLinearContinuous),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawLinearDiscrete {
+    pub a: RawMatrix,
+    pub b: RawMatrix,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawLinearContinuous {
+    pub a: RawMatrix,
+    pub b: RawMatrix,
+    pub substeps: Option<u32>,
+}
+
+#[derive(Debug)]
+pub(crate) enum RawDisturbance {
+    None,
+    Sine(RawSine),
+    Uniform(RawUniformDisturbance),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawNone {}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSine {
+    pub amplitude: Vec<f64>,
+    pub angular_frequency: Vec<f64>,
+    /// Optional: zero phase is the common case.
+    pub phase: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawUniformDisturbance {
+    pub bound: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum RawDelay {
+    Fixed { ticks: u32 },
+    Uniform { min_ticks: u32, max_ticks: u32 },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFixedDelay {
+    ticks: u32,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawUniformDelay {
+    min_ticks: u32,
+    max_ticks: u32,
+}
+
+#[derive(Debug)]
+pub(crate) enum RawController {
+    RobustConsensus(RawRobustConsensus),
+    Predesigned(RawGainOnly),
+    Bounded(RawGainOnly),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawRobustConsensus {
+    pub horizon: usize,
+    pub gain_k: RawMatrix,
+    pub eta: f64,
+    pub epsilon_squared: f64,
+    pub terminal_weight_s: RawMatrix,
+    pub cost_weight_p: RawMatrix,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawGainOnly {
+    pub gain_k: RawMatrix,
+}
+
+impl RawModel {
+    const KINDS: &'static [&'static str] = &["linear_discrete", "linear_continuous"];
+
+    pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
+        let (kind, body) = split_kind(value, path, Self::KINDS)?;
+        match kind.as_str() {
+            "linear_discrete" => decode(body, path).map(Self::LinearDiscrete),
+            "linear_continuous" => decode(body, path).map(Self::LinearContinuous),
+            other => Err(unknown_kind(path, other, Self::KINDS)),
+        }
+    }
+}
+
+impl RawDisturbance {
+    const KINDS: &'static [&'static str] = &["none", "sine", "uniform"];
+
+    pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
+        let (kind, body) = split_kind(value, path, Self::KINDS)?;
+        match kind.as_str() {
+            "none" => decode::<RawNone>(body, path).map(|_| Self::None),
+            "sine" => decode(body, path).map(Self::Sine),
+            "uniform" => decode(body, path).map(Self::Uniform),
+            other => Err(unknown_kind(path, other, Self::KINDS)),
+        }
+    }
+}
+
+impl RawDelay {
+    const KINDS: &'static [&'static str] = &["fixed", "uniform"];
+
+    pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
+        let (kind, body) = split_kind(value, path, Self::KINDS)?;
+        match kind.as_str() {
+            "fixed" => decode::<RawFixedDelay>(body, path).map(|d| Self::Fixed { ticks: d.ticks }),
+            "uniform" => decode::<RawUniformDelay>(body, path).map(|d| Self::Uniform {
+                min_ticks: d.min_ticks,
+                max_ticks: d.max_ticks,
+            }),
+            other => Err(unknown_kind(path, other, Self::KINDS)),
+        }
+    }
+}
+
+impl RawController {
+    const KINDS: &'static [&'static str] = &["robust_consensus", "predesigned", "bounded"];
+
+    pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
+        let (kind, body) = split_kind(value, path, Self::KINDS)?;
+        match kind.as_str() {
+            "robust_consensus" => decode(body, path).map(Self::RobustConsensus),
+            "predesigned" => decode(body, path).map(Self::Predesigned),
+            "bounded" => decode(body, path).map(Self::Bounded),
+            other => Err(unknown_kind(path, other, Self::KINDS)),
+        }
+    }
+}
+
+// ---- decoding helpers ----------------------------------------------------
+
+/// Separates the `kind` key from a tagged table so the remaining keys can be
+/// checked by the variant struct's `deny_unknown_fields`.
+fn split_kind(value: Value, path: &str, kinds: &[&str]) -> Result<(String, Value), FieldError> {
+    let Value::Table(mut table) = value else {
+        let reason = format!(
+            "expected a table with `kind = \"...\"`, found {}",
+            value.type_str()
+        );
+        return Err(FieldError::new(path, reason));
+    };
+    match table.remove("kind") {
+        Some(Value::String(kind)) => Ok((kind, Value::Table(table))),
+        Some(other) => {
+            let reason = format!("expected a string, found {}", other.type_str());
+            Err(FieldError::new(join_path(path, "kind"), reason))
+        }
+        None => {
+            let reason = format!("missing field (one of {})", quoted(kinds));
+            Err(FieldError::new(join_path(path, "kind"), reason))
+        }
+    }
+}
+
+fn unknown_kind(path: &str, kind: &str, kinds: &[&str]) -> FieldError {
+    let reason = format!("unknown kind `{kind}`, expected one of {}", quoted(kinds));
+    FieldError::new(join_path(path, "kind"), reason)
+}
+
+fn quoted(kinds: &[&str]) -> String {
+    kinds
+        .iter()
+        .map(|k| format!("`{k}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Deserializes `value` into `T`, turning serde's error into a field path
+/// (relative to `prefix`) and a reason.
+///
+/// serde reports "missing field `x`" at the enclosing struct, so the name is
+/// moved into the path; for unknown fields serde_path_to_error already ends
+/// the path with the offending key. Both then get a short reason (the list
+/// of expected names, if any, in parentheses).
+pub(crate) fn decode<T: DeserializeOwned>(value: Value, prefix: &str) -> Result<T, FieldError> {
+    serde_path_to_error::deserialize(value).map_err(|err| {
+        let field = join_path(prefix, &path_string(err.path()));
+        let message = err.inner().message();
+        let expected = message
+            .split_once(", ")
+            .map(|(_, r)| format!(" ({r})"))
+            .unwrap_or_default();
+        if let Some(name) = backticked_after(message, "missing field `") {
+            return FieldError::new(join_path(&field, name), format!("missing field{expected}"));
+        }
+        if backticked_after(message, "unknown field `").is_some() {
+            return FieldError::new(field, format!("unknown field{expected}"));
+        }
+        FieldError::new(field, message)
+    })
+}
+
+/// The name between `marker` and the next backtick.
+fn backticked_after<'a>(message: &'a str, marker: &str) -> Option<&'a str> {
+    let rest = message.strip_prefix(marker)?;
+    rest.split('`').next()
+}
+
+/// Formats a serde path as `a.b[2].c` (0-based indices).
+fn path_string(path: &serde_path_to_error::Path) -> String {
+    let mut out = String::new();
+    for segment in path.iter() {
+        match segment {
+            Segment::Seq { index } => out.push_str(&format!("[{index}]")),
+            Segment::Map { key } | Segment::Enum { variant: key } => out = join_path(&out, key),
+            Segment::Unknown => out = join_path(&out, "?"),
+        }
+    }
+    out
+}
+
+/// Rejects NaN and infinite floats anywhere in the document. TOML allows
+/// `nan`/`inf` literals, but no parameter of a scenario is meaningful as one,
+/// and a NaN would silently poison every comparison in the validation below.
+pub(crate) fn reject_non_finite(table: &Table) -> Result<(), FieldError> {
+    table
+        .iter()
+        .try_for_each(|(key, value)| check_finite(value, key))
+}
+
+fn check_finite(value: &Value, path: &str) -> Result<(), FieldError> {
+    match value {
+        Value::Float(x) if !x.is_finite() => Err(FieldError::new(
+            path,
+            format!("{x} is not allowed, every number must be finite"),
+        )),
+        Value::Array(items) => items
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, item)| check_finite(item, &format!("{path}[{i}]"))),
+        Value::Table(table) => table
+            .iter()
+            .try_for_each(|(key, item)| check_finite(item, &join_path(path, key))),
+        _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn value(text: &str) -> Value {
+        Value::Table(text.parse::<Table>().expect("test TOML parses"))
+    }
+
+    #[test]
+    fn unknown_field_inside_tagged_variant_is_rejected() {
+        let err = RawModel::decode(
+            value("kind = 'linear_discrete'\na = [[1.0]]\nb = [[1.0]]\nc = 1\n"),
+            "model",
+        )
+        .unwrap_err();
+        assert_eq!(err.field, "model.c");
+        assert!(err.reason.starts_with("unknown field"), "{err:?}");
+    }
+
+    #[test]
+    fn field_of_other_variant_is_rejected() {
+        let err = RawModel::decode(
+            value("kind = 'linear_discrete'\na = [[1.0]]\nb = [[1.0]]\nsubsteps = 3\n"),
+            "model",
+        )
+        .unwrap_err();
+        assert_eq!(err.field, "model.substeps");
+    }
+
+    #[test]
+    fn unknown_field_in_empty_variant_is_rejected() {
+        let err = RawDisturbance::decode(
+            value("kind = 'none'\nbound = [1.0]\n"),
+            "vessel[0].disturbance",
+        )
+        .unwrap_err();
+        assert_eq!(err.field, "vessel[0].disturbance.bound");
+    }
+
+    #[test]
+    fn missing_field_in_variant_names_the_field() {
+        let err = RawDelay::decode(
+            value("kind = 'uniform'\nmin_ticks = 1\n"),
+            "communication.delay",
+        )
+        .unwrap_err();
+        assert_eq!(err.field, "communication.delay.max_ticks");
+        assert!(err.reason.starts_with("missing field"), "{err:?}");
+    }
+
+    #[test]
+    fn wrong_type_in_variant_names_the_element() {
+        let err = RawController::decode(
+            value("kind = 'predesigned'\ngain_k = [[1.0, 'x']]\n"),
+            "controller",
+        )
+        .unwrap_err();
+        assert_eq!(err.field, "controller.gain_k[0][1]");
+        assert!(err.reason.contains("invalid type"), "{err:?}");
+    }
+
+    #[test]
+    fn unknown_field_named_like_its_table_is_still_nested() {
+        #[derive(Debug, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        #[allow(dead_code)]
+        struct Outer {
+            clock: RawClock,
+        }
+        let err = decode::<Outer>(value("[clock]\nclock = 1\n"), "").unwrap_err();
+        assert_eq!(err.field, "clock.clock");
+        let err = decode::<RawGainOnly>(value(""), "controller").unwrap_err();
+        assert_eq!(err.field, "controller.gain_k");
+    }
+
+    #[test]
+    fn unknown_and_missing_kind() {
+        let err = RawDelay::decode(value("kind = 'gaussian'\n"), "d").unwrap_err();
+        assert_eq!(err.field, "d.kind");
+        assert!(err.reason.contains("unknown kind `gaussian`"), "{err:?}");
+        let err = RawDelay::decode(value("ticks = 1\n"), "d").unwrap_err();
+        assert_eq!(err.field, "d.kind");
+        let err = RawDelay::decode(value("kind = 3\n"), "d").unwrap_err();
+        assert_eq!(err.field, "d.kind");
+        let err = RawDelay::decode(Value::Integer(3), "d").unwrap_err();
+        assert_eq!(err.field, "d");
+    }
+
+    #[test]
+    fn integers_are_accepted_where_floats_are_expected() {
+        let m: RawLinearDiscrete =
+            decode(value("a = [[1, 0.5]]\nb = [[2]]\n"), "model").expect("decodes");
+        assert_eq!(m.a, vec![vec![1.0, 0.5]]);
+    }
+
+    #[test]
+    fn non_finite_floats_are_rejected_with_path() {
+        let t = "x = 1.0\n[m]\na = [[1.0, nan]]\n"
+            .parse::<Table>()
+            .expect("parses");
+        let err = reject_non_finite(&t).unwrap_err();
+        assert_eq!(err.field, "m.a[0][1]");
+        let t = "y = -inf\n".parse::<Table>().expect("parses");
+        assert_eq!(reject_non_finite(&t).unwrap_err().field, "y");
+    }
+}

@@ -1,0 +1,184 @@
+//! Vessels: ids, initial states, neighbour lists, weights, disturbances.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use crate::error::FieldError;
+use crate::limits::MAX_VESSELS;
+use crate::raw::{RawDisturbance, RawVessel};
+use crate::types::{DisturbanceSpec, Vessel};
+use crate::validate::matrix::{non_negative_vector, vector};
+
+/// The validated fleet plus where each vessel was in the file, because error
+/// messages must point at `vessel[i]` (file order) while [`Vessel`]s are
+/// sorted by id.
+#[derive(Debug)]
+pub(crate) struct Fleet {
+    /// Sorted by id.
+    pub vessels: Vec<Vessel>,
+    /// id → index in the file's `[[vessel]]` array.
+    pub file_index: BTreeMap<u16, usize>,
+}
+
+impl Fleet {
+    /// The field path of a vessel, e.g. `vessel[2]`.
+    pub fn path(&self, id: u16) -> String {
+        match self.file_index.get(&id) {
+            Some(i) => format!("vessel[{i}]"),
+            None => "vessel".to_string(),
+        }
+    }
+
+    pub fn get(&self, id: u16) -> Option<&Vessel> {
+        self.vessels
+            .binary_search_by_key(&id, |v| v.id)
+            .ok()
+            .and_then(|i| self.vessels.get(i))
+    }
+}
+
+/// Validates all vessels against the state dimension `n`.
+pub(crate) fn build(raw: Vec<RawVessel>, n: usize) -> Result<Fleet, FieldError> {
+    check_count(raw.len())?;
+    let file_index = index_ids(&raw)?;
+    let mut vessels = raw
+        .into_iter()
+        .enumerate()
+        .map(|(i, v)| build_vessel(v, &format!("vessel[{i}]"), n, &file_index))
+        .collect::<Result<Vec<_>, _>>()?;
+    vessels.sort_by_key(|v| v.id);
+    Ok(Fleet {
+        vessels,
+        file_index,
+    })
+}
+
+fn check_count(count: usize) -> Result<(), FieldError> {
+    if count == 0 {
+        return Err(FieldError::new(
+            "vessel",
+            "the fleet is empty: add at least one [[vessel]] table",
+        ));
+    }
+    if count > MAX_VESSELS {
+        let reason = format!("the fleet has {count} vessels, at most {MAX_VESSELS} are supported");
+        return Err(FieldError::new("vessel", reason));
+    }
+    Ok(())
+}
+
+/// Maps ids to file positions, rejecting id 0 (reserved, so "no vessel" can
+/// be encoded on the wire) and duplicates.
+fn index_ids(raw: &[RawVessel]) -> Result<BTreeMap<u16, usize>, FieldError> {
+    let mut index = BTreeMap::new();
+    for (i, vessel) in raw.iter().enumerate() {
+        let field = format!("vessel[{i}].id");
+        if vessel.id == 0 {
+            return Err(FieldError::new(field, "must be in 1..=65535, got 0"));
+        }
+        if let Some(previous) = index.insert(vessel.id, i) {
+            let reason = format!(
+                "duplicate vessel id {} (also used by vessel[{previous}])",
+                vessel.id
+            );
+            return Err(FieldError::new(field, reason));
+        }
+    }
+    Ok(index)
+}
+
+fn build_vessel(
+    raw: RawVessel,
+    path: &str,
+    n: usize,
+    ids: &BTreeMap<u16, usize>,
+) -> Result<Vessel, FieldError> {
+    let initial_state = vector(&raw.initial_state, n, &format!("{path}.initial_state"))?;
+    check_neighbours(raw.id, &raw.neighbours, ids, &format!("{path}.neighbours"))?;
+    let weights = weights(
+        raw.weights,
+        raw.neighbours.len(),
+        &format!("{path}.weights"),
+    )?;
+    let disturbance = match raw.disturbance {
+        None => DisturbanceSpec::None,
+        Some(value) => disturbance(value, n, &format!("{path}.disturbance"))?,
+    };
+    Ok(Vessel {
+        id: raw.id,
+        initial_state,
+        neighbours: raw.neighbours.into_iter().zip(weights).collect(),
+        disturbance,
+    })
+}
+
+fn check_neighbours(
+    id: u16,
+    neighbours: &[u16],
+    ids: &BTreeMap<u16, usize>,
+    field: &str,
+) -> Result<(), FieldError> {
+    let mut seen = BTreeSet::new();
+    for &j in neighbours {
+        if j == id {
+            return Err(FieldError::new(
+                field,
+                format!("vessel {id} lists itself (self-loops are not allowed)"),
+            ));
+        }
+        if !ids.contains_key(&j) {
+            return Err(FieldError::new(field, format!("vessel {j} does not exist")));
+        }
+        if !seen.insert(j) {
+            return Err(FieldError::new(
+                field,
+                format!("vessel {j} is listed twice"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Explicit weights a_ij must match the neighbour list; the default is the
+/// uniform average a_ij = 1/|N_i| used throughout thesis ch. 2.
+fn weights(raw: Option<Vec<f64>>, count: usize, field: &str) -> Result<Vec<f64>, FieldError> {
+    let Some(weights) = raw else {
+        // count >= 1 here whenever the result is used (zip with neighbours).
+        return Ok(vec![1.0 / count.max(1) as f64; count]);
+    };
+    if weights.len() != count {
+        let reason = format!(
+            "has {} entries, expected {count} (one per neighbour)",
+            weights.len()
+        );
+        return Err(FieldError::new(field, reason));
+    }
+    if let Some((i, w)) = weights
+        .iter()
+        .enumerate()
+        .find(|(_, w)| !(w.is_finite() && **w > 0.0))
+    {
+        return Err(FieldError::new(
+            field,
+            format!("entry {i} is {w}, weights must be > 0"),
+        ));
+    }
+    Ok(weights)
+}
+
+fn disturbance(value: toml::Value, n: usize, path: &str) -> Result<DisturbanceSpec, FieldError> {
+    let field = |name: &str| format!("{path}.{name}");
+    Ok(match RawDisturbance::decode(value, path)? {
+        RawDisturbance::None => DisturbanceSpec::None,
+        RawDisturbance::Sine(sine) => DisturbanceSpec::Sine {
+            amplitude: non_negative_vector(&sine.amplitude, n, &field("amplitude"))?,
+            angular_frequency: vector(&sine.angular_frequency, n, &field("angular_frequency"))?,
+            phase: match sine.phase {
+                Some(phase) => vector(&phase, n, &field("phase"))?,
+                None => nalgebra::DVector::zeros(n),
+            },
+        },
+        RawDisturbance::Uniform(uniform) => DisturbanceSpec::Uniform {
+            bound: non_negative_vector(&uniform.bound, n, &field("bound"))?,
+        },
+    })
+}

@@ -1,0 +1,148 @@
+//! From the merged TOML table to a validated [`Scenario`].
+//!
+//! Checks run in document order (timing, model, input bound, fleet, links,
+//! controller, graph) and stop at the first failure, so every error names one
+//! precise field.
+
+mod controller;
+mod fleet;
+mod links;
+mod matrix;
+
+#[cfg(test)]
+mod tests;
+
+use toml::Table;
+
+use crate::error::FieldError;
+use crate::limits::{
+    DEFAULT_SUBSTEPS, DEFAULT_TICK_DEADLINE_MS, MAX_DURATION_TICKS, MAX_SUBSTEPS,
+    MAX_TICK_DEADLINE_MS, MIN_SUBSTEPS, MIN_TICK_DEADLINE_MS,
+};
+use crate::raw::{decode, reject_non_finite, RawClock, RawClockMode, RawModel, RawScenario};
+use crate::types::{ClockConfig, ClockMode, ModelSpec, Scenario};
+
+/// Validates a merged document. `resolved_toml` is its serialised form,
+/// stored verbatim in the result.
+pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, FieldError> {
+    reject_non_finite(&table)?;
+    let raw: RawScenario = decode(toml::Value::Table(table), "")?;
+    let sampling_period_s = positive(raw.sampling_period_s, "sampling_period_s")?;
+    check_duration(raw.duration_ticks)?;
+    let clock = clock(&raw.clock)?;
+    let model = model(raw.model)?;
+    let (state_dim, input_dim) = (model.a().nrows(), model.b().ncols());
+    let input_bound_inf = positive(raw.input_bound.inf_norm, "input_bound.inf_norm")?;
+    let fleet = fleet::build(raw.vessel, state_dim)?;
+    let links = links::build(raw.communication, &fleet)?;
+    let dims = controller::Dims {
+        n: state_dim,
+        m: input_dim,
+    };
+    let controller = controller::build(raw.controller, dims, &links)?;
+    if controller.requires_connected_undirected_graph() {
+        links::check_undirected(&fleet)?;
+        links::check_connected(&fleet)?;
+    }
+    Ok(Scenario {
+        name: raw.name,
+        description: raw.description,
+        seed: raw.seed,
+        sampling_period_s,
+        duration_ticks: raw.duration_ticks,
+        clock,
+        model,
+        state_dim,
+        input_dim,
+        input_bound_inf,
+        vessels: fleet.vessels,
+        links,
+        controller,
+        resolved_toml,
+    })
+}
+
+/// Requires a finite, strictly positive number (periods, bounds, weights).
+pub(crate) fn positive(x: f64, field: &str) -> Result<f64, FieldError> {
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(FieldError::new(field, format!("is {x}, must be > 0")))
+    }
+}
+
+/// Requires `lo <= x <= hi` for integer settings.
+fn in_range<T: PartialOrd + std::fmt::Display>(
+    x: T,
+    lo: T,
+    hi: T,
+    field: &str,
+) -> Result<T, FieldError> {
+    if lo <= x && x <= hi {
+        Ok(x)
+    } else {
+        Err(FieldError::new(
+            field,
+            format!("is {x}, must be in {lo}..={hi}"),
+        ))
+    }
+}
+
+fn check_duration(ticks: u64) -> Result<(), FieldError> {
+    in_range(ticks, 1, MAX_DURATION_TICKS, "duration_ticks").map(|_| ())
+}
+
+fn clock(raw: &RawClock) -> Result<ClockConfig, FieldError> {
+    let deadline = raw.tick_deadline_ms.unwrap_or(DEFAULT_TICK_DEADLINE_MS);
+    let tick_deadline_ms = in_range(
+        deadline,
+        MIN_TICK_DEADLINE_MS,
+        MAX_TICK_DEADLINE_MS,
+        "clock.tick_deadline_ms",
+    )?;
+    let mode = match raw.mode {
+        RawClockMode::Lockstep => ClockMode::Lockstep,
+    };
+    Ok(ClockConfig {
+        mode,
+        tick_deadline_ms,
+    })
+}
+
+/// A must be square (n x n), B must have n rows; m = columns of B >= 1 is
+/// guaranteed by the non-empty-row rule of [`matrix::matrix`].
+fn model(value: toml::Value) -> Result<ModelSpec, FieldError> {
+    let model = match RawModel::decode(value, "model")? {
+        RawModel::LinearDiscrete(raw) => {
+            let (a, b) = model_matrices(&raw.a, &raw.b)?;
+            ModelSpec::LinearDiscrete { a, b }
+        }
+        RawModel::LinearContinuous(raw) => {
+            let (a, b) = model_matrices(&raw.a, &raw.b)?;
+            let substeps = raw.substeps.unwrap_or(DEFAULT_SUBSTEPS);
+            let substeps = in_range(substeps, MIN_SUBSTEPS, MAX_SUBSTEPS, "model.substeps")?;
+            ModelSpec::LinearContinuous { a, b, substeps }
+        }
+    };
+    Ok(model)
+}
+
+type Matrices = (nalgebra::DMatrix<f64>, nalgebra::DMatrix<f64>);
+
+fn model_matrices(a: &[Vec<f64>], b: &[Vec<f64>]) -> Result<Matrices, FieldError> {
+    let a = matrix::matrix(a, "model.a")?;
+    let n = a.nrows();
+    if a.ncols() != n {
+        let reason = format!("must be square, but is {}x{}", n, a.ncols());
+        return Err(FieldError::new("model.a", reason));
+    }
+    let b = matrix::matrix(b, "model.b")?;
+    if b.nrows() != n {
+        let reason = format!(
+            "has {} rows, expected n = {n} (the size of model.a)",
+            b.nrows()
+        );
+        return Err(FieldError::new("model.b", reason));
+    }
+    Ok((a, b))
+}

@@ -1,0 +1,351 @@
+//! Rules on the fleet, links, controller and communication graph.
+
+use super::{edited, fails, load, VALID};
+
+// ---- fleet ---------------------------------------------------------------
+
+#[test]
+fn fleet_must_not_be_empty() {
+    let head = VALID.split("[[vessel]]").next().unwrap_or_default();
+    let controller = VALID.split("[controller]").nth(1).unwrap_or_default();
+    let text = format!("{head}[controller]{controller}").replace(
+        "[[communication.link]]\nfrom = 1\nto = 2\ndelay = { kind = \"fixed\", ticks = 2 }\n",
+        "",
+    );
+    let err = load(&text).expect_err("empty fleet");
+    assert_eq!(err.field, "vessel");
+    assert!(err.reason.contains("empty"), "{err}");
+}
+
+#[test]
+fn fleet_size_is_bounded() {
+    let head = VALID
+        .split("[[communication.link]]")
+        .next()
+        .unwrap_or_default();
+    let controller = VALID.split("[controller]").nth(1).unwrap_or_default();
+    let vessels: String = (1..=4097)
+        .map(|id| format!("[[vessel]]\nid = {id}\ninitial_state = [0.0, 0.0]\n"))
+        .collect();
+    let err = load(&format!("{head}{vessels}[controller]{controller}")).expect_err("too many");
+    assert_eq!(err.field, "vessel");
+    assert!(err.reason.contains("at most 4096"), "{err}");
+}
+
+#[test]
+fn vessel_ids_are_nonzero_and_unique() {
+    fails("id = 3\n", "id = 0\n", "vessel[1].id", "1..=65535");
+    fails(
+        "id = 3\n",
+        "id = 1\n",
+        "vessel[1].id",
+        "duplicate vessel id 1 (also used by vessel[0])",
+    );
+}
+
+#[test]
+fn initial_state_length() {
+    fails(
+        "initial_state = [0.0, 1.0]",
+        "initial_state = [0.0]",
+        "vessel[1].initial_state",
+        "expected n = 2",
+    );
+}
+
+#[test]
+fn disturbance_vectors_length_and_sign() {
+    fails(
+        "bound = [0.01, 0.01]",
+        "bound = [0.01]",
+        "vessel[1].disturbance.bound",
+        "expected n = 2",
+    );
+    fails(
+        "bound = [0.01, 0.01]",
+        "bound = [0.01, -0.01]",
+        "vessel[1].disturbance.bound",
+        ">= 0",
+    );
+    fails(
+        "amplitude = [0.1, 0.0]",
+        "amplitude = [-0.1, 0.0]",
+        "vessel[2].disturbance.amplitude",
+        ">= 0",
+    );
+    fails(
+        "angular_frequency = [0.5, 0.5]",
+        "angular_frequency = [0.5]",
+        "vessel[2].disturbance.angular_frequency",
+        "expected n = 2",
+    );
+    fails(
+        "phase = [0.0, 1.0]",
+        "phase = [0.0, 1.0, 2.0]",
+        "vessel[2].disturbance.phase",
+        "expected n = 2",
+    );
+}
+
+#[test]
+fn neighbours_must_exist() {
+    fails(
+        "neighbours = [1, 2]",
+        "neighbours = [1, 9]",
+        "vessel[1].neighbours",
+        "vessel 9 does not exist",
+    );
+}
+
+#[test]
+fn neighbours_no_self_loop() {
+    fails(
+        "neighbours = [1, 2]",
+        "neighbours = [1, 3]",
+        "vessel[1].neighbours",
+        "lists itself",
+    );
+}
+
+#[test]
+fn neighbours_no_duplicates() {
+    fails(
+        "neighbours = [1, 2]\nweights",
+        "neighbours = [1, 1]\nweights",
+        "vessel[1].neighbours",
+        "listed twice",
+    );
+}
+
+#[test]
+fn weights_length_and_sign() {
+    fails(
+        "weights = [0.25, 0.75]",
+        "weights = [1.0]",
+        "vessel[1].weights",
+        "expected 2 (one per neighbour)",
+    );
+    fails(
+        "weights = [0.25, 0.75]",
+        "weights = [0.25, 0.0]",
+        "vessel[1].weights",
+        "must be > 0",
+    );
+    fails(
+        "weights = [0.25, 0.75]",
+        "weights = [-0.25, 1.0]",
+        "vessel[1].weights",
+        "entry 0",
+    );
+}
+
+// ---- links ---------------------------------------------------------------
+
+#[test]
+fn link_override_must_be_an_existing_edge() {
+    fails(
+        "from = 1\nto = 2",
+        "from = 1\nto = 9",
+        "communication.link[0].to",
+        "vessel 9 does not exist",
+    );
+    let text = edited("neighbours = [2, 3]", "neighbours = [3]")
+        .replace("neighbours = [3, 1]", "neighbours = [3]");
+    let err = load(&text).expect_err("edge 1->2 removed");
+    assert_eq!(err.field, "communication.link[0]");
+    assert!(err.reason.contains("no link 1->2"), "{err}");
+}
+
+#[test]
+fn link_override_only_once() {
+    let dup = "[[communication.link]]\nfrom = 1\nto = 2\ndelay = { kind = \"fixed\", ticks = 2 }\n";
+    let err = load(&edited(dup, &format!("{dup}{dup}"))).expect_err("duplicate override");
+    assert_eq!(err.field, "communication.link[1]");
+    assert!(err.reason.contains("already overridden"), "{err}");
+}
+
+#[test]
+fn delay_ticks_range() {
+    fails(
+        "ticks = 2 }",
+        "ticks = 0 }",
+        "communication.link[0].delay.ticks",
+        ">= 1",
+    );
+    fails(
+        "ticks = 2 }",
+        "ticks = 1001 }",
+        "communication.link[0].delay.ticks",
+        "at most 1000",
+    );
+    fails(
+        "min_ticks = 1",
+        "min_ticks = 0",
+        "communication.delay.min_ticks",
+        ">= 1",
+    );
+    fails(
+        "max_ticks = 3",
+        "max_ticks = 1001",
+        "communication.delay.max_ticks",
+        "at most 1000",
+    );
+}
+
+#[test]
+fn delay_min_not_above_max() {
+    fails(
+        "min_ticks = 1",
+        "min_ticks = 4",
+        "communication.delay.min_ticks",
+        "greater than max_ticks = 3",
+    );
+}
+
+// ---- controller ----------------------------------------------------------
+
+#[test]
+fn gain_k_shape() {
+    fails(
+        "gain_k = [[-0.2, -0.4]]",
+        "gain_k = [[-0.2], [-0.4]]",
+        "controller.gain_k",
+        "is 2x1, expected m x n = 1x2",
+    );
+}
+
+#[test]
+fn horizon_range() {
+    fails("horizon = 10", "horizon = 0", "controller.horizon", ">= 1");
+    fails(
+        "horizon = 10",
+        "horizon = 501",
+        "controller.horizon",
+        "at most 500",
+    );
+}
+
+#[test]
+fn horizon_must_exceed_max_delay() {
+    fails(
+        "horizon = 10",
+        "horizon = 3",
+        "controller.horizon",
+        "tau_max < N",
+    );
+    assert!(load(&edited("horizon = 10", "horizon = 4")).is_ok());
+}
+
+#[test]
+fn eta_and_epsilon_positive() {
+    fails("eta = 0.3", "eta = 0.0", "controller.eta", "> 0");
+    fails(
+        "epsilon_squared = 60.0",
+        "epsilon_squared = -1.0",
+        "controller.epsilon_squared",
+        "> 0",
+    );
+}
+
+#[test]
+fn terminal_weight_shape_symmetry_definiteness() {
+    let s = "terminal_weight_s = [[2.0, 0.5], [0.5, 1.0]]";
+    fails(
+        s,
+        "terminal_weight_s = [[2.0]]",
+        "controller.terminal_weight_s",
+        "expected n x n = 2x2",
+    );
+    fails(
+        s,
+        "terminal_weight_s = [[2.0, 0.5], [0.4, 1.0]]",
+        "controller.terminal_weight_s",
+        "symmetric",
+    );
+    fails(
+        s,
+        "terminal_weight_s = [[1.0, 2.0], [2.0, 1.0]]",
+        "controller.terminal_weight_s",
+        "positive definite",
+    );
+}
+
+#[test]
+fn cost_weight_shape_and_definiteness() {
+    let p = "cost_weight_p = [[1.0]]";
+    fails(
+        p,
+        "cost_weight_p = [[1.0, 0.0], [0.0, 1.0]]",
+        "controller.cost_weight_p",
+        "expected m x m = 1x1",
+    );
+    fails(
+        p,
+        "cost_weight_p = [[0.0]]",
+        "controller.cost_weight_p",
+        "positive definite",
+    );
+}
+
+#[test]
+fn graph_must_be_undirected() {
+    let one_way = "neighbours = [2]";
+    fails(
+        "neighbours = [1, 2]\nweights = [0.25, 0.75]",
+        one_way,
+        "vessel[0].neighbours",
+        "vessel 3 does not list vessel 1",
+    );
+}
+
+#[test]
+fn graph_must_be_connected() {
+    let text = edited("neighbours = [2, 3]", "neighbours = []")
+        .replace(
+            "neighbours = [1, 2]\nweights = [0.25, 0.75]",
+            "neighbours = [2]",
+        )
+        .replace("neighbours = [3, 1]", "neighbours = [3]")
+        .replace("from = 1\nto = 2\ndelay", "from = 3\nto = 2\ndelay");
+    let err = load(&text).expect_err("vessel 1 isolated");
+    assert_eq!(err.field, "vessel");
+    assert!(
+        err.reason
+            .contains("vessels 2, 3 are unreachable from vessel 1"),
+        "{err}"
+    );
+}
+
+#[test]
+fn graph_rules_apply_to_all_consensus_kinds() {
+    let tail = VALID
+        .split("[controller]")
+        .next()
+        .unwrap_or_default()
+        .replace(
+            "neighbours = [1, 2]\nweights = [0.25, 0.75]",
+            "neighbours = [2]",
+        );
+    let text = format!("{tail}[controller]\nkind = \"bounded\"\ngain_k = [[-0.2, -0.4]]\n");
+    assert_eq!(
+        load(&text).expect_err("directed").field,
+        "vessel[0].neighbours"
+    );
+}
+
+#[test]
+fn single_vessel_fleet_is_valid() {
+    let head = VALID
+        .split("[[communication.link]]")
+        .next()
+        .unwrap_or_default();
+    let controller = VALID.split("[controller]").nth(1).unwrap_or_default();
+    let text =
+        format!("{head}[[vessel]]\nid = 5\ninitial_state = [0.0, 0.0]\n[controller]{controller}");
+    let s = load(&text).expect("valid");
+    assert!(s.links.is_empty());
+    assert_eq!(
+        s.summary_line(),
+        "ring3: 1 vessel, n=2, m=1, 80 ticks of 1 s, robust_consensus N=10"
+    );
+}

@@ -1,0 +1,120 @@
+//! Loading valid files from disk: the fixture, base layering, seed override,
+//! base-chain limits.
+
+use std::path::{Path, PathBuf};
+
+use scenario::{ControllerSpec, DelaySpec, DisturbanceSpec, ModelSpec};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
+}
+
+/// A fresh directory per test under cargo's integration-test tmpdir.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("scenario-tests")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create scratch dir");
+    dir
+}
+
+#[test]
+fn ring3_fixture_loads() {
+    let s = scenario::load(&fixture("ring3.toml")).expect("fixture is valid");
+    assert_eq!(s.name, "ring3");
+    assert_eq!(s.seed, 7);
+    assert_eq!((s.state_dim, s.input_dim), (2, 1));
+    assert!(matches!(&s.model, ModelSpec::LinearDiscrete { a, .. } if a[(1, 0)] == -1.15));
+    assert_eq!(s.vessels.len(), 3);
+    assert_eq!(s.links.len(), 6);
+    assert_eq!(
+        s.link(1, 2).map(|l| l.delay),
+        Some(DelaySpec::Fixed { ticks: 2 })
+    );
+    assert_eq!(s.link(3, 2).map(|l| l.delay.max_ticks()), Some(3));
+    assert_eq!(
+        s.vessel(1).map(|v| v.disturbance.clone()),
+        Some(DisturbanceSpec::None)
+    );
+    assert!(
+        matches!(&s.controller, ControllerSpec::RobustConsensus(c) if c.horizon == 10 && c.eta == 0.3)
+    );
+    assert_eq!(
+        s.summary_line(),
+        "ring3: 3 vessels, n=2, m=1, 80 ticks of 1 s, robust_consensus N=10"
+    );
+}
+
+#[test]
+fn resolved_toml_reloads_to_the_same_scenario() {
+    let s = scenario::load(&fixture("ring3-child.toml")).expect("valid");
+    assert!(!s.resolved_toml.contains("base"), "{}", s.resolved_toml);
+    let again =
+        scenario::load_str(&s.resolved_toml, Path::new("resolved.toml"), None).expect("valid");
+    assert_eq!(s, again);
+}
+
+#[test]
+fn child_overrides_base_deeply_and_replaces_arrays() {
+    let s = scenario::load(&fixture("ring3-child.toml")).expect("valid");
+    assert_eq!(s.name, "ring3-child");
+    assert_eq!(s.seed, 11);
+    assert_eq!(s.duration_ticks, 40);
+    assert_eq!(s.sampling_period_s, 1.0, "inherited from the base");
+    assert_eq!(
+        s.vessels.len(),
+        2,
+        "vessel array replaced, not concatenated"
+    );
+    let ControllerSpec::RobustConsensus(c) = &s.controller else {
+        panic!("kind inherited")
+    };
+    assert_eq!(c.horizon, 5);
+    assert_eq!(c.epsilon_squared, 60.0, "other controller keys inherited");
+}
+
+#[test]
+fn seed_override() {
+    let s = scenario::load_with_seed(&fixture("ring3.toml"), Some(1234)).expect("valid");
+    assert_eq!(s.seed, 1234);
+    let reloaded = scenario::load_str(&s.resolved_toml, Path::new("r.toml"), None).expect("valid");
+    assert_eq!(reloaded.seed, 1234);
+    let s = scenario::load_with_seed(&fixture("ring3.toml"), None).expect("valid");
+    assert_eq!(s.seed, 7);
+}
+
+#[test]
+fn missing_file_is_a_file_error() {
+    let err = scenario::load(Path::new("/nonexistent/x.toml")).expect_err("missing");
+    assert_eq!(err.field, "(file)");
+    assert_eq!(err.file, PathBuf::from("/nonexistent/x.toml"));
+}
+
+#[test]
+fn self_referencing_base_is_a_cycle() {
+    let dir = scratch("self-cycle");
+    std::fs::write(dir.join("a.toml"), "base = \"a.toml\"\n").expect("write");
+    let err = scenario::load(&dir.join("a.toml")).expect_err("cycle");
+    assert_eq!(err.field, "base");
+    assert!(err.reason.contains("cycle"), "{err}");
+}
+
+#[test]
+fn base_chain_of_eight_is_allowed_nine_is_not() {
+    let dir = scratch("deep");
+    let ring = std::fs::read_to_string(fixture("ring3.toml")).expect("fixture");
+    std::fs::write(dir.join("b8.toml"), ring).expect("write");
+    for level in (0..8).rev() {
+        let text = format!("base = \"b{}.toml\"\n", level + 1);
+        std::fs::write(dir.join(format!("b{level}.toml")), text).expect("write");
+    }
+    // b0 -> b1 -> ... -> b8: eight bases.
+    scenario::load(&dir.join("b0.toml")).expect("eight bases are allowed");
+    std::fs::write(dir.join("top.toml"), "base = \"b0.toml\"\n").expect("write");
+    let err = scenario::load(&dir.join("top.toml")).expect_err("nine bases");
+    assert_eq!(err.field, "base");
+    assert!(err.reason.contains("deeper than 8"), "{err}");
+}
