@@ -40,7 +40,13 @@ pub struct DelayLine {
 
 impl DelayLine {
     pub fn new(delay: DelaySetup, rng: ChaCha8Rng) -> Self {
-        Self { delay, rng, in_flight: VecDeque::new(), last_delivery_tick: 0, latest: None }
+        Self {
+            delay,
+            rng,
+            in_flight: VecDeque::new(),
+            last_delivery_tick: 0,
+            latest: None,
+        }
     }
 
     /// Seeds the slot with what is known before the neighbour's first broadcast (delivered now).
@@ -51,7 +57,10 @@ impl DelayLine {
     fn draw_delay(&mut self) -> u64 {
         match self.delay {
             DelaySetup::Fixed { ticks } => u64::from(ticks),
-            DelaySetup::Uniform { min_ticks, max_ticks } => u64::from(self.rng.random_range(min_ticks..=max_ticks)),
+            DelaySetup::Uniform {
+                min_ticks,
+                max_ticks,
+            } => u64::from(self.rng.random_range(min_ticks..=max_ticks)),
         }
     }
 
@@ -61,8 +70,16 @@ impl DelayLine {
         // FIFO: a message never overtakes an earlier one on the same link.
         let delivery_tick = (trajectory.sent_tick + tau).max(self.last_delivery_tick);
         self.last_delivery_tick = delivery_tick;
-        let states = (0..trajectory.len()).map(|k| DVector::from_column_slice(trajectory.state(k))).collect();
-        self.in_flight.push_back((delivery_tick, Delivered { sent_tick: trajectory.sent_tick, states }));
+        let states = (0..trajectory.len())
+            .map(|k| DVector::from_column_slice(trajectory.state(k)))
+            .collect();
+        self.in_flight.push_back((
+            delivery_tick,
+            Delivered {
+                sent_tick: trajectory.sent_tick,
+                states,
+            },
+        ));
     }
 
     /// Delivers everything due by `tick`; returns how many messages were delivered.
@@ -92,7 +109,12 @@ mod tests {
     }
 
     fn message(sent_tick: u64) -> Trajectory {
-        Trajectory { sender: id(2), sent_tick, state_dim: 1, states: vec![sent_tick as f64] }
+        Trajectory {
+            sender: id(2),
+            sent_tick,
+            state_dim: 1,
+            states: vec![sent_tick as f64],
+        }
     }
 
     #[test]
@@ -107,7 +129,13 @@ mod tests {
     #[test]
     fn uniform_delays_stay_in_range_in_order_and_reproducible() {
         let run = |seed| {
-            let mut line = DelayLine::new(DelaySetup::Uniform { min_ticks: 1, max_ticks: 3 }, link_rng(seed, id(2), id(1)));
+            let mut line = DelayLine::new(
+                DelaySetup::Uniform {
+                    min_ticks: 1,
+                    max_ticks: 3,
+                },
+                link_rng(seed, id(2), id(1)),
+            );
             let mut seen = Vec::new();
             for tick in 0..200 {
                 line.push(&message(tick));

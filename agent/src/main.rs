@@ -25,7 +25,17 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    bus::logging::init(args.log_file.as_deref(), args.log_stderr).context("opening the log file")?;
+    bus::logging::init(args.log_file.as_deref(), args.log_stderr)
+        .context("opening the log file")?;
+    let result = run(&args);
+    if let Err(error) = &result {
+        // Into the log file too, where `fleet` looks when a process fails.
+        tracing::error!("{error:#}");
+    }
+    result
+}
+
+fn run(args: &Args) -> anyhow::Result<()> {
     let bus = bus::Bus::new(&args.run, &format!("agent-{}", args.id))?;
     let setup = agent::runtime::receive_setup(&bus, args.id)?;
     agent::runtime::run(&bus, setup)?;

@@ -16,20 +16,30 @@ use msgs::plant_to_agent::{PlantTick, RunPhase};
 use msgs::VesselId;
 use nalgebra::DVector;
 
-use crate::controller::{self, Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
+use crate::controller::{
+    self, Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome,
+};
 use crate::inbox::{link_rng, DelayLine, Delivered};
 use crate::schedule::Schedule;
 
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Polling period for the plant's tick; bounds how quickly an agent reacts to a new tick.
 const POLL: Duration = Duration::from_micros(50);
+/// How often an agent repeats `Ready` until the plant starts ticking.
+const READY_REPEAT: Duration = Duration::from_millis(100);
 
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
     #[error(transparent)]
     Bus(#[from] BusError),
-    #[error("no setup for agent {agent} in run {run} within {waited:?}: wrong run id or agent id?")]
-    NoSetup { agent: VesselId, run: String, waited: Duration },
+    #[error(
+        "no setup for agent {agent} in run {run} within {waited:?}: wrong run id or agent id?"
+    )]
+    NoSetup {
+        agent: VesselId,
+        run: String,
+        waited: Duration,
+    },
     #[error("controller: {0}")]
     Controller(#[from] ControllerError),
     #[error("no tick from the plant for {0:?}: the plant is gone")]
@@ -53,17 +63,25 @@ struct Ports {
 
 /// Receives this agent's part of the scenario; fails clearly when the run or id is wrong.
 pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentError> {
-    let no_setup = || AgentError::NoSetup { agent, run: bus.run().to_string(), waited: OPEN_TIMEOUT };
-    let service = bus.open_service(&Topic::Setup, OPEN_TIMEOUT).map_err(|error| match error {
-        BusError::ServiceMissing { .. } => no_setup(),
-        other => AgentError::Bus(other),
-    })?;
+    let no_setup = || AgentError::NoSetup {
+        agent,
+        run: bus.run().to_string(),
+        waited: OPEN_TIMEOUT,
+    };
+    let service = bus
+        .open_service(&Topic::Setup, OPEN_TIMEOUT)
+        .map_err(|error| match error {
+            BusError::ServiceMissing { .. } => no_setup(),
+            other => AgentError::Bus(other),
+        })?;
     let subscriber = service.subscriber()?;
     let start = Instant::now();
     while start.elapsed() < OPEN_TIMEOUT {
         while let Some(received) = subscriber.receive::<Setup>()? {
             match received {
-                Ok(Setup::Agent(setup)) if setup.id == agent && &setup.run == bus.run() => return Ok(*setup),
+                Ok(Setup::Agent(setup)) if setup.id == agent && &setup.run == bus.run() => {
+                    return Ok(*setup)
+                }
                 Ok(_) => {}
                 Err(error) => tracing::warn!(%error, "dropped an invalid setup message"),
             }
@@ -86,7 +104,10 @@ fn open_ports(bus: &Bus, setup: &AgentSetup) -> Result<(Ports, Vec<Neighbour>), 
         neighbours.push(Neighbour {
             id: neighbour.id,
             weight: neighbour.weight,
-            line: DelayLine::new(neighbour.delay, link_rng(setup.seed, neighbour.id, setup.id)),
+            line: DelayLine::new(
+                neighbour.delay,
+                link_rng(setup.seed, neighbour.id, setup.id),
+            ),
             subscriber: service.subscriber()?,
         });
         services.push(service);
@@ -117,17 +138,40 @@ struct Agent {
 pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
     let controller = controller::build(&crate::controller_params(&setup))?;
     let (mut ports, neighbours) = open_ports(bus, &setup)?;
-    let mut agent = Agent { setup, controller, schedule: Schedule::new(), neighbours, totals: AgentTotals::default() };
+    let mut agent = Agent {
+        setup,
+        controller,
+        schedule: Schedule::new(),
+        neighbours,
+        totals: AgentTotals::default(),
+    };
     agent.seed_initial_trajectories();
-    ports.answers.send(&AgentToPlant::Ready { agent: agent.setup.id })?;
-    tracing::info!(controller = agent.controller.name(), neighbours = agent.neighbours.len(), "ready");
+    ports.answers.send(&AgentToPlant::Ready {
+        agent: agent.setup.id,
+    })?;
+    tracing::info!(
+        controller = agent.controller.name(),
+        neighbours = agent.neighbours.len(),
+        "ready"
+    );
 
     let silence_limit = Duration::from_millis(3 * agent.setup.tick_deadline_ms + 10_000);
     let mut last_tick = Instant::now();
+    let mut last_ready = Instant::now();
+    let mut ticking = false;
     loop {
+        // The answer service keeps no history: until the first tick shows that the plant heard
+        // us, say `Ready` again now and then (the plant may have subscribed after our first one).
+        if !ticking && last_ready.elapsed() > READY_REPEAT {
+            ports.answers.send(&AgentToPlant::Ready {
+                agent: agent.setup.id,
+            })?;
+            last_ready = Instant::now();
+        }
         match ports.ticks.receive::<PlantTick>()? {
             Some(Ok(tick)) if tick.phase == RunPhase::Finished => break,
             Some(Ok(tick)) => {
+                ticking = true;
                 agent.on_tick(&mut ports, &tick)?;
                 last_tick = Instant::now();
             }
@@ -135,11 +179,17 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
                 agent.totals.dropped_invalid += 1;
                 tracing::warn!(%error, "dropped an invalid tick message");
             }
-            None if last_tick.elapsed() > silence_limit => return Err(AgentError::PlantSilent(silence_limit)),
+            None if last_tick.elapsed() > silence_limit => {
+                return Err(AgentError::PlantSilent(silence_limit))
+            }
             None => bus.wait(POLL)?,
         }
     }
-    let finished = AgentReport::Finished { agent: agent.setup.id, pid: std::process::id(), totals: agent.totals.clone() };
+    let finished = AgentReport::Finished {
+        agent: agent.setup.id,
+        pid: std::process::id(),
+        totals: agent.totals.clone(),
+    };
     ports.reports.send(&finished)?;
     tracing::info!(totals = ?agent.totals, "run finished");
     Ok(agent.totals)
@@ -151,28 +201,53 @@ impl Agent {
     /// initial state, which the coordinator serves with the setup.
     fn seed_initial_trajectories(&mut self) {
         for (neighbour, spec) in self.neighbours.iter_mut().zip(&self.setup.neighbours) {
-            let states = self.controller.initial_broadcast(&DVector::from_column_slice(&spec.initial_state));
-            neighbour.line.seed(Delivered { sent_tick: 0, states });
+            let states = self
+                .controller
+                .initial_broadcast(&DVector::from_column_slice(&spec.initial_state));
+            neighbour.line.seed(Delivered {
+                sent_tick: 0,
+                states,
+            });
         }
     }
 
     fn on_tick(&mut self, ports: &mut Ports, tick: &PlantTick) -> Result<(), AgentError> {
         self.receive_trajectories(tick.tick)?;
         let Some(state) = tick.state_of(self.setup.id) else {
-            tracing::warn!(tick = tick.tick, "no state for this vessel in the tick message");
+            tracing::warn!(
+                tick = tick.tick,
+                "no state for this vessel in the tick message"
+            );
             return Ok(());
         };
         let state = DVector::from_column_slice(state);
         if !self.schedule.is_due(tick.tick) {
-            ports.answers.send(&AgentToPlant::Done { agent: self.setup.id, tick: tick.tick, inputs: vec![] })?;
-            return ports.reports.send(&AgentReport::Step(self.skipped(tick.tick))).map_err(Into::into);
+            ports.answers.send(&AgentToPlant::Done {
+                agent: self.setup.id,
+                tick: tick.tick,
+                inputs: vec![],
+            })?;
+            return ports
+                .reports
+                .send(&AgentReport::Step(self.skipped(tick.tick)))
+                .map_err(Into::into);
         }
         let outcome = self.compute(tick.tick, &state)?;
         self.schedule.computed(tick.tick, 1);
         self.broadcast(ports, tick.tick, &outcome.broadcast)?;
-        let inputs = outcome.inputs.iter().map(|u| u.as_slice().to_vec()).collect();
-        ports.answers.send(&AgentToPlant::Done { agent: self.setup.id, tick: tick.tick, inputs })?;
-        ports.reports.send(&AgentReport::Step(self.report(tick.tick, &outcome)))?;
+        let inputs = outcome
+            .inputs
+            .iter()
+            .map(|u| u.as_slice().to_vec())
+            .collect();
+        ports.answers.send(&AgentToPlant::Done {
+            agent: self.setup.id,
+            tick: tick.tick,
+            inputs,
+        })?;
+        ports
+            .reports
+            .send(&AgentReport::Step(self.report(tick.tick, &outcome)))?;
         Ok(())
     }
 
@@ -181,10 +256,19 @@ impl Agent {
             .neighbours
             .iter()
             .filter_map(|n| {
-                n.line.latest().map(|d| NeighbourInfo { id: n.id.get(), weight: n.weight, sent_tick: d.sent_tick, states: &d.states })
+                n.line.latest().map(|d| NeighbourInfo {
+                    id: n.id.get(),
+                    weight: n.weight,
+                    sent_tick: d.sent_tick,
+                    states: &d.states,
+                })
             })
             .collect();
-        let outcome = self.controller.step(&StepContext { tick, state, neighbours: &views })?;
+        let outcome = self.controller.step(&StepContext {
+            tick,
+            state,
+            neighbours: &views,
+        })?;
         if let Some(fallback) = outcome.fallback {
             tracing::warn!(tick, status = ?outcome.status, ?fallback, "solver gave no usable solution; fallback applied");
         }
@@ -197,7 +281,10 @@ impl Agent {
         for neighbour in &mut self.neighbours {
             while let Some(received) = neighbour.subscriber.receive::<Trajectory>()? {
                 match received {
-                    Ok(trajectory) if trajectory.sender == neighbour.id && trajectory.state_dim == state_dim => {
+                    Ok(trajectory)
+                        if trajectory.sender == neighbour.id
+                            && trajectory.state_dim == state_dim =>
+                    {
                         neighbour.line.push(&trajectory);
                     }
                     Ok(trajectory) => {
@@ -215,9 +302,19 @@ impl Agent {
         Ok(())
     }
 
-    fn broadcast(&mut self, ports: &mut Ports, tick: u64, states: &[DVector<f64>]) -> Result<(), AgentError> {
+    fn broadcast(
+        &mut self,
+        ports: &mut Ports,
+        tick: u64,
+        states: &[DVector<f64>],
+    ) -> Result<(), AgentError> {
         let flat = states.iter().flat_map(|x| x.iter().copied()).collect();
-        let message = Trajectory { sender: self.setup.id, sent_tick: tick, state_dim: self.setup.state_dim, states: flat };
+        let message = Trajectory {
+            sender: self.setup.id,
+            sent_tick: tick,
+            state_dim: self.setup.state_dim,
+            states: flat,
+        };
         ports.broadcast.send(&message)?;
         self.totals.trajectories_sent += 1;
         Ok(())

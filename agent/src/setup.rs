@@ -30,11 +30,31 @@ pub fn controller_params(setup: &AgentSetup) -> ControllerParams {
             fleet_size: setup.fleet_size as usize,
             broadcast_extension: *broadcast_extension as usize,
         }),
-        ControllerSetup::Predesigned { a, b, gain_k, u_max } => ControllerParams::Predesigned(baseline(a, b, gain_k, *u_max)),
-        ControllerSetup::Bounded { a, b, gain_k, u_max } => ControllerParams::Bounded(baseline(a, b, gain_k, *u_max)),
+        ControllerSetup::Predesigned {
+            a,
+            b,
+            gain_k,
+            u_max,
+        } => ControllerParams::Predesigned(baseline(a, b, gain_k, *u_max)),
+        ControllerSetup::Bounded {
+            a,
+            b,
+            gain_k,
+            u_max,
+        } => ControllerParams::Bounded(baseline(a, b, gain_k, *u_max)),
     }
 }
 
-fn baseline(a: &msgs::Matrix, b: &msgs::Matrix, gain_k: &msgs::Matrix, u_max: f64) -> BaselineParams {
-    BaselineParams { a: a.to_nalgebra(), b: b.to_nalgebra(), gain_k: gain_k.to_nalgebra(), u_max }
+fn baseline(
+    a: &msgs::Matrix,
+    b: &msgs::Matrix,
+    gain_k: &msgs::Matrix,
+    u_max: f64,
+) -> BaselineParams {
+    BaselineParams {
+        a: a.to_nalgebra(),
+        b: b.to_nalgebra(),
+        gain_k: gain_k.to_nalgebra(),
+        u_max,
+    }
 }

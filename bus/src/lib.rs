@@ -20,7 +20,8 @@ pub use topic::Topic;
 
 type IpcPublisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>;
 type IpcSubscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>;
-type IpcService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>;
+type IpcService =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>;
 
 /// Environment variable that overrides the shared-memory file prefix (tests use a unique one
 /// each, so that what a test leaves behind can be found and nothing else is touched).
@@ -35,7 +36,9 @@ pub enum BusError {
     Node(String),
     #[error("service {service}: {reason}")]
     Service { service: String, reason: String },
-    #[error("service {service} did not appear within {waited_ms} ms (is the coordinator running?)")]
+    #[error(
+        "service {service} did not appear within {waited_ms} ms (is the coordinator running?)"
+    )]
     ServiceMissing { service: String, waited_ms: u128 },
     #[error("sending on {service}: {reason}")]
     Send { service: String, reason: String },
@@ -71,8 +74,8 @@ pub fn prefix() -> String {
 fn iceoryx_config() -> Result<Config, BusError> {
     // An explicit configuration: no search for a config file, and so no warning about it.
     let mut config = Config::default();
-    config.global.prefix =
-        FileName::new(prefix().as_bytes()).map_err(|e| BusError::Config(format!("prefix {:?}: {e:?}", prefix())))?;
+    config.global.prefix = FileName::new(prefix().as_bytes())
+        .map_err(|e| BusError::Config(format!("prefix {:?}: {e:?}", prefix())))?;
     Ok(config)
 }
 
@@ -83,7 +86,10 @@ pub fn cleanup_dead_nodes() -> Result<u64, BusError> {
     let mut cleaned = 0;
     Node::<ipc::Service>::list(&config, |state| {
         if let NodeState::Dead(view) = state {
-            if view.blocking_remove_stale_resources(Duration::from_millis(500)).is_ok() {
+            if view
+                .blocking_remove_stale_resources(Duration::from_millis(500))
+                .is_ok()
+            {
                 cleaned += 1;
             }
         }
@@ -120,13 +126,17 @@ impl Bus {
     /// `process` names the node (e.g. `agent-3`), which shows in iceoryx2's node list.
     pub fn new(run: &RunId, process: &str) -> Result<Self, BusError> {
         let config = iceoryx_config()?;
-        let name = NodeName::new(&format!("{run}/{process}")).map_err(|e| BusError::Node(format!("{e:?}")))?;
+        let name = NodeName::new(&format!("{run}/{process}"))
+            .map_err(|e| BusError::Node(format!("{e:?}")))?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
             .create::<ipc::Service>()
             .map_err(|e| BusError::Node(format!("{e:?}")))?;
-        Ok(Self { node, run: run.clone() })
+        Ok(Self {
+            node,
+            run: run.clone(),
+        })
     }
 
     pub fn run(&self) -> &RunId {
@@ -140,7 +150,11 @@ impl Bus {
     }
 
     /// Creates `topic`'s service, sized for the fleet. Only the coordinator calls this.
-    pub fn create_service(&self, topic: &Topic, sizing: FleetSizing) -> Result<ServiceHandle, BusError> {
+    pub fn create_service(
+        &self,
+        topic: &Topic,
+        sizing: FleetSizing,
+    ) -> Result<ServiceHandle, BusError> {
         let name = topic.service_name(&self.run);
         let limits = topic.limits(sizing);
         let service = self
@@ -153,32 +167,55 @@ impl Bus {
             .history_size(limits.history)
             .enable_safe_overflow(limits.safe_overflow)
             .create()
-            .map_err(|e| BusError::Service { service: name.clone(), reason: format!("create: {e:?}") })?;
-        Ok(ServiceHandle { service, name, buffer: limits.buffer })
+            .map_err(|e| BusError::Service {
+                service: name.clone(),
+                reason: format!("create: {e:?}"),
+            })?;
+        Ok(ServiceHandle {
+            service,
+            name,
+            buffer: limits.buffer,
+        })
     }
 
     /// Opens `topic`'s service, retrying until it exists or `timeout` passes.
-    pub fn open_service(&self, topic: &Topic, timeout: Duration) -> Result<ServiceHandle, BusError> {
+    pub fn open_service(
+        &self,
+        topic: &Topic,
+        timeout: Duration,
+    ) -> Result<ServiceHandle, BusError> {
         let name = topic.service_name(&self.run);
         let start = Instant::now();
         loop {
             match self.builder(&name)?.publish_subscribe::<[u8]>().open() {
                 Ok(service) => {
                     let buffer = service.static_config().subscriber_max_buffer_size();
-                    return Ok(ServiceHandle { service, name, buffer });
+                    return Ok(ServiceHandle {
+                        service,
+                        name,
+                        buffer,
+                    });
                 }
                 Err(_) if start.elapsed() < timeout => self.wait(Duration::from_millis(10))?,
                 Err(e) => {
                     tracing::debug!(service = %name, error = ?e, "open failed");
-                    return Err(BusError::ServiceMissing { service: name, waited_ms: timeout.as_millis() });
+                    return Err(BusError::ServiceMissing {
+                        service: name,
+                        waited_ms: timeout.as_millis(),
+                    });
                 }
             }
         }
     }
 
-    fn builder(&self, name: &str) -> Result<iceoryx2::service::builder::Builder<ipc::Service>, BusError> {
-        let service_name = ServiceName::new(name)
-            .map_err(|e| BusError::Service { service: name.to_string(), reason: format!("bad name: {e:?}") })?;
+    fn builder(
+        &self,
+        name: &str,
+    ) -> Result<iceoryx2::service::builder::Builder<ipc::Service>, BusError> {
+        let service_name = ServiceName::new(name).map_err(|e| BusError::Service {
+            service: name.to_string(),
+            reason: format!("bad name: {e:?}"),
+        })?;
         Ok(self.node.service_builder(&service_name))
     }
 }
@@ -199,8 +236,15 @@ impl ServiceHandle {
             .initial_max_slice_len(4096)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
-            .map_err(|e| BusError::Service { service: self.name.clone(), reason: format!("publisher: {e:?}") })?;
-        Ok(Publisher { inner, name: self.name.clone(), buffer: Vec::with_capacity(4096) })
+            .map_err(|e| BusError::Service {
+                service: self.name.clone(),
+                reason: format!("publisher: {e:?}"),
+            })?;
+        Ok(Publisher {
+            inner,
+            name: self.name.clone(),
+            buffer: Vec::with_capacity(4096),
+        })
     }
 
     pub fn subscriber(&self) -> Result<Subscriber, BusError> {
@@ -209,8 +253,14 @@ impl ServiceHandle {
             .subscriber_builder()
             .buffer_size(self.buffer)
             .create()
-            .map_err(|e| BusError::Service { service: self.name.clone(), reason: format!("subscriber: {e:?}") })?;
-        Ok(Subscriber { inner, name: self.name.clone() })
+            .map_err(|e| BusError::Service {
+                service: self.name.clone(),
+                reason: format!("subscriber: {e:?}"),
+            })?;
+        Ok(Subscriber {
+            inner,
+            name: self.name.clone(),
+        })
     }
 
     pub fn name(&self) -> &str {
@@ -240,8 +290,14 @@ impl Publisher {
     }
 
     fn send_bytes_from_buffer(&mut self) -> Result<(), BusError> {
-        let error = |e: String| BusError::Send { service: self.name.clone(), reason: e };
-        let sample = self.inner.loan_slice_uninit(self.buffer.len()).map_err(|e| error(format!("{e:?}")))?;
+        let error = |e: String| BusError::Send {
+            service: self.name.clone(),
+            reason: e,
+        };
+        let sample = self
+            .inner
+            .loan_slice_uninit(self.buffer.len())
+            .map_err(|e| error(format!("{e:?}")))?;
         let sample = sample.write_from_slice(&self.buffer);
         sample.send().map_err(|e| error(format!("{e:?}")))?;
         Ok(())
@@ -249,9 +305,10 @@ impl Publisher {
 
     /// Connects subscribers that appeared since the last send, delivering the history to them.
     pub fn update_connections(&self) -> Result<(), BusError> {
-        self.inner
-            .update_connections()
-            .map_err(|e| BusError::Send { service: self.name.clone(), reason: format!("{e:?}") })
+        self.inner.update_connections().map_err(|e| BusError::Send {
+            service: self.name.clone(),
+            reason: format!("{e:?}"),
+        })
     }
 }
 
@@ -272,7 +329,10 @@ impl Subscriber {
         match self.inner.receive() {
             Ok(Some(sample)) => Ok(Some(msgs::decode(sample.payload()))),
             Ok(None) => Ok(None),
-            Err(e) => Err(BusError::Receive { service: self.name.clone(), reason: format!("{e:?}") }),
+            Err(e) => Err(BusError::Receive {
+                service: self.name.clone(),
+                reason: format!("{e:?}"),
+            }),
         }
     }
 }

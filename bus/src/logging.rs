@@ -11,7 +11,10 @@ use tracing_subscriber::EnvFilter;
 /// Installs the global subscriber. The level comes from `RUST_LOG` (default `info`).
 pub fn init(log_file: Option<&Path>, mirror_to_stderr: bool) -> std::io::Result<()> {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_ansi(false).with_target(false);
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_ansi(false)
+        .with_target(false);
     let result = match (log_file, mirror_to_stderr) {
         (Some(path), mirror) => {
             if let Some(parent) = path.parent() {

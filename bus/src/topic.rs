@@ -55,9 +55,13 @@ impl Topic {
                 safe_overflow: true,
             },
             // Lockstep: the plant never runs more than one tick ahead of an agent that answers.
-            Topic::PlantTick => {
-                Limits { publishers: 1, subscribers: sizing.vessels + spare, buffer: 8, history: 0, safe_overflow: true }
-            }
+            Topic::PlantTick => Limits {
+                publishers: 1,
+                subscribers: sizing.vessels + spare,
+                buffer: 8,
+                history: 0,
+                safe_overflow: true,
+            },
             Topic::AgentToPlant => Limits {
                 publishers: sizing.vessels + spare,
                 subscribers: 1 + spare,
@@ -80,9 +84,13 @@ impl Topic {
                 history: 0,
                 safe_overflow: false,
             },
-            Topic::PlantLog => {
-                Limits { publishers: 1 + spare, subscribers: 1 + spare, buffer: 4096, history: 0, safe_overflow: false }
-            }
+            Topic::PlantLog => Limits {
+                publishers: 1 + spare,
+                subscribers: 1 + spare,
+                buffer: 4096,
+                history: 0,
+                safe_overflow: false,
+            },
         }
     }
 }

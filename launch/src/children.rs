@@ -17,7 +17,9 @@ pub fn bin_dir() -> anyhow::Result<PathBuf> {
         return Ok(PathBuf::from(dir));
     }
     let exe = std::env::current_exe().context("locating the fleet binary")?;
-    exe.parent().map(Path::to_path_buf).context("the fleet binary has no parent directory")
+    exe.parent()
+        .map(Path::to_path_buf)
+        .context("the fleet binary has no parent directory")
 }
 
 /// One running child.
@@ -44,18 +46,35 @@ pub fn spawn(spec: SpawnSpec<'_>) -> anyhow::Result<FleetChild> {
     let log = spec.logs_dir.join(format!("{}.log", spec.name));
     let program = bin_dir()?.join(spec.binary);
     let mut command = Command::new(&program);
-    command.args(&spec.args).arg("--log-file").arg(&log).stdin(Stdio::null()).kill_on_drop(true);
+    command
+        .args(&spec.args)
+        .arg("--log-file")
+        .arg(&log)
+        .stdin(Stdio::null())
+        .kill_on_drop(true);
     if spec.verbose {
         command.arg("--log-stderr").stderr(Stdio::inherit());
     } else {
         let stderr_path = spec.logs_dir.join(format!("{}.stderr", spec.name));
-        let stderr = std::fs::File::create(&stderr_path).with_context(|| format!("creating {}", stderr_path.display()))?;
+        let stderr = std::fs::File::create(&stderr_path)
+            .with_context(|| format!("creating {}", stderr_path.display()))?;
         command.stderr(Stdio::from(stderr));
     }
-    command.stdout(if spec.pipe_stdout { Stdio::piped() } else { Stdio::null() });
-    let child = command.spawn().with_context(|| format!("starting {}", program.display()))?;
+    command.stdout(if spec.pipe_stdout {
+        Stdio::piped()
+    } else {
+        Stdio::null()
+    });
+    let child = command
+        .spawn()
+        .with_context(|| format!("starting {}", program.display()))?;
     let pid = child.id().context("child exited before its pid was read")?;
-    Ok(FleetChild { name: spec.name, child, pid, log })
+    Ok(FleetChild {
+        name: spec.name,
+        child,
+        pid,
+        log,
+    })
 }
 
 /// Asks every child still running to stop (SIGTERM: iceoryx2 turns it into a clean exit that
@@ -69,7 +88,10 @@ pub async fn stop_all(children: &mut [FleetChild], grace: Duration) {
     let deadline = tokio::time::Instant::now() + grace;
     for child in children.iter_mut() {
         let remaining = deadline.saturating_duration_since(tokio::time::Instant::now());
-        if tokio::time::timeout(remaining, child.child.wait()).await.is_err() {
+        if tokio::time::timeout(remaining, child.child.wait())
+            .await
+            .is_err()
+        {
             let _ = child.child.start_kill();
             let _ = child.child.wait().await;
         }
@@ -94,12 +116,18 @@ pub fn log_tail(child: &FleetChild, lines: usize) -> String {
     let stderr = child.log.with_extension("stderr");
     let mut out = String::new();
     for path in [&child.log, &stderr] {
-        let Ok(text) = std::fs::read_to_string(path) else { continue };
+        let Ok(text) = std::fs::read_to_string(path) else {
+            continue;
+        };
         let all: Vec<&str> = text.lines().collect();
         if all.is_empty() {
             continue;
         }
-        out.push_str(&format!("--- {} (last {} lines)\n", path.display(), lines.min(all.len())));
+        out.push_str(&format!(
+            "--- {} (last {} lines)\n",
+            path.display(),
+            lines.min(all.len())
+        ));
         for line in &all[all.len().saturating_sub(lines)..] {
             out.push_str(line);
             out.push('\n');

@@ -12,7 +12,10 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
-#[command(name = "fleet", about = "Multi-process DMPC fleet runtime: run, validate and reproduce scenarios")]
+#[command(
+    name = "fleet",
+    about = "Multi-process DMPC fleet runtime: run, validate and reproduce scenarios"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -50,7 +53,10 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
+    let runtime = match tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+    {
         Ok(runtime) => runtime,
         Err(error) => {
             eprintln!("error: cannot start the async runtime: {error}");
@@ -58,11 +64,23 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Command::Run { scenario, out, seed, verbose } => {
-            runtime.block_on(run::run_and_report(&run::RunOptions { scenario, out, seed, verbose }))
-        }
+        Command::Run {
+            scenario,
+            out,
+            seed,
+            verbose,
+        } => runtime.block_on(run::run_and_report(&run::RunOptions {
+            scenario,
+            out,
+            seed,
+            verbose,
+        })),
         Command::Validate { scenario } => validate(&scenario),
-        Command::Reproduce { name, out, scenarios } => runtime.block_on(reproduce::reproduce(&name, out, &scenarios)),
+        Command::Reproduce {
+            name,
+            out,
+            scenarios,
+        } => runtime.block_on(reproduce::reproduce(&name, out, &scenarios)),
     };
     match result {
         Ok(code) => code,

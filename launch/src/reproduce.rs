@@ -5,7 +5,11 @@ use std::process::ExitCode;
 
 use anyhow::bail;
 
-pub async fn reproduce(name: &str, out: Option<PathBuf>, scenarios: &Path) -> anyhow::Result<ExitCode> {
+pub async fn reproduce(
+    name: &str,
+    out: Option<PathBuf>,
+    scenarios: &Path,
+) -> anyhow::Result<ExitCode> {
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("reproduce-{name}")));
     match name {
         "ch4" => crate::reproduce_ch4::run(&out, scenarios).await,

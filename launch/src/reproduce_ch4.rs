@@ -50,11 +50,21 @@ pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
         let path = scenarios.join(format!("{}.toml", experiment.scenario));
         let scenario = scenario::load(&path)?;
         eprintln!("running {} ...", experiment.scenario);
-        let options = RunOptions { scenario: path, out: Some(out.join(experiment.scenario)), seed: None, verbose: false };
+        let options = RunOptions {
+            scenario: path,
+            out: Some(out.join(experiment.scenario)),
+            seed: None,
+            verbose: false,
+        };
         let result = run_fleet(&options, &scenario).await?;
         let summary = result.summary.context("the run wrote no summary.json")?;
         let disagreement = read_disagreement(&result.out.join("disagreement.csv"))?;
-        outcomes.push(Outcome { name: experiment.scenario, thesis: experiment.thesis, summary, disagreement });
+        outcomes.push(Outcome {
+            name: experiment.scenario,
+            thesis: experiment.thesis,
+            summary,
+            disagreement,
+        });
     }
     draw_figure_4_8(out, &outcomes)?;
     let report = report(&outcomes);
@@ -62,11 +72,16 @@ pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
     println!("{report}");
     println!("report: {}", out.join("REPORT.md").display());
     let all_completed = outcomes.iter().all(|o| o.summary["completed"] == true);
-    Ok(if all_completed { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if all_completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 fn read_disagreement(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     Ok(text
         .lines()
         .skip(1)
@@ -78,19 +93,37 @@ fn read_disagreement(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
 }
 
 fn draw_figure_4_8(out: &Path, outcomes: &[Outcome]) -> anyhow::Result<()> {
-    for (example, file) in [("ch4-ex1", "figure-4.8-ex1.png"), ("ch4-ex2", "figure-4.8-ex2.png")] {
+    for (example, file) in [
+        ("ch4-ex1", "figure-4.8-ex1.png"),
+        ("ch4-ex2", "figure-4.8-ex2.png"),
+    ] {
         let series: Vec<Series> = outcomes
             .iter()
             .filter(|o| o.name.starts_with(example))
-            .map(|o| Series { label: o.name.trim_start_matches(example).trim_start_matches('-').to_string(), points: o.disagreement.clone() })
+            .map(|o| Series {
+                label: o
+                    .name
+                    .trim_start_matches(example)
+                    .trim_start_matches('-')
+                    .to_string(),
+                points: o.disagreement.clone(),
+            })
             .collect();
-        figures::plot_series_log(&out.join(file), &format!("{example}: disagreement D(t) (thesis Fig. 4.8)"), "time [s]", "D(t)", &series)?;
+        figures::plot_series_log(
+            &out.join(file),
+            &format!("{example}: disagreement D(t) (thesis Fig. 4.8)"),
+            "time [s]",
+            "D(t)",
+            &series,
+        )?;
     }
     Ok(())
 }
 
 fn consensus(summary: &Value) -> bool {
-    summary["metrics"]["disagreement_ratio_final"].as_f64().is_some_and(|r| r <= CONSENSUS_RATIO)
+    summary["metrics"]["disagreement_ratio_final"]
+        .as_f64()
+        .is_some_and(|r| r <= CONSENSUS_RATIO)
 }
 
 fn report(outcomes: &[Outcome]) -> String {
@@ -105,8 +138,15 @@ fn report(outcomes: &[Outcome]) -> String {
     md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for o in outcomes {
         let m = &o.summary["metrics"];
-        let fallbacks: u64 = o.summary["agents"].as_array().into_iter().flatten().filter_map(|a| a["fallbacks"].as_u64()).sum();
-        let within = o.summary["constraints"]["max_input_ratio"].as_f64().is_some_and(|r| r <= 1.0 + 1e-6);
+        let fallbacks: u64 = o.summary["agents"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|a| a["fallbacks"].as_u64())
+            .sum();
+        let within = o.summary["constraints"]["max_input_ratio"]
+            .as_f64()
+            .is_some_and(|r| r <= 1.0 + 1e-6);
         let _ = writeln!(
             md,
             "| {} | {} | {:.4} | {:.3e} | {:.3e} | {} | {} | {:.4} | {} | {} | {} | {} |",
@@ -126,7 +166,11 @@ fn report(outcomes: &[Outcome]) -> String {
     }
     md.push_str("\n## Figures\n\n![Figure 4.8, example 1](figure-4.8-ex1.png)\n\n![Figure 4.8, example 2](figure-4.8-ex2.png)\n\n");
     for o in outcomes {
-        let _ = writeln!(md, "- {0}: [states]({0}/figures/states.png), [inputs]({0}/figures/inputs.png)", o.name);
+        let _ = writeln!(
+            md,
+            "- {0}: [states]({0}/figures/states.png), [inputs]({0}/figures/inputs.png)",
+            o.name
+        );
     }
     md
 }

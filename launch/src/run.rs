@@ -39,8 +39,15 @@ pub struct RunResult {
 /// A run id: the scenario's name made safe, the time, and fleet's pid (two fleets started in the
 /// same second still differ).
 fn run_id(name: &str) -> anyhow::Result<RunId> {
-    let slug: String = name.to_ascii_lowercase().chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '-' }).collect();
-    let seconds = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let slug: String = name
+        .to_ascii_lowercase()
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
+        .collect();
+    let seconds = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
     let suffix = format!("-{seconds}-{}", std::process::id());
     let keep = RunId::MAX_LEN - suffix.len();
     let slug = slug.get(..slug.len().min(keep)).unwrap_or("run");
@@ -63,31 +70,54 @@ pub async fn run_and_report(options: &RunOptions) -> anyhow::Result<ExitCode> {
     if result.completed {
         Ok(ExitCode::SUCCESS)
     } else {
-        let reason = result.summary.as_ref().and_then(|s| s["end_reason"].as_str()).unwrap_or("unknown").to_string();
+        let reason = result
+            .summary
+            .as_ref()
+            .and_then(|s| s["end_reason"].as_str())
+            .unwrap_or("unknown")
+            .to_string();
         eprintln!("error: the run did not complete: {reason}");
         Ok(ExitCode::FAILURE)
     }
 }
 
 /// Runs one scenario end to end; fails (after stopping every child) when a process dies.
-pub async fn run_fleet(options: &RunOptions, scenario: &scenario::Scenario) -> anyhow::Result<RunResult> {
+pub async fn run_fleet(
+    options: &RunOptions,
+    scenario: &scenario::Scenario,
+) -> anyhow::Result<RunResult> {
     let run = run_id(&scenario.name)?;
     let out = options.out.clone().unwrap_or_else(|| {
-        let seconds = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+        let seconds = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
         PathBuf::from("runs").join(format!("{}-{seconds}", scenario.name))
     });
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
-    let mut fleet = Fleet { children: Vec::new(), verbose: options.verbose, logs: logs.clone() };
+    let mut fleet = Fleet {
+        children: Vec::new(),
+        verbose: options.verbose,
+        logs: logs.clone(),
+    };
     let outcome = fleet.supervise(options, scenario, &run).await;
     fleet.stop().await;
     if let Err(error) = bus::cleanup_dead_nodes() {
         eprintln!("warning: cleaning up shared memory: {error}");
     }
     outcome?;
-    let summary = std::fs::read_to_string(out.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
-    let completed = summary.as_ref().is_some_and(|s: &serde_json::Value| s["completed"] == true);
-    Ok(RunResult { out, completed, summary })
+    let summary = std::fs::read_to_string(out.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    let completed = summary
+        .as_ref()
+        .is_some_and(|s: &serde_json::Value| s["completed"] == true);
+    Ok(RunResult {
+        out,
+        completed,
+        summary,
+    })
 }
 
 struct Fleet {
@@ -97,8 +127,21 @@ struct Fleet {
 }
 
 impl Fleet {
-    fn spawn(&mut self, name: String, binary: &str, args: Vec<String>, pipe_stdout: bool) -> anyhow::Result<()> {
-        let spec = SpawnSpec { name, binary, args, logs_dir: &self.logs, verbose: self.verbose, pipe_stdout };
+    fn spawn(
+        &mut self,
+        name: String,
+        binary: &str,
+        args: Vec<String>,
+        pipe_stdout: bool,
+    ) -> anyhow::Result<()> {
+        let spec = SpawnSpec {
+            name,
+            binary,
+            args,
+            logs_dir: &self.logs,
+            verbose: self.verbose,
+            pipe_stdout,
+        };
         self.children.push(children::spawn(spec)?);
         Ok(())
     }
@@ -107,8 +150,17 @@ impl Fleet {
         children::stop_all(&mut self.children, STOP_GRACE).await;
     }
 
-    async fn supervise(&mut self, options: &RunOptions, scenario: &scenario::Scenario, run: &RunId) -> anyhow::Result<()> {
-        let out = self.logs.parent().map(Path::to_path_buf).unwrap_or_default();
+    async fn supervise(
+        &mut self,
+        options: &RunOptions,
+        scenario: &scenario::Scenario,
+        run: &RunId,
+    ) -> anyhow::Result<()> {
+        let out = self
+            .logs
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
         let mut args = vec![
             "--scenario".into(),
             options.scenario.display().to_string(),
@@ -124,9 +176,19 @@ impl Fleet {
         let mut lines = self.coordinator_lines()?;
         self.wait_ready(&mut lines).await?;
 
-        self.spawn("plant".into(), "plant", vec!["--run".into(), run.to_string()], false)?;
+        self.spawn(
+            "plant".into(),
+            "plant",
+            vec!["--run".into(), run.to_string()],
+            false,
+        )?;
         for vessel in &scenario.vessels {
-            let args = vec!["--run".into(), run.to_string(), "--id".into(), vessel.id.to_string()];
+            let args = vec![
+                "--run".into(),
+                run.to_string(),
+                "--id".into(),
+                vessel.id.to_string(),
+            ];
             self.spawn(format!("agent-{}", vessel.id), "agent", args, false)?;
         }
         let bar = progress_bar(scenario.duration_ticks, self.verbose);
@@ -136,7 +198,11 @@ impl Fleet {
     }
 
     fn coordinator_lines(&mut self) -> anyhow::Result<mpsc::UnboundedReceiver<Line>> {
-        let stdout = self.children[0].child.stdout.take().context("coordinator stdout not piped")?;
+        let stdout = self.children[0]
+            .child
+            .stdout
+            .take()
+            .context("coordinator stdout not piped")?;
         let (sender, receiver) = mpsc::unbounded_channel();
         tokio::spawn(async move {
             let mut reader = BufReader::new(stdout).lines();
@@ -151,7 +217,10 @@ impl Fleet {
         Ok(receiver)
     }
 
-    async fn wait_ready(&mut self, lines: &mut mpsc::UnboundedReceiver<Line>) -> anyhow::Result<()> {
+    async fn wait_ready(
+        &mut self,
+        lines: &mut mpsc::UnboundedReceiver<Line>,
+    ) -> anyhow::Result<()> {
         let wait = async {
             while let Some(line) = lines.recv().await {
                 if line == Line::Ready {
@@ -164,14 +233,26 @@ impl Fleet {
             Ok(true) => Ok(()),
             _ => {
                 let coordinator = &mut self.children[0];
-                let status = coordinator.child.try_wait().ok().flatten().map_or("still running".into(), children::describe);
-                bail!("the coordinator did not get ready ({status})\n{}", children::log_tail(coordinator, 20))
+                let status = coordinator
+                    .child
+                    .try_wait()
+                    .ok()
+                    .flatten()
+                    .map_or("still running".into(), children::describe);
+                bail!(
+                    "the coordinator did not get ready ({status})\n{}",
+                    children::log_tail(coordinator, 20)
+                )
             }
         }
     }
 
     /// Until every child has exited: progress lines, Ctrl-C, and children that die.
-    async fn watch(&mut self, lines: &mut mpsc::UnboundedReceiver<Line>, bar: &ProgressBar) -> anyhow::Result<()> {
+    async fn watch(
+        &mut self,
+        lines: &mut mpsc::UnboundedReceiver<Line>,
+        bar: &ProgressBar,
+    ) -> anyhow::Result<()> {
         let mut coordinator_done: Option<tokio::time::Instant> = None;
         let ctrl_c = tokio::signal::ctrl_c();
         tokio::pin!(ctrl_c);
@@ -204,8 +285,11 @@ impl Fleet {
     /// coordinator's non-zero status only says the run did not complete; the summary says why).
     fn first_failure(&mut self, coordinator_done: bool) -> anyhow::Result<Option<String>> {
         for child in &mut self.children {
-            let Some(status) = child.child.try_wait()? else { continue };
-            let abnormal = status.code().is_none() || (child.name != "coordinator" && !status.success());
+            let Some(status) = child.child.try_wait()? else {
+                continue;
+            };
+            let abnormal =
+                status.code().is_none() || (child.name != "coordinator" && !status.success());
             if abnormal && !(coordinator_done && status.code().is_none()) {
                 return Ok(Some(format!(
                     "process {} (pid {}) {}\n{}",
@@ -234,7 +318,9 @@ fn progress_bar(total: u64, verbose: bool) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(total);
-    if let Ok(style) = ProgressStyle::with_template("{spinner} tick {pos}/{len} [{bar:40}] {elapsed_precise}") {
+    if let Ok(style) =
+        ProgressStyle::with_template("{spinner} tick {pos}/{len} [{bar:40}] {elapsed_precise}")
+    {
         bar.set_style(style.progress_chars("=> "));
     }
     bar

@@ -42,7 +42,10 @@ impl Validate for Trajectory {
         if self.states.is_empty() || !self.states.len().is_multiple_of(n) {
             return Err(ValidationError::new(
                 "states",
-                format!("{} values is not a positive multiple of state_dim {n}", self.states.len()),
+                format!(
+                    "{} values is not a positive multiple of state_dim {n}",
+                    self.states.len()
+                ),
             ));
         }
         if self.states.len() / n > MAX_TRAJECTORY_STATES {

@@ -40,7 +40,10 @@ impl SolveStatus {
 
     /// Whether this status means the optimiser failed (and a fallback was needed).
     pub fn is_failure(self) -> bool {
-        !matches!(self, Self::Solved | Self::AlmostSolved | Self::NotSolved | Self::Skipped)
+        !matches!(
+            self,
+            Self::Solved | Self::AlmostSolved | Self::NotSolved | Self::Skipped
+        )
     }
 }
 
@@ -84,14 +87,20 @@ pub struct AgentTotals {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum AgentReport {
     Step(StepReport),
-    Finished { agent: VesselId, pid: u32, totals: AgentTotals },
+    Finished {
+        agent: VesselId,
+        pid: u32,
+        totals: AgentTotals,
+    },
 }
 
 impl Validate for AgentReport {
     fn validate(&self) -> Result<(), ValidationError> {
         match self {
             // A cost may legitimately be +inf only if a controller says so; we do not allow NaN.
-            AgentReport::Step(step) if step.cost.is_nan() => Err(ValidationError::new("cost", "NaN")),
+            AgentReport::Step(step) if step.cost.is_nan() => {
+                Err(ValidationError::new("cost", "NaN"))
+            }
             _ => Ok(()),
         }
     }

@@ -15,7 +15,11 @@ pub enum AgentToPlant {
     /// The agent is done with `tick`. `inputs` is the sequence to apply from this tick on
     /// (`inputs[0]` now, the rest at the following ticks until the agent sends another);
     /// empty when the agent did not compute at this tick and the plant keeps its last sequence.
-    Done { agent: VesselId, tick: u64, inputs: Vec<Vec<f64>> },
+    Done {
+        agent: VesselId,
+        tick: u64,
+        inputs: Vec<Vec<f64>>,
+    },
 }
 
 impl Validate for AgentToPlant {
@@ -30,7 +34,10 @@ impl Validate for AgentToPlant {
             return Ok(());
         };
         if first.is_empty() || inputs.iter().any(|u| u.len() != first.len()) {
-            return Err(ValidationError::new("inputs", "inputs of unequal or zero length"));
+            return Err(ValidationError::new(
+                "inputs",
+                "inputs of unequal or zero length",
+            ));
         }
         inputs.iter().try_for_each(|u| check_finite("inputs", u))
     }

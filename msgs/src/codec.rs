@@ -34,7 +34,10 @@ pub struct ValidationError {
 
 impl ValidationError {
     pub fn new(field: &'static str, reason: impl Into<String>) -> Self {
-        Self { field, reason: reason.into() }
+        Self {
+            field,
+            reason: reason.into(),
+        }
     }
 }
 
@@ -69,14 +72,17 @@ pub fn encode_into<T: Serialize>(message: &T, buffer: &mut Vec<u8>) {
 
 /// Decodes one message: version first, then the body, then no trailing bytes, then [`Validate`].
 pub fn decode<T: DeserializeOwned + Validate>(bytes: &[u8]) -> Result<T, DecodeError> {
-    let (version, used): (u16, usize) =
-        bincode::serde::decode_from_slice(bytes, config()).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    let (version, used): (u16, usize) = bincode::serde::decode_from_slice(bytes, config())
+        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
     if version != PROTOCOL_VERSION {
-        return Err(DecodeError::Version { found: version, expected: PROTOCOL_VERSION });
+        return Err(DecodeError::Version {
+            found: version,
+            expected: PROTOCOL_VERSION,
+        });
     }
     let body = &bytes[used..];
-    let (message, body_used): (T, usize) =
-        bincode::serde::decode_from_slice(body, config()).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    let (message, body_used): (T, usize) = bincode::serde::decode_from_slice(body, config())
+        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
     if body_used != body.len() {
         return Err(DecodeError::TrailingBytes(body.len() - body_used));
     }
@@ -88,6 +94,9 @@ pub fn decode<T: DeserializeOwned + Validate>(bytes: &[u8]) -> Result<T, DecodeE
 pub(crate) fn check_finite(field: &'static str, values: &[f64]) -> Result<(), ValidationError> {
     match values.iter().position(|v| !v.is_finite()) {
         None => Ok(()),
-        Some(index) => Err(ValidationError::new(field, format!("element {index} is not finite"))),
+        Some(index) => Err(ValidationError::new(
+            field,
+            format!("element {index} is not finite"),
+        )),
     }
 }

@@ -44,16 +44,26 @@ impl ModelSetup {
 pub enum DisturbanceSetup {
     None,
     /// `w(t) = amplitude .* sin(angular_frequency .* t + phase)`, t in seconds.
-    Sine { amplitude: Vec<f64>, angular_frequency: Vec<f64>, phase: Vec<f64> },
+    Sine {
+        amplitude: Vec<f64>,
+        angular_frequency: Vec<f64>,
+        phase: Vec<f64>,
+    },
     /// i.i.d. per tick, uniform in `[-bound, bound]`, from the vessel's own seeded stream.
-    Uniform { bound: Vec<f64> },
+    Uniform {
+        bound: Vec<f64>,
+    },
 }
 
 impl DisturbanceSetup {
     fn check(&self, n: usize) -> Result<(), ValidationError> {
         match self {
             Self::None => Ok(()),
-            Self::Sine { amplitude, angular_frequency, phase } => {
+            Self::Sine {
+                amplitude,
+                angular_frequency,
+                phase,
+            } => {
                 check_vector("disturbance.amplitude", amplitude, n)?;
                 check_vector("disturbance.angular_frequency", angular_frequency, n)?;
                 check_vector("disturbance.phase", phase, n)
@@ -119,8 +129,18 @@ pub enum ControllerSetup {
         /// agent's outgoing links, so receivers can shift by the delay without running out.
         broadcast_extension: u32,
     },
-    Predesigned { a: Matrix, b: Matrix, gain_k: Matrix, u_max: f64 },
-    Bounded { a: Matrix, b: Matrix, gain_k: Matrix, u_max: f64 },
+    Predesigned {
+        a: Matrix,
+        b: Matrix,
+        gain_k: Matrix,
+        u_max: f64,
+    },
+    Bounded {
+        a: Matrix,
+        b: Matrix,
+        gain_k: Matrix,
+        u_max: f64,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -152,7 +172,10 @@ impl Validate for Setup {
 
 impl PlantSetup {
     fn check(&self) -> Result<(), ValidationError> {
-        check_finite("sampling_period_s", &[self.sampling_period_s, self.input_bound_inf])?;
+        check_finite(
+            "sampling_period_s",
+            &[self.sampling_period_s, self.input_bound_inf],
+        )?;
         for vessel in &self.vessels {
             vessel.model.check()?;
             let (n, _) = vessel.model.dims();
@@ -178,13 +201,34 @@ impl AgentSetup {
 impl ControllerSetup {
     fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
         let (a, b, gain_k, u_max) = match self {
-            Self::RobustConsensus { a, b, gain_k, u_max, terminal_weight_s, cost_weight_p, eta, epsilon_squared, .. } => {
+            Self::RobustConsensus {
+                a,
+                b,
+                gain_k,
+                u_max,
+                terminal_weight_s,
+                cost_weight_p,
+                eta,
+                epsilon_squared,
+                ..
+            } => {
                 terminal_weight_s.check("controller.terminal_weight_s", Some((n, n)))?;
                 cost_weight_p.check("controller.cost_weight_p", Some((m, m)))?;
                 check_finite("controller.eta", &[*eta, *epsilon_squared])?;
                 (a, b, gain_k, u_max)
             }
-            Self::Predesigned { a, b, gain_k, u_max } | Self::Bounded { a, b, gain_k, u_max } => (a, b, gain_k, u_max),
+            Self::Predesigned {
+                a,
+                b,
+                gain_k,
+                u_max,
+            }
+            | Self::Bounded {
+                a,
+                b,
+                gain_k,
+                u_max,
+            } => (a, b, gain_k, u_max),
         };
         a.check("controller.a", Some((n, n)))?;
         b.check("controller.b", Some((n, m)))?;

@@ -17,6 +17,8 @@ pub mod coordinator_to_all;
 pub mod plant_to_agent;
 pub mod plant_to_coordinator;
 
-pub use codec::{decode, encode, encode_into, DecodeError, Validate, ValidationError, PROTOCOL_VERSION};
+pub use codec::{
+    decode, encode, encode_into, DecodeError, Validate, ValidationError, PROTOCOL_VERSION,
+};
 pub use ids::{IdError, RunId, VesselId};
 pub use matrix::{Matrix, StateVec};

@@ -19,9 +19,15 @@ pub struct Matrix {
 impl Matrix {
     pub fn from_nalgebra(matrix: &nalgebra::DMatrix<f64>) -> Self {
         let (rows, cols) = matrix.shape();
-        let data = (0..rows).flat_map(|r| (0..cols).map(move |c| matrix[(r, c)])).collect();
+        let data = (0..rows)
+            .flat_map(|r| (0..cols).map(move |c| matrix[(r, c)]))
+            .collect();
         // Shapes come from validated scenarios, far below u32::MAX.
-        Self { rows: rows as u32, cols: cols as u32, data }
+        Self {
+            rows: rows as u32,
+            cols: cols as u32,
+            data,
+        }
     }
 
     pub fn to_nalgebra(&self) -> nalgebra::DMatrix<f64> {
@@ -33,18 +39,30 @@ impl Matrix {
     }
 
     /// Checks length against shape, finiteness, and (when given) the expected shape.
-    pub fn check(&self, field: &'static str, expected: Option<(usize, usize)>) -> Result<(), ValidationError> {
+    pub fn check(
+        &self,
+        field: &'static str,
+        expected: Option<(usize, usize)>,
+    ) -> Result<(), ValidationError> {
         if self.rows as usize * self.cols as usize != self.data.len() {
             return Err(ValidationError::new(
                 field,
-                format!("{}x{} matrix with {} elements", self.rows, self.cols, self.data.len()),
+                format!(
+                    "{}x{} matrix with {} elements",
+                    self.rows,
+                    self.cols,
+                    self.data.len()
+                ),
             ));
         }
         if let Some(shape) = expected {
             if shape != self.shape() {
                 return Err(ValidationError::new(
                     field,
-                    format!("shape {}x{}, expected {}x{}", self.rows, self.cols, shape.0, shape.1),
+                    format!(
+                        "shape {}x{}, expected {}x{}",
+                        self.rows, self.cols, shape.0, shape.1
+                    ),
                 ));
             }
         }
@@ -53,9 +71,16 @@ impl Matrix {
 }
 
 /// Checks a vector's length and finiteness.
-pub(crate) fn check_vector(field: &'static str, values: &[f64], len: usize) -> Result<(), ValidationError> {
+pub(crate) fn check_vector(
+    field: &'static str,
+    values: &[f64],
+    len: usize,
+) -> Result<(), ValidationError> {
     if values.len() != len {
-        return Err(ValidationError::new(field, format!("length {}, expected {len}", values.len())));
+        return Err(ValidationError::new(
+            field,
+            format!("length {}, expected {len}", values.len()),
+        ));
     }
     check_finite(field, values)
 }
@@ -74,11 +99,23 @@ mod tests {
 
     #[test]
     fn rejects_wrong_length_and_nan() {
-        let short = Matrix { rows: 2, cols: 2, data: vec![1.0; 3] };
+        let short = Matrix {
+            rows: 2,
+            cols: 2,
+            data: vec![1.0; 3],
+        };
         assert!(short.check("m", None).is_err());
-        let nan = Matrix { rows: 1, cols: 2, data: vec![1.0, f64::NAN] };
+        let nan = Matrix {
+            rows: 1,
+            cols: 2,
+            data: vec![1.0, f64::NAN],
+        };
         assert!(nan.check("m", None).is_err());
-        let ok = Matrix { rows: 1, cols: 2, data: vec![1.0, 2.0] };
+        let ok = Matrix {
+            rows: 1,
+            cols: 2,
+            data: vec![1.0, 2.0],
+        };
         assert!(ok.check("m", Some((2, 1))).is_err());
         assert!(ok.check("m", Some((1, 2))).is_ok());
     }

@@ -30,7 +30,10 @@ pub struct PlantTick {
 impl PlantTick {
     /// The state measured for `vessel`, if the plant has it.
     pub fn state_of(&self, vessel: VesselId) -> Option<&[f64]> {
-        self.states.iter().find(|s| s.vessel == vessel).map(|s| s.state.as_slice())
+        self.states
+            .iter()
+            .find(|s| s.vessel == vessel)
+            .map(|s| s.state.as_slice())
     }
 }
 

@@ -41,7 +41,11 @@ pub struct TickRecord {
 pub enum PlantToCoordinator {
     Record(TickRecord),
     /// The plant has stopped after `ticks` ticks; `completed` when it reached the scenario's end.
-    Finished { ticks: u64, completed: bool, reason: String },
+    Finished {
+        ticks: u64,
+        completed: bool,
+        reason: String,
+    },
 }
 
 impl Validate for PlantToCoordinator {

@@ -5,7 +5,12 @@ use msgs::agent_to_plant::AgentToPlant;
 use msgs::{decode, encode, DecodeError, VesselId, PROTOCOL_VERSION};
 
 fn trajectory() -> Trajectory {
-    Trajectory { sender: VesselId::new(3).expect("valid id"), sent_tick: 7, state_dim: 2, states: vec![1.0, 2.0, 3.0, 4.0] }
+    Trajectory {
+        sender: VesselId::new(3).expect("valid id"),
+        sent_tick: 7,
+        state_dim: 2,
+        states: vec![1.0, 2.0, 3.0, 4.0],
+    }
 }
 
 #[test]
@@ -19,31 +24,54 @@ fn round_trip() {
 fn trailing_bytes_are_rejected() {
     let mut bytes = encode(&trajectory());
     bytes.push(0);
-    assert!(matches!(decode::<Trajectory>(&bytes), Err(DecodeError::TrailingBytes(1))));
+    assert!(matches!(
+        decode::<Trajectory>(&bytes),
+        Err(DecodeError::TrailingBytes(1))
+    ));
 }
 
 #[test]
 fn truncated_message_is_rejected() {
     let bytes = encode(&trajectory());
     for cut in 0..bytes.len() {
-        assert!(decode::<Trajectory>(&bytes[..cut]).is_err(), "accepted a cut at {cut}");
+        assert!(
+            decode::<Trajectory>(&bytes[..cut]).is_err(),
+            "accepted a cut at {cut}"
+        );
     }
 }
 
 #[test]
 fn stale_protocol_version_is_rejected() {
     let bytes = encode(&trajectory());
-    let mut old = bincode::serde::encode_to_vec(PROTOCOL_VERSION - 1, bincode::config::standard()).expect("encodes");
-    let header_len = bincode::serde::encode_to_vec(PROTOCOL_VERSION, bincode::config::standard()).expect("encodes").len();
+    let mut old = bincode::serde::encode_to_vec(PROTOCOL_VERSION - 1, bincode::config::standard())
+        .expect("encodes");
+    let header_len = bincode::serde::encode_to_vec(PROTOCOL_VERSION, bincode::config::standard())
+        .expect("encodes")
+        .len();
     old.extend_from_slice(&bytes[header_len..]);
-    assert!(matches!(decode::<Trajectory>(&old), Err(DecodeError::Version { .. })));
+    assert!(matches!(
+        decode::<Trajectory>(&old),
+        Err(DecodeError::Version { .. })
+    ));
 }
 
 #[test]
 fn nan_infinity_and_wrong_length_are_rejected() {
-    for states in [vec![1.0, f64::NAN], vec![f64::INFINITY, 0.0], vec![1.0, 2.0, 3.0], vec![]] {
-        let bad = Trajectory { states, ..trajectory() };
-        assert!(matches!(decode::<Trajectory>(&encode(&bad)), Err(DecodeError::Invalid(_))));
+    for states in [
+        vec![1.0, f64::NAN],
+        vec![f64::INFINITY, 0.0],
+        vec![1.0, 2.0, 3.0],
+        vec![],
+    ] {
+        let bad = Trajectory {
+            states,
+            ..trajectory()
+        };
+        assert!(matches!(
+            decode::<Trajectory>(&encode(&bad)),
+            Err(DecodeError::Invalid(_))
+        ));
     }
 }
 
@@ -56,12 +84,27 @@ fn vessel_id_zero_is_rejected_on_the_wire() {
 #[test]
 fn input_sequences_must_be_rectangular_and_finite() {
     let agent = VesselId::new(1).expect("valid id");
-    let ragged = AgentToPlant::Done { agent, tick: 0, inputs: vec![vec![0.1, 0.2], vec![0.1]] };
+    let ragged = AgentToPlant::Done {
+        agent,
+        tick: 0,
+        inputs: vec![vec![0.1, 0.2], vec![0.1]],
+    };
     assert!(decode::<AgentToPlant>(&encode(&ragged)).is_err());
-    let nan = AgentToPlant::Done { agent, tick: 0, inputs: vec![vec![f64::NAN]] };
+    let nan = AgentToPlant::Done {
+        agent,
+        tick: 0,
+        inputs: vec![vec![f64::NAN]],
+    };
     assert!(decode::<AgentToPlant>(&encode(&nan)).is_err());
-    let fine = AgentToPlant::Done { agent, tick: 0, inputs: vec![vec![0.1, 0.2]] };
-    assert_eq!(decode::<AgentToPlant>(&encode(&fine)).expect("decodes"), fine);
+    let fine = AgentToPlant::Done {
+        agent,
+        tick: 0,
+        inputs: vec![vec![0.1, 0.2]],
+    };
+    assert_eq!(
+        decode::<AgentToPlant>(&encode(&fine)).expect("decodes"),
+        fine
+    );
 }
 
 proptest::proptest! {

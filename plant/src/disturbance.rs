@@ -25,15 +25,26 @@ impl Disturbance {
     pub fn sample(&mut self, time_s: f64) -> DVector<f64> {
         match &self.setup {
             DisturbanceSetup::None => DVector::zeros(self.dim),
-            DisturbanceSetup::Sine { amplitude, angular_frequency, phase } => DVector::from_iterator(
+            DisturbanceSetup::Sine {
+                amplitude,
+                angular_frequency,
+                phase,
+            } => DVector::from_iterator(
                 self.dim,
-                (0..self.dim).map(|i| amplitude[i] * (angular_frequency[i] * time_s + phase[i]).sin()),
+                (0..self.dim)
+                    .map(|i| amplitude[i] * (angular_frequency[i] * time_s + phase[i]).sin()),
             ),
             DisturbanceSetup::Uniform { bound } => {
                 let rng = &mut self.rng;
                 DVector::from_iterator(
                     self.dim,
-                    bound.iter().map(|&b| if b > 0.0 { rng.random_range(-b..=b) } else { 0.0 }),
+                    bound.iter().map(|&b| {
+                        if b > 0.0 {
+                            rng.random_range(-b..=b)
+                        } else {
+                            0.0
+                        }
+                    }),
                 )
             }
         }
@@ -46,7 +57,9 @@ mod tests {
 
     #[test]
     fn uniform_is_reproducible_and_bounded() {
-        let setup = DisturbanceSetup::Uniform { bound: vec![0.1, 0.0] };
+        let setup = DisturbanceSetup::Uniform {
+            bound: vec![0.1, 0.0],
+        };
         let mut first = Disturbance::new(setup.clone(), 5, 1, 2);
         let mut again = Disturbance::new(setup.clone(), 5, 1, 2);
         let mut other_vessel = Disturbance::new(setup, 5, 2, 2);

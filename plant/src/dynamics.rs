@@ -6,22 +6,40 @@ use nalgebra::{DMatrix, DVector};
 
 #[derive(Debug, Clone)]
 pub enum Dynamics {
-    LinearDiscrete { a: DMatrix<f64>, b: DMatrix<f64> },
-    LinearContinuous { a: DMatrix<f64>, b: DMatrix<f64>, substeps: u32 },
+    LinearDiscrete {
+        a: DMatrix<f64>,
+        b: DMatrix<f64>,
+    },
+    LinearContinuous {
+        a: DMatrix<f64>,
+        b: DMatrix<f64>,
+        substeps: u32,
+    },
 }
 
 impl Dynamics {
     pub fn from_setup(model: &ModelSetup) -> Self {
         match model {
-            ModelSetup::LinearDiscrete { a, b } => Self::LinearDiscrete { a: a.to_nalgebra(), b: b.to_nalgebra() },
-            ModelSetup::LinearContinuous { a, b, substeps } => {
-                Self::LinearContinuous { a: a.to_nalgebra(), b: b.to_nalgebra(), substeps: (*substeps).max(1) }
-            }
+            ModelSetup::LinearDiscrete { a, b } => Self::LinearDiscrete {
+                a: a.to_nalgebra(),
+                b: b.to_nalgebra(),
+            },
+            ModelSetup::LinearContinuous { a, b, substeps } => Self::LinearContinuous {
+                a: a.to_nalgebra(),
+                b: b.to_nalgebra(),
+                substeps: (*substeps).max(1),
+            },
         }
     }
 
     /// The state one sampling period `dt` later, with input `u` and disturbance `w` held.
-    pub fn step(&self, x: &DVector<f64>, u: &DVector<f64>, w: &DVector<f64>, dt: f64) -> DVector<f64> {
+    pub fn step(
+        &self,
+        x: &DVector<f64>,
+        u: &DVector<f64>,
+        w: &DVector<f64>,
+        dt: f64,
+    ) -> DVector<f64> {
         match self {
             Self::LinearDiscrete { a, b } => a * x + b * u + w,
             Self::LinearContinuous { a, b, substeps } => {
@@ -38,7 +56,11 @@ impl Dynamics {
 }
 
 /// One classic Runge-Kutta step of `dx/dt = f(x)` over `h`.
-pub fn rk4_step(f: impl Fn(&DVector<f64>) -> DVector<f64>, x: &DVector<f64>, h: f64) -> DVector<f64> {
+pub fn rk4_step(
+    f: impl Fn(&DVector<f64>) -> DVector<f64>,
+    x: &DVector<f64>,
+    h: f64,
+) -> DVector<f64> {
     let k1 = f(x);
     let k2 = f(&(x + &k1 * (h / 2.0)));
     let k3 = f(&(x + &k2 * (h / 2.0)));
@@ -55,8 +77,14 @@ mod tests {
         let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.15, 0.0]);
         let b = DMatrix::from_row_slice(2, 1, &[0.5, 0.5]);
         let model = Dynamics::LinearDiscrete { a, b };
-        let next = model.step(&DVector::from_vec(vec![1.0, 2.0]), &DVector::from_vec(vec![0.2]), &DVector::zeros(2), 1.0);
-        assert_eq!(next, DVector::from_vec(vec![2.1, -1.05]));
+        let next = model.step(
+            &DVector::from_vec(vec![1.0, 2.0]),
+            &DVector::from_vec(vec![0.2]),
+            &DVector::zeros(2),
+            1.0,
+        );
+        // x+ = A x + B u: [2 + 0.1, -1.15 + 0.1]
+        assert!((next - DVector::from_vec(vec![2.1, -1.05])).amax() < 1e-15);
     }
 
     #[test]
@@ -67,7 +95,12 @@ mod tests {
             b: DMatrix::from_element(1, 1, 0.0),
             substeps: 10,
         };
-        let next = model.step(&DVector::from_element(1, 1.0), &DVector::zeros(1), &DVector::zeros(1), 1.0);
+        let next = model.step(
+            &DVector::from_element(1, 1.0),
+            &DVector::zeros(1),
+            &DVector::zeros(1),
+            1.0,
+        );
         assert!((next[0] - (-1.0f64).exp()).abs() < 1e-6, "{}", next[0]);
     }
 }

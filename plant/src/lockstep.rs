@@ -88,7 +88,8 @@ fn build_fleet(setup: &PlantSetup) -> Vec<Vessel> {
         .iter()
         .map(|v| {
             let (n, m) = v.model.dims();
-            let disturbance = Disturbance::new(v.disturbance.clone(), setup.seed, u64::from(v.id.get()), n);
+            let disturbance =
+                Disturbance::new(v.disturbance.clone(), setup.seed, u64::from(v.id.get()), n);
             let state = DVector::from_column_slice(&v.initial_state);
             Vessel::new(v.id, state, Dynamics::from_setup(&v.model), disturbance, m)
         })
@@ -101,12 +102,18 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
     let mut fleet = build_fleet(setup);
     let mut dropped_invalid = 0;
     wait_for_ready(bus, &ports, setup, &mut dropped_invalid)?;
-    tracing::info!(vessels = fleet.len(), ticks = setup.duration_ticks, "all agents ready; starting");
+    tracing::info!(
+        vessels = fleet.len(),
+        ticks = setup.duration_ticks,
+        "all agents ready; starting"
+    );
 
     let mut ended = None;
     for tick in 0..setup.duration_ticks {
         let time_s = tick as f64 * setup.sampling_period_s;
-        ports.ticks.send(&tick_message(tick, time_s, RunPhase::Running, &fleet))?;
+        ports
+            .ticks
+            .send(&tick_message(tick, time_s, RunPhase::Running, &fleet))?;
         let answered = collect_answers(bus, &ports, setup, tick, &mut fleet, &mut dropped_invalid)?;
         let record = apply_and_step(tick, time_s, setup.sampling_period_s, &mut fleet, &answered);
         ports.log.send(&PlantToCoordinator::Record(record))?;
@@ -115,25 +122,62 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
             break;
         }
     }
-    let (ticks, completed, reason) = ended.unwrap_or((setup.duration_ticks, true, "completed".to_string()));
+    let (ticks, completed, reason) =
+        ended.unwrap_or((setup.duration_ticks, true, "completed".to_string()));
     let final_time = ticks as f64 * setup.sampling_period_s;
     // A diverged state cannot travel (the wire rejects non-finite numbers): send none then.
-    let final_states = if completed { tick_message(ticks, final_time, RunPhase::Finished, &fleet).states } else { vec![] };
-    ports.ticks.send(&PlantTick { tick: ticks, time_s: final_time, phase: RunPhase::Finished, states: final_states })?;
-    ports.log.send(&PlantToCoordinator::Finished { ticks, completed, reason: reason.clone() })?;
-    Ok(PlantOutcome { ticks, completed, reason, dropped_invalid })
+    let final_states = if completed {
+        tick_message(ticks, final_time, RunPhase::Finished, &fleet).states
+    } else {
+        vec![]
+    };
+    ports.ticks.send(&PlantTick {
+        tick: ticks,
+        time_s: final_time,
+        phase: RunPhase::Finished,
+        states: final_states,
+    })?;
+    ports.log.send(&PlantToCoordinator::Finished {
+        ticks,
+        completed,
+        reason: reason.clone(),
+    })?;
+    Ok(PlantOutcome {
+        ticks,
+        completed,
+        reason,
+        dropped_invalid,
+    })
 }
 
 fn diverged(state: &DVector<f64>) -> bool {
-    state.iter().any(|x| !x.is_finite() || x.abs() > DIVERGENCE_BOUND)
+    state
+        .iter()
+        .any(|x| !x.is_finite() || x.abs() > DIVERGENCE_BOUND)
 }
 
 fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Vessel]) -> PlantTick {
-    let states = fleet.iter().map(|v| MeasuredState { vessel: v.id, state: v.state.as_slice().to_vec() }).collect();
-    PlantTick { tick, time_s, phase, states }
+    let states = fleet
+        .iter()
+        .map(|v| MeasuredState {
+            vessel: v.id,
+            state: v.state.as_slice().to_vec(),
+        })
+        .collect();
+    PlantTick {
+        tick,
+        time_s,
+        phase,
+        states,
+    }
 }
 
-fn wait_for_ready(bus: &Bus, ports: &Ports, setup: &PlantSetup, dropped: &mut u64) -> Result<(), PlantError> {
+fn wait_for_ready(
+    bus: &Bus,
+    ports: &Ports,
+    setup: &PlantSetup,
+    dropped: &mut u64,
+) -> Result<(), PlantError> {
     let mut waiting: BTreeSet<VesselId> = setup.vessels.iter().map(|v| v.id).collect();
     let start = Instant::now();
     let timeout = Duration::from_millis(setup.startup_timeout_ms);
@@ -152,7 +196,10 @@ fn wait_for_ready(bus: &Bus, ports: &Ports, setup: &PlantSetup, dropped: &mut u6
         }
         if start.elapsed() > timeout {
             let missing = waiting.iter().map(|id| id.get()).collect();
-            return Err(PlantError::AgentsNotReady { missing, waited_ms: setup.startup_timeout_ms });
+            return Err(PlantError::AgentsNotReady {
+                missing,
+                waited_ms: setup.startup_timeout_ms,
+            });
         }
         bus.wait(Duration::from_millis(1))?;
     }
@@ -174,7 +221,11 @@ fn collect_answers(
     while answered.len() < fleet.len() && Instant::now() < deadline {
         while let Some(received) = ports.answers.receive::<AgentToPlant>()? {
             match received {
-                Ok(AgentToPlant::Done { agent, tick: answered_tick, inputs }) if answered_tick == tick => {
+                Ok(AgentToPlant::Done {
+                    agent,
+                    tick: answered_tick,
+                    inputs,
+                }) if answered_tick == tick => {
                     if let Some(vessel) = fleet.iter_mut().find(|v| v.id == agent) {
                         if accept(vessel, &inputs) {
                             answered.insert(agent);
@@ -183,7 +234,9 @@ fn collect_answers(
                         }
                     }
                 }
-                Ok(AgentToPlant::Done { agent, tick: stale, .. }) => {
+                Ok(AgentToPlant::Done {
+                    agent, tick: stale, ..
+                }) => {
                     tracing::warn!(%agent, stale, tick, "answer for another tick ignored");
                 }
                 Ok(AgentToPlant::Ready { .. }) => {}
@@ -212,7 +265,13 @@ fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>]) -> bool {
     true
 }
 
-fn apply_and_step(tick: u64, time_s: f64, dt: f64, fleet: &mut [Vessel], answered: &BTreeSet<VesselId>) -> TickRecord {
+fn apply_and_step(
+    tick: u64,
+    time_s: f64,
+    dt: f64,
+    fleet: &mut [Vessel],
+    answered: &BTreeSet<VesselId>,
+) -> TickRecord {
     let mut rows = Vec::with_capacity(fleet.len());
     let mut late = Vec::new();
     for vessel in fleet.iter_mut() {
@@ -223,7 +282,9 @@ fn apply_and_step(tick: u64, time_s: f64, dt: f64, fleet: &mut [Vessel], answere
         }
         let (input, input_source) = vessel.take_input(on_time);
         let disturbance = vessel.disturbance.sample(time_s);
-        let next = vessel.dynamics.step(&vessel.state, &input, &disturbance, dt);
+        let next = vessel
+            .dynamics
+            .step(&vessel.state, &input, &disturbance, dt);
         rows.push(VesselRow {
             vessel: vessel.id,
             state: vessel.state.as_slice().to_vec(),
@@ -233,5 +294,10 @@ fn apply_and_step(tick: u64, time_s: f64, dt: f64, fleet: &mut [Vessel], answere
         });
         vessel.state = next;
     }
-    TickRecord { tick, time_s, rows, late }
+    TickRecord {
+        tick,
+        time_s,
+        rows,
+        late,
+    }
 }

@@ -22,7 +22,17 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    bus::logging::init(args.log_file.as_deref(), args.log_stderr).context("opening the log file")?;
+    bus::logging::init(args.log_file.as_deref(), args.log_stderr)
+        .context("opening the log file")?;
+    let result = run(&args);
+    if let Err(error) = &result {
+        // Into the log file too, where `fleet` looks when a process fails.
+        tracing::error!("{error:#}");
+    }
+    result
+}
+
+fn run(args: &Args) -> anyhow::Result<()> {
     let bus = bus::Bus::new(&args.run, "plant")?;
     let setup = plant::lockstep::receive_setup(&bus)?;
     let outcome = plant::lockstep::run(&bus, &setup)?;

@@ -20,13 +20,30 @@ pub struct Vessel {
 }
 
 impl Vessel {
-    pub fn new(id: VesselId, state: DVector<f64>, dynamics: Dynamics, disturbance: Disturbance, input_dim: usize) -> Self {
-        Self { id, state, dynamics, disturbance, input_dim, sequence: Vec::new(), next_in_sequence: 0 }
+    pub fn new(
+        id: VesselId,
+        state: DVector<f64>,
+        dynamics: Dynamics,
+        disturbance: Disturbance,
+        input_dim: usize,
+    ) -> Self {
+        Self {
+            id,
+            state,
+            dynamics,
+            disturbance,
+            input_dim,
+            sequence: Vec::new(),
+            next_in_sequence: 0,
+        }
     }
 
     /// Replaces the input sequence with one the agent just sent.
     pub fn accept_sequence(&mut self, inputs: &[Vec<f64>]) {
-        self.sequence = inputs.iter().map(|u| DVector::from_column_slice(u)).collect();
+        self.sequence = inputs
+            .iter()
+            .map(|u| DVector::from_column_slice(u))
+            .collect();
         self.next_in_sequence = 0;
     }
 
@@ -35,7 +52,11 @@ impl Vessel {
     pub fn take_input(&mut self, fresh: bool) -> (DVector<f64>, InputSource) {
         match self.sequence.get(self.next_in_sequence) {
             Some(u) => {
-                let source = if fresh && self.next_in_sequence == 0 { InputSource::Fresh } else { InputSource::Held };
+                let source = if fresh && self.next_in_sequence == 0 {
+                    InputSource::Fresh
+                } else {
+                    InputSource::Held
+                };
                 self.next_in_sequence += 1;
                 (u.clone(), source)
             }
@@ -55,9 +76,18 @@ mod tests {
     use nalgebra::DMatrix;
 
     fn vessel() -> Vessel {
-        let dynamics = Dynamics::LinearDiscrete { a: DMatrix::identity(1, 1), b: DMatrix::identity(1, 1) };
+        let dynamics = Dynamics::LinearDiscrete {
+            a: DMatrix::identity(1, 1),
+            b: DMatrix::identity(1, 1),
+        };
         let disturbance = Disturbance::new(DisturbanceSetup::None, 0, 1, 1);
-        Vessel::new(VesselId::new(1).expect("valid"), DVector::zeros(1), dynamics, disturbance, 1)
+        Vessel::new(
+            VesselId::new(1).expect("valid"),
+            DVector::zeros(1),
+            dynamics,
+            disturbance,
+            1,
+        )
     }
 
     #[test]
@@ -65,8 +95,14 @@ mod tests {
         let mut v = vessel();
         assert_eq!(v.take_input(false).1, InputSource::Zero);
         v.accept_sequence(&[vec![1.0], vec![2.0]]);
-        assert_eq!(v.take_input(true), (DVector::from_element(1, 1.0), InputSource::Fresh));
-        assert_eq!(v.take_input(false), (DVector::from_element(1, 2.0), InputSource::Held));
+        assert_eq!(
+            v.take_input(true),
+            (DVector::from_element(1, 1.0), InputSource::Fresh)
+        );
+        assert_eq!(
+            v.take_input(false),
+            (DVector::from_element(1, 2.0), InputSource::Held)
+        );
         assert_eq!(v.take_input(false).1, InputSource::Zero);
     }
 }

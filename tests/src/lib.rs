@@ -1,1 +1,220 @@
+//! Support for the end-to-end tests: build the binaries once, run `fleet` with an isolated
+//! iceoryx2 prefix, kill and reap what a test started even when it fails, and show the run's
+//! logs when an assertion does not hold.
 
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+/// The workspace root (this crate lives in `tests/`).
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
+}
+
+/// Builds every binary in release mode, once per test process, and returns their folder.
+/// Tests run the real, optimised processes whatever profile the tests themselves use.
+pub fn bin_dir() -> PathBuf {
+    static BUILT: OnceLock<PathBuf> = OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+            let status = Command::new(cargo)
+                .args(["build", "--release", "--bins", "--quiet"])
+                .current_dir(workspace())
+                .status()
+                .expect("cargo can be started");
+            assert!(status.success(), "building the fleet binaries failed");
+            workspace().join("target").join("release")
+        })
+        .clone()
+}
+
+/// A unique shared-memory prefix for this test, so its files can be found and counted.
+pub fn unique_prefix(test: &str) -> String {
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    let tag: String = test
+        .chars()
+        .filter(char::is_ascii_alphanumeric)
+        .take(12)
+        .collect();
+    format!(
+        "t{}{}{}_",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed),
+        tag
+    )
+}
+
+/// A scratch folder under the target directory, removed when dropped unless the test failed.
+#[derive(Debug)]
+pub struct Scratch {
+    pub path: PathBuf,
+}
+
+impl Scratch {
+    pub fn new(test: &str) -> Self {
+        let path = workspace()
+            .join("target")
+            .join("e2e")
+            .join(unique_prefix(test));
+        let _ = std::fs::remove_dir_all(&path);
+        std::fs::create_dir_all(&path).expect("scratch folder can be created");
+        Self { path }
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.path);
+        }
+    }
+}
+
+/// A `fleet` command with the test's prefix.
+pub fn fleet(prefix: &str) -> Command {
+    let mut command = Command::new(bin_dir().join("fleet"));
+    command
+        .env(bus_prefix_env(), prefix)
+        .current_dir(workspace());
+    command
+}
+
+fn bus_prefix_env() -> &'static str {
+    "DMPC_IOX2_PREFIX"
+}
+
+pub fn scenario(name: &str) -> PathBuf {
+    workspace().join("scenarios").join(format!("{name}.toml"))
+}
+
+/// Runs `fleet run` to its end and returns its output.
+pub fn run_scenario(prefix: &str, scenario_path: &Path, out: &Path) -> Output {
+    fleet(prefix)
+        .arg("run")
+        .arg(scenario_path)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("fleet can be started")
+}
+
+/// Kills and reaps a child on drop, so no test leaves a fleet running.
+#[derive(Debug)]
+pub struct ChildGuard(pub Child);
+
+impl ChildGuard {
+    pub fn spawn(mut command: Command) -> Self {
+        Self(
+            command
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .expect("process can be started"),
+        )
+    }
+
+    /// Waits at most `limit`; `None` if still running.
+    pub fn wait_for(&mut self, limit: Duration) -> Option<std::process::ExitStatus> {
+        let start = Instant::now();
+        while start.elapsed() < limit {
+            if let Ok(Some(status)) = self.0.try_wait() {
+                return Some(status);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Everything iceoryx2 left on disk under `prefix`, except the domain's persistent 16-byte
+/// node counter (`*.global_mgmt`), which iceoryx2 keeps by design for the prefix, not a run.
+pub fn leftover_shared_memory(prefix: &str) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    for root in [Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")] {
+        collect_matching(root, prefix, &mut found);
+    }
+    found.retain(|p| !p.to_string_lossy().ends_with(".global_mgmt"));
+    found
+}
+
+fn collect_matching(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.is_dir() {
+            collect_matching(&path, prefix, found);
+        } else if entry.file_name().to_string_lossy().starts_with(prefix) {
+            found.push(path);
+        }
+    }
+}
+
+/// Removes the prefix's persistent node counter once a test is done with the prefix.
+pub fn remove_domain_counter(prefix: &str) {
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().to_string();
+        if name.starts_with(prefix) && name.ends_with(".global_mgmt") {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
+pub fn read_summary(out: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(out.join("summary.json"))
+        .unwrap_or_else(|e| panic!("no summary.json: {e}\n{}", logs(out)));
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+/// Every log of a run, for the failure message of an assertion.
+pub fn logs(out: &Path) -> String {
+    let mut text = String::new();
+    let Ok(entries) = std::fs::read_dir(out.join("logs")) else {
+        return "(no logs)".into();
+    };
+    let mut paths: Vec<PathBuf> = entries.flatten().map(|e| e.path()).collect();
+    paths.sort();
+    for path in paths {
+        let content = std::fs::read_to_string(&path).unwrap_or_default();
+        let lines: Vec<&str> = content.lines().collect();
+        text.push_str(&format!("==== {} ====\n", path.display()));
+        for line in &lines[lines.len().saturating_sub(30)..] {
+            text.push_str(line);
+            text.push('\n');
+        }
+    }
+    text
+}
+
+/// Asserts with the run's logs and fleet's output in the message.
+#[macro_export]
+macro_rules! check {
+    ($cond:expr, $out:expr, $output:expr, $($msg:tt)+) => {
+        if !$cond {
+            panic!(
+                "{}\n--- fleet stdout\n{}\n--- fleet stderr\n{}\n{}",
+                format!($($msg)+),
+                String::from_utf8_lossy(&$output.stdout),
+                String::from_utf8_lossy(&$output.stderr),
+                $crate::logs($out)
+            );
+        }
+    };
+}

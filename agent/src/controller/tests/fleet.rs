@@ -45,6 +45,11 @@ impl RunSummary {
         self.disagreement.iter().position(|d| *d < threshold)
     }
 
+    /// First tick at which `D(t) < threshold`.
+    pub fn first_below_absolute(&self, threshold: f64) -> Option<usize> {
+        self.disagreement.iter().position(|d| *d < threshold)
+    }
+
     pub fn median_step_us(&self) -> u64 {
         let mut times = self.step_times_us.clone();
         times.sort_unstable();
@@ -56,7 +61,7 @@ impl RunSummary {
         let d = |t: usize| self.disagreement.get(t).copied().unwrap_or(f64::NAN);
         format!(
             "{label}: D(0)={:.4} D(10)={:.3e} D(20)={:.3e} D(40)={:.3e} D(80)={:.3e} \
-             D(end)={:.3e} | <1e-2 D0 at {:?}, <1e-3 D0 at {:?} | max|u|={:.4} | \
+             D(end)={:.3e} | <1e-2 D0 at {:?}, <1e-3 D0 at {:?}, <1e-3 at {:?} | max|u|={:.4} | \
              statuses={:?} fallbacks={:?} | median step {} us",
             d(0),
             d(10),
@@ -66,6 +71,7 @@ impl RunSummary {
             self.disagreement.last().copied().unwrap_or(f64::NAN),
             self.first_below(1e-2),
             self.first_below(1e-3),
+            self.first_below_absolute(1e-3),
             self.max_abs_input,
             self.statuses,
             self.fallbacks,
