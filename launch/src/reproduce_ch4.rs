@@ -25,15 +25,15 @@ struct Experiment {
 const EXPERIMENTS: [Experiment; 5] = [
     Experiment {
         scenario: "ch4-ex1-proposed",
-        thesis: "reaches consensus (Fig. 4.5); ||u|| <= 0.3 (Fig. 4.7); D(t) falls faster than the bounded protocol's (Fig. 4.8)",
+        thesis: "reaches consensus (Fig. 4.5); ‖u‖∞ ≤ 0.3 (Fig. 4.7); D(t) falls faster than the bounded protocol's (Fig. 4.8)",
     },
     Experiment {
         scenario: "ch4-ex1-predesigned",
-        thesis: "violates ||u|| <= 0.3 (Fig. 4.6); text of Fig. 4.4: no consensus under delays; text of Fig. 4.8: converges fastest",
+        thesis: "violates ‖u‖∞ ≤ 0.3 (Fig. 4.6); text of Fig. 4.4: no consensus under delays; text of Fig. 4.8: converges fastest",
     },
-    Experiment { scenario: "ch4-ex1-bounded", thesis: "satisfies ||u|| <= 0.3; D(t) falls slower than the proposed protocol's (Fig. 4.8)" },
-    Experiment { scenario: "ch4-ex2-proposed", thesis: "reaches consensus (Fig. 4.10); ||u|| <= 0.1 (Fig. 4.12)" },
-    Experiment { scenario: "ch4-ex2-predesigned", thesis: "no consensus (Fig. 4.9); violates ||u|| <= 0.1 (Fig. 4.11)" },
+    Experiment { scenario: "ch4-ex1-bounded", thesis: "satisfies ‖u‖∞ ≤ 0.3; D(t) falls slower than the proposed protocol's (Fig. 4.8)" },
+    Experiment { scenario: "ch4-ex2-proposed", thesis: "reaches consensus (Fig. 4.10); ‖u‖∞ ≤ 0.1 (Fig. 4.12)" },
+    Experiment { scenario: "ch4-ex2-predesigned", thesis: "no consensus (Fig. 4.9); violates ‖u‖∞ ≤ 0.1 (Fig. 4.11)" },
 ];
 
 struct Outcome {
@@ -155,7 +155,7 @@ fn report(outcomes: &[Outcome]) -> String {
             m["disagreement_initial"].as_f64().unwrap_or(f64::NAN),
             m["disagreement_final"].as_f64().unwrap_or(f64::NAN),
             m["disagreement_ratio_final"].as_f64().unwrap_or(f64::NAN),
-            m["disagreement_settling_tick"]["1e-2"],
+            m["disagreement_settling_tick"]["1e-2"].as_u64().map_or("never".to_string(), |t| t.to_string()),
             if consensus(&o.summary) { "yes" } else { "no" },
             m["max_abs_input"].as_f64().unwrap_or(f64::NAN),
             m["input_bound"],
