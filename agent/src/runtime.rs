@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
 use msgs::agent_to_agent::Trajectory;
-use msgs::agent_to_coordinator::{AgentReport, AgentTotals, FallbackKind, SolveStatus, StepReport};
+use msgs::agent_to_coordinator::{AgentReport, AgentTotals, SolveStatus, StepReport};
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{AgentSetup, Setup};
 use msgs::plant_to_agent::{PlantTick, RunPhase};
@@ -326,9 +326,9 @@ impl Agent {
             tick,
             triggered: true,
             solve_time_us: outcome.solve_time_us,
-            status: wire_status(outcome.status),
+            status: outcome.status,
             cost: outcome.cost,
-            fallback: outcome.fallback.map(wire_fallback),
+            fallback: outcome.fallback,
         }
     }
 
@@ -342,27 +342,5 @@ impl Agent {
             cost: 0.0,
             fallback: None,
         }
-    }
-}
-
-fn wire_status(status: controller::SolveStatus) -> SolveStatus {
-    use controller::SolveStatus as S;
-    match status {
-        S::Solved => SolveStatus::Solved,
-        S::AlmostSolved => SolveStatus::AlmostSolved,
-        S::MaxIterations => SolveStatus::MaxIterations,
-        S::MaxTime => SolveStatus::MaxTime,
-        S::PrimalInfeasible => SolveStatus::PrimalInfeasible,
-        S::DualInfeasible => SolveStatus::DualInfeasible,
-        S::NumericalError => SolveStatus::NumericalError,
-        S::InsufficientProgress => SolveStatus::InsufficientProgress,
-        S::NotSolved => SolveStatus::NotSolved,
-    }
-}
-
-fn wire_fallback(fallback: controller::Fallback) -> FallbackKind {
-    match fallback {
-        controller::Fallback::ShiftedCandidate => FallbackKind::ShiftedCandidate,
-        controller::Fallback::PredesignedSaturated => FallbackKind::PredesignedSaturated,
     }
 }

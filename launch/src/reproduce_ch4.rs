@@ -155,7 +155,9 @@ fn report(outcomes: &[Outcome]) -> String {
             m["disagreement_initial"].as_f64().unwrap_or(f64::NAN),
             m["disagreement_final"].as_f64().unwrap_or(f64::NAN),
             m["disagreement_ratio_final"].as_f64().unwrap_or(f64::NAN),
-            m["disagreement_settling_tick"]["1e-2"].as_u64().map_or("never".to_string(), |t| t.to_string()),
+            m["disagreement_settling_tick"]["1e-2"]
+                .as_u64()
+                .map_or("never".to_string(), |t| t.to_string()),
             if consensus(&o.summary) { "yes" } else { "no" },
             m["max_abs_input"].as_f64().unwrap_or(f64::NAN),
             m["input_bound"],

@@ -6,7 +6,7 @@ use crate::codec::{Validate, ValidationError};
 use crate::ids::VesselId;
 
 /// The outcome of the agent's controller at one tick, as named in `agents.csv`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum SolveStatus {
     Solved,
     AlmostSolved,
@@ -38,6 +38,11 @@ impl SolveStatus {
         }
     }
 
+    /// Whether the solver's primal solution is used as is.
+    pub fn is_usable(self) -> bool {
+        matches!(self, Self::Solved | Self::AlmostSolved)
+    }
+
     /// Whether this status means the optimiser failed (and a fallback was needed).
     pub fn is_failure(self) -> bool {
         !matches!(
@@ -48,7 +53,7 @@ impl SolveStatus {
 }
 
 /// The documented fallback an agent applied instead of an optimal solution.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum FallbackKind {
     /// The previous solution shifted by one step, extended with the predesigned law.
     ShiftedCandidate,

@@ -55,39 +55,10 @@ pub struct StepContext<'a> {
     pub neighbours: &'a [NeighbourInfo<'a>],
 }
 
-/// Outcome of the optimisation at one step (one value per Clarabel status class).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum SolveStatus {
-    Solved,
-    /// Solved to Clarabel's reduced accuracy; the solution is used.
-    AlmostSolved,
-    MaxIterations,
-    MaxTime,
-    /// Also Clarabel's `AlmostPrimalInfeasible`.
-    PrimalInfeasible,
-    /// Also Clarabel's `AlmostDualInfeasible`.
-    DualInfeasible,
-    NumericalError,
-    InsufficientProgress,
-    /// Controller without optimisation (baselines), or a solver that stopped without a verdict.
-    NotSolved,
-}
-
-impl SolveStatus {
-    /// Whether the solver's primal solution is used as is.
-    pub fn is_usable(self) -> bool {
-        matches!(self, SolveStatus::Solved | SolveStatus::AlmostSolved)
-    }
-}
-
-/// Which documented fallback produced the inputs when the optimisation gave no usable solution.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Fallback {
-    /// Candidate (4.19)-(4.20) built from the last usable solution, inputs saturated.
-    ShiftedCandidate,
-    /// No usable solution yet: `u = sat(K (w x - s))`.
-    PredesignedSaturated,
-}
+/// Outcomes and fallbacks are the ones the agent reports on the wire: one definition serves both.
+/// `SolveStatus::Skipped` is the runtime's (no computation at this tick); a controller never
+/// returns it.
+pub use msgs::agent_to_coordinator::{FallbackKind as Fallback, SolveStatus};
 
 /// Result of one controller step.
 #[derive(Debug, Clone, PartialEq)]

@@ -178,7 +178,7 @@ impl RobustConsensus {
             .update_b(&self.b)
             .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
         self.solver.solve();
-        let status = SolveStatus::from(self.solver.solution.status);
+        let status = super::status::from_clarabel(self.solver.solution.status);
         let solution_finite = self.solver.solution.x.iter().all(|v| v.is_finite());
         Ok(match (status.is_usable(), solution_finite) {
             (true, false) => SolveStatus::NumericalError,

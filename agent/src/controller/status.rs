@@ -4,9 +4,9 @@ use clarabel::solver::SolverStatus;
 
 use super::SolveStatus;
 
-impl From<SolverStatus> for SolveStatus {
-    /// Exhaustive on purpose (no wildcard): a new Clarabel status must be classified here.
-    fn from(status: SolverStatus) -> Self {
+/// Exhaustive on purpose (no wildcard): a new Clarabel status must be classified here.
+pub fn from_clarabel(status: SolverStatus) -> SolveStatus {
+    {
         match status {
             SolverStatus::Solved => SolveStatus::Solved,
             SolverStatus::AlmostSolved => SolveStatus::AlmostSolved,
@@ -60,11 +60,7 @@ mod tests {
             (SolverStatus::CallbackTerminated, SolveStatus::NotSolved),
         ];
         for (clarabel_status, ours) in expected {
-            assert_eq!(
-                SolveStatus::from(clarabel_status),
-                ours,
-                "{clarabel_status:?}"
-            );
+            assert_eq!(from_clarabel(clarabel_status), ours, "{clarabel_status:?}");
         }
         // Only the two "solution found" statuses are used as solutions.
         let usable: Vec<_> = expected
