@@ -242,6 +242,7 @@ pub fn write_all(
         "agents": agents_json(collected),
         "constraints": {
             "max_input_ratio": metrics::max_input_ratio(&rows, scenario.input_bound_inf),
+            // No scenario kind has state constraints yet (chapter 4 has none): nothing to violate.
             "state_violations": 0,
         },
         "messages": messages_json(collected),
