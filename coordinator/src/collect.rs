@@ -161,7 +161,7 @@ fn drain(ports: &Ports, collected: &mut Collected) -> News {
         latest_tick: None,
         any: false,
     };
-    while let Ok(Some(received)) = ports.log.receive::<PlantToCoordinator>() {
+    while let Some(received) = receive_logged::<PlantToCoordinator>(&ports.log) {
         news.any = true;
         match received {
             Ok(PlantToCoordinator::Record(record)) => {
@@ -182,7 +182,7 @@ fn drain(ports: &Ports, collected: &mut Collected) -> News {
             Err(error) => count_invalid(collected, &error),
         }
     }
-    while let Ok(Some(received)) = ports.reports.receive::<AgentReport>() {
+    while let Some(received) = receive_logged::<AgentReport>(&ports.reports) {
         news.any = true;
         match received {
             Ok(AgentReport::Step(step)) => collected.steps.push(step),
@@ -193,6 +193,19 @@ fn drain(ports: &Ports, collected: &mut Collected) -> News {
         }
     }
     news
+}
+
+/// The next message; a receive failure (a broken connection) is logged and ends this drain.
+fn receive_logged<T: serde::de::DeserializeOwned + msgs::Validate>(
+    subscriber: &Subscriber,
+) -> Option<Result<T, msgs::DecodeError>> {
+    match subscriber.receive::<T>() {
+        Ok(received) => received,
+        Err(error) => {
+            tracing::warn!(%error, "receive failed");
+            None
+        }
+    }
 }
 
 fn count_invalid(collected: &mut Collected, error: &msgs::DecodeError) {
