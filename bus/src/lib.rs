@@ -10,7 +10,6 @@ mod topic;
 
 use std::time::{Duration, Instant};
 
-use iceoryx2::node::NodeView;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use msgs::{DecodeError, RunId, Validate};
@@ -97,22 +96,6 @@ pub fn cleanup_dead_nodes() -> Result<u64, BusError> {
     })
     .map_err(|e| BusError::Node(format!("listing nodes: {e:?}")))?;
     Ok(cleaned)
-}
-
-/// Process ids of the nodes iceoryx2 sees as dead (their process is gone without cleaning up).
-pub fn dead_node_pids() -> Result<Vec<u32>, BusError> {
-    let config = iceoryx_config()?;
-    let mut pids = Vec::new();
-    Node::<ipc::Service>::list(&config, |state| {
-        if let NodeState::Dead(view) = state {
-            if let Some(details) = view.details() {
-                pids.push(details.process_id().value() as u32);
-            }
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| BusError::Node(format!("listing nodes: {e:?}")))?;
-    Ok(pids)
 }
 
 /// One process's connection to the bus.

@@ -124,7 +124,7 @@ pub fn run(bus: &Bus, scenario: &Scenario) -> Result<Collected, CollectError> {
         // Delivers the setup history to processes that connected since the last call.
         ports.setup.update_connections()?;
         let news = drain(&ports, &mut collected);
-        if news.latest_tick.is_some() || news.any {
+        if news.any {
             state.heard();
         }
         if let Some(tick) = news.latest_tick {

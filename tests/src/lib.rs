@@ -79,15 +79,12 @@ impl Drop for Scratch {
 /// A `fleet` command with the test's prefix.
 pub fn fleet(prefix: &str) -> Command {
     let mut command = Command::new(bin_dir().join("fleet"));
-    command
-        .env(bus_prefix_env(), prefix)
-        .current_dir(workspace());
+    command.env(PREFIX_ENV, prefix).current_dir(workspace());
     command
 }
 
-fn bus_prefix_env() -> &'static str {
-    "DMPC_IOX2_PREFIX"
-}
+/// The variable `bus` reads its shared-memory prefix from (`bus::PREFIX_ENV`).
+pub const PREFIX_ENV: &str = "DMPC_IOX2_PREFIX";
 
 pub fn scenario(name: &str) -> PathBuf {
     workspace().join("scenarios").join(format!("{name}.toml"))

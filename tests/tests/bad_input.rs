@@ -87,7 +87,7 @@ fn an_agent_with_a_wrong_run_or_id_exits_with_a_clear_error() {
     let prefix = unique_prefix("badagent");
     let start = |args: &[&str]| {
         let mut command = std::process::Command::new(bin_dir().join("agent"));
-        command.args(args).env("DMPC_IOX2_PREFIX", &prefix);
+        command.args(args).env(fleet_tests::PREFIX_ENV, &prefix);
         ChildGuard::spawn(command)
     };
     let mut bad_id = start(&["--run", "nosuchrun", "--id", "0"]);
