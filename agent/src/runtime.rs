@@ -23,9 +23,15 @@ use crate::inbox::{link_rng, DelayLine, Delivered};
 use crate::schedule::Schedule;
 
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+/// Hundreds of processes starting at once on two cores take a while to get their setups.
+const SETUP_TIMEOUT: Duration = Duration::from_secs(60);
 /// Polling period for the plant's tick; bounds how quickly an agent reacts to a new tick.
 const POLL: Duration = Duration::from_micros(50);
 /// How often an agent repeats `Ready` until the plant starts ticking.
+/// How long an agent waits, after its totals, for the coordinator to confirm collection.
+const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
+/// Reports are a handful of numbers; totals are larger than steps but still tiny.
+const REPORT_BYTES: usize = 128;
 const READY_REPEAT: Duration = Duration::from_millis(100);
 
 #[derive(Debug, thiserror::Error)]
@@ -40,6 +46,8 @@ pub enum AgentError {
         run: String,
         waited: Duration,
     },
+    #[error("vessel {agent} is not in the fleet of run {run}")]
+    NotInFleet { agent: VesselId, run: String },
     #[error("controller: {0}")]
     Controller(#[from] ControllerError),
     #[error("no tick from the plant for {0:?}: the plant is gone")]
@@ -59,44 +67,53 @@ struct Ports {
     answers: Publisher,
     reports: Publisher,
     broadcast: Publisher,
+    control: Subscriber,
 }
 
 /// Receives this agent's part of the scenario; fails clearly when the run or id is wrong.
 pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentError> {
-    let no_setup = || AgentError::NoSetup {
+    let no_setup = |waited| AgentError::NoSetup {
         agent,
         run: bus.run().to_string(),
-        waited: OPEN_TIMEOUT,
+        waited,
     };
     let service = bus
         .open_service(&Topic::Setup, OPEN_TIMEOUT)
         .map_err(|error| match error {
-            BusError::ServiceMissing { .. } => no_setup(),
+            BusError::ServiceMissing { .. } => no_setup(OPEN_TIMEOUT),
             other => AgentError::Bus(other),
         })?;
     let subscriber = service.subscriber()?;
-    let start = Instant::now();
-    while start.elapsed() < OPEN_TIMEOUT {
-        while let Some(received) = subscriber.receive::<Setup>()? {
-            match received {
-                Ok(Setup::Agent(setup)) if setup.id == agent && &setup.run == bus.run() => {
-                    return Ok(*setup)
-                }
-                Ok(_) => {}
-                Err(error) => tracing::warn!(%error, "dropped an invalid setup message"),
-            }
+    // The plant's part lists the whole fleet: seeing it without this id settles the question
+    // at once instead of waiting for the timeout.
+    let own = |setup: Setup| match setup {
+        Setup::Agent(setup) if setup.id == agent && &setup.run == bus.run() => Some(Ok(*setup)),
+        Setup::Plant(plant)
+            if &plant.run == bus.run() && plant.vessels.iter().all(|v| v.id != agent) =>
+        {
+            Some(Err(AgentError::NotInFleet {
+                agent,
+                run: bus.run().to_string(),
+            }))
         }
-        bus.wait(Duration::from_millis(5))?;
-    }
-    Err(no_setup())
+        _ => None,
+    };
+    bus.wait_for(&subscriber, SETUP_TIMEOUT, own)?
+        .unwrap_or_else(|| Err(no_setup(SETUP_TIMEOUT)))
 }
 
-fn open_ports(bus: &Bus, setup: &AgentSetup) -> Result<(Ports, Vec<Neighbour>), AgentError> {
+/// `plan_len`: states in a broadcast (and, at most, inputs in a sequence), to size the ports.
+fn open_ports(
+    bus: &Bus,
+    setup: &AgentSetup,
+    plan_len: usize,
+) -> Result<(Ports, Vec<Neighbour>), AgentError> {
     let open = |topic: Topic| bus.open_service(&topic, OPEN_TIMEOUT);
     let tick_service = open(Topic::PlantTick)?;
     let answer_service = open(Topic::AgentToPlant)?;
     let report_service = open(Topic::AgentReport)?;
     let own_trajectory = open(Topic::Trajectory(setup.id))?;
+    let control_service = open(Topic::Control)?;
     let mut neighbours = Vec::with_capacity(setup.neighbours.len());
     let mut services = Vec::new();
     for neighbour in &setup.neighbours {
@@ -113,12 +130,28 @@ fn open_ports(bus: &Bus, setup: &AgentSetup) -> Result<(Ports, Vec<Neighbour>), 
         services.push(service);
     }
     let ports = Ports {
+        control: control_service.subscriber()?,
         ticks: tick_service.subscriber()?,
-        answers: answer_service.publisher()?,
-        reports: report_service.publisher()?,
-        broadcast: own_trajectory.publisher()?,
+        answers: answer_service.publisher(msgs::encoded_len(&AgentToPlant::Done {
+            agent: setup.id,
+            tick: u64::MAX,
+            inputs: vec![vec![0.0; setup.input_dim as usize]; plan_len],
+        }))?,
+        reports: report_service.publisher(REPORT_BYTES)?,
+        broadcast: own_trajectory.publisher(msgs::encoded_len(&Trajectory {
+            sender: setup.id,
+            sent_tick: u64::MAX,
+            state_dim: setup.state_dim,
+            states: vec![0.0; plan_len * setup.state_dim as usize],
+        }))?,
         _services: {
-            services.extend([tick_service, answer_service, report_service, own_trajectory]);
+            services.extend([
+                tick_service,
+                answer_service,
+                report_service,
+                own_trajectory,
+                control_service,
+            ]);
             services
         },
     };
@@ -137,7 +170,10 @@ struct Agent {
 /// Runs the agent until the plant says the run is over.
 pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
     let controller = controller::build(&crate::controller_params(&setup))?;
-    let (mut ports, neighbours) = open_ports(bus, &setup)?;
+    let plan_len = controller
+        .initial_broadcast(&DVector::from_column_slice(&setup.initial_state))
+        .len();
+    let (mut ports, neighbours) = open_ports(bus, &setup, plan_len)?;
     let mut agent = Agent {
         setup,
         controller,
@@ -191,6 +227,9 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
         totals: agent.totals.clone(),
     };
     ports.reports.send(&finished)?;
+    if !bus.wait_until_collected(&ports.control, COLLECT_TIMEOUT)? {
+        tracing::warn!(timeout = ?COLLECT_TIMEOUT, "the coordinator did not confirm collection; leaving anyway");
+    }
     tracing::info!(totals = ?agent.totals, "run finished");
     Ok(agent.totals)
 }

@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use msgs::coordinator_to_all::RunControl;
 use msgs::{DecodeError, RunId, Validate};
 use serde::{de::DeserializeOwned, Serialize};
 
@@ -71,11 +72,32 @@ pub fn prefix() -> String {
 }
 
 fn iceoryx_config() -> Result<Config, BusError> {
-    // An explicit configuration: no search for a config file, and so no warning about it.
     let mut config = Config::default();
     config.global.prefix = FileName::new(prefix().as_bytes())
         .map_err(|e| BusError::Config(format!("prefix {:?}: {e:?}", prefix())))?;
+    install_as_global(&config)?;
     Ok(config)
+}
+
+/// Makes `config` iceoryx2's process-wide configuration too. Every node gets `config`
+/// explicitly, but iceoryx2 falls back to its global configuration internally (for instance
+/// when it cleans up a dead node without details); without a config file that global one is
+/// searched for on disk, warned about, and has the default prefix. The only way to set it is a
+/// file, so the configuration is written to one (same content for every process of a prefix).
+fn install_as_global(config: &Config) -> Result<(), BusError> {
+    let text =
+        toml::to_string(config).map_err(|e| BusError::Config(format!("serialising: {e}")))?;
+    let path = std::env::temp_dir().join(format!("{}iceoryx2.toml", prefix()));
+    // Write-then-rename: processes starting together never read a half-written file.
+    let partial = path.with_extension(format!("toml.{}", std::process::id()));
+    std::fs::write(&partial, text)
+        .and_then(|()| std::fs::rename(&partial, &path))
+        .map_err(|e| BusError::Config(format!("writing {}: {e}", path.display())))?;
+    let file = FilePath::new(path.to_string_lossy().as_bytes())
+        .map_err(|e| BusError::Config(format!("config path: {e:?}")))?;
+    Config::setup_global_config_from_file(&file)
+        .map(|_| ())
+        .map_err(|e| BusError::Config(format!("loading {}: {e:?}", path.display())))
 }
 
 /// Removes what crashed processes of earlier runs left in shared memory. Returns how many dead
@@ -130,6 +152,47 @@ impl Bus {
     /// iceoryx2 catches so that the process can drop its ports and leave nothing behind.
     pub fn wait(&self, period: Duration) -> Result<(), BusError> {
         self.node.wait(period).map_err(|_| BusError::Terminated)
+    }
+
+    /// Polls `subscriber` until `accept` takes a message (returning `Some`) or `timeout` passes.
+    /// Messages that do not decode are logged and skipped; `accept` sees the valid ones.
+    pub fn wait_for<T: DeserializeOwned + Validate, R>(
+        &self,
+        subscriber: &Subscriber,
+        timeout: Duration,
+        mut accept: impl FnMut(T) -> Option<R>,
+    ) -> Result<Option<R>, BusError> {
+        let start = Instant::now();
+        loop {
+            while let Some(received) = subscriber.receive::<T>()? {
+                match received {
+                    Ok(message) => {
+                        if let Some(result) = accept(message) {
+                            return Ok(Some(result));
+                        }
+                    }
+                    Err(error) => {
+                        tracing::warn!(%error, service = %subscriber.name, "dropped an invalid message")
+                    }
+                }
+            }
+            if start.elapsed() >= timeout {
+                return Ok(None);
+            }
+            self.wait(Duration::from_millis(2))?;
+        }
+    }
+
+    /// Waits for the coordinator's [`RunControl::Collected`] on `control`, at most `timeout`.
+    /// A process calls it after its last message and before it exits, so that its publishers'
+    /// shared memory outlives the reading of that message. Returns whether it came.
+    pub fn wait_until_collected(
+        &self,
+        control: &Subscriber,
+        timeout: Duration,
+    ) -> Result<bool, BusError> {
+        let collected = |message: RunControl| (message == RunControl::Collected).then_some(());
+        Ok(self.wait_for(control, timeout, collected)?.is_some())
     }
 
     /// Creates `topic`'s service, sized for the fleet. Only the coordinator calls this.
@@ -212,11 +275,16 @@ pub struct ServiceHandle {
 }
 
 impl ServiceHandle {
-    pub fn publisher(&self) -> Result<Publisher, BusError> {
+    /// A publisher whose shared memory is sized for messages of up to `largest_message` bytes
+    /// (see [`msgs::encoded_len`]). Larger ones still go out (the segment grows), but a grown
+    /// segment can be lost to a subscriber that maps it after the publisher has exited, so the
+    /// size is stated up front, with a factor two of head-room.
+    pub fn publisher(&self, largest_message: usize) -> Result<Publisher, BusError> {
+        let initial_max_slice_len = (2 * largest_message).next_power_of_two().max(256);
         let inner = self
             .service
             .publisher_builder()
-            .initial_max_slice_len(4096)
+            .initial_max_slice_len(initial_max_slice_len)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
             .map_err(|e| BusError::Service {
@@ -226,7 +294,7 @@ impl ServiceHandle {
         Ok(Publisher {
             inner,
             name: self.name.clone(),
-            buffer: Vec::with_capacity(4096),
+            buffer: Vec::with_capacity(initial_max_slice_len),
         })
     }
 
@@ -248,6 +316,11 @@ impl ServiceHandle {
 
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// Subscribers currently connected, across all processes.
+    pub fn subscriber_count(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
     }
 }
 

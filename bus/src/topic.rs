@@ -10,6 +10,9 @@ pub enum Topic {
     /// coordinator -> every process: each one's part of the scenario (kept as history, so a
     /// process that starts late or restarts still gets it).
     Setup,
+    /// coordinator -> every process: run control (the coordinator has collected everything, so
+    /// processes may exit without their last messages being lost).
+    Control,
     /// plant -> agents: the measured states, once per tick.
     PlantTick,
     /// agents -> plant: ready, and the answer (inputs) to each tick.
@@ -34,6 +37,7 @@ impl Topic {
     pub fn service_name(&self, run: &RunId) -> String {
         match self {
             Topic::Setup => format!("dmpc/{run}/coordinator-to-all/setup"),
+            Topic::Control => format!("dmpc/{run}/coordinator-to-all/control"),
             Topic::PlantTick => format!("dmpc/{run}/plant-to-agent/tick"),
             Topic::AgentToPlant => format!("dmpc/{run}/agent-to-plant/answer"),
             Topic::Trajectory(id) => format!("dmpc/{run}/agent-to-agent/trajectory/{id}"),
@@ -54,6 +58,14 @@ impl Topic {
                 history: processes,
                 safe_overflow: true,
             },
+            // History: a process that subscribes late still sees the decision.
+            Topic::Control => Limits {
+                publishers: 1,
+                subscribers: processes + spare,
+                buffer: 4,
+                history: 1,
+                safe_overflow: true,
+            },
             // Lockstep: the plant never runs more than one tick ahead of an agent that answers.
             Topic::PlantTick => Limits {
                 publishers: 1,
@@ -65,7 +77,8 @@ impl Topic {
             Topic::AgentToPlant => Limits {
                 publishers: sizing.vessels + spare,
                 subscribers: 1 + spare,
-                buffer: 8 * sizing.vessels + 16,
+                // Per connection (one per agent): an agent sends at most two answers per tick.
+                buffer: 16,
                 history: 0,
                 safe_overflow: false,
             },
@@ -76,18 +89,19 @@ impl Topic {
                 history: 0,
                 safe_overflow: false,
             },
-            // The coordinator drains continuously; a deep buffer absorbs a slow moment.
+            // Per connection (one per agent). The coordinator drains continuously; the depth
+            // absorbs a slow moment of hundreds of ticks.
             Topic::AgentReport => Limits {
                 publishers: sizing.vessels + spare,
                 subscribers: 1 + spare,
-                buffer: 64 * sizing.vessels + 256,
+                buffer: 256,
                 history: 0,
                 safe_overflow: false,
             },
             Topic::PlantLog => Limits {
                 publishers: 1 + spare,
                 subscribers: 1 + spare,
-                buffer: 4096,
+                buffer: 1024,
                 history: 0,
                 safe_overflow: false,
             },

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use bus::{Bus, BusError, FleetSizing, Publisher, ServiceHandle, Subscriber, Topic};
 use msgs::agent_to_coordinator::{AgentReport, AgentTotals, StepReport};
-use msgs::coordinator_to_all::Setup;
+use msgs::coordinator_to_all::{RunControl, Setup};
 use msgs::plant_to_coordinator::{PlantToCoordinator, TickRecord};
 use msgs::{IdError, RunId, VesselId};
 use scenario::Scenario;
@@ -25,6 +25,8 @@ pub enum CollectError {
     Bus(#[from] BusError),
     #[error(transparent)]
     Id(#[from] IdError),
+    #[error("the control port was already released")]
+    ControlGone,
 }
 
 /// How the plant ended the run.
@@ -57,6 +59,7 @@ pub struct Collected {
 
 struct Ports {
     _services: Vec<ServiceHandle>,
+    control: Option<(ServiceHandle, Publisher)>,
     setup: Publisher,
     log: Subscriber,
     reports: Subscriber,
@@ -75,7 +78,11 @@ fn sizing(scenario: &Scenario) -> FleetSizing {
     }
 }
 
-fn create_services(bus: &Bus, scenario: &Scenario) -> Result<Ports, CollectError> {
+fn create_services(
+    bus: &Bus,
+    scenario: &Scenario,
+    setups: &[Setup],
+) -> Result<Ports, CollectError> {
     let sizing = sizing(scenario);
     let mut services = Vec::new();
     for topic in [Topic::PlantTick, Topic::AgentToPlant] {
@@ -90,8 +97,11 @@ fn create_services(bus: &Bus, scenario: &Scenario) -> Result<Ports, CollectError
     let setup_service = bus.create_service(&Topic::Setup, sizing)?;
     let log_service = bus.create_service(&Topic::PlantLog, sizing)?;
     let report_service = bus.create_service(&Topic::AgentReport, sizing)?;
+    let control_service = bus.create_service(&Topic::Control, sizing)?;
+    let control_publisher = control_service.publisher(msgs::encoded_len(&RunControl::Collected))?;
     let ports = Ports {
-        setup: setup_service.publisher()?,
+        control: Some((control_service, control_publisher)),
+        setup: setup_service.publisher(setups.iter().map(msgs::encoded_len).max().unwrap_or(0))?,
         log: log_service.subscriber()?,
         reports: report_service.subscriber()?,
         _services: {
@@ -102,20 +112,21 @@ fn create_services(bus: &Bus, scenario: &Scenario) -> Result<Ports, CollectError
     Ok(ports)
 }
 
-fn publish_setups(ports: &mut Ports, scenario: &Scenario, run: &RunId) -> Result<(), CollectError> {
-    ports
-        .setup
-        .send(&Setup::Plant(serve::plant_setup(scenario, run)?))?;
+fn setups(scenario: &Scenario, run: &RunId) -> Result<Vec<Setup>, CollectError> {
+    let mut setups = vec![Setup::Plant(serve::plant_setup(scenario, run)?)];
     for agent in serve::agent_setups(scenario, run)? {
-        ports.setup.send(&Setup::Agent(Box::new(agent)))?;
+        setups.push(Setup::Agent(Box::new(agent)));
     }
-    Ok(())
+    Ok(setups)
 }
 
 /// Runs the coordinator's side of the run to its end. Prints the stdout protocol lines.
-pub fn run(bus: &Bus, scenario: &Scenario) -> Result<Collected, CollectError> {
-    let mut ports = create_services(bus, scenario)?;
-    publish_setups(&mut ports, scenario, bus.run())?;
+pub fn run(bus: &Bus, scenario: &Scenario) -> Result<(Collected, Release), CollectError> {
+    let setups = setups(scenario, bus.run())?;
+    let mut ports = create_services(bus, scenario, &setups)?;
+    for setup in &setups {
+        ports.setup.send(setup)?;
+    }
     announce(progress::READY);
 
     let mut collected = Collected::default();
@@ -141,7 +152,34 @@ pub fn run(bus: &Bus, scenario: &Scenario) -> Result<Collected, CollectError> {
         .as_ref()
         .is_some_and(|end| end.completed);
     announce(&format!("{} {completed}", progress::DONE));
-    Ok(collected)
+    let (control_service, mut control) = ports.control.take().ok_or(CollectError::ControlGone)?;
+    control.send(&RunControl::Collected)?;
+    Ok((
+        collected,
+        Release {
+            service: control_service,
+            _publisher: control,
+        },
+    ))
+}
+
+/// Keeps the control service (and the `Collected` message in its shared memory) alive until
+/// the plant and the agents have read it and gone.
+#[derive(Debug)]
+pub struct Release {
+    service: ServiceHandle,
+    _publisher: Publisher,
+}
+
+impl Release {
+    /// Waits, at most `timeout`, until no process listens for run control any more.
+    pub fn wait_for_fleet_exit(self, bus: &Bus, timeout: Duration) -> Result<(), CollectError> {
+        let start = Instant::now();
+        while self.service.subscriber_count() > 0 && start.elapsed() < timeout {
+            bus.wait(Duration::from_millis(5))?;
+        }
+        Ok(())
+    }
 }
 
 fn announce(line: &str) {

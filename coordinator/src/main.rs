@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
@@ -38,8 +39,9 @@ fn main() -> anyhow::Result<ExitCode> {
         Err(error) => tracing::warn!(%error, "could not clean up dead nodes"),
     }
     let bus = bus::Bus::new(&args.run, "coordinator")?;
-    let collected = coordinator::collect::run(&bus, &scenario)?;
+    let (collected, release) = coordinator::collect::run(&bus, &scenario)?;
     let summary = coordinator::results::write_all(&args.out, &scenario, &collected)?;
+    release.wait_for_fleet_exit(&bus, Duration::from_secs(5))?;
     let completed = summary["completed"].as_bool().unwrap_or(false);
     tracing::info!(completed, out = %args.out.display(), "results written");
     Ok(if completed {

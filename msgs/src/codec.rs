@@ -70,6 +70,11 @@ pub fn encode_into<T: Serialize>(message: &T, buffer: &mut Vec<u8>) {
         .expect("a message of this crate always encodes into a Vec");
 }
 
+/// The encoded size of `message` in bytes, to size shared memory for messages like it.
+pub fn encoded_len<T: Serialize>(message: &T) -> usize {
+    encode(message).len()
+}
+
 /// Decodes one message: version first, then the body, then no trailing bytes, then [`Validate`].
 pub fn decode<T: DeserializeOwned + Validate>(bytes: &[u8]) -> Result<T, DecodeError> {
     let (version, used): (u16, usize) = bincode::serde::decode_from_slice(bytes, config())

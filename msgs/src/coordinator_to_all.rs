@@ -13,6 +13,21 @@ pub enum Setup {
     Agent(Box<AgentSetup>),
 }
 
+/// What the coordinator tells every process while a run goes on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RunControl {
+    /// Everything of the run has been collected: processes may exit. A publisher that exits
+    /// before its last messages are read takes them with it (its shared memory goes), so the
+    /// plant and the agents wait for this before leaving.
+    Collected,
+}
+
+impl Validate for RunControl {
+    fn validate(&self) -> Result<(), ValidationError> {
+        Ok(())
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum ModelSetup {
     /// `x+ = A x + B u + w`, stepped exactly.

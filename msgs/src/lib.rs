@@ -18,7 +18,8 @@ pub mod plant_to_agent;
 pub mod plant_to_coordinator;
 
 pub use codec::{
-    decode, encode, encode_into, DecodeError, Validate, ValidationError, PROTOCOL_VERSION,
+    decode, encode, encode_into, encoded_len, DecodeError, Validate, ValidationError,
+    PROTOCOL_VERSION,
 };
 pub use ids::{IdError, RunId, VesselId};
 pub use matrix::{Matrix, StateVec};

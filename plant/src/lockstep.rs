@@ -21,8 +21,12 @@ use crate::vessel::Vessel;
 
 /// How long a process waits for a service or its setup before concluding the run is broken.
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+/// Hundreds of processes starting at once on two cores take a while to get their setups.
+const SETUP_TIMEOUT: Duration = Duration::from_secs(60);
 /// Polling period of the answer queue. Short, because it bounds the lockstep tick rate.
 const POLL: Duration = Duration::from_micros(20);
+/// How long the plant waits, after its last tick, for the coordinator to confirm collection.
+const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
 /// A state beyond this magnitude (or non-finite) ends the run as diverged.
 const DIVERGENCE_BOUND: f64 = 1e9;
 
@@ -50,35 +54,37 @@ struct Ports {
     ticks: Publisher,
     answers: Subscriber,
     log: Publisher,
+    control: Subscriber,
 }
 
 /// Receives the plant's part of the scenario from the coordinator.
 pub fn receive_setup(bus: &Bus) -> Result<PlantSetup, PlantError> {
     let service = bus.open_service(&Topic::Setup, OPEN_TIMEOUT)?;
     let subscriber = service.subscriber()?;
-    let start = Instant::now();
-    while start.elapsed() < OPEN_TIMEOUT {
-        while let Some(received) = subscriber.receive::<Setup>()? {
-            match received {
-                Ok(Setup::Plant(setup)) if &setup.run == bus.run() => return Ok(setup),
-                Ok(_) => {}
-                Err(error) => tracing::warn!(%error, "dropped an invalid setup message"),
-            }
-        }
-        bus.wait(Duration::from_millis(5))?;
-    }
-    Err(PlantError::NoSetup(OPEN_TIMEOUT))
+    let own = |setup: Setup| match setup {
+        Setup::Plant(setup) if &setup.run == bus.run() => Some(setup),
+        _ => None,
+    };
+    bus.wait_for(&subscriber, SETUP_TIMEOUT, own)?
+        .ok_or(PlantError::NoSetup(SETUP_TIMEOUT))
 }
 
-fn open_ports(bus: &Bus) -> Result<Ports, PlantError> {
+fn open_ports(bus: &Bus, fleet: &[Vessel]) -> Result<Ports, PlantError> {
     let tick_service = bus.open_service(&Topic::PlantTick, OPEN_TIMEOUT)?;
     let answer_service = bus.open_service(&Topic::AgentToPlant, OPEN_TIMEOUT)?;
     let log_service = bus.open_service(&Topic::PlantLog, OPEN_TIMEOUT)?;
+    let control_service = bus.open_service(&Topic::Control, OPEN_TIMEOUT)?;
     Ok(Ports {
-        ticks: tick_service.publisher()?,
+        control: control_service.subscriber()?,
+        ticks: tick_service.publisher(msgs::encoded_len(&tick_message(
+            0,
+            0.0,
+            RunPhase::Running,
+            fleet,
+        )))?,
         answers: answer_service.subscriber()?,
-        log: log_service.publisher()?,
-        _services: vec![tick_service, answer_service, log_service],
+        log: log_service.publisher(msgs::encoded_len(&largest_record(fleet)))?,
+        _services: vec![tick_service, answer_service, log_service, control_service],
     })
 }
 
@@ -98,8 +104,8 @@ fn build_fleet(setup: &PlantSetup) -> Vec<Vessel> {
 
 /// Runs the whole lockstep protocol: setup, wait for agents, every tick, the end message.
 pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
-    let mut ports = open_ports(bus)?;
     let mut fleet = build_fleet(setup);
+    let mut ports = open_ports(bus, &fleet)?;
     let mut dropped_invalid = 0;
     wait_for_ready(bus, &ports, setup, &mut dropped_invalid)?;
     tracing::info!(
@@ -142,12 +148,42 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
         completed,
         reason: reason.clone(),
     })?;
+    wait_until_collected(bus, &ports.control)?;
     Ok(PlantOutcome {
         ticks,
         completed,
         reason,
         dropped_invalid,
     })
+}
+
+/// A log record as large as this fleet's can be: every vessel's row, and every agent late.
+fn largest_record(fleet: &[Vessel]) -> PlantToCoordinator {
+    let rows = fleet
+        .iter()
+        .map(|v| VesselRow {
+            vessel: v.id,
+            state: v.state.as_slice().to_vec(),
+            input: vec![0.0; v.input_dim()],
+            disturbance: vec![0.0; v.state.len()],
+            input_source: msgs::plant_to_coordinator::InputSource::Fresh,
+        })
+        .collect();
+    let late = fleet.iter().map(|v| v.id).collect();
+    PlantToCoordinator::Record(TickRecord {
+        tick: u64::MAX,
+        time_s: 0.0,
+        rows,
+        late,
+    })
+}
+
+/// Keeps the log publisher (and its shared memory) alive until the coordinator has read it all.
+fn wait_until_collected(bus: &Bus, control: &Subscriber) -> Result<(), PlantError> {
+    if !bus.wait_until_collected(control, COLLECT_TIMEOUT)? {
+        tracing::warn!(timeout = ?COLLECT_TIMEOUT, "the coordinator did not confirm collection; leaving anyway");
+    }
+    Ok(())
 }
 
 fn diverged(state: &DVector<f64>) -> bool {
