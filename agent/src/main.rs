@@ -25,8 +25,12 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    bus::logging::init(args.log_file.as_deref(), args.log_stderr)
-        .context("opening the log file")?;
+    let _process_span = bus::logging::init(
+        &format!("agent-{}", args.id),
+        args.log_file.as_deref(),
+        args.log_stderr,
+    )
+    .context("opening the log file")?;
     let result = run(&args);
     if let Err(error) = &result {
         // Into the log file too, where `fleet` looks when a process fails.

@@ -8,8 +8,14 @@ use std::sync::Mutex;
 use tracing_subscriber::fmt::writer::MakeWriterExt;
 use tracing_subscriber::EnvFilter;
 
-/// Installs the global subscriber. The level comes from `RUST_LOG` (default `info`).
-pub fn init(log_file: Option<&Path>, mirror_to_stderr: bool) -> std::io::Result<()> {
+/// Installs the global subscriber. The level comes from `RUST_LOG` (default `info`). Every line
+/// carries the process's name (`process=agent-3`), so mirrored logs of a fleet can be told apart;
+/// keep the returned guard for the life of the process.
+pub fn init(
+    process: &str,
+    log_file: Option<&Path>,
+    mirror_to_stderr: bool,
+) -> std::io::Result<tracing::span::EnteredSpan> {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
@@ -31,5 +37,5 @@ pub fn init(log_file: Option<&Path>, mirror_to_stderr: bool) -> std::io::Result<
     };
     // A second init in one process (tests) keeps the first subscriber; that is fine.
     let _ = result;
-    Ok(())
+    Ok(tracing::info_span!("fleet", process).entered())
 }

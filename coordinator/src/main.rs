@@ -29,8 +29,9 @@ struct Args {
 
 fn main() -> anyhow::Result<ExitCode> {
     let args = Args::parse();
-    bus::logging::init(args.log_file.as_deref(), args.log_stderr)
-        .context("opening the log file")?;
+    let _process_span =
+        bus::logging::init("coordinator", args.log_file.as_deref(), args.log_stderr)
+            .context("opening the log file")?;
     let scenario = scenario::load_with_seed(&args.scenario, args.seed)?;
     tracing::info!(summary = scenario.summary_line(), "scenario loaded");
     match bus::cleanup_dead_nodes() {

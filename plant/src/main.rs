@@ -22,7 +22,7 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    bus::logging::init(args.log_file.as_deref(), args.log_stderr)
+    let _process_span = bus::logging::init("plant", args.log_file.as_deref(), args.log_stderr)
         .context("opening the log file")?;
     let result = run(&args);
     if let Err(error) = &result {

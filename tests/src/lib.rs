@@ -161,8 +161,10 @@ fn collect_matching(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>) {
     }
 }
 
-/// Removes the prefix's persistent node counter once a test is done with the prefix.
+/// Removes what a prefix keeps by design once a test is done with it: iceoryx2's persistent
+/// node counter, and the configuration file `bus` installs as iceoryx2's global one.
 pub fn remove_domain_counter(prefix: &str) {
+    let _ = std::fs::remove_file(std::env::temp_dir().join(format!("{prefix}iceoryx2.toml")));
     let Ok(entries) = std::fs::read_dir("/dev/shm") else {
         return;
     };
