@@ -1,5 +1,6 @@
-//! Ctrl-C on a running fleet stops every process and leaves no shared memory behind.
-//! Cost: one fleet of 5 agents running for about two seconds.
+//! What happens when a fleet is interrupted or one of its processes dies: every process stops,
+//! `fleet` says what happened, and no shared memory is left behind. Cost: each test runs one or
+//! two 5-agent fleets for a few seconds.
 
 use std::time::Duration;
 
@@ -29,32 +30,7 @@ fn processes_mentioning(needle: &str) -> Vec<String> {
 fn ctrl_c_stops_every_child_and_removes_the_runs_shared_memory() {
     let prefix = unique_prefix("ctrlc");
     let scratch = Scratch::new("ctrlc");
-    let long_run = scratch.path.join("long.toml");
-    let base = workspace().join("scenarios").join("ch4-ex1-proposed.toml");
-    std::fs::write(
-        &long_run,
-        format!(
-            "base = {:?}\nname = \"ch4-long\"\nduration_ticks = 10000000\n",
-            base.display().to_string()
-        ),
-    )
-    .expect("scenario written");
-    let out = scratch.path.join("out");
-    let mut command = fleet(&prefix);
-    command.arg("run").arg(&long_run).arg("--out").arg(&out);
-    let mut guard = ChildGuard::spawn(command);
-
-    // Wait until the plant is ticking.
-    let started = std::time::Instant::now();
-    while !std::fs::read_to_string(out.join("logs/plant.log")).is_ok_and(|l| l.contains("starting"))
-    {
-        assert!(
-            started.elapsed() < Duration::from_secs(60),
-            "fleet never started\n{}",
-            logs(&out)
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let (mut guard, out) = start_long_fleet(&prefix, &scratch);
     std::thread::sleep(Duration::from_millis(500));
     let needle = out.display().to_string();
     assert!(
@@ -81,6 +57,132 @@ fn ctrl_c_stops_every_child_and_removes_the_runs_shared_memory() {
         leftovers.is_empty(),
         "shared memory left behind: {leftovers:?}\n{}",
         logs(&out)
+    );
+    remove_domain_counter(&prefix);
+}
+
+/// Starts the long-running Example 1 fleet and waits until the plant is ticking.
+fn start_long_fleet(prefix: &str, scratch: &Scratch) -> (ChildGuard, std::path::PathBuf) {
+    let long_run = scratch.path.join("long.toml");
+    let base = workspace().join("scenarios").join("ch4-ex1-proposed.toml");
+    std::fs::write(
+        &long_run,
+        format!(
+            "base = {:?}\nname = \"ch4-long\"\nduration_ticks = 10000000\n",
+            base.display().to_string()
+        ),
+    )
+    .expect("scenario written");
+    let out = scratch.path.join("out");
+    let mut command = fleet(prefix);
+    command.arg("run").arg(&long_run).arg("--out").arg(&out);
+    let guard = ChildGuard::spawn(command);
+    let started = std::time::Instant::now();
+    while !std::fs::read_to_string(out.join("logs/plant.log")).is_ok_and(|l| l.contains("starting"))
+    {
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "fleet never started\n{}",
+            logs(&out)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    (guard, out)
+}
+
+fn pid_of(needle: &str, role: &str) -> Option<i32> {
+    for entry in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+        if cmdline.contains(needle) && cmdline.contains(role) {
+            return entry.file_name().to_string_lossy().parse().ok();
+        }
+    }
+    None
+}
+
+/// Cost: one 5-agent fleet for about a second.
+#[test]
+fn a_killed_agent_stops_the_fleet_and_fleet_says_which_and_how() {
+    let prefix = unique_prefix("killed");
+    let scratch = Scratch::new("killed");
+    let (mut guard, out) = start_long_fleet(&prefix, &scratch);
+    let needle = out.display().to_string();
+    let agent = pid_of(&needle, "agent-3.log").expect("agent 3 is running");
+    kill(Pid::from_raw(agent), Signal::SIGKILL).expect("signal sent");
+    let status = guard
+        .wait_for(Duration::from_secs(15))
+        .expect("fleet exits when an agent dies");
+    assert!(!status.success());
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut guard.0.stderr.take().expect("piped"), &mut stderr)
+        .expect("readable");
+    assert!(
+        stderr.contains("agent-3") && stderr.contains("killed by signal SIGKILL"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("agent-3.log"),
+        "no log tail shown: {stderr}"
+    );
+    assert!(
+        processes_mentioning(&needle).is_empty(),
+        "processes left running"
+    );
+    // iceoryx2's dead-node cleanup (by fleet after the run) removed what the killed agent held.
+    let leftovers = leftover_shared_memory(&prefix);
+    assert!(
+        leftovers.is_empty(),
+        "shared memory left behind: {leftovers:?}"
+    );
+    remove_domain_counter(&prefix);
+}
+
+/// A fleet whose every process was SIGKILLed (a crashed machine) leaves stale shared memory; the
+/// next run in the same domain cleans it up and runs. Cost: two short 5-agent fleets.
+#[test]
+fn a_run_after_a_crashed_fleet_cleans_up_and_succeeds() {
+    let prefix = unique_prefix("crashed");
+    let scratch = Scratch::new("crashed");
+    let (mut guard, out) = start_long_fleet(&prefix, &scratch);
+    let needle = out.display().to_string();
+    // Kill fleet first so that it cannot clean up, then every process of the run.
+    kill(Pid::from_raw(guard.0.id() as i32), Signal::SIGKILL).expect("signal sent");
+    let _ = guard.wait_for(Duration::from_secs(5));
+    for role in [
+        "coordinator.log",
+        "plant.log",
+        "agent-1.log",
+        "agent-2.log",
+        "agent-3.log",
+        "agent-4.log",
+        "agent-5.log",
+    ] {
+        if let Some(pid) = pid_of(&needle, role) {
+            let _ = kill(Pid::from_raw(pid), Signal::SIGKILL);
+        }
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        !leftover_shared_memory(&prefix).is_empty(),
+        "a crash should leave stale shared memory to clean"
+    );
+
+    let next = scratch.path.join("next");
+    let output =
+        fleet_tests::run_scenario(&prefix, &fleet_tests::scenario("ch4-ex2-proposed"), &next);
+    assert!(
+        output.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&output.stderr),
+        logs(&next)
+    );
+    let leftovers = leftover_shared_memory(&prefix);
+    assert!(
+        leftovers.is_empty(),
+        "stale shared memory not cleaned: {leftovers:?}"
     );
     remove_domain_counter(&prefix);
 }
