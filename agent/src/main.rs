@@ -31,12 +31,7 @@ fn main() -> anyhow::Result<()> {
         args.log_stderr,
     )
     .context("opening the log file")?;
-    let result = run(&args);
-    if let Err(error) = &result {
-        // Into the log file too, where `fleet` looks when a process fails.
-        tracing::error!("{error:#}");
-    }
-    result
+    bus::logging::logged(run(&args))
 }
 
 fn run(args: &Args) -> anyhow::Result<()> {

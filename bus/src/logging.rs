@@ -39,3 +39,12 @@ pub fn init(
     let _ = result;
     Ok(tracing::info_span!("fleet", process).entered())
 }
+
+/// Logs a process's final error before it is returned from `main`, so that it is in the log
+/// file too, where `fleet` looks when a process fails.
+pub fn logged<T, E: std::fmt::Display>(result: Result<T, E>) -> Result<T, E> {
+    if let Err(error) = &result {
+        tracing::error!("{error:#}");
+    }
+    result
+}

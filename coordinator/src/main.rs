@@ -32,6 +32,10 @@ fn main() -> anyhow::Result<ExitCode> {
     let _process_span =
         bus::logging::init("coordinator", args.log_file.as_deref(), args.log_stderr)
             .context("opening the log file")?;
+    bus::logging::logged(run(&args))
+}
+
+fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let scenario = scenario::load_with_seed(&args.scenario, args.seed)?;
     tracing::info!(summary = scenario.summary_line(), "scenario loaded");
     match bus::cleanup_dead_nodes() {

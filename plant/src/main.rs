@@ -24,12 +24,7 @@ fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let _process_span = bus::logging::init("plant", args.log_file.as_deref(), args.log_stderr)
         .context("opening the log file")?;
-    let result = run(&args);
-    if let Err(error) = &result {
-        // Into the log file too, where `fleet` looks when a process fails.
-        tracing::error!("{error:#}");
-    }
-    result
+    bus::logging::logged(run(&args))
 }
 
 fn run(args: &Args) -> anyhow::Result<()> {
