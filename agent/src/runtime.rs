@@ -24,9 +24,11 @@ use crate::schedule::Schedule;
 
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups.
-const SETUP_TIMEOUT: Duration = Duration::from_secs(60);
+const SETUP_TIMEOUT: Duration = Duration::from_secs(120);
 /// Polling period for the plant's tick; bounds how quickly an agent reacts to a new tick.
 const POLL: Duration = Duration::from_micros(50);
+/// Polling period before the first tick, while the rest of the fleet starts.
+const STARTUP_POLL: Duration = Duration::from_millis(2);
 /// How often an agent repeats `Ready` until the plant starts ticking.
 /// How long an agent waits, after its totals, for the coordinator to confirm collection.
 const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
@@ -192,6 +194,9 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
     );
 
     let silence_limit = Duration::from_millis(3 * agent.setup.tick_deadline_ms + 10_000);
+    // Before the first tick the plant is waiting for the whole fleet to be ready, which takes
+    // as long as the plant's own start-up limit.
+    let startup_limit = Duration::from_millis(agent.setup.startup_timeout_ms) + silence_limit;
     let mut last_tick = Instant::now();
     let mut last_ready = Instant::now();
     let mut ticking = false;
@@ -215,9 +220,14 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
                 agent.totals.dropped_invalid += 1;
                 tracing::warn!(%error, "dropped an invalid tick message");
             }
-            None if last_tick.elapsed() > silence_limit => {
+            None if ticking && last_tick.elapsed() > silence_limit => {
                 return Err(AgentError::PlantSilent(silence_limit))
             }
+            None if !ticking && last_tick.elapsed() > startup_limit => {
+                return Err(AgentError::PlantSilent(startup_limit))
+            }
+            // Agents still starting need the cores: wait politely until the plant ticks.
+            None if !ticking => bus.wait(STARTUP_POLL)?,
             None => bus.wait(POLL)?,
         }
     }

@@ -12,7 +12,7 @@ use scenario::{ControllerSpec, DelaySpec, DisturbanceSpec, ModelSpec, Scenario};
 
 /// How long the plant waits for every agent to be ready: process start-up grows with the fleet.
 pub fn startup_timeout(scenario: &Scenario) -> Duration {
-    Duration::from_millis(30_000 + 50 * scenario.vessels.len() as u64)
+    Duration::from_millis(30_000 + 250 * scenario.vessels.len() as u64)
 }
 
 pub fn plant_setup(scenario: &Scenario, run: &RunId) -> Result<PlantSetup, IdError> {
@@ -88,6 +88,7 @@ fn agent_setup(
         sampling_period_s: scenario.sampling_period_s,
         duration_ticks: scenario.duration_ticks,
         tick_deadline_ms: scenario.clock.tick_deadline_ms,
+        startup_timeout_ms: startup_timeout(scenario).as_millis() as u64,
         fleet_size: scenario.vessels.len() as u32,
         state_dim: scenario.state_dim as u32,
         input_dim: scenario.input_dim as u32,

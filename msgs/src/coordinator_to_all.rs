@@ -168,6 +168,8 @@ pub struct AgentSetup {
     /// The plant's per-tick deadline; an agent that hears no tick for much longer than this
     /// concludes the plant is gone.
     pub tick_deadline_ms: u64,
+    /// How long the plant waits for the whole fleet to be ready (before the first tick).
+    pub startup_timeout_ms: u64,
     pub fleet_size: u32,
     pub state_dim: u32,
     pub input_dim: u32,

@@ -22,7 +22,7 @@ use crate::vessel::Vessel;
 /// How long a process waits for a service or its setup before concluding the run is broken.
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups.
-const SETUP_TIMEOUT: Duration = Duration::from_secs(60);
+const SETUP_TIMEOUT: Duration = Duration::from_secs(120);
 /// Polling period of the answer queue. Short, because it bounds the lockstep tick rate.
 const POLL: Duration = Duration::from_micros(20);
 /// How long the plant waits, after its last tick, for the coordinator to confirm collection.
