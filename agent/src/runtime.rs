@@ -282,8 +282,11 @@ impl Agent {
                 .map_err(Into::into);
         }
         let outcome = self.compute(tick.tick, &state)?;
-        self.schedule.computed(tick.tick, 1);
-        self.broadcast(ports, tick.tick, &outcome.broadcast)?;
+        self.schedule.computed(tick.tick, outcome.hold_ticks);
+        // A decentralised controller has nothing to tell anyone: it broadcasts nothing.
+        if !outcome.broadcast.is_empty() {
+            self.broadcast(ports, tick.tick, &outcome.broadcast)?;
+        }
         let inputs = outcome
             .inputs
             .iter()

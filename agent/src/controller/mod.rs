@@ -20,6 +20,7 @@ use nalgebra::{DMatrix, DVector};
 mod assumed;
 mod baselines;
 mod linalg;
+mod minmax;
 mod qp_layout;
 mod robust_consensus;
 mod status;
@@ -29,6 +30,7 @@ mod tests;
 
 pub use assumed::{assumed_trajectory, assumed_trajectory_into};
 pub use baselines::{Bounded, Predesigned};
+pub use minmax::MinMaxParams;
 pub use robust_consensus::RobustConsensus;
 
 /// What an agent knows about one neighbour at the current tick.
@@ -74,6 +76,11 @@ pub struct StepOutcome {
     pub fallback: Option<Fallback>,
     /// Wall-clock time of the whole step, microseconds.
     pub solve_time_us: u64,
+    /// Ticks the plan covers before the agent computes again: 1 for periodic controllers, the
+    /// chosen triggering interval `H*` for self-triggered ones (Algorithm 1 step 14).
+    pub hold_ticks: u64,
+    /// Whether a consistency constraint (Chapter 3, (3.4d)) was active in the applied plan.
+    pub consistency_active: bool,
 }
 
 /// A per-agent controller called by the agent runtime.
@@ -94,6 +101,8 @@ pub enum ControllerParams {
     RobustConsensus(RobustConsensusParams),
     Predesigned(BaselineParams),
     Bounded(BaselineParams),
+    /// Self-triggered min-max DMPC (Chapter 3).
+    MinMax(MinMaxParams),
 }
 
 /// Parameters of the robust DMPC consensus controller (Section 4.4).
@@ -168,5 +177,12 @@ pub fn build(spec: &ControllerParams) -> Result<Box<dyn Controller>, ControllerE
         ControllerParams::RobustConsensus(p) => Box::new(RobustConsensus::new(p)?),
         ControllerParams::Predesigned(p) => Box::new(Predesigned::new(p)?),
         ControllerParams::Bounded(p) => Box::new(Bounded::new(p)?),
+        // Placeholder while the Chapter 3 controller is written on its branch.
+        ControllerParams::MinMax(_) => {
+            return Err(ControllerError::InvalidParameter {
+                name: "controller",
+                reason: "the min-max controller is not merged yet".into(),
+            })
+        }
     })
 }
