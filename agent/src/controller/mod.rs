@@ -177,12 +177,6 @@ pub fn build(spec: &ControllerParams) -> Result<Box<dyn Controller>, ControllerE
         ControllerParams::RobustConsensus(p) => Box::new(RobustConsensus::new(p)?),
         ControllerParams::Predesigned(p) => Box::new(Predesigned::new(p)?),
         ControllerParams::Bounded(p) => Box::new(Bounded::new(p)?),
-        // Placeholder while the Chapter 3 controller is written on its branch.
-        ControllerParams::MinMax(_) => {
-            return Err(ControllerError::InvalidParameter {
-                name: "controller",
-                reason: "the min-max controller is not merged yet".into(),
-            })
-        }
+        ControllerParams::MinMax(p) => Box::new(minmax::MinMax::new(p)?),
     })
 }

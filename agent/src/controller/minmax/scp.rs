@@ -1,0 +1,111 @@
+//! Sequential convex programming for one triggering interval `H`.
+//!
+//! Each iteration linearises the model and the policy around the current plan's exact
+//! rollouts, solves the convex subproblem inside a trust region on the decision variables, and
+//! accepts the proposal only if the exact evaluation improves the merit
+//! `max_sigma J_sigma + PENALTY * violation`; otherwise the trust region halves. The loop stops
+//! after a bounded number of iterations, when the trust region is negligible, or when an
+//! accepted step no longer changes the merit.
+
+use super::plan::{Context, Evaluation, Plan, Stage};
+use super::program::{Linearisation, Program, TrustRegion};
+use crate::controller::{ControllerError, SolveStatus};
+
+/// Exact-penalty weight on constraint violation in the merit.
+const PENALTY: f64 = 1e3;
+/// A plan whose exact rollouts violate the constraints by less than this (in the constraints'
+/// own units, summed) counts as feasible: interior-point solutions sit at bounds up to the
+/// solver's tolerance, and the linearisation error of a converged step is of that order.
+pub const FEASIBILITY_TOLERANCE: f64 = 1e-4;
+/// Relative merit change below which an accepted step ends the loop.
+const CONVERGED: f64 = 1e-6;
+/// Smallest trust region, relative to the first, worth another subproblem.
+const SMALLEST_TRUST: f64 = 1e-3;
+
+/// Result of one SCP run.
+#[derive(Debug, Clone)]
+pub struct ScpResult {
+    /// Status of the last subproblem the solver solved (or of the first failure when none was).
+    pub status: SolveStatus,
+    /// Whether the returned plan's exact rollouts satisfy every constraint in every scenario.
+    pub feasible: bool,
+}
+
+/// Reusable buffers.
+#[derive(Debug, Clone, Default)]
+pub struct ScpWork {
+    pub evaluation: Evaluation,
+    candidate: Plan,
+    candidate_eval: Evaluation,
+}
+
+fn merit(evaluation: &Evaluation) -> f64 {
+    evaluation.worst_cost + PENALTY * evaluation.violation
+}
+
+/// Improves `plan` (warm start in, best plan found out); `work.evaluation` ends up holding the
+/// exact evaluation of the returned plan.
+pub fn optimise(
+    program: &mut Program,
+    stage: &Stage,
+    ctx: &Context,
+    plan: &mut Plan,
+    first_trust: TrustRegion,
+    max_iterations: usize,
+    work: &mut ScpWork,
+) -> Result<ScpResult, ControllerError> {
+    stage.evaluate(plan, ctx, &mut work.evaluation);
+    work.candidate.clone_from(plan);
+    let mut trust = first_trust;
+    let mut scale = 1.0;
+    let mut last_status = SolveStatus::NotSolved;
+    let mut solved_any = false;
+    let mut iterations = 0;
+    while iterations < max_iterations && scale >= SMALLEST_TRUST {
+        iterations += 1;
+        let lin = Linearisation {
+            plan,
+            evaluation: &work.evaluation,
+            ctx,
+            trust,
+        };
+        let status = program.solve(stage, &lin, &mut work.candidate)?;
+        if !status.is_usable() {
+            // A linearisation can be infeasible where the true problem is not (or the solver
+            // stalls): try a smaller step before giving up.
+            if !solved_any {
+                last_status = status;
+            }
+            scale *= 0.5;
+            trust = first_trust.scaled(scale);
+            continue;
+        }
+        solved_any = true;
+        last_status = status;
+        stage.evaluate(&work.candidate, ctx, &mut work.candidate_eval);
+        let (old, new) = (merit(&work.evaluation), merit(&work.candidate_eval));
+        if new < old {
+            std::mem::swap(plan, &mut work.candidate);
+            std::mem::swap(&mut work.evaluation, &mut work.candidate_eval);
+            work.candidate.clone_from(plan);
+            if (old - new) <= CONVERGED * old.abs().max(1.0) {
+                break;
+            }
+        } else {
+            scale *= 0.5;
+            trust = first_trust.scaled(scale);
+        }
+    }
+    tracing::trace!(
+        interval = plan.interval,
+        iterations,
+        trust_scale = scale,
+        merit = merit(&work.evaluation),
+        violation = work.evaluation.violation,
+        "scp finished"
+    );
+    Ok(ScpResult {
+        status: last_status,
+        feasible: solved_any && work.evaluation.violation <= FEASIBILITY_TOLERANCE,
+    })
+}
