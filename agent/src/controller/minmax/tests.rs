@@ -52,6 +52,8 @@ struct Outcome {
     max_abs_position_after_start: f64,
     fallbacks: usize,
     final_norm: f64,
+    /// Median wall time of a trigger, microseconds (diagnostic only, never asserted).
+    median_trigger_us: u64,
 }
 
 fn actual_disturbance(time_s: f64) -> [f64; 2] {
@@ -76,6 +78,7 @@ fn closed_loop(max_interval: usize, coupled: bool) -> Outcome {
     let mut next_trigger = [0u64; 5];
     let mut triggers = [0usize; 5];
     let mut out = Outcome::default();
+    let mut trigger_us = Vec::new();
     let q = 0.6;
     let qij = 0.5;
     for tick in 0..TICKS {
@@ -101,6 +104,7 @@ fn closed_loop(max_interval: usize, coupled: bool) -> Outcome {
                     })
                     .expect("step");
                 out.fallbacks += usize::from(step.fallback.is_some());
+                trigger_us.push(step.solve_time_us);
                 triggers[i] += 1;
                 next_trigger[i] = tick + step.hold_ticks;
                 plans[i] = (tick, step.inputs.iter().map(|u| u[0]).collect());
@@ -136,6 +140,8 @@ fn closed_loop(max_interval: usize, coupled: bool) -> Outcome {
         .map(|&s| TICKS as f64 * 0.3 / s as f64)
         .sum::<f64>()
         / 5.0;
+    trigger_us.sort_unstable();
+    out.median_trigger_us = trigger_us[trigger_us.len() / 2];
     out.final_norm = states.iter().map(|x| x[0].hypot(x[1])).fold(0.0, f64::max);
     out
 }
