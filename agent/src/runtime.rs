@@ -381,6 +381,8 @@ impl Agent {
             status: outcome.status,
             cost: outcome.cost,
             fallback: outcome.fallback,
+            hold_ticks: u32::try_from(outcome.hold_ticks).unwrap_or(u32::MAX),
+            consistency_active: outcome.consistency_active,
         }
     }
 
@@ -393,6 +395,8 @@ impl Agent {
             status: SolveStatus::Skipped,
             cost: 0.0,
             fallback: None,
+            hold_ticks: 0,
+            consistency_active: false,
         }
     }
 }

@@ -66,12 +66,14 @@ struct Ports {
 }
 
 fn sizing(scenario: &Scenario) -> FleetSizing {
-    let max_degree = scenario
+    // A trajectory service has one subscriber per agent that listens to its sender: on a
+    // digraph (Chapter 3) the out-degree can exceed every in-degree.
+    let in_degree = scenario.vessels.iter().map(|v| v.neighbours.len());
+    let out_degree = scenario
         .vessels
         .iter()
-        .map(|v| v.neighbours.len())
-        .max()
-        .unwrap_or(0);
+        .map(|v| scenario.links.iter().filter(|l| l.from == v.id).count());
+    let max_degree = in_degree.chain(out_degree).max().unwrap_or(0);
     FleetSizing {
         vessels: scenario.vessels.len(),
         max_degree,

@@ -7,6 +7,7 @@
 //! drawing, file I/O) comes back as a [`FigureError`]; nothing here panics on
 //! bad data.
 
+mod ch3;
 mod legend;
 mod panel;
 #[cfg(test)]
@@ -21,6 +22,7 @@ use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
 use crate::metrics::TrajectoryRecord;
+pub use ch3::{plot_stacked_series, plot_triggers};
 use legend::{LegendEntry, LegendStrip};
 use panel::{DrawResult, LinearPanel, LogChart};
 

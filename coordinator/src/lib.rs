@@ -1,11 +1,13 @@
 //! The coordinator: the only reader of the scenario file. It creates the run's services, serves
 //! every process its part of the scenario ([`serve`]), collects what the plant and the agents
 //! report ([`collect`]), and writes the results directory ([`results`], [`metrics`],
-//! [`figures`]). [`progress`] is its stdout protocol with `fleet`.
+//! [`metrics_ch3`], [`figures`]). [`progress`] is its stdout protocol with `fleet`.
 
 pub mod collect;
 pub mod figures;
 pub mod metrics;
+pub mod metrics_ch3;
 pub mod progress;
 pub mod results;
+pub mod results_ch3;
 pub mod serve;

@@ -10,12 +10,13 @@ use std::path::Path;
 
 use msgs::agent_to_coordinator::StepReport;
 use msgs::plant_to_coordinator::TickRecord;
-use scenario::Scenario;
+use scenario::{ControllerSpec, Scenario};
 use serde_json::{json, Value};
 
 use crate::collect::Collected;
 use crate::figures;
 use crate::metrics::{self, Graph, TrajectoryRecord};
+use crate::results_ch3;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ResultsError {
@@ -29,7 +30,7 @@ pub enum ResultsError {
 /// Relative levels `D(t) / D(0)` at which the summary reports the settling tick.
 pub const SETTLING_LEVELS: [f64; 3] = [1e-1, 1e-2, 1e-3];
 
-fn write(dir: &Path, name: &str, contents: &str) -> Result<(), ResultsError> {
+pub(crate) fn write(dir: &Path, name: &str, contents: &str) -> Result<(), ResultsError> {
     let path = dir.join(name);
     std::fs::write(&path, contents).map_err(|source| ResultsError::Io {
         path: path.display().to_string(),
@@ -66,11 +67,12 @@ pub fn graph(scenario: &Scenario) -> Graph {
     }
 }
 
-fn trajectories_csv(rows: &[TrajectoryRecord], n: usize, m: usize) -> String {
+/// `d` is the disturbance dimension (n, or 2 for the oscillator's `[w, v]`).
+fn trajectories_csv(rows: &[TrajectoryRecord], n: usize, m: usize, d: usize) -> String {
     let mut out = String::from("tick,time_s,vessel");
     (1..=n).for_each(|i| write!(out, ",x{i}").unwrap_or(()));
     (1..=m).for_each(|i| write!(out, ",u{i}").unwrap_or(()));
-    (1..=n).for_each(|i| write!(out, ",w{i}").unwrap_or(()));
+    (1..=d).for_each(|i| write!(out, ",w{i}").unwrap_or(()));
     out.push('\n');
     for row in rows {
         let _ = write!(out, "{},{},{}", row.tick, row.time_s, row.vessel);
@@ -83,19 +85,23 @@ fn trajectories_csv(rows: &[TrajectoryRecord], n: usize, m: usize) -> String {
 }
 
 fn agents_csv(steps: &[StepReport]) -> String {
-    let mut out = String::from("tick,agent,triggered,solve_time_us,status,cost,fallback\n");
+    let mut out = String::from(
+        "tick,agent,triggered,solve_time_us,status,cost,fallback,hold_ticks,consistency_active\n",
+    );
     for step in steps {
         let fallback = step.fallback.map_or("", |f| f.as_str());
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{}",
             step.tick,
             step.agent,
             step.triggered,
             step.solve_time_us,
             step.status.as_str(),
             step.cost,
-            fallback
+            fallback,
+            step.hold_ticks,
+            step.consistency_active
         );
     }
     out
@@ -221,7 +227,12 @@ pub fn write_all(
     write(
         dir,
         "trajectories.csv",
-        &trajectories_csv(&rows, scenario.state_dim, scenario.input_dim),
+        &trajectories_csv(
+            &rows,
+            scenario.state_dim,
+            scenario.input_dim,
+            scenario.model.disturbance_dim(),
+        ),
     )?;
     write(dir, "agents.csv", &agents_csv(&steps))?;
     write(
@@ -231,6 +242,20 @@ pub fn write_all(
     )?;
     write(dir, "events.jsonl", &events_jsonl(collected))?;
 
+    let mut metrics = metrics_json(scenario, &rows, &disagreement);
+    let mut state_violations = 0;
+    if let ControllerSpec::MinMax(spec) = &scenario.controller {
+        let ch3 = results_ch3::write_all(dir, scenario, spec, &rows, &steps, collected)?;
+        state_violations = ch3.position_violations;
+        if let (Some(all), Value::Object(extra)) = (metrics.as_object_mut(), ch3.metrics) {
+            all.extend(extra);
+        }
+    }
+    let trigger_times: Vec<u64> = steps
+        .iter()
+        .filter(|s| s.triggered)
+        .map(|s| s.solve_time_us)
+        .collect();
     let completed = collected.plant_end.as_ref().is_some_and(|e| e.completed)
         && collected.abort_reason.is_none();
     let summary = json!({
@@ -240,17 +265,21 @@ pub fn write_all(
         "completed": completed,
         "end_reason": collected.abort_reason.clone().or_else(|| collected.plant_end.as_ref().map(|e| e.reason.clone())),
         "agents": agents_json(collected),
+        // Every trigger of every agent (a self-triggered step solves all its H candidates).
+        // Timing, so outside `metrics`.
+        "solve_time_per_trigger_us": metrics::solve_time_stats(&trigger_times),
         "constraints": {
             "max_input_ratio": metrics::max_input_ratio(&rows, scenario.input_bound_inf),
-            // No scenario kind has state constraints yet (chapter 4 has none): nothing to violate.
-            "state_violations": 0,
+            // Only Chapter 3 has a state constraint (|x_1| <= position_max, from tick 1 on);
+            // chapter 4 has none: nothing to violate.
+            "state_violations": state_violations,
         },
         "messages": messages_json(collected),
         "events": {
             "late": collected.records.iter().map(|r| r.late.len()).sum::<usize>(),
             "fallbacks": steps.iter().filter(|s| s.fallback.is_some()).count(),
         },
-        "metrics": metrics_json(scenario, &rows, &disagreement),
+        "metrics": metrics,
     });
     let pretty = serde_json::to_string_pretty(&summary).unwrap_or_default();
     write(dir, "summary.json", &(pretty + "\n"))?;

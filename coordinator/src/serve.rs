@@ -4,11 +4,11 @@
 use std::time::Duration;
 
 use msgs::coordinator_to_all::{
-    AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, ModelSetup, NeighbourSetup,
-    PlantSetup, PlantVessel,
+    AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, MinMaxSetup, ModelSetup,
+    NeighbourSetup, PlantSetup, PlantVessel,
 };
 use msgs::{IdError, Matrix, RunId, VesselId};
-use scenario::{ControllerSpec, DelaySpec, DisturbanceSpec, ModelSpec, Scenario};
+use scenario::{ControllerSpec, DelaySpec, DisturbanceSpec, MinMaxSpec, ModelSpec, Scenario};
 
 /// How long the plant waits for every agent to be ready: process start-up grows with the fleet.
 pub fn startup_timeout(scenario: &Scenario) -> Duration {
@@ -49,13 +49,23 @@ pub fn agent_setups(scenario: &Scenario, run: &RunId) -> Result<Vec<AgentSetup>,
         .collect()
 }
 
+/// Whether agents talk to each other: a decentralised controller (Chapter 3's DeMPC) has no
+/// neighbours at all, though the scenario's graph stays for the metrics.
+fn communicates(scenario: &Scenario) -> bool {
+    !matches!(&scenario.controller, ControllerSpec::MinMax(spec) if !spec.coupled)
+}
+
 fn agent_setup(
     scenario: &Scenario,
     run: &RunId,
     vessel: &scenario::Vessel,
 ) -> Result<AgentSetup, IdError> {
-    let neighbours = vessel
-        .neighbours
+    let heard: &[(u16, f64)] = if communicates(scenario) {
+        &vessel.neighbours
+    } else {
+        &[]
+    };
+    let neighbours = heard
         .iter()
         .map(|&(neighbour, weight)| {
             let initial_state = scenario
@@ -99,9 +109,18 @@ fn agent_setup(
 }
 
 fn controller_setup(scenario: &Scenario, broadcast_extension: u32) -> ControllerSetup {
-    let a = Matrix::from_nalgebra(scenario.model.a());
-    let b = Matrix::from_nalgebra(scenario.model.b());
     let u_max = scenario.input_bound_inf;
+    // Validation pairs the linear controllers with a linear model (`check_model`); an
+    // oscillator here would send empty matrices, which the agent's setup check refuses.
+    let empty = || Matrix {
+        rows: 0,
+        cols: 0,
+        data: vec![],
+    };
+    let (a, b) = scenario.model.linear().map_or_else(
+        || (empty(), empty()),
+        |(a, b)| (Matrix::from_nalgebra(a), Matrix::from_nalgebra(b)),
+    );
     match &scenario.controller {
         ControllerSpec::RobustConsensus(spec) => ControllerSetup::RobustConsensus {
             a,
@@ -127,6 +146,47 @@ fn controller_setup(scenario: &Scenario, broadcast_extension: u32) -> Controller
             gain_k: Matrix::from_nalgebra(gain_k),
             u_max,
         },
+        ControllerSpec::MinMax(spec) => {
+            ControllerSetup::MinMax(Box::new(min_max_setup(scenario, spec, broadcast_extension)))
+        }
+    }
+}
+
+/// `max_delay_ticks` is the largest delay on the agent's outgoing links (`broadcast_extension`):
+/// the zero tail of (3.2) is `H* + tau_bar` long so every receiver can shift by its delay.
+fn min_max_setup(scenario: &Scenario, spec: &MinMaxSpec, max_delay_ticks: u32) -> MinMaxSetup {
+    // Validation pairs min-max with the oscillator model (`check_model`); NaN here would be
+    // refused by the agent's setup check, never used.
+    let (mass, stiffness, damping) = match scenario.model {
+        ModelSpec::Oscillator {
+            mass,
+            stiffness,
+            damping,
+        } => (mass, stiffness, damping),
+        _ => (f64::NAN, f64::NAN, f64::NAN),
+    };
+    let m = Matrix::from_nalgebra;
+    MinMaxSetup {
+        mass,
+        stiffness,
+        damping,
+        horizon: spec.horizon as u32,
+        max_interval: spec.max_interval as u32,
+        state_weight_q: m(&spec.state_weight_q),
+        coupling_weight_q: m(&spec.coupling_weight_q),
+        input_weight_r: m(&spec.input_weight_r),
+        terminal_weight_p: m(&spec.terminal_weight_p),
+        terminal_level: spec.terminal_level,
+        terminal_gain: m(&spec.terminal_gain),
+        h_bar: spec.h_bar,
+        consistency_bound: spec.consistency_bound,
+        u_max: scenario.input_bound_inf,
+        position_max: spec.position_max,
+        w_bound: spec.w_bound,
+        v_bound: spec.v_bound,
+        max_delay_ticks,
+        coupled: spec.coupled,
+        max_scp_iterations: spec.max_scp_iterations as u32,
     }
 }
 
@@ -140,6 +200,15 @@ fn model_setup(model: &ModelSpec) -> ModelSetup {
             a: Matrix::from_nalgebra(a),
             b: Matrix::from_nalgebra(b),
             substeps: *substeps,
+        },
+        ModelSpec::Oscillator {
+            mass,
+            stiffness,
+            damping,
+        } => ModelSetup::Oscillator {
+            mass: *mass,
+            stiffness: *stiffness,
+            damping: *damping,
         },
     }
 }

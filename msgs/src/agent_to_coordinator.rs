@@ -79,6 +79,12 @@ pub struct StepReport {
     pub status: SolveStatus,
     pub cost: f64,
     pub fallback: Option<FallbackKind>,
+    /// Ticks the plan computed here covers (`H*` of a self-triggered controller, 1 for a
+    /// periodic one); 0 at a skipped tick.
+    pub hold_ticks: u32,
+    /// Whether the consistency constraint (3.4d) was active in the applied plan; false at a
+    /// skipped tick.
+    pub consistency_active: bool,
 }
 
 /// Counters an agent keeps over its whole life.

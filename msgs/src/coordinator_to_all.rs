@@ -34,18 +34,52 @@ pub enum ModelSetup {
     LinearDiscrete { a: Matrix, b: Matrix },
     /// `dx/dt = A x + B u + w`, integrated with RK4 at `substeps` sub-steps per tick, input held.
     LinearContinuous { a: Matrix, b: Matrix, substeps: u32 },
+    /// The nonlinear oscillator of thesis Section 3.5 (`models::Oscillator`), discrete with
+    /// `T` = the sampling period; its disturbance is `d = [w, v]` (dimension 2).
+    Oscillator {
+        mass: f64,
+        stiffness: f64,
+        damping: f64,
+    },
 }
+
+/// State, input and disturbance dimensions of [`ModelSetup::Oscillator`].
+const OSCILLATOR_DIMS: (usize, usize, usize) = (2, 1, 2);
 
 impl ModelSetup {
     /// (state dimension, input dimension)
     pub fn dims(&self) -> (usize, usize) {
         match self {
             Self::LinearDiscrete { b, .. } | Self::LinearContinuous { b, .. } => b.shape(),
+            Self::Oscillator { .. } => (OSCILLATOR_DIMS.0, OSCILLATOR_DIMS.1),
+        }
+    }
+
+    /// Length of the disturbance vector: the state dimension for the linear models (additive
+    /// `w`), 2 for the oscillator (`d = [w, v]`).
+    pub fn disturbance_dim(&self) -> usize {
+        match self {
+            Self::LinearDiscrete { .. } | Self::LinearContinuous { .. } => self.dims().0,
+            Self::Oscillator { .. } => OSCILLATOR_DIMS.2,
         }
     }
 
     fn check(&self) -> Result<(), ValidationError> {
-        let (Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. }) = self;
+        let (a, b) = match self {
+            Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. } => (a, b),
+            Self::Oscillator {
+                mass,
+                stiffness,
+                damping,
+            } => {
+                check_finite("model.oscillator", &[*mass, *stiffness, *damping])?;
+                return if *mass > 0.0 {
+                    Ok(())
+                } else {
+                    Err(ValidationError::new("model.mass", "must be > 0"))
+                };
+            }
+        };
         let (n, m) = b.shape();
         if n == 0 || m == 0 {
             return Err(ValidationError::new("model.b", "empty"));
@@ -156,6 +190,89 @@ pub enum ControllerSetup {
         gain_k: Matrix,
         u_max: f64,
     },
+    /// Self-triggered min-max DMPC (thesis Chapter 3); one field per `MinMaxParams` field.
+    MinMax(Box<MinMaxSetup>),
+}
+
+/// The Chapter 3 controller's parameters on the wire (see `agent::controller::MinMaxParams`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MinMaxSetup {
+    /// Prediction model: the oscillator's nominal `m`, `k'`, `h'`; `T` = the sampling period.
+    pub mass: f64,
+    pub stiffness: f64,
+    pub damping: f64,
+    /// `N`
+    pub horizon: u32,
+    /// `H_bar`
+    pub max_interval: u32,
+    /// `Q_i` (2 x 2)
+    pub state_weight_q: Matrix,
+    /// `Q_ij` (2 x 2)
+    pub coupling_weight_q: Matrix,
+    /// `R_i` (1 x 1)
+    pub input_weight_r: Matrix,
+    /// `P_i` (2 x 2)
+    pub terminal_weight_p: Matrix,
+    /// `rho_i` of `Omega_i = { ||x||_P <= rho_i }`
+    pub terminal_level: f64,
+    /// `kappa_i(x) = K x` (1 x 2)
+    pub terminal_gain: Matrix,
+    pub h_bar: f64,
+    /// `Delta_i` of (3.4d)
+    pub consistency_bound: f64,
+    pub u_max: f64,
+    pub position_max: f64,
+    pub w_bound: f64,
+    pub v_bound: f64,
+    /// Largest delay on the agent's outgoing links (`tau_bar`), ticks.
+    pub max_delay_ticks: u32,
+    /// `false`: decentralised, nothing broadcast, no coupling term.
+    pub coupled: bool,
+    pub max_scp_iterations: u32,
+}
+
+impl MinMaxSetup {
+    fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
+        let (sn, sm, _) = OSCILLATOR_DIMS;
+        if (n, m) != (sn, sm) {
+            return Err(ValidationError::new(
+                "controller.min_max",
+                format!("needs the oscillator's dimensions n = {sn}, m = {sm}, got {n}, {m}"),
+            ));
+        }
+        self.state_weight_q
+            .check("controller.state_weight_q", Some((n, n)))?;
+        self.coupling_weight_q
+            .check("controller.coupling_weight_q", Some((n, n)))?;
+        self.input_weight_r
+            .check("controller.input_weight_r", Some((m, m)))?;
+        self.terminal_weight_p
+            .check("controller.terminal_weight_p", Some((n, n)))?;
+        self.terminal_gain
+            .check("controller.terminal_gain", Some((m, n)))?;
+        check_finite(
+            "controller.min_max",
+            &[
+                self.mass,
+                self.stiffness,
+                self.damping,
+                self.terminal_level,
+                self.h_bar,
+                self.consistency_bound,
+                self.u_max,
+                self.position_max,
+                self.w_bound,
+                self.v_bound,
+            ],
+        )?;
+        if self.horizon == 0 || self.max_interval == 0 || self.max_interval > self.horizon {
+            return Err(ValidationError::new(
+                "controller.max_interval",
+                "needs 1 <= max_interval <= horizon",
+            ));
+        }
+        Ok(())
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -197,7 +314,7 @@ impl PlantSetup {
             vessel.model.check()?;
             let (n, _) = vessel.model.dims();
             check_vector("initial_state", &vessel.initial_state, n)?;
-            vessel.disturbance.check(n)?;
+            vessel.disturbance.check(vessel.model.disturbance_dim())?;
         }
         Ok(())
     }
@@ -218,6 +335,7 @@ impl AgentSetup {
 impl ControllerSetup {
     fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
         let (a, b, gain_k, u_max) = match self {
+            Self::MinMax(setup) => return setup.check(n, m),
             Self::RobustConsensus {
                 a,
                 b,

@@ -21,6 +21,11 @@ impl Disturbance {
         Self { setup, rng, dim }
     }
 
+    /// Length of every sample.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
     /// The disturbance over the tick starting at `time_s`.
     pub fn sample(&mut self, time_s: f64) -> DVector<f64> {
         match &self.setup {
@@ -54,6 +59,23 @@ impl Disturbance {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn shifted_sine_gives_the_chapter_3_signals() {
+        // Section 3.5 (THESIS-NOTES 1): w = 0.15 cos(t/(3 pi)), v = 0.1 sin(t/(4 pi)), d = [w, v].
+        let pi = std::f64::consts::PI;
+        let setup = DisturbanceSetup::Sine {
+            amplitude: vec![0.15, 0.1],
+            angular_frequency: vec![1.0 / (3.0 * pi), 1.0 / (4.0 * pi)],
+            phase: vec![pi / 2.0, 0.0],
+        };
+        let mut d = Disturbance::new(setup, 1, 1, 2);
+        for t in [0.0, 0.3, 4.5, 14.7] {
+            let sample = d.sample(t);
+            assert!((sample[0] - 0.15 * (t / (3.0 * pi)).cos()).abs() < 1e-15);
+            assert!((sample[1] - 0.1 * (t / (4.0 * pi)).sin()).abs() < 1e-15);
+        }
+    }
 
     #[test]
     fn uniform_is_reproducible_and_bounded() {

@@ -1,6 +1,9 @@
 //! Vessel dynamics. Continuous models are integrated with classic RK4 at a sub-step of the
-//! sampling period, the input and disturbance held over the period (zero-order hold).
+//! sampling period, the input and disturbance held over the period (zero-order hold). The
+//! Chapter 3 oscillator is discrete and stepped with the shared `models::Oscillator`, the same
+//! function the agents predict with.
 
+use models::Oscillator;
 use msgs::coordinator_to_all::ModelSetup;
 use nalgebra::{DMatrix, DVector};
 
@@ -15,6 +18,12 @@ pub enum Dynamics {
         b: DMatrix<f64>,
         substeps: u32,
     },
+    /// `x+ = f(x, u, d)` with `d = [w, v]` (thesis Section 3.5); `T` is the `dt` of [`Self::step`].
+    Oscillator {
+        mass: f64,
+        stiffness: f64,
+        damping: f64,
+    },
 }
 
 impl Dynamics {
@@ -28,6 +37,15 @@ impl Dynamics {
                 a: a.to_nalgebra(),
                 b: b.to_nalgebra(),
                 substeps: (*substeps).max(1),
+            },
+            ModelSetup::Oscillator {
+                mass,
+                stiffness,
+                damping,
+            } => Self::Oscillator {
+                mass: *mass,
+                stiffness: *stiffness,
+                damping: *damping,
             },
         }
     }
@@ -50,6 +68,23 @@ impl Dynamics {
                     state = rk4_step(|s| a * s + &forcing, &state, h);
                 }
                 state
+            }
+            Self::Oscillator {
+                mass,
+                stiffness,
+                damping,
+            } => {
+                let model = Oscillator {
+                    mass: *mass,
+                    stiffness: *stiffness,
+                    damping: *damping,
+                    sampling_period_s: dt,
+                };
+                // Shapes come from the validated setup (n = 2, m = 1, d = [w, v]); a short
+                // vector reads as zero rather than panicking.
+                let at = |v: &DVector<f64>, i: usize| v.get(i).copied().unwrap_or(0.0);
+                let next = model.step([at(x, 0), at(x, 1)], at(u, 0), [at(w, 0), at(w, 1)]);
+                DVector::from_column_slice(&next)
             }
         }
     }
@@ -85,6 +120,29 @@ mod tests {
         );
         // x+ = A x + B u: [2 + 0.1, -1.15 + 0.1]
         assert!((next - DVector::from_vec(vec![2.1, -1.05])).amax() < 1e-15);
+    }
+
+    #[test]
+    fn oscillator_steps_the_shared_model_with_d_equal_w_v() {
+        let dynamics = Dynamics::from_setup(&ModelSetup::Oscillator {
+            mass: 1.0,
+            stiffness: 0.33,
+            damping: 1.1,
+        });
+        let (x, u, d) = ([1.5, 0.7], -0.4, [0.15, 0.1]);
+        let next = dynamics.step(
+            &DVector::from_column_slice(&x),
+            &DVector::from_element(1, u),
+            &DVector::from_column_slice(&d),
+            0.3,
+        );
+        // By hand: x1+ = 1.5 + 0.3 * 0.7; x2+ = 0.7 - 0.3 (0.33 e^-1.5 1.5 + 1.1 * 0.7 + 0.4
+        // + 0.1 * 0.7 - 0.15).
+        let force = 0.33 * (-1.5f64).exp() * 1.5 + 0.77 + 0.4 + 0.07 - 0.15;
+        assert!((next[0] - 1.71).abs() < 1e-12, "{}", next[0]);
+        assert!((next[1] - (0.7 - 0.3 * force)).abs() < 1e-12, "{}", next[1]);
+        let expected = Oscillator::thesis().step(x, u, d);
+        assert_eq!(next.as_slice(), &expected);
     }
 
     #[test]

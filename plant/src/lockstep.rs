@@ -93,9 +93,13 @@ fn build_fleet(setup: &PlantSetup) -> Vec<Vessel> {
         .vessels
         .iter()
         .map(|v| {
-            let (n, m) = v.model.dims();
-            let disturbance =
-                Disturbance::new(v.disturbance.clone(), setup.seed, u64::from(v.id.get()), n);
+            let (_, m) = v.model.dims();
+            let disturbance = Disturbance::new(
+                v.disturbance.clone(),
+                setup.seed,
+                u64::from(v.id.get()),
+                v.model.disturbance_dim(),
+            );
             let state = DVector::from_column_slice(&v.initial_state);
             Vessel::new(v.id, state, Dynamics::from_setup(&v.model), disturbance, m)
         })
@@ -165,7 +169,7 @@ fn largest_record(fleet: &[Vessel]) -> PlantToCoordinator {
             vessel: v.id,
             state: v.state.as_slice().to_vec(),
             input: vec![0.0; v.input_dim()],
-            disturbance: vec![0.0; v.state.len()],
+            disturbance: vec![0.0; v.disturbance.dim()],
             input_source: msgs::plant_to_coordinator::InputSource::Fresh,
         })
         .collect();

@@ -20,8 +20,8 @@ use std::path::Path;
 
 pub use error::ScenarioError;
 pub use types::{
-    ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link, ModelSpec,
-    RobustConsensusSpec, Scenario, Vessel,
+    ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link, MinMaxSpec,
+    ModelSpec, RobustConsensusSpec, Scenario, Vessel,
 };
 
 /// Loads and validates a scenario file (resolving its `base` chain).

@@ -28,3 +28,5 @@ pub const MAX_DELAY_TICKS: u32 = 1000;
 pub const MAX_BASE_DEPTH: usize = 8;
 /// Relative tolerance of the symmetry check on weight matrices.
 pub const SYMMETRY_RELATIVE_TOLERANCE: f64 = 1e-9;
+/// Largest bound on the sequential-convex-programming iterations of the min-max controller.
+pub const MAX_SCP_ITERATIONS: usize = 100;

@@ -96,6 +96,16 @@ pub(crate) struct RawVessel {
 pub(crate) enum RawModel {
     LinearDiscrete(RawLinearDiscrete),
     LinearContinuous(RawLinearContinuous),
+    Oscillator(RawOscillator),
+}
+
+/// Thesis Section 3.5's agent model; discrete with T = `sampling_period_s`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawOscillator {
+    pub mass: f64,
+    pub stiffness: f64,
+    pub damping: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -163,6 +173,29 @@ pub(crate) enum RawController {
     RobustConsensus(RawRobustConsensus),
     Predesigned(RawGainOnly),
     Bounded(RawGainOnly),
+    MinMax(RawMinMax),
+}
+
+/// Thesis Chapter 3's self-triggered min-max DMPC (`kind = "min_max"`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawMinMax {
+    pub horizon: usize,
+    pub max_interval: usize,
+    pub state_weight_q: RawMatrix,
+    pub coupling_weight_q: RawMatrix,
+    pub input_weight_r: RawMatrix,
+    pub terminal_weight_p: RawMatrix,
+    /// `rho^2`: the thesis prints `Omega = { ||x||_P <= sqrt(6.0) }`.
+    pub terminal_level_squared: f64,
+    pub terminal_gain: RawMatrix,
+    pub h_bar: f64,
+    pub consistency_bound: f64,
+    pub position_max: f64,
+    pub w_bound: f64,
+    pub v_bound: f64,
+    pub coupled: bool,
+    pub max_scp_iterations: usize,
 }
 
 #[derive(Debug, Deserialize)]
@@ -183,13 +216,14 @@ pub(crate) struct RawGainOnly {
 }
 
 impl RawModel {
-    const KINDS: &'static [&'static str] = &["linear_discrete", "linear_continuous"];
+    const KINDS: &'static [&'static str] = &["linear_discrete", "linear_continuous", "oscillator"];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;
         match kind.as_str() {
             "linear_discrete" => decode(body, path).map(Self::LinearDiscrete),
             "linear_continuous" => decode(body, path).map(Self::LinearContinuous),
+            "oscillator" => decode(body, path).map(Self::Oscillator),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }
@@ -226,7 +260,8 @@ impl RawDelay {
 }
 
 impl RawController {
-    const KINDS: &'static [&'static str] = &["robust_consensus", "predesigned", "bounded"];
+    const KINDS: &'static [&'static str] =
+        &["robust_consensus", "predesigned", "bounded", "min_max"];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;
@@ -234,6 +269,7 @@ impl RawController {
             "robust_consensus" => decode(body, path).map(Self::RobustConsensus),
             "predesigned" => decode(body, path).map(Self::Predesigned),
             "bounded" => decode(body, path).map(Self::Bounded),
+            "min_max" => decode(body, path).map(Self::MinMax),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }

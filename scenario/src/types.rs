@@ -19,9 +19,9 @@ pub struct Scenario {
     pub duration_ticks: u64,
     pub clock: ClockConfig,
     pub model: ModelSpec,
-    /// State dimension n (rows of A).
+    /// State dimension n (rows of A; 2 for the oscillator).
     pub state_dim: usize,
-    /// Input dimension m (columns of B).
+    /// Input dimension m (columns of B; 1 for the oscillator).
     pub input_dim: usize,
     /// Bound on ‖u‖∞ for every vessel, > 0.
     pub input_bound_inf: f64,
@@ -72,20 +72,39 @@ pub enum ModelSpec {
         b: DMatrix<f64>,
         substeps: u32,
     },
+    /// The nonlinear oscillator of thesis Section 3.5 (`models::Oscillator`), discrete with
+    /// T = the sampling period; disturbance `d = [w, v]` (external force, damping uncertainty).
+    /// `mass > 0`, `stiffness >= 0`, `damping >= 0`.
+    Oscillator {
+        mass: f64,
+        stiffness: f64,
+        damping: f64,
+    },
 }
 
 impl ModelSpec {
-    /// The state matrix A (n×n), whichever the model kind.
-    pub fn a(&self) -> &DMatrix<f64> {
+    /// `(A, B)` of a linear model; `None` for the oscillator.
+    pub fn linear(&self) -> Option<(&DMatrix<f64>, &DMatrix<f64>)> {
         match self {
-            Self::LinearDiscrete { a, .. } | Self::LinearContinuous { a, .. } => a,
+            Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. } => Some((a, b)),
+            Self::Oscillator { .. } => None,
         }
     }
 
-    /// The input matrix B (n×m), whichever the model kind.
-    pub fn b(&self) -> &DMatrix<f64> {
+    /// `(n, m)`: state and input dimensions.
+    pub fn dims(&self) -> (usize, usize) {
+        match self.linear() {
+            Some((a, b)) => (a.nrows(), b.ncols()),
+            None => (2, 1),
+        }
+    }
+
+    /// Length of every vessel's disturbance vector: n for the linear models (additive on the
+    /// state), 2 for the oscillator (`d = [w, v]`).
+    pub fn disturbance_dim(&self) -> usize {
         match self {
-            Self::LinearDiscrete { b, .. } | Self::LinearContinuous { b, .. } => b,
+            Self::Oscillator { .. } => 2,
+            _ => self.dims().0,
         }
     }
 
@@ -94,6 +113,7 @@ impl ModelSpec {
         match self {
             Self::LinearDiscrete { .. } => "linear_discrete",
             Self::LinearContinuous { .. } => "linear_continuous",
+            Self::Oscillator { .. } => "oscillator",
         }
     }
 }
@@ -110,8 +130,8 @@ pub struct Vessel {
     pub disturbance: DisturbanceSpec,
 }
 
-/// Additive disturbance w(k) on the state of one vessel. All vectors have
-/// length n.
+/// Disturbance of one vessel: additive w(k) on the state of a linear model
+/// (vectors of length n), or `d = [w, v]` of the oscillator (length 2).
 #[derive(Debug, Clone, PartialEq)]
 pub enum DisturbanceSpec {
     None,
@@ -177,14 +197,17 @@ pub enum ControllerSpec {
     Predesigned { gain_k: DMatrix<f64> },
     /// Pre-designed gain with the input saturated to the input bound.
     Bounded { gain_k: DMatrix<f64> },
+    /// The thesis' self-triggered min-max DMPC (ch. 3), on the oscillator model.
+    MinMax(MinMaxSpec),
 }
 
 impl ControllerSpec {
-    /// The consensus feedback gain K (m×n); every controller kind has one.
-    pub fn gain_k(&self) -> &DMatrix<f64> {
+    /// The consensus feedback gain K (m×n) of the ch. 4 controllers; `None` for min-max.
+    pub fn gain_k(&self) -> Option<&DMatrix<f64>> {
         match self {
-            Self::RobustConsensus(spec) => &spec.gain_k,
-            Self::Predesigned { gain_k } | Self::Bounded { gain_k } => gain_k,
+            Self::RobustConsensus(spec) => Some(&spec.gain_k),
+            Self::Predesigned { gain_k } | Self::Bounded { gain_k } => Some(gain_k),
+            Self::MinMax(_) => None,
         }
     }
 
@@ -194,17 +217,59 @@ impl ControllerSpec {
             Self::RobustConsensus(_) => "robust_consensus",
             Self::Predesigned { .. } => "predesigned",
             Self::Bounded { .. } => "bounded",
+            Self::MinMax(_) => "min_max",
         }
     }
 
     /// Whether the controller is a consensus protocol, whose convergence
-    /// analysis needs an undirected, connected communication graph. All
-    /// current kinds are; a future non-consensus kind would return false.
+    /// analysis needs an undirected, connected communication graph. The
+    /// min-max DMPC stabilises each agent to the origin and runs on a digraph.
     pub fn requires_connected_undirected_graph(&self) -> bool {
         match self {
             Self::RobustConsensus(_) | Self::Predesigned { .. } | Self::Bounded { .. } => true,
+            Self::MinMax(_) => false,
         }
     }
+
+    /// Whether the controller needs a linear model (`A`, `B`); min-max needs the oscillator.
+    pub fn requires_linear_model(&self) -> bool {
+        !matches!(self, Self::MinMax(_))
+    }
+}
+
+/// Parameters of the self-triggered min-max DMPC (thesis ch. 3, Section 3.5), validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MinMaxSpec {
+    /// Prediction horizon N, in `1..=MAX_HORIZON`.
+    pub horizon: usize,
+    /// Largest triggering interval H_bar, in `1..=N` (1: periodic).
+    pub max_interval: usize,
+    /// Q_i (2×2), symmetric positive definite.
+    pub state_weight_q: DMatrix<f64>,
+    /// Q_ij (2×2), symmetric positive definite.
+    pub coupling_weight_q: DMatrix<f64>,
+    /// R_i (1×1), > 0.
+    pub input_weight_r: DMatrix<f64>,
+    /// P_i (2×2), symmetric positive definite.
+    pub terminal_weight_p: DMatrix<f64>,
+    /// rho_i > 0 (the file gives rho²).
+    pub terminal_level: f64,
+    /// kappa_i (1×2).
+    pub terminal_gain: DMatrix<f64>,
+    /// h_bar > 1.
+    pub h_bar: f64,
+    /// Delta_i > 0.
+    pub consistency_bound: f64,
+    /// |x_1| bound, > 0.
+    pub position_max: f64,
+    /// |w| bound, > 0.
+    pub w_bound: f64,
+    /// |v| bound, > 0.
+    pub v_bound: f64,
+    /// false: decentralised (no coupling term, no communication).
+    pub coupled: bool,
+    /// In `1..=MAX_SCP_ITERATIONS`.
+    pub max_scp_iterations: usize,
 }
 
 /// Parameters of the robust consensus DMPC (thesis ch. 4).
@@ -232,6 +297,16 @@ impl Scenario {
         let plural = if count == 1 { "" } else { "s" };
         let controller = match &self.controller {
             ControllerSpec::RobustConsensus(spec) => format!("robust_consensus N={}", spec.horizon),
+            ControllerSpec::MinMax(spec) => format!(
+                "min_max N={} H_bar={} {}",
+                spec.horizon,
+                spec.max_interval,
+                if spec.coupled {
+                    "distributed"
+                } else {
+                    "decentralised"
+                }
+            ),
             other => other.kind_name().to_string(),
         };
         format!(

@@ -3,7 +3,7 @@
 use crate::error::FieldError;
 use crate::limits::MAX_HORIZON;
 use crate::raw::{RawController, RawRobustConsensus};
-use crate::types::{ControllerSpec, Link, RobustConsensusSpec};
+use crate::types::{ControllerSpec, Link, ModelSpec, RobustConsensusSpec};
 use crate::validate::matrix::{shaped, symmetric_positive_definite};
 use crate::validate::positive;
 
@@ -31,7 +31,30 @@ pub(crate) fn build(
         RawController::Bounded(raw) => ControllerSpec::Bounded {
             gain_k: gain(&raw.gain_k, dims)?,
         },
+        RawController::MinMax(raw) => ControllerSpec::MinMax(super::min_max::build(raw, dims)?),
     })
+}
+
+/// The ch. 4 controllers predict with `A`, `B`; the min-max DMPC with the oscillator.
+pub(crate) fn check_model(
+    controller: &ControllerSpec,
+    model: &ModelSpec,
+) -> Result<(), FieldError> {
+    let linear = model.linear().is_some();
+    if controller.requires_linear_model() == linear {
+        return Ok(());
+    }
+    let needs = if linear {
+        "`oscillator`"
+    } else {
+        "`linear_discrete` or `linear_continuous`"
+    };
+    let reason = format!(
+        "`{}` needs model.kind = {needs}, but the model is `{}`",
+        controller.kind_name(),
+        model.kind_name()
+    );
+    Err(FieldError::new("controller.kind", reason))
 }
 
 /// K maps a state error (n) to an input (m), hence m x n.

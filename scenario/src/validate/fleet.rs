@@ -5,8 +5,25 @@ use std::collections::{BTreeMap, BTreeSet};
 use crate::error::FieldError;
 use crate::limits::MAX_VESSELS;
 use crate::raw::{RawDisturbance, RawVessel};
-use crate::types::{DisturbanceSpec, Vessel};
-use crate::validate::matrix::{non_negative_vector, vector};
+use crate::types::{DisturbanceSpec, ModelSpec, Vessel};
+use crate::validate::matrix::{non_negative_vector_of, vector, vector_of};
+
+/// Length of the disturbance vectors, and how an error names it.
+#[derive(Debug, Clone)]
+pub(crate) struct DisturbanceDim {
+    pub len: usize,
+    pub what: String,
+}
+
+/// The model's disturbance dimension: n for the linear models, `d = [w, v]` for the oscillator.
+pub(crate) fn disturbance_dim(model: &ModelSpec) -> DisturbanceDim {
+    let len = model.disturbance_dim();
+    let what = match model {
+        ModelSpec::Oscillator { .. } => format!("{len} (the oscillator's d = [w, v])"),
+        _ => format!("n = {len} (the state dimension)"),
+    };
+    DisturbanceDim { len, what }
+}
 
 /// The validated fleet plus where each vessel was in the file, because error
 /// messages must point at `vessel[i]` (file order) while [`Vessel`]s are
@@ -36,14 +53,14 @@ impl Fleet {
     }
 }
 
-/// Validates all vessels against the state dimension `n`.
-pub(crate) fn build(raw: Vec<RawVessel>, n: usize) -> Result<Fleet, FieldError> {
+/// Validates all vessels against the state dimension `n` and the disturbance dimension `d`.
+pub(crate) fn build(raw: Vec<RawVessel>, n: usize, d: DisturbanceDim) -> Result<Fleet, FieldError> {
     check_count(raw.len())?;
     let file_index = index_ids(&raw)?;
     let mut vessels = raw
         .into_iter()
         .enumerate()
-        .map(|(i, v)| build_vessel(v, &format!("vessel[{i}]"), n, &file_index))
+        .map(|(i, v)| build_vessel(v, &format!("vessel[{i}]"), (n, &d), &file_index))
         .collect::<Result<Vec<_>, _>>()?;
     vessels.sort_by_key(|v| v.id);
     Ok(Fleet {
@@ -89,7 +106,7 @@ fn index_ids(raw: &[RawVessel]) -> Result<BTreeMap<u16, usize>, FieldError> {
 fn build_vessel(
     raw: RawVessel,
     path: &str,
-    n: usize,
+    (n, d): (usize, &DisturbanceDim),
     ids: &BTreeMap<u16, usize>,
 ) -> Result<Vessel, FieldError> {
     let initial_state = vector(&raw.initial_state, n, &format!("{path}.initial_state"))?;
@@ -101,7 +118,7 @@ fn build_vessel(
     )?;
     let disturbance = match raw.disturbance {
         None => DisturbanceSpec::None,
-        Some(value) => disturbance(value, n, &format!("{path}.disturbance"))?,
+        Some(value) => disturbance(value, d, &format!("{path}.disturbance"))?,
     };
     Ok(Vessel {
         id: raw.id,
@@ -165,20 +182,30 @@ fn weights(raw: Option<Vec<f64>>, count: usize, field: &str) -> Result<Vec<f64>,
     Ok(weights)
 }
 
-fn disturbance(value: toml::Value, n: usize, path: &str) -> Result<DisturbanceSpec, FieldError> {
+fn disturbance(
+    value: toml::Value,
+    d: &DisturbanceDim,
+    path: &str,
+) -> Result<DisturbanceSpec, FieldError> {
     let field = |name: &str| format!("{path}.{name}");
+    let (len, what) = (d.len, d.what.as_str());
     Ok(match RawDisturbance::decode(value, path)? {
         RawDisturbance::None => DisturbanceSpec::None,
         RawDisturbance::Sine(sine) => DisturbanceSpec::Sine {
-            amplitude: non_negative_vector(&sine.amplitude, n, &field("amplitude"))?,
-            angular_frequency: vector(&sine.angular_frequency, n, &field("angular_frequency"))?,
+            amplitude: non_negative_vector_of(&sine.amplitude, len, what, &field("amplitude"))?,
+            angular_frequency: vector_of(
+                &sine.angular_frequency,
+                len,
+                what,
+                &field("angular_frequency"),
+            )?,
             phase: match sine.phase {
-                Some(phase) => vector(&phase, n, &field("phase"))?,
-                None => nalgebra::DVector::zeros(n),
+                Some(phase) => vector_of(&phase, len, what, &field("phase"))?,
+                None => nalgebra::DVector::zeros(len),
             },
         },
         RawDisturbance::Uniform(uniform) => DisturbanceSpec::Uniform {
-            bound: non_negative_vector(&uniform.bound, n, &field("bound"))?,
+            bound: non_negative_vector_of(&uniform.bound, len, what, &field("bound"))?,
         },
     })
 }

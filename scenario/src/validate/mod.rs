@@ -8,6 +8,7 @@ mod controller;
 mod fleet;
 mod links;
 mod matrix;
+mod min_max;
 
 #[cfg(test)]
 mod tests;
@@ -31,15 +32,16 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
     check_duration(raw.duration_ticks)?;
     let clock = clock(&raw.clock)?;
     let model = model(raw.model)?;
-    let (state_dim, input_dim) = (model.a().nrows(), model.b().ncols());
+    let (state_dim, input_dim) = model.dims();
     let input_bound_inf = positive(raw.input_bound.inf_norm, "input_bound.inf_norm")?;
-    let fleet = fleet::build(raw.vessel, state_dim)?;
+    let fleet = fleet::build(raw.vessel, state_dim, fleet::disturbance_dim(&model))?;
     let links = links::build(raw.communication, &fleet)?;
     let dims = controller::Dims {
         n: state_dim,
         m: input_dim,
     };
     let controller = controller::build(raw.controller, dims, &links)?;
+    controller::check_model(&controller, &model)?;
     if controller.requires_connected_undirected_graph() {
         links::check_undirected(&fleet)?;
         links::check_connected(&fleet)?;
@@ -71,8 +73,17 @@ pub(crate) fn positive(x: f64, field: &str) -> Result<f64, FieldError> {
     }
 }
 
+/// Requires a finite number >= 0 (physical coefficients that may vanish).
+pub(crate) fn non_negative(x: f64, field: &str) -> Result<f64, FieldError> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(FieldError::new(field, format!("is {x}, must be >= 0")))
+    }
+}
+
 /// Requires `lo <= x <= hi` for integer settings.
-fn in_range<T: PartialOrd + std::fmt::Display>(
+pub(crate) fn in_range<T: PartialOrd + std::fmt::Display>(
     x: T,
     lo: T,
     hi: T,
@@ -123,6 +134,11 @@ fn model(value: toml::Value) -> Result<ModelSpec, FieldError> {
             let substeps = in_range(substeps, MIN_SUBSTEPS, MAX_SUBSTEPS, "model.substeps")?;
             ModelSpec::LinearContinuous { a, b, substeps }
         }
+        RawModel::Oscillator(raw) => ModelSpec::Oscillator {
+            mass: positive(raw.mass, "model.mass")?,
+            stiffness: non_negative(raw.stiffness, "model.stiffness")?,
+            damping: non_negative(raw.damping, "model.damping")?,
+        },
     };
     Ok(model)
 }
