@@ -2,6 +2,7 @@
 
 mod children;
 mod reproduce;
+mod reproduce_ch3;
 mod reproduce_ch4;
 mod run;
 mod table;
@@ -40,7 +41,7 @@ enum Command {
     Validate { scenario: PathBuf },
     /// Run a named thesis experiment and write REPORT.md beside the printed results.
     Reproduce {
-        /// Experiment name: ch4.
+        /// Experiment name: ch4, table-3.1.
         name: String,
         /// Output folder (default: runs/reproduce-<name>).
         #[arg(long)]

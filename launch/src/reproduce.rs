@@ -3,7 +3,10 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::bail;
+use anyhow::{bail, Context};
+use serde_json::Value;
+
+use crate::run::{run_fleet, RunOptions};
 
 pub async fn reproduce(
     name: &str,
@@ -13,6 +16,55 @@ pub async fn reproduce(
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("reproduce-{name}")));
     match name {
         "ch4" => crate::reproduce_ch4::run(&out, scenarios).await,
-        other => bail!("unknown experiment {other:?}; known: ch4"),
+        "table-3.1" => crate::reproduce_ch3::run(&out, scenarios).await,
+        other => bail!("unknown experiment {other:?}; known: ch4, table-3.1"),
     }
+}
+
+/// `(x, y)` pairs from columns `x` and `y` (0-based) of a results CSV with one header line;
+/// rows that do not parse are skipped.
+pub fn read_series(path: &Path, x: usize, y: usize) -> anyhow::Result<Vec<(f64, f64)>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(text
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let fields: Vec<&str> = line.split(',').collect();
+            Some((fields.get(x)?.parse().ok()?, fields.get(y)?.parse().ok()?))
+        })
+        .collect())
+}
+
+/// Runs `scenarios/<name>.toml` into `out/<name>`; returns its summary and results folder.
+pub async fn run_experiment(
+    out: &Path,
+    scenarios: &Path,
+    name: &str,
+) -> anyhow::Result<(Value, PathBuf)> {
+    let path = scenarios.join(format!("{name}.toml"));
+    let scenario = scenario::load(&path)?;
+    eprintln!("running {name} ...");
+    let options = RunOptions {
+        scenario: path,
+        out: Some(out.join(name)),
+        seed: None,
+        verbose: false,
+    };
+    let result = run_fleet(&options, &scenario).await?;
+    let summary = result.summary.context("the run wrote no summary.json")?;
+    Ok((summary, result.out))
+}
+
+/// Writes `REPORT.md`, prints it, and succeeds only if every run completed.
+pub fn finish(out: &Path, report: &str, summaries: &[&Value]) -> anyhow::Result<ExitCode> {
+    std::fs::write(out.join("REPORT.md"), report).context("writing REPORT.md")?;
+    println!("{report}");
+    println!("report: {}", out.join("REPORT.md").display());
+    let all_completed = summaries.iter().all(|s| s["completed"] == true);
+    Ok(if all_completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }

@@ -10,8 +10,6 @@ use anyhow::Context;
 use coordinator::figures::{self, Series};
 use serde_json::Value;
 
-use crate::run::{run_fleet, RunOptions};
-
 /// `D(T) / D(0)` at or below which a run counts as having reached consensus: three orders of
 /// magnitude below where it started, far below the delay-induced tube radius (eta) the thesis's
 /// robust agreement (4.9) allows, and far above numerical noise.
@@ -47,18 +45,9 @@ pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut outcomes = Vec::new();
     for experiment in &EXPERIMENTS {
-        let path = scenarios.join(format!("{}.toml", experiment.scenario));
-        let scenario = scenario::load(&path)?;
-        eprintln!("running {} ...", experiment.scenario);
-        let options = RunOptions {
-            scenario: path,
-            out: Some(out.join(experiment.scenario)),
-            seed: None,
-            verbose: false,
-        };
-        let result = run_fleet(&options, &scenario).await?;
-        let summary = result.summary.context("the run wrote no summary.json")?;
-        let disagreement = read_disagreement(&result.out.join("disagreement.csv"))?;
+        let (summary, results) =
+            crate::reproduce::run_experiment(out, scenarios, experiment.scenario).await?;
+        let disagreement = read_disagreement(&results.join("disagreement.csv"))?;
         outcomes.push(Outcome {
             name: experiment.scenario,
             thesis: experiment.thesis,
@@ -67,29 +56,12 @@ pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
         });
     }
     draw_figure_4_8(out, &outcomes)?;
-    let report = report(&outcomes);
-    std::fs::write(out.join("REPORT.md"), &report).context("writing REPORT.md")?;
-    println!("{report}");
-    println!("report: {}", out.join("REPORT.md").display());
-    let all_completed = outcomes.iter().all(|o| o.summary["completed"] == true);
-    Ok(if all_completed {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    let summaries: Vec<&Value> = outcomes.iter().map(|o| &o.summary).collect();
+    crate::reproduce::finish(out, &report(&outcomes), &summaries)
 }
 
 fn read_disagreement(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(text
-        .lines()
-        .skip(1)
-        .filter_map(|line| {
-            let fields: Vec<&str> = line.split(',').collect();
-            Some((fields.get(1)?.parse().ok()?, fields.get(2)?.parse().ok()?))
-        })
-        .collect())
+    crate::reproduce::read_series(path, 1, 2)
 }
 
 fn draw_figure_4_8(out: &Path, outcomes: &[Outcome]) -> anyhow::Result<()> {
