@@ -418,6 +418,11 @@ impl Program {
             verbose: false,
             presolve_enable: false,
             input_sparse_dropzeros: false,
+            // One decade looser than Clarabel's default: the SCP's own acceptance test decides
+            // on plans, and Table 3.1's figures do not move in the fifth digit (measured).
+            tol_gap_abs: 1e-7,
+            tol_gap_rel: 1e-7,
+            tol_feas: 1e-7,
             ..DefaultSettings::default()
         };
         let mut q = vec![0.0; cols.count()];
@@ -488,6 +493,14 @@ impl Program {
             }
         }
         Ok(status)
+    }
+}
+
+impl Program {
+    /// The last subproblem's `gamma`: the linearised model's prediction of the proposed plan's
+    /// worst-case cost.
+    pub fn predicted_cost(&self) -> f64 {
+        self.solver.solution.x[self.cols.gamma()]
     }
 }
 

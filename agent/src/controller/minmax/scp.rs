@@ -3,9 +3,12 @@
 //! Each iteration linearises the model and the policy around the current plan's exact
 //! rollouts, solves the convex subproblem inside a trust region on the decision variables, and
 //! accepts the proposal only if the exact evaluation improves the merit
-//! `max_sigma J_sigma + PENALTY * violation`; otherwise the trust region halves. The loop stops
-//! after a bounded number of iterations, when the trust region is negligible, or when an
-//! accepted step no longer changes the merit.
+//! `max_sigma J_sigma + PENALTY * violation`. The trust region follows the usual ratio test:
+//! it halves when the actual improvement is less than a quarter of the predicted one (or there
+//! is none) and doubles, up to its first size, when the model predicted well. The loop stops
+//! after a bounded number of iterations, when the trust region is negligible, when an accepted
+//! step no longer changes the merit, or when the linearised model predicted the accepted plan's
+//! exact cost: linearising again there would give the same subproblem.
 
 use super::plan::{Context, Evaluation, Plan, Stage};
 use super::program::{Linearisation, Program, TrustRegion};
@@ -17,8 +20,12 @@ const PENALTY: f64 = 1e3;
 /// own units, summed) counts as feasible: interior-point solutions sit at bounds up to the
 /// solver's tolerance, and the linearisation error of a converged step is of that order.
 pub const FEASIBILITY_TOLERANCE: f64 = 1e-4;
-/// Relative merit change below which an accepted step ends the loop.
-const CONVERGED: f64 = 1e-6;
+/// Relative merit change (or prediction error) below which an accepted step ends the loop.
+const CONVERGED: f64 = 1e-4;
+/// Ratio of actual to predicted improvement below which the trust region shrinks...
+const POOR_PREDICTION: f64 = 0.25;
+/// ...and above which it grows again.
+const GOOD_PREDICTION: f64 = 0.75;
 /// Smallest trust region, relative to the first, worth another subproblem.
 const SMALLEST_TRUST: f64 = 1e-3;
 
@@ -84,17 +91,27 @@ pub fn optimise(
         last_status = status;
         stage.evaluate(&work.candidate, ctx, &mut work.candidate_eval);
         let (old, new) = (merit(&work.evaluation), merit(&work.candidate_eval));
+        let predicted = program.predicted_cost();
+        let ratio = if old > predicted {
+            (old - new) / (old - predicted)
+        } else {
+            0.0
+        };
         if new < old {
             std::mem::swap(plan, &mut work.candidate);
             std::mem::swap(&mut work.evaluation, &mut work.candidate_eval);
             work.candidate.clone_from(plan);
-            if (old - new) <= CONVERGED * old.abs().max(1.0) {
+            let tolerance = CONVERGED * new.abs().max(1.0);
+            if old - new <= tolerance || (new - predicted).abs() <= tolerance {
                 break;
             }
-        } else {
-            scale *= 0.5;
-            trust = first_trust.scaled(scale);
         }
+        if ratio < POOR_PREDICTION {
+            scale *= 0.5;
+        } else if ratio > GOOD_PREDICTION {
+            scale = (scale * 2.0).min(1.0);
+        }
+        trust = first_trust.scaled(scale);
     }
     tracing::trace!(
         interval = plan.interval,
