@@ -88,7 +88,8 @@ fn open_ports(bus: &Bus, fleet: &[Vessel]) -> Result<Ports, PlantError> {
     })
 }
 
-fn build_fleet(setup: &PlantSetup) -> Vec<Vessel> {
+/// The plant's vessels as the setup describes them (also used by in-process runners).
+pub fn build_fleet(setup: &PlantSetup) -> Vec<Vessel> {
     setup
         .vessels
         .iter()
@@ -301,7 +302,9 @@ fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>]) -> bool {
     true
 }
 
-fn apply_and_step(
+/// Applies each vessel's input (fresh if its agent answered, else held or zero), samples the
+/// disturbance, steps the dynamics; returns the tick's log record (also used in-process).
+pub fn apply_and_step(
     tick: u64,
     time_s: f64,
     dt: f64,

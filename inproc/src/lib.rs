@@ -1,0 +1,295 @@
+//! The in-process runner: a whole fleet in one process, one thread, no IPC.
+//!
+//! It runs what the processes run, taken from the same libraries: the coordinator's setups
+//! ([`coordinator::serve`]), each agent's controller ([`agent::controller`]), delay lines and
+//! schedule ([`agent::inbox`], [`agent::schedule`]), and the plant's vessels and lockstep step
+//! ([`plant::lockstep::apply_and_step`]). Only the transport is gone: a broadcast is pushed
+//! straight into its receivers' delay lines and an answer straight into the vessel. The delay
+//! of every message is drawn from the same seeded per-link stream as in a fleet run, and the
+//! lockstep order is the same (every agent computes tick `k` before the plant steps), so a
+//! scenario gives the same trajectories in-process as over the bus.
+//!
+//! Uses: the runtime's overhead ratio (`fleet bench scale`), parameter sweeps, and benchmarks
+//! that need a controller at a representative state of a run.
+
+use std::collections::BTreeMap;
+
+use agent::controller::{
+    self, Controller, ControllerError, ControllerParams, Fallback, NeighbourInfo, SolveStatus,
+    StepContext,
+};
+use agent::inbox::{link_rng, DelayLine, Delivered};
+use agent::schedule::Schedule;
+use msgs::agent_to_agent::Trajectory;
+use msgs::coordinator_to_all::{AgentSetup, PlantSetup};
+use msgs::plant_to_coordinator::TickRecord;
+use msgs::{RunId, VesselId};
+use nalgebra::DVector;
+use plant::vessel::Vessel;
+use scenario::Scenario;
+
+#[derive(Debug, thiserror::Error)]
+pub enum InProcessError {
+    #[error("building the setups: {0}")]
+    Setup(String),
+    #[error("agent {agent}: {source}")]
+    Controller {
+        agent: VesselId,
+        #[source]
+        source: ControllerError,
+    },
+    #[error("agent {agent} lists neighbour {neighbour}, which is not in the fleet")]
+    UnknownNeighbour {
+        agent: VesselId,
+        neighbour: VesselId,
+    },
+}
+
+/// One incoming link of an agent.
+#[derive(Debug)]
+struct Link {
+    from: VesselId,
+    weight: f64,
+    line: DelayLine,
+}
+
+/// One agent: its controller, schedule and delay lines, as in the agent process.
+struct LocalAgent<C: ?Sized> {
+    setup: AgentSetup,
+    controller: Box<C>,
+    schedule: Schedule,
+    links: Vec<Link>,
+}
+
+/// Counts of what a run's controllers returned.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunStats {
+    pub ticks: u64,
+    pub steps: u64,
+    pub statuses: BTreeMap<SolveStatus, u64>,
+    pub fallbacks: BTreeMap<Fallback, u64>,
+    /// Sum of the controllers' own step times, microseconds.
+    pub solve_time_us: u64,
+}
+
+/// The whole fleet in one process. `C` is the controller type: `dyn Controller` for a
+/// scenario's controllers, or a concrete one when a caller needs to reach into it.
+pub struct InProcessFleet<C: ?Sized = dyn Controller> {
+    plant: PlantSetup,
+    vessels: Vec<Vessel>,
+    agents: Vec<LocalAgent<C>>,
+    /// `receivers[j]`: `(agent index, link index)` of every link fed by agent `j`.
+    receivers: Vec<Vec<(usize, usize)>>,
+    tick: u64,
+    stats: RunStats,
+}
+
+impl std::fmt::Debug for InProcessFleet<dyn Controller> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("InProcessFleet")
+            .field("vessels", &self.vessels.len())
+            .field("tick", &self.tick)
+            .finish_non_exhaustive()
+    }
+}
+
+impl InProcessFleet<dyn Controller> {
+    /// The scenario's fleet with the scenario's controllers.
+    pub fn from_scenario(scenario: &Scenario) -> Result<Self, InProcessError> {
+        Self::with_controllers(scenario, controller::build)
+    }
+}
+
+impl<C: Controller + ?Sized> InProcessFleet<C> {
+    /// The scenario's fleet with controllers made by `build` from each agent's parameters.
+    pub fn with_controllers(
+        scenario: &Scenario,
+        mut build: impl FnMut(&ControllerParams) -> Result<Box<C>, ControllerError>,
+    ) -> Result<Self, InProcessError> {
+        let run = RunId::new("in-process".to_string())
+            .map_err(|e| InProcessError::Setup(e.to_string()))?;
+        let setup_error = |e: msgs::IdError| InProcessError::Setup(e.to_string());
+        let plant = coordinator::serve::plant_setup(scenario, &run).map_err(setup_error)?;
+        let agent_setups = coordinator::serve::agent_setups(scenario, &run).map_err(setup_error)?;
+        let vessels = plant::lockstep::build_fleet(&plant);
+        let ids: Vec<VesselId> = agent_setups.iter().map(|s| s.id).collect();
+        let mut agents = Vec::with_capacity(agent_setups.len());
+        let mut receivers = vec![Vec::new(); agent_setups.len()];
+        for (index, setup) in agent_setups.into_iter().enumerate() {
+            let controller = build(&agent::controller_params(&setup)).map_err(|source| {
+                InProcessError::Controller {
+                    agent: setup.id,
+                    source,
+                }
+            })?;
+            let mut links = Vec::with_capacity(setup.neighbours.len());
+            for (slot, spec) in setup.neighbours.iter().enumerate() {
+                let from = ids.iter().position(|id| *id == spec.id).ok_or(
+                    InProcessError::UnknownNeighbour {
+                        agent: setup.id,
+                        neighbour: spec.id,
+                    },
+                )?;
+                receivers[from].push((index, slot));
+                let mut line = DelayLine::new(spec.delay, link_rng(setup.seed, spec.id, setup.id));
+                // Assumption 4.3, as the agent process does: the initial broadcast is known.
+                line.seed(Delivered {
+                    sent_tick: 0,
+                    states: controller
+                        .initial_broadcast(&DVector::from_column_slice(&spec.initial_state)),
+                });
+                links.push(Link {
+                    from: spec.id,
+                    weight: spec.weight,
+                    line,
+                });
+            }
+            agents.push(LocalAgent {
+                setup,
+                controller,
+                schedule: Schedule::new(),
+                links,
+            });
+        }
+        Ok(Self {
+            plant,
+            vessels,
+            agents,
+            receivers,
+            tick: 0,
+            stats: RunStats::default(),
+        })
+    }
+
+    /// Number of vessels.
+    pub fn len(&self) -> usize {
+        self.vessels.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.vessels.is_empty()
+    }
+
+    /// The next tick to run.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// The scenario's length in ticks.
+    pub fn duration_ticks(&self) -> u64 {
+        self.plant.duration_ticks
+    }
+
+    pub fn stats(&self) -> &RunStats {
+        &self.stats
+    }
+
+    /// True states of the vessels, in the scenario's order.
+    pub fn states(&self) -> impl Iterator<Item = (VesselId, &DVector<f64>)> {
+        self.vessels.iter().map(|v| (v.id, &v.state))
+    }
+
+    /// Agent `index`'s controller.
+    pub fn controller_mut(&mut self, index: usize) -> &mut C {
+        &mut self.agents[index].controller
+    }
+
+    /// Runs the rest of the scenario; returns every tick's record.
+    pub fn run(&mut self) -> Result<Vec<TickRecord>, InProcessError> {
+        let remaining = self.plant.duration_ticks.saturating_sub(self.tick);
+        (0..remaining).map(|_| self.step()).collect()
+    }
+
+    /// One lockstep tick: every agent that is due computes, broadcasts and answers; then the
+    /// plant applies the inputs and steps the vessels.
+    pub fn step(&mut self) -> Result<TickRecord, InProcessError> {
+        let tick = self.tick;
+        let mut answered = std::collections::BTreeSet::new();
+        for index in 0..self.agents.len() {
+            self.deliver(index, tick);
+            if !self.agents[index].schedule.is_due(tick) {
+                answered.insert(self.agents[index].setup.id);
+                continue;
+            }
+            let state = self.vessels[index].state.clone();
+            let (broadcast, inputs) = self.compute(index, tick, &state)?;
+            for &(receiver, slot) in &self.receivers[index] {
+                self.agents[receiver].links[slot].line.push(&broadcast);
+            }
+            let inputs: Vec<Vec<f64>> = inputs.iter().map(|u| u.as_slice().to_vec()).collect();
+            if !inputs.is_empty() {
+                self.vessels[index].accept_sequence(&inputs);
+            }
+            answered.insert(self.agents[index].setup.id);
+        }
+        let time_s = tick as f64 * self.plant.sampling_period_s;
+        let record = plant::lockstep::apply_and_step(
+            tick,
+            time_s,
+            self.plant.sampling_period_s,
+            &mut self.vessels,
+            &answered,
+        );
+        self.tick += 1;
+        self.stats.ticks += 1;
+        Ok(record)
+    }
+
+    fn deliver(&mut self, index: usize, tick: u64) {
+        for link in &mut self.agents[index].links {
+            link.line.deliver_up_to(tick);
+        }
+    }
+
+    /// The controller step of agent `index`; returns its broadcast and its input sequence.
+    fn compute(
+        &mut self,
+        index: usize,
+        tick: u64,
+        state: &DVector<f64>,
+    ) -> Result<(Trajectory, Vec<DVector<f64>>), InProcessError> {
+        let agent = &mut self.agents[index];
+        let views: Vec<NeighbourInfo<'_>> = agent
+            .links
+            .iter()
+            .filter_map(|link| {
+                link.line.latest().map(|d| NeighbourInfo {
+                    id: link.from.get(),
+                    weight: link.weight,
+                    sent_tick: d.sent_tick,
+                    states: &d.states,
+                })
+            })
+            .collect();
+        let outcome = agent
+            .controller
+            .step(&StepContext {
+                tick,
+                state,
+                neighbours: &views,
+            })
+            .map_err(|source| InProcessError::Controller {
+                agent: agent.setup.id,
+                source,
+            })?;
+        agent.schedule.computed(tick, 1);
+        let stats = &mut self.stats;
+        stats.steps += 1;
+        stats.solve_time_us += outcome.solve_time_us;
+        *stats.statuses.entry(outcome.status).or_default() += 1;
+        if let Some(fallback) = outcome.fallback {
+            *stats.fallbacks.entry(fallback).or_default() += 1;
+        }
+        let broadcast = Trajectory {
+            sender: agent.setup.id,
+            sent_tick: tick,
+            state_dim: agent.setup.state_dim,
+            states: outcome
+                .broadcast
+                .iter()
+                .flat_map(|x| x.iter().copied())
+                .collect(),
+        };
+        Ok((broadcast, outcome.inputs))
+    }
+}

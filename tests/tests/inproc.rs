@@ -1,0 +1,55 @@
+//! The in-process runner (crate `inproc`) runs the same controllers, delays and plant as a fleet
+//! of processes: the same scenario gives the same trajectories, digit for digit. Cost: one
+//! five-agent fleet run of 100 ticks (well under a second once the binaries are built) and the
+//! same run in-process.
+
+use std::fmt::Write as _;
+
+use fleet_tests::{check, remove_domain_counter, run_scenario, scenario, unique_prefix, Scratch};
+use inproc::InProcessFleet;
+
+/// `trajectories.csv`'s rows (without the header) from in-process tick records.
+fn rows(records: &[msgs::plant_to_coordinator::TickRecord]) -> Vec<String> {
+    let mut rows = Vec::new();
+    for record in records {
+        let mut vessels: Vec<_> = record.rows.iter().collect();
+        vessels.sort_by_key(|row| row.vessel);
+        for row in vessels {
+            let mut line = format!("{},{},{}", record.tick, record.time_s, row.vessel);
+            for value in row.state.iter().chain(&row.input).chain(&row.disturbance) {
+                let _ = write!(line, ",{value}");
+            }
+            rows.push(line);
+        }
+    }
+    rows
+}
+
+#[test]
+fn in_process_run_gives_the_fleet_runs_trajectories() {
+    for name in ["ch4-ex1-proposed", "ch4-ex2-proposed"] {
+        let prefix = unique_prefix("inproc");
+        let scratch = Scratch::new("inproc");
+        let out = scratch.path.join(name);
+        let output = run_scenario(&prefix, &scenario(name), &out);
+        check!(
+            output.status.success(),
+            &out,
+            output,
+            "fleet run {name} failed"
+        );
+        let csv = std::fs::read_to_string(out.join("trajectories.csv")).expect("csv");
+        let fleet_rows: Vec<&str> = csv.lines().skip(1).collect();
+
+        let loaded = scenario::load(&scenario(name)).expect("scenario loads");
+        let mut fleet = InProcessFleet::from_scenario(&loaded).expect("fleet builds");
+        let records = fleet.run().expect("in-process run");
+        let local_rows = rows(&records);
+        assert_eq!(fleet_rows.len(), local_rows.len(), "{name}: row count");
+        for (tick, (a, b)) in fleet_rows.iter().zip(&local_rows).enumerate() {
+            assert_eq!(a, b, "{name}: first difference at row {tick}");
+        }
+        assert!(fleet.stats().steps > 0);
+        remove_domain_counter(&prefix);
+    }
+}
