@@ -241,6 +241,19 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         }
     }
 
+    /// Hands `f` agent `index`'s controller and the context it would step with at the next
+    /// tick (what has arrived is delivered first, as the tick would). For benchmarks.
+    pub fn with_next_context<R>(
+        &mut self,
+        index: usize,
+        f: impl FnOnce(&mut C, &StepContext<'_>) -> R,
+    ) -> R {
+        let tick = self.tick;
+        self.deliver(index, tick);
+        let state = self.vessels[index].state.clone();
+        with_context(&mut self.agents[index], tick, &state, f)
+    }
+
     /// The controller step of agent `index`; returns its broadcast and its input sequence.
     fn compute(
         &mut self,
@@ -249,25 +262,7 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         state: &DVector<f64>,
     ) -> Result<(Trajectory, Vec<DVector<f64>>), InProcessError> {
         let agent = &mut self.agents[index];
-        let views: Vec<NeighbourInfo<'_>> = agent
-            .links
-            .iter()
-            .filter_map(|link| {
-                link.line.latest().map(|d| NeighbourInfo {
-                    id: link.from.get(),
-                    weight: link.weight,
-                    sent_tick: d.sent_tick,
-                    states: &d.states,
-                })
-            })
-            .collect();
-        let outcome = agent
-            .controller
-            .step(&StepContext {
-                tick,
-                state,
-                neighbours: &views,
-            })
+        let outcome = with_context(agent, tick, state, |controller, ctx| controller.step(ctx))
             .map_err(|source| InProcessError::Controller {
                 agent: agent.setup.id,
                 source,
@@ -292,4 +287,33 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         };
         Ok((broadcast, outcome.inputs))
     }
+}
+
+/// Calls `f` with the agent's controller and its step context at `tick`.
+fn with_context<C: Controller + ?Sized, R>(
+    agent: &mut LocalAgent<C>,
+    tick: u64,
+    state: &DVector<f64>,
+    f: impl FnOnce(&mut C, &StepContext<'_>) -> R,
+) -> R {
+    let views: Vec<NeighbourInfo<'_>> = agent
+        .links
+        .iter()
+        .filter_map(|link| {
+            link.line.latest().map(|d| NeighbourInfo {
+                id: link.from.get(),
+                weight: link.weight,
+                sent_tick: d.sent_tick,
+                states: &d.states,
+            })
+        })
+        .collect();
+    f(
+        &mut agent.controller,
+        &StepContext {
+            tick,
+            state,
+            neighbours: &views,
+        },
+    )
 }

@@ -20,6 +20,7 @@ use nalgebra::{DMatrix, DVector};
 mod assumed;
 mod baselines;
 mod linalg;
+mod polytopic;
 mod qp_layout;
 mod robust_consensus;
 mod status;
@@ -29,6 +30,7 @@ mod tests;
 
 pub use assumed::{assumed_trajectory, assumed_trajectory_into};
 pub use baselines::{Bounded, Predesigned};
+pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
 pub use robust_consensus::RobustConsensus;
 
 /// What an agent knows about one neighbour at the current tick.

@@ -23,8 +23,8 @@ use super::qp_layout::{
     terminal_ball, AffineConstraintValues, ConstraintModel, QpLayout, StepData,
 };
 use super::{
-    Controller, ControllerError, Fallback, RobustConsensusParams, SolveStatus, StepContext,
-    StepOutcome,
+    ConicProgram, Controller, ControllerError, Fallback, RobustConsensusParams, SolveStatus,
+    StepContext, StepOutcome,
 };
 
 /// Weight sum the solver is first built with (thesis convention `a_ij = 1 / |N_i|`); the
@@ -38,6 +38,10 @@ pub struct RobustConsensus {
     solver: DefaultSolver<f64>,
     constraint_values: AffineConstraintValues,
     constraint_nzval: Vec<f64>,
+    /// Copies of the matrices the solver was built with (its own are not readable), for
+    /// [`RobustConsensus::conic_program`].
+    constraint_matrix: CscMatrix<f64>,
+    objective: CscMatrix<f64>,
     b: Vec<f64>,
     /// Predesigned law at the weight sum the solver's constraint matrix currently encodes.
     law: PredesignedLaw,
@@ -123,6 +127,8 @@ impl RobustConsensus {
         let law = PredesignedLaw::new(&model.a, &model.b, &model.gain_k, NOMINAL_WEIGHT_SUM);
         Ok(Self {
             constraint_nzval: constraint_matrix.nzval.clone(),
+            constraint_matrix,
+            objective,
             b: vec![0.0; layout.num_constraints()],
             work: Workspace::new(&model),
             memory: Memory::new(&model),
@@ -149,8 +155,58 @@ impl RobustConsensus {
         Ok(())
     }
 
-    /// Writes `b` for this step and solves; returns the classified status.
-    fn solve(&mut self, state: &DVector<f64>) -> Result<SolveStatus, ControllerError> {
+    /// Everything a step does before the solver runs: checks, neighbour sums (4.7), own tube
+    /// centre, and the conic program's `b`.
+    fn prepare(&mut self, ctx: &StepContext<'_>) -> Result<(), ControllerError> {
+        let n = self.model.dims.n;
+        linalg::check_vector("measured state", ctx.state, n)?;
+        let weight_sum = linalg::validate_neighbours(ctx.neighbours, n)?;
+        self.retarget_weight_sum(weight_sum)?;
+        let work = &mut self.work;
+        weighted_neighbour_sum_into(
+            ctx.neighbours,
+            ctx.tick,
+            &self.model.a,
+            &mut work.assumed,
+            &mut work.neighbour_sum,
+        )?;
+        let plan = self
+            .memory
+            .plan_tick
+            .map(|t| (t, self.memory.plan.as_slice()));
+        own_tube_centre_into(
+            plan,
+            ctx.tick,
+            ctx.state,
+            &self.model.a,
+            &self.law,
+            &work.neighbour_sum,
+            &mut work.tube_centre,
+        );
+        self.fill_b(ctx.state)
+    }
+
+    /// The conic program this controller would solve at `ctx` (problem (4.16), Clarabel's
+    /// form), without solving it or changing what the controller remembers. For benchmarks and
+    /// for comparing solvers on the same data.
+    pub fn conic_program(
+        &mut self,
+        ctx: &StepContext<'_>,
+    ) -> Result<ConicProgram, ControllerError> {
+        self.prepare(ctx)?;
+        let mut constraints = self.constraint_matrix.clone();
+        constraints.nzval.copy_from_slice(&self.constraint_nzval);
+        Ok(ConicProgram {
+            objective: self.objective.clone(),
+            linear_cost: vec![0.0; self.layout.num_variables()],
+            constraints,
+            b: self.b.clone(),
+            cones: self.layout.cones(),
+        })
+    }
+
+    /// Writes `b` for this step.
+    fn fill_b(&mut self, state: &DVector<f64>) -> Result<(), ControllerError> {
         let (model, work) = (&self.model, &mut self.work);
         let terminal_radius = terminal_ball(
             &model.s_factor_t,
@@ -173,7 +229,11 @@ impl RobustConsensus {
         };
         self.layout
             .fill_b(&data, &mut work.scratch_n, &mut work.scratch_m, &mut self.b);
-        linalg::check_finite("conic program data b", &self.b)?;
+        linalg::check_finite("conic program data b", &self.b)
+    }
+
+    /// Solves with the `b` of [`Self::prepare`]; returns the classified status.
+    fn solve(&mut self) -> Result<SolveStatus, ControllerError> {
         self.solver
             .update_b(&self.b)
             .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
@@ -264,32 +324,8 @@ impl Controller for RobustConsensus {
 
     fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError> {
         let started = Instant::now();
-        let n = self.model.dims.n;
-        linalg::check_vector("measured state", ctx.state, n)?;
-        let weight_sum = linalg::validate_neighbours(ctx.neighbours, n)?;
-        self.retarget_weight_sum(weight_sum)?;
-        let work = &mut self.work;
-        weighted_neighbour_sum_into(
-            ctx.neighbours,
-            ctx.tick,
-            &self.model.a,
-            &mut work.assumed,
-            &mut work.neighbour_sum,
-        )?;
-        let plan = self
-            .memory
-            .plan_tick
-            .map(|t| (t, self.memory.plan.as_slice()));
-        own_tube_centre_into(
-            plan,
-            ctx.tick,
-            ctx.state,
-            &self.model.a,
-            &self.law,
-            &work.neighbour_sum,
-            &mut work.tube_centre,
-        );
-        let status = self.solve(ctx.state)?;
+        self.prepare(ctx)?;
+        let status = self.solve()?;
         let fallback = self.choose_plan(ctx.tick, status);
         let cost = self.roll_out(ctx.state);
         linalg::check_finite_all("planned inputs", &self.work.inputs)?;
