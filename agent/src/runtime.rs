@@ -25,8 +25,9 @@ use crate::schedule::Schedule;
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups.
 const SETUP_TIMEOUT: Duration = Duration::from_secs(120);
-/// Polling period for the plant's tick; bounds how quickly an agent reacts to a new tick.
-const POLL: Duration = Duration::from_micros(50);
+/// Longest wait for the plant's tick between checks of the silence limit; a tick wakes the agent
+/// at once (the tick topic has a paired event service).
+const POLL: Duration = Duration::from_millis(10);
 /// Polling period before the first tick, while the rest of the fleet starts.
 const STARTUP_POLL: Duration = Duration::from_millis(2);
 /// How often an agent repeats `Ready` until the plant starts ticking.
@@ -227,8 +228,8 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
                 return Err(AgentError::PlantSilent(startup_limit))
             }
             // Agents still starting need the cores: wait politely until the plant ticks.
-            None if !ticking => bus.wait(STARTUP_POLL)?,
-            None => bus.wait(POLL)?,
+            None if !ticking => bus.wait_for_message(&ports.ticks, STARTUP_POLL)?,
+            None => bus.wait_for_message(&ports.ticks, POLL)?,
         }
     }
     let finished = AgentReport::Finished {

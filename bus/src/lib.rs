@@ -22,6 +22,9 @@ type IpcPublisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>
 type IpcSubscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>;
 type IpcService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>;
+type IpcEvent = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+type IpcNotifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
+type IpcListener = iceoryx2::port::listener::Listener<ipc::Service>;
 
 /// Environment variable that overrides the shared-memory file prefix (tests use a unique one
 /// each, so that what a test leaves behind can be found and nothing else is touched).
@@ -60,6 +63,11 @@ pub struct FleetSizing {
 impl FleetSizing {
     /// Head-room for processes that restart while their dead predecessor is not yet cleaned up.
     const SPARE: usize = 4;
+    /// For questions about a topic that do not depend on the fleet (whether it wakes).
+    const ANY: FleetSizing = FleetSizing {
+        vessels: 1,
+        max_degree: 1,
+    };
 
     fn nodes(&self) -> usize {
         self.vessels + 2 + Self::SPARE
@@ -203,6 +211,24 @@ impl Bus {
     ) -> Result<ServiceHandle, BusError> {
         let name = topic.service_name(&self.run);
         let limits = topic.limits(sizing);
+        // The event service first: whoever finds the data service finds its wake-ups too.
+        let wake = if limits.wakes {
+            let wake_name = topic.wake_service_name(&self.run);
+            let event = self
+                .builder(&wake_name)?
+                .event()
+                .max_notifiers(limits.publishers)
+                .max_listeners(limits.subscribers)
+                .max_nodes(sizing.nodes())
+                .create()
+                .map_err(|e| BusError::Service {
+                    service: wake_name,
+                    reason: format!("create: {e:?}"),
+                })?;
+            Some(event)
+        } else {
+            None
+        };
         let service = self
             .builder(&name)?
             .publish_subscribe::<[u8]>()
@@ -221,6 +247,7 @@ impl Bus {
             service,
             name,
             buffer: limits.buffer,
+            wake,
         })
     }
 
@@ -236,10 +263,16 @@ impl Bus {
             match self.builder(&name)?.publish_subscribe::<[u8]>().open() {
                 Ok(service) => {
                     let buffer = service.static_config().subscriber_max_buffer_size();
+                    let wake = if topic.limits(FleetSizing::ANY).wakes {
+                        Some(self.open_wake(topic)?)
+                    } else {
+                        None
+                    };
                     return Ok(ServiceHandle {
                         service,
                         name,
                         buffer,
+                        wake,
                     });
                 }
                 Err(_) if start.elapsed() < timeout => self.wait(Duration::from_millis(10))?,
@@ -251,6 +284,38 @@ impl Bus {
                     });
                 }
             }
+        }
+    }
+
+    /// Opens the event service of a waking topic (created before the data service).
+    fn open_wake(&self, topic: &Topic) -> Result<IpcEvent, BusError> {
+        let name = topic.wake_service_name(&self.run);
+        self.builder(&name)?
+            .event()
+            .open()
+            .map_err(|e| BusError::Service {
+                service: name,
+                reason: format!("open: {e:?}"),
+            })
+    }
+
+    /// Waits until `subscriber` may have a message, at most `timeout`. On a waking topic this
+    /// blocks on the paired event service and returns as soon as a publisher has sent (a
+    /// notification that came before the call returns at once, so none is lost); elsewhere it
+    /// sleeps `timeout`. The caller then receives: a wake-up is a hint, not a message. Fails
+    /// with [`BusError::Terminated`] on SIGINT or SIGTERM.
+    pub fn wait_for_message(
+        &self,
+        subscriber: &Subscriber,
+        timeout: Duration,
+    ) -> Result<(), BusError> {
+        let Some(listener) = &subscriber.listener else {
+            return self.wait(timeout);
+        };
+        match listener.timed_wait(|_| {}, timeout) {
+            Ok(_) => Ok(()),
+            // Interrupted by a signal: let the node say whether it was a termination request.
+            Err(_) => self.wait(Duration::ZERO),
         }
     }
 
@@ -272,6 +337,8 @@ pub struct ServiceHandle {
     service: IpcService,
     name: String,
     buffer: usize,
+    /// The paired event service of a waking topic.
+    wake: Option<IpcEvent>,
 }
 
 impl ServiceHandle {
@@ -291,10 +358,25 @@ impl ServiceHandle {
                 service: self.name.clone(),
                 reason: format!("publisher: {e:?}"),
             })?;
+        let notifier = match &self.wake {
+            Some(event) => {
+                Some(
+                    event
+                        .notifier_builder()
+                        .create()
+                        .map_err(|e| BusError::Service {
+                            service: self.name.clone(),
+                            reason: format!("notifier: {e:?}"),
+                        })?,
+                )
+            }
+            None => None,
+        };
         Ok(Publisher {
             inner,
             name: self.name.clone(),
             buffer: Vec::with_capacity(initial_max_slice_len),
+            notifier,
         })
     }
 
@@ -308,9 +390,24 @@ impl ServiceHandle {
                 service: self.name.clone(),
                 reason: format!("subscriber: {e:?}"),
             })?;
+        let listener = match &self.wake {
+            Some(event) => {
+                Some(
+                    event
+                        .listener_builder()
+                        .create()
+                        .map_err(|e| BusError::Service {
+                            service: self.name.clone(),
+                            reason: format!("listener: {e:?}"),
+                        })?,
+                )
+            }
+            None => None,
+        };
         Ok(Subscriber {
             inner,
             name: self.name.clone(),
+            listener,
         })
     }
 
@@ -330,6 +427,8 @@ pub struct Publisher {
     inner: IpcPublisher,
     name: String,
     buffer: Vec<u8>,
+    /// Wakes the subscribers of a waking topic after each send.
+    notifier: Option<IpcNotifier>,
 }
 
 impl Publisher {
@@ -356,6 +455,11 @@ impl Publisher {
             .map_err(|e| error(format!("{e:?}")))?;
         let sample = sample.write_from_slice(&self.buffer);
         sample.send().map_err(|e| error(format!("{e:?}")))?;
+        if let Some(notifier) = &self.notifier {
+            notifier
+                .notify()
+                .map_err(|e| error(format!("notify: {e:?}")))?;
+        }
         Ok(())
     }
 
@@ -373,6 +477,8 @@ impl Publisher {
 pub struct Subscriber {
     inner: IpcSubscriber,
     name: String,
+    /// Woken by the publishers of a waking topic ([`Bus::wait_for_message`]).
+    listener: Option<IpcListener>,
 }
 
 /// One received payload: a decoded message, or the reason it was dropped.

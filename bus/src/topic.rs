@@ -31,9 +31,17 @@ pub(crate) struct Limits {
     pub buffer: usize,
     pub history: usize,
     pub safe_overflow: bool,
+    /// A paired event service wakes subscribers when a message is sent (see
+    /// [`crate::Bus::wait_for_message`]); for the topics someone waits on in the tick loop.
+    pub wakes: bool,
 }
 
 impl Topic {
+    /// Name of the event service paired with a waking topic's service.
+    pub fn wake_service_name(&self, run: &RunId) -> String {
+        format!("{}/wake", self.service_name(run))
+    }
+
     pub fn service_name(&self, run: &RunId) -> String {
         match self {
             Topic::Setup => format!("dmpc/{run}/coordinator-to-all/setup"),
@@ -57,6 +65,7 @@ impl Topic {
                 buffer: processes,
                 history: processes,
                 safe_overflow: true,
+                wakes: false,
             },
             // History: a process that subscribes late still sees the decision.
             Topic::Control => Limits {
@@ -65,6 +74,7 @@ impl Topic {
                 buffer: 4,
                 history: 1,
                 safe_overflow: true,
+                wakes: false,
             },
             // Lockstep: the plant never runs more than one tick ahead of an agent that answers.
             Topic::PlantTick => Limits {
@@ -73,6 +83,7 @@ impl Topic {
                 buffer: 8,
                 history: 0,
                 safe_overflow: true,
+                wakes: true,
             },
             Topic::AgentToPlant => Limits {
                 publishers: sizing.vessels + spare,
@@ -81,6 +92,7 @@ impl Topic {
                 buffer: 16,
                 history: 0,
                 safe_overflow: false,
+                wakes: true,
             },
             Topic::Trajectory(_) => Limits {
                 publishers: 1 + spare,
@@ -88,6 +100,7 @@ impl Topic {
                 buffer: 64,
                 history: 0,
                 safe_overflow: false,
+                wakes: false,
             },
             // Per connection (one per agent). The coordinator drains continuously; the depth
             // absorbs a slow moment of hundreds of ticks.
@@ -97,6 +110,7 @@ impl Topic {
                 buffer: 256,
                 history: 0,
                 safe_overflow: false,
+                wakes: false,
             },
             Topic::PlantLog => Limits {
                 publishers: 1 + spare,
@@ -104,6 +118,7 @@ impl Topic {
                 buffer: 1024,
                 history: 0,
                 safe_overflow: false,
+                wakes: false,
             },
         }
     }

@@ -1,9 +1,11 @@
 //! `fleet`: starts, watches and reproduces DMPC fleet runs.
 
+mod bench_scale;
 mod children;
 mod reproduce;
 mod reproduce_ch4;
 mod run;
+mod scale_scenario;
 mod table;
 
 use std::path::PathBuf;
@@ -49,6 +51,26 @@ enum Command {
         #[arg(long, default_value = "scenarios")]
         scenarios: PathBuf,
     },
+    /// Run a named benchmark: scale (consensus fleets over the runtime and in-process).
+    Bench {
+        /// Benchmark name: scale.
+        name: String,
+        /// Fleet sizes, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [5, 20, 50, 100, 200])]
+        sizes: Vec<usize>,
+        /// Lockstep ticks per run.
+        #[arg(long, default_value_t = 50)]
+        ticks: u64,
+        /// Seed of the graphs, initial states and delays.
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Output folder (default: runs/bench-<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Only the runtime, not the in-process comparison.
+        #[arg(long)]
+        runtime_only: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -81,6 +103,23 @@ fn main() -> ExitCode {
             out,
             scenarios,
         } => runtime.block_on(reproduce::reproduce(&name, out, &scenarios)),
+        Command::Bench {
+            name,
+            sizes,
+            ticks,
+            seed,
+            out,
+            runtime_only,
+        } => {
+            let options = bench_scale::ScaleOptions {
+                out: out.unwrap_or_else(|| PathBuf::from("runs").join(format!("bench-{name}"))),
+                sizes,
+                ticks,
+                seed,
+                runtime_only,
+            };
+            runtime.block_on(bench_scale::bench(&name, &options))
+        }
     };
     match result {
         Ok(code) => code,

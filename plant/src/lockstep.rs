@@ -23,8 +23,9 @@ use crate::vessel::Vessel;
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups.
 const SETUP_TIMEOUT: Duration = Duration::from_secs(120);
-/// Polling period of the answer queue. Short, because it bounds the lockstep tick rate.
-const POLL: Duration = Duration::from_micros(20);
+/// Longest wait for answers between deadline checks; an answer wakes the plant at once (the
+/// answer topic has a paired event service).
+const POLL: Duration = Duration::from_millis(10);
 /// How long the plant waits, after its last tick, for the coordinator to confirm collection.
 const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
 /// A state beyond this magnitude (or non-finite) ends the run as diverged.
@@ -116,6 +117,7 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
     );
 
     let mut ended = None;
+    let loop_started = Instant::now();
     for tick in 0..setup.duration_ticks {
         let time_s = tick as f64 * setup.sampling_period_s;
         ports
@@ -131,6 +133,12 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
     }
     let (ticks, completed, reason) =
         ended.unwrap_or((setup.duration_ticks, true, "completed".to_string()));
+    // `fleet bench scale` reads the tick loop's wall time from this line.
+    tracing::info!(
+        ticks,
+        loop_us = loop_started.elapsed().as_micros() as u64,
+        "tick loop finished"
+    );
     let final_time = ticks as f64 * setup.sampling_period_s;
     // A diverged state cannot travel (the wire rejects non-finite numbers): send none then.
     let final_states = if completed {
@@ -284,7 +292,8 @@ fn collect_answers(
             }
         }
         if answered.len() < fleet.len() {
-            bus.wait(POLL)?;
+            let left = deadline.saturating_duration_since(Instant::now());
+            bus.wait_for_message(&ports.answers, left.min(POLL))?;
         }
     }
     Ok(answered)

@@ -1,0 +1,213 @@
+//! `fleet bench scale`: consensus fleets of growing size in lockstep, over the real runtime
+//! (one process per agent, iceoryx2) and in-process (crate `inproc`: the same controllers,
+//! delay lines and plant step in one thread, no IPC). Reports ticks per second, wall time per
+//! tick and the runtime's overhead ratio, writes `scale.md`, `scale.json` and `scaling.png`.
+//!
+//! The runtime's rate is the plant's tick loop (its log line `tick loop finished ... loop_us`),
+//! from the first tick to the last, without process start-up; the in-process rate is the
+//! same ticks of [`inproc::InProcessFleet::run`].
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use coordinator::figures::{self, Series};
+use serde::Serialize;
+
+use crate::run::{run_fleet, RunOptions};
+use crate::scale_scenario::scale_scenario;
+
+#[derive(Debug, Clone)]
+pub struct ScaleOptions {
+    pub sizes: Vec<usize>,
+    pub ticks: u64,
+    pub seed: u64,
+    pub out: PathBuf,
+    /// Skip the in-process run (e.g. for a single large fleet).
+    pub runtime_only: bool,
+}
+
+/// One fleet size's measurements.
+#[derive(Debug, Clone, Serialize)]
+struct Row {
+    vessels: usize,
+    ticks: u64,
+    runtime_completed: bool,
+    runtime_ticks_per_s: Option<f64>,
+    /// Whole `fleet run`, start-up and shutdown included.
+    runtime_total_s: f64,
+    in_process_ticks_per_s: Option<f64>,
+    /// Controller steps that fell back (runtime, from the summary; in-process).
+    runtime_fallbacks: Option<u64>,
+    in_process_fallbacks: Option<u64>,
+}
+
+impl Row {
+    /// Runtime wall time per tick over in-process wall time per tick.
+    fn overhead(&self) -> Option<f64> {
+        Some(self.in_process_ticks_per_s? / self.runtime_ticks_per_s?)
+    }
+}
+
+pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(&options.out)
+        .with_context(|| format!("creating {}", options.out.display()))?;
+    let mut rows = Vec::new();
+    for &vessels in &options.sizes {
+        rows.push(measure(options, vessels).await?);
+        // Write as we go: a large fleet that fails still leaves the smaller ones' numbers.
+        write_outputs(&options.out, &rows)?;
+    }
+    println!("{}", table(&rows));
+    println!("results: {}", options.out.display());
+    Ok(if rows.iter().all(|r| r.runtime_completed) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> {
+    let path = options.out.join(format!("scale-{vessels}.toml"));
+    std::fs::write(&path, scale_scenario(vessels, options.ticks, options.seed))
+        .with_context(|| format!("writing {}", path.display()))?;
+    let scenario = scenario::load(&path)?;
+
+    let (in_process_ticks_per_s, in_process_fallbacks) = if options.runtime_only {
+        (None, None)
+    } else {
+        eprintln!("{vessels} vessels in-process ...");
+        let mut fleet = inproc::InProcessFleet::from_scenario(&scenario)?;
+        let started = Instant::now();
+        fleet.run()?;
+        let rate = options.ticks as f64 / started.elapsed().as_secs_f64();
+        (Some(rate), Some(fleet.stats().fallbacks.values().sum()))
+    };
+
+    eprintln!("{vessels} vessels over the runtime ...");
+    let run_out = options.out.join(format!("run-{vessels}"));
+    let _ = std::fs::remove_dir_all(&run_out);
+    let started = Instant::now();
+    let run_options = RunOptions {
+        scenario: path,
+        out: Some(run_out.clone()),
+        seed: None,
+        verbose: false,
+    };
+    let result = run_fleet(&run_options, &scenario).await?;
+    let runtime_total_s = started.elapsed().as_secs_f64();
+    let runtime_ticks_per_s = tick_loop_us(&run_out.join("logs").join("plant.log"))
+        .map(|(ticks, us)| ticks as f64 / (us as f64 * 1e-6));
+    let runtime_fallbacks = result.summary.as_ref().and_then(|s| {
+        s["agents"]
+            .as_array()
+            .map(|agents| agents.iter().filter_map(|a| a["fallbacks"].as_u64()).sum())
+    });
+    Ok(Row {
+        vessels,
+        ticks: options.ticks,
+        runtime_completed: result.completed,
+        runtime_ticks_per_s,
+        runtime_total_s,
+        in_process_ticks_per_s,
+        runtime_fallbacks,
+        in_process_fallbacks,
+    })
+}
+
+/// `(ticks, loop_us)` from the plant's `tick loop finished` line.
+fn tick_loop_us(plant_log: &Path) -> Option<(u64, u64)> {
+    let text = std::fs::read_to_string(plant_log).ok()?;
+    let line = text
+        .lines()
+        .rev()
+        .find(|l| l.contains("tick loop finished"))?;
+    let field = |name: &str| -> Option<u64> {
+        let start = line.find(&format!("{name}="))? + name.len() + 1;
+        let digits: String = line[start..]
+            .chars()
+            .take_while(char::is_ascii_digit)
+            .collect();
+        digits.parse().ok()
+    };
+    Some((field("ticks")?, field("loop_us")?))
+}
+
+fn number(value: Option<f64>, digits: usize) -> String {
+    value.map_or("-".into(), |v| format!("{v:.digits$}"))
+}
+
+fn count(value: Option<u64>) -> String {
+    value.map_or("-".into(), |v| v.to_string())
+}
+
+fn table(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "| vessels | ticks | runtime ticks/s | runtime ms/tick | in-process ticks/s | \
+         in-process ms/tick | overhead (runtime / in-process) | fallbacks (runtime / in-process) \
+         | whole fleet run [s] |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for row in rows {
+        let per_tick = |rate: Option<f64>| rate.map(|r| 1e3 / r);
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} | {} | {} / {} | {:.1}{} |",
+            row.vessels,
+            row.ticks,
+            number(row.runtime_ticks_per_s, 1),
+            number(per_tick(row.runtime_ticks_per_s), 2),
+            number(row.in_process_ticks_per_s, 1),
+            number(per_tick(row.in_process_ticks_per_s), 2),
+            number(row.overhead(), 2),
+            count(row.runtime_fallbacks),
+            count(row.in_process_fallbacks),
+            row.runtime_total_s,
+            if row.runtime_completed {
+                ""
+            } else {
+                " (did not complete)"
+            },
+        );
+    }
+    out
+}
+
+fn write_outputs(out: &Path, rows: &[Row]) -> anyhow::Result<()> {
+    std::fs::write(out.join("scale.md"), table(rows))?;
+    std::fs::write(out.join("scale.json"), serde_json::to_string_pretty(rows)?)?;
+    let series = |label: &str, rate: fn(&Row) -> Option<f64>| Series {
+        label: label.into(),
+        points: rows
+            .iter()
+            .filter_map(|r| Some((r.vessels as f64, rate(r)?)))
+            .collect(),
+    };
+    let lines = [
+        series("runtime (one process per agent, iceoryx2)", |r| {
+            r.runtime_ticks_per_s
+        }),
+        series("in-process (one thread, no IPC)", |r| {
+            r.in_process_ticks_per_s
+        }),
+    ];
+    if lines.iter().any(|s| s.points.len() >= 2) {
+        figures::plot_series_log(
+            &out.join("scaling.png"),
+            "Lockstep consensus fleets, Example 1 dynamics: ticks per second",
+            "vessels",
+            "ticks per second",
+            &lines,
+        )?;
+    }
+    Ok(())
+}
+
+/// Dispatches `fleet bench NAME`.
+pub async fn bench(name: &str, options: &ScaleOptions) -> anyhow::Result<ExitCode> {
+    match name {
+        "scale" => run(options).await,
+        other => bail!("unknown benchmark {other:?}; known: scale"),
+    }
+}
