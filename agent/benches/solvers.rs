@@ -4,16 +4,29 @@
 //!
 //! `cargo bench -p agent --bench solvers`
 
+//! Every case is measured twice: wall time (group `ch4_wall`) and the thread's CPU time (group
+//! `ch4_cpu`), because the machine's two cores are shared.
+
 mod support;
 
 use std::hint::black_box;
 
 use agent::controller::Controller;
+use criterion::measurement::{Measurement, WallTime};
 use criterion::{criterion_group, criterion_main, Criterion};
+use support::cpu_time::ThreadCpuTime;
 
-fn chapter_4_step(c: &mut Criterion) {
+fn wall(c: &mut Criterion<WallTime>) {
+    chapter_4_step(c, "ch4_wall");
+}
+
+fn cpu(c: &mut Criterion<ThreadCpuTime>) {
+    chapter_4_step(c, "ch4_cpu");
+}
+
+fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
     let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK);
-    let mut group = c.benchmark_group("ch4");
+    let mut group = c.benchmark_group(group_name);
     // The step as the agent runs it (Clarabel's default tolerances, 1e-8), roll-out included.
     // Repeated at the same tick: the tube centre is the plan of the previous call, shifted by 0.
     fleet.with_next_context(0, |controller, ctx| {
@@ -56,5 +69,10 @@ fn chapter_4_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, chapter_4_step);
-criterion_main!(benches);
+criterion_group!(wall_time, wall);
+criterion_group! {
+    name = cpu_time;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = cpu
+}
+criterion_main!(wall_time, cpu_time);

@@ -3,6 +3,8 @@
 
 #![allow(dead_code)]
 
+pub mod cpu_time;
+
 use std::path::Path;
 
 use agent::controller::{
@@ -49,9 +51,10 @@ pub fn conic_program(fleet: &mut InProcessFleet<RobustConsensus>, index: usize) 
         .expect("program")
 }
 
-/// Clarabel at [`TOLERANCE`] on gap and feasibility, built once as the controller builds its own.
-pub fn clarabel(program: &ConicProgram) -> DefaultSolver<f64> {
-    let settings = DefaultSettings {
+/// Clarabel's settings at [`TOLERANCE`] on gap and feasibility (presolve and zero dropping off,
+/// as the controller builds its own solver).
+pub fn clarabel_settings() -> DefaultSettings<f64> {
+    DefaultSettings {
         verbose: false,
         presolve_enable: false,
         input_sparse_dropzeros: false,
@@ -60,7 +63,15 @@ pub fn clarabel(program: &ConicProgram) -> DefaultSolver<f64> {
         tol_feas: TOLERANCE,
         tol_ktratio: TOLERANCE,
         ..DefaultSettings::default()
-    };
+    }
+}
+
+/// Clarabel with [`clarabel_settings`], built once.
+pub fn clarabel(program: &ConicProgram) -> DefaultSolver<f64> {
+    clarabel_with(program, clarabel_settings())
+}
+
+pub fn clarabel_with(program: &ConicProgram, settings: DefaultSettings<f64>) -> DefaultSolver<f64> {
     DefaultSolver::new(
         &program.objective,
         &program.linear_cost,
