@@ -21,6 +21,7 @@ mod assumed;
 mod baselines;
 mod linalg;
 mod minmax;
+mod polytopic;
 mod qp_layout;
 mod robust_consensus;
 mod status;
@@ -31,6 +32,7 @@ mod tests;
 pub use assumed::{assumed_trajectory, assumed_trajectory_into};
 pub use baselines::{Bounded, Predesigned};
 pub use minmax::MinMaxParams;
+pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
 pub use robust_consensus::RobustConsensus;
 
 /// What an agent knows about one neighbour at the current tick.
