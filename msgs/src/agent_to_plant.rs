@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::ids::VesselId;
+use crate::tube_platoon::AncillaryPlan;
 
 /// Longest input sequence accepted.
 pub const MAX_INPUT_SEQUENCE: usize = 10_000;
@@ -19,14 +20,28 @@ pub enum AgentToPlant {
         agent: VesselId,
         tick: u64,
         inputs: Vec<Vec<f64>>,
+        /// Chapter 6: the ancillary law for this tick's interval (`inputs[0]` is `u_bar`).
+        ancillary: Option<AncillaryPlan>,
     },
 }
 
 impl Validate for AgentToPlant {
     fn validate(&self) -> Result<(), ValidationError> {
-        let AgentToPlant::Done { inputs, .. } = self else {
+        let AgentToPlant::Done {
+            inputs, ancillary, ..
+        } = self
+        else {
             return Ok(());
         };
+        if let Some(plan) = ancillary {
+            plan.check()?;
+            if inputs.is_empty() {
+                return Err(ValidationError::new(
+                    "ancillary",
+                    "an ancillary plan needs the nominal input inputs[0]",
+                ));
+            }
+        }
         if inputs.len() > MAX_INPUT_SEQUENCE {
             return Err(ValidationError::new("inputs", "sequence too long"));
         }

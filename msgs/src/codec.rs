@@ -3,7 +3,7 @@
 use serde::{de::DeserializeOwned, Serialize};
 
 /// Bumped whenever a message layout changes; travels first in every message.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;
 
 /// Upper bound on any decoded allocation, so a hostile length prefix cannot exhaust memory.
 const MAX_MESSAGE_BYTES: usize = 64 * 1024 * 1024;

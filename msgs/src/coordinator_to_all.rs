@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::ids::{RunId, VesselId};
 use crate::matrix::{check_vector, Matrix};
+use crate::tube_platoon::{SurgeParams, TubePlatoonSetup};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Setup {
@@ -34,6 +35,9 @@ pub enum ModelSetup {
     LinearDiscrete { a: Matrix, b: Matrix },
     /// `dx/dt = A x + B u + w`, integrated with RK4 at `substeps` sub-steps per tick, input held.
     LinearContinuous { a: Matrix, b: Matrix, substeps: u32 },
+    /// Thesis (6.2): state `[x, mu]`, input the surge force, disturbance `[w_x (m/s), w (N)]`;
+    /// RK4 at `substeps` sub-steps per tick.
+    Surge { params: SurgeParams, substeps: u32 },
 }
 
 impl ModelSetup {
@@ -41,11 +45,15 @@ impl ModelSetup {
     pub fn dims(&self) -> (usize, usize) {
         match self {
             Self::LinearDiscrete { b, .. } | Self::LinearContinuous { b, .. } => b.shape(),
+            Self::Surge { .. } => (2, 1),
         }
     }
 
     fn check(&self) -> Result<(), ValidationError> {
-        let (Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. }) = self;
+        let (a, b) = match self {
+            Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. } => (a, b),
+            Self::Surge { params, .. } => return params.check("model.surge"),
+        };
         let (n, m) = b.shape();
         if n == 0 || m == 0 {
             return Err(ValidationError::new("model.b", "empty"));
@@ -156,6 +164,8 @@ pub enum ControllerSetup {
         gain_k: Matrix,
         u_max: f64,
     },
+    /// Chapter 6: tube-based DMPC platooning (or its nominal baseline).
+    TubePlatoon(Box<TubePlatoonSetup>),
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -218,6 +228,7 @@ impl AgentSetup {
 impl ControllerSetup {
     fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
         let (a, b, gain_k, u_max) = match self {
+            Self::TubePlatoon(setup) => return setup.check(),
             Self::RobustConsensus {
                 a,
                 b,

@@ -16,6 +16,7 @@ pub mod agent_to_plant;
 pub mod coordinator_to_all;
 pub mod plant_to_agent;
 pub mod plant_to_coordinator;
+pub mod tube_platoon;
 
 pub use codec::{
     decode, encode, encode_into, encoded_len, DecodeError, Validate, ValidationError,

@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::ids::VesselId;
+use crate::tube_platoon::SubstepSummary;
 
 /// Where the input the plant applied at a tick came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -26,6 +27,8 @@ pub struct VesselRow {
     /// Disturbance that entered over the tick.
     pub disturbance: Vec<f64>,
     pub input_source: InputSource,
+    /// Chapter 6: what the plant saw of the ancillary plan over the tick's sub-steps.
+    pub substeps: Option<SubstepSummary>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -57,6 +60,9 @@ impl Validate for PlantToCoordinator {
             check_finite("rows.state", &row.state)?;
             check_finite("rows.input", &row.input)?;
             check_finite("rows.disturbance", &row.disturbance)?;
+            if let Some(summary) = &row.substeps {
+                summary.check()?;
+            }
         }
         Ok(())
     }

@@ -88,23 +88,60 @@ fn input_sequences_must_be_rectangular_and_finite() {
         agent,
         tick: 0,
         inputs: vec![vec![0.1, 0.2], vec![0.1]],
+        ancillary: None,
     };
     assert!(decode::<AgentToPlant>(&encode(&ragged)).is_err());
     let nan = AgentToPlant::Done {
         agent,
         tick: 0,
         inputs: vec![vec![f64::NAN]],
+        ancillary: None,
     };
     assert!(decode::<AgentToPlant>(&encode(&nan)).is_err());
     let fine = AgentToPlant::Done {
         agent,
         tick: 0,
         inputs: vec![vec![0.1, 0.2]],
+        ancillary: None,
     };
     assert_eq!(
         decode::<AgentToPlant>(&encode(&fine)).expect("decodes"),
         fine
     );
+}
+
+#[test]
+fn ancillary_plans_are_checked_on_decode() {
+    use msgs::tube_platoon::AncillaryPlan;
+    let agent = VesselId::new(1).expect("valid id");
+    let plan = AncillaryPlan {
+        nominal_states: vec![vec![0.0, 1.0], vec![0.1, 1.0]],
+        gain: vec![vec![13.0, 23.0]],
+    };
+    let fine = AgentToPlant::Done {
+        agent,
+        tick: 3,
+        inputs: vec![vec![2.0]],
+        ancillary: Some(plan.clone()),
+    };
+    assert_eq!(decode::<AgentToPlant>(&encode(&fine)).expect("decodes"), fine);
+    // A plan without its nominal input, or with a gain of the wrong width, is refused.
+    let no_input = AgentToPlant::Done {
+        agent,
+        tick: 3,
+        inputs: vec![],
+        ancillary: Some(plan.clone()),
+    };
+    assert!(decode::<AgentToPlant>(&encode(&no_input)).is_err());
+    let mut wide = plan;
+    wide.gain[0].push(1.0);
+    let wide = AgentToPlant::Done {
+        agent,
+        tick: 3,
+        inputs: vec![vec![2.0]],
+        ancillary: Some(wide),
+    };
+    assert!(decode::<AgentToPlant>(&encode(&wide)).is_err());
 }
 
 proptest::proptest! {

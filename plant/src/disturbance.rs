@@ -21,6 +21,19 @@ impl Disturbance {
         Self { setup, rng, dim }
     }
 
+    /// The signal at any time `t`, for the kinds that are a function of time (none and sine);
+    /// `None` for the random kind, which is drawn once per tick and held.
+    pub fn at_time(&self, t: f64) -> Option<DVector<f64>> {
+        match &self.setup {
+            DisturbanceSetup::Uniform { .. } => None,
+            DisturbanceSetup::None => Some(DVector::zeros(self.dim)),
+            DisturbanceSetup::Sine { .. } => {
+                let mut copy = self.clone();
+                Some(copy.sample(t))
+            }
+        }
+    }
+
     /// The disturbance over the tick starting at `time_s`.
     pub fn sample(&mut self, time_s: f64) -> DVector<f64> {
         match &self.setup {

@@ -2,6 +2,7 @@
 //! sampling period, the input and disturbance held over the period (zero-order hold).
 
 use msgs::coordinator_to_all::ModelSetup;
+use msgs::tube_platoon::SurgeParams;
 use nalgebra::{DMatrix, DVector};
 
 #[derive(Debug, Clone)]
@@ -15,6 +16,8 @@ pub enum Dynamics {
         b: DMatrix<f64>,
         substeps: u32,
     },
+    /// Thesis (6.2); see [`crate::models::surge`].
+    Surge { params: SurgeParams, substeps: u32 },
 }
 
 impl Dynamics {
@@ -27,6 +30,10 @@ impl Dynamics {
             ModelSetup::LinearContinuous { a, b, substeps } => Self::LinearContinuous {
                 a: a.to_nalgebra(),
                 b: b.to_nalgebra(),
+                substeps: (*substeps).max(1),
+            },
+            ModelSetup::Surge { params, substeps } => Self::Surge {
+                params: *params,
                 substeps: (*substeps).max(1),
             },
         }
@@ -50,6 +57,22 @@ impl Dynamics {
                     state = rk4_step(|s| a * s + &forcing, &state, h);
                 }
                 state
+            }
+            Self::Surge { params, substeps } => {
+                let forcing = crate::models::surge::Forcing {
+                    u_bar: u[0],
+                    plan: None,
+                };
+                let held = |_: f64| [w[0], w[1]];
+                let (q, _) = crate::models::surge::advance(
+                    params,
+                    *substeps,
+                    [x[0], x[1]],
+                    (0.0, dt),
+                    forcing,
+                    &held,
+                );
+                DVector::from_column_slice(&q)
             }
         }
     }

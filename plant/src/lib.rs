@@ -8,4 +8,5 @@
 pub mod disturbance;
 pub mod dynamics;
 pub mod lockstep;
+pub mod models;
 pub mod vessel;

@@ -11,7 +11,8 @@ use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{PlantSetup, Setup};
 use msgs::plant_to_agent::{MeasuredState, PlantTick, RunPhase};
-use msgs::plant_to_coordinator::{PlantToCoordinator, TickRecord, VesselRow};
+use msgs::plant_to_coordinator::{InputSource, PlantToCoordinator, TickRecord, VesselRow};
+use msgs::tube_platoon::AncillaryPlan;
 use msgs::VesselId;
 use nalgebra::DVector;
 
@@ -167,6 +168,7 @@ fn largest_record(fleet: &[Vessel]) -> PlantToCoordinator {
             input: vec![0.0; v.input_dim()],
             disturbance: vec![0.0; v.state.len()],
             input_source: msgs::plant_to_coordinator::InputSource::Fresh,
+            substeps: v.largest_substep_summary(),
         })
         .collect();
     let late = fleet.iter().map(|v| v.id).collect();
@@ -261,9 +263,10 @@ fn collect_answers(
                     agent,
                     tick: answered_tick,
                     inputs,
+                    ancillary,
                 }) if answered_tick == tick => {
                     if let Some(vessel) = fleet.iter_mut().find(|v| v.id == agent) {
-                        if accept(vessel, &inputs) {
+                        if accept(vessel, &inputs, ancillary) {
                             answered.insert(agent);
                         } else {
                             *dropped += 1;
@@ -290,13 +293,20 @@ fn collect_answers(
 }
 
 /// Takes a sequence whose inputs have the vessel's input dimension; refuses anything else.
-fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>]) -> bool {
+fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>], ancillary: Option<AncillaryPlan>) -> bool {
     if inputs.iter().any(|u| u.len() != vessel.input_dim()) {
         tracing::warn!(vessel = %vessel.id, "input of the wrong dimension dropped");
         return false;
     }
+    if let Some(plan) = &ancillary {
+        if !vessel.fits(plan) {
+            tracing::warn!(vessel = %vessel.id, "ancillary plan of the wrong shape dropped");
+            return false;
+        }
+    }
     if !inputs.is_empty() {
         vessel.accept_sequence(inputs);
+        vessel.accept_ancillary(ancillary);
     }
     true
 }
@@ -318,17 +328,17 @@ fn apply_and_step(
         }
         let (input, input_source) = vessel.take_input(on_time);
         let disturbance = vessel.disturbance.sample(time_s);
-        let next = vessel
-            .dynamics
-            .step(&vessel.state, &input, &disturbance, dt);
+        let state = vessel.state.as_slice().to_vec();
+        let fresh = input_source == InputSource::Fresh;
+        let substeps = vessel.advance(&input, &disturbance, (time_s, dt), fresh);
         rows.push(VesselRow {
             vessel: vessel.id,
-            state: vessel.state.as_slice().to_vec(),
+            state,
             input: input.as_slice().to_vec(),
             disturbance: disturbance.as_slice().to_vec(),
             input_source,
+            substeps,
         });
-        vessel.state = next;
     }
     TickRecord {
         tick,

@@ -1,6 +1,7 @@
 //! One vessel as the plant sees it: true state, model, and the input sequence to apply.
 
 use msgs::plant_to_coordinator::InputSource;
+use msgs::tube_platoon::{AncillaryPlan, SubstepSummary};
 use msgs::VesselId;
 use nalgebra::DVector;
 
@@ -17,6 +18,8 @@ pub struct Vessel {
     /// The agent's last sequence and the index of the next input to apply from it.
     sequence: Vec<DVector<f64>>,
     next_in_sequence: usize,
+    /// Chapter 6: the ancillary plan for the interval of the tick it came with.
+    ancillary: Option<AncillaryPlan>,
 }
 
 impl Vessel {
@@ -35,6 +38,7 @@ impl Vessel {
             input_dim,
             sequence: Vec::new(),
             next_in_sequence: 0,
+            ancillary: None,
         }
     }
 
@@ -45,6 +49,53 @@ impl Vessel {
             .map(|u| DVector::from_column_slice(u))
             .collect();
         self.next_in_sequence = 0;
+        self.ancillary = None;
+    }
+
+    /// Keeps the ancillary plan that came with this tick's sequence.
+    pub fn accept_ancillary(&mut self, plan: Option<AncillaryPlan>) {
+        self.ancillary = plan;
+    }
+
+    /// Moves the vessel over `[time_s, time_s + dt)` with `input` (and, for the surge model
+    /// with a fresh plan, the ancillary law evaluated at every RK4 stage, the disturbance
+    /// evaluated continuously when it is a function of time). The plan is used once.
+    pub fn advance(
+        &mut self,
+        input: &DVector<f64>,
+        held_disturbance: &DVector<f64>,
+        (time_s, dt): (f64, f64),
+        fresh: bool,
+    ) -> Option<SubstepSummary> {
+        let plan = self.ancillary.take().filter(|_| fresh);
+        let crate::dynamics::Dynamics::Surge { params, substeps } = &self.dynamics else {
+            self.state = self
+                .dynamics
+                .step(&self.state, input, held_disturbance, dt);
+            return None;
+        };
+        let disturbance = |t: f64| {
+            let w = self
+                .disturbance
+                .at_time(t)
+                .unwrap_or_else(|| held_disturbance.clone());
+            [w[0], w[1]]
+        };
+        let forcing = crate::models::surge::Forcing {
+            u_bar: input[0],
+            plan: plan.as_ref(),
+        };
+        let state = [self.state[0], self.state[1]];
+        let (next, summary) = crate::models::surge::advance(
+            params,
+            *substeps,
+            state,
+            (time_s, dt),
+            forcing,
+            &disturbance,
+        );
+        self.state = DVector::from_column_slice(&next);
+        summary
     }
 
     /// The input for this tick: the next element of the last sequence (fresh if the sequence
@@ -66,6 +117,28 @@ impl Vessel {
 
     pub fn input_dim(&self) -> usize {
         self.input_dim
+    }
+
+    /// Whether an ancillary plan matches this vessel: the surge model, `n`-long states, an
+    /// `m x n` gain.
+    pub fn fits(&self, plan: &AncillaryPlan) -> bool {
+        let n = self.state.len();
+        matches!(self.dynamics, crate::dynamics::Dynamics::Surge { .. })
+            && plan.nominal_states.iter().all(|s| s.len() == n)
+            && plan.gain.len() == self.input_dim
+            && plan.gain.iter().all(|row| row.len() == n)
+    }
+
+    /// A summary as large as this vessel's can be (to size the log publisher).
+    pub fn largest_substep_summary(&self) -> Option<SubstepSummary> {
+        let n = self.state.len();
+        matches!(self.dynamics, crate::dynamics::Dynamics::Surge { .. }).then(|| SubstepSummary {
+            nominal_start: vec![0.0; n],
+            nominal_end: vec![0.0; n],
+            max_abs_input: 0.0,
+            max_abs_feedback: 0.0,
+            max_abs_deviation: vec![0.0; n],
+        })
     }
 }
 

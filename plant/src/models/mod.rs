@@ -1,0 +1,3 @@
+//! Chapter-specific vessel models.
+
+pub mod surge;
