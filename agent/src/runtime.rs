@@ -11,7 +11,7 @@ use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
 use msgs::agent_to_agent::Trajectory;
 use msgs::agent_to_coordinator::{AgentReport, AgentTotals, SolveStatus, StepReport};
 use msgs::agent_to_plant::AgentToPlant;
-use msgs::coordinator_to_all::{AgentSetup, Setup};
+use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, Setup};
 use msgs::plant_to_agent::{PlantTick, RunPhase};
 use msgs::VesselId;
 use nalgebra::DVector;
@@ -105,10 +105,22 @@ pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentErro
 }
 
 /// `plan_len`: states in a broadcast (and, at most, inputs in a sequence), to size the ports.
+/// The largest ancillary plan this agent can send (to size its answer port).
+fn largest_ancillary(setup: &AgentSetup) -> Option<msgs::tube_platoon::AncillaryPlan> {
+    let ControllerSetup::TubePlatoon(platoon) = &setup.controller else {
+        return None;
+    };
+    let n = setup.state_dim as usize;
+    Some(msgs::tube_platoon::AncillaryPlan {
+        nominal_states: vec![vec![0.0; n]; platoon.plan_points as usize],
+        gain: vec![vec![0.0; n]; setup.input_dim as usize],
+    })
+}
+
 fn open_ports(
     bus: &Bus,
     setup: &AgentSetup,
-    plan_len: usize,
+    (plan_len, broadcast_dim): (usize, usize),
 ) -> Result<(Ports, Vec<Neighbour>), AgentError> {
     let open = |topic: Topic| bus.open_service(&topic, OPEN_TIMEOUT);
     let tick_service = open(Topic::PlantTick)?;
@@ -138,13 +150,14 @@ fn open_ports(
             agent: setup.id,
             tick: u64::MAX,
             inputs: vec![vec![0.0; setup.input_dim as usize]; plan_len],
+            ancillary: largest_ancillary(setup),
         }))?,
         reports: report_service.publisher(REPORT_BYTES)?,
         broadcast: own_trajectory.publisher(msgs::encoded_len(&Trajectory {
             sender: setup.id,
             sent_tick: u64::MAX,
-            state_dim: setup.state_dim,
-            states: vec![0.0; plan_len * setup.state_dim as usize],
+            state_dim: broadcast_dim as u32,
+            states: vec![0.0; plan_len * broadcast_dim],
         }))?,
         _services: {
             services.extend([
@@ -175,7 +188,8 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
     let plan_len = controller
         .initial_broadcast(&DVector::from_column_slice(&setup.initial_state))
         .len();
-    let (mut ports, neighbours) = open_ports(bus, &setup, plan_len)?;
+    let broadcast_dim = controller.broadcast_dim(setup.state_dim as usize);
+    let (mut ports, neighbours) = open_ports(bus, &setup, (plan_len, broadcast_dim))?;
     let mut agent = Agent {
         setup,
         controller,
@@ -275,6 +289,7 @@ impl Agent {
                 agent: self.setup.id,
                 tick: tick.tick,
                 inputs: vec![],
+                ancillary: None,
             })?;
             return ports
                 .reports
@@ -293,6 +308,7 @@ impl Agent {
             agent: self.setup.id,
             tick: tick.tick,
             inputs,
+            ancillary: outcome.ancillary.clone(),
         })?;
         ports
             .reports
@@ -326,7 +342,7 @@ impl Agent {
 
     /// Drains every neighbour's queue into its delay line and delivers what is due.
     fn receive_trajectories(&mut self, tick: u64) -> Result<(), AgentError> {
-        let state_dim = self.setup.state_dim;
+        let state_dim = self.controller.broadcast_dim(self.setup.state_dim as usize) as u32;
         for neighbour in &mut self.neighbours {
             while let Some(received) = neighbour.subscriber.receive::<Trajectory>()? {
                 match received {
@@ -361,7 +377,7 @@ impl Agent {
         let message = Trajectory {
             sender: self.setup.id,
             sent_tick: tick,
-            state_dim: self.setup.state_dim,
+            state_dim: self.controller.broadcast_dim(self.setup.state_dim as usize) as u32,
             states: flat,
         };
         ports.broadcast.send(&message)?;

@@ -2,7 +2,9 @@
 
 use msgs::coordinator_to_all::{AgentSetup, ControllerSetup};
 
-use crate::controller::{BaselineParams, ControllerParams, RobustConsensusParams};
+use crate::controller::{
+    BaselineParams, ControllerParams, RobustConsensusParams, TubePlatoonParams,
+};
 
 pub fn controller_params(setup: &AgentSetup) -> ControllerParams {
     match &setup.controller {
@@ -42,6 +44,12 @@ pub fn controller_params(setup: &AgentSetup) -> ControllerParams {
             gain_k,
             u_max,
         } => ControllerParams::Bounded(baseline(a, b, gain_k, *u_max)),
+        ControllerSetup::TubePlatoon(platoon) => {
+            ControllerParams::TubePlatoon(Box::new(TubePlatoonParams {
+                setup: (**platoon).clone(),
+                sampling_period_s: setup.sampling_period_s,
+            }))
+        }
     }
 }
 

@@ -175,6 +175,8 @@ pub struct TubePlatoonSetup {
     pub terminal_level: f64,
     pub assumed_bound: f64,
     pub weights: PlatoonWeights,
+    /// `K_t` of the terminal law `kappa(z, t) = u_ff(t) - K_t z` (candidate (6.16)).
+    pub terminal_gain: [f64; 2],
     pub scp_max_iterations: u32,
     pub scp_tolerance: f64,
     /// Points of the nominal trajectory handed to the plant per interval (>= 2).
@@ -200,7 +202,7 @@ impl TubePlatoonSetup {
             self.own.nominal_input_bound,
             self.own.tube_position_bound,
         ];
-        for pair in [w.q, w.q_pred, w.p, w.p_pred, w.h, w.f] {
+        for pair in [w.q, w.q_pred, w.p, w.p_pred, w.h, w.f, self.terminal_gain] {
             numbers.extend(pair);
         }
         if let Some(g) = &self.ancillary {

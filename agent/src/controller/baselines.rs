@@ -57,6 +57,7 @@ impl DelayedConsensusLaw {
             cost: 0.0,
             fallback: None,
             solve_time_us: u64::try_from(started.elapsed().as_micros()).unwrap_or(u64::MAX),
+            ancillary: None,
         })
     }
 }

@@ -23,6 +23,7 @@ mod linalg;
 mod qp_layout;
 mod robust_consensus;
 mod status;
+mod tube;
 
 #[cfg(test)]
 mod tests;
@@ -30,6 +31,7 @@ mod tests;
 pub use assumed::{assumed_trajectory, assumed_trajectory_into};
 pub use baselines::{Bounded, Predesigned};
 pub use robust_consensus::RobustConsensus;
+pub use tube::{TubePlatoon, TubePlatoonParams};
 
 /// What an agent knows about one neighbour at the current tick.
 #[derive(Debug, Clone, Copy)]
@@ -74,6 +76,8 @@ pub struct StepOutcome {
     pub fallback: Option<Fallback>,
     /// Wall-clock time of the whole step, microseconds.
     pub solve_time_us: u64,
+    /// Chapter 6: the ancillary plan the plant applies over this tick's interval.
+    pub ancillary: Option<msgs::tube_platoon::AncillaryPlan>,
 }
 
 /// A per-agent controller called by the agent runtime.
@@ -86,6 +90,10 @@ pub trait Controller: Send {
     fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError>;
     /// Short name for logs and result files.
     fn name(&self) -> &'static str;
+    /// Values per broadcast state (the state dimension unless the controller sends more).
+    fn broadcast_dim(&self, state_dim: usize) -> usize {
+        state_dim
+    }
 }
 
 /// Which controller to build, with its parameters.
@@ -94,6 +102,7 @@ pub enum ControllerParams {
     RobustConsensus(RobustConsensusParams),
     Predesigned(BaselineParams),
     Bounded(BaselineParams),
+    TubePlatoon(Box<TubePlatoonParams>),
 }
 
 /// Parameters of the robust DMPC consensus controller (Section 4.4).
@@ -168,5 +177,6 @@ pub fn build(spec: &ControllerParams) -> Result<Box<dyn Controller>, ControllerE
         ControllerParams::RobustConsensus(p) => Box::new(RobustConsensus::new(p)?),
         ControllerParams::Predesigned(p) => Box::new(Predesigned::new(p)?),
         ControllerParams::Bounded(p) => Box::new(Bounded::new(p)?),
+        ControllerParams::TubePlatoon(p) => Box::new(TubePlatoon::new(p)?),
     })
 }

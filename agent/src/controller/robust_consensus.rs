@@ -302,6 +302,7 @@ impl Controller for RobustConsensus {
             cost,
             fallback,
             solve_time_us: u64::try_from(started.elapsed().as_micros()).unwrap_or(u64::MAX),
+            ancillary: None,
         })
     }
 

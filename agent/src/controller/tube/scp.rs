@@ -1,0 +1,298 @@
+//! Sequential convex programming for problem (6.11): linearise the nominal surge map around
+//! the current guess, solve the conic subproblem, roll its inputs out through the nonlinear
+//! map, repeat until the inputs stop moving (bounded iterations). Warm start: the candidate
+//! (6.16). The rolled-out plan must satisfy (6.11d), (6.11e), (6.11j) and (6.11k) for the
+//! nonlinear model; otherwise, or when a subproblem fails, the candidate is applied.
+
+use msgs::tube_platoon::{PlatoonWeights, TubePlatoonSetup};
+
+use super::nominal::{add, norm, sub, Linearisation, Member, Pair, Reference};
+use super::qp::{Layout, MemberData, ProblemData, Subproblem};
+use crate::controller::{ControllerError, Fallback, SolveStatus};
+
+/// Slack allowed when checking the rolled-out plan against the constraints: the subproblem
+/// meets them for the linearised map; the rollout differs by the (tiny, once converged)
+/// linearisation error plus the solver's tolerance.
+const FEASIBILITY_TOLERANCE: f64 = 1e-4;
+
+/// A nominal plan: `errors[j] = z_bar(j)`, `j = 0..=N`; `inputs[j] = u_bar(j)`, `j = 0..N`.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Plan {
+    pub errors: Vec<Pair>,
+    pub inputs: Vec<f64>,
+}
+
+/// What one step knows before solving.
+#[derive(Debug, Clone)]
+pub(crate) struct Situation {
+    pub tick: u64,
+    pub t: f64,
+    pub z0: Pair,
+    pub own_assumed: Vec<Pair>,
+    pub predecessor_assumed: Vec<Pair>,
+    pub predecessor_assumed_inputs: Vec<f64>,
+    pub safety_level: f64,
+}
+
+#[derive(Debug, Clone)]
+pub(crate) struct ScpResult {
+    pub plan: Plan,
+    pub status: SolveStatus,
+    pub fallback: Option<Fallback>,
+    pub cost: f64,
+    #[allow(dead_code)] // kept for debugging and tests
+    pub iterations: u32,
+}
+
+pub(crate) struct Scp {
+    problem: Subproblem,
+    horizon: usize,
+    max_iterations: u32,
+    tolerance: f64,
+    weights: PlatoonWeights,
+    terminal_gain: Pair,
+    terminal_level: f64,
+    assumed_bound: f64,
+    period_s: f64,
+}
+
+fn member_data<'a>(
+    track: &'a Track,
+    q: &'a [Pair],
+    lin: &'a [Linearisation],
+    member: &Member,
+) -> MemberData<'a> {
+    MemberData {
+        z0: track.z0,
+        lin,
+        q_lin: q,
+        u_lin: &track.inputs,
+        desired: &track.desired,
+        feedforward: &track.feedforward,
+        input_bound: member.input_bound,
+    }
+}
+
+/// One member's trajectory data along the horizon.
+struct Track {
+    desired: Vec<Pair>,
+    feedforward: Vec<f64>,
+    z0: Pair,
+    inputs: Vec<f64>,
+    errors: Vec<Pair>,
+}
+
+impl Track {
+    fn new(reference: &Reference, member: &Member, t: f64, z0: Pair, inputs: Vec<f64>) -> Self {
+        let n = inputs.len();
+        let time = |j: usize| t + j as f64 * reference.period_s;
+        let mut track = Self {
+            desired: (0..=n).map(|j| reference.desired(member.index, time(j))).collect(),
+            feedforward: (0..n).map(|j| reference.feedforward(member, time(j))).collect(),
+            z0,
+            inputs,
+            errors: vec![[0.0, 0.0]; n + 1],
+        };
+        track.roll_out(reference, member, t);
+        track
+    }
+
+    fn roll_out(&mut self, reference: &Reference, member: &Member, t: f64) {
+        reference.roll_out(member, t, self.z0, &self.inputs, &mut self.errors);
+    }
+
+    /// Linearisation points and linearisations along the current guess.
+    fn linearise(&self, reference: &Reference, member: &Member) -> (Vec<Pair>, Vec<Linearisation>) {
+        let q: Vec<Pair> = (0..self.inputs.len())
+            .map(|j| add(self.errors[j], self.desired[j]))
+            .collect();
+        let lin = q
+            .iter()
+            .zip(&self.inputs)
+            .map(|(q, &u)| reference.linearise(member, *q, u))
+            .collect();
+        (q, lin)
+    }
+}
+
+impl Scp {
+    pub fn new(setup: &TubePlatoonSetup, period_s: f64) -> Result<Self, ControllerError> {
+        let layout = Layout {
+            horizon: setup.horizon as usize,
+            members: 1 + usize::from(setup.predecessor.is_some()),
+        };
+        Ok(Self {
+            problem: Subproblem::new(layout, setup.weights, period_s)?,
+            horizon: layout.horizon,
+            max_iterations: setup.scp_max_iterations.max(1),
+            tolerance: setup.scp_tolerance,
+            weights: setup.weights,
+            terminal_gain: setup.terminal_gain,
+            terminal_level: setup.terminal_level,
+            assumed_bound: setup.assumed_bound,
+            period_s,
+        })
+    }
+
+    /// Candidate (6.16): the previous plan's inputs shifted by its age, the terminal law for
+    /// the rest, rolled out from `z0`. Without a previous plan: the terminal law throughout.
+    fn candidate(
+        &self,
+        reference: &Reference,
+        own: &Member,
+        situation: &Situation,
+        previous: Option<(u64, &Plan)>,
+    ) -> Vec<f64> {
+        let age = previous.map_or(0, |(at, _)| situation.tick.saturating_sub(at) as usize);
+        let mut inputs = Vec::with_capacity(self.horizon);
+        let mut q = add(situation.z0, reference.desired(own.index, situation.t));
+        for j in 0..self.horizon {
+            let tj = situation.t + j as f64 * self.period_s;
+            let kept = previous.and_then(|(_, plan)| plan.inputs.get(j + age).copied());
+            let u = kept.unwrap_or_else(|| {
+                let z = sub(q, reference.desired(own.index, tj));
+                reference.terminal_law(own, self.terminal_gain, z, tj)
+            });
+            inputs.push(u);
+            q = reference.step(own, q, u);
+        }
+        inputs
+    }
+
+    pub fn solve(
+        &mut self,
+        reference: &Reference,
+        (own, predecessor): (&Member, Option<&Member>),
+        situation: &Situation,
+        previous: Option<(u64, &Plan)>,
+    ) -> Result<ScpResult, ControllerError> {
+        let n = self.horizon;
+        let candidate = self.candidate(reference, own, situation, previous);
+        let mut own_track = Track::new(reference, own, situation.t, situation.z0, candidate.clone());
+        let mut pred_track = predecessor.map(|p| {
+            let inputs = situation.predecessor_assumed_inputs[..n].to_vec();
+            Track::new(reference, p, situation.t, situation.predecessor_assumed[0], inputs)
+        });
+        let mut converged = false;
+        let mut failure = None;
+        let mut iterations = 0;
+        for _ in 0..self.max_iterations {
+            iterations += 1;
+            let (own_q, own_lin) = own_track.linearise(reference, own);
+            let pred_lin = pred_track
+                .as_ref()
+                .zip(predecessor)
+                .map(|(track, p)| track.linearise(reference, p));
+            let data = ProblemData {
+                own: member_data(&own_track, &own_q, &own_lin, own),
+                predecessor: pred_track
+                    .as_ref()
+                    .zip(pred_lin.as_ref())
+                    .zip(predecessor)
+                    .map(|((track, (q, lin)), m)| member_data(track, q, lin, m)),
+                own_assumed: &situation.own_assumed,
+                predecessor_assumed: &situation.predecessor_assumed,
+                predecessor_assumed_input: situation.predecessor_assumed_inputs[0],
+                safety_level: situation.safety_level,
+                assumed_bound: self.assumed_bound,
+                terminal_level: self.terminal_level,
+            };
+            let (status, x) = self.problem.solve(&data)?;
+            let status = crate::controller::status::from_clarabel(status);
+            if !status.is_usable() || x.iter().any(|v| !v.is_finite()) {
+                failure = Some(if status.is_usable() {
+                    SolveStatus::NumericalError
+                } else {
+                    status
+                });
+                break;
+            }
+            let x = x.to_vec();
+            let mut change = 0.0f64;
+            let tracks = std::iter::once((&mut own_track, own)).chain(pred_track.as_mut().zip(predecessor));
+            for (p, (track, member)) in tracks.enumerate() {
+                let mut fresh = vec![0.0; n];
+                self.problem.inputs_of(&x, p, &mut fresh);
+                for (old, new) in track.inputs.iter_mut().zip(&fresh) {
+                    // Only the solver's tolerance can put an input past its bound.
+                    let new = new.clamp(-member.input_bound, member.input_bound);
+                    change = change.max((new - *old).abs());
+                    *old = new;
+                }
+                track.roll_out(reference, member, situation.t);
+            }
+            if change < self.tolerance {
+                converged = true;
+                break;
+            }
+        }
+        let status = match failure {
+            Some(status) => status,
+            None if !self.feasible(&own_track, pred_track.as_ref(), situation) => {
+                SolveStatus::InsufficientProgress
+            }
+            None if converged => SolveStatus::Solved,
+            None => SolveStatus::AlmostSolved,
+        };
+        let fallback = (!status.is_usable()).then(|| {
+            own_track.inputs = candidate;
+            own_track.roll_out(reference, own, situation.t);
+            if previous.is_some() {
+                Fallback::ShiftedCandidate
+            } else {
+                Fallback::PredesignedSaturated
+            }
+        });
+        let cost = self.cost(&own_track, pred_track.as_ref(), situation);
+        Ok(ScpResult {
+            plan: Plan {
+                errors: own_track.errors,
+                inputs: own_track.inputs,
+            },
+            status,
+            fallback,
+            cost,
+            iterations,
+        })
+    }
+
+    /// (6.11d), (6.11e), (6.11j), (6.11k) on the rolled-out plan.
+    fn feasible(&self, own: &Track, pred: Option<&Track>, situation: &Situation) -> bool {
+        let n = self.horizon;
+        let tol = FEASIBILITY_TOLERANCE;
+        let assumed_ok = (1..n).all(|j| {
+            norm(sub(own.errors[j], situation.own_assumed[j])) <= self.assumed_bound + tol
+        });
+        let terminal_ok = norm(own.errors[n]) <= self.terminal_level + tol
+            && pred.is_none_or(|p| norm(p.errors[n]) <= self.terminal_level + tol);
+        let safety_ok = pred.is_none_or(|p| {
+            (1..=n).all(|j| own.errors[j][0] - p.errors[j][0] <= situation.safety_level + tol)
+        });
+        assumed_ok && terminal_ok && safety_ok
+    }
+
+    /// Cost (6.10) of the plans, the integral as `T sum_j`, inputs relative to `u_ff`.
+    fn cost(&self, own: &Track, pred: Option<&Track>, situation: &Situation) -> f64 {
+        let (w, t, n) = (&self.weights, self.period_s, self.horizon);
+        let quad = |z: Pair, d: [f64; 2]| d[0] * z[0] * z[0] + d[1] * z[1] * z[1];
+        let mut cost = 0.0;
+        for j in 0..n {
+            let z = own.errors[j];
+            let du = own.inputs[j] - own.feedforward[j];
+            cost += t * (quad(z, w.q)
+                + quad(sub(z, situation.own_assumed[j]), w.f)
+                + w.r * du * du);
+            if let Some(p) = pred {
+                let dup = p.inputs[j] - p.feedforward[j];
+                cost += t * (quad(sub(z, situation.predecessor_assumed[j]), w.h)
+                    + quad(p.errors[j], w.q_pred)
+                    + w.r_pred * dup * dup);
+            }
+        }
+        cost += quad(own.errors[n], w.p);
+        if let Some(p) = pred {
+            cost += quad(p.errors[n], w.p_pred);
+        }
+        cost
+    }
+}

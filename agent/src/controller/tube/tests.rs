@@ -1,0 +1,260 @@
+//! Numerics of the platoon controller: the reference, the linearisation, the subproblem, the
+//! candidate, and a closed loop of the thesis's seven vessels run in-process (no IPC) against
+//! a fine RK4 integration of (6.2) with the ancillary law and the disturbances of Table 6.3.
+
+use std::f64::consts::PI;
+
+use msgs::tube_platoon::{
+    AncillaryGains, NominalStart, PlatoonMember, PlatoonWeights, SpeedProfile, SurgeParams,
+    TubePlatoonSetup,
+};
+use nalgebra::DVector;
+
+use super::nominal::{Member, Reference};
+use super::{TubePlatoon, TubePlatoonParams};
+use crate::controller::{Controller, NeighbourInfo, SolveStatus, StepContext};
+
+const MASS: [f64; 7] = [17.0, 20.0, 15.0, 15.6, 16.3, 14.3, 17.6];
+const LINEAR: [f64; 7] = [-0.72, -0.8, -1.3, -1.7, -1.35, -1.0, -1.2];
+const QUADRATIC: [f64; 7] = [-2.05, -2.0, -1.6, -2.3, -1.8, -1.3, -1.3];
+const BOUND: [f64; 7] = [20.67, 22.16, 21.32, 22.93, 26.24, 26.02, 21.38];
+const KP: [f64; 7] = [6.0, 7.0, 9.0, 4.0, 9.0, 10.0, 8.0];
+const KD: [f64; 7] = [6.0, 8.0, 6.0, 4.0, 8.0, 8.0, 7.0];
+const AMPLITUDE: [f64; 7] = [4.5, 5.0, 5.5, 5.3, 6.1, 5.89, 6.0];
+const FREQUENCY: [f64; 7] = [0.5, 0.7, 0.8, 0.75, 0.9, 0.8, 0.65];
+const PHASE: [f64; 7] = [0.5, 0.0, 1.0 / 3.0, -0.25, 0.2, 2.0 / 3.0, -1.0 / 6.0];
+const TUBE_X: f64 = 0.15;
+
+fn profile() -> SpeedProfile {
+    SpeedProfile {
+        breakpoints: vec![
+            (0.0, 1.0),
+            (1.6, 1.0),
+            (2.0, 1.56),
+            (3.9, 1.56),
+            (4.4, 0.76),
+            (6.0, 0.76),
+        ],
+    }
+}
+
+fn surge(i: usize) -> SurgeParams {
+    SurgeParams {
+        mass_x: MASS[i],
+        linear_drag: LINEAR[i],
+        quadratic_drag: QUADRATIC[i],
+    }
+}
+
+fn platoon_member(i: usize, robust: bool) -> PlatoonMember {
+    PlatoonMember {
+        index: i as u32,
+        surge: surge(i),
+        nominal_input_bound: if robust { BOUND[i] } else { 40.0 },
+        tube_position_bound: if robust { TUBE_X } else { 0.0 },
+    }
+}
+
+pub(super) fn thesis_setup(i: usize, robust: bool) -> TubePlatoonSetup {
+    TubePlatoonSetup {
+        own: platoon_member(i, robust),
+        predecessor: (i > 0).then(|| platoon_member(i - 1, robust)),
+        ancillary: robust.then(|| AncillaryGains {
+            k_p: KP[i],
+            k_d: KD[i],
+            nominal_input_bound: BOUND[i],
+            tube_position_bound: TUBE_X,
+        }),
+        nominal_start: NominalStart::Propagated,
+        reference_speed: profile(),
+        spacing_m: 2.5,
+        safe_distance_m: 0.5,
+        horizon: 5,
+        terminal_level: 0.2,
+        assumed_bound: 0.5,
+        weights: PlatoonWeights {
+            q: [1e3, 1e2],
+            q_pred: [1e3, 1e2],
+            p: [1e4, 1e3],
+            p_pred: [1e4, 1e3],
+            h: [1e2, 10.0],
+            f: [1e2, 1e2],
+            r: 1e-4,
+            r_pred: 1e-4,
+        },
+        terminal_gain: [10.0, 20.0],
+        scp_max_iterations: 8,
+        scp_tolerance: 1e-6,
+        plan_points: 11,
+    }
+}
+
+fn reference() -> Reference {
+    Reference {
+        speed: profile(),
+        spacing_m: 2.5,
+        period_s: 0.1,
+        substeps: 10,
+    }
+}
+
+#[test]
+fn linearisation_matches_the_map() {
+    let r = reference();
+    let m = Member {
+        index: 0,
+        surge: surge(0),
+        input_bound: 40.0,
+        tube_position_bound: 0.0,
+    };
+    let (q, u) = ([0.3, 1.2], 9.0);
+    let lin = r.linearise(&m, q, u);
+    let moved = r.step(&m, [q[0] + 0.2, q[1] + 0.01], u + 0.5);
+    let predicted = [
+        lin.value[0] + 0.2 + lin.psi_mu * 0.01 + lin.psi_u * 0.5,
+        lin.value[1] + lin.phi_mu * 0.01 + lin.phi_u * 0.5,
+    ];
+    assert!((moved[0] - predicted[0]).abs() < 1e-5, "{moved:?} {predicted:?}");
+    assert!((moved[1] - predicted[1]).abs() < 1e-5, "{moved:?} {predicted:?}");
+    // d mu+ / d u is about T / M for a short period.
+    assert!((lin.phi_u - 0.1 / 17.0).abs() < 2e-4, "{}", lin.phi_u);
+}
+
+#[test]
+fn feedforward_keeps_the_reference_exactly_in_a_cruise() {
+    let r = reference();
+    let m = Member {
+        index: 3,
+        surge: surge(3),
+        input_bound: 40.0,
+        tube_position_bound: 0.0,
+    };
+    let mut errors = vec![[0.0, 0.0]; 6];
+    let inputs: Vec<f64> = (0..5).map(|j| r.feedforward(&m, j as f64 * 0.1)).collect();
+    r.roll_out(&m, 0.0, [0.0, 0.0], &inputs, &mut errors);
+    assert!(errors.iter().all(|z| z[0].abs() < 1e-12 && z[1].abs() < 1e-12), "{errors:?}");
+}
+
+/// One vessel's true state, integrated finely with the ancillary law of its last plan.
+struct Truth {
+    q: [f64; 2],
+}
+
+fn simulate(robust: bool, ticks: u64) -> Stats {
+    let mut controllers: Vec<TubePlatoon> = (0..7)
+        .map(|i| {
+            TubePlatoon::new(&TubePlatoonParams {
+                setup: thesis_setup(i, robust),
+                sampling_period_s: 0.1,
+            })
+            .expect("builds")
+        })
+        .collect();
+    let mut truth: Vec<Truth> = (0..7).map(|i| Truth { q: [-2.5 * i as f64, 1.0] }).collect();
+    let mut broadcasts: Vec<(u64, Vec<DVector<f64>>)> = controllers
+        .iter()
+        .map(|c| (0, c.initial_broadcast(&DVector::zeros(2))))
+        .collect();
+    let mut stats = Stats::default();
+    for tick in 0..ticks {
+        let t = tick as f64 * 0.1;
+        let mut next_broadcasts = broadcasts.clone();
+        for i in 0..7 {
+            let state = DVector::from_column_slice(&truth[i].q);
+            let neighbours: Vec<NeighbourInfo<'_>> = if i == 0 {
+                vec![]
+            } else {
+                vec![NeighbourInfo {
+                    id: i as u16,
+                    weight: 1.0,
+                    sent_tick: broadcasts[i - 1].0,
+                    states: &broadcasts[i - 1].1,
+                }]
+            };
+            let ctx = StepContext {
+                tick,
+                state: &state,
+                neighbours: &neighbours,
+            };
+            let outcome = controllers[i].step(&ctx).expect("steps");
+            if !outcome.status.is_usable() {
+                stats.fallbacks += 1;
+            }
+            assert_ne!(outcome.status, SolveStatus::Skipped);
+            let plan = outcome.ancillary.expect("plan");
+            let u_bar = outcome.inputs[0][0];
+            let s = surge(i);
+            let substeps = 100;
+            let h = 0.1 / substeps as f64;
+            for k in 0..substeps {
+                let time = t + k as f64 * h;
+                let nominal = {
+                    let pos = k as f64 / substeps as f64 * 10.0;
+                    let a = pos.floor() as usize;
+                    let f = pos - a as f64;
+                    let (p, q) = (&plan.nominal_states[a], &plan.nominal_states[a + 1]);
+                    [p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1])]
+                };
+                let q = truth[i].q;
+                let e = [q[0] - nominal[0], q[1] - nominal[1]];
+                let feedback = -(plan.gain[0][0] * e[0] + plan.gain[0][1] * e[1]);
+                let u = u_bar + feedback;
+                stats.max_input = stats.max_input.max(u.abs());
+                stats.max_feedback = stats.max_feedback.max(feedback.abs());
+                stats.max_tube_x = stats.max_tube_x.max(e[0].abs());
+                stats.max_tube_v = stats.max_tube_v.max(e[1].abs());
+                let w = AMPLITUDE[i] * (FREQUENCY[i] * PI * time + PHASE[i] * PI).sin();
+                let accel = s.acceleration(q[1], u + w);
+                truth[i].q = [q[0] + h * q[1], q[1] + h * accel];
+            }
+            next_broadcasts[i] = (tick, outcome.broadcast);
+        }
+        for i in 1..7 {
+            let margin = truth[i - 1].q[0] - truth[i].q[0] - 0.5;
+            stats.min_margin = stats.min_margin.min(margin);
+        }
+        broadcasts = next_broadcasts;
+    }
+    stats.final_nominal = broadcasts
+        .iter()
+        .map(|(_, b)| b[0][0].hypot(b[0][1]))
+        .fold(0.0, f64::max);
+    stats
+}
+
+#[derive(Debug)]
+struct Stats {
+    max_input: f64,
+    max_feedback: f64,
+    max_tube_x: f64,
+    max_tube_v: f64,
+    min_margin: f64,
+    final_nominal: f64,
+    fallbacks: usize,
+}
+
+impl Default for Stats {
+    fn default() -> Self {
+        Self {
+            max_input: 0.0,
+            max_feedback: 0.0,
+            max_tube_x: 0.0,
+            max_tube_v: 0.0,
+            min_margin: f64::INFINITY,
+            final_nominal: 0.0,
+            fallbacks: 0,
+        }
+    }
+}
+
+#[test]
+fn thesis_platoon_closed_loop_in_process() {
+    let robust = simulate(true, 60);
+    let nominal = simulate(false, 60);
+    eprintln!("robust:  {robust:?}\nnominal: {nominal:?}");
+    assert!(robust.max_input <= 40.0, "{robust:?}");
+    assert!(robust.min_margin >= 0.0, "{robust:?}");
+    assert!(robust.max_tube_x <= TUBE_X, "{robust:?}");
+    assert!(robust.final_nominal < 0.2, "{robust:?}");
+    assert!(nominal.max_tube_x > robust.max_tube_x, "{nominal:?}");
+}
