@@ -9,3 +9,4 @@ pub mod metrics;
 pub mod progress;
 pub mod results;
 pub mod serve;
+pub mod serve_platoon;

@@ -21,9 +21,15 @@ pub fn plant_setup(scenario: &Scenario, run: &RunId) -> Result<PlantSetup, IdErr
         .vessels
         .iter()
         .map(|v| {
+            let model = match &scenario.model {
+                ModelSpec::Surge { substeps, .. } => {
+                    crate::serve_platoon::surge_model(v, *substeps).unwrap_or(model.clone())
+                }
+                _ => model.clone(),
+            };
             Ok(PlantVessel {
                 id: VesselId::new(u64::from(v.id))?,
-                model: model.clone(),
+                model,
                 initial_state: v.initial_state.as_slice().to_vec(),
                 disturbance: disturbance_setup(&v.disturbance),
             })
@@ -94,11 +100,11 @@ fn agent_setup(
         input_dim: scenario.input_dim as u32,
         initial_state: vessel.initial_state.as_slice().to_vec(),
         neighbours,
-        controller: controller_setup(scenario, broadcast_extension),
+        controller: controller_setup(scenario, broadcast_extension, vessel.id),
     })
 }
 
-fn controller_setup(scenario: &Scenario, broadcast_extension: u32) -> ControllerSetup {
+fn controller_setup(scenario: &Scenario, broadcast_extension: u32, vessel: u16) -> ControllerSetup {
     let a = Matrix::from_nalgebra(scenario.model.a());
     let b = Matrix::from_nalgebra(scenario.model.b());
     let u_max = scenario.input_bound_inf;
@@ -127,6 +133,7 @@ fn controller_setup(scenario: &Scenario, broadcast_extension: u32) -> Controller
             gain_k: Matrix::from_nalgebra(gain_k),
             u_max,
         },
+        ControllerSpec::TubePlatoon(spec) => crate::serve_platoon::controller(scenario, spec, vessel),
     }
 }
 
@@ -137,6 +144,12 @@ fn model_setup(model: &ModelSpec) -> ModelSetup {
             b: Matrix::from_nalgebra(b),
         },
         ModelSpec::LinearContinuous { a, b, substeps } => ModelSetup::LinearContinuous {
+            a: Matrix::from_nalgebra(a),
+            b: Matrix::from_nalgebra(b),
+            substeps: *substeps,
+        },
+        // Per vessel: see `plant_setup`; this is the double integrator's structure only.
+        ModelSpec::Surge { a, b, substeps } => ModelSetup::LinearContinuous {
             a: Matrix::from_nalgebra(a),
             b: Matrix::from_nalgebra(b),
             substeps: *substeps,

@@ -11,7 +11,9 @@
 
 mod error;
 pub mod limits;
+mod platoon;
 mod raw;
+mod raw_platoon;
 mod source;
 mod types;
 mod validate;
@@ -19,6 +21,9 @@ mod validate;
 use std::path::Path;
 
 pub use error::ScenarioError;
+pub use platoon::{
+    AncillarySpec, NominalStartSpec, PlatoonWeightsSpec, SurgeSpec, TubePlatoonSpec,
+};
 pub use types::{
     ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link, ModelSpec,
     RobustConsensusSpec, Scenario, Vessel,

@@ -88,6 +88,8 @@ pub(crate) struct RawVessel {
     pub neighbours: Vec<u16>,
     pub weights: Option<Vec<f64>>,
     pub disturbance: Option<Value>,
+    /// Chapter 6: the vessel's surge parameters (model `kind = "surge"`).
+    pub surge: Option<crate::raw_platoon::RawSurge>,
 }
 
 // ---- tagged tables -------------------------------------------------------
@@ -96,6 +98,7 @@ pub(crate) struct RawVessel {
 pub(crate) enum RawModel {
     LinearDiscrete(RawLinearDiscrete),
     LinearContinuous(RawLinearContinuous),
+    Surge(crate::raw_platoon::RawSurgeModel),
 }
 
 #[derive(Debug, Deserialize)]
@@ -163,6 +166,8 @@ pub(crate) enum RawController {
     RobustConsensus(RawRobustConsensus),
     Predesigned(RawGainOnly),
     Bounded(RawGainOnly),
+    TubePlatoon(crate::raw_platoon::RawPlatoon),
+    NominalPlatoon(crate::raw_platoon::RawPlatoon),
 }
 
 #[derive(Debug, Deserialize)]
@@ -183,13 +188,14 @@ pub(crate) struct RawGainOnly {
 }
 
 impl RawModel {
-    const KINDS: &'static [&'static str] = &["linear_discrete", "linear_continuous"];
+    const KINDS: &'static [&'static str] = &["linear_discrete", "linear_continuous", "surge"];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;
         match kind.as_str() {
             "linear_discrete" => decode(body, path).map(Self::LinearDiscrete),
             "linear_continuous" => decode(body, path).map(Self::LinearContinuous),
+            "surge" => decode(body, path).map(Self::Surge),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }
@@ -226,7 +232,13 @@ impl RawDelay {
 }
 
 impl RawController {
-    const KINDS: &'static [&'static str] = &["robust_consensus", "predesigned", "bounded"];
+    const KINDS: &'static [&'static str] = &[
+        "robust_consensus",
+        "predesigned",
+        "bounded",
+        "tube_platoon",
+        "nominal_platoon",
+    ];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;
@@ -234,6 +246,8 @@ impl RawController {
             "robust_consensus" => decode(body, path).map(Self::RobustConsensus),
             "predesigned" => decode(body, path).map(Self::Predesigned),
             "bounded" => decode(body, path).map(Self::Bounded),
+            "tube_platoon" => decode(body, path).map(Self::TubePlatoon),
+            "nominal_platoon" => decode(body, path).map(Self::NominalPlatoon),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }

@@ -72,20 +72,31 @@ pub enum ModelSpec {
         b: DMatrix<f64>,
         substeps: u32,
     },
+    /// Thesis (6.2), the parameters per vessel ([`Vessel::surge`]); `a` and `b` are only the
+    /// double integrator's structure (`n = 2`, `m = 1`), for the dimensions.
+    Surge {
+        a: DMatrix<f64>,
+        b: DMatrix<f64>,
+        substeps: u32,
+    },
 }
 
 impl ModelSpec {
     /// The state matrix A (n×n), whichever the model kind.
     pub fn a(&self) -> &DMatrix<f64> {
         match self {
-            Self::LinearDiscrete { a, .. } | Self::LinearContinuous { a, .. } => a,
+            Self::LinearDiscrete { a, .. }
+            | Self::LinearContinuous { a, .. }
+            | Self::Surge { a, .. } => a,
         }
     }
 
     /// The input matrix B (n×m), whichever the model kind.
     pub fn b(&self) -> &DMatrix<f64> {
         match self {
-            Self::LinearDiscrete { b, .. } | Self::LinearContinuous { b, .. } => b,
+            Self::LinearDiscrete { b, .. }
+            | Self::LinearContinuous { b, .. }
+            | Self::Surge { b, .. } => b,
         }
     }
 
@@ -94,6 +105,7 @@ impl ModelSpec {
         match self {
             Self::LinearDiscrete { .. } => "linear_discrete",
             Self::LinearContinuous { .. } => "linear_continuous",
+            Self::Surge { .. } => "surge",
         }
     }
 }
@@ -108,6 +120,8 @@ pub struct Vessel {
     /// `(neighbour id, weight a_ij)`, in file order; weights are > 0.
     pub neighbours: Vec<(u16, f64)>,
     pub disturbance: DisturbanceSpec,
+    /// Chapter 6: surge parameters (present on every vessel when the model is `surge`).
+    pub surge: Option<crate::platoon::SurgeSpec>,
 }
 
 /// Additive disturbance w(k) on the state of one vessel. All vectors have
@@ -177,14 +191,17 @@ pub enum ControllerSpec {
     Predesigned { gain_k: DMatrix<f64> },
     /// Pre-designed gain with the input saturated to the input bound.
     Bounded { gain_k: DMatrix<f64> },
+    /// Thesis ch. 6: tube-based platoon DMPC, or its nominal baseline.
+    TubePlatoon(crate::platoon::TubePlatoonSpec),
 }
 
 impl ControllerSpec {
-    /// The consensus feedback gain K (m×n); every controller kind has one.
-    pub fn gain_k(&self) -> &DMatrix<f64> {
+    /// The consensus feedback gain K (m×n), for the consensus kinds.
+    pub fn gain_k(&self) -> Option<&DMatrix<f64>> {
         match self {
-            Self::RobustConsensus(spec) => &spec.gain_k,
-            Self::Predesigned { gain_k } | Self::Bounded { gain_k } => gain_k,
+            Self::RobustConsensus(spec) => Some(&spec.gain_k),
+            Self::Predesigned { gain_k } | Self::Bounded { gain_k } => Some(gain_k),
+            Self::TubePlatoon(_) => None,
         }
     }
 
@@ -194,6 +211,8 @@ impl ControllerSpec {
             Self::RobustConsensus(_) => "robust_consensus",
             Self::Predesigned { .. } => "predesigned",
             Self::Bounded { .. } => "bounded",
+            Self::TubePlatoon(spec) if spec.ancillary.is_some() => "tube_platoon",
+            Self::TubePlatoon(_) => "nominal_platoon",
         }
     }
 
@@ -203,6 +222,7 @@ impl ControllerSpec {
     pub fn requires_connected_undirected_graph(&self) -> bool {
         match self {
             Self::RobustConsensus(_) | Self::Predesigned { .. } | Self::Bounded { .. } => true,
+            Self::TubePlatoon(_) => false,
         }
     }
 }

@@ -15,11 +15,13 @@ pub(crate) struct Dims {
 }
 
 /// Decodes and validates `[controller]`; `links` is needed for the delay
-/// bound of the robust controller.
+/// bound of the robust controller, the fleet size and input bound for the platoon's
+/// per-vessel tables.
 pub(crate) fn build(
     value: toml::Value,
     dims: Dims,
     links: &[Link],
+    (fleet_size, input_bound): (usize, f64),
 ) -> Result<ControllerSpec, FieldError> {
     Ok(match RawController::decode(value, "controller")? {
         RawController::RobustConsensus(raw) => {
@@ -31,6 +33,12 @@ pub(crate) fn build(
         RawController::Bounded(raw) => ControllerSpec::Bounded {
             gain_k: gain(&raw.gain_k, dims)?,
         },
+        RawController::TubePlatoon(raw) => ControllerSpec::TubePlatoon(
+            super::platoon::controller(raw, true, fleet_size, input_bound)?,
+        ),
+        RawController::NominalPlatoon(raw) => ControllerSpec::TubePlatoon(
+            super::platoon::controller(raw, false, fleet_size, input_bound)?,
+        ),
     })
 }
 

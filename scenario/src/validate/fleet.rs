@@ -103,11 +103,17 @@ fn build_vessel(
         None => DisturbanceSpec::None,
         Some(value) => disturbance(value, n, &format!("{path}.disturbance"))?,
     };
+    let surge = raw
+        .surge
+        .as_ref()
+        .map(|s| super::platoon::surge(s, &format!("{path}.surge")))
+        .transpose()?;
     Ok(Vessel {
         id: raw.id,
         initial_state,
         neighbours: raw.neighbours.into_iter().zip(weights).collect(),
         disturbance,
+        surge,
     })
 }
 

@@ -8,6 +8,7 @@ mod controller;
 mod fleet;
 mod links;
 mod matrix;
+mod platoon;
 
 #[cfg(test)]
 mod tests;
@@ -20,7 +21,7 @@ use crate::limits::{
     MAX_TICK_DEADLINE_MS, MIN_SUBSTEPS, MIN_TICK_DEADLINE_MS,
 };
 use crate::raw::{decode, reject_non_finite, RawClock, RawClockMode, RawModel, RawScenario};
-use crate::types::{ClockConfig, ClockMode, ModelSpec, Scenario};
+use crate::types::{ClockConfig, ClockMode, ControllerSpec, ModelSpec, Scenario};
 
 /// Validates a merged document. `resolved_toml` is its serialised form,
 /// stored verbatim in the result.
@@ -39,7 +40,20 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
         n: state_dim,
         m: input_dim,
     };
-    let controller = controller::build(raw.controller, dims, &links)?;
+    let controller = controller::build(
+        raw.controller,
+        dims,
+        &links,
+        (fleet.vessels.len(), input_bound_inf),
+    )?;
+    if let ControllerSpec::TubePlatoon(_) = &controller {
+        platoon::check_fleet(&model, &fleet.vessels, |id| fleet.path(id))?;
+    } else if let ModelSpec::Surge { .. } = &model {
+        return Err(FieldError::new(
+            "model.kind",
+            "the surge model is only for the platoon controllers (tube_platoon, nominal_platoon)",
+        ));
+    }
     if controller.requires_connected_undirected_graph() {
         links::check_undirected(&fleet)?;
         links::check_connected(&fleet)?;
@@ -122,6 +136,15 @@ fn model(value: toml::Value) -> Result<ModelSpec, FieldError> {
             let substeps = raw.substeps.unwrap_or(DEFAULT_SUBSTEPS);
             let substeps = in_range(substeps, MIN_SUBSTEPS, MAX_SUBSTEPS, "model.substeps")?;
             ModelSpec::LinearContinuous { a, b, substeps }
+        }
+        RawModel::Surge(raw) => {
+            let substeps = raw.substeps.unwrap_or(DEFAULT_SUBSTEPS);
+            let substeps = in_range(substeps, MIN_SUBSTEPS, MAX_SUBSTEPS, "model.substeps")?;
+            ModelSpec::Surge {
+                a: nalgebra::DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]),
+                b: nalgebra::DMatrix::from_row_slice(2, 1, &[0.0, 1.0]),
+                substeps,
+            }
         }
     };
     Ok(model)
