@@ -9,6 +9,7 @@
 
 mod legend;
 mod panel;
+pub mod platoon;
 #[cfg(test)]
 mod tests;
 

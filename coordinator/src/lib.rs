@@ -6,6 +6,7 @@
 pub mod collect;
 pub mod figures;
 pub mod metrics;
+pub mod metrics_platoon;
 pub mod progress;
 pub mod results;
 pub mod serve;

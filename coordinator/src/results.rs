@@ -230,6 +230,9 @@ pub fn write_all(
         &series_csv("disagreement", &disagreement, scenario.sampling_period_s),
     )?;
     write(dir, "events.jsonl", &events_jsonl(collected))?;
+    if let Some(csv) = crate::metrics_platoon::tube_csv(scenario, &collected.records) {
+        write(dir, "tube.csv", &csv)?;
+    }
 
     let completed = collected.plant_end.as_ref().is_some_and(|e| e.completed)
         && collected.abort_reason.is_none();
@@ -252,9 +255,20 @@ pub fn write_all(
         },
         "metrics": metrics_json(scenario, &rows, &disagreement),
     });
+    let mut summary = summary;
+    if let Some(platoon) = crate::metrics_platoon::platoon_metrics(scenario, &collected.records) {
+        // Chapter 6 metrics sit beside the generic ones, in the same deterministic object.
+        if let (Some(object), Ok(Value::Object(extra))) = (
+            summary.get_mut("metrics").and_then(Value::as_object_mut),
+            serde_json::to_value(&platoon),
+        ) {
+            object.extend(extra);
+        }
+    }
     let pretty = serde_json::to_string_pretty(&summary).unwrap_or_default();
     write(dir, "summary.json", &(pretty + "\n"))?;
     draw_figures(dir, scenario, &rows, &disagreement);
+    draw_platoon_figures(dir, scenario, collected);
     Ok(summary)
 }
 
@@ -289,6 +303,37 @@ fn draw_figures(
                 disagreement,
                 scenario.sampling_period_s,
             )],
+        ),
+    ];
+    for error in results.into_iter().filter_map(Result::err) {
+        tracing::warn!(%error, "figure not drawn");
+    }
+}
+
+/// Chapter 6: Figures 6.2-6.4 of the run (positions with the tube, errors, inputs).
+fn draw_platoon_figures(dir: &Path, scenario: &Scenario, collected: &Collected) {
+    use figures::platoon;
+    let Some(series) = crate::metrics_platoon::figure_series(scenario, &collected.records) else {
+        return;
+    };
+    let figures_dir = dir.join("figures");
+    let name = &scenario.name;
+    let results = [
+        platoon::plot_positions(
+            &figures_dir.join("fig6_2_positions.png"),
+            &format!("{name}: actual (solid) and nominal (dashed) positions, tube shaded"),
+            &series,
+        ),
+        platoon::plot_errors(
+            &figures_dir.join("fig6_3_errors.png"),
+            &format!("{name}: nominal errors z_bar and tube errors e"),
+            &series,
+        ),
+        platoon::plot_inputs(
+            &figures_dir.join("fig6_4_inputs.png"),
+            &format!("{name}: applied inputs (tick averages), bound dashed"),
+            &series,
+            scenario.input_bound_inf,
         ),
     ];
     for error in results.into_iter().filter_map(Result::err) {

@@ -273,6 +273,8 @@ pub struct SubstepSummary {
     pub max_abs_input: f64,
     /// Largest `|u - u_bar|` (the ancillary part).
     pub max_abs_feedback: f64,
+    /// The applied input averaged over the tick (RK4's quadrature weights).
+    pub mean_input: f64,
     /// Largest `|q - q_bar|` per state component, at the sub-step grid points.
     pub max_abs_deviation: Vec<f64>,
 }
@@ -288,7 +290,7 @@ impl SubstepSummary {
         }
         check_finite(
             "rows.substeps",
-            &[self.max_abs_input, self.max_abs_feedback],
+            &[self.max_abs_input, self.max_abs_feedback, self.mean_input],
         )
     }
 }

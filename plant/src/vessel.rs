@@ -137,6 +137,7 @@ impl Vessel {
             nominal_end: vec![0.0; n],
             max_abs_input: 0.0,
             max_abs_feedback: 0.0,
+            mean_input: 0.0,
             max_abs_deviation: vec![0.0; n],
         })
     }

@@ -25,12 +25,6 @@ fn nominal_at(plan: &AncillaryPlan, fraction: f64) -> SurgeState {
     [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])]
 }
 
-#[derive(Debug, Default)]
-struct Tracker {
-    max_abs_input: f64,
-    max_abs_feedback: f64,
-}
-
 /// Integrates `[t0, t0 + dt]` in `substeps` RK4 steps. `disturbance(t)` is `[w_x, w_force]`.
 /// Returns the end state and, with a plan, what was applied.
 pub fn advance(
@@ -41,18 +35,18 @@ pub fn advance(
     forcing: Forcing<'_>,
     disturbance: &dyn Fn(f64) -> [f64; 2],
 ) -> (SurgeState, Option<SubstepSummary>) {
-    let mut tracker = Tracker::default();
+    let (mut max_abs_input, mut max_abs_feedback) = (0.0f64, 0.0f64);
+    let mut weighted_input = 0.0;
     let mut input = |t: f64, q: &SurgeState| -> f64 {
         let Some(plan) = forcing.plan else {
-            tracker.max_abs_input = tracker.max_abs_input.max(forcing.u_bar.abs());
             return forcing.u_bar;
         };
         let nominal = nominal_at(plan, (t - t0) / dt);
         let gain = &plan.gain[0];
         let feedback = -(gain[0] * (q[0] - nominal[0]) + gain[1] * (q[1] - nominal[1]));
         let u = forcing.u_bar + feedback;
-        tracker.max_abs_input = tracker.max_abs_input.max(u.abs());
-        tracker.max_abs_feedback = tracker.max_abs_feedback.max(feedback.abs());
+        max_abs_input = max_abs_input.max(u.abs());
+        max_abs_feedback = max_abs_feedback.max(feedback.abs());
         u
     };
     let mut deviations = [0.0f64; 2];
@@ -61,15 +55,16 @@ pub fn advance(
     for step in 0..substeps.max(1) {
         let t = t0 + h * f64::from(step);
         track_deviation(forcing.plan, &q, (t - t0) / dt, &mut deviations);
-        let mut f = |t: f64, q: &SurgeState| {
+        let mut f = |t: f64, q: &SurgeState, weight: f64| {
             let w = disturbance(t);
             let u = input(t, q);
+            weighted_input += weight * h / 6.0 * u;
             [q[1] + w[0], params.acceleration(q[1], u + w[1])]
         };
-        let k1 = f(t, &q);
-        let k2 = f(t + h / 2.0, &axpy(&q, h / 2.0, &k1));
-        let k3 = f(t + h / 2.0, &axpy(&q, h / 2.0, &k2));
-        let k4 = f(t + h, &axpy(&q, h, &k3));
+        let k1 = f(t, &q, 1.0);
+        let k2 = f(t + h / 2.0, &axpy(&q, h / 2.0, &k1), 2.0);
+        let k3 = f(t + h / 2.0, &axpy(&q, h / 2.0, &k2), 2.0);
+        let k4 = f(t + h, &axpy(&q, h, &k3), 1.0);
         for i in 0..2 {
             q[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
@@ -78,8 +73,9 @@ pub fn advance(
     let summary = forcing.plan.map(|plan| SubstepSummary {
         nominal_start: plan.nominal_states[0].clone(),
         nominal_end: plan.nominal_states[plan.nominal_states.len() - 1].clone(),
-        max_abs_input: tracker.max_abs_input,
-        max_abs_feedback: tracker.max_abs_feedback,
+        max_abs_input,
+        max_abs_feedback,
+        mean_input: weighted_input / dt,
         max_abs_deviation: deviations.to_vec(),
     });
     (q, summary)
@@ -172,6 +168,7 @@ mod tests {
         let (q, summary) = advance(&ASV0, 10, [0.0, 1.0], (0.0, 0.1), forcing, &push);
         let summary = summary.expect("summary");
         assert_eq!(summary.max_abs_feedback, 0.0);
+        assert!((summary.mean_input - u).abs() < 1e-12);
         assert!((summary.max_abs_input - u).abs() < 1e-12);
         // 5 N on 17 kg for 0.1 s: about 0.029 m/s faster than nominal.
         assert!((summary.max_abs_deviation[1] - (q[1] - 1.0)).abs() < 1e-12);
