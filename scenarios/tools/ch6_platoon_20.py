@@ -36,9 +36,9 @@ reference_speed = REFERENCE
 # ours, checked to keep the terminal set invariant for every ASV of Table 6.2.
 terminal_gain = [10.0, 20.0]
 # Sequential convex programming: at most 8 subproblems per step, stop when no input moves
-# by more than 1e-6 N.
+# by more than 1e-4 N (tighter stalls at the interior-point solver's own accuracy).
 scp_max_iterations = 8
-scp_tolerance = 1e-6
+scp_tolerance = 1e-4
 # The nominal trajectory handed to the plant per interval: 11 points (every 0.01 s).
 plan_points = 11
 

@@ -84,7 +84,7 @@ pub(super) fn thesis_setup(i: usize, robust: bool) -> TubePlatoonSetup {
         },
         terminal_gain: [10.0, 20.0],
         scp_max_iterations: 8,
-        scp_tolerance: 1e-6,
+        scp_tolerance: 1e-4,
         plan_points: 11,
     }
 }

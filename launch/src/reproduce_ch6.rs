@@ -1,0 +1,205 @@
+//! `fleet reproduce fig-6`: the Chapter 6 platoon (robust and baseline) and the 20-vessel
+//! platoon, their Figures 6.2-6.4, and a report that puts our numbers beside what the thesis
+//! states. Section 6.5 prints parameters but no result numbers, so the "thesis" column quotes
+//! its statements and the numbers it does print (the tightened input bounds).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use coordinator::metrics::solve_time_stats;
+use serde_json::Value;
+
+use crate::run::{run_fleet, RunOptions};
+
+const SCENARIOS: [&str; 3] = ["ch6-platoon", "ch6-platoon-nominal", "ch6-platoon-20"];
+/// Tightened nominal bounds of Section 6.5, ASV 0..6.
+const THESIS_TIGHTENED_N: [f64; 7] = [20.67, 22.16, 21.32, 22.93, 26.24, 26.02, 21.38];
+const ACTUATOR_BOUND_N: f64 = 40.0;
+
+struct Outcome {
+    name: &'static str,
+    out: PathBuf,
+    summary: Value,
+    /// Solve time of every computed step of every agent, microseconds.
+    solve_times_us: Vec<u64>,
+}
+
+pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut outcomes = Vec::new();
+    for name in SCENARIOS {
+        let path = scenarios.join(format!("{name}.toml"));
+        let scenario = scenario::load(&path)?;
+        eprintln!("running {name} ...");
+        let options = RunOptions {
+            scenario: path,
+            out: Some(out.join(name)),
+            seed: None,
+            verbose: false,
+        };
+        let result = run_fleet(&options, &scenario).await?;
+        let summary = result.summary.context("the run wrote no summary.json")?;
+        let solve_times_us = read_solve_times(&result.out.join("agents.csv"))?;
+        outcomes.push(Outcome {
+            name,
+            out: result.out,
+            summary,
+            solve_times_us,
+        });
+    }
+    let per_vessel = read_per_vessel(&outcomes[0].out.join("tube.csv"))?;
+    let report = report(&outcomes, &per_vessel);
+    std::fs::write(out.join("REPORT.md"), &report).context("writing REPORT.md")?;
+    println!("{report}");
+    println!("report: {}", out.join("REPORT.md").display());
+    let all_completed = outcomes.iter().all(|o| o.summary["completed"] == true);
+    Ok(if all_completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+fn csv_rows(path: &Path) -> anyhow::Result<(Vec<String>, Vec<Vec<String>>)> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .unwrap_or_default()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    Ok((header, rows))
+}
+
+fn column(header: &[String], name: &str) -> anyhow::Result<usize> {
+    header
+        .iter()
+        .position(|h| h == name)
+        .with_context(|| format!("no column {name}"))
+}
+
+fn read_solve_times(path: &Path) -> anyhow::Result<Vec<u64>> {
+    let (header, rows) = csv_rows(path)?;
+    let (triggered, time) = (column(&header, "triggered")?, column(&header, "solve_time_us")?);
+    Ok(rows
+        .iter()
+        .filter(|r| r.get(triggered).is_some_and(|t| t == "true"))
+        .filter_map(|r| r.get(time)?.parse().ok())
+        .collect())
+}
+
+/// Per vessel of the robust 7-vessel run: largest ancillary input, largest applied input,
+/// largest position and velocity tube errors.
+fn read_per_vessel(path: &Path) -> anyhow::Result<Vec<[f64; 4]>> {
+    let (header, rows) = csv_rows(path)?;
+    let names = ["max_abs_ancillary", "max_abs_u", "max_abs_e_x", "max_abs_e_v"];
+    let columns = names
+        .iter()
+        .map(|n| column(&header, n))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let vessel = column(&header, "vessel")?;
+    let mut out: Vec<[f64; 4]> = Vec::new();
+    for row in &rows {
+        let id: usize = row[vessel].parse().context("vessel id")?;
+        if out.len() < id {
+            out.resize(id, [0.0; 4]);
+        }
+        for (k, &c) in columns.iter().enumerate() {
+            let value: f64 = row[c].parse().context("number")?;
+            out[id - 1][k] = out[id - 1][k].max(value);
+        }
+    }
+    Ok(out)
+}
+
+/// Four decimals, or scientific notation for what would print as 0.0000.
+fn number(x: f64) -> String {
+    if x != 0.0 && x.abs() < 1e-3 {
+        format!("{x:.2e}")
+    } else {
+        format!("{x:.4}")
+    }
+}
+
+fn metric(summary: &Value, name: &str) -> f64 {
+    summary["metrics"][name].as_f64().unwrap_or(f64::NAN)
+}
+
+fn report(outcomes: &[Outcome], per_vessel: &[[f64; 4]]) -> String {
+    let mut md = String::from(
+        "# Chapter 6 reproduced: tube-based DMPC platooning of heterogeneous surface vessels\n\n",
+    );
+    md.push_str(
+        "Each column is a fleet of separate processes (`fleet run`): one agent per vessel solving \
+         problem (6.11) by SCP with Clarabel, the plant integrating (6.2) with RK4 at 0.01 s and \
+         evaluating the ancillary law (6.12)-(6.13) at every RK4 stage. Section 6.5 prints no \
+         result numbers; the last column quotes what it states.\n\n",
+    );
+    md.push_str("| metric | ");
+    md.push_str(&outcomes.iter().map(|o| o.name).collect::<Vec<_>>().join(" | "));
+    md.push_str(" | thesis (Section 6.5) |\n|---|");
+    md.push_str(&"---|".repeat(outcomes.len() + 1));
+    md.push('\n');
+    let rows: [(&str, &str, &str); 7] = [
+        ("max_abs_input_n", "largest applied `abs(u)` [N]", "`abs(u_i) <= 40 N` always satisfied (Fig. 6.4)"),
+        ("max_ancillary_input_n", "largest ancillary `abs(u - u_bar)` [N]", "not stated; the tightening implies up to 40 - 20.67 = 19.33 N"),
+        ("min_spacing_margin_m", "smallest `x_{i-1} - x_i - d_safe` [m]", "`>= 0` (Theorem 6.1, 2)"),
+        ("max_tube_error_x", "largest `abs(x - x_bar)` [m]", "\"stays within a small bounded set\" (Fig. 6.3)"),
+        ("max_tube_error_v", "largest `abs(mu - mu_bar)` [m/s]", "\"stays within a small bounded set\" (Fig. 6.3)"),
+        ("final_nominal_error", "largest `norm(z_bar_i)` at the end", "\"approximately converges to zero\" (Fig. 6.3); terminal level 0.2"),
+        ("tube_position_bound_m", "`e^x_max` assumed in `d_hat_safe` [m]", "not printed (note 10); ours"),
+    ];
+    for (key, label, thesis) in rows {
+        let values: Vec<String> = outcomes
+            .iter()
+            .map(|o| number(metric(&o.summary, key)))
+            .collect();
+        let _ = writeln!(md, "| {label} | {} | {thesis} |", values.join(" | "));
+    }
+    let fallbacks: Vec<String> = outcomes
+        .iter()
+        .map(|o| o.summary["events"]["fallbacks"].to_string())
+        .collect();
+    let _ = writeln!(md, "| fallbacks to candidate (6.16) | {} | not stated |", fallbacks.join(" | "));
+    let times: Vec<String> = outcomes
+        .iter()
+        .map(|o| {
+            let s = solve_time_stats(&o.solve_times_us);
+            format!("{} / {} µs ({} steps)", s.median, s.p99, o.solve_times_us.len())
+        })
+        .collect();
+    let _ = writeln!(md, "| solve time per step, median / p99 | {} | not stated |", times.join(" | "));
+    md.push_str("\nSolve times are wall-clock per agent step (SCP iterations and rollouts included), all \
+                 agents pooled, on the machine that ran this report; they vary between runs.\n\n");
+    md.push_str("## Per vessel (ch6-platoon): the tightening against what the ancillary law used\n\n");
+    md.push_str("| ASV | tightened bound (thesis) [N] | implied room for `K_i e` [N] | largest ancillary input [N] | largest applied input [N] | largest tube error x [m] / v [m/s] |\n|---|---|---|---|---|---|\n");
+    for (i, v) in per_vessel.iter().enumerate() {
+        let bound = THESIS_TIGHTENED_N.get(i).copied().unwrap_or(f64::NAN);
+        let _ = writeln!(
+            md,
+            "| {i} | {bound:.2} | {:.2} | {:.3} | {:.3} | {:.4} / {:.4} |",
+            ACTUATOR_BOUND_N - bound,
+            v[0],
+            v[1],
+            v[2],
+            v[3]
+        );
+    }
+    md.push_str("\n## Figures (thesis Figures 6.2-6.4)\n\n");
+    for o in outcomes {
+        let _ = writeln!(
+            md,
+            "- {0}: [positions and tube (6.2)]({0}/figures/fig6_2_positions.png), \
+             [errors (6.3)]({0}/figures/fig6_3_errors.png), [inputs (6.4)]({0}/figures/fig6_4_inputs.png)",
+            o.name
+        );
+    }
+    md
+}
