@@ -33,7 +33,7 @@ assumed_bound = 0.5
 # (6.26) with the continuous reading of THESIS-NOTES note 9: [time_s, speed] breakpoints.
 reference_speed = REFERENCE
 # Terminal law kappa(z, t) = u_ff(t) - K_t z of candidate (6.16): not printed in the thesis;
-# ours, checked to keep the terminal set invariant for every ASV of Table 6.2.
+# ours, a PD law on the error (u_ff holds the reference). It only fills the candidate's tail.
 terminal_gain = [10.0, 20.0]
 # Sequential convex programming: at most 8 subproblems per step, stop when no input moves
 # by more than 1e-4 N (tighter stalls at the interior-point solver's own accuracy).

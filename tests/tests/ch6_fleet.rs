@@ -1,5 +1,5 @@
 //! Chapter 6 end to end: tube-based DMPC platooning, each run a fleet of real processes
-//! (coordinator, plant, one agent per vessel) over iceoryx2. Cost: five fleet runs, four of
+//! (coordinator, plant, one agent per vessel) over iceoryx2. Cost: six fleet runs, five of
 //! seven agents and 60 ticks (about a second each) and one of twenty agents and 300 ticks
 //! (about five seconds on two cores).
 
@@ -133,5 +133,29 @@ fn same_seed_gives_the_same_platoon_files() {
         assert!(read(&a) == read(&b), "{file} differs between two runs");
     }
     assert_eq!(first["metrics"], second["metrics"]);
+    assert_no_leftovers(&prefix);
+}
+
+/// Four times the thesis's disturbances: the tube's assumption (e^x_max) breaks, and the
+/// run must say so (which vessels left their tube) rather than hide it or crash.
+#[test]
+fn disturbances_beyond_the_tube_are_reported_not_hidden() {
+    let prefix = unique_prefix("ch6-strong");
+    let scratch = Scratch::new("ch6-strong");
+    let (summary, _) = run("ch6-platoon-strong", &prefix, &scratch, "strong");
+    let exceeded = summary["metrics"]["tube_bound_exceeded_by"]
+        .as_array()
+        .expect("a list of vessels")
+        .len();
+    let tube_x = metric(&summary, "max_tube_error_x");
+    assert!(exceeded > 0, "tube errors {tube_x} m but no vessel reported: {summary}");
+    assert!(tube_x > metric(&summary, "tube_position_bound_m"));
+    eprintln!(
+        "ch6-platoon-strong: {exceeded} vessels left the tube, largest {tube_x:.3} m; max |u| {:.2} N; \
+         margin {:.3} m; fallbacks {}",
+        metric(&summary, "max_abs_input_n"),
+        metric(&summary, "min_spacing_margin_m"),
+        summary["events"]["fallbacks"]
+    );
     assert_no_leftovers(&prefix);
 }
