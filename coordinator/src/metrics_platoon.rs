@@ -77,7 +77,10 @@ pub fn platoon_metrics(scenario: &Scenario, records: &[TickRecord]) -> Option<Pl
             m.max_abs_input_n = m.max_abs_input_n.max(summary.max_abs_input);
             m.max_ancillary_input_n = m.max_ancillary_input_n.max(summary.max_abs_feedback);
             let dev = &summary.max_abs_deviation;
-            let (ex, ev) = (dev.first().copied().unwrap_or(0.0), dev.get(1).copied().unwrap_or(0.0));
+            let (ex, ev) = (
+                dev.first().copied().unwrap_or(0.0),
+                dev.get(1).copied().unwrap_or(0.0),
+            );
             m.max_tube_error_x = m.max_tube_error_x.max(ex);
             m.max_tube_error_v = m.max_tube_error_v.max(ev);
             if spec.ancillary.is_some() && ex > tube_bound(index) {
@@ -149,7 +152,10 @@ pub fn tube_csv(scenario: &Scenario, records: &[TickRecord]) -> Option<String> {
         for row in rows {
             let (Some(s), Some(index)) = (
                 &row.substeps,
-                scenario.vessels.iter().position(|v| v.id == row.vessel.get()),
+                scenario
+                    .vessels
+                    .iter()
+                    .position(|v| v.id == row.vessel.get()),
             ) else {
                 continue;
             };
@@ -204,7 +210,11 @@ pub fn figure_series(
     sorted.sort_by_key(|r| r.tick);
     for record in sorted {
         for row in &record.rows {
-            let Some(index) = scenario.vessels.iter().position(|v| v.id == row.vessel.get()) else {
+            let Some(index) = scenario
+                .vessels
+                .iter()
+                .position(|v| v.id == row.vessel.get())
+            else {
                 continue;
             };
             let (Some(s), Some(out)) = (&row.substeps, series.get_mut(index)) else {

@@ -133,7 +133,9 @@ fn controller_setup(scenario: &Scenario, broadcast_extension: u32, vessel: u16) 
             gain_k: Matrix::from_nalgebra(gain_k),
             u_max,
         },
-        ControllerSpec::TubePlatoon(spec) => crate::serve_platoon::controller(scenario, spec, vessel),
+        ControllerSpec::TubePlatoon(spec) => {
+            crate::serve_platoon::controller(scenario, spec, vessel)
+        }
     }
 }
 

@@ -87,7 +87,10 @@ fn column(header: &[String], name: &str) -> anyhow::Result<usize> {
 
 fn read_solve_times(path: &Path) -> anyhow::Result<Vec<u64>> {
     let (header, rows) = csv_rows(path)?;
-    let (triggered, time) = (column(&header, "triggered")?, column(&header, "solve_time_us")?);
+    let (triggered, time) = (
+        column(&header, "triggered")?,
+        column(&header, "solve_time_us")?,
+    );
     Ok(rows
         .iter()
         .filter(|r| r.get(triggered).is_some_and(|t| t == "true"))
@@ -99,7 +102,12 @@ fn read_solve_times(path: &Path) -> anyhow::Result<Vec<u64>> {
 /// largest position and velocity tube errors.
 fn read_per_vessel(path: &Path) -> anyhow::Result<Vec<[f64; 4]>> {
     let (header, rows) = csv_rows(path)?;
-    let names = ["max_abs_ancillary", "max_abs_u", "max_abs_e_x", "max_abs_e_v"];
+    let names = [
+        "max_abs_ancillary",
+        "max_abs_u",
+        "max_abs_e_x",
+        "max_abs_e_v",
+    ];
     let columns = names
         .iter()
         .map(|n| column(&header, n))
@@ -143,18 +151,52 @@ fn report(outcomes: &[Outcome], per_vessel: &[[f64; 4]]) -> String {
          result numbers; the last column quotes what it states.\n\n",
     );
     md.push_str("| metric | ");
-    md.push_str(&outcomes.iter().map(|o| o.name).collect::<Vec<_>>().join(" | "));
+    md.push_str(
+        &outcomes
+            .iter()
+            .map(|o| o.name)
+            .collect::<Vec<_>>()
+            .join(" | "),
+    );
     md.push_str(" | thesis (Section 6.5) |\n|---|");
     md.push_str(&"---|".repeat(outcomes.len() + 1));
     md.push('\n');
     let rows: [(&str, &str, &str); 7] = [
-        ("max_abs_input_n", "largest applied `abs(u)` [N]", "`abs(u_i) <= 40 N` always satisfied (Fig. 6.4)"),
-        ("max_ancillary_input_n", "largest ancillary `abs(u - u_bar)` [N]", "not stated; the tightening implies up to 40 - 20.67 = 19.33 N"),
-        ("min_spacing_margin_m", "smallest `x_{i-1} - x_i - d_safe` [m]", "`>= 0` (Theorem 6.1, 2)"),
-        ("max_tube_error_x", "largest `abs(x - x_bar)` [m]", "\"stays within a small bounded set\" (Fig. 6.3)"),
-        ("max_tube_error_v", "largest `abs(mu - mu_bar)` [m/s]", "\"stays within a small bounded set\" (Fig. 6.3)"),
-        ("final_nominal_error", "largest `norm(z_bar_i)` at the end", "\"approximately converges to zero\" (Fig. 6.3); terminal level 0.2"),
-        ("tube_position_bound_m", "`e^x_max` assumed in `d_hat_safe` [m]", "not printed (note 10); ours"),
+        (
+            "max_abs_input_n",
+            "largest applied `abs(u)` [N]",
+            "`abs(u_i) <= 40 N` always satisfied (Fig. 6.4)",
+        ),
+        (
+            "max_ancillary_input_n",
+            "largest ancillary `abs(u - u_bar)` [N]",
+            "not stated; the tightening implies up to 40 - 20.67 = 19.33 N",
+        ),
+        (
+            "min_spacing_margin_m",
+            "smallest `x_{i-1} - x_i - d_safe` [m]",
+            "`>= 0` (Theorem 6.1, 2)",
+        ),
+        (
+            "max_tube_error_x",
+            "largest `abs(x - x_bar)` [m]",
+            "\"stays within a small bounded set\" (Fig. 6.3)",
+        ),
+        (
+            "max_tube_error_v",
+            "largest `abs(mu - mu_bar)` [m/s]",
+            "\"stays within a small bounded set\" (Fig. 6.3)",
+        ),
+        (
+            "final_nominal_error",
+            "largest `norm(z_bar_i)` at the end",
+            "\"approximately converges to zero\" (Fig. 6.3); terminal level 0.2",
+        ),
+        (
+            "tube_position_bound_m",
+            "`e^x_max` assumed in `d_hat_safe` [m]",
+            "not printed (note 10); ours",
+        ),
     ];
     for (key, label, thesis) in rows {
         let values: Vec<String> = outcomes
@@ -167,18 +209,35 @@ fn report(outcomes: &[Outcome], per_vessel: &[[f64; 4]]) -> String {
         .iter()
         .map(|o| o.summary["events"]["fallbacks"].to_string())
         .collect();
-    let _ = writeln!(md, "| fallbacks to candidate (6.16) | {} | not stated |", fallbacks.join(" | "));
+    let _ = writeln!(
+        md,
+        "| fallbacks to candidate (6.16) | {} | not stated |",
+        fallbacks.join(" | ")
+    );
     let times: Vec<String> = outcomes
         .iter()
         .map(|o| {
             let s = solve_time_stats(&o.solve_times_us);
-            format!("{} / {} µs ({} steps)", s.median, s.p99, o.solve_times_us.len())
+            format!(
+                "{} / {} µs ({} steps)",
+                s.median,
+                s.p99,
+                o.solve_times_us.len()
+            )
         })
         .collect();
-    let _ = writeln!(md, "| solve time per step, median / p99 | {} | not stated |", times.join(" | "));
-    md.push_str("\nSolve times are wall-clock per agent step (SCP iterations and rollouts included), all \
-                 agents pooled, on the machine that ran this report; they vary between runs.\n\n");
-    md.push_str("## Per vessel (ch6-platoon): the tightening against what the ancillary law used\n\n");
+    let _ = writeln!(
+        md,
+        "| solve time per step, median / p99 | {} | not stated |",
+        times.join(" | ")
+    );
+    md.push_str(
+        "\nSolve times are wall-clock per agent step (SCP iterations and rollouts included), all \
+                 agents pooled, on the machine that ran this report; they vary between runs.\n\n",
+    );
+    md.push_str(
+        "## Per vessel (ch6-platoon): the tightening against what the ancillary law used\n\n",
+    );
     md.push_str("| ASV | tightened bound (thesis) [N] | implied room for `K_i e` [N] | largest ancillary input [N] | largest applied input [N] | largest tube error x [m] / v [m/s] |\n|---|---|---|---|---|---|\n");
     for (i, v) in per_vessel.iter().enumerate() {
         let bound = THESIS_TIGHTENED_N.get(i).copied().unwrap_or(f64::NAN);

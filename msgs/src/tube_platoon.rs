@@ -325,7 +325,11 @@ mod tests {
         for k in 0..50_000 {
             x += p.speed((k as f64 + 0.5) * h) * h;
         }
-        assert!((p.position(5.0) - x).abs() < 1e-6, "{} {x}", p.position(5.0));
+        assert!(
+            (p.position(5.0) - x).abs() < 1e-6,
+            "{} {x}",
+            p.position(5.0)
+        );
         assert!(p.check().is_ok());
     }
 

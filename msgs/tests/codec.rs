@@ -124,7 +124,10 @@ fn ancillary_plans_are_checked_on_decode() {
         inputs: vec![vec![2.0]],
         ancillary: Some(plan.clone()),
     };
-    assert_eq!(decode::<AgentToPlant>(&encode(&fine)).expect("decodes"), fine);
+    assert_eq!(
+        decode::<AgentToPlant>(&encode(&fine)).expect("decodes"),
+        fine
+    );
     // A plan without its nominal input, or with a gain of the wrong width, is refused.
     let no_input = AgentToPlant::Done {
         agent,

@@ -17,7 +17,10 @@ pub enum Dynamics {
         substeps: u32,
     },
     /// Thesis (6.2); see [`crate::models::surge`].
-    Surge { params: SurgeParams, substeps: u32 },
+    Surge {
+        params: SurgeParams,
+        substeps: u32,
+    },
 }
 
 impl Dynamics {

@@ -69,9 +69,7 @@ impl Vessel {
     ) -> Option<SubstepSummary> {
         let plan = self.ancillary.take().filter(|_| fresh);
         let crate::dynamics::Dynamics::Surge { params, substeps } = &self.dynamics else {
-            self.state = self
-                .dynamics
-                .step(&self.state, input, held_disturbance, dt);
+            self.state = self.dynamics.step(&self.state, input, held_disturbance, dt);
             return None;
         };
         let disturbance = |t: f64| {

@@ -19,9 +19,19 @@ const TERMINAL_LEVEL: f64 = 0.2;
 fn run(name: &str, prefix: &str, scratch: &Scratch, out_name: &str) -> (Value, PathBuf) {
     let out = scratch.path.join(out_name);
     let output = run_scenario(prefix, &scenario(name), &out);
-    check!(output.status.success(), &out, output, "fleet run {name} failed");
+    check!(
+        output.status.success(),
+        &out,
+        output,
+        "fleet run {name} failed"
+    );
     let summary = read_summary(&out);
-    check!(summary["completed"] == true, &out, output, "{name} did not complete");
+    check!(
+        summary["completed"] == true,
+        &out,
+        output,
+        "{name} did not complete"
+    );
     (summary, out)
 }
 
@@ -41,33 +51,59 @@ fn applied_input_maxima(out: &Path) -> Vec<f64> {
         .position(|h| *h == "max_abs_u")
         .expect("max_abs_u column");
     lines
-        .map(|line| line.split(',').nth(column).expect("column").parse().expect("number"))
+        .map(|line| {
+            line.split(',')
+                .nth(column)
+                .expect("column")
+                .parse()
+                .expect("number")
+        })
         .collect()
 }
 
 fn assert_no_leftovers(prefix: &str) {
     let leftovers = leftover_shared_memory(prefix);
-    assert!(leftovers.is_empty(), "shared memory left behind: {leftovers:?}");
+    assert!(
+        leftovers.is_empty(),
+        "shared memory left behind: {leftovers:?}"
+    );
     remove_domain_counter(prefix);
 }
 
 /// What the issue requires of the robust controller, for one run.
 fn assert_robust_guarantees(name: &str, summary: &Value, out: &Path, vessels: usize, ticks: usize) {
     let maxima = applied_input_maxima(out);
-    assert_eq!(maxima.len(), vessels * ticks, "{name}: one tube row per vessel and tick");
+    assert_eq!(
+        maxima.len(),
+        vessels * ticks,
+        "{name}: one tube row per vessel and tick"
+    );
     let worst = maxima.iter().copied().fold(0.0, f64::max);
-    assert!(worst <= ACTUATOR_BOUND_N, "{name}: an applied input reached {worst} N");
+    assert!(
+        worst <= ACTUATOR_BOUND_N,
+        "{name}: an applied input reached {worst} N"
+    );
     assert_eq!(metric(summary, "max_abs_input_n"), worst, "{name}");
     let margin = metric(summary, "min_spacing_margin_m");
     assert!(margin >= 0.0, "{name}: spacing margin {margin} m");
     // Tube errors bounded: below the e^x_max that d_hat_safe assumed, for every vessel.
     let tube_x = metric(summary, "max_tube_error_x");
     let assumed = metric(summary, "tube_position_bound_m");
-    assert!(tube_x <= assumed, "{name}: tube error {tube_x} m > assumed {assumed} m");
-    assert_eq!(summary["metrics"]["tube_bound_exceeded_by"], serde_json::json!([]), "{name}");
+    assert!(
+        tube_x <= assumed,
+        "{name}: tube error {tube_x} m > assumed {assumed} m"
+    );
+    assert_eq!(
+        summary["metrics"]["tube_bound_exceeded_by"],
+        serde_json::json!([]),
+        "{name}"
+    );
     assert!(metric(summary, "max_tube_error_v").is_finite());
     let nominal = metric(summary, "final_nominal_error");
-    assert!(nominal < TERMINAL_LEVEL, "{name}: final nominal error {nominal}");
+    assert!(
+        nominal < TERMINAL_LEVEL,
+        "{name}: final nominal error {nominal}"
+    );
     assert_eq!(metric(summary, "ticks_without_plan"), 0.0, "{name}");
     eprintln!(
         "{name}: max |u| {worst:.3} N, ancillary {:.3} N, margin {margin:.3} m, tube x {tube_x:.4} m \
@@ -84,8 +120,15 @@ fn thesis_platoon_keeps_the_bound_the_spacing_and_the_tube() {
     let scratch = Scratch::new("ch6");
     let (summary, out) = run("ch6-platoon", &prefix, &scratch, "robust");
     assert_robust_guarantees("ch6-platoon", &summary, &out, 7, 60);
-    for figure in ["fig6_2_positions.png", "fig6_3_errors.png", "fig6_4_inputs.png"] {
-        assert!(out.join("figures").join(figure).is_file(), "{figure} missing");
+    for figure in [
+        "fig6_2_positions.png",
+        "fig6_3_errors.png",
+        "fig6_4_inputs.png",
+    ] {
+        assert!(
+            out.join("figures").join(figure).is_file(),
+            "{figure} missing"
+        );
     }
     assert_no_leftovers(&prefix);
 }
@@ -112,13 +155,23 @@ fn without_the_ancillary_law_the_vessels_leave_the_tube() {
         "max_abs_input_n",
         "max_ancillary_input_n",
     ]
-    .map(|m| format!("{m}: robust {:.4} / baseline {:.4}", metric(&robust, m), metric(&nominal, m)));
+    .map(|m| {
+        format!(
+            "{m}: robust {:.4} / baseline {:.4}",
+            metric(&robust, m),
+            metric(&nominal, m)
+        )
+    });
     eprintln!("{}", side_by_side.join("\n"));
     let larger_tube = metric(&nominal, "max_tube_error_x") > metric(&robust, "max_tube_error_x");
     let smaller_margin =
         metric(&nominal, "min_spacing_margin_m") < metric(&robust, "min_spacing_margin_m");
     assert!(larger_tube || smaller_margin, "{}", side_by_side.join("\n"));
-    assert_eq!(metric(&nominal, "max_ancillary_input_n"), 0.0, "the baseline has no feedback");
+    assert_eq!(
+        metric(&nominal, "max_ancillary_input_n"),
+        0.0,
+        "the baseline has no feedback"
+    );
     assert_no_leftovers(&prefix);
 }
 
@@ -148,7 +201,10 @@ fn disturbances_beyond_the_tube_are_reported_not_hidden() {
         .expect("a list of vessels")
         .len();
     let tube_x = metric(&summary, "max_tube_error_x");
-    assert!(exceeded > 0, "tube errors {tube_x} m but no vessel reported: {summary}");
+    assert!(
+        exceeded > 0,
+        "tube errors {tube_x} m but no vessel reported: {summary}"
+    );
     assert!(tube_x > metric(&summary, "tube_position_bound_m"));
     eprintln!(
         "ch6-platoon-strong: {exceeded} vessels left the tube, largest {tube_x:.3} m; max |u| {:.2} N; \

@@ -29,11 +29,22 @@ pub struct VesselSeries {
 type Pick = fn(&VesselSeries) -> &Vec<f64>;
 
 /// Figure 6.2: positions (solid: actual, dashed: nominal, band: tube).
-pub fn plot_positions(path: &Path, title: &str, vessels: &[VesselSeries]) -> Result<(), FigureError> {
+pub fn plot_positions(
+    path: &Path,
+    title: &str,
+    vessels: &[VesselSeries],
+) -> Result<(), FigureError> {
     check(vessels)?;
     render(path, (WIDTH, 700), |root| {
         let area = root.margin(10, 10, 10, 10).titled(title, title_font())?;
-        draw_panel(&area, vessels, "position x [m]", true, &[(|v| &v.position, false), (|v| &v.nominal_position, true)], None)
+        draw_panel(
+            &area,
+            vessels,
+            "position x [m]",
+            true,
+            &[(|v| &v.position, false), (|v| &v.nominal_position, true)],
+            None,
+        )
     })
 }
 
@@ -56,11 +67,23 @@ pub fn plot_errors(path: &Path, title: &str, vessels: &[VesselSeries]) -> Result
 }
 
 /// Figure 6.4: applied inputs (tick averages) with the actuator bound dashed.
-pub fn plot_inputs(path: &Path, title: &str, vessels: &[VesselSeries], bound: f64) -> Result<(), FigureError> {
+pub fn plot_inputs(
+    path: &Path,
+    title: &str,
+    vessels: &[VesselSeries],
+    bound: f64,
+) -> Result<(), FigureError> {
     check(vessels)?;
     render(path, (WIDTH, 700), |root| {
         let area = root.margin(10, 10, 10, 10).titled(title, title_font())?;
-        draw_panel(&area, vessels, "input u [N]", false, &[(|v| &v.input, false)], Some(bound))
+        draw_panel(
+            &area,
+            vessels,
+            "input u [N]",
+            false,
+            &[(|v| &v.input, false)],
+            Some(bound),
+        )
     })
 }
 
@@ -71,8 +94,18 @@ fn check(vessels: &[VesselSeries]) -> Result<(), FigureError> {
     Ok(())
 }
 
-fn span(vessels: &[VesselSeries], picks: &[(Pick, bool)], tube: bool, bound: Option<f64>) -> (f64, f64, f64, f64) {
-    let (mut t0, mut t1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+fn span(
+    vessels: &[VesselSeries],
+    picks: &[(Pick, bool)],
+    tube: bool,
+    bound: Option<f64>,
+) -> (f64, f64, f64, f64) {
+    let (mut t0, mut t1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for v in vessels {
         for &t in &v.time_s {
             t0 = t0.min(t);
@@ -117,13 +150,30 @@ fn draw_panel(
     for (i, v) in vessels.iter().enumerate() {
         let colour = line_colour(i);
         if tube && v.tube_half_width > 0.0 {
-            let upper = v.time_s.iter().zip(&v.nominal_position).map(|(&t, &x)| (t, x + v.tube_half_width));
-            let lower = v.time_s.iter().zip(&v.nominal_position).rev().map(|(&t, &x)| (t, x - v.tube_half_width));
+            let upper = v
+                .time_s
+                .iter()
+                .zip(&v.nominal_position)
+                .map(|(&t, &x)| (t, x + v.tube_half_width));
+            let lower = v
+                .time_s
+                .iter()
+                .zip(&v.nominal_position)
+                .rev()
+                .map(|(&t, &x)| (t, x - v.tube_half_width));
             let band: Vec<(f64, f64)> = upper.chain(lower).collect();
-            chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.25).filled())))?;
+            chart.draw_series(std::iter::once(Polygon::new(
+                band,
+                colour.mix(0.25).filled(),
+            )))?;
         }
         for (k, (pick, dashed)) in picks.iter().enumerate() {
-            let points: Vec<(f64, f64)> = v.time_s.iter().copied().zip(pick(v).iter().copied()).collect();
+            let points: Vec<(f64, f64)> = v
+                .time_s
+                .iter()
+                .copied()
+                .zip(pick(v).iter().copied())
+                .collect();
             let style = colour.stroke_width(2);
             if *dashed {
                 chart.draw_series(std::iter::once(DashedPathElement::new(points, 6, 4, style)))?;

@@ -33,9 +33,12 @@ pub(crate) fn build(
         RawController::Bounded(raw) => ControllerSpec::Bounded {
             gain_k: gain(&raw.gain_k, dims)?,
         },
-        RawController::TubePlatoon(raw) => ControllerSpec::TubePlatoon(
-            super::platoon::controller(raw, true, fleet_size, input_bound)?,
-        ),
+        RawController::TubePlatoon(raw) => ControllerSpec::TubePlatoon(super::platoon::controller(
+            raw,
+            true,
+            fleet_size,
+            input_bound,
+        )?),
         RawController::NominalPlatoon(raw) => ControllerSpec::TubePlatoon(
             super::platoon::controller(raw, false, fleet_size, input_bound)?,
         ),

@@ -61,7 +61,12 @@ pub(crate) fn controller(
         return Err(FieldError::new(field("terminal_level"), reason));
     }
     let scp_tolerance = positive(raw.scp_tolerance, &field("scp_tolerance"))?;
-    in_range(raw.scp_max_iterations, 1, MAX_SCP_ITERATIONS, &field("scp_max_iterations"))?;
+    in_range(
+        raw.scp_max_iterations,
+        1,
+        MAX_SCP_ITERATIONS,
+        &field("scp_max_iterations"),
+    )?;
     in_range(raw.plan_points, 2, MAX_PLAN_POINTS, &field("plan_points"))?;
     let ancillary = match (robust, raw.ancillary) {
         (true, Some(a)) => Some(ancillary(&a, vessels, input_bound)?),
@@ -102,7 +107,10 @@ fn in_range(x: u32, lo: u32, hi: u32, field: &str) -> Result<(), FieldError> {
     if (lo..=hi).contains(&x) {
         Ok(())
     } else {
-        Err(FieldError::new(field, format!("is {x}, must be in {lo}..={hi}")))
+        Err(FieldError::new(
+            field,
+            format!("is {x}, must be in {lo}..={hi}"),
+        ))
     }
 }
 
@@ -112,7 +120,10 @@ fn pair(values: &[f64], field: &str) -> Result<[f64; 2], FieldError> {
         [_, _] => Err(FieldError::new(field, "entries must be >= 0")),
         _ => Err(FieldError::new(
             field,
-            format!("has {} entries, expected 2 ([position, velocity])", values.len()),
+            format!(
+                "has {} entries, expected 2 ([position, velocity])",
+                values.len()
+            ),
         )),
     }
 }
@@ -137,11 +148,17 @@ fn reference(points: &[Vec<f64>]) -> Result<Vec<(f64, f64)>, FieldError> {
     let mut out: Vec<(f64, f64)> = Vec::with_capacity(points.len());
     for (i, point) in points.iter().enumerate() {
         let &[t, v] = point.as_slice() else {
-            let reason = format!("entry {i} has {} values, expected [time_s, speed]", point.len());
+            let reason = format!(
+                "entry {i} has {} values, expected [time_s, speed]",
+                point.len()
+            );
             return Err(FieldError::new(field, reason));
         };
         if i == 0 && t != 0.0 {
-            return Err(FieldError::new(field, "the first breakpoint must be at time 0"));
+            return Err(FieldError::new(
+                field,
+                "the first breakpoint must be at time 0",
+            ));
         }
         if out.last().is_some_and(|&(previous, _)| t <= previous) {
             let reason = format!("entry {i}: times must increase strictly");
@@ -180,7 +197,10 @@ fn ancillary(
     ];
     for (values, name) in columns {
         if values.len() != vessels {
-            let reason = format!("has {} entries, expected {vessels} (one per vessel)", values.len());
+            let reason = format!(
+                "has {} entries, expected {vessels} (one per vessel)",
+                values.len()
+            );
             return Err(FieldError::new(f(name), reason));
         }
     }
@@ -232,7 +252,11 @@ fn check_safety_margin(spec: &TubePlatoonSpec) -> Result<(), FieldError> {
 /// The fleet a platoon controller needs: the surge model, surge parameters on every vessel,
 /// and the predecessor-leader chain in id order (the first vessel leads and listens to none,
 /// each other one lists exactly its predecessor; the reference is known to all).
-pub(crate) fn check_fleet(model: &ModelSpec, vessels: &[Vessel], path: impl Fn(u16) -> String) -> Result<(), FieldError> {
+pub(crate) fn check_fleet(
+    model: &ModelSpec,
+    vessels: &[Vessel],
+    path: impl Fn(u16) -> String,
+) -> Result<(), FieldError> {
     if !matches!(model, ModelSpec::Surge { .. }) {
         return Err(FieldError::new(
             "model.kind",
@@ -246,14 +270,21 @@ pub(crate) fn check_fleet(model: &ModelSpec, vessels: &[Vessel], path: impl Fn(u
                 "missing table: the surge model needs each vessel's parameters",
             ));
         }
-        let expected: Vec<u16> = k.checked_sub(1).map(|p| vessels[p].id).into_iter().collect();
+        let expected: Vec<u16> = k
+            .checked_sub(1)
+            .map(|p| vessels[p].id)
+            .into_iter()
+            .collect();
         let listed: Vec<u16> = vessel.neighbours.iter().map(|(j, _)| *j).collect();
         if listed != expected {
             let reason = format!(
                 "is {listed:?}, the predecessor-leader platoon needs {expected:?} \
                  (the vessel before it in id order)"
             );
-            return Err(FieldError::new(format!("{}.neighbours", path(vessel.id)), reason));
+            return Err(FieldError::new(
+                format!("{}.neighbours", path(vessel.id)),
+                reason,
+            ));
         }
     }
     Ok(())

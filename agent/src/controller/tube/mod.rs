@@ -106,7 +106,10 @@ impl TubePlatoon {
     /// `d_hat_safe = d_safe + e^x_max,i + e^x_max,i-1 + delta_check` of (6.11k), as a bound on
     /// `E (z_i - z_{i-1})`.
     fn safety_level(&self) -> f64 {
-        let pred_tube = self.predecessor.as_ref().map_or(0.0, |p| p.tube_position_bound);
+        let pred_tube = self
+            .predecessor
+            .as_ref()
+            .map_or(0.0, |p| p.tube_position_bound);
         let d_hat = self.setup.safe_distance_m
             + self.own.tube_position_bound
             + pred_tube
@@ -152,10 +155,12 @@ impl TubePlatoon {
         let Some(pred) = &self.predecessor else {
             return Ok((vec![[0.0, 0.0]; n + 1], vec![0.0; n + 1]));
         };
-        let info = neighbours.first().ok_or(ControllerError::InvalidParameter {
-            name: "neighbours",
-            reason: "a follower needs its predecessor's broadcast".into(),
-        })?;
+        let info = neighbours
+            .first()
+            .ok_or(ControllerError::InvalidParameter {
+                name: "neighbours",
+                reason: "a follower needs its predecessor's broadcast".into(),
+            })?;
         if info.sent_tick > tick {
             return Err(ControllerError::BroadcastFromFuture {
                 id: info.id,

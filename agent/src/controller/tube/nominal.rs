@@ -116,7 +116,14 @@ impl Reference {
 
     /// Rolls `inputs` out from the error state `z0` at time `t0`; `errors[j] = z(j)`,
     /// `errors.len() = inputs.len() + 1`.
-    pub fn roll_out(&self, member: &Member, t0: f64, z0: Pair, inputs: &[f64], errors: &mut [Pair]) {
+    pub fn roll_out(
+        &self,
+        member: &Member,
+        t0: f64,
+        z0: Pair,
+        inputs: &[f64],
+        errors: &mut [Pair],
+    ) {
         let mut q = add(z0, self.desired(member.index, t0));
         errors[0] = z0;
         for (j, &u) in inputs.iter().enumerate() {

@@ -232,7 +232,8 @@ impl Subproblem {
         data: &ProblemData<'_>,
     ) -> Result<(clarabel::solver::SolverStatus, &[f64]), ControllerError> {
         self.fill(data);
-        let err = |e: clarabel::solver::DataUpdateError| ControllerError::SolverSetup(e.to_string());
+        let err =
+            |e: clarabel::solver::DataUpdateError| ControllerError::SolverSetup(e.to_string());
         super::super::linalg::check_finite("platoon program data", &self.b)?;
         super::super::linalg::check_finite("platoon program data", &self.q)?;
         super::super::linalg::check_finite("platoon program data", &self.nzval)?;
@@ -302,8 +303,13 @@ impl Subproblem {
         for j in 1..=layout.horizon {
             for c in 0..2 {
                 let linear = if p == 0 && j < layout.horizon {
-                    let h = if data.predecessor.is_some() { w.h[c] } else { 0.0 };
-                    -2.0 * t * (h * data.predecessor_assumed[j][c] + w.f[c] * data.own_assumed[j][c])
+                    let h = if data.predecessor.is_some() {
+                        w.h[c]
+                    } else {
+                        0.0
+                    };
+                    -2.0 * t
+                        * (h * data.predecessor_assumed[j][c] + w.f[c] * data.own_assumed[j][c])
                 } else {
                     0.0
                 };

@@ -40,8 +40,6 @@ pub(crate) struct ScpResult {
     pub status: SolveStatus,
     pub fallback: Option<Fallback>,
     pub cost: f64,
-    #[allow(dead_code)] // kept for debugging and tests
-    pub iterations: u32,
 }
 
 pub(crate) struct Scp {
@@ -87,8 +85,12 @@ impl Track {
         let n = inputs.len();
         let time = |j: usize| t + j as f64 * reference.period_s;
         let mut track = Self {
-            desired: (0..=n).map(|j| reference.desired(member.index, time(j))).collect(),
-            feedforward: (0..n).map(|j| reference.feedforward(member, time(j))).collect(),
+            desired: (0..=n)
+                .map(|j| reference.desired(member.index, time(j)))
+                .collect(),
+            feedforward: (0..n)
+                .map(|j| reference.feedforward(member, time(j)))
+                .collect(),
             z0,
             inputs,
             errors: vec![[0.0, 0.0]; n + 1],
@@ -168,16 +170,21 @@ impl Scp {
     ) -> Result<ScpResult, ControllerError> {
         let n = self.horizon;
         let candidate = self.candidate(reference, own, situation, previous);
-        let mut own_track = Track::new(reference, own, situation.t, situation.z0, candidate.clone());
+        let mut own_track =
+            Track::new(reference, own, situation.t, situation.z0, candidate.clone());
         let mut pred_track = predecessor.map(|p| {
             let inputs = situation.predecessor_assumed_inputs[..n].to_vec();
-            Track::new(reference, p, situation.t, situation.predecessor_assumed[0], inputs)
+            Track::new(
+                reference,
+                p,
+                situation.t,
+                situation.predecessor_assumed[0],
+                inputs,
+            )
         });
         let mut converged = false;
         let mut failure = None;
-        let mut iterations = 0;
         for _ in 0..self.max_iterations {
-            iterations += 1;
             let (own_q, own_lin) = own_track.linearise(reference, own);
             let pred_lin = pred_track
                 .as_ref()
@@ -209,7 +216,8 @@ impl Scp {
             }
             let x = x.to_vec();
             let mut change = 0.0f64;
-            let tracks = std::iter::once((&mut own_track, own)).chain(pred_track.as_mut().zip(predecessor));
+            let tracks =
+                std::iter::once((&mut own_track, own)).chain(pred_track.as_mut().zip(predecessor));
             for (p, (track, member)) in tracks.enumerate() {
                 let mut fresh = vec![0.0; n];
                 self.problem.inputs_of(&x, p, &mut fresh);
@@ -252,7 +260,6 @@ impl Scp {
             status,
             fallback,
             cost,
-            iterations,
         })
     }
 
@@ -279,14 +286,14 @@ impl Scp {
         for j in 0..n {
             let z = own.errors[j];
             let du = own.inputs[j] - own.feedforward[j];
-            cost += t * (quad(z, w.q)
-                + quad(sub(z, situation.own_assumed[j]), w.f)
-                + w.r * du * du);
+            cost +=
+                t * (quad(z, w.q) + quad(sub(z, situation.own_assumed[j]), w.f) + w.r * du * du);
             if let Some(p) = pred {
                 let dup = p.inputs[j] - p.feedforward[j];
-                cost += t * (quad(sub(z, situation.predecessor_assumed[j]), w.h)
-                    + quad(p.errors[j], w.q_pred)
-                    + w.r_pred * dup * dup);
+                cost += t
+                    * (quad(sub(z, situation.predecessor_assumed[j]), w.h)
+                        + quad(p.errors[j], w.q_pred)
+                        + w.r_pred * dup * dup);
             }
         }
         cost += quad(own.errors[n], w.p);

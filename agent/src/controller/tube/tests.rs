@@ -114,8 +114,14 @@ fn linearisation_matches_the_map() {
         lin.value[0] + 0.2 + lin.psi_mu * 0.01 + lin.psi_u * 0.5,
         lin.value[1] + lin.phi_mu * 0.01 + lin.phi_u * 0.5,
     ];
-    assert!((moved[0] - predicted[0]).abs() < 1e-5, "{moved:?} {predicted:?}");
-    assert!((moved[1] - predicted[1]).abs() < 1e-5, "{moved:?} {predicted:?}");
+    assert!(
+        (moved[0] - predicted[0]).abs() < 1e-5,
+        "{moved:?} {predicted:?}"
+    );
+    assert!(
+        (moved[1] - predicted[1]).abs() < 1e-5,
+        "{moved:?} {predicted:?}"
+    );
     // d mu+ / d u is about T / M for a short period.
     assert!((lin.phi_u - 0.1 / 17.0).abs() < 2e-4, "{}", lin.phi_u);
 }
@@ -132,7 +138,12 @@ fn feedforward_keeps_the_reference_exactly_in_a_cruise() {
     let mut errors = vec![[0.0, 0.0]; 6];
     let inputs: Vec<f64> = (0..5).map(|j| r.feedforward(&m, j as f64 * 0.1)).collect();
     r.roll_out(&m, 0.0, [0.0, 0.0], &inputs, &mut errors);
-    assert!(errors.iter().all(|z| z[0].abs() < 1e-12 && z[1].abs() < 1e-12), "{errors:?}");
+    assert!(
+        errors
+            .iter()
+            .all(|z| z[0].abs() < 1e-12 && z[1].abs() < 1e-12),
+        "{errors:?}"
+    );
 }
 
 /// One vessel's true state, integrated finely with the ancillary law of its last plan.
@@ -150,7 +161,11 @@ fn simulate(robust: bool, ticks: u64) -> Stats {
             .expect("builds")
         })
         .collect();
-    let mut truth: Vec<Truth> = (0..7).map(|i| Truth { q: [-2.5 * i as f64, 1.0] }).collect();
+    let mut truth: Vec<Truth> = (0..7)
+        .map(|i| Truth {
+            q: [-2.5 * i as f64, 1.0],
+        })
+        .collect();
     let mut broadcasts: Vec<(u64, Vec<DVector<f64>>)> = controllers
         .iter()
         .map(|c| (0, c.initial_broadcast(&DVector::zeros(2))))
@@ -183,6 +198,16 @@ fn simulate(robust: bool, ticks: u64) -> Stats {
             assert_ne!(outcome.status, SolveStatus::Skipped);
             let plan = outcome.ancillary.expect("plan");
             let u_bar = outcome.inputs[0][0];
+            let bound = if robust { BOUND[i] } else { 40.0 };
+            let nominal_max = outcome
+                .inputs
+                .iter()
+                .map(|u| u[0].abs())
+                .fold(0.0, f64::max);
+            assert!(
+                nominal_max <= bound,
+                "ASV {i} tick {tick}: nominal {nominal_max} > {bound}"
+            );
             let s = surge(i);
             let substeps = 100;
             let h = 0.1 / substeps as f64;
@@ -257,4 +282,70 @@ fn thesis_platoon_closed_loop_in_process() {
     assert!(robust.max_tube_x <= TUBE_X, "{robust:?}");
     assert!(robust.final_nominal < 0.2, "{robust:?}");
     assert!(nominal.max_tube_x > robust.max_tube_x, "{nominal:?}");
+}
+
+/// A predecessor far behind its place makes (6.11j)/(6.11k) infeasible: the step must come back
+/// with a named failure, the documented fallback, and a usable plan, not an error.
+#[test]
+fn an_infeasible_first_step_falls_back_to_the_terminal_law() {
+    let mut follower = TubePlatoon::new(&TubePlatoonParams {
+        setup: thesis_setup(1, true),
+        sampling_period_s: 0.1,
+    })
+    .expect("builds");
+    // The predecessor's broadcast says it is 1.5 m behind its desired position.
+    let broadcast: Vec<DVector<f64>> = (0..6)
+        .map(|_| DVector::from_vec(vec![-1.5, 0.0, 2.77]))
+        .collect();
+    let neighbours = [NeighbourInfo {
+        id: 1,
+        weight: 1.0,
+        sent_tick: 0,
+        states: &broadcast,
+    }];
+    let state = DVector::from_vec(vec![-2.5, 1.0]);
+    let outcome = follower
+        .step(&StepContext {
+            tick: 0,
+            state: &state,
+            neighbours: &neighbours,
+        })
+        .expect("a failed solve is an outcome, not an error");
+    assert!(!outcome.status.is_usable(), "{:?}", outcome.status);
+    assert_eq!(
+        outcome.fallback,
+        Some(crate::controller::Fallback::PredesignedSaturated)
+    );
+    assert_eq!(outcome.inputs.len(), 5);
+    assert!(outcome.inputs.iter().all(|u| u[0].abs() <= BOUND[1]));
+    assert!(outcome.ancillary.is_some());
+}
+
+/// The subproblem's bounds hold in a solved step and the broadcast has the right shape.
+#[test]
+fn a_solved_step_respects_the_tightened_bound_and_broadcasts_three_values() {
+    let mut lead = TubePlatoon::new(&TubePlatoonParams {
+        setup: thesis_setup(0, true),
+        sampling_period_s: 0.1,
+    })
+    .expect("builds");
+    assert_eq!(lead.broadcast_dim(2), 3);
+    // Start in the acceleration phase (t = 1.6 s): the lead needs more than its 20.67 N.
+    let tick = 16;
+    let state = DVector::from_vec(vec![1.6, 1.0]);
+    let outcome = lead
+        .step(&StepContext {
+            tick,
+            state: &state,
+            neighbours: &[],
+        })
+        .expect("steps");
+    assert_eq!(outcome.status, SolveStatus::Solved);
+    assert!(outcome.inputs.iter().all(|u| u[0].abs() <= BOUND[0] + 1e-9));
+    assert!(
+        outcome.inputs.iter().any(|u| u[0] > BOUND[0] - 1e-3),
+        "the bound binds"
+    );
+    assert_eq!(outcome.broadcast.len(), 6);
+    assert!(outcome.broadcast.iter().all(|row| row.len() == 3));
 }
