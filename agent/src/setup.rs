@@ -3,7 +3,9 @@
 use models::Oscillator;
 use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, MinMaxSetup};
 
-use crate::controller::{BaselineParams, ControllerParams, MinMaxParams, RobustConsensusParams};
+use crate::controller::{
+    BaselineParams, ControllerParams, MinMaxParams, RobustConsensusParams, TubePlatoonParams,
+};
 
 pub fn controller_params(setup: &AgentSetup) -> ControllerParams {
     match &setup.controller {
@@ -43,6 +45,12 @@ pub fn controller_params(setup: &AgentSetup) -> ControllerParams {
             gain_k,
             u_max,
         } => ControllerParams::Bounded(baseline(a, b, gain_k, *u_max)),
+        ControllerSetup::TubePlatoon(platoon) => {
+            ControllerParams::TubePlatoon(Box::new(TubePlatoonParams {
+                setup: (**platoon).clone(),
+                sampling_period_s: setup.sampling_period_s,
+            }))
+        }
         ControllerSetup::MinMax(min_max) => {
             ControllerParams::MinMax(min_max_params(min_max, setup.sampling_period_s))
         }

@@ -10,6 +10,7 @@
 mod ch3;
 mod legend;
 mod panel;
+pub mod platoon;
 #[cfg(test)]
 mod tests;
 

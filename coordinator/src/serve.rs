@@ -21,9 +21,15 @@ pub fn plant_setup(scenario: &Scenario, run: &RunId) -> Result<PlantSetup, IdErr
         .vessels
         .iter()
         .map(|v| {
+            let model = match &scenario.model {
+                ModelSpec::Surge { substeps, .. } => {
+                    crate::serve_platoon::surge_model(v, *substeps).unwrap_or(model.clone())
+                }
+                _ => model.clone(),
+            };
             Ok(PlantVessel {
                 id: VesselId::new(u64::from(v.id))?,
-                model: model.clone(),
+                model,
                 initial_state: v.initial_state.as_slice().to_vec(),
                 disturbance: disturbance_setup(&v.disturbance),
             })
@@ -104,11 +110,11 @@ fn agent_setup(
         input_dim: scenario.input_dim as u32,
         initial_state: vessel.initial_state.as_slice().to_vec(),
         neighbours,
-        controller: controller_setup(scenario, broadcast_extension),
+        controller: controller_setup(scenario, broadcast_extension, vessel.id),
     })
 }
 
-fn controller_setup(scenario: &Scenario, broadcast_extension: u32) -> ControllerSetup {
+fn controller_setup(scenario: &Scenario, broadcast_extension: u32, vessel: u16) -> ControllerSetup {
     let u_max = scenario.input_bound_inf;
     // Validation pairs the linear controllers with a linear model (`check_model`); an
     // oscillator here would send empty matrices, which the agent's setup check refuses.
@@ -146,6 +152,9 @@ fn controller_setup(scenario: &Scenario, broadcast_extension: u32) -> Controller
             gain_k: Matrix::from_nalgebra(gain_k),
             u_max,
         },
+        ControllerSpec::TubePlatoon(spec) => {
+            crate::serve_platoon::controller(scenario, spec, vessel)
+        }
         ControllerSpec::MinMax(spec) => {
             ControllerSetup::MinMax(Box::new(min_max_setup(scenario, spec, broadcast_extension)))
         }
@@ -209,6 +218,12 @@ fn model_setup(model: &ModelSpec) -> ModelSetup {
             mass: *mass,
             stiffness: *stiffness,
             damping: *damping,
+        },
+        // Per vessel: see `plant_setup`; this is the double integrator's structure only.
+        ModelSpec::Surge { a, b, substeps } => ModelSetup::LinearContinuous {
+            a: Matrix::from_nalgebra(a),
+            b: Matrix::from_nalgebra(b),
+            substeps: *substeps,
         },
     }
 }

@@ -5,6 +5,7 @@ mod children;
 mod reproduce;
 mod reproduce_ch3;
 mod reproduce_ch4;
+mod reproduce_ch6;
 mod run;
 mod scale_scenario;
 mod table;

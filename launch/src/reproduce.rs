@@ -17,7 +17,8 @@ pub async fn reproduce(
     match name {
         "ch4" => crate::reproduce_ch4::run(&out, scenarios).await,
         "table-3.1" => crate::reproduce_ch3::run(&out, scenarios).await,
-        other => bail!("unknown experiment {other:?}; known: ch4, table-3.1"),
+        "fig-6" => crate::reproduce_ch6::run(&out, scenarios).await,
+        other => bail!("unknown experiment {other:?}; known: ch4, table-3.1, fig-6"),
     }
 }
 

@@ -76,7 +76,10 @@ mod tests {
 
     #[test]
     fn origin_is_an_equilibrium() {
-        assert_eq!(Oscillator::thesis().step([0.0, 0.0], 0.0, [0.0, 0.0]), [0.0, 0.0]);
+        assert_eq!(
+            Oscillator::thesis().step([0.0, 0.0], 0.0, [0.0, 0.0]),
+            [0.0, 0.0]
+        );
     }
 
     #[test]

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::ids::{RunId, VesselId};
 use crate::matrix::{check_vector, Matrix};
+use crate::tube_platoon::{SurgeParams, TubePlatoonSetup};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Setup {
@@ -41,6 +42,9 @@ pub enum ModelSetup {
         stiffness: f64,
         damping: f64,
     },
+    /// Thesis (6.2): state `[x, mu]`, input the surge force, disturbance `[w_x (m/s), w (N)]`;
+    /// RK4 at `substeps` sub-steps per tick.
+    Surge { params: SurgeParams, substeps: u32 },
 }
 
 /// State, input and disturbance dimensions of [`ModelSetup::Oscillator`].
@@ -51,6 +55,7 @@ impl ModelSetup {
     pub fn dims(&self) -> (usize, usize) {
         match self {
             Self::LinearDiscrete { b, .. } | Self::LinearContinuous { b, .. } => b.shape(),
+            Self::Surge { .. } => (2, 1),
             Self::Oscillator { .. } => (OSCILLATOR_DIMS.0, OSCILLATOR_DIMS.1),
         }
     }
@@ -59,7 +64,9 @@ impl ModelSetup {
     /// `w`), 2 for the oscillator (`d = [w, v]`).
     pub fn disturbance_dim(&self) -> usize {
         match self {
-            Self::LinearDiscrete { .. } | Self::LinearContinuous { .. } => self.dims().0,
+            Self::LinearDiscrete { .. } | Self::LinearContinuous { .. } | Self::Surge { .. } => {
+                self.dims().0
+            }
             Self::Oscillator { .. } => OSCILLATOR_DIMS.2,
         }
     }
@@ -67,6 +74,7 @@ impl ModelSetup {
     fn check(&self) -> Result<(), ValidationError> {
         let (a, b) = match self {
             Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. } => (a, b),
+            Self::Surge { params, .. } => return params.check("model.surge"),
             Self::Oscillator {
                 mass,
                 stiffness,
@@ -190,6 +198,8 @@ pub enum ControllerSetup {
         gain_k: Matrix,
         u_max: f64,
     },
+    /// Chapter 6: tube-based DMPC platooning (or its nominal baseline).
+    TubePlatoon(Box<TubePlatoonSetup>),
     /// Self-triggered min-max DMPC (thesis Chapter 3); one field per `MinMaxParams` field.
     MinMax(Box<MinMaxSetup>),
 }
@@ -336,6 +346,7 @@ impl ControllerSetup {
     fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
         let (a, b, gain_k, u_max) = match self {
             Self::MinMax(setup) => return setup.check(n, m),
+            Self::TubePlatoon(setup) => return setup.check(),
             Self::RobustConsensus {
                 a,
                 b,

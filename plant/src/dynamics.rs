@@ -5,6 +5,7 @@
 
 use models::Oscillator;
 use msgs::coordinator_to_all::ModelSetup;
+use msgs::tube_platoon::SurgeParams;
 use nalgebra::{DMatrix, DVector};
 
 #[derive(Debug, Clone)]
@@ -23,6 +24,11 @@ pub enum Dynamics {
         mass: f64,
         stiffness: f64,
         damping: f64,
+    },
+    /// Thesis (6.2); see [`crate::models::surge`].
+    Surge {
+        params: SurgeParams,
+        substeps: u32,
     },
 }
 
@@ -46,6 +52,10 @@ impl Dynamics {
                 mass: *mass,
                 stiffness: *stiffness,
                 damping: *damping,
+            },
+            ModelSetup::Surge { params, substeps } => Self::Surge {
+                params: *params,
+                substeps: (*substeps).max(1),
             },
         }
     }
@@ -85,6 +95,22 @@ impl Dynamics {
                 let at = |v: &DVector<f64>, i: usize| v.get(i).copied().unwrap_or(0.0);
                 let next = model.step([at(x, 0), at(x, 1)], at(u, 0), [at(w, 0), at(w, 1)]);
                 DVector::from_column_slice(&next)
+            }
+            Self::Surge { params, substeps } => {
+                let forcing = crate::models::surge::Forcing {
+                    u_bar: u[0],
+                    plan: None,
+                };
+                let held = |_: f64| [w[0], w[1]];
+                let (q, _) = crate::models::surge::advance(
+                    params,
+                    *substeps,
+                    [x[0], x[1]],
+                    (0.0, dt),
+                    forcing,
+                    &held,
+                );
+                DVector::from_column_slice(&q)
             }
         }
     }

@@ -88,6 +88,8 @@ pub(crate) struct RawVessel {
     pub neighbours: Vec<u16>,
     pub weights: Option<Vec<f64>>,
     pub disturbance: Option<Value>,
+    /// Chapter 6: the vessel's surge parameters (model `kind = "surge"`).
+    pub surge: Option<crate::raw_platoon::RawSurge>,
 }
 
 // ---- tagged tables -------------------------------------------------------
@@ -96,6 +98,7 @@ pub(crate) struct RawVessel {
 pub(crate) enum RawModel {
     LinearDiscrete(RawLinearDiscrete),
     LinearContinuous(RawLinearContinuous),
+    Surge(crate::raw_platoon::RawSurgeModel),
     Oscillator(RawOscillator),
 }
 
@@ -173,6 +176,8 @@ pub(crate) enum RawController {
     RobustConsensus(RawRobustConsensus),
     Predesigned(RawGainOnly),
     Bounded(RawGainOnly),
+    TubePlatoon(crate::raw_platoon::RawPlatoon),
+    NominalPlatoon(crate::raw_platoon::RawPlatoon),
     MinMax(RawMinMax),
 }
 
@@ -216,7 +221,12 @@ pub(crate) struct RawGainOnly {
 }
 
 impl RawModel {
-    const KINDS: &'static [&'static str] = &["linear_discrete", "linear_continuous", "oscillator"];
+    const KINDS: &'static [&'static str] = &[
+        "linear_discrete",
+        "linear_continuous",
+        "surge",
+        "oscillator",
+    ];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;
@@ -224,6 +234,7 @@ impl RawModel {
             "linear_discrete" => decode(body, path).map(Self::LinearDiscrete),
             "linear_continuous" => decode(body, path).map(Self::LinearContinuous),
             "oscillator" => decode(body, path).map(Self::Oscillator),
+            "surge" => decode(body, path).map(Self::Surge),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }
@@ -260,8 +271,14 @@ impl RawDelay {
 }
 
 impl RawController {
-    const KINDS: &'static [&'static str] =
-        &["robust_consensus", "predesigned", "bounded", "min_max"];
+    const KINDS: &'static [&'static str] = &[
+        "robust_consensus",
+        "predesigned",
+        "bounded",
+        "min_max",
+        "tube_platoon",
+        "nominal_platoon",
+    ];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;
@@ -270,6 +287,8 @@ impl RawController {
             "predesigned" => decode(body, path).map(Self::Predesigned),
             "bounded" => decode(body, path).map(Self::Bounded),
             "min_max" => decode(body, path).map(Self::MinMax),
+            "tube_platoon" => decode(body, path).map(Self::TubePlatoon),
+            "nominal_platoon" => decode(body, path).map(Self::NominalPlatoon),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }

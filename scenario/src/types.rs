@@ -80,13 +80,22 @@ pub enum ModelSpec {
         stiffness: f64,
         damping: f64,
     },
+    /// Thesis (6.2), the parameters per vessel ([`Vessel::surge`]); `a` and `b` are only the
+    /// double integrator's structure (`n = 2`, `m = 1`), for the dimensions.
+    Surge {
+        a: DMatrix<f64>,
+        b: DMatrix<f64>,
+        substeps: u32,
+    },
 }
 
 impl ModelSpec {
     /// `(A, B)` of a linear model; `None` for the oscillator.
     pub fn linear(&self) -> Option<(&DMatrix<f64>, &DMatrix<f64>)> {
         match self {
-            Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. } => Some((a, b)),
+            Self::LinearDiscrete { a, b }
+            | Self::LinearContinuous { a, b, .. }
+            | Self::Surge { a, b, .. } => Some((a, b)),
             Self::Oscillator { .. } => None,
         }
     }
@@ -114,6 +123,7 @@ impl ModelSpec {
             Self::LinearDiscrete { .. } => "linear_discrete",
             Self::LinearContinuous { .. } => "linear_continuous",
             Self::Oscillator { .. } => "oscillator",
+            Self::Surge { .. } => "surge",
         }
     }
 }
@@ -128,6 +138,8 @@ pub struct Vessel {
     /// `(neighbour id, weight a_ij)`, in file order; weights are > 0.
     pub neighbours: Vec<(u16, f64)>,
     pub disturbance: DisturbanceSpec,
+    /// Chapter 6: surge parameters (present on every vessel when the model is `surge`).
+    pub surge: Option<crate::platoon::SurgeSpec>,
 }
 
 /// Disturbance of one vessel: additive w(k) on the state of a linear model
@@ -199,6 +211,8 @@ pub enum ControllerSpec {
     Bounded { gain_k: DMatrix<f64> },
     /// The thesis' self-triggered min-max DMPC (ch. 3), on the oscillator model.
     MinMax(MinMaxSpec),
+    /// Thesis ch. 6: tube-based platoon DMPC, or its nominal baseline.
+    TubePlatoon(crate::platoon::TubePlatoonSpec),
 }
 
 impl ControllerSpec {
@@ -207,7 +221,7 @@ impl ControllerSpec {
         match self {
             Self::RobustConsensus(spec) => Some(&spec.gain_k),
             Self::Predesigned { gain_k } | Self::Bounded { gain_k } => Some(gain_k),
-            Self::MinMax(_) => None,
+            Self::MinMax(_) | Self::TubePlatoon(_) => None,
         }
     }
 
@@ -218,6 +232,8 @@ impl ControllerSpec {
             Self::Predesigned { .. } => "predesigned",
             Self::Bounded { .. } => "bounded",
             Self::MinMax(_) => "min_max",
+            Self::TubePlatoon(spec) if spec.ancillary.is_some() => "tube_platoon",
+            Self::TubePlatoon(_) => "nominal_platoon",
         }
     }
 
@@ -228,6 +244,7 @@ impl ControllerSpec {
         match self {
             Self::RobustConsensus(_) | Self::Predesigned { .. } | Self::Bounded { .. } => true,
             Self::MinMax(_) => false,
+            Self::TubePlatoon(_) => false,
         }
     }
 

@@ -25,6 +25,7 @@ mod polytopic;
 mod qp_layout;
 mod robust_consensus;
 mod status;
+mod tube;
 
 #[cfg(test)]
 mod tests;
@@ -34,6 +35,7 @@ pub use baselines::{Bounded, Predesigned};
 pub use minmax::MinMaxParams;
 pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
 pub use robust_consensus::RobustConsensus;
+pub use tube::{TubePlatoon, TubePlatoonParams};
 
 /// What an agent knows about one neighbour at the current tick.
 #[derive(Debug, Clone, Copy)]
@@ -78,6 +80,8 @@ pub struct StepOutcome {
     pub fallback: Option<Fallback>,
     /// Wall-clock time of the whole step, microseconds.
     pub solve_time_us: u64,
+    /// Chapter 6: the ancillary plan the plant applies over this tick's interval.
+    pub ancillary: Option<msgs::tube_platoon::AncillaryPlan>,
     /// Ticks the plan covers before the agent computes again: 1 for periodic controllers, the
     /// chosen triggering interval `H*` for self-triggered ones (Algorithm 1 step 14).
     pub hold_ticks: u64,
@@ -95,6 +99,10 @@ pub trait Controller: Send {
     fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError>;
     /// Short name for logs and result files.
     fn name(&self) -> &'static str;
+    /// Values per broadcast state (the state dimension unless the controller sends more).
+    fn broadcast_dim(&self, state_dim: usize) -> usize {
+        state_dim
+    }
 }
 
 /// Which controller to build, with its parameters.
@@ -103,6 +111,7 @@ pub enum ControllerParams {
     RobustConsensus(RobustConsensusParams),
     Predesigned(BaselineParams),
     Bounded(BaselineParams),
+    TubePlatoon(Box<TubePlatoonParams>),
     /// Self-triggered min-max DMPC (Chapter 3).
     MinMax(MinMaxParams),
 }
@@ -179,6 +188,7 @@ pub fn build(spec: &ControllerParams) -> Result<Box<dyn Controller>, ControllerE
         ControllerParams::RobustConsensus(p) => Box::new(RobustConsensus::new(p)?),
         ControllerParams::Predesigned(p) => Box::new(Predesigned::new(p)?),
         ControllerParams::Bounded(p) => Box::new(Bounded::new(p)?),
+        ControllerParams::TubePlatoon(p) => Box::new(TubePlatoon::new(p)?),
         ControllerParams::MinMax(p) => Box::new(minmax::MinMax::new(p)?),
     })
 }

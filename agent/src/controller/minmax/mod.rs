@@ -263,6 +263,7 @@ impl Controller for MinMax {
             solve_time_us: u64::try_from(started.elapsed().as_micros()).unwrap_or(u64::MAX),
             hold_ticks: hold as u64,
             consistency_active: consistency_use >= ACTIVE_FRACTION,
+            ancillary: None,
         };
         self.last_plan = Some((ctx.tick, plan));
         self.last_prediction = Some((ctx.tick, states));
