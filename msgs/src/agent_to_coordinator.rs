@@ -59,6 +59,9 @@ pub enum FallbackKind {
     ShiftedCandidate,
     /// No previous solution: the predesigned law, saturated to the input bound.
     PredesignedSaturated,
+    /// Chapter 5: the auxiliary law (5.18), saturated to the input bound (Theorem 5.1: it
+    /// satisfies the stability constraint (5.25e) by construction).
+    AuxiliaryLaw,
 }
 
 impl FallbackKind {
@@ -66,6 +69,7 @@ impl FallbackKind {
         match self {
             Self::ShiftedCandidate => "shifted_candidate",
             Self::PredesignedSaturated => "predesigned_saturated",
+            Self::AuxiliaryLaw => "auxiliary_law",
         }
     }
 }
@@ -89,9 +93,31 @@ pub struct AgentTotals {
     pub dropped_invalid: u64,
 }
 
+/// What only the agent knows about its step (Chapter 5): the value of its Lyapunov function
+/// `V_i,2 = 1/2 eta~' K_p eta~ + 1/2 s' M* s` (the ESO part `V_i,3` needs the true current,
+/// which the agent cannot know), its estimate of the current, and whether it could still
+/// produce a finite input from what it measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepDiagnostics {
+    pub agent: VesselId,
+    pub tick: u64,
+    pub lyapunov: f64,
+    /// `w_hat(t_k)`, earth frame (zeros without the ESO).
+    pub disturbance_estimate: Vec<f64>,
+    /// `V_dot` of (5.25e) under the applied input and under the auxiliary law.
+    pub lyapunov_rate_applied: f64,
+    pub lyapunov_rate_auxiliary: f64,
+    /// SCP iterations used (0 for the auxiliary law alone).
+    pub iterations: u32,
+    /// The measurement or the controller's numbers were no longer finite: the agent applied a
+    /// zero input and the run is diverged.
+    pub diverged: bool,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum AgentReport {
     Step(StepReport),
+    Diagnostics(StepDiagnostics),
     Finished {
         agent: VesselId,
         pid: u32,
@@ -105,6 +131,15 @@ impl Validate for AgentReport {
             // A cost may legitimately be +inf only if a controller says so; we do not allow NaN.
             AgentReport::Step(step) if step.cost.is_nan() => {
                 Err(ValidationError::new("cost", "NaN"))
+            }
+            AgentReport::Diagnostics(d) => {
+                let mut all = vec![
+                    d.lyapunov,
+                    d.lyapunov_rate_applied,
+                    d.lyapunov_rate_auxiliary,
+                ];
+                all.extend(&d.disturbance_estimate);
+                crate::codec::check_finite("diagnostics", &all)
             }
             _ => Ok(()),
         }

@@ -3,7 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::auv::AuvParams;
 use crate::codec::{check_finite, Validate, ValidationError};
+use crate::dlmpc::DlmpcSetup;
 use crate::ids::{RunId, VesselId};
 use crate::matrix::{check_vector, Matrix};
 
@@ -34,6 +36,8 @@ pub enum ModelSetup {
     LinearDiscrete { a: Matrix, b: Matrix },
     /// `dx/dt = A x + B u + w`, integrated with RK4 at `substeps` sub-steps per tick, input held.
     LinearContinuous { a: Matrix, b: Matrix, substeps: u32 },
+    /// The 3-DOF AUV of thesis (5.1)-(5.3), RK4 at `substeps` sub-steps per tick, input held.
+    Auv3Dof { params: AuvParams, substeps: u32 },
 }
 
 impl ModelSetup {
@@ -41,11 +45,15 @@ impl ModelSetup {
     pub fn dims(&self) -> (usize, usize) {
         match self {
             Self::LinearDiscrete { b, .. } | Self::LinearContinuous { b, .. } => b.shape(),
+            Self::Auv3Dof { .. } => (6, 3),
         }
     }
 
     fn check(&self) -> Result<(), ValidationError> {
-        let (Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. }) = self;
+        let (a, b) = match self {
+            Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. } => (a, b),
+            Self::Auv3Dof { params, .. } => return params.check(),
+        };
         let (n, m) = b.shape();
         if n == 0 || m == 0 {
             return Err(ValidationError::new("model.b", "empty"));
@@ -68,12 +76,15 @@ pub enum DisturbanceSetup {
     Uniform {
         bound: Vec<f64>,
     },
+    /// The state-dependent ocean current of thesis (5.31) (AUV models only), an earth-frame
+    /// acceleration evaluated inside every integration stage.
+    OceanCurrent531,
 }
 
 impl DisturbanceSetup {
     fn check(&self, n: usize) -> Result<(), ValidationError> {
         match self {
-            Self::None => Ok(()),
+            Self::None | Self::OceanCurrent531 => Ok(()),
             Self::Sine {
                 amplitude,
                 angular_frequency,
@@ -156,6 +167,8 @@ pub enum ControllerSetup {
         gain_k: Matrix,
         u_max: f64,
     },
+    /// Chapter 5: DLMPC / auxiliary law for AUV formation tracking.
+    Dlmpc(Box<DlmpcSetup>),
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -246,6 +259,7 @@ impl ControllerSetup {
                 gain_k,
                 u_max,
             } => (a, b, gain_k, u_max),
+            Self::Dlmpc(setup) => return setup.check(n, m),
         };
         a.check("controller.a", Some((n, n)))?;
         b.check("controller.b", Some((n, m)))?;

@@ -11,6 +11,8 @@ mod ids;
 mod matrix;
 
 pub mod agent_to_agent;
+pub mod auv;
+pub mod dlmpc;
 pub mod agent_to_coordinator;
 pub mod agent_to_plant;
 pub mod coordinator_to_all;

@@ -21,10 +21,18 @@ impl Disturbance {
         Self { setup, rng, dim }
     }
 
+    /// Whether this is the state-dependent current of thesis (5.31) (see `Vessel::advance`).
+    pub fn is_ocean_current(&self) -> bool {
+        matches!(self.setup, DisturbanceSetup::OceanCurrent531)
+    }
+
     /// The disturbance over the tick starting at `time_s`.
     pub fn sample(&mut self, time_s: f64) -> DVector<f64> {
         match &self.setup {
-            DisturbanceSetup::None => DVector::zeros(self.dim),
+            // The current depends on the state; `Vessel::advance` evaluates it.
+            DisturbanceSetup::None | DisturbanceSetup::OceanCurrent531 => {
+                DVector::zeros(self.dim)
+            }
             DisturbanceSetup::Sine {
                 amplitude,
                 angular_frequency,

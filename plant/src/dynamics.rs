@@ -1,6 +1,7 @@
 //! Vessel dynamics. Continuous models are integrated with classic RK4 at a sub-step of the
 //! sampling period, the input and disturbance held over the period (zero-order hold).
 
+use msgs::auv::AuvParams;
 use msgs::coordinator_to_all::ModelSetup;
 use nalgebra::{DMatrix, DVector};
 
@@ -15,6 +16,8 @@ pub enum Dynamics {
         b: DMatrix<f64>,
         substeps: u32,
     },
+    /// The Chapter 5 AUV, see [`crate::models::auv`].
+    Auv3Dof { params: AuvParams, substeps: u32 },
 }
 
 impl Dynamics {
@@ -27,6 +30,10 @@ impl Dynamics {
             ModelSetup::LinearContinuous { a, b, substeps } => Self::LinearContinuous {
                 a: a.to_nalgebra(),
                 b: b.to_nalgebra(),
+                substeps: (*substeps).max(1),
+            },
+            ModelSetup::Auv3Dof { params, substeps } => Self::Auv3Dof {
+                params: *params,
                 substeps: (*substeps).max(1),
             },
         }
@@ -51,9 +58,27 @@ impl Dynamics {
                 }
                 state
             }
+            Self::Auv3Dof { params, substeps } => {
+                // An additive disturbance is not meaningful for the AUV; the ocean current is
+                // handled by `Vessel::advance`. A zero `w` here is the nominal model.
+                crate::models::auv::step(params, *substeps, x, u, 0.0, dt, false).0
+            }
+        }
+    }
+
+    /// Whether a state has left the region where a run still means anything.
+    pub fn diverged(&self, state: &DVector<f64>) -> bool {
+        match self {
+            Self::Auv3Dof { .. } => crate::models::auv::diverged(state),
+            _ => state
+                .iter()
+                .any(|x| !x.is_finite() || x.abs() > DIVERGENCE_BOUND),
         }
     }
 }
+
+/// A linear model's state beyond this magnitude (or non-finite) ends the run as diverged.
+const DIVERGENCE_BOUND: f64 = 1e9;
 
 /// One classic Runge-Kutta step of `dx/dt = f(x)` over `h`.
 pub fn rk4_step(

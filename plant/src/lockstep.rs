@@ -27,8 +27,6 @@ const SETUP_TIMEOUT: Duration = Duration::from_secs(120);
 const POLL: Duration = Duration::from_micros(20);
 /// How long the plant waits, after its last tick, for the coordinator to confirm collection.
 const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
-/// A state beyond this magnitude (or non-finite) ends the run as diverged.
-const DIVERGENCE_BOUND: f64 = 1e9;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlantError {
@@ -123,7 +121,7 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
         let answered = collect_answers(bus, &ports, setup, tick, &mut fleet, &mut dropped_invalid)?;
         let record = apply_and_step(tick, time_s, setup.sampling_period_s, &mut fleet, &answered);
         ports.log.send(&PlantToCoordinator::Record(record))?;
-        if let Some(vessel) = fleet.iter().find(|v| diverged(&v.state)) {
+        if let Some(vessel) = fleet.iter().find(|v| v.dynamics.diverged(&v.state)) {
             ended = Some((tick + 1, false, format!("vessel {} diverged", vessel.id)));
             break;
         }
@@ -184,12 +182,6 @@ fn wait_until_collected(bus: &Bus, control: &Subscriber) -> Result<(), PlantErro
         tracing::warn!(timeout = ?COLLECT_TIMEOUT, "the coordinator did not confirm collection; leaving anyway");
     }
     Ok(())
-}
-
-fn diverged(state: &DVector<f64>) -> bool {
-    state
-        .iter()
-        .any(|x| !x.is_finite() || x.abs() > DIVERGENCE_BOUND)
 }
 
 fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Vessel]) -> PlantTick {
@@ -317,10 +309,7 @@ fn apply_and_step(
             tracing::warn!(vessel = %vessel.id, tick, "agent late: fallback input applied");
         }
         let (input, input_source) = vessel.take_input(on_time);
-        let disturbance = vessel.disturbance.sample(time_s);
-        let next = vessel
-            .dynamics
-            .step(&vessel.state, &input, &disturbance, dt);
+        let (next, disturbance) = vessel.advance(&input, time_s, dt);
         rows.push(VesselRow {
             vessel: vessel.id,
             state: vessel.state.as_slice().to_vec(),

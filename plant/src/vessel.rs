@@ -64,6 +64,32 @@ impl Vessel {
         }
     }
 
+    /// Steps the vessel over one tick with `input` held; returns the next state and the
+    /// disturbance to log. The ocean current (5.31) depends on the state, so it is evaluated
+    /// inside the integrator, not sampled once per tick.
+    pub fn advance(
+        &mut self,
+        input: &DVector<f64>,
+        time_s: f64,
+        dt: f64,
+    ) -> (DVector<f64>, DVector<f64>) {
+        if let Dynamics::Auv3Dof { params, substeps } = &self.dynamics {
+            let with_current = self.disturbance.is_ocean_current();
+            return crate::models::auv::step(
+                params,
+                *substeps,
+                &self.state,
+                input,
+                time_s,
+                dt,
+                with_current,
+            );
+        }
+        let disturbance = self.disturbance.sample(time_s);
+        let next = self.dynamics.step(&self.state, input, &disturbance, dt);
+        (next, disturbance)
+    }
+
     pub fn input_dim(&self) -> usize {
         self.input_dim
     }

@@ -1,0 +1,3 @@
+//! Nonlinear vessel models, one file each.
+
+pub mod auv;
