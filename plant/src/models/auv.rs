@@ -80,7 +80,7 @@ mod tests {
         assert_eq!(w0, DVector::zeros(3));
         // (5.31) at u = 0.5, v = r = 0, t = 1: [0.3 sin 0.7, 0.15 + 0.2 sin 0.6, -0.2 sin 0.9].
         assert!((w[1] - (0.15 + 0.2 * 0.6f64.sin())).abs() < 1e-12);
-        assert!((calm - rough).amax() > 1e-4);
+        assert!((&calm - &rough).amax() > 1e-4);
         assert!(!diverged(&rough));
         let mut far = rough.clone();
         far[3] = 11.0;
