@@ -2,7 +2,7 @@
 
 use msgs::coordinator_to_all::{AgentSetup, ControllerSetup};
 
-use crate::controller::{BaselineParams, ControllerParams, RobustConsensusParams};
+use crate::controller::{BaselineParams, ControllerParams, DlmpcParams, RobustConsensusParams};
 
 pub fn controller_params(setup: &AgentSetup) -> ControllerParams {
     match &setup.controller {
@@ -42,6 +42,11 @@ pub fn controller_params(setup: &AgentSetup) -> ControllerParams {
             gain_k,
             u_max,
         } => ControllerParams::Bounded(baseline(a, b, gain_k, *u_max)),
+        ControllerSetup::Dlmpc(dlmpc) => ControllerParams::Dlmpc(Box::new(DlmpcParams {
+            setup: (**dlmpc).clone(),
+            agent: setup.id.get(),
+            sampling_period_s: setup.sampling_period_s,
+        })),
     }
 }
 

@@ -71,7 +71,10 @@ pub struct DlmpcSetup {
 impl DlmpcSetup {
     pub(crate) fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
         if (n, m) != (6, 3) {
-            return Err(ValidationError::new("controller", "DLMPC needs n = 6, m = 3"));
+            return Err(ValidationError::new(
+                "controller",
+                "DLMPC needs n = 6, m = 3",
+            ));
         }
         self.model.check()?;
         let r = &self.reference;

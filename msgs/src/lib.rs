@@ -11,11 +11,11 @@ mod ids;
 mod matrix;
 
 pub mod agent_to_agent;
-pub mod auv;
-pub mod dlmpc;
 pub mod agent_to_coordinator;
 pub mod agent_to_plant;
+pub mod auv;
 pub mod coordinator_to_all;
+pub mod dlmpc;
 pub mod plant_to_agent;
 pub mod plant_to_coordinator;
 

@@ -30,9 +30,7 @@ impl Disturbance {
     pub fn sample(&mut self, time_s: f64) -> DVector<f64> {
         match &self.setup {
             // The current depends on the state; `Vessel::advance` evaluates it.
-            DisturbanceSetup::None | DisturbanceSetup::OceanCurrent531 => {
-                DVector::zeros(self.dim)
-            }
+            DisturbanceSetup::None | DisturbanceSetup::OceanCurrent531 => DVector::zeros(self.dim),
             DisturbanceSetup::Sine {
                 amplitude,
                 angular_frequency,

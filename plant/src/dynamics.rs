@@ -17,7 +17,10 @@ pub enum Dynamics {
         substeps: u32,
     },
     /// The Chapter 5 AUV, see [`crate::models::auv`].
-    Auv3Dof { params: AuvParams, substeps: u32 },
+    Auv3Dof {
+        params: AuvParams,
+        substeps: u32,
+    },
 }
 
 impl Dynamics {

@@ -19,6 +19,7 @@ use nalgebra::{DMatrix, DVector};
 
 mod assumed;
 mod baselines;
+mod dlmpc;
 mod linalg;
 mod qp_layout;
 mod robust_consensus;
@@ -29,6 +30,7 @@ mod tests;
 
 pub use assumed::{assumed_trajectory, assumed_trajectory_into};
 pub use baselines::{Bounded, Predesigned};
+pub use dlmpc::{Dlmpc, DlmpcParams};
 pub use robust_consensus::RobustConsensus;
 
 /// What an agent knows about one neighbour at the current tick.
@@ -86,6 +88,11 @@ pub trait Controller: Send {
     fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError>;
     /// Short name for logs and result files.
     fn name(&self) -> &'static str;
+    /// What the controller alone knows about its last step (Chapter 5: Lyapunov value, ESO
+    /// estimate), sent to the coordinator after the step report. None by default.
+    fn diagnostics(&self) -> Option<msgs::agent_to_coordinator::StepDiagnostics> {
+        None
+    }
 }
 
 /// Which controller to build, with its parameters.
@@ -94,6 +101,7 @@ pub enum ControllerParams {
     RobustConsensus(RobustConsensusParams),
     Predesigned(BaselineParams),
     Bounded(BaselineParams),
+    Dlmpc(Box<DlmpcParams>),
 }
 
 /// Parameters of the robust DMPC consensus controller (Section 4.4).
@@ -168,5 +176,6 @@ pub fn build(spec: &ControllerParams) -> Result<Box<dyn Controller>, ControllerE
         ControllerParams::RobustConsensus(p) => Box::new(RobustConsensus::new(p)?),
         ControllerParams::Predesigned(p) => Box::new(Predesigned::new(p)?),
         ControllerParams::Bounded(p) => Box::new(Bounded::new(p)?),
+        ControllerParams::Dlmpc(p) => Box::new(Dlmpc::new(p)?),
     })
 }

@@ -36,8 +36,7 @@ pub fn diverged(x: &DVector<f64>) -> bool {
         b.yaw_rate_rad_s,
     ];
     x.len() != 6
-        || x
-            .iter()
+        || x.iter()
             .zip(limits)
             .any(|(v, limit)| !v.is_finite() || v.abs() > limit)
 }

@@ -1,0 +1,451 @@
+//! Problem (5.25) by sequential convex programming.
+//!
+//! Decision: the `N` inputs, piecewise constant over `delta` (`S(delta)`). Each iteration
+//! linearises the nominal model (5.25b) around the current plan (finite-difference Jacobians
+//! of the RK4 step, condensed into sensitivities `dx_k/dtau`), keeps the quadratic tracking,
+//! formation and input costs of (5.24) exact in that linearisation, replaces the collision cost
+//! (5.23) by its first-order expansion (convexification), and adds a trust region. The
+//! subproblem is a QP in the scaled step `z = dtau / tau_max`:
+//! box `||tau||_inf <= tau_max` (5.25d) intersected with the trust region, and the stability
+//! constraint (5.25e), affine in `tau(t_k)`: `g' tau_0 <= g' tau_a`. A step is accepted only if
+//! the true (nonlinear) cost decreases. The first plan is the candidate of Theorem 5.1 (the
+//! saturated auxiliary law first, then the previous solution shifted, the last input held), so
+//! every subproblem is feasible at `z = 0`.
+//!
+//! The Clarabel problem is built once: the dense upper triangle of `P`, the box rows and the
+//! stability row keep their sparsity; each iteration only writes `P`, `q`, `A`'s stability row
+//! and `b`. (Chordal decomposition exists only with clarabel's `sdp` feature, not enabled here.)
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SupportedConeT,
+};
+use msgs::auv::{no_current, AuvParams, AuvState, Vec3};
+use nalgebra::{DMatrix, DVector};
+
+use super::super::SolveStatus;
+
+/// Trust-region radius in units of `tau_max`: the first step may move an input by 20 %.
+const INITIAL_RADIUS: f64 = 0.2;
+const MIN_RADIUS: f64 = 1e-4;
+/// Steps smaller than this (in units of `tau_max`) mean convergence.
+const STEP_TOLERANCE: f64 = 1e-4;
+
+/// Fixed data of the problem.
+#[derive(Debug, Clone)]
+pub struct ScpConfig {
+    pub model: AuvParams,
+    pub substeps: u32,
+    pub dt: f64,
+    pub horizon: usize,
+    pub tau_max: f64,
+    pub weight_formation: [f64; 6],
+    pub weight_tracking: [f64; 6],
+    pub weight_input: Vec3,
+    /// `(Gamma, k, R)` when the collision cost is on.
+    pub collision: Option<(f64, f64, f64)>,
+    pub max_iterations: u32,
+}
+
+/// One neighbour's assumed trajectory over the horizon and the desired offset `d_ij`.
+#[derive(Debug, Clone)]
+pub struct NeighbourPath {
+    pub states: Vec<AuvState>,
+    pub offset: [f64; 2],
+}
+
+/// What one step of the problem needs beyond the fixed data.
+#[derive(Debug, Clone)]
+pub struct StepData<'a> {
+    pub x0: AuvState,
+    /// `x_ir(t_k + k delta)`, k = 0..=N.
+    pub reference: &'a [AuvState],
+    pub neighbours: &'a [NeighbourPath],
+    /// `g = R^T s` of (5.25e) and the saturated auxiliary input it is compared with.
+    pub stability_gradient: Vec3,
+    pub auxiliary: Vec3,
+}
+
+#[derive(Debug, Clone)]
+pub struct ScpResult {
+    pub plan: Vec<Vec3>,
+    pub cost: f64,
+    pub status: SolveStatus,
+    pub iterations: u32,
+    /// True when a subproblem failed and the candidate (auxiliary law first) is returned.
+    pub fell_back: bool,
+}
+
+pub struct Scp {
+    config: ScpConfig,
+    solver: DefaultSolver<f64>,
+    p_values: Vec<f64>,
+    a_values: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+    sensitivities: Vec<DMatrix<f64>>,
+    hessian: DMatrix<f64>,
+    gradient: DVector<f64>,
+}
+
+fn wrap(angle: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let a = (angle + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
+    if a <= -std::f64::consts::PI {
+        a + two_pi
+    } else {
+        a
+    }
+}
+
+impl Scp {
+    pub fn new(config: ScpConfig) -> Result<Self, String> {
+        let nv = 3 * config.horizon;
+        let (p, p_values) = dense_upper(nv);
+        let (a, a_values) = constraint_matrix(nv);
+        let q = vec![0.0; nv];
+        let b = vec![1.0; 2 * nv + 1];
+        let cones: Vec<SupportedConeT<f64>> = vec![NonnegativeConeT(2 * nv + 1)];
+        let settings = DefaultSettings {
+            verbose: false,
+            presolve_enable: false,
+            input_sparse_dropzeros: false,
+            ..DefaultSettings::default()
+        };
+        let solver =
+            DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
+        if !solver.is_data_update_allowed() {
+            return Err("solver does not accept data updates".into());
+        }
+        Ok(Self {
+            sensitivities: vec![DMatrix::zeros(6, nv); config.horizon + 1],
+            hessian: DMatrix::zeros(nv, nv),
+            gradient: DVector::zeros(nv),
+            config,
+            solver,
+            p_values,
+            a_values,
+            q,
+            b,
+        })
+    }
+
+    /// The nominal trajectory `x_0..x_N` under `plan` (and `extra` more steps holding the last input).
+    pub fn rollout(&self, x0: &AuvState, plan: &[Vec3], extra: usize) -> Vec<AuvState> {
+        let c = &self.config;
+        let mut states = Vec::with_capacity(plan.len() + extra + 1);
+        states.push(*x0);
+        let last = plan.last().copied().unwrap_or([0.0; 3]);
+        for k in 0..plan.len() + extra {
+            let tau = plan.get(k).copied().unwrap_or(last);
+            let x = states[k];
+            states.push(
+                c.model
+                    .integrate(&x, &tau, 0.0, c.dt, c.substeps, no_current),
+            );
+        }
+        states
+    }
+
+    /// Cost (5.24), the integral as a sum over the `N` sampling instants after `t_k`.
+    pub fn cost(&self, data: &StepData<'_>, plan: &[Vec3], states: &[AuvState]) -> f64 {
+        let c = &self.config;
+        let mut total = 0.0;
+        for k in 1..=c.horizon {
+            let x = &states[k];
+            total += quad(
+                &tracking_residual(x, &data.reference[k]),
+                &c.weight_tracking,
+            );
+            for n in data.neighbours {
+                let xj = &n.states[k];
+                total += quad(&formation_residual(x, xj, n.offset), &c.weight_formation);
+                if let Some((gamma, smooth, radius)) = c.collision {
+                    let d = ((x[0] - xj[0]).powi(2) + (x[1] - xj[1]).powi(2)).sqrt();
+                    total += gamma / (1.0 + (smooth * (d - 2.0 * radius)).exp());
+                }
+            }
+            let tau = &plan[k - 1];
+            total += (0..3)
+                .map(|i| c.weight_input[i] * tau[i] * tau[i])
+                .sum::<f64>();
+        }
+        total * c.dt
+    }
+
+    /// Runs the SCP from `candidate` (which must satisfy the box and (5.25e)).
+    pub fn solve(&mut self, data: &StepData<'_>, candidate: Vec<Vec3>) -> ScpResult {
+        let mut plan = candidate.clone();
+        let mut states = self.rollout(&data.x0, &plan, 0);
+        let mut cost = self.cost(data, &plan, &states);
+        let mut radius = INITIAL_RADIUS;
+        let mut status = SolveStatus::Solved;
+        let mut iterations = 0;
+        for _ in 0..self.config.max_iterations {
+            iterations += 1;
+            self.linearise(data, &plan, &states);
+            let sub = self.solve_subproblem(data, &plan, radius);
+            let z = match sub {
+                Ok(z) => z,
+                Err(failed) => {
+                    status = failed;
+                    let states = self.rollout(&data.x0, &candidate, 0);
+                    let cost = self.cost(data, &candidate, &states);
+                    return ScpResult {
+                        plan: candidate,
+                        cost,
+                        status,
+                        iterations,
+                        fell_back: true,
+                    };
+                }
+            };
+            let tau_max = self.config.tau_max;
+            let trial: Vec<Vec3> = plan
+                .iter()
+                .enumerate()
+                .map(|(k, tau)| {
+                    std::array::from_fn(|i| {
+                        (tau[i] + tau_max * z[3 * k + i]).clamp(-tau_max, tau_max)
+                    })
+                })
+                .collect();
+            let trial_states = self.rollout(&data.x0, &trial, 0);
+            let trial_cost = self.cost(data, &trial, &trial_states);
+            let predicted = -(self.gradient.dot(&z) + 0.5 * z.dot(&(&self.hessian * &z)));
+            let step = z.amax();
+            if trial_cost.is_finite() && trial_cost < cost {
+                if trial_cost <= cost - 0.75 * predicted {
+                    radius = (2.0 * radius).min(1.0);
+                }
+                plan = trial;
+                states = trial_states;
+                cost = trial_cost;
+            } else {
+                radius *= 0.25;
+            }
+            if step < STEP_TOLERANCE || radius < MIN_RADIUS {
+                break;
+            }
+        }
+        ScpResult {
+            plan,
+            cost,
+            status,
+            iterations,
+            fell_back: false,
+        }
+    }
+
+    /// Sensitivities `dx_k / dtau` of the rollout, then the quadratic model of the cost in `z`.
+    fn linearise(&mut self, data: &StepData<'_>, plan: &[Vec3], states: &[AuvState]) {
+        let c = self.config.clone();
+        let nv = 3 * c.horizon;
+        self.sensitivities[0].fill(0.0);
+        for k in 0..c.horizon {
+            let (a, b) = jacobians(&c, &states[k], &plan[k]);
+            let next = &a * &self.sensitivities[k];
+            self.sensitivities[k + 1].copy_from(&next);
+            self.sensitivities[k + 1]
+                .view_mut((0, 3 * k), (6, 3))
+                .copy_from(&b);
+        }
+        let scale = c.tau_max;
+        self.hessian.fill(0.0);
+        self.gradient.fill(0.0);
+        let mut add_quadratic = |s: &DMatrix<f64>, residual: &[f64; 6], w: &[f64; 6]| {
+            let ws = DMatrix::from_fn(6, nv, |r, col| w[r] * s[(r, col)] * scale);
+            let ss = s * scale;
+            self.hessian += 2.0 * c.dt * ss.transpose() * &ws;
+            let wr = DVector::from_fn(6, |r, _| w[r] * residual[r]);
+            self.gradient += 2.0 * c.dt * ss.transpose() * wr;
+        };
+        for k in 1..=c.horizon {
+            let x = &states[k];
+            let s = self.sensitivities[k].clone();
+            add_quadratic(
+                &s,
+                &tracking_residual(x, &data.reference[k]),
+                &c.weight_tracking,
+            );
+            for n in data.neighbours {
+                let xj = &n.states[k];
+                add_quadratic(
+                    &s,
+                    &formation_residual(x, xj, n.offset),
+                    &c.weight_formation,
+                );
+            }
+        }
+        for k in 0..c.horizon {
+            for i in 0..3 {
+                let j = 3 * k + i;
+                let w = c.weight_input[i];
+                self.hessian[(j, j)] += 2.0 * c.dt * w * scale * scale;
+                self.gradient[j] += 2.0 * c.dt * w * plan[k][i] * scale;
+            }
+        }
+        if let Some((gamma, smooth, radius)) = c.collision {
+            for k in 1..=c.horizon {
+                let x = &states[k];
+                for n in data.neighbours {
+                    let xj = &n.states[k];
+                    let (dx, dy) = (x[0] - xj[0], x[1] - xj[1]);
+                    let d = (dx * dx + dy * dy).sqrt().max(1e-9);
+                    let e = (smooth * (d - 2.0 * radius)).exp();
+                    // d/dd of Gamma / (1 + e^{k (d - 2R)}), finite for every d.
+                    let slope = if e.is_finite() {
+                        -gamma * smooth * e / ((1.0 + e) * (1.0 + e))
+                    } else {
+                        0.0
+                    };
+                    let (gx, gy) = (slope * dx / d, slope * dy / d);
+                    for col in 0..nv {
+                        let s = &self.sensitivities[k];
+                        self.gradient[col] += c.dt * scale * (gx * s[(0, col)] + gy * s[(1, col)]);
+                    }
+                }
+            }
+        }
+    }
+
+    fn solve_subproblem(
+        &mut self,
+        data: &StepData<'_>,
+        plan: &[Vec3],
+        radius: f64,
+    ) -> Result<DVector<f64>, SolveStatus> {
+        let c = &self.config;
+        let nv = 3 * c.horizon;
+        let mut idx = 0;
+        for col in 0..nv {
+            for row in 0..=col {
+                self.p_values[idx] = 0.5 * (self.hessian[(row, col)] + self.hessian[(col, row)]);
+                idx += 1;
+            }
+        }
+        self.q.copy_from_slice(self.gradient.as_slice());
+        for k in 0..c.horizon {
+            for i in 0..3 {
+                let j = 3 * k + i;
+                let upper = ((c.tau_max - plan[k][i]) / c.tau_max).max(0.0);
+                let lower = ((c.tau_max + plan[k][i]) / c.tau_max).max(0.0);
+                self.b[j] = upper.min(radius);
+                self.b[nv + j] = lower.min(radius);
+            }
+        }
+        let g = data.stability_gradient;
+        let norm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        let (row, rhs) = if norm > 1e-12 {
+            let unit: Vec3 = std::array::from_fn(|i| g[i] / norm);
+            let slack: f64 = (0..3)
+                .map(|i| unit[i] * (data.auxiliary[i] - plan[0][i]))
+                .sum();
+            (unit, slack / c.tau_max)
+        } else {
+            ([0.0; 3], 1.0)
+        };
+        // Column j < 3 has three entries: +1, -1, then the stability row.
+        for (j, value) in row.iter().enumerate() {
+            self.a_values[3 * j + 2] = *value;
+        }
+        self.b[2 * nv] = rhs.max(0.0);
+        let update = |r: Result<(), _>| r.map_err(|_| SolveStatus::NumericalError);
+        update(self.solver.update_P(&self.p_values))?;
+        update(self.solver.update_q(&self.q))?;
+        update(self.solver.update_A(&self.a_values))?;
+        update(self.solver.update_b(&self.b))?;
+        self.solver.solve();
+        let status = super::super::status::from_clarabel(self.solver.solution.status);
+        if !status.is_usable() {
+            return Err(status);
+        }
+        let z = DVector::from_column_slice(&self.solver.solution.x);
+        if z.iter().all(|v| v.is_finite()) {
+            Ok(z)
+        } else {
+            Err(SolveStatus::NumericalError)
+        }
+    }
+}
+
+fn quad(residual: &[f64; 6], w: &[f64; 6]) -> f64 {
+    (0..6).map(|i| w[i] * residual[i] * residual[i]).sum()
+}
+
+/// `x_i - x_ir`, heading difference wrapped to (-pi, pi].
+pub fn tracking_residual(x: &AuvState, reference: &AuvState) -> [f64; 6] {
+    let mut r: [f64; 6] = std::array::from_fn(|i| x[i] - reference[i]);
+    r[2] = wrap(r[2]);
+    r
+}
+
+/// `x_i - x_j^a - (d_ij, 0)`, heading difference wrapped.
+pub fn formation_residual(x: &AuvState, xj: &AuvState, offset: [f64; 2]) -> [f64; 6] {
+    let mut r: [f64; 6] = std::array::from_fn(|i| x[i] - xj[i]);
+    r[0] -= offset[0];
+    r[1] -= offset[1];
+    r[2] = wrap(r[2]);
+    r
+}
+
+/// Forward-difference Jacobians of one sampling period of the nominal model.
+fn jacobians(c: &ScpConfig, x: &AuvState, tau: &Vec3) -> (DMatrix<f64>, DMatrix<f64>) {
+    let step =
+        |x: &AuvState, tau: &Vec3| c.model.integrate(x, tau, 0.0, c.dt, c.substeps, no_current);
+    let base = step(x, tau);
+    let mut a = DMatrix::zeros(6, 6);
+    for j in 0..6 {
+        let h = 1e-6 * (1.0 + x[j].abs());
+        let mut xp = *x;
+        xp[j] += h;
+        let f = step(&xp, tau);
+        for i in 0..6 {
+            a[(i, j)] = (f[i] - base[i]) / h;
+        }
+    }
+    let mut b = DMatrix::zeros(6, 3);
+    for j in 0..3 {
+        let h = 1e-3 * (1.0 + tau[j].abs());
+        let mut tp = *tau;
+        tp[j] += h;
+        let f = step(x, &tp);
+        for i in 0..6 {
+            b[(i, j)] = (f[i] - base[i]) / h;
+        }
+    }
+    (a, b)
+}
+
+fn dense_upper(n: usize) -> (CscMatrix<f64>, Vec<f64>) {
+    let mut colptr = vec![0];
+    let mut rowval = Vec::new();
+    for col in 0..n {
+        rowval.extend(0..=col);
+        colptr.push(rowval.len());
+    }
+    let values = vec![1.0; rowval.len()];
+    (CscMatrix::new(n, n, colptr, rowval, values.clone()), values)
+}
+
+/// Rows `0..nv`: `z <= upper`; `nv..2nv`: `-z <= lower`; `2nv`: the stability row on `z_0`.
+fn constraint_matrix(nv: usize) -> (CscMatrix<f64>, Vec<f64>) {
+    let mut colptr = vec![0];
+    let mut rowval = Vec::new();
+    let mut values = Vec::new();
+    for col in 0..nv {
+        rowval.push(col);
+        values.push(1.0);
+        rowval.push(nv + col);
+        values.push(-1.0);
+        if col < 3 {
+            rowval.push(2 * nv);
+            values.push(1.0);
+        }
+        colptr.push(rowval.len());
+    }
+    (
+        CscMatrix::new(2 * nv + 1, nv, colptr, rowval, values.clone()),
+        values,
+    )
+}
