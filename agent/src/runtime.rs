@@ -297,6 +297,9 @@ impl Agent {
         ports
             .reports
             .send(&AgentReport::Step(self.report(tick.tick, &outcome)))?;
+        if let Some(diagnostics) = self.controller.diagnostics() {
+            ports.reports.send(&AgentReport::Diagnostics(diagnostics))?;
+        }
         Ok(())
     }
 

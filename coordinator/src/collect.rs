@@ -6,7 +6,7 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 use bus::{Bus, BusError, FleetSizing, Publisher, ServiceHandle, Subscriber, Topic};
-use msgs::agent_to_coordinator::{AgentReport, AgentTotals, StepReport};
+use msgs::agent_to_coordinator::{AgentReport, AgentTotals, StepDiagnostics, StepReport};
 use msgs::coordinator_to_all::{RunControl, Setup};
 use msgs::plant_to_coordinator::{PlantToCoordinator, TickRecord};
 use msgs::{IdError, RunId, VesselId};
@@ -49,6 +49,8 @@ pub struct AgentEnd {
 pub struct Collected {
     pub records: Vec<TickRecord>,
     pub steps: Vec<StepReport>,
+    /// Chapter 5: what only the agents know (Lyapunov values, ESO estimates).
+    pub diagnostics: Vec<StepDiagnostics>,
     pub agents: BTreeMap<VesselId, AgentEnd>,
     pub plant_end: Option<PlantEnd>,
     /// Messages to the coordinator that did not decode.
@@ -224,6 +226,7 @@ fn drain(ports: &Ports, collected: &mut Collected) -> News {
         news.any = true;
         match received {
             Ok(AgentReport::Step(step)) => collected.steps.push(step),
+            Ok(AgentReport::Diagnostics(d)) => collected.diagnostics.push(d),
             Ok(AgentReport::Finished { agent, pid, totals }) => {
                 collected.agents.insert(agent, AgentEnd { pid, totals });
             }

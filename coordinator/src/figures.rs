@@ -38,7 +38,7 @@ const TITLE_HEIGHT: u32 = 60;
 pub const LOG_FLOOR: f64 = 1e-12;
 
 /// The font family name plotters looks up for all text in this module.
-const FONT_FAMILY: &str = "sans-serif";
+pub(crate) const FONT_FAMILY: &str = "sans-serif";
 
 /// Why a figure could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -134,7 +134,7 @@ pub fn plot_series_log(
 ///
 /// plotters keeps fonts in a global table, so registering again would only
 /// waste work; the outcome is cached so a failure is reported every time.
-fn ensure_font() -> Result<(), FigureError> {
+pub(crate) fn ensure_font() -> Result<(), FigureError> {
     static REGISTERED: OnceLock<Result<(), &'static str>> = OnceLock::new();
     (*REGISTERED.get_or_init(register_embedded_font)).map_err(FigureError::Font)
 }

@@ -5,7 +5,10 @@
 
 pub mod collect;
 pub mod figures;
+mod figures_ch5;
 pub mod metrics;
+pub mod metrics_ch5;
 pub mod progress;
 pub mod results;
 pub mod serve;
+pub mod serve_ch5;

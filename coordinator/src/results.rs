@@ -231,6 +231,19 @@ pub fn write_all(
     )?;
     write(dir, "events.jsonl", &events_jsonl(collected))?;
 
+    crate::metrics_ch5::write_files(dir, scenario, collected, &rows).map_err(|source| {
+        ResultsError::Io {
+            path: dir.display().to_string(),
+            source,
+        }
+    })?;
+    let mut metrics = metrics_json(scenario, &rows, &disagreement);
+    if let (Some(Value::Object(extra)), Value::Object(all)) = (
+        crate::metrics_ch5::metrics(scenario, collected, &rows),
+        &mut metrics,
+    ) {
+        all.extend(extra);
+    }
     let completed = collected.plant_end.as_ref().is_some_and(|e| e.completed)
         && collected.abort_reason.is_none();
     let summary = json!({
@@ -250,7 +263,7 @@ pub fn write_all(
             "late": collected.records.iter().map(|r| r.late.len()).sum::<usize>(),
             "fallbacks": steps.iter().filter(|s| s.fallback.is_some()).count(),
         },
-        "metrics": metrics_json(scenario, &rows, &disagreement),
+        "metrics": metrics,
     });
     let pretty = serde_json::to_string_pretty(&summary).unwrap_or_default();
     write(dir, "summary.json", &(pretty + "\n"))?;

@@ -94,15 +94,18 @@ fn agent_setup(
         input_dim: scenario.input_dim as u32,
         initial_state: vessel.initial_state.as_slice().to_vec(),
         neighbours,
-        controller: controller_setup(scenario, broadcast_extension),
+        controller: controller_setup(scenario, broadcast_extension)?,
     })
 }
 
-fn controller_setup(scenario: &Scenario, broadcast_extension: u32) -> ControllerSetup {
+fn controller_setup(
+    scenario: &Scenario,
+    broadcast_extension: u32,
+) -> Result<ControllerSetup, IdError> {
     let a = Matrix::from_nalgebra(scenario.model.a());
     let b = Matrix::from_nalgebra(scenario.model.b());
     let u_max = scenario.input_bound_inf;
-    match &scenario.controller {
+    Ok(match &scenario.controller {
         ControllerSpec::RobustConsensus(spec) => ControllerSetup::RobustConsensus {
             a,
             b,
@@ -127,7 +130,10 @@ fn controller_setup(scenario: &Scenario, broadcast_extension: u32) -> Controller
             gain_k: Matrix::from_nalgebra(gain_k),
             u_max,
         },
-    }
+        ControllerSpec::Dlmpc(spec) => ControllerSetup::Dlmpc(Box::new(
+            crate::serve_ch5::dlmpc_setup(scenario, spec, broadcast_extension)?,
+        )),
+    })
 }
 
 fn model_setup(model: &ModelSpec) -> ModelSetup {
@@ -141,6 +147,10 @@ fn model_setup(model: &ModelSpec) -> ModelSetup {
             b: Matrix::from_nalgebra(b),
             substeps: *substeps,
         },
+        ModelSpec::Auv3Dof { params, substeps } => ModelSetup::Auv3Dof {
+            params: crate::serve_ch5::auv_params(params),
+            substeps: *substeps,
+        },
     }
 }
 
@@ -148,6 +158,7 @@ fn disturbance_setup(spec: &DisturbanceSpec) -> DisturbanceSetup {
     let to_vec = |v: &nalgebra::DVector<f64>| v.as_slice().to_vec();
     match spec {
         DisturbanceSpec::None => DisturbanceSetup::None,
+        DisturbanceSpec::OceanCurrent531 => DisturbanceSetup::OceanCurrent531,
         DisturbanceSpec::Sine {
             amplitude,
             angular_frequency,

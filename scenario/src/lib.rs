@@ -12,8 +12,10 @@
 mod error;
 pub mod limits;
 mod raw;
+mod raw_ch5;
 mod source;
 mod types;
+mod types_ch5;
 mod validate;
 
 use std::path::Path;
@@ -23,6 +25,7 @@ pub use types::{
     ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link, ModelSpec,
     RobustConsensusSpec, Scenario, Vessel,
 };
+pub use types_ch5::{AuvModelSpec, DlmpcModeSpec, DlmpcSpec, SineReferenceSpec};
 
 /// Loads and validates a scenario file (resolving its `base` chain).
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {

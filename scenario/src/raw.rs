@@ -96,6 +96,7 @@ pub(crate) struct RawVessel {
 pub(crate) enum RawModel {
     LinearDiscrete(RawLinearDiscrete),
     LinearContinuous(RawLinearContinuous),
+    Auv3Dof(crate::raw_ch5::RawAuv),
 }
 
 #[derive(Debug, Deserialize)]
@@ -118,6 +119,7 @@ pub(crate) enum RawDisturbance {
     None,
     Sine(RawSine),
     Uniform(RawUniformDisturbance),
+    OceanCurrent531,
 }
 
 #[derive(Debug, Deserialize)]
@@ -163,6 +165,7 @@ pub(crate) enum RawController {
     RobustConsensus(RawRobustConsensus),
     Predesigned(RawGainOnly),
     Bounded(RawGainOnly),
+    Dlmpc(Box<crate::raw_ch5::RawDlmpc>),
 }
 
 #[derive(Debug, Deserialize)]
@@ -183,20 +186,21 @@ pub(crate) struct RawGainOnly {
 }
 
 impl RawModel {
-    const KINDS: &'static [&'static str] = &["linear_discrete", "linear_continuous"];
+    const KINDS: &'static [&'static str] = &["linear_discrete", "linear_continuous", "auv_3dof"];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;
         match kind.as_str() {
             "linear_discrete" => decode(body, path).map(Self::LinearDiscrete),
             "linear_continuous" => decode(body, path).map(Self::LinearContinuous),
+            "auv_3dof" => decode(body, path).map(Self::Auv3Dof),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }
 }
 
 impl RawDisturbance {
-    const KINDS: &'static [&'static str] = &["none", "sine", "uniform"];
+    const KINDS: &'static [&'static str] = &["none", "sine", "uniform", "ocean_current_5_31"];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;
@@ -204,6 +208,7 @@ impl RawDisturbance {
             "none" => decode::<RawNone>(body, path).map(|_| Self::None),
             "sine" => decode(body, path).map(Self::Sine),
             "uniform" => decode(body, path).map(Self::Uniform),
+            "ocean_current_5_31" => decode::<RawNone>(body, path).map(|_| Self::OceanCurrent531),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }
@@ -226,7 +231,8 @@ impl RawDelay {
 }
 
 impl RawController {
-    const KINDS: &'static [&'static str] = &["robust_consensus", "predesigned", "bounded"];
+    const KINDS: &'static [&'static str] =
+        &["robust_consensus", "predesigned", "bounded", "dlmpc"];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;
@@ -234,6 +240,7 @@ impl RawController {
             "robust_consensus" => decode(body, path).map(Self::RobustConsensus),
             "predesigned" => decode(body, path).map(Self::Predesigned),
             "bounded" => decode(body, path).map(Self::Bounded),
+            "dlmpc" => decode(body, path).map(|raw| Self::Dlmpc(Box::new(raw))),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }

@@ -72,13 +72,32 @@ pub enum ModelSpec {
         b: DMatrix<f64>,
         substeps: u32,
     },
+    /// The Chapter 5 AUV (nonlinear, n = 6, m = 3), RK4 at `substeps` per period.
+    Auv3Dof {
+        params: crate::types_ch5::AuvModelSpec,
+        substeps: u32,
+    },
 }
 
+/// What `a()`/`b()` return for a model that has no matrices (the AUV): 0 x 0. Validation
+/// only lets the DLMPC controller (which never asks) run on such a model.
+static NO_MATRIX: std::sync::LazyLock<DMatrix<f64>> =
+    std::sync::LazyLock::new(|| DMatrix::zeros(0, 0));
+
 impl ModelSpec {
+    /// (state dimension n, input dimension m).
+    pub fn dims(&self) -> (usize, usize) {
+        match self {
+            Self::Auv3Dof { .. } => (6, 3),
+            _ => (self.a().nrows(), self.b().ncols()),
+        }
+    }
+
     /// The state matrix A (n×n), whichever the model kind.
     pub fn a(&self) -> &DMatrix<f64> {
         match self {
             Self::LinearDiscrete { a, .. } | Self::LinearContinuous { a, .. } => a,
+            Self::Auv3Dof { .. } => &NO_MATRIX,
         }
     }
 
@@ -86,6 +105,7 @@ impl ModelSpec {
     pub fn b(&self) -> &DMatrix<f64> {
         match self {
             Self::LinearDiscrete { b, .. } | Self::LinearContinuous { b, .. } => b,
+            Self::Auv3Dof { .. } => &NO_MATRIX,
         }
     }
 
@@ -94,6 +114,7 @@ impl ModelSpec {
         match self {
             Self::LinearDiscrete { .. } => "linear_discrete",
             Self::LinearContinuous { .. } => "linear_continuous",
+            Self::Auv3Dof { .. } => "auv_3dof",
         }
     }
 }
@@ -126,6 +147,8 @@ pub enum DisturbanceSpec {
     Uniform {
         bound: DVector<f64>,
     },
+    /// The state-dependent ocean current of thesis (5.31) (AUV model only).
+    OceanCurrent531,
 }
 
 /// The communication link carrying vessel `from`'s data to vessel `to`
@@ -177,14 +200,17 @@ pub enum ControllerSpec {
     Predesigned { gain_k: DMatrix<f64> },
     /// Pre-designed gain with the input saturated to the input bound.
     Bounded { gain_k: DMatrix<f64> },
+    /// Chapter 5: DLMPC / auxiliary law for AUV formation tracking.
+    Dlmpc(Box<crate::types_ch5::DlmpcSpec>),
 }
 
 impl ControllerSpec {
-    /// The consensus feedback gain K (m×n); every controller kind has one.
+    /// The consensus feedback gain K (m×n); every consensus kind has one (DLMPC: 0 x 0).
     pub fn gain_k(&self) -> &DMatrix<f64> {
         match self {
             Self::RobustConsensus(spec) => &spec.gain_k,
             Self::Predesigned { gain_k } | Self::Bounded { gain_k } => gain_k,
+            Self::Dlmpc(_) => &NO_MATRIX,
         }
     }
 
@@ -194,6 +220,7 @@ impl ControllerSpec {
             Self::RobustConsensus(_) => "robust_consensus",
             Self::Predesigned { .. } => "predesigned",
             Self::Bounded { .. } => "bounded",
+            Self::Dlmpc(_) => "dlmpc",
         }
     }
 
@@ -203,6 +230,8 @@ impl ControllerSpec {
     pub fn requires_connected_undirected_graph(&self) -> bool {
         match self {
             Self::RobustConsensus(_) | Self::Predesigned { .. } | Self::Bounded { .. } => true,
+            // Formation tracking: every AUV hears the virtual leader, whatever the graph.
+            Self::Dlmpc(_) => false,
         }
     }
 }

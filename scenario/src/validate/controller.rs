@@ -3,7 +3,7 @@
 use crate::error::FieldError;
 use crate::limits::MAX_HORIZON;
 use crate::raw::{RawController, RawRobustConsensus};
-use crate::types::{ControllerSpec, Link, RobustConsensusSpec};
+use crate::types::{ControllerSpec, Link, RobustConsensusSpec, Vessel};
 use crate::validate::matrix::{shaped, symmetric_positive_definite};
 use crate::validate::positive;
 
@@ -20,6 +20,7 @@ pub(crate) fn build(
     value: toml::Value,
     dims: Dims,
     links: &[Link],
+    vessels: &[Vessel],
 ) -> Result<ControllerSpec, FieldError> {
     Ok(match RawController::decode(value, "controller")? {
         RawController::RobustConsensus(raw) => {
@@ -31,6 +32,9 @@ pub(crate) fn build(
         RawController::Bounded(raw) => ControllerSpec::Bounded {
             gain_k: gain(&raw.gain_k, dims)?,
         },
+        RawController::Dlmpc(raw) => {
+            ControllerSpec::Dlmpc(Box::new(super::dlmpc::dlmpc(*raw, vessels)?))
+        }
     })
 }
 

@@ -169,6 +169,7 @@ fn disturbance(value: toml::Value, n: usize, path: &str) -> Result<DisturbanceSp
     let field = |name: &str| format!("{path}.{name}");
     Ok(match RawDisturbance::decode(value, path)? {
         RawDisturbance::None => DisturbanceSpec::None,
+        RawDisturbance::OceanCurrent531 => DisturbanceSpec::OceanCurrent531,
         RawDisturbance::Sine(sine) => DisturbanceSpec::Sine {
             amplitude: non_negative_vector(&sine.amplitude, n, &field("amplitude"))?,
             angular_frequency: vector(&sine.angular_frequency, n, &field("angular_frequency"))?,

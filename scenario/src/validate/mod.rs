@@ -5,6 +5,7 @@
 //! precise field.
 
 mod controller;
+mod dlmpc;
 mod fleet;
 mod links;
 mod matrix;
@@ -20,7 +21,7 @@ use crate::limits::{
     MAX_TICK_DEADLINE_MS, MIN_SUBSTEPS, MIN_TICK_DEADLINE_MS,
 };
 use crate::raw::{decode, reject_non_finite, RawClock, RawClockMode, RawModel, RawScenario};
-use crate::types::{ClockConfig, ClockMode, ModelSpec, Scenario};
+use crate::types::{ClockConfig, ClockMode, ControllerSpec, DisturbanceSpec, ModelSpec, Scenario};
 
 /// Validates a merged document. `resolved_toml` is its serialised form,
 /// stored verbatim in the result.
@@ -31,7 +32,7 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
     check_duration(raw.duration_ticks)?;
     let clock = clock(&raw.clock)?;
     let model = model(raw.model)?;
-    let (state_dim, input_dim) = (model.a().nrows(), model.b().ncols());
+    let (state_dim, input_dim) = model.dims();
     let input_bound_inf = positive(raw.input_bound.inf_norm, "input_bound.inf_norm")?;
     let fleet = fleet::build(raw.vessel, state_dim)?;
     let links = links::build(raw.communication, &fleet)?;
@@ -39,7 +40,8 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
         n: state_dim,
         m: input_dim,
     };
-    let controller = controller::build(raw.controller, dims, &links)?;
+    let controller = controller::build(raw.controller, dims, &links, &fleet.vessels)?;
+    check_chapter5_pairing(&model, &controller, &fleet.vessels)?;
     if controller.requires_connected_undirected_graph() {
         links::check_undirected(&fleet)?;
         links::check_connected(&fleet)?;
@@ -71,8 +73,38 @@ pub(crate) fn positive(x: f64, field: &str) -> Result<f64, FieldError> {
     }
 }
 
+/// The AUV model, its ocean current and the DLMPC controller only make sense together.
+fn check_chapter5_pairing(
+    model: &ModelSpec,
+    controller: &ControllerSpec,
+    vessels: &[crate::types::Vessel],
+) -> Result<(), FieldError> {
+    let auv = matches!(model, ModelSpec::Auv3Dof { .. });
+    let dlmpc = matches!(controller, ControllerSpec::Dlmpc(_));
+    if auv != dlmpc {
+        return Err(FieldError::new(
+            "controller.kind",
+            format!(
+                "`{}` cannot control a `{}` model (the DLMPC and the AUV model go together)",
+                controller.kind_name(),
+                model.kind_name()
+            ),
+        ));
+    }
+    if let Some(v) = vessels
+        .iter()
+        .find(|v| !auv && v.disturbance == DisturbanceSpec::OceanCurrent531)
+    {
+        return Err(FieldError::new(
+            "vessel.disturbance.kind",
+            format!("vessel {}: ocean_current_5_31 needs the auv_3dof model", v.id),
+        ));
+    }
+    Ok(())
+}
+
 /// Requires `lo <= x <= hi` for integer settings.
-fn in_range<T: PartialOrd + std::fmt::Display>(
+pub(crate) fn in_range<T: PartialOrd + std::fmt::Display>(
     x: T,
     lo: T,
     hi: T,
@@ -116,6 +148,10 @@ fn model(value: toml::Value) -> Result<ModelSpec, FieldError> {
         RawModel::LinearDiscrete(raw) => {
             let (a, b) = model_matrices(&raw.a, &raw.b)?;
             ModelSpec::LinearDiscrete { a, b }
+        }
+        RawModel::Auv3Dof(raw) => {
+            let (params, substeps) = dlmpc::auv_model(&raw, DEFAULT_SUBSTEPS)?;
+            ModelSpec::Auv3Dof { params, substeps }
         }
         RawModel::LinearContinuous(raw) => {
             let (a, b) = model_matrices(&raw.a, &raw.b)?;

@@ -1,0 +1,214 @@
+//! Chapter 5 results: formation-tracking MSE (THESIS-NOTES note 7), inter-AUV distances,
+//! divergence, and the series only the agents know (Lyapunov function, ESO estimate) next to
+//! what only the plant knows (the true current), as CSVs and figures.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use msgs::agent_to_coordinator::StepDiagnostics;
+use msgs::dlmpc::{reference_at, SineReference};
+use scenario::{ControllerSpec, DlmpcSpec, Scenario};
+use serde_json::{json, Value};
+
+use crate::collect::Collected;
+use crate::figures::{self, Series};
+use crate::metrics::TrajectoryRecord;
+
+fn wrap(angle: f64) -> f64 {
+    let a = (angle + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    if a <= -std::f64::consts::PI {
+        a + std::f64::consts::TAU
+    } else {
+        a
+    }
+}
+
+fn reference(spec: &DlmpcSpec) -> SineReference {
+    SineReference {
+        speed: spec.reference.speed,
+        amplitude: spec.reference.amplitude,
+        omega: spec.reference.omega,
+        phase: spec.reference.phase,
+    }
+}
+
+/// Mean over the run and the AUVs of the squared tracking error per axis (note 7).
+pub fn mse(spec: &DlmpcSpec, rows: &[TrajectoryRecord]) -> [f64; 3] {
+    let offsets: BTreeMap<u16, [f64; 2]> = spec.formation.iter().copied().collect();
+    let leader = reference(spec);
+    let (mut sums, mut count) = ([0.0; 3], 0usize);
+    for row in rows.iter().filter(|r| r.state.len() >= 3) {
+        let Some(offset) = offsets.get(&row.vessel) else {
+            continue;
+        };
+        let p = reference_at(&leader, row.time_s, *offset);
+        sums[0] += (row.state[0] - p.eta[0]).powi(2);
+        sums[1] += (row.state[1] - p.eta[1]).powi(2);
+        sums[2] += wrap(row.state[2] - p.eta[2]).powi(2);
+        count += 1;
+    }
+    sums.map(|s| if count > 0 { s / count as f64 } else { f64::NAN })
+}
+
+/// Per tick, the distance of every pair of AUVs: `(tick, (i, j), distance)`.
+fn pair_distances(rows: &[TrajectoryRecord]) -> Vec<(u64, (u16, u16), f64)> {
+    let mut by_tick: BTreeMap<u64, Vec<&TrajectoryRecord>> = BTreeMap::new();
+    for row in rows {
+        by_tick.entry(row.tick).or_default().push(row);
+    }
+    let mut out = Vec::new();
+    for (tick, vessels) in by_tick {
+        for (a, ra) in vessels.iter().enumerate() {
+            for rb in &vessels[a + 1..] {
+                let d = ((ra.state[0] - rb.state[0]).powi(2) + (ra.state[1] - rb.state[1]).powi(2))
+                    .sqrt();
+                out.push((tick, (ra.vessel.min(rb.vessel), ra.vessel.max(rb.vessel)), d));
+            }
+        }
+    }
+    out
+}
+
+/// The Chapter 5 entries of `summary.json`'s `metrics`, or `None` for other chapters.
+pub fn metrics(scenario: &Scenario, collected: &Collected, rows: &[TrajectoryRecord]) -> Option<Value> {
+    let ControllerSpec::Dlmpc(spec) = &scenario.controller else {
+        return None;
+    };
+    let [mse_x, mse_y, mse_psi] = mse(spec, rows);
+    let distances = pair_distances(rows);
+    let two_r = 2.0 * spec.safety_radius;
+    let min_distance = distances.iter().map(|d| d.2).fold(f64::INFINITY, f64::min);
+    let mut close_ticks: Vec<u64> = distances.iter().filter(|d| d.2 < two_r).map(|d| d.0).collect();
+    close_ticks.dedup();
+    let mut by_pair: BTreeMap<String, f64> = BTreeMap::new();
+    for (_, (i, j), d) in &distances {
+        let entry = by_pair.entry(format!("{i}-{j}")).or_insert(f64::INFINITY);
+        *entry = entry.min(*d);
+    }
+    let plant_diverged = collected
+        .plant_end
+        .as_ref()
+        .is_some_and(|e| !e.completed && e.reason.contains("diverged"));
+    let agent_diverged = collected.diagnostics.iter().any(|d| d.diverged);
+    let violations = collected
+        .diagnostics
+        .iter()
+        .filter(|d| {
+            d.lyapunov_rate_applied
+                > d.lyapunov_rate_auxiliary + 1e-6 * d.lyapunov_rate_auxiliary.abs().max(1.0)
+        })
+        .count();
+    Some(json!({
+        "mse_x": mse_x,
+        "mse_y": mse_y,
+        "mse_psi": mse_psi,
+        "min_pair_distance_m": if min_distance.is_finite() { min_distance } else { 0.0 },
+        "min_distance_by_pair_m": by_pair,
+        "collision_ticks": close_ticks.len(),
+        "first_collision_tick": close_ticks.first(),
+        "safety_distance_m": two_r,
+        "diverged": plant_diverged || agent_diverged,
+        "diverged_in_plant": plant_diverged,
+        "diverged_in_agent": agent_diverged,
+        "stability_constraint_violations": violations,
+        "lyapunov_sum_first": lyapunov_sums(&collected.diagnostics).first().map(|p| p.1),
+        "lyapunov_sum_last": lyapunov_sums(&collected.diagnostics).last().map(|p| p.1),
+    }))
+}
+
+/// `V = sum_i V_i,2` per tick (ticks where every agent reported).
+pub fn lyapunov_sums(diagnostics: &[StepDiagnostics]) -> Vec<(u64, f64)> {
+    let mut by_tick: BTreeMap<u64, (usize, f64)> = BTreeMap::new();
+    for d in diagnostics {
+        let e = by_tick.entry(d.tick).or_default();
+        e.0 += 1;
+        e.1 += d.lyapunov;
+    }
+    let agents = diagnostics.iter().map(|d| d.agent).collect::<std::collections::BTreeSet<_>>().len();
+    by_tick
+        .into_iter()
+        .filter(|(_, (n, _))| *n == agents)
+        .map(|(t, (_, v))| (t, v))
+        .collect()
+}
+
+/// `lyapunov.csv` and `observer.csv` (true current from the plant log, estimate from the
+/// agent, error), plus the figures. Nothing for other chapters.
+pub fn write_files(
+    dir: &Path,
+    scenario: &Scenario,
+    collected: &Collected,
+    rows: &[TrajectoryRecord],
+) -> std::io::Result<()> {
+    if !matches!(scenario.controller, ControllerSpec::Dlmpc(_)) {
+        return Ok(());
+    }
+    let dt = scenario.sampling_period_s;
+    let mut diagnostics = collected.diagnostics.clone();
+    diagnostics.sort_by_key(|d| (d.tick, d.agent));
+    let truth: BTreeMap<(u64, u16), &Vec<f64>> =
+        rows.iter().map(|r| ((r.tick, r.vessel), &r.disturbance)).collect();
+    let mut lyapunov = String::from("tick,time_s,vessel,lyapunov,rate_applied,rate_auxiliary,scp_iterations,diverged\n");
+    let mut observer = String::from("tick,time_s,vessel,w_x,w_y,w_psi,w_hat_x,w_hat_y,w_hat_psi,error_norm\n");
+    let mut error_series: BTreeMap<u16, Vec<(f64, f64)>> = BTreeMap::new();
+    let mut v_series: BTreeMap<u16, Vec<(f64, f64)>> = BTreeMap::new();
+    for d in &diagnostics {
+        let t = d.tick as f64 * dt;
+        let id = d.agent.get();
+        let _ = writeln!(
+            lyapunov,
+            "{},{t},{id},{},{},{},{},{}",
+            d.tick, d.lyapunov, d.lyapunov_rate_applied, d.lyapunov_rate_auxiliary, d.iterations, d.diverged
+        );
+        v_series.entry(id).or_default().push((t, d.lyapunov));
+        if let Some(w) = truth.get(&(d.tick, id)).filter(|w| w.len() == 3) {
+            let e = &d.disturbance_estimate;
+            let norm = (0..3).map(|i| (w[i] - e[i]).powi(2)).sum::<f64>().sqrt();
+            let _ = writeln!(
+                observer,
+                "{},{t},{id},{},{},{},{},{},{},{norm}",
+                d.tick, w[0], w[1], w[2], e[0], e[1], e[2]
+            );
+            error_series.entry(id).or_default().push((t, norm));
+        }
+    }
+    std::fs::write(dir.join("lyapunov.csv"), lyapunov)?;
+    std::fs::write(dir.join("observer.csv"), observer)?;
+    let name = &scenario.name;
+    let series = |m: BTreeMap<u16, Vec<(f64, f64)>>| -> Vec<Series> {
+        m.into_iter()
+            .map(|(id, points)| Series {
+                label: format!("AUV {id}"),
+                points,
+            })
+            .collect()
+    };
+    let figures_dir = dir.join("figures");
+    let results = [
+        figures::plot_series_log(
+            &figures_dir.join("lyapunov.png"),
+            &format!("{name}: Lyapunov function V_i,2"),
+            "time [s]",
+            "V",
+            &series(v_series),
+        ),
+        figures::plot_series_log(
+            &figures_dir.join("observer_error.png"),
+            &format!("{name}: ESO estimation error |w - w_hat|"),
+            "time [s]",
+            "error [m/s^2]",
+            &series(error_series),
+        ),
+        crate::figures_ch5::plot_xy(
+            &figures_dir.join("xy.png"),
+            &format!("{name}: X-Y trajectories (circles: safety radius)"),
+            rows,
+            if let ControllerSpec::Dlmpc(spec) = &scenario.controller { spec.safety_radius } else { 0.0 },
+        ),
+    ];
+    for error in results.into_iter().filter_map(Result::err) {
+        tracing::warn!(%error, "figure not drawn");
+    }
+    Ok(())
+}
