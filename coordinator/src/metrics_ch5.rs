@@ -35,20 +35,36 @@ fn reference(spec: &DlmpcSpec) -> SineReference {
 
 /// Mean over the run and the AUVs of the squared tracking error per axis (note 7).
 pub fn mse(spec: &DlmpcSpec, rows: &[TrajectoryRecord]) -> [f64; 3] {
+    let errors = tracking_errors(spec, rows);
+    let count = errors.len() as f64;
+    std::array::from_fn(|axis| {
+        if errors.is_empty() {
+            f64::NAN
+        } else {
+            errors.iter().map(|e| e.state[axis].powi(2)).sum::<f64>() / count
+        }
+    })
+}
+
+/// The tracking errors `(x - x_ir, y - y_ir, wrap(psi - psi_r))` as records, for the
+/// stacked figure (thesis Figure 5.9).
+fn tracking_errors(spec: &DlmpcSpec, rows: &[TrajectoryRecord]) -> Vec<TrajectoryRecord> {
     let offsets: BTreeMap<u16, [f64; 2]> = spec.formation.iter().copied().collect();
     let leader = reference(spec);
-    let (mut sums, mut count) = ([0.0; 3], 0usize);
-    for row in rows.iter().filter(|r| r.state.len() >= 3) {
-        let Some(offset) = offsets.get(&row.vessel) else {
-            continue;
-        };
-        let p = reference_at(&leader, row.time_s, *offset);
-        sums[0] += (row.state[0] - p.eta[0]).powi(2);
-        sums[1] += (row.state[1] - p.eta[1]).powi(2);
-        sums[2] += wrap(row.state[2] - p.eta[2]).powi(2);
-        count += 1;
-    }
-    sums.map(|s| if count > 0 { s / count as f64 } else { f64::NAN })
+    rows.iter()
+        .filter(|r| r.state.len() >= 3)
+        .filter_map(|r| {
+            let p = reference_at(&leader, r.time_s, *offsets.get(&r.vessel)?);
+            Some(TrajectoryRecord {
+                state: vec![
+                    r.state[0] - p.eta[0],
+                    r.state[1] - p.eta[1],
+                    wrap(r.state[2] - p.eta[2]),
+                ],
+                ..r.clone()
+            })
+        })
+        .collect()
 }
 
 /// Per tick, the distance of every pair of AUVs: `(tick, (i, j), distance)`.
@@ -185,7 +201,17 @@ pub fn write_files(
             .collect()
     };
     let figures_dir = dir.join("figures");
+    let errors = if let ControllerSpec::Dlmpc(spec) = &scenario.controller {
+        tracking_errors(spec, rows)
+    } else {
+        Vec::new()
+    };
     let results = [
+        figures::plot_states(
+            &figures_dir.join("tracking_errors.png"),
+            &format!("{name}: tracking errors x~, y~ [m], psi~ [rad] (x1, x2, x3)"),
+            &errors,
+        ),
         figures::plot_series_log(
             &figures_dir.join("lyapunov.png"),
             &format!("{name}: Lyapunov function V_i,2"),

@@ -3,6 +3,7 @@
 mod children;
 mod reproduce;
 mod reproduce_ch4;
+mod reproduce_ch5;
 mod run;
 mod table;
 

@@ -13,6 +13,7 @@ pub async fn reproduce(
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("reproduce-{name}")));
     match name {
         "ch4" => crate::reproduce_ch4::run(&out, scenarios).await,
-        other => bail!("unknown experiment {other:?}; known: ch4"),
+        "table-5.1" => crate::reproduce_ch5::run(&out, scenarios).await,
+        other => bail!("unknown experiment {other:?}; known: ch4, table-5.1"),
     }
 }

@@ -1,0 +1,237 @@
+//! `fleet reproduce table-5.1`: the seven Chapter 5 runs, Table 5.1 with the thesis's values
+//! beside ours, the collision-avoidance test of Section 5.4.2, the Lyapunov comparison of
+//! Figure 5.12, per-step solve times, and links to the per-run figures (Figures 5.1-5.11).
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use coordinator::figures::{self, Series};
+use coordinator::metrics::solve_time_stats;
+use serde_json::Value;
+
+use crate::run::{run_fleet, RunOptions};
+
+/// Thesis Table 5.1: (scenario, method, printed x, y, psi).
+const TABLE_5_1: [(&str, &str, &str, &str, &str); 4] = [
+    ("ch5-test2-aux-noeso", "Auxiliary Controller (without ESO)", "–", "unstable", "–"),
+    ("ch5-test2-dlmpc-noeso", "DLMPC (without ESO)", "NaN", "NaN", "NaN"),
+    ("ch5-test2-aux-eso", "Auxiliary Controller (with ESO)", "0.1063", "0.1235", "1.2374"),
+    ("ch5-test2-dlmpc-eso", "DLMPC (with ESO)", "0.0611", "0.0551", "0.3650"),
+];
+
+/// Section 5.4.2: (scenario, what the thesis says).
+const TEST_1: [(&str, &str); 3] = [
+    ("ch5-test1-no-ca", "AUV2 and AUV3 collide during [0.6 s, 0.7 s] (Fig. 5.1)"),
+    ("ch5-test1-ca", "collision avoided during the whole run (Fig. 5.3)"),
+    ("ch5-test1-ca-dist", "collision avoided during the whole run, with disturbances (Fig. 5.5)"),
+];
+
+struct Outcome {
+    name: String,
+    summary: Value,
+    lyapunov: Vec<(f64, f64)>,
+    solve_times_us: Vec<u64>,
+}
+
+pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut outcomes = BTreeMap::new();
+    let names = TEST_1.iter().map(|t| t.0).chain(TABLE_5_1.iter().map(|t| t.0));
+    for name in names {
+        let path = scenarios.join(format!("{name}.toml"));
+        let scenario = scenario::load(&path)?;
+        eprintln!("running {name} ...");
+        let options = RunOptions {
+            scenario: path,
+            out: Some(out.join(name)),
+            seed: None,
+            verbose: false,
+        };
+        let result = run_fleet(&options, &scenario).await?;
+        let summary = result.summary.context("the run wrote no summary.json")?;
+        let outcome = Outcome {
+            name: name.to_string(),
+            lyapunov: lyapunov_sum(&result.out.join("lyapunov.csv"))?,
+            solve_times_us: solve_times(&result.out.join("agents.csv"))?,
+            summary,
+        };
+        outcomes.insert(name, outcome);
+    }
+    draw_figure_5_12(out, &outcomes)?;
+    let report = report(&outcomes);
+    std::fs::write(out.join("REPORT.md"), &report).context("writing REPORT.md")?;
+    println!("{report}");
+    println!("report: {}", out.join("REPORT.md").display());
+    // A diverged run is a result; only a run that did not finish cleanly is a failure.
+    let clean = outcomes.values().all(|o| {
+        o.summary["completed"] == true || o.summary["metrics"]["diverged"] == true
+    });
+    Ok(if clean {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+fn csv_rows(path: &Path) -> anyhow::Result<Vec<Vec<String>>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect())
+}
+
+/// `(t, sum_i V_i,2)` from `lyapunov.csv` (columns tick, time_s, vessel, lyapunov, ...).
+fn lyapunov_sum(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
+    let mut by_time: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
+    for row in csv_rows(path)? {
+        let (Some(tick), Some(t), Some(v)) = (
+            row.first().and_then(|s| s.parse::<u64>().ok()),
+            row.get(1).and_then(|s| s.parse::<f64>().ok()),
+            row.get(3).and_then(|s| s.parse::<f64>().ok()),
+        ) else {
+            continue;
+        };
+        let entry = by_time.entry(tick).or_insert((t, 0.0));
+        entry.1 += v;
+    }
+    Ok(by_time.into_values().collect())
+}
+
+/// Every computed step's solve time from `agents.csv` (tick, agent, triggered, solve_time_us, ...).
+fn solve_times(path: &Path) -> anyhow::Result<Vec<u64>> {
+    Ok(csv_rows(path)?
+        .iter()
+        .filter(|r| r.get(2).is_some_and(|t| t == "true"))
+        .filter_map(|r| r.get(3)?.parse().ok())
+        .collect())
+}
+
+fn draw_figure_5_12(out: &Path, outcomes: &BTreeMap<&str, Outcome>) -> anyhow::Result<()> {
+    let series: Vec<Series> = ["ch5-test2-dlmpc-eso", "ch5-test2-aux-eso"]
+        .iter()
+        .filter_map(|name| outcomes.get(name))
+        .map(|o| Series {
+            label: o.name.trim_start_matches("ch5-test2-").to_string(),
+            points: o.lyapunov.clone(),
+        })
+        .collect();
+    figures::plot_series_log(
+        &out.join("figure-5.12.png"),
+        "Lyapunov function sum_i V_i,2: DLMPC vs auxiliary law, both with ESO (thesis Fig. 5.12)",
+        "time [s]",
+        "V",
+        &series,
+    )?;
+    Ok(())
+}
+
+fn num(v: &Value) -> String {
+    v.as_f64().map_or_else(|| v.to_string(), |x| format!("{x:.4}"))
+}
+
+fn pct(ours: &Value, thesis: &str) -> String {
+    match (ours.as_f64(), thesis.parse::<f64>()) {
+        (Some(o), Ok(t)) if t.is_finite() && t != 0.0 => format!("{:+.0} %", 100.0 * (o - t) / t),
+        _ => "–".into(),
+    }
+}
+
+/// First time at which `V <= fraction * V(0)` and stays there.
+fn settling(series: &[(f64, f64)], fraction: f64) -> Option<f64> {
+    let v0 = series.first()?.1;
+    let mut first = None;
+    for &(t, v) in series {
+        if v <= fraction * v0 {
+            first.get_or_insert(t);
+        } else {
+            first = None;
+        }
+    }
+    first
+}
+
+fn report(outcomes: &BTreeMap<&str, Outcome>) -> String {
+    let mut md = String::from(
+        "# Chapter 5 reproduced: DLMPC formation tracking of three Falcon AUVs (Table 5.1)\n\n\
+         Each run is a fleet of separate processes (`fleet run`): a plant integrating (5.1)-(5.3) \
+         with RK4 (10 sub-steps of delta = 0.1 s) and the current (5.31) evaluated at every stage, \
+         one agent per AUV. 15 s (150 ticks). MSE as in THESIS-NOTES note 7: mean over the run and \
+         the three AUVs of the squared tracking error per axis, heading wrapped.\n\n",
+    );
+    md.push_str("## Table 5.1\n\n| method | scenario | x [m²] thesis | x ours | y [m²] thesis | y ours | ψ [rad²] thesis | ψ ours | diverged | Δ vs thesis (x / y / ψ) |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    for (name, method, tx, ty, tp) in TABLE_5_1 {
+        let Some(o) = outcomes.get(name) else { continue };
+        let m = &o.summary["metrics"];
+        let _ = writeln!(
+            md,
+            "| {method} | {name} | {tx} | {} | {ty} | {} | {tp} | {} | {} | {} / {} / {} |",
+            num(&m["mse_x"]),
+            num(&m["mse_y"]),
+            num(&m["mse_psi"]),
+            m["diverged"],
+            pct(&m["mse_x"], tx),
+            pct(&m["mse_y"], ty),
+            pct(&m["mse_psi"], tp),
+        );
+    }
+    md.push_str("\n## Collision avoidance (Section 5.4.2, test 1)\n\n| scenario | min distance AUV2-AUV3 [m] | min distance any pair [m] | ticks closer than 2R = 0.5 m | first such tick | mse x / y / ψ | thesis says |\n|---|---|---|---|---|---|---|\n");
+    for (name, thesis) in TEST_1 {
+        let Some(o) = outcomes.get(name) else { continue };
+        let m = &o.summary["metrics"];
+        let _ = writeln!(
+            md,
+            "| {name} | {} | {} | {} | {} | {} / {} / {} | {thesis} |",
+            num(&m["min_distance_by_pair_m"]["2-3"]),
+            num(&m["min_pair_distance_m"]),
+            m["collision_ticks"],
+            m["first_collision_tick"].as_u64().map_or("none".into(), |t| t.to_string()),
+            num(&m["mse_x"]),
+            num(&m["mse_y"]),
+            num(&m["mse_psi"]),
+        );
+    }
+    md.push_str("\n## Lyapunov function (Figure 5.12)\n\n`V = sum_i V_i,2`, `V_i,2 = 1/2 η~ᵀ K_p η~ + 1/2 sᵀ M* s` as each agent computes it (the ESO part `V_i,3` needs the true current, which no agent knows).\n\n| scenario | V(0) | V(15 s) | first time V stays ≤ 10 % V(0) [s] | first time V stays ≤ 1 % V(0) [s] | steps violating (5.25e) |\n|---|---|---|---|---|---|\n");
+    for name in ["ch5-test2-dlmpc-eso", "ch5-test2-aux-eso", "ch5-test2-dlmpc-noeso", "ch5-test2-aux-noeso"] {
+        let Some(o) = outcomes.get(name) else { continue };
+        let fmt = |t: Option<f64>| t.map_or("never".into(), |t| format!("{t:.1}"));
+        let _ = writeln!(
+            md,
+            "| {name} | {:.2} | {:.3} | {} | {} | {} |",
+            o.lyapunov.first().map_or(f64::NAN, |p| p.1),
+            o.lyapunov.last().map_or(f64::NAN, |p| p.1),
+            fmt(settling(&o.lyapunov, 0.1)),
+            fmt(settling(&o.lyapunov, 0.01)),
+            o.summary["metrics"]["stability_constraint_violations"],
+        );
+    }
+    md.push_str("\n![Figure 5.12](figure-5.12.png)\n\n## Per-step solve time (all agents, every step)\n\n| scenario | steps | median [µs] | p99 [µs] | max [µs] | fallbacks | max ‖τ‖∞ [N] |\n|---|---|---|---|---|---|---|\n");
+    for o in outcomes.values() {
+        let stats = solve_time_stats(&o.solve_times_us);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            o.name,
+            o.solve_times_us.len(),
+            stats.median,
+            stats.p99,
+            stats.max,
+            o.summary["events"]["fallbacks"],
+            num(&o.summary["metrics"]["max_abs_input"]),
+        );
+    }
+    md.push_str("\nWall-clock times of one step on the machine that ran this report (2 shared cores); not a benchmark.\n\n## Figures of each run\n\n");
+    for o in outcomes.values() {
+        let _ = writeln!(
+            md,
+            "- {0}: [X-Y with safety circles]({0}/figures/xy.png), [inputs]({0}/figures/inputs.png), [states]({0}/figures/states.png), [tracking errors]({0}/figures/tracking_errors.png), [ESO error]({0}/figures/observer_error.png), [Lyapunov]({0}/figures/lyapunov.png)",
+            o.name
+        );
+    }
+    md
+}
