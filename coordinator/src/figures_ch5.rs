@@ -17,7 +17,10 @@ pub fn plot_xy(
 ) -> Result<(), FigureError> {
     let mut paths: BTreeMap<u16, Vec<(u64, f64, f64)>> = BTreeMap::new();
     for r in rows.iter().filter(|r| r.state.len() >= 2) {
-        paths.entry(r.vessel).or_default().push((r.tick, r.state[0], r.state[1]));
+        paths
+            .entry(r.vessel)
+            .or_default()
+            .push((r.tick, r.state[0], r.state[1]));
     }
     if paths.is_empty() {
         return Err(FigureError::NoData("no positions in the records"));
@@ -50,7 +53,10 @@ pub fn plot_xy(
         for (i, (id, points)) in paths.iter().enumerate() {
             let colour = Palette99::pick(i).to_rgba();
             chart
-                .draw_series(LineSeries::new(points.iter().map(|p| (p.1, p.2)), colour.stroke_width(2)))?
+                .draw_series(LineSeries::new(
+                    points.iter().map(|p| (p.1, p.2)),
+                    colour.stroke_width(2),
+                ))?
                 .label(format!("AUV {id}"))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
             for &(_, x, y) in points.iter().filter(|p| p.0 % 10 == 0) {

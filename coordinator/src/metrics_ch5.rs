@@ -79,7 +79,11 @@ fn pair_distances(rows: &[TrajectoryRecord]) -> Vec<(u64, (u16, u16), f64)> {
             for rb in &vessels[a + 1..] {
                 let d = ((ra.state[0] - rb.state[0]).powi(2) + (ra.state[1] - rb.state[1]).powi(2))
                     .sqrt();
-                out.push((tick, (ra.vessel.min(rb.vessel), ra.vessel.max(rb.vessel)), d));
+                out.push((
+                    tick,
+                    (ra.vessel.min(rb.vessel), ra.vessel.max(rb.vessel)),
+                    d,
+                ));
             }
         }
     }
@@ -87,7 +91,11 @@ fn pair_distances(rows: &[TrajectoryRecord]) -> Vec<(u64, (u16, u16), f64)> {
 }
 
 /// The Chapter 5 entries of `summary.json`'s `metrics`, or `None` for other chapters.
-pub fn metrics(scenario: &Scenario, collected: &Collected, rows: &[TrajectoryRecord]) -> Option<Value> {
+pub fn metrics(
+    scenario: &Scenario,
+    collected: &Collected,
+    rows: &[TrajectoryRecord],
+) -> Option<Value> {
     let ControllerSpec::Dlmpc(spec) = &scenario.controller else {
         return None;
     };
@@ -95,7 +103,11 @@ pub fn metrics(scenario: &Scenario, collected: &Collected, rows: &[TrajectoryRec
     let distances = pair_distances(rows);
     let two_r = 2.0 * spec.safety_radius;
     let min_distance = distances.iter().map(|d| d.2).fold(f64::INFINITY, f64::min);
-    let mut close_ticks: Vec<u64> = distances.iter().filter(|d| d.2 < two_r).map(|d| d.0).collect();
+    let mut close_ticks: Vec<u64> = distances
+        .iter()
+        .filter(|d| d.2 < two_r)
+        .map(|d| d.0)
+        .collect();
     close_ticks.dedup();
     let mut by_pair: BTreeMap<String, f64> = BTreeMap::new();
     for (_, (i, j), d) in &distances {
@@ -141,7 +153,11 @@ pub fn lyapunov_sums(diagnostics: &[StepDiagnostics]) -> Vec<(u64, f64)> {
         e.0 += 1;
         e.1 += d.lyapunov;
     }
-    let agents = diagnostics.iter().map(|d| d.agent).collect::<std::collections::BTreeSet<_>>().len();
+    let agents = diagnostics
+        .iter()
+        .map(|d| d.agent)
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
     by_tick
         .into_iter()
         .filter(|(_, (n, _))| *n == agents)
@@ -163,10 +179,15 @@ pub fn write_files(
     let dt = scenario.sampling_period_s;
     let mut diagnostics = collected.diagnostics.clone();
     diagnostics.sort_by_key(|d| (d.tick, d.agent));
-    let truth: BTreeMap<(u64, u16), &Vec<f64>> =
-        rows.iter().map(|r| ((r.tick, r.vessel), &r.disturbance)).collect();
-    let mut lyapunov = String::from("tick,time_s,vessel,lyapunov,rate_applied,rate_auxiliary,scp_iterations,diverged\n");
-    let mut observer = String::from("tick,time_s,vessel,w_x,w_y,w_psi,w_hat_x,w_hat_y,w_hat_psi,error_norm\n");
+    let truth: BTreeMap<(u64, u16), &Vec<f64>> = rows
+        .iter()
+        .map(|r| ((r.tick, r.vessel), &r.disturbance))
+        .collect();
+    let mut lyapunov = String::from(
+        "tick,time_s,vessel,lyapunov,rate_applied,rate_auxiliary,scp_iterations,diverged\n",
+    );
+    let mut observer =
+        String::from("tick,time_s,vessel,w_x,w_y,w_psi,w_hat_x,w_hat_y,w_hat_psi,error_norm\n");
     let mut error_series: BTreeMap<u16, Vec<(f64, f64)>> = BTreeMap::new();
     let mut v_series: BTreeMap<u16, Vec<(f64, f64)>> = BTreeMap::new();
     for d in &diagnostics {
@@ -175,7 +196,12 @@ pub fn write_files(
         let _ = writeln!(
             lyapunov,
             "{},{t},{id},{},{},{},{},{}",
-            d.tick, d.lyapunov, d.lyapunov_rate_applied, d.lyapunov_rate_auxiliary, d.iterations, d.diverged
+            d.tick,
+            d.lyapunov,
+            d.lyapunov_rate_applied,
+            d.lyapunov_rate_auxiliary,
+            d.iterations,
+            d.diverged
         );
         v_series.entry(id).or_default().push((t, d.lyapunov));
         if let Some(w) = truth.get(&(d.tick, id)).filter(|w| w.len() == 3) {
@@ -230,7 +256,11 @@ pub fn write_files(
             &figures_dir.join("xy.png"),
             &format!("{name}: X-Y trajectories (circles: safety radius)"),
             rows,
-            if let ControllerSpec::Dlmpc(spec) = &scenario.controller { spec.safety_radius } else { 0.0 },
+            if let ControllerSpec::Dlmpc(spec) = &scenario.controller {
+                spec.safety_radius
+            } else {
+                0.0
+            },
         ),
     ];
     for error in results.into_iter().filter_map(Result::err) {

@@ -16,17 +16,50 @@ use crate::run::{run_fleet, RunOptions};
 
 /// Thesis Table 5.1: (scenario, method, printed x, y, psi).
 const TABLE_5_1: [(&str, &str, &str, &str, &str); 4] = [
-    ("ch5-test2-aux-noeso", "Auxiliary Controller (without ESO)", "–", "unstable", "–"),
-    ("ch5-test2-dlmpc-noeso", "DLMPC (without ESO)", "NaN", "NaN", "NaN"),
-    ("ch5-test2-aux-eso", "Auxiliary Controller (with ESO)", "0.1063", "0.1235", "1.2374"),
-    ("ch5-test2-dlmpc-eso", "DLMPC (with ESO)", "0.0611", "0.0551", "0.3650"),
+    (
+        "ch5-test2-aux-noeso",
+        "Auxiliary Controller (without ESO)",
+        "–",
+        "unstable",
+        "–",
+    ),
+    (
+        "ch5-test2-dlmpc-noeso",
+        "DLMPC (without ESO)",
+        "NaN",
+        "NaN",
+        "NaN",
+    ),
+    (
+        "ch5-test2-aux-eso",
+        "Auxiliary Controller (with ESO)",
+        "0.1063",
+        "0.1235",
+        "1.2374",
+    ),
+    (
+        "ch5-test2-dlmpc-eso",
+        "DLMPC (with ESO)",
+        "0.0611",
+        "0.0551",
+        "0.3650",
+    ),
 ];
 
 /// Section 5.4.2: (scenario, what the thesis says).
 const TEST_1: [(&str, &str); 3] = [
-    ("ch5-test1-no-ca", "AUV2 and AUV3 collide during [0.6 s, 0.7 s] (Fig. 5.1)"),
-    ("ch5-test1-ca", "collision avoided during the whole run (Fig. 5.3)"),
-    ("ch5-test1-ca-dist", "collision avoided during the whole run, with disturbances (Fig. 5.5)"),
+    (
+        "ch5-test1-no-ca",
+        "AUV2 and AUV3 collide during [0.6 s, 0.7 s] (Fig. 5.1)",
+    ),
+    (
+        "ch5-test1-ca",
+        "collision avoided during the whole run (Fig. 5.3)",
+    ),
+    (
+        "ch5-test1-ca-dist",
+        "collision avoided during the whole run, with disturbances (Fig. 5.5)",
+    ),
 ];
 
 struct Outcome {
@@ -39,7 +72,10 @@ struct Outcome {
 pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut outcomes = BTreeMap::new();
-    let names = TEST_1.iter().map(|t| t.0).chain(TABLE_5_1.iter().map(|t| t.0));
+    let names = TEST_1
+        .iter()
+        .map(|t| t.0)
+        .chain(TABLE_5_1.iter().map(|t| t.0));
     for name in names {
         let path = scenarios.join(format!("{name}.toml"));
         let scenario = scenario::load(&path)?;
@@ -66,9 +102,9 @@ pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
     println!("{report}");
     println!("report: {}", out.join("REPORT.md").display());
     // A diverged run is a result; only a run that did not finish cleanly is a failure.
-    let clean = outcomes.values().all(|o| {
-        o.summary["completed"] == true || o.summary["metrics"]["diverged"] == true
-    });
+    let clean = outcomes
+        .values()
+        .all(|o| o.summary["completed"] == true || o.summary["metrics"]["diverged"] == true);
     Ok(if clean {
         ExitCode::SUCCESS
     } else {
@@ -132,7 +168,8 @@ fn draw_figure_5_12(out: &Path, outcomes: &BTreeMap<&str, Outcome>) -> anyhow::R
 }
 
 fn num(v: &Value) -> String {
-    v.as_f64().map_or_else(|| v.to_string(), |x| format!("{x:.4}"))
+    v.as_f64()
+        .map_or_else(|| v.to_string(), |x| format!("{x:.4}"))
 }
 
 fn pct(ours: &Value, thesis: &str) -> String {
@@ -166,7 +203,9 @@ fn report(outcomes: &BTreeMap<&str, Outcome>) -> String {
     );
     md.push_str("## Table 5.1\n\n| method | scenario | x [m²] thesis | x ours | y [m²] thesis | y ours | ψ [rad²] thesis | ψ ours | diverged | Δ vs thesis (x / y / ψ) |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for (name, method, tx, ty, tp) in TABLE_5_1 {
-        let Some(o) = outcomes.get(name) else { continue };
+        let Some(o) = outcomes.get(name) else {
+            continue;
+        };
         let m = &o.summary["metrics"];
         let _ = writeln!(
             md,
@@ -182,7 +221,9 @@ fn report(outcomes: &BTreeMap<&str, Outcome>) -> String {
     }
     md.push_str("\n## Collision avoidance (Section 5.4.2, test 1)\n\n| scenario | min distance AUV2-AUV3 [m] | min distance any pair [m] | ticks closer than 2R = 0.5 m | first such tick | mse x / y / ψ | thesis says |\n|---|---|---|---|---|---|---|\n");
     for (name, thesis) in TEST_1 {
-        let Some(o) = outcomes.get(name) else { continue };
+        let Some(o) = outcomes.get(name) else {
+            continue;
+        };
         let m = &o.summary["metrics"];
         let _ = writeln!(
             md,
@@ -190,15 +231,24 @@ fn report(outcomes: &BTreeMap<&str, Outcome>) -> String {
             num(&m["min_distance_by_pair_m"]["2-3"]),
             num(&m["min_pair_distance_m"]),
             m["collision_ticks"],
-            m["first_collision_tick"].as_u64().map_or("none".into(), |t| t.to_string()),
+            m["first_collision_tick"]
+                .as_u64()
+                .map_or("none".into(), |t| t.to_string()),
             num(&m["mse_x"]),
             num(&m["mse_y"]),
             num(&m["mse_psi"]),
         );
     }
     md.push_str("\n## Lyapunov function (Figure 5.12)\n\n`V = sum_i V_i,2`, `V_i,2 = 1/2 η~ᵀ K_p η~ + 1/2 sᵀ M* s` as each agent computes it (the ESO part `V_i,3` needs the true current, which no agent knows).\n\n| scenario | V(0) | V(15 s) | first time V stays ≤ 10 % V(0) [s] | first time V stays ≤ 1 % V(0) [s] | steps violating (5.25e) |\n|---|---|---|---|---|---|\n");
-    for name in ["ch5-test2-dlmpc-eso", "ch5-test2-aux-eso", "ch5-test2-dlmpc-noeso", "ch5-test2-aux-noeso"] {
-        let Some(o) = outcomes.get(name) else { continue };
+    for name in [
+        "ch5-test2-dlmpc-eso",
+        "ch5-test2-aux-eso",
+        "ch5-test2-dlmpc-noeso",
+        "ch5-test2-aux-noeso",
+    ] {
+        let Some(o) = outcomes.get(name) else {
+            continue;
+        };
         let fmt = |t: Option<f64>| t.map_or("never".into(), |t| format!("{t:.1}"));
         let _ = writeln!(
             md,

@@ -151,7 +151,6 @@ pub fn reference_at(reference: &SineReference, t: f64, offset: [f64; 2]) -> RefP
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -231,8 +231,7 @@ impl RawDelay {
 }
 
 impl RawController {
-    const KINDS: &'static [&'static str] =
-        &["robust_consensus", "predesigned", "bounded", "dlmpc"];
+    const KINDS: &'static [&'static str] = &["robust_consensus", "predesigned", "bounded", "dlmpc"];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;

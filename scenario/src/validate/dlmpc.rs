@@ -11,12 +11,8 @@ use crate::validate::{in_range, positive};
 const MAX_SCP_ITERATIONS: u32 = 100;
 
 fn fixed<const N: usize>(values: &[f64], field: &str) -> Result<[f64; N], FieldError> {
-    <[f64; N]>::try_from(values).map_err(|_| {
-        FieldError::new(
-            field,
-            format!("has {} entries, expected {N}", values.len()),
-        )
-    })
+    <[f64; N]>::try_from(values)
+        .map_err(|_| FieldError::new(field, format!("has {} entries, expected {N}", values.len())))
 }
 
 fn all<const N: usize>(
@@ -43,7 +39,10 @@ fn strictly_positive<const N: usize>(values: &[f64], field: &str) -> Result<[f64
     all(values, field, |v| v > 0.0, "> 0")
 }
 
-pub(crate) fn auv_model(raw: &RawAuv, default_substeps: u32) -> Result<(AuvModelSpec, u32), FieldError> {
+pub(crate) fn auv_model(
+    raw: &RawAuv,
+    default_substeps: u32,
+) -> Result<(AuvModelSpec, u32), FieldError> {
     let mass = positive(raw.mass, "model.mass")?;
     let inertia_z = positive(raw.inertia_z, "model.inertia_z")?;
     let added_mass = fixed::<3>(&raw.added_mass, "model.added_mass")?;
@@ -98,21 +97,41 @@ pub(crate) fn dlmpc(raw: RawDlmpc, vessels: &[Vessel]) -> Result<DlmpcSpec, Fiel
         use_observer: raw.use_observer,
         collision_avoidance: raw.collision_avoidance,
         horizon,
-        model_substeps: in_range(raw.model_substeps, MIN_SUBSTEPS, MAX_SUBSTEPS, &f("model_substeps"))?,
+        model_substeps: in_range(
+            raw.model_substeps,
+            MIN_SUBSTEPS,
+            MAX_SUBSTEPS,
+            &f("model_substeps"),
+        )?,
         reference,
         formation: formation(&raw, vessels)?,
         weight_formation: non_negative::<6>(&raw.weight_formation, &f("weight_formation"))?,
         weight_tracking: non_negative::<6>(&raw.weight_tracking, &f("weight_tracking"))?,
         weight_input: strictly_positive::<3>(&raw.weight_input, &f("weight_input"))?,
-        collision_gamma: all::<1>(&[raw.collision_gamma], &f("collision_gamma"), |v| v >= 0.0, ">= 0")?[0],
+        collision_gamma: all::<1>(
+            &[raw.collision_gamma],
+            &f("collision_gamma"),
+            |v| v >= 0.0,
+            ">= 0",
+        )?[0],
         collision_smoothness: positive(raw.collision_smoothness, &f("collision_smoothness"))?,
         safety_radius: positive(raw.safety_radius, &f("safety_radius"))?,
         gain_kp: strictly_positive::<3>(&raw.gain_kp, &f("gain_kp"))?,
         gain_kd: strictly_positive::<3>(&raw.gain_kd, &f("gain_kd"))?,
         gain_lambda: strictly_positive::<3>(&raw.gain_lambda, &f("gain_lambda"))?,
         observer_gains,
-        observer_substeps: in_range(raw.observer_substeps, 1, MAX_SUBSTEPS, &f("observer_substeps"))?,
-        scp_max_iterations: in_range(raw.scp_max_iterations, 1, MAX_SCP_ITERATIONS, &f("scp_max_iterations"))?,
+        observer_substeps: in_range(
+            raw.observer_substeps,
+            1,
+            MAX_SUBSTEPS,
+            &f("observer_substeps"),
+        )?,
+        scp_max_iterations: in_range(
+            raw.scp_max_iterations,
+            1,
+            MAX_SCP_ITERATIONS,
+            &f("scp_max_iterations"),
+        )?,
     })
 }
 
@@ -121,7 +140,10 @@ fn formation(raw: &RawDlmpc, vessels: &[Vessel]) -> Result<Vec<(u16, [f64; 2])>,
     let mut out: Vec<(u16, [f64; 2])> = Vec::with_capacity(raw.formation.len());
     for (i, entry) in raw.formation.iter().enumerate() {
         let path = format!("controller.formation[{i}]");
-        if vessels.binary_search_by_key(&entry.vessel, |v| v.id).is_err() {
+        if vessels
+            .binary_search_by_key(&entry.vessel, |v| v.id)
+            .is_err()
+        {
             return Err(FieldError::new(
                 format!("{path}.vessel"),
                 format!("vessel {} is not in the fleet", entry.vessel),
@@ -133,9 +155,15 @@ fn formation(raw: &RawDlmpc, vessels: &[Vessel]) -> Result<Vec<(u16, [f64; 2])>,
                 format!("vessel {} has two formation offsets", entry.vessel),
             ));
         }
-        out.push((entry.vessel, fixed::<2>(&entry.offset, &format!("{path}.offset"))?));
+        out.push((
+            entry.vessel,
+            fixed::<2>(&entry.offset, &format!("{path}.offset"))?,
+        ));
     }
-    if let Some(missing) = vessels.iter().find(|v| out.iter().all(|(id, _)| *id != v.id)) {
+    if let Some(missing) = vessels
+        .iter()
+        .find(|v| out.iter().all(|(id, _)| *id != v.id))
+    {
         return Err(FieldError::new(
             "controller.formation",
             format!("vessel {} has no formation offset", missing.id),

@@ -97,7 +97,10 @@ fn check_chapter5_pairing(
     {
         return Err(FieldError::new(
             "vessel.disturbance.kind",
-            format!("vessel {}: ocean_current_5_31 needs the auv_3dof model", v.id),
+            format!(
+                "vessel {}: ocean_current_5_31 needs the auv_3dof model",
+                v.id
+            ),
         ));
     }
     Ok(())

@@ -228,6 +228,21 @@ impl Scp {
                 break;
             }
         }
+        // The interior-point solution may exceed (5.25e) by solver tolerance (~1e-7): project
+        // the first input back onto the half-space; if the box then cuts it, use the candidate.
+        if !project_onto_stability(&mut plan[0], data, self.config.tau_max) {
+            let states = self.rollout(&data.x0, &candidate, 0);
+            let cost = self.cost(data, &candidate, &states);
+            return ScpResult {
+                plan: candidate,
+                cost,
+                status: SolveStatus::NumericalError,
+                iterations,
+                fell_back: true,
+            };
+        }
+        let states = self.rollout(&data.x0, &plan, 0);
+        let cost = self.cost(data, &plan, &states);
         ScpResult {
             plan,
             cost,
@@ -367,6 +382,22 @@ impl Scp {
             Err(SolveStatus::NumericalError)
         }
     }
+}
+
+/// Makes `g' tau <= g' tau_a` hold exactly (moving `tau` along `-g`); false if the input box
+/// then undoes it.
+fn project_onto_stability(tau: &mut Vec3, data: &StepData<'_>, tau_max: f64) -> bool {
+    let g = data.stability_gradient;
+    let norm_sq: f64 = g.iter().map(|v| v * v).sum();
+    let excess: f64 = (0..3).map(|i| g[i] * (tau[i] - data.auxiliary[i])).sum();
+    if excess <= 0.0 || norm_sq == 0.0 {
+        return true;
+    }
+    for i in 0..3 {
+        tau[i] = (tau[i] - g[i] * excess / norm_sq).clamp(-tau_max, tau_max);
+    }
+    let after: f64 = (0..3).map(|i| g[i] * (tau[i] - data.auxiliary[i])).sum();
+    after <= 1e-9 * (1.0 + norm_sq.sqrt() * tau_max)
 }
 
 fn quad(residual: &[f64; 6], w: &[f64; 6]) -> f64 {

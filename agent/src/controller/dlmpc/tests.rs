@@ -215,3 +215,48 @@ fn collision_cost_keeps_auvs_2_and_3_apart_and_the_current_without_eso_costs_acc
     );
     assert!(a[0] < b[0] && a[1] < b[1], "{a:?} vs {b:?}");
 }
+
+/// AUV 3 starts heading into AUV 2. Without the collision cost they come closer than 2R; the
+/// printed `Gamma = 1e4` keeps them slightly farther apart, and a stronger `Gamma` (1e6) keeps
+/// them beyond 2R: the convexified cost acts in the right direction, and its strength is a
+/// matter of tuning against `Q_i = 1e4` (docs/ch5.md).
+#[test]
+fn collision_cost_pushes_crossing_auvs_apart() {
+    let init = [
+        TEST1[0],
+        TEST1[1],
+        [0.3, -0.5, std::f64::consts::PI, 0.4, 0.0, 0.0],
+    ];
+    let without = simulate(&thesis_setup(DlmpcMode::Mpc, true, false), init, false, 40);
+    let printed = simulate(&thesis_setup(DlmpcMode::Mpc, true, true), init, false, 40);
+    let mut strong_setup = thesis_setup(DlmpcMode::Mpc, true, true);
+    strong_setup.collision_gamma = 1e6;
+    let strong = simulate(&strong_setup, init, false, 40);
+    assert!(without.min_distance_23 < 0.5, "{}", without.min_distance_23);
+    assert!(printed.min_distance_23 > without.min_distance_23);
+    assert!(strong.min_distance_23 >= 0.5, "{}", strong.min_distance_23);
+    assert_eq!(strong.constraint_violations, 0);
+}
+
+/// No NaN leaves the controller: a non-finite measurement gives a zero input and `diverged`.
+#[test]
+fn non_finite_measurement_gives_zero_input_and_diverged() {
+    let setup = thesis_setup(DlmpcMode::Mpc, true, true);
+    let mut controller = Dlmpc::new(&DlmpcParams {
+        setup,
+        agent: 1,
+        sampling_period_s: 0.1,
+    })
+    .expect("builds");
+    let state = DVector::from_vec(vec![f64::NAN, 2.0, 0.0, 0.4, 0.0, 0.0]);
+    let outcome = controller
+        .step(&StepContext {
+            tick: 3,
+            state: &state,
+            neighbours: &[],
+        })
+        .expect("a result, not an error");
+    assert!(outcome.inputs.iter().flatten().all(|u| *u == 0.0));
+    assert!(outcome.broadcast.iter().flatten().all(|x| x.is_finite()));
+    assert!(controller.diagnostics().expect("diagnostics").diverged);
+}
