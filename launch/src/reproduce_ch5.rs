@@ -159,7 +159,7 @@ fn draw_figure_5_12(out: &Path, outcomes: &BTreeMap<&str, Outcome>) -> anyhow::R
         .collect();
     figures::plot_series_log(
         &out.join("figure-5.12.png"),
-        "Lyapunov function sum_i V_i,2: DLMPC vs auxiliary law, both with ESO (thesis Fig. 5.12)",
+        "Fig. 5.12: sum_i V_i,2, DLMPC vs auxiliary law (both with ESO)",
         "time [s]",
         "V",
         &series,
