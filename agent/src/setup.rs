@@ -4,7 +4,8 @@ use models::Oscillator;
 use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, MinMaxSetup};
 
 use crate::controller::{
-    BaselineParams, ControllerParams, MinMaxParams, RobustConsensusParams, TubePlatoonParams,
+    BaselineParams, ControllerParams, DlmpcParams, MinMaxParams, RobustConsensusParams,
+    TubePlatoonParams,
 };
 
 pub fn controller_params(setup: &AgentSetup) -> ControllerParams {
@@ -45,6 +46,11 @@ pub fn controller_params(setup: &AgentSetup) -> ControllerParams {
             gain_k,
             u_max,
         } => ControllerParams::Bounded(baseline(a, b, gain_k, *u_max)),
+        ControllerSetup::Dlmpc(dlmpc) => ControllerParams::Dlmpc(Box::new(DlmpcParams {
+            setup: (**dlmpc).clone(),
+            agent: setup.id.get(),
+            sampling_period_s: setup.sampling_period_s,
+        })),
         ControllerSetup::TubePlatoon(platoon) => {
             ControllerParams::TubePlatoon(Box::new(TubePlatoonParams {
                 setup: (**platoon).clone(),

@@ -5,11 +5,14 @@
 
 pub mod collect;
 pub mod figures;
+mod figures_ch5;
 pub mod metrics;
 pub mod metrics_ch3;
+pub mod metrics_ch5;
 pub mod metrics_platoon;
 pub mod progress;
 pub mod results;
 pub mod results_ch3;
 pub mod serve;
+pub mod serve_ch5;
 pub mod serve_platoon;

@@ -245,7 +245,19 @@ pub fn write_all(
         write(dir, "tube.csv", &csv)?;
     }
 
+    crate::metrics_ch5::write_files(dir, scenario, collected, &rows).map_err(|source| {
+        ResultsError::Io {
+            path: dir.display().to_string(),
+            source,
+        }
+    })?;
     let mut metrics = metrics_json(scenario, &rows, &disagreement);
+    if let (Some(Value::Object(extra)), Value::Object(all)) = (
+        crate::metrics_ch5::metrics(scenario, collected, &rows),
+        &mut metrics,
+    ) {
+        all.extend(extra);
+    }
     let mut state_violations = 0;
     if let ControllerSpec::MinMax(spec) = &scenario.controller {
         let ch3 = results_ch3::write_all(dir, scenario, spec, &rows, &steps, collected)?;

@@ -110,11 +110,15 @@ fn agent_setup(
         input_dim: scenario.input_dim as u32,
         initial_state: vessel.initial_state.as_slice().to_vec(),
         neighbours,
-        controller: controller_setup(scenario, broadcast_extension, vessel.id),
+        controller: controller_setup(scenario, broadcast_extension, vessel.id)?,
     })
 }
 
-fn controller_setup(scenario: &Scenario, broadcast_extension: u32, vessel: u16) -> ControllerSetup {
+fn controller_setup(
+    scenario: &Scenario,
+    broadcast_extension: u32,
+    vessel: u16,
+) -> Result<ControllerSetup, IdError> {
     let u_max = scenario.input_bound_inf;
     // Validation pairs the linear controllers with a linear model (`check_model`); an
     // oscillator here would send empty matrices, which the agent's setup check refuses.
@@ -127,7 +131,7 @@ fn controller_setup(scenario: &Scenario, broadcast_extension: u32, vessel: u16) 
         || (empty(), empty()),
         |(a, b)| (Matrix::from_nalgebra(a), Matrix::from_nalgebra(b)),
     );
-    match &scenario.controller {
+    Ok(match &scenario.controller {
         ControllerSpec::RobustConsensus(spec) => ControllerSetup::RobustConsensus {
             a,
             b,
@@ -158,7 +162,10 @@ fn controller_setup(scenario: &Scenario, broadcast_extension: u32, vessel: u16) 
         ControllerSpec::MinMax(spec) => {
             ControllerSetup::MinMax(Box::new(min_max_setup(scenario, spec, broadcast_extension)))
         }
-    }
+        ControllerSpec::Dlmpc(spec) => ControllerSetup::Dlmpc(Box::new(
+            crate::serve_ch5::dlmpc_setup(scenario, spec, broadcast_extension)?,
+        )),
+    })
 }
 
 /// `max_delay_ticks` is the largest delay on the agent's outgoing links (`broadcast_extension`):
@@ -225,6 +232,10 @@ fn model_setup(model: &ModelSpec) -> ModelSetup {
             b: Matrix::from_nalgebra(b),
             substeps: *substeps,
         },
+        ModelSpec::Auv3Dof { params, substeps } => ModelSetup::Auv3Dof {
+            params: crate::serve_ch5::auv_params(params),
+            substeps: *substeps,
+        },
     }
 }
 
@@ -232,6 +243,7 @@ fn disturbance_setup(spec: &DisturbanceSpec) -> DisturbanceSetup {
     let to_vec = |v: &nalgebra::DVector<f64>| v.as_slice().to_vec();
     match spec {
         DisturbanceSpec::None => DisturbanceSetup::None,
+        DisturbanceSpec::OceanCurrent531 => DisturbanceSetup::OceanCurrent531,
         DisturbanceSpec::Sine {
             amplitude,
             angular_frequency,

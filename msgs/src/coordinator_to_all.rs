@@ -3,7 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::auv::AuvParams;
 use crate::codec::{check_finite, Validate, ValidationError};
+use crate::dlmpc::DlmpcSetup;
 use crate::ids::{RunId, VesselId};
 use crate::matrix::{check_vector, Matrix};
 use crate::tube_platoon::{SurgeParams, TubePlatoonSetup};
@@ -45,6 +47,8 @@ pub enum ModelSetup {
     /// Thesis (6.2): state `[x, mu]`, input the surge force, disturbance `[w_x (m/s), w (N)]`;
     /// RK4 at `substeps` sub-steps per tick.
     Surge { params: SurgeParams, substeps: u32 },
+    /// The 3-DOF AUV of thesis (5.1)-(5.3), RK4 at `substeps` sub-steps per tick, input held.
+    Auv3Dof { params: AuvParams, substeps: u32 },
 }
 
 /// State, input and disturbance dimensions of [`ModelSetup::Oscillator`].
@@ -55,6 +59,7 @@ impl ModelSetup {
     pub fn dims(&self) -> (usize, usize) {
         match self {
             Self::LinearDiscrete { b, .. } | Self::LinearContinuous { b, .. } => b.shape(),
+            Self::Auv3Dof { .. } => (6, 3),
             Self::Surge { .. } => (2, 1),
             Self::Oscillator { .. } => (OSCILLATOR_DIMS.0, OSCILLATOR_DIMS.1),
         }
@@ -64,9 +69,10 @@ impl ModelSetup {
     /// `w`), 2 for the oscillator (`d = [w, v]`).
     pub fn disturbance_dim(&self) -> usize {
         match self {
-            Self::LinearDiscrete { .. } | Self::LinearContinuous { .. } | Self::Surge { .. } => {
-                self.dims().0
-            }
+            Self::LinearDiscrete { .. }
+            | Self::LinearContinuous { .. }
+            | Self::Surge { .. }
+            | Self::Auv3Dof { .. } => self.dims().0,
             Self::Oscillator { .. } => OSCILLATOR_DIMS.2,
         }
     }
@@ -75,6 +81,7 @@ impl ModelSetup {
         let (a, b) = match self {
             Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. } => (a, b),
             Self::Surge { params, .. } => return params.check("model.surge"),
+            Self::Auv3Dof { params, .. } => return params.check(),
             Self::Oscillator {
                 mass,
                 stiffness,
@@ -110,12 +117,15 @@ pub enum DisturbanceSetup {
     Uniform {
         bound: Vec<f64>,
     },
+    /// The state-dependent ocean current of thesis (5.31) (AUV models only), an earth-frame
+    /// acceleration evaluated inside every integration stage.
+    OceanCurrent531,
 }
 
 impl DisturbanceSetup {
     fn check(&self, n: usize) -> Result<(), ValidationError> {
         match self {
-            Self::None => Ok(()),
+            Self::None | Self::OceanCurrent531 => Ok(()),
             Self::Sine {
                 amplitude,
                 angular_frequency,
@@ -198,6 +208,8 @@ pub enum ControllerSetup {
         gain_k: Matrix,
         u_max: f64,
     },
+    /// Chapter 5: DLMPC / auxiliary law for AUV formation tracking.
+    Dlmpc(Box<DlmpcSetup>),
     /// Chapter 6: tube-based DMPC platooning (or its nominal baseline).
     TubePlatoon(Box<TubePlatoonSetup>),
     /// Self-triggered min-max DMPC (thesis Chapter 3); one field per `MinMaxParams` field.
@@ -375,6 +387,7 @@ impl ControllerSetup {
                 gain_k,
                 u_max,
             } => (a, b, gain_k, u_max),
+            Self::Dlmpc(setup) => return setup.check(n, m),
         };
         a.check("controller.a", Some((n, n)))?;
         b.check("controller.b", Some((n, m)))?;

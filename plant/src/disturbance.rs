@@ -30,7 +30,8 @@ impl Disturbance {
     /// `None` for the random kind, which is drawn once per tick and held.
     pub fn at_time(&self, t: f64) -> Option<DVector<f64>> {
         match &self.setup {
-            DisturbanceSetup::Uniform { .. } => None,
+            // The ocean current (5.31) depends on the state: the AUV integrator evaluates it.
+            DisturbanceSetup::Uniform { .. } | DisturbanceSetup::OceanCurrent531 => None,
             DisturbanceSetup::None => Some(DVector::zeros(self.dim)),
             DisturbanceSetup::Sine { .. } => {
                 let mut copy = self.clone();
@@ -39,10 +40,16 @@ impl Disturbance {
         }
     }
 
+    /// Whether this is the state-dependent current of thesis (5.31) (see `Vessel::advance`).
+    pub fn is_ocean_current(&self) -> bool {
+        matches!(self.setup, DisturbanceSetup::OceanCurrent531)
+    }
+
     /// The disturbance over the tick starting at `time_s`.
     pub fn sample(&mut self, time_s: f64) -> DVector<f64> {
         match &self.setup {
-            DisturbanceSetup::None => DVector::zeros(self.dim),
+            // The current depends on the state; `Vessel::advance` evaluates it.
+            DisturbanceSetup::None | DisturbanceSetup::OceanCurrent531 => DVector::zeros(self.dim),
             DisturbanceSetup::Sine {
                 amplitude,
                 angular_frequency,

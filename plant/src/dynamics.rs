@@ -4,6 +4,7 @@
 //! function the agents predict with.
 
 use models::Oscillator;
+use msgs::auv::AuvParams;
 use msgs::coordinator_to_all::ModelSetup;
 use msgs::tube_platoon::SurgeParams;
 use nalgebra::{DMatrix, DVector};
@@ -30,6 +31,11 @@ pub enum Dynamics {
         params: SurgeParams,
         substeps: u32,
     },
+    /// The Chapter 5 AUV, see [`crate::models::auv`].
+    Auv3Dof {
+        params: AuvParams,
+        substeps: u32,
+    },
 }
 
 impl Dynamics {
@@ -54,6 +60,10 @@ impl Dynamics {
                 damping: *damping,
             },
             ModelSetup::Surge { params, substeps } => Self::Surge {
+                params: *params,
+                substeps: (*substeps).max(1),
+            },
+            ModelSetup::Auv3Dof { params, substeps } => Self::Auv3Dof {
                 params: *params,
                 substeps: (*substeps).max(1),
             },
@@ -112,9 +122,27 @@ impl Dynamics {
                 );
                 DVector::from_column_slice(&q)
             }
+            Self::Auv3Dof { params, substeps } => {
+                // An additive disturbance is not meaningful for the AUV; the ocean current is
+                // handled by `Vessel::advance`. A zero `w` here is the nominal model.
+                crate::models::auv::step(params, *substeps, x, u, 0.0, dt, false).0
+            }
+        }
+    }
+
+    /// Whether a state has left the region where a run still means anything.
+    pub fn diverged(&self, state: &DVector<f64>) -> bool {
+        match self {
+            Self::Auv3Dof { .. } => crate::models::auv::diverged(state),
+            _ => state
+                .iter()
+                .any(|x| !x.is_finite() || x.abs() > DIVERGENCE_BOUND),
         }
     }
 }
+
+/// A linear model's state beyond this magnitude (or non-finite) ends the run as diverged.
+const DIVERGENCE_BOUND: f64 = 1e9;
 
 /// One classic Runge-Kutta step of `dx/dt = f(x)` over `h`.
 pub fn rk4_step(

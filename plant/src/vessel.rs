@@ -57,43 +57,68 @@ impl Vessel {
         self.ancillary = plan;
     }
 
-    /// Moves the vessel over `[time_s, time_s + dt)` with `input` (and, for the surge model
-    /// with a fresh plan, the ancillary law evaluated at every RK4 stage, the disturbance
-    /// evaluated continuously when it is a function of time). The plan is used once.
+    /// Moves the vessel over `[time_s, time_s + dt)` with `input`; returns the disturbance to
+    /// log and, for the surge model, the sub-step summary.
+    ///
+    /// - Chapter 6 surge model: with a fresh plan, the ancillary law is evaluated at every RK4
+    ///   stage and the disturbance continuously when it is a function of time (the plan is used
+    ///   once);
+    /// - Chapter 5 AUV: the ocean current (5.31) depends on the state, so it is evaluated inside
+    ///   the integrator, not sampled once per tick;
+    /// - otherwise the disturbance is sampled once and held over the tick.
     pub fn advance(
         &mut self,
         input: &DVector<f64>,
-        held_disturbance: &DVector<f64>,
         (time_s, dt): (f64, f64),
         fresh: bool,
-    ) -> Option<SubstepSummary> {
+    ) -> (DVector<f64>, Option<SubstepSummary>) {
         let plan = self.ancillary.take().filter(|_| fresh);
-        let crate::dynamics::Dynamics::Surge { params, substeps } = &self.dynamics else {
-            self.state = self.dynamics.step(&self.state, input, held_disturbance, dt);
-            return None;
-        };
-        let disturbance = |t: f64| {
-            let w = self
-                .disturbance
-                .at_time(t)
-                .unwrap_or_else(|| held_disturbance.clone());
-            [w[0], w[1]]
-        };
-        let forcing = crate::models::surge::Forcing {
-            u_bar: input[0],
-            plan: plan.as_ref(),
-        };
-        let state = [self.state[0], self.state[1]];
-        let (next, summary) = crate::models::surge::advance(
-            params,
-            *substeps,
-            state,
-            (time_s, dt),
-            forcing,
-            &disturbance,
-        );
-        self.state = DVector::from_column_slice(&next);
-        summary
+        match &self.dynamics {
+            Dynamics::Auv3Dof { params, substeps } => {
+                let with_current = self.disturbance.is_ocean_current();
+                let (next, disturbance) = crate::models::auv::step(
+                    params,
+                    *substeps,
+                    &self.state,
+                    input,
+                    time_s,
+                    dt,
+                    with_current,
+                );
+                self.state = next;
+                (disturbance, None)
+            }
+            Dynamics::Surge { params, substeps } => {
+                let held_disturbance = self.disturbance.sample(time_s);
+                let disturbance = |t: f64| {
+                    let w = self
+                        .disturbance
+                        .at_time(t)
+                        .unwrap_or_else(|| held_disturbance.clone());
+                    [w[0], w[1]]
+                };
+                let forcing = crate::models::surge::Forcing {
+                    u_bar: input[0],
+                    plan: plan.as_ref(),
+                };
+                let state = [self.state[0], self.state[1]];
+                let (next, summary) = crate::models::surge::advance(
+                    params,
+                    *substeps,
+                    state,
+                    (time_s, dt),
+                    forcing,
+                    &disturbance,
+                );
+                self.state = DVector::from_column_slice(&next);
+                (held_disturbance, summary)
+            }
+            _ => {
+                let disturbance = self.disturbance.sample(time_s);
+                self.state = self.dynamics.step(&self.state, input, &disturbance, dt);
+                (disturbance, None)
+            }
+        }
     }
 
     /// The input for this tick: the next element of the last sequence (fresh if the sequence

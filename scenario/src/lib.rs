@@ -13,9 +13,11 @@ mod error;
 pub mod limits;
 mod platoon;
 mod raw;
+mod raw_ch5;
 mod raw_platoon;
 mod source;
 mod types;
+mod types_ch5;
 mod validate;
 
 use std::path::Path;
@@ -28,6 +30,7 @@ pub use types::{
     ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link, MinMaxSpec,
     ModelSpec, RobustConsensusSpec, Scenario, Vessel,
 };
+pub use types_ch5::{AuvModelSpec, DlmpcModeSpec, DlmpcSpec, SineReferenceSpec};
 
 /// Loads and validates a scenario file (resolving its `base` chain).
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {

@@ -98,6 +98,7 @@ pub(crate) struct RawVessel {
 pub(crate) enum RawModel {
     LinearDiscrete(RawLinearDiscrete),
     LinearContinuous(RawLinearContinuous),
+    Auv3Dof(crate::raw_ch5::RawAuv),
     Surge(crate::raw_platoon::RawSurgeModel),
     Oscillator(RawOscillator),
 }
@@ -131,6 +132,7 @@ pub(crate) enum RawDisturbance {
     None,
     Sine(RawSine),
     Uniform(RawUniformDisturbance),
+    OceanCurrent531,
 }
 
 #[derive(Debug, Deserialize)]
@@ -176,6 +178,7 @@ pub(crate) enum RawController {
     RobustConsensus(RawRobustConsensus),
     Predesigned(RawGainOnly),
     Bounded(RawGainOnly),
+    Dlmpc(Box<crate::raw_ch5::RawDlmpc>),
     TubePlatoon(crate::raw_platoon::RawPlatoon),
     NominalPlatoon(crate::raw_platoon::RawPlatoon),
     MinMax(RawMinMax),
@@ -226,6 +229,7 @@ impl RawModel {
         "linear_continuous",
         "surge",
         "oscillator",
+        "auv_3dof",
     ];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
@@ -235,13 +239,14 @@ impl RawModel {
             "linear_continuous" => decode(body, path).map(Self::LinearContinuous),
             "oscillator" => decode(body, path).map(Self::Oscillator),
             "surge" => decode(body, path).map(Self::Surge),
+            "auv_3dof" => decode(body, path).map(Self::Auv3Dof),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }
 }
 
 impl RawDisturbance {
-    const KINDS: &'static [&'static str] = &["none", "sine", "uniform"];
+    const KINDS: &'static [&'static str] = &["none", "sine", "uniform", "ocean_current_5_31"];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
         let (kind, body) = split_kind(value, path, Self::KINDS)?;
@@ -249,6 +254,7 @@ impl RawDisturbance {
             "none" => decode::<RawNone>(body, path).map(|_| Self::None),
             "sine" => decode(body, path).map(Self::Sine),
             "uniform" => decode(body, path).map(Self::Uniform),
+            "ocean_current_5_31" => decode::<RawNone>(body, path).map(|_| Self::OceanCurrent531),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }
@@ -278,6 +284,7 @@ impl RawController {
         "min_max",
         "tube_platoon",
         "nominal_platoon",
+        "dlmpc",
     ];
 
     pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
@@ -289,6 +296,7 @@ impl RawController {
             "min_max" => decode(body, path).map(Self::MinMax),
             "tube_platoon" => decode(body, path).map(Self::TubePlatoon),
             "nominal_platoon" => decode(body, path).map(Self::NominalPlatoon),
+            "dlmpc" => decode(body, path).map(|raw| Self::Dlmpc(Box::new(raw))),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
     }

@@ -87,6 +87,11 @@ pub enum ModelSpec {
         b: DMatrix<f64>,
         substeps: u32,
     },
+    /// The Chapter 5 AUV (nonlinear, n = 6, m = 3), RK4 at `substeps` per period.
+    Auv3Dof {
+        params: crate::types_ch5::AuvModelSpec,
+        substeps: u32,
+    },
 }
 
 impl ModelSpec {
@@ -96,7 +101,7 @@ impl ModelSpec {
             Self::LinearDiscrete { a, b }
             | Self::LinearContinuous { a, b, .. }
             | Self::Surge { a, b, .. } => Some((a, b)),
-            Self::Oscillator { .. } => None,
+            Self::Oscillator { .. } | Self::Auv3Dof { .. } => None,
         }
     }
 
@@ -104,6 +109,7 @@ impl ModelSpec {
     pub fn dims(&self) -> (usize, usize) {
         match self.linear() {
             Some((a, b)) => (a.nrows(), b.ncols()),
+            None if matches!(self, Self::Auv3Dof { .. }) => (6, 3),
             None => (2, 1),
         }
     }
@@ -124,6 +130,7 @@ impl ModelSpec {
             Self::LinearContinuous { .. } => "linear_continuous",
             Self::Oscillator { .. } => "oscillator",
             Self::Surge { .. } => "surge",
+            Self::Auv3Dof { .. } => "auv_3dof",
         }
     }
 }
@@ -158,6 +165,8 @@ pub enum DisturbanceSpec {
     Uniform {
         bound: DVector<f64>,
     },
+    /// The state-dependent ocean current of thesis (5.31) (AUV model only).
+    OceanCurrent531,
 }
 
 /// The communication link carrying vessel `from`'s data to vessel `to`
@@ -213,6 +222,8 @@ pub enum ControllerSpec {
     MinMax(MinMaxSpec),
     /// Thesis ch. 6: tube-based platoon DMPC, or its nominal baseline.
     TubePlatoon(crate::platoon::TubePlatoonSpec),
+    /// Chapter 5: DLMPC / auxiliary law for AUV formation tracking.
+    Dlmpc(Box<crate::types_ch5::DlmpcSpec>),
 }
 
 impl ControllerSpec {
@@ -221,7 +232,7 @@ impl ControllerSpec {
         match self {
             Self::RobustConsensus(spec) => Some(&spec.gain_k),
             Self::Predesigned { gain_k } | Self::Bounded { gain_k } => Some(gain_k),
-            Self::MinMax(_) | Self::TubePlatoon(_) => None,
+            Self::MinMax(_) | Self::TubePlatoon(_) | Self::Dlmpc(_) => None,
         }
     }
 
@@ -234,6 +245,7 @@ impl ControllerSpec {
             Self::MinMax(_) => "min_max",
             Self::TubePlatoon(spec) if spec.ancillary.is_some() => "tube_platoon",
             Self::TubePlatoon(_) => "nominal_platoon",
+            Self::Dlmpc(_) => "dlmpc",
         }
     }
 
@@ -245,6 +257,8 @@ impl ControllerSpec {
             Self::RobustConsensus(_) | Self::Predesigned { .. } | Self::Bounded { .. } => true,
             Self::MinMax(_) => false,
             Self::TubePlatoon(_) => false,
+            // Formation tracking: every AUV hears the virtual leader, whatever the graph.
+            Self::Dlmpc(_) => false,
         }
     }
 

@@ -19,6 +19,7 @@ use nalgebra::{DMatrix, DVector};
 
 mod assumed;
 mod baselines;
+mod dlmpc;
 mod linalg;
 mod minmax;
 mod polytopic;
@@ -32,6 +33,7 @@ mod tests;
 
 pub use assumed::{assumed_trajectory, assumed_trajectory_into};
 pub use baselines::{Bounded, Predesigned};
+pub use dlmpc::{Dlmpc, DlmpcParams};
 pub use minmax::MinMaxParams;
 pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
 pub use robust_consensus::RobustConsensus;
@@ -103,6 +105,11 @@ pub trait Controller: Send {
     fn broadcast_dim(&self, state_dim: usize) -> usize {
         state_dim
     }
+    /// What the controller alone knows about its last step (Chapter 5: Lyapunov value, ESO
+    /// estimate), sent to the coordinator after the step report. None by default.
+    fn diagnostics(&self) -> Option<msgs::agent_to_coordinator::StepDiagnostics> {
+        None
+    }
 }
 
 /// Which controller to build, with its parameters.
@@ -114,6 +121,7 @@ pub enum ControllerParams {
     TubePlatoon(Box<TubePlatoonParams>),
     /// Self-triggered min-max DMPC (Chapter 3).
     MinMax(MinMaxParams),
+    Dlmpc(Box<DlmpcParams>),
 }
 
 /// Parameters of the robust DMPC consensus controller (Section 4.4).
@@ -190,5 +198,6 @@ pub fn build(spec: &ControllerParams) -> Result<Box<dyn Controller>, ControllerE
         ControllerParams::Bounded(p) => Box::new(Bounded::new(p)?),
         ControllerParams::TubePlatoon(p) => Box::new(TubePlatoon::new(p)?),
         ControllerParams::MinMax(p) => Box::new(minmax::MinMax::new(p)?),
+        ControllerParams::Dlmpc(p) => Box::new(Dlmpc::new(p)?),
     })
 }

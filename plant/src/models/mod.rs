@@ -1,3 +1,4 @@
-//! Chapter-specific vessel models.
+//! Chapter-specific vessel models, one file each.
 
+pub mod auv;
 pub mod surge;

@@ -3,7 +3,7 @@
 use crate::error::FieldError;
 use crate::limits::MAX_HORIZON;
 use crate::raw::{RawController, RawRobustConsensus};
-use crate::types::{ControllerSpec, Link, ModelSpec, RobustConsensusSpec};
+use crate::types::{ControllerSpec, Link, ModelSpec, RobustConsensusSpec, Vessel};
 use crate::validate::matrix::{shaped, symmetric_positive_definite};
 use crate::validate::positive;
 
@@ -21,8 +21,10 @@ pub(crate) fn build(
     value: toml::Value,
     dims: Dims,
     links: &[Link],
-    (fleet_size, input_bound): (usize, f64),
+    vessels: &[Vessel],
+    input_bound: f64,
 ) -> Result<ControllerSpec, FieldError> {
+    let fleet_size = vessels.len();
     Ok(match RawController::decode(value, "controller")? {
         RawController::RobustConsensus(raw) => {
             ControllerSpec::RobustConsensus(robust(raw, dims, links)?)
@@ -43,6 +45,9 @@ pub(crate) fn build(
         RawController::NominalPlatoon(raw) => ControllerSpec::TubePlatoon(
             super::platoon::controller(raw, false, fleet_size, input_bound)?,
         ),
+        RawController::Dlmpc(raw) => {
+            ControllerSpec::Dlmpc(Box::new(super::dlmpc::dlmpc(*raw, vessels)?))
+        }
     })
 }
 

@@ -197,6 +197,7 @@ fn disturbance(
     let (len, what) = (d.len, d.what.as_str());
     Ok(match RawDisturbance::decode(value, path)? {
         RawDisturbance::None => DisturbanceSpec::None,
+        RawDisturbance::OceanCurrent531 => DisturbanceSpec::OceanCurrent531,
         RawDisturbance::Sine(sine) => DisturbanceSpec::Sine {
             amplitude: non_negative_vector_of(&sine.amplitude, len, what, &field("amplitude"))?,
             angular_frequency: vector_of(

@@ -5,6 +5,7 @@
 //! precise field.
 
 mod controller;
+mod dlmpc;
 mod fleet;
 mod links;
 mod matrix;
@@ -22,7 +23,7 @@ use crate::limits::{
     MAX_TICK_DEADLINE_MS, MIN_SUBSTEPS, MIN_TICK_DEADLINE_MS,
 };
 use crate::raw::{decode, reject_non_finite, RawClock, RawClockMode, RawModel, RawScenario};
-use crate::types::{ClockConfig, ClockMode, ControllerSpec, ModelSpec, Scenario};
+use crate::types::{ClockConfig, ClockMode, ControllerSpec, DisturbanceSpec, ModelSpec, Scenario};
 
 /// Validates a merged document. `resolved_toml` is its serialised form,
 /// stored verbatim in the result.
@@ -45,9 +46,11 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
         raw.controller,
         dims,
         &links,
-        (fleet.vessels.len(), input_bound_inf),
+        &fleet.vessels,
+        input_bound_inf,
     )?;
     controller::check_model(&controller, &model)?;
+    check_chapter5_pairing(&model, &controller, &fleet.vessels)?;
     if let ControllerSpec::TubePlatoon(_) = &controller {
         platoon::check_fleet(&model, &fleet.vessels, |id| fleet.path(id))?;
     } else if let ModelSpec::Surge { .. } = &model {
@@ -96,6 +99,39 @@ pub(crate) fn non_negative(x: f64, field: &str) -> Result<f64, FieldError> {
     }
 }
 
+/// The AUV model, its ocean current and the DLMPC controller only make sense together.
+fn check_chapter5_pairing(
+    model: &ModelSpec,
+    controller: &ControllerSpec,
+    vessels: &[crate::types::Vessel],
+) -> Result<(), FieldError> {
+    let auv = matches!(model, ModelSpec::Auv3Dof { .. });
+    let dlmpc = matches!(controller, ControllerSpec::Dlmpc(_));
+    if auv != dlmpc {
+        return Err(FieldError::new(
+            "controller.kind",
+            format!(
+                "`{}` cannot control a `{}` model (the DLMPC and the AUV model go together)",
+                controller.kind_name(),
+                model.kind_name()
+            ),
+        ));
+    }
+    if let Some(v) = vessels
+        .iter()
+        .find(|v| !auv && v.disturbance == DisturbanceSpec::OceanCurrent531)
+    {
+        return Err(FieldError::new(
+            "vessel.disturbance.kind",
+            format!(
+                "vessel {}: ocean_current_5_31 needs the auv_3dof model",
+                v.id
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Requires `lo <= x <= hi` for integer settings.
 pub(crate) fn in_range<T: PartialOrd + std::fmt::Display>(
     x: T,
@@ -141,6 +177,10 @@ fn model(value: toml::Value) -> Result<ModelSpec, FieldError> {
         RawModel::LinearDiscrete(raw) => {
             let (a, b) = model_matrices(&raw.a, &raw.b)?;
             ModelSpec::LinearDiscrete { a, b }
+        }
+        RawModel::Auv3Dof(raw) => {
+            let (params, substeps) = dlmpc::auv_model(&raw, DEFAULT_SUBSTEPS)?;
+            ModelSpec::Auv3Dof { params, substeps }
         }
         RawModel::LinearContinuous(raw) => {
             let (a, b) = model_matrices(&raw.a, &raw.b)?;
