@@ -49,8 +49,8 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
         &fleet.vessels,
         input_bound_inf,
     )?;
-    controller::check_model(&controller, &model)?;
     check_chapter5_pairing(&model, &controller, &fleet.vessels)?;
+    controller::check_model(&controller, &model)?;
     if let ControllerSpec::TubePlatoon(_) = &controller {
         platoon::check_fleet(&model, &fleet.vessels, |id| fleet.path(id))?;
     } else if let ModelSpec::Surge { .. } = &model {
