@@ -264,7 +264,7 @@ impl ControllerSpec {
 
     /// Whether the controller needs a linear model (`A`, `B`); min-max needs the oscillator.
     pub fn requires_linear_model(&self) -> bool {
-        !matches!(self, Self::MinMax(_))
+        !matches!(self, Self::MinMax(_) | Self::Dlmpc(_))
     }
 }
 
