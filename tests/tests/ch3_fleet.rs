@@ -1,8 +1,8 @@
 //! Chapter 3 (Table 3.1) end to end: the five variants as fleets of real processes (coordinator,
 //! plant, five agents) over iceoryx2, checked against issue 3's "what must hold". Cost: six
 //! fleet runs of 5 agents and 50 ticks; each takes about 3 s (periodic) to 8 s
-//! (self-triggered: up to five min-max problems per trigger) on two idle cores, about three
-//! minutes in all on two busy ones. The five Table 3.1 runs are made once per test process and
+//! (self-triggered: up to five min-max problems per trigger) on two loaded cores; the whole
+//! file took 18 s on two idle cores and about three minutes on two busy ones. The five Table 3.1 runs are made once per test process and
 //! shared by the tests below.
 
 use std::collections::{BTreeMap, BTreeSet};
