@@ -11,7 +11,9 @@ use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use models::Oscillator;
 use nalgebra::{DMatrix, DVector};
 
-use agent::controller::{build, Controller, ControllerParams, MinMaxParams, StepContext};
+use agent::controller::{
+    build, Controller, ControllerParams, MinMaxParams, StepContext, TriggerCost,
+};
 
 fn thesis_params() -> MinMaxParams {
     MinMaxParams {
@@ -33,6 +35,7 @@ fn thesis_params() -> MinMaxParams {
         max_delay_ticks: 1,
         coupled: true,
         max_scp_iterations: 10,
+        trigger_cost: TriggerCost::WorstCase,
     }
 }
 

@@ -89,6 +89,7 @@ fn min_max_params(setup: &MinMaxSetup, sampling_period_s: f64) -> MinMaxParams {
         max_delay_ticks: setup.max_delay_ticks as usize,
         coupled: setup.coupled,
         max_scp_iterations: setup.max_scp_iterations as usize,
+        trigger_cost: setup.trigger_cost,
     }
 }
 
@@ -109,6 +110,7 @@ fn baseline(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use msgs::coordinator_to_all::TriggerCost;
     use msgs::Matrix;
 
     fn matrix(rows: u32, cols: u32, data: &[f64]) -> Matrix {
@@ -142,6 +144,7 @@ mod tests {
             max_delay_ticks: 3,
             coupled: false,
             max_scp_iterations: 10,
+            trigger_cost: TriggerCost::WorstCase,
         };
         let params = min_max_params(&setup, 0.3);
         assert_eq!(params.model, Oscillator::thesis());

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use msgs::coordinator_to_all::{
     AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, MinMaxSetup, ModelSetup,
-    NeighbourSetup, PlantSetup, PlantVessel,
+    NeighbourSetup, PlantSetup, PlantVessel, TriggerCost,
 };
 use msgs::{IdError, Matrix, RunId, VesselId};
 use scenario::{ControllerSpec, DelaySpec, DisturbanceSpec, MinMaxSpec, ModelSpec, Scenario};
@@ -203,6 +203,10 @@ fn min_max_setup(scenario: &Scenario, spec: &MinMaxSpec, max_delay_ticks: u32) -
         max_delay_ticks,
         coupled: spec.coupled,
         max_scp_iterations: spec.max_scp_iterations as u32,
+        trigger_cost: match spec.trigger_cost {
+            scenario::TriggerCost::WorstCase => TriggerCost::WorstCase,
+            scenario::TriggerCost::Nominal => TriggerCost::Nominal,
+        },
     }
 }
 

@@ -216,6 +216,15 @@ pub enum ControllerSetup {
     MinMax(Box<MinMaxSetup>),
 }
 
+/// Which cost the Chapter 3 scheduler (3.6) compares across triggering intervals.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TriggerCost {
+    /// `V^H`, the min-max optimal value, as printed.
+    WorstCase,
+    /// The nominal-scenario cost of each candidate's plan (an exploration, not the thesis).
+    Nominal,
+}
+
 /// The Chapter 3 controller's parameters on the wire (see `agent::controller::MinMaxParams`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MinMaxSetup {
@@ -251,6 +260,7 @@ pub struct MinMaxSetup {
     /// `false`: decentralised, nothing broadcast, no coupling term.
     pub coupled: bool,
     pub max_scp_iterations: u32,
+    pub trigger_cost: TriggerCost,
 }
 
 impl MinMaxSetup {

@@ -4,7 +4,7 @@
 use msgs::agent_to_coordinator::{AgentReport, SolveStatus, StepReport};
 use msgs::coordinator_to_all::{
     AgentSetup, ControllerSetup, DisturbanceSetup, MinMaxSetup, ModelSetup, PlantSetup,
-    PlantVessel, Setup,
+    PlantVessel, Setup, TriggerCost,
 };
 use msgs::{decode, encode, Matrix, RunId, VesselId};
 
@@ -68,6 +68,7 @@ fn min_max() -> MinMaxSetup {
         max_delay_ticks: 3,
         coupled: true,
         max_scp_iterations: 10,
+        trigger_cost: TriggerCost::WorstCase,
     }
 }
 

@@ -28,7 +28,7 @@ pub use platoon::{
 };
 pub use types::{
     ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link, MinMaxSpec,
-    ModelSpec, RobustConsensusSpec, Scenario, Vessel,
+    ModelSpec, RobustConsensusSpec, Scenario, TriggerCost, Vessel,
 };
 pub use types_ch5::{AuvModelSpec, DlmpcModeSpec, DlmpcSpec, SineReferenceSpec};
 

@@ -204,6 +204,9 @@ pub(crate) struct RawMinMax {
     pub v_bound: f64,
     pub coupled: bool,
     pub max_scp_iterations: usize,
+    /// `worst_case` (default, as printed) or `nominal`.
+    #[serde(default)]
+    pub trigger_cost: crate::types::TriggerCost,
 }
 
 #[derive(Debug, Deserialize)]

@@ -268,9 +268,23 @@ impl ControllerSpec {
     }
 }
 
+/// Which cost the Chapter 3 scheduler (3.6) compares across triggering intervals.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TriggerCost {
+    /// `V^H <= V^1` on the min-max optimal values, as printed.
+    #[default]
+    WorstCase,
+    /// The same test on each candidate plan's nominal-scenario cost: an exploration of why
+    /// our `T_bar` differs from the thesis's (docs/ch3.md), not the printed scheduler.
+    Nominal,
+}
+
 /// Parameters of the self-triggered min-max DMPC (thesis ch. 3, Section 3.5), validated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MinMaxSpec {
+    /// What the scheduler (3.6) compares across triggering intervals.
+    pub trigger_cost: TriggerCost,
     /// Prediction horizon N, in `1..=MAX_HORIZON`.
     pub horizon: usize,
     /// Largest triggering interval H_bar, in `1..=N` (1: periodic).

@@ -34,7 +34,7 @@ mod tests;
 pub use assumed::{assumed_trajectory, assumed_trajectory_into};
 pub use baselines::{Bounded, Predesigned};
 pub use dlmpc::{Dlmpc, DlmpcParams};
-pub use minmax::MinMaxParams;
+pub use minmax::{MinMaxParams, TriggerCost};
 pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
 pub use robust_consensus::RobustConsensus;
 pub use tube::{TubePlatoon, TubePlatoonParams};

@@ -51,6 +51,7 @@ pub(crate) fn build(raw: RawMinMax, dims: Dims) -> Result<MinMaxSpec, FieldError
         return Err(FieldError::new("controller.h_bar", reason));
     }
     Ok(MinMaxSpec {
+        trigger_cost: raw.trigger_cost,
         horizon,
         max_interval,
         state_weight_q,

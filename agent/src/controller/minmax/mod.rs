@@ -27,7 +27,7 @@ use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector};
 
-pub use params::MinMaxParams;
+pub use params::{MinMaxParams, TriggerCost};
 use plan::{Context, Plan, Stage, State};
 use program::{Linearisation, Program, TrustRegion};
 use scp::{optimise, ScpWork};
@@ -57,7 +57,10 @@ pub struct MinMax {
 /// The chosen plan of one trigger.
 struct Choice {
     plan: Plan,
+    /// `V^H`: the plan's worst-case cost over the scenarios.
     cost: f64,
+    /// What the scheduler compares (`cost`, or the nominal cost; see [`TriggerCost`]).
+    trigger_value: f64,
     status: SolveStatus,
     consistency_use: f64,
 }
@@ -155,7 +158,12 @@ impl MinMax {
             self.params.max_scp_iterations,
             &mut self.work,
         )?;
+        let trigger_value = match self.params.trigger_cost {
+            TriggerCost::WorstCase => self.work.evaluation.worst_cost,
+            TriggerCost::Nominal => self.work.evaluation.nominal_cost,
+        };
         Ok(result.feasible.then_some(Choice {
+            trigger_value,
             cost: self.work.evaluation.worst_cost,
             status: result.status,
             consistency_use: self.work.evaluation.consistency_use,
@@ -175,7 +183,7 @@ impl MinMax {
             plan.interval = interval;
             plan.open_loop[..interval].copy_from_slice(&nominal_inputs[..interval]);
             if let Some(choice) = self.solve_interval(plan)? {
-                if choice.cost <= first.cost {
+                if choice.trigger_value <= first.trigger_value {
                     return Ok(Ok(choice));
                 }
             }

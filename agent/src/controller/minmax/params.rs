@@ -1,6 +1,7 @@
 //! Parameters of the self-triggered min-max DMPC of thesis Chapter 3.
 
 use models::Oscillator;
+pub use msgs::coordinator_to_all::TriggerCost;
 use nalgebra::DMatrix;
 
 /// Everything problem (3.4) and the scheduler (3.6) need, per agent.
@@ -43,6 +44,8 @@ pub struct MinMaxParams {
     pub coupled: bool,
     /// Bound on the sequential-convex-programming iterations per candidate `H`.
     pub max_scp_iterations: usize,
+    /// What the scheduler (3.6) compares: `V^H <= V^1` (as printed) or the nominal costs.
+    pub trigger_cost: TriggerCost,
 }
 
 impl MinMaxParams {

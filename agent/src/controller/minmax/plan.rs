@@ -109,6 +109,8 @@ pub struct Evaluation {
     pub rollouts: Vec<Rollout>,
     /// `max_sigma J_sigma`: the min-max objective of the plan.
     pub worst_cost: f64,
+    /// `J_0`: the cost of the nominal scenario (`d = 0`).
+    pub nominal_cost: f64,
     /// Total constraint violation over all scenarios (0 = feasible).
     pub violation: f64,
     /// Largest `||x(s) - x_b(...)|| / Delta` over scenarios and stages `1..=N`.
@@ -192,6 +194,9 @@ impl Stage {
                 out.violation = f64::INFINITY;
             }
             out.worst_cost = out.worst_cost.max(cost);
+            if sigma == 0 {
+                out.nominal_cost = cost;
+            }
         }
     }
 }

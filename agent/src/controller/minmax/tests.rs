@@ -6,7 +6,7 @@
 use models::Oscillator;
 use nalgebra::{DMatrix, DVector};
 
-use super::{MinMax, MinMaxParams};
+use super::{MinMax, MinMaxParams, TriggerCost};
 use crate::controller::{Controller, NeighbourInfo, StepContext};
 
 const TICKS: u64 = 50;
@@ -31,6 +31,7 @@ pub fn thesis_params(max_interval: usize, coupled: bool) -> MinMaxParams {
         max_delay_ticks: 1,
         coupled,
         max_scp_iterations: 10,
+        trigger_cost: TriggerCost::WorstCase,
     }
 }
 
@@ -51,6 +52,7 @@ struct Outcome {
     max_abs_input: f64,
     max_abs_position_after_start: f64,
     fallbacks: usize,
+    consistency_active: usize,
     final_norm: f64,
     /// Median wall time of a trigger, microseconds (diagnostic only, never asserted).
     median_trigger_us: u64,
@@ -65,8 +67,11 @@ fn actual_disturbance(time_s: f64) -> [f64; 2] {
 }
 
 fn closed_loop(max_interval: usize, coupled: bool) -> Outcome {
+    closed_loop_with(&thesis_params(max_interval, coupled))
+}
+
+fn closed_loop_with(params: &MinMaxParams) -> Outcome {
     let model = Oscillator::thesis();
-    let params = thesis_params(max_interval, coupled);
     let mut agents: Vec<MinMax> = (0..5)
         .map(|_| MinMax::new(&params).expect("valid"))
         .collect();
@@ -104,6 +109,7 @@ fn closed_loop(max_interval: usize, coupled: bool) -> Outcome {
                     })
                     .expect("step");
                 out.fallbacks += usize::from(step.fallback.is_some());
+                out.consistency_active += usize::from(step.consistency_active);
                 trigger_us.push(step.solve_time_us);
                 triggers[i] += 1;
                 next_trigger[i] = tick + step.hold_ticks;
@@ -178,4 +184,32 @@ fn bad_parameters_are_refused() {
     let mut params = thesis_params(4, true);
     params.terminal_weight_p = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
     assert!(MinMax::new(&params).is_err());
+}
+
+/// The printed `Delta = 3.58` never binds (our states stay within about 2 of their previous
+/// predictions); a tighter bound does, and the fleet still stabilises. Where the shifted
+/// reference's zero tail makes the problem infeasible, the candidate (3.13) is applied.
+#[test]
+fn a_tight_consistency_bound_binds_and_the_fleet_still_stabilises() {
+    let mut params = thesis_params(4, true);
+    params.consistency_bound = 0.4;
+    let run = closed_loop_with(&params);
+    eprintln!("Delta = 0.4: {run:?}");
+    assert!(run.consistency_active > 0);
+    assert!(run.final_norm < 0.2);
+    assert!(run.max_abs_input <= 4.0 + 1e-6);
+}
+
+/// Comparing nominal costs instead of `V^H` (an exploration, not the printed scheduler) lets
+/// agents hold their plans for `H_bar` ticks almost always, at the periodic cost.
+#[test]
+fn the_nominal_trigger_cost_stretches_the_intervals() {
+    let mut params = thesis_params(4, true);
+    params.trigger_cost = TriggerCost::Nominal;
+    let nominal = closed_loop_with(&params);
+    let periodic = closed_loop(1, true);
+    eprintln!("nominal trigger: {nominal:?}");
+    assert!(nominal.average_sampling_time_s >= 1.8 * 0.3);
+    assert!(nominal.performance_index <= 1.05 * periodic.performance_index);
+    assert!(nominal.final_norm < 0.2);
 }
