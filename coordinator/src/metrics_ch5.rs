@@ -7,6 +7,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use msgs::agent_to_coordinator::StepDiagnostics;
+use msgs::auv::wrap_angle;
 use msgs::dlmpc::{reference_at, SineReference};
 use scenario::{ControllerSpec, DlmpcSpec, Scenario};
 use serde_json::{json, Value};
@@ -14,15 +15,6 @@ use serde_json::{json, Value};
 use crate::collect::Collected;
 use crate::figures::{self, Series};
 use crate::metrics::TrajectoryRecord;
-
-fn wrap(angle: f64) -> f64 {
-    let a = (angle + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if a <= -std::f64::consts::PI {
-        a + std::f64::consts::TAU
-    } else {
-        a
-    }
-}
 
 fn reference(spec: &DlmpcSpec) -> SineReference {
     SineReference {
@@ -46,7 +38,7 @@ pub fn mse(spec: &DlmpcSpec, rows: &[TrajectoryRecord]) -> [f64; 3] {
     })
 }
 
-/// The tracking errors `(x - x_ir, y - y_ir, wrap(psi - psi_r))` as records, for the
+/// The tracking errors `(x - x_ir, y - y_ir, wrap_angle(psi - psi_r))` as records, for the
 /// stacked figure (thesis Figure 5.9).
 fn tracking_errors(spec: &DlmpcSpec, rows: &[TrajectoryRecord]) -> Vec<TrajectoryRecord> {
     let offsets: BTreeMap<u16, [f64; 2]> = spec.formation.iter().copied().collect();
@@ -59,7 +51,7 @@ fn tracking_errors(spec: &DlmpcSpec, rows: &[TrajectoryRecord]) -> Vec<Trajector
                 state: vec![
                     r.state[0] - p.eta[0],
                     r.state[1] - p.eta[1],
-                    wrap(r.state[2] - p.eta[2]),
+                    wrap_angle(r.state[2] - p.eta[2]),
                 ],
                 ..r.clone()
             })

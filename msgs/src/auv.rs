@@ -128,6 +128,17 @@ fn axpy(x: &AuvState, a: f64, y: &AuvState) -> AuvState {
     std::array::from_fn(|i| x[i] + a * y[i])
 }
 
+/// An angle mapped to (-pi, pi]: heading errors are compared modulo a turn.
+pub fn wrap_angle(angle: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let a = (angle + PI).rem_euclid(TAU) - PI;
+    if a <= -PI {
+        a + TAU
+    } else {
+        a
+    }
+}
+
 /// The ocean current of thesis (5.31) at time `t` (s) and state `x`, earth frame.
 pub fn ocean_current_5_31(t: f64, x: &AuvState) -> Vec3 {
     let (u, v, r) = (x[3], x[4], x[5]);

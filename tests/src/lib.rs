@@ -217,3 +217,34 @@ macro_rules! check {
         }
     };
 }
+
+/// Runs the shipped scenario `name` into `scratch/name` and requires a completed run; returns
+/// its summary and results folder.
+pub fn run_completed(name: &str, prefix: &str, scratch: &Scratch) -> (serde_json::Value, PathBuf) {
+    let out = scratch.path.join(name);
+    let output = run_scenario(prefix, &scenario(name), &out);
+    check!(
+        output.status.success(),
+        &out,
+        output,
+        "fleet run {name} failed"
+    );
+    let summary = read_summary(&out);
+    check!(
+        summary["completed"] == true,
+        &out,
+        output,
+        "{name} did not complete"
+    );
+    (summary, out)
+}
+
+/// No shared-memory file of this test's prefix is left; then removes its domain counter.
+pub fn assert_no_leftovers(prefix: &str) {
+    let leftovers = leftover_shared_memory(prefix);
+    assert!(
+        leftovers.is_empty(),
+        "shared memory left behind: {leftovers:?}"
+    );
+    remove_domain_counter(prefix);
+}

@@ -6,8 +6,7 @@
 use std::path::Path;
 
 use fleet_tests::{
-    check, leftover_shared_memory, read_summary, remove_domain_counter, run_scenario, scenario,
-    unique_prefix, Scratch,
+    assert_no_leftovers, check, read_summary, run_completed, scenario, unique_prefix, Scratch,
 };
 use serde_json::Value;
 
@@ -17,25 +16,6 @@ use serde_json::Value;
 const CONSENSUS_RATIO: f64 = 1e-3;
 /// Interior-point solutions sit at the bound up to the solver's tolerance.
 const BOUND_TOLERANCE: f64 = 1e-6;
-
-fn run(name: &str, prefix: &str, scratch: &Scratch) -> (Value, std::path::PathBuf) {
-    let out = scratch.path.join(name);
-    let output = run_scenario(prefix, &scenario(name), &out);
-    check!(
-        output.status.success(),
-        &out,
-        output,
-        "fleet run {name} failed"
-    );
-    let summary = read_summary(&out);
-    check!(
-        summary["completed"] == true,
-        &out,
-        output,
-        "{name} did not complete"
-    );
-    (summary, out)
-}
 
 fn ratio(summary: &Value) -> f64 {
     summary["metrics"]["disagreement_ratio_final"]
@@ -53,22 +33,13 @@ fn settling(summary: &Value, level: &str) -> Option<u64> {
     summary["metrics"]["disagreement_settling_tick"][level].as_u64()
 }
 
-fn assert_no_leftovers(prefix: &str) {
-    let leftovers = leftover_shared_memory(prefix);
-    assert!(
-        leftovers.is_empty(),
-        "shared memory left behind: {leftovers:?}"
-    );
-    remove_domain_counter(prefix);
-}
-
 #[test]
 fn example_1_proposed_reaches_consensus_within_the_bound_faster_than_bounded() {
     let prefix = unique_prefix("ex1");
     let scratch = Scratch::new("ex1");
-    let (proposed, out) = run("ch4-ex1-proposed", &prefix, &scratch);
-    let (predesigned, _) = run("ch4-ex1-predesigned", &prefix, &scratch);
-    let (bounded, _) = run("ch4-ex1-bounded", &prefix, &scratch);
+    let (proposed, out) = run_completed("ch4-ex1-proposed", &prefix, &scratch);
+    let (predesigned, _) = run_completed("ch4-ex1-predesigned", &prefix, &scratch);
+    let (bounded, _) = run_completed("ch4-ex1-bounded", &prefix, &scratch);
 
     assert!(
         ratio(&proposed) <= CONSENSUS_RATIO,
@@ -112,8 +83,8 @@ fn example_1_proposed_reaches_consensus_within_the_bound_faster_than_bounded() {
 fn example_2_proposed_reaches_consensus_and_predesigned_does_not() {
     let prefix = unique_prefix("ex2");
     let scratch = Scratch::new("ex2");
-    let (proposed, _) = run("ch4-ex2-proposed", &prefix, &scratch);
-    let (predesigned, _) = run("ch4-ex2-predesigned", &prefix, &scratch);
+    let (proposed, _) = run_completed("ch4-ex2-proposed", &prefix, &scratch);
+    let (predesigned, _) = run_completed("ch4-ex2-predesigned", &prefix, &scratch);
     assert!(
         ratio(&proposed) <= CONSENSUS_RATIO,
         "proposed D(T)/D(0) = {}",
@@ -141,7 +112,7 @@ fn example_2_proposed_reaches_consensus_and_predesigned_does_not() {
 fn same_scenario_and_seed_give_identical_results_and_concurrent_fleets_do_not_cross_talk() {
     let prefix = unique_prefix("determinism");
     let scratch = Scratch::new("determinism");
-    let (first, first_out) = run("ch4-ex1-proposed", &prefix, &scratch);
+    let (first, first_out) = run_completed("ch4-ex1-proposed", &prefix, &scratch);
 
     // Two fleets at once, in the same iceoryx2 domain: their run ids keep them apart.
     let second_out = scratch.path.join("second");
@@ -173,7 +144,7 @@ fn same_scenario_and_seed_give_identical_results_and_concurrent_fleets_do_not_cr
         "trajectories.csv differ between two runs of one seed"
     );
     assert_eq!(first["metrics"], read_summary(&second_out)["metrics"]);
-    let (solo_other, _) = run("ch4-ex2-proposed", &prefix, &scratch);
+    let (solo_other, _) = run_completed("ch4-ex2-proposed", &prefix, &scratch);
     assert!(
         read(&other_out) == read(&scratch.path.join("ch4-ex2-proposed")),
         "concurrent ex2 differs from a solo run"
@@ -195,7 +166,7 @@ fn another_seed_gives_other_delays() {
         .output()
         .expect("fleet runs");
     check!(output.status.success(), &out, output, "seeded run failed");
-    let (default_seed, default_out) = run("ch4-ex1-proposed", &prefix, &scratch);
+    let (default_seed, default_out) = run_completed("ch4-ex1-proposed", &prefix, &scratch);
     assert_eq!(read_summary(&out)["seed"], 7);
     assert_ne!(default_seed["seed"], 7);
     let read = |p: &Path| std::fs::read(p.join("trajectories.csv")).expect("csv");

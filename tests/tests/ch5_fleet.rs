@@ -9,36 +9,17 @@
 //! come closer than 2R here, and neither "without ESO" variant diverges under (5.31).
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use fleet_tests::{
-    check, leftover_shared_memory, read_summary, remove_domain_counter, run_scenario, scenario,
-    unique_prefix, Scratch,
+    assert_no_leftovers, check, read_summary, run_completed, run_scenario, scenario, unique_prefix,
+    Scratch,
 };
 use serde_json::Value;
 
 /// `2R`, R = 0.25 m.
 const SAFETY_DISTANCE: f64 = 0.5;
 const TAU_MAX: f64 = 1000.0;
-
-fn run(name: &str, prefix: &str, scratch: &Scratch) -> (Value, PathBuf) {
-    let out = scratch.path.join(name);
-    let output = run_scenario(prefix, &scenario(name), &out);
-    check!(
-        output.status.success(),
-        &out,
-        output,
-        "fleet run {name} failed"
-    );
-    let summary = read_summary(&out);
-    check!(
-        summary["completed"] == true,
-        &out,
-        output,
-        "{name} did not complete"
-    );
-    (summary, out)
-}
 
 fn metric(summary: &Value, key: &str) -> f64 {
     summary["metrics"][key]
@@ -93,21 +74,12 @@ fn lyapunov_sum(out: &Path) -> Vec<f64> {
     by_tick.into_values().collect()
 }
 
-fn assert_no_leftovers(prefix: &str) {
-    let leftovers = leftover_shared_memory(prefix);
-    assert!(
-        leftovers.is_empty(),
-        "shared memory left behind: {leftovers:?}"
-    );
-    remove_domain_counter(prefix);
-}
-
 #[test]
 fn dlmpc_with_eso_tracks_better_than_the_auxiliary_law_and_its_lyapunov_function_falls_faster() {
     let prefix = unique_prefix("ch5eso");
     let scratch = Scratch::new("ch5eso");
-    let (dlmpc, dlmpc_out) = run("ch5-test2-dlmpc-eso", &prefix, &scratch);
-    let (aux, aux_out) = run("ch5-test2-aux-eso", &prefix, &scratch);
+    let (dlmpc, dlmpc_out) = run_completed("ch5-test2-dlmpc-eso", &prefix, &scratch);
+    let (aux, aux_out) = run_completed("ch5-test2-aux-eso", &prefix, &scratch);
 
     // Table 5.1 (thesis: 0.0611 / 0.0551 / 0.3650 vs 0.1063 / 0.1235 / 1.2374).
     let (m, a) = (mse(&dlmpc), mse(&aux));
@@ -151,9 +123,9 @@ fn dlmpc_with_eso_tracks_better_than_the_auxiliary_law_and_its_lyapunov_function
 fn collision_cost_keeps_two_r_with_and_without_the_current() {
     let prefix = unique_prefix("ch5ca");
     let scratch = Scratch::new("ch5ca");
-    let (ca, ca_out) = run("ch5-test1-ca", &prefix, &scratch);
-    let (ca_dist, _) = run("ch5-test1-ca-dist", &prefix, &scratch);
-    let (no_ca, _) = run("ch5-test1-no-ca", &prefix, &scratch);
+    let (ca, ca_out) = run_completed("ch5-test1-ca", &prefix, &scratch);
+    let (ca_dist, _) = run_completed("ch5-test1-ca-dist", &prefix, &scratch);
+    let (no_ca, _) = run_completed("ch5-test1-no-ca", &prefix, &scratch);
     for (name, s) in [("ca", &ca), ("ca-dist", &ca_dist)] {
         let d = metric(s, "min_pair_distance_m");
         assert!(d >= SAFETY_DISTANCE, "{name}: min distance {d}");
@@ -181,9 +153,9 @@ fn collision_cost_keeps_two_r_with_and_without_the_current() {
 fn runs_without_eso_end_cleanly_and_the_auxiliary_law_tracks_worse() {
     let prefix = unique_prefix("ch5noeso");
     let scratch = Scratch::new("ch5noeso");
-    let (aux_noeso, _) = run("ch5-test2-aux-noeso", &prefix, &scratch);
-    let (dlmpc_noeso, out) = run("ch5-test2-dlmpc-noeso", &prefix, &scratch);
-    let (aux_eso, _) = run("ch5-test2-aux-eso", &prefix, &scratch);
+    let (aux_noeso, _) = run_completed("ch5-test2-aux-noeso", &prefix, &scratch);
+    let (dlmpc_noeso, out) = run_completed("ch5-test2-dlmpc-noeso", &prefix, &scratch);
+    let (aux_eso, _) = run_completed("ch5-test2-aux-eso", &prefix, &scratch);
     // The thesis reports both as unstable / NaN; under (5.31) and the Falcon's quadratic
     // damping neither diverges here (docs/ch5.md). The verdict is reported, not assumed.
     for s in [&aux_noeso, &dlmpc_noeso] {

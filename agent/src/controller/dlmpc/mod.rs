@@ -68,7 +68,7 @@ impl Dlmpc {
                 name: "formation",
                 reason: format!("no formation offset for vessel {}", params.agent),
             })?;
-        if !(params.sampling_period_s > 0.0) || s.horizon == 0 {
+        if params.sampling_period_s.is_nan() || params.sampling_period_s <= 0.0 || s.horizon == 0 {
             return Err(ControllerError::InvalidParameter {
                 name: "horizon",
                 reason: "sampling period and horizon must be positive".into(),

@@ -20,8 +20,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SupportedConeT,
 };
-use msgs::auv::{no_current, AuvParams, AuvState, Vec3};
-use nalgebra::{DMatrix, DVector};
+use msgs::auv::{no_current, wrap_angle, AuvParams, AuvState, Vec3};
+use nalgebra::{DMatrix, DVector, Matrix6, SMatrix};
 
 use super::super::SolveStatus;
 
@@ -86,16 +86,6 @@ pub struct Scp {
     sensitivities: Vec<DMatrix<f64>>,
     hessian: DMatrix<f64>,
     gradient: DVector<f64>,
-}
-
-fn wrap(angle: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let a = (angle + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
-    if a <= -std::f64::consts::PI {
-        a + two_pi
-    } else {
-        a
-    }
 }
 
 impl Scp {
@@ -254,73 +244,98 @@ impl Scp {
 
     /// Sensitivities `dx_k / dtau` of the rollout, then the quadratic model of the cost in `z`.
     fn linearise(&mut self, data: &StepData<'_>, plan: &[Vec3], states: &[AuvState]) {
-        let c = self.config.clone();
-        let nv = 3 * c.horizon;
-        self.sensitivities[0].fill(0.0);
-        for k in 0..c.horizon {
-            let (a, b) = jacobians(&c, &states[k], &plan[k]);
-            let next = &a * &self.sensitivities[k];
-            self.sensitivities[k + 1].copy_from(&next);
-            self.sensitivities[k + 1]
-                .view_mut((0, 3 * k), (6, 3))
-                .copy_from(&b);
-        }
-        let scale = c.tau_max;
+        self.propagate_sensitivities(plan, states);
         self.hessian.fill(0.0);
         self.gradient.fill(0.0);
-        let mut add_quadratic = |s: &DMatrix<f64>, residual: &[f64; 6], w: &[f64; 6]| {
-            let ws = DMatrix::from_fn(6, nv, |r, col| w[r] * s[(r, col)] * scale);
-            let ss = s * scale;
-            self.hessian += 2.0 * c.dt * ss.transpose() * &ws;
-            let wr = DVector::from_fn(6, |r, _| w[r] * residual[r]);
-            self.gradient += 2.0 * c.dt * ss.transpose() * wr;
-        };
-        for k in 1..=c.horizon {
-            let x = &states[k];
-            let s = self.sensitivities[k].clone();
-            add_quadratic(
-                &s,
-                &tracking_residual(x, &data.reference[k]),
-                &c.weight_tracking,
-            );
+        let c = &self.config;
+        let (weight_tracking, weight_formation) = (c.weight_tracking, c.weight_formation);
+        for (k, x) in states.iter().enumerate().skip(1) {
+            let residual = tracking_residual(x, &data.reference[k]);
+            self.add_quadratic(k, &residual, &weight_tracking);
             for n in data.neighbours {
-                let xj = &n.states[k];
-                add_quadratic(
-                    &s,
-                    &formation_residual(x, xj, n.offset),
-                    &c.weight_formation,
-                );
+                let residual = formation_residual(x, &n.states[k], n.offset);
+                self.add_quadratic(k, &residual, &weight_formation);
             }
         }
-        for k in 0..c.horizon {
-            for i in 0..3 {
-                let j = 3 * k + i;
-                let w = c.weight_input[i];
-                self.hessian[(j, j)] += 2.0 * c.dt * w * scale * scale;
-                self.gradient[j] += 2.0 * c.dt * w * plan[k][i] * scale;
-            }
-        }
-        if let Some((gamma, smooth, radius)) = c.collision {
-            for k in 1..=c.horizon {
-                let x = &states[k];
+        self.add_input_cost(plan);
+        if let Some(collision) = self.config.collision {
+            for (k, x) in states.iter().enumerate().skip(1) {
                 for n in data.neighbours {
-                    let xj = &n.states[k];
-                    let (dx, dy) = (x[0] - xj[0], x[1] - xj[1]);
-                    let d = (dx * dx + dy * dy).sqrt().max(1e-9);
-                    let e = (smooth * (d - 2.0 * radius)).exp();
-                    // d/dd of Gamma / (1 + e^{k (d - 2R)}), finite for every d.
-                    let slope = if e.is_finite() {
-                        -gamma * smooth * e / ((1.0 + e) * (1.0 + e))
-                    } else {
-                        0.0
-                    };
-                    let (gx, gy) = (slope * dx / d, slope * dy / d);
-                    for col in 0..nv {
-                        let s = &self.sensitivities[k];
-                        self.gradient[col] += c.dt * scale * (gx * s[(0, col)] + gy * s[(1, col)]);
-                    }
+                    self.add_collision_slope(k, x, &n.states[k], collision);
                 }
             }
+        }
+    }
+
+    /// `S_0 = 0`, `S_{k+1} = A_k S_k + B_k E_k` (E_k selects input block k).
+    fn propagate_sensitivities(&mut self, plan: &[Vec3], states: &[AuvState]) {
+        self.sensitivities[0].fill(0.0);
+        for (k, (x, tau)) in states.iter().zip(plan).enumerate() {
+            let (a, b) = jacobians(&self.config, x, tau);
+            let (done, rest) = self.sensitivities.split_at_mut(k + 1);
+            let next = &mut rest[0];
+            next.gemm(1.0, &a, &done[k], 0.0);
+            next.view_mut((0, 3 * k), (6, 3)).copy_from(&b);
+        }
+    }
+
+    /// Adds `dt ||r + S_k tau_max z||^2_W` to the quadratic model.
+    fn add_quadratic(&mut self, k: usize, residual: &[f64; 6], w: &[f64; 6]) {
+        let (dt, scale) = (self.config.dt, self.config.tau_max);
+        let s = &self.sensitivities[k];
+        let nv = s.ncols();
+        for row in 0..6 {
+            let weight = 2.0 * dt * w[row] * scale;
+            if weight == 0.0 {
+                continue;
+            }
+            for a in 0..nv {
+                let sa = s[(row, a)];
+                self.gradient[a] += weight * sa * residual[row];
+                for b in 0..nv {
+                    self.hessian[(a, b)] += weight * scale * sa * s[(row, b)];
+                }
+            }
+        }
+    }
+
+    fn add_input_cost(&mut self, plan: &[Vec3]) {
+        let (dt, scale, w) = (
+            self.config.dt,
+            self.config.tau_max,
+            self.config.weight_input,
+        );
+        for (k, tau) in plan.iter().enumerate() {
+            for (i, (&wi, &ti)) in w.iter().zip(tau).enumerate() {
+                let j = 3 * k + i;
+                self.hessian[(j, j)] += 2.0 * dt * wi * scale * scale;
+                self.gradient[j] += 2.0 * dt * wi * ti * scale;
+            }
+        }
+    }
+
+    /// First-order expansion of the collision cost (5.23) between `x` and `xj` at step `k`.
+    fn add_collision_slope(
+        &mut self,
+        k: usize,
+        x: &AuvState,
+        xj: &AuvState,
+        (gamma, smooth, radius): (f64, f64, f64),
+    ) {
+        let (dx, dy) = (x[0] - xj[0], x[1] - xj[1]);
+        let d = (dx * dx + dy * dy).sqrt().max(1e-9);
+        let e = (smooth * (d - 2.0 * radius)).exp();
+        // d/dd of Gamma / (1 + e^{k (d - 2R)}), finite for every d.
+        let slope = if e.is_finite() {
+            -gamma * smooth * e / ((1.0 + e) * (1.0 + e))
+        } else {
+            0.0
+        };
+        let (gx, gy) = (slope * dx / d, slope * dy / d);
+        let factor = self.config.dt * self.config.tau_max;
+        let s = &self.sensitivities[k];
+        for (col, g) in self.gradient.iter_mut().enumerate() {
+            *g += factor * (gx * s[(0, col)] + gy * s[(1, col)]);
         }
     }
 
@@ -340,13 +355,11 @@ impl Scp {
             }
         }
         self.q.copy_from_slice(self.gradient.as_slice());
-        for k in 0..c.horizon {
-            for i in 0..3 {
+        for (k, tau) in plan.iter().enumerate() {
+            for (i, &t) in tau.iter().enumerate() {
                 let j = 3 * k + i;
-                let upper = ((c.tau_max - plan[k][i]) / c.tau_max).max(0.0);
-                let lower = ((c.tau_max + plan[k][i]) / c.tau_max).max(0.0);
-                self.b[j] = upper.min(radius);
-                self.b[nv + j] = lower.min(radius);
+                self.b[j] = ((c.tau_max - t) / c.tau_max).clamp(0.0, radius);
+                self.b[nv + j] = ((c.tau_max + t) / c.tau_max).clamp(0.0, radius);
             }
         }
         let g = data.stability_gradient;
@@ -407,7 +420,7 @@ fn quad(residual: &[f64; 6], w: &[f64; 6]) -> f64 {
 /// `x_i - x_ir`, heading difference wrapped to (-pi, pi].
 pub fn tracking_residual(x: &AuvState, reference: &AuvState) -> [f64; 6] {
     let mut r: [f64; 6] = std::array::from_fn(|i| x[i] - reference[i]);
-    r[2] = wrap(r[2]);
+    r[2] = wrap_angle(r[2]);
     r
 }
 
@@ -416,16 +429,16 @@ pub fn formation_residual(x: &AuvState, xj: &AuvState, offset: [f64; 2]) -> [f64
     let mut r: [f64; 6] = std::array::from_fn(|i| x[i] - xj[i]);
     r[0] -= offset[0];
     r[1] -= offset[1];
-    r[2] = wrap(r[2]);
+    r[2] = wrap_angle(r[2]);
     r
 }
 
 /// Forward-difference Jacobians of one sampling period of the nominal model.
-fn jacobians(c: &ScpConfig, x: &AuvState, tau: &Vec3) -> (DMatrix<f64>, DMatrix<f64>) {
+fn jacobians(c: &ScpConfig, x: &AuvState, tau: &Vec3) -> (Matrix6<f64>, SMatrix<f64, 6, 3>) {
     let step =
         |x: &AuvState, tau: &Vec3| c.model.integrate(x, tau, 0.0, c.dt, c.substeps, no_current);
     let base = step(x, tau);
-    let mut a = DMatrix::zeros(6, 6);
+    let mut a = Matrix6::zeros();
     for j in 0..6 {
         let h = 1e-6 * (1.0 + x[j].abs());
         let mut xp = *x;
@@ -435,7 +448,7 @@ fn jacobians(c: &ScpConfig, x: &AuvState, tau: &Vec3) -> (DMatrix<f64>, DMatrix<
             a[(i, j)] = (f[i] - base[i]) / h;
         }
     }
-    let mut b = DMatrix::zeros(6, 3);
+    let mut b = SMatrix::<f64, 6, 3>::zeros();
     for j in 0..3 {
         let h = 1e-3 * (1.0 + tau[j].abs());
         let mut tp = *tau;

@@ -159,8 +159,7 @@ pub(crate) fn mse(setup: &DlmpcSetup, run: &Run) -> [f64; 3] {
             let p = super::reference::reference_at(&setup.reference, t, setup.formation[i].offset);
             sums[0] += (x[0] - p.eta[0]).powi(2);
             sums[1] += (x[1] - p.eta[1]).powi(2);
-            let e = (x[2] - p.eta[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                - std::f64::consts::PI;
+            let e = msgs::auv::wrap_angle(x[2] - p.eta[2]);
             sums[2] += e * e;
             count += 1.0;
         }
