@@ -41,7 +41,7 @@ enum Command {
     Validate { scenario: PathBuf },
     /// Run a named thesis experiment and write REPORT.md beside the printed results.
     Reproduce {
-        /// Experiment name: ch4.
+        /// Experiment name: ch4, table-5.1.
         name: String,
         /// Output folder (default: runs/reproduce-<name>).
         #[arg(long)]

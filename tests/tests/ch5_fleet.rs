@@ -1,8 +1,8 @@
 //! Chapter 5 end to end, each run a fleet of real processes (coordinator, plant, three AUV
 //! agents) over iceoryx2. Cost: eight fleet runs of 150 ticks (DLMPC runs take 1-3 s of wall
 //! time each on two cores, auxiliary-law runs well under a second), plus one that diverges at
-//! its first tick; the four tests run in parallel, about a minute in all once the binaries are
-//! built (the first test builds them in release mode).
+//! its first tick; the four tests run in parallel, about 10 s in all on two cores once the
+//! binaries are built (the first test builds them in release mode).
 //!
 //! What the thesis states and this implementation does NOT reproduce is checked as measured,
 //! and said so where it happens (docs/ch5.md): without the collision cost AUVs 2 and 3 do not
