@@ -493,3 +493,54 @@ fn constraint_matrix(nv: usize) -> (CscMatrix<f64>, Vec<f64>) {
         values,
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config() -> ScpConfig {
+        ScpConfig {
+            model: AuvParams::FALCON,
+            substeps: 5,
+            dt: 0.1,
+            horizon: 6,
+            tau_max: 1000.0,
+            weight_formation: [1e4, 1e4, 1e3, 10.0, 10.0, 10.0],
+            weight_tracking: [1e4, 1e4, 1e3, 1e2, 1e2, 1e2],
+            weight_input: [1e-3; 3],
+            collision: Some((1e4, 8.0, 0.25)),
+            max_iterations: 8,
+        }
+    }
+
+    /// A target 1 m ahead wants full surge; (5.25e) with `g = (1, 0, 0)` and `tau_a = 200`
+    /// forbids more than 200 N on the first input only. The result keeps the box, the
+    /// constraint, improves on the candidate, and uses the freedom of the later inputs.
+    #[test]
+    fn solution_keeps_the_box_and_the_stability_constraint() {
+        let mut scp = Scp::new(config()).expect("builds");
+        let x0 = [0.0, 0.0, 0.0, 0.3, 0.0, 0.0];
+        let reference: Vec<AuvState> = (0..=6)
+            .map(|k| [1.0 + 0.05 * f64::from(k), 0.0, 0.0, 0.5, 0.0, 0.0])
+            .collect();
+        let neighbour = NeighbourPath {
+            states: vec![[0.0, 1.0, 0.0, 0.0, 0.0, 0.0]; 7],
+            offset: [0.0, -1.0],
+        };
+        let data = StepData {
+            x0,
+            reference: &reference,
+            neighbours: std::slice::from_ref(&neighbour),
+            stability_gradient: [1.0, 0.0, 0.0],
+            auxiliary: [200.0, 0.0, 0.0],
+        };
+        let candidate = vec![[200.0, 0.0, 0.0]; 6];
+        let candidate_cost = scp.cost(&data, &candidate, &scp.rollout(&x0, &candidate, 0));
+        let result = scp.solve(&data, candidate);
+        assert!(!result.fell_back, "{:?}", result.status);
+        assert!(result.cost < candidate_cost);
+        assert!(result.plan.iter().flatten().all(|t| t.abs() <= 1000.0));
+        assert!(result.plan[0][0] <= 200.0 + 1e-9, "{:?}", result.plan[0]);
+        assert!(result.plan[1][0] > 200.0, "{:?}", result.plan[1]);
+    }
+}
