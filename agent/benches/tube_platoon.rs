@@ -30,7 +30,11 @@ fn step(c: &mut dyn Controller, tick: u64, state: &DVector<f64>, predecessor: &[
         sent_tick: tick.saturating_sub(1),
         states: predecessor,
     }];
-    let neighbours: &[NeighbourInfo<'_>] = if predecessor.is_empty() { &[] } else { &neighbours };
+    let neighbours: &[NeighbourInfo<'_>] = if predecessor.is_empty() {
+        &[]
+    } else {
+        &neighbours
+    };
     let outcome = c
         .step(&StepContext {
             tick,
