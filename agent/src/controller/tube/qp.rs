@@ -226,11 +226,11 @@ impl Subproblem {
         })
     }
 
-    /// Writes one iteration's data and solves. Returns Clarabel's status and the primal `x`.
+    /// Writes one iteration's data and solves; returns Clarabel's status.
     pub fn solve(
         &mut self,
         data: &ProblemData<'_>,
-    ) -> Result<(clarabel::solver::SolverStatus, &[f64]), ControllerError> {
+    ) -> Result<clarabel::solver::SolverStatus, ControllerError> {
         self.fill(data);
         let err =
             |e: clarabel::solver::DataUpdateError| ControllerError::SolverSetup(e.to_string());
@@ -241,7 +241,11 @@ impl Subproblem {
         self.solver.update_b(&self.b).map_err(err)?;
         self.solver.update_q(&self.q).map_err(err)?;
         self.solver.solve();
-        Ok((self.solver.solution.status, &self.solver.solution.x))
+        Ok(self.solver.solution.status)
+    }
+
+    pub fn solution_finite(&self) -> bool {
+        self.solver.solution.x.iter().all(|v| v.is_finite())
     }
 
     fn fill(&mut self, data: &ProblemData<'_>) {
@@ -318,8 +322,9 @@ impl Subproblem {
         }
     }
 
-    /// The inputs `u(0..N)` of member `p` in a solution.
-    pub fn inputs_of(&self, x: &[f64], p: usize, out: &mut [f64]) {
+    /// The inputs `u(0..N)` of member `p` in the last solution.
+    pub fn inputs_of(&self, p: usize, out: &mut [f64]) {
+        let x = &self.solver.solution.x;
         for (j, slot) in out.iter_mut().enumerate().take(self.layout.horizon) {
             *slot = x[self.layout.u_col(p, j)];
         }

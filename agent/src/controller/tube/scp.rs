@@ -54,16 +54,11 @@ pub(crate) struct Scp {
     period_s: f64,
 }
 
-fn member_data<'a>(
-    track: &'a Track,
-    q: &'a [Pair],
-    lin: &'a [Linearisation],
-    member: &Member,
-) -> MemberData<'a> {
+fn member_data<'a>(track: &'a Track, member: &Member) -> MemberData<'a> {
     MemberData {
         z0: track.z0,
-        lin,
-        q_lin: q,
+        lin: &track.lin,
+        q_lin: &track.q_lin,
         u_lin: &track.inputs,
         desired: &track.desired,
         feedforward: &track.feedforward,
@@ -78,6 +73,11 @@ struct Track {
     z0: Pair,
     inputs: Vec<f64>,
     errors: Vec<Pair>,
+    /// Linearisation points (absolute coordinates) and linearisations, rewritten in place.
+    q_lin: Vec<Pair>,
+    lin: Vec<Linearisation>,
+    /// The subproblem's inputs of the last iteration.
+    fresh: Vec<f64>,
 }
 
 impl Track {
@@ -94,6 +94,9 @@ impl Track {
             z0,
             inputs,
             errors: vec![[0.0, 0.0]; n + 1],
+            q_lin: vec![[0.0, 0.0]; n],
+            lin: vec![Linearisation::default(); n],
+            fresh: vec![0.0; n],
         };
         track.roll_out(reference, member, t);
         track
@@ -103,17 +106,25 @@ impl Track {
         reference.roll_out(member, t, self.z0, &self.inputs, &mut self.errors);
     }
 
-    /// Linearisation points and linearisations along the current guess.
-    fn linearise(&self, reference: &Reference, member: &Member) -> (Vec<Pair>, Vec<Linearisation>) {
-        let q: Vec<Pair> = (0..self.inputs.len())
-            .map(|j| add(self.errors[j], self.desired[j]))
-            .collect();
-        let lin = q
-            .iter()
-            .zip(&self.inputs)
-            .map(|(q, &u)| reference.linearise(member, *q, u))
-            .collect();
-        (q, lin)
+    /// Linearises the map along the current guess, in place.
+    fn linearise(&mut self, reference: &Reference, member: &Member) {
+        for j in 0..self.inputs.len() {
+            self.q_lin[j] = add(self.errors[j], self.desired[j]);
+            self.lin[j] = reference.linearise(member, self.q_lin[j], self.inputs[j]);
+        }
+    }
+
+    /// Takes the subproblem's inputs (in `fresh`), rolls them out; returns the largest change.
+    fn accept(&mut self, reference: &Reference, member: &Member, t: f64) -> f64 {
+        let mut change = 0.0f64;
+        for (old, new) in self.inputs.iter_mut().zip(&self.fresh) {
+            // Only the solver's tolerance can put an input past its bound.
+            let new = new.clamp(-member.input_bound, member.input_bound);
+            change = change.max((new - *old).abs());
+            *old = new;
+        }
+        self.roll_out(reference, member, t);
+        change
     }
 }
 
@@ -185,53 +196,21 @@ impl Scp {
         let mut converged = false;
         let mut failure = None;
         for _ in 0..self.max_iterations {
-            let (own_q, own_lin) = own_track.linearise(reference, own);
-            let pred_lin = pred_track
-                .as_ref()
-                .zip(predecessor)
-                .map(|(track, p)| track.linearise(reference, p));
-            let data = ProblemData {
-                own: member_data(&own_track, &own_q, &own_lin, own),
-                predecessor: pred_track
-                    .as_ref()
-                    .zip(pred_lin.as_ref())
-                    .zip(predecessor)
-                    .map(|((track, (q, lin)), m)| member_data(track, q, lin, m)),
-                own_assumed: &situation.own_assumed,
-                predecessor_assumed: &situation.predecessor_assumed,
-                predecessor_assumed_input: situation.predecessor_assumed_inputs[0],
-                safety_level: situation.safety_level,
-                assumed_bound: self.assumed_bound,
-                terminal_level: self.terminal_level,
-            };
-            let (status, x) = self.problem.solve(&data)?;
-            let status = crate::controller::status::from_clarabel(status);
-            if !status.is_usable() || x.iter().any(|v| !v.is_finite()) {
-                failure = Some(if status.is_usable() {
-                    SolveStatus::NumericalError
-                } else {
-                    status
-                });
-                break;
-            }
-            let x = x.to_vec();
-            let mut change = 0.0f64;
-            let tracks =
-                std::iter::once((&mut own_track, own)).chain(pred_track.as_mut().zip(predecessor));
-            for (p, (track, member)) in tracks.enumerate() {
-                let mut fresh = vec![0.0; n];
-                self.problem.inputs_of(&x, p, &mut fresh);
-                for (old, new) in track.inputs.iter_mut().zip(&fresh) {
-                    // Only the solver's tolerance can put an input past its bound.
-                    let new = new.clamp(-member.input_bound, member.input_bound);
-                    change = change.max((new - *old).abs());
-                    *old = new;
+            match self.iterate(
+                reference,
+                (own, predecessor),
+                (&mut own_track, pred_track.as_mut()),
+                situation,
+            )? {
+                Err(status) => {
+                    failure = Some(status);
+                    break;
                 }
-                track.roll_out(reference, member, situation.t);
-            }
-            if change < self.tolerance {
-                converged = true;
-                break;
+                Ok(change) if change < self.tolerance => {
+                    converged = true;
+                    break;
+                }
+                Ok(_) => {}
             }
         }
         let status = match failure {
@@ -261,6 +240,48 @@ impl Scp {
             fallback,
             cost,
         })
+    }
+
+    /// One SCP iteration: linearise along the guess, solve the subproblem, roll its inputs out.
+    /// `Ok(change)`: the largest input change; `Err(status)`: the subproblem failed.
+    fn iterate(
+        &mut self,
+        reference: &Reference,
+        (own, predecessor): (&Member, Option<&Member>),
+        (own_track, mut pred_track): (&mut Track, Option<&mut Track>),
+        situation: &Situation,
+    ) -> Result<Result<f64, SolveStatus>, ControllerError> {
+        own_track.linearise(reference, own);
+        if let (Some(track), Some(p)) = (pred_track.as_deref_mut(), predecessor) {
+            track.linearise(reference, p);
+        }
+        let data = ProblemData {
+            own: member_data(own_track, own),
+            predecessor: pred_track
+                .as_deref()
+                .zip(predecessor)
+                .map(|(track, p)| member_data(track, p)),
+            own_assumed: &situation.own_assumed,
+            predecessor_assumed: &situation.predecessor_assumed,
+            predecessor_assumed_input: situation.predecessor_assumed_inputs[0],
+            safety_level: situation.safety_level,
+            assumed_bound: self.assumed_bound,
+            terminal_level: self.terminal_level,
+        };
+        let status = crate::controller::status::from_clarabel(self.problem.solve(&data)?);
+        if !status.is_usable() {
+            return Ok(Err(status));
+        }
+        if !self.problem.solution_finite() {
+            return Ok(Err(SolveStatus::NumericalError));
+        }
+        self.problem.inputs_of(0, &mut own_track.fresh);
+        let mut change = own_track.accept(reference, own, situation.t);
+        if let (Some(track), Some(p)) = (pred_track, predecessor) {
+            self.problem.inputs_of(1, &mut track.fresh);
+            change = change.max(track.accept(reference, p, situation.t));
+        }
+        Ok(Ok(change))
     }
 
     /// (6.11d), (6.11e), (6.11j), (6.11k) on the rolled-out plan.

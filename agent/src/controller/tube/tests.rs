@@ -349,3 +349,40 @@ fn a_solved_step_respects_the_tightened_bound_and_broadcasts_three_values() {
     assert_eq!(outcome.broadcast.len(), 6);
     assert!(outcome.broadcast.iter().all(|row| row.len() == 3));
 }
+
+/// Propagated (tube MPC): the plan restarts from the previous plan's `z_bar(1)`, whatever the
+/// measurement; measured: from the measurement.
+#[test]
+fn the_nominal_start_follows_the_chosen_mode() {
+    let state = DVector::from_vec(vec![0.0, 1.0]);
+    let off_plan = DVector::from_vec(vec![0.13, 1.05]);
+    for mode in [NominalStart::Propagated, NominalStart::Measured] {
+        let mut setup = thesis_setup(0, true);
+        setup.nominal_start = mode;
+        let mut lead = TubePlatoon::new(&TubePlatoonParams {
+            setup,
+            sampling_period_s: 0.1,
+        })
+        .expect("builds");
+        let step = |lead: &mut TubePlatoon, tick: u64, state: &DVector<f64>| {
+            lead.step(&StepContext {
+                tick,
+                state,
+                neighbours: &[],
+            })
+            .expect("steps")
+        };
+        let first = step(&mut lead, 0, &state);
+        let second = step(&mut lead, 1, &off_plan);
+        let start = [second.broadcast[0][0], second.broadcast[0][1]];
+        let expected = match mode {
+            NominalStart::Propagated => [first.broadcast[1][0], first.broadcast[1][1]],
+            // x_des(0.1) = 0.1 m, mu_0 = 1 m/s.
+            NominalStart::Measured => [0.13 - 0.1, 0.05],
+        };
+        assert!(
+            (start[0] - expected[0]).abs() < 1e-12 && (start[1] - expected[1]).abs() < 1e-12,
+            "{mode:?}: {start:?} vs {expected:?}"
+        );
+    }
+}
