@@ -24,6 +24,8 @@ pub struct PlatoonMetrics {
     pub max_tube_error_v: f64,
     /// Largest `||z_bar_i||` at the end of the run.
     pub final_nominal_error: f64,
+    /// Largest `abs(x_i - x_des_i)` of the actual vessels over the run (tracking, not tube).
+    pub max_tracking_error_x: f64,
     /// Largest `e^x_max` assumed by `d_hat_safe` (0 for the baseline).
     pub tube_position_bound_m: f64,
     /// Vessels whose measured position tube error exceeded their `e^x_max`.
@@ -62,6 +64,7 @@ pub fn platoon_metrics(scenario: &Scenario, records: &[TickRecord]) -> Option<Pl
         ..PlatoonMetrics::default()
     };
     let mut exceeded = std::collections::BTreeSet::new();
+    let profile = speed_profile(spec);
     for record in records {
         let mut positions = vec![None; order.len()];
         for row in &record.rows {
@@ -69,6 +72,10 @@ pub fn platoon_metrics(scenario: &Scenario, records: &[TickRecord]) -> Option<Pl
                 continue;
             };
             positions[index] = row.state.first().copied();
+            if let Some(&x) = row.state.first() {
+                let x_des = desired(&profile, spec.spacing_m, index, record.time_s)[0];
+                m.max_tracking_error_x = m.max_tracking_error_x.max((x - x_des).abs());
+            }
             let Some(summary) = &row.substeps else {
                 m.ticks_without_plan += 1;
                 m.max_abs_input_n = m.max_abs_input_n.max(max_abs(&row.input));

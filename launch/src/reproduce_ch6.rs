@@ -13,7 +13,12 @@ use serde_json::Value;
 
 use crate::run::{run_fleet, RunOptions};
 
-const SCENARIOS: [&str; 3] = ["ch6-platoon", "ch6-platoon-nominal", "ch6-platoon-20"];
+const SCENARIOS: [&str; 4] = [
+    "ch6-platoon",
+    "ch6-platoon-nominal",
+    "ch6-platoon-nominal-measured",
+    "ch6-platoon-20",
+];
 /// Tightened nominal bounds of Section 6.5, ASV 0..6.
 const THESIS_TIGHTENED_N: [f64; 7] = [20.67, 22.16, 21.32, 22.93, 26.24, 26.02, 21.38];
 const ACTUATOR_BOUND_N: f64 = 40.0;
@@ -161,7 +166,7 @@ fn report(outcomes: &[Outcome], per_vessel: &[[f64; 4]]) -> String {
     md.push_str(" | thesis (Section 6.5) |\n|---|");
     md.push_str(&"---|".repeat(outcomes.len() + 1));
     md.push('\n');
-    let rows: [(&str, &str, &str); 7] = [
+    let rows: [(&str, &str, &str); 8] = [
         (
             "max_abs_input_n",
             "largest applied `abs(u)` [N]",
@@ -191,6 +196,11 @@ fn report(outcomes: &[Outcome], per_vessel: &[[f64; 4]]) -> String {
             "final_nominal_error",
             "largest `norm(z_bar_i)` at the end",
             "\"approximately converges to zero\" (Fig. 6.3); terminal level 0.2",
+        ),
+        (
+            "max_tracking_error_x",
+            "largest `abs(x_i - x_des_i)` of the vessels [m]",
+            "\"good platooning control performance\" (Fig. 6.2)",
         ),
         (
             "tube_position_bound_m",
