@@ -257,6 +257,11 @@ pub fn write_all(
     });
     let mut summary = summary;
     if let Some(platoon) = crate::metrics_platoon::platoon_metrics(scenario, &collected.records) {
+        // The rows' inputs are the nominal u_bar; what the plant applied (u_bar plus the
+        // ancillary law, at every RK4 stage) is what the bound is about.
+        let applied = platoon.max_abs_input_n;
+        summary["constraints"]["max_input_ratio"] = json!(applied / scenario.input_bound_inf);
+        summary["metrics"]["max_abs_input"] = json!(applied);
         // Chapter 6 metrics sit beside the generic ones, in the same deterministic object.
         if let (Some(object), Ok(Value::Object(extra))) = (
             summary.get_mut("metrics").and_then(Value::as_object_mut),
