@@ -241,3 +241,75 @@ pub fn figure_series(
     }
     Some(series)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use msgs::plant_to_coordinator::{InputSource, VesselRow};
+    use msgs::tube_platoon::SubstepSummary;
+    use msgs::VesselId;
+
+    fn scenario() -> Scenario {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch6-platoon.toml");
+        scenario::load(&path).expect("loads")
+    }
+
+    fn row(id: u16, state: [f64; 2], nominal: [f64; 2], dev_x: f64, u_max: f64) -> VesselRow {
+        VesselRow {
+            vessel: VesselId::new(u64::from(id)).expect("id"),
+            state: state.to_vec(),
+            input: vec![1.0],
+            disturbance: vec![0.0, 0.0],
+            input_source: InputSource::Fresh,
+            substeps: Some(SubstepSummary {
+                nominal_start: nominal.to_vec(),
+                nominal_end: nominal.to_vec(),
+                max_abs_input: u_max,
+                max_abs_feedback: u_max - 1.0,
+                mean_input: 1.0,
+                max_abs_deviation: vec![dev_x, 0.01],
+            }),
+        }
+    }
+
+    #[test]
+    fn metrics_by_hand() {
+        let scenario = scenario();
+        // Two of the seven vessels logged: 1 at x = 0, 2 at x = -1.2 (margin -1.2 + ... = 0.7).
+        let records = vec![
+            TickRecord {
+                tick: 0,
+                time_s: 0.0,
+                rows: vec![
+                    row(1, [0.0, 1.0], [0.0, 1.0], 0.05, 20.0),
+                    row(2, [-1.2, 1.0], [-2.5, 1.0], 0.2, 31.0),
+                ],
+                late: vec![],
+            },
+            TickRecord {
+                tick: 1,
+                time_s: 0.1,
+                rows: vec![
+                    row(1, [0.1, 1.0], [0.1, 1.0], 0.01, 25.0),
+                    row(2, [-2.4, 1.0], [-2.4, 1.0], 0.01, 22.0),
+                ],
+                late: vec![],
+            },
+        ];
+        let m = platoon_metrics(&scenario, &records).expect("a platoon");
+        assert!((m.min_spacing_margin_m - 0.7).abs() < 1e-12, "{m:?}");
+        assert_eq!(m.max_abs_input_n, 31.0);
+        assert_eq!(m.max_ancillary_input_n, 30.0);
+        assert_eq!(m.max_tube_error_x, 0.2);
+        assert_eq!(m.max_tube_error_v, 0.01);
+        // Vessel 2's 0.2 m exceeds its 0.15 m tube.
+        assert_eq!(m.tube_bound_exceeded_by, vec![2]);
+        assert_eq!(m.tube_position_bound_m, 0.15);
+        // At t = 0.2 the reference is at 0.2 m: vessel 1's nominal end 0.1 m is 0.1 behind;
+        // vessel 2's (-2.4) is 0.1 behind -2.3.
+        assert!((m.final_nominal_error - 0.1).abs() < 1e-12, "{m:?}");
+        // Vessel 2 at tick 0 is 1.3 m ahead of its place.
+        assert!((m.max_tracking_error_x - 1.3).abs() < 1e-12, "{m:?}");
+    }
+}

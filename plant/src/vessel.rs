@@ -178,3 +178,83 @@ mod tests {
         assert_eq!(v.take_input(false).1, InputSource::Zero);
     }
 }
+
+#[cfg(test)]
+mod plan_tests {
+    use super::*;
+    use msgs::coordinator_to_all::DisturbanceSetup;
+    use msgs::tube_platoon::SurgeParams;
+    use nalgebra::DMatrix;
+
+    fn surge_vessel() -> Vessel {
+        let dynamics = Dynamics::Surge {
+            params: SurgeParams {
+                mass_x: 17.0,
+                linear_drag: -0.72,
+                quadratic_drag: -2.05,
+            },
+            substeps: 10,
+        };
+        let disturbance = Disturbance::new(DisturbanceSetup::None, 0, 1, 2);
+        let id = VesselId::new(1).expect("valid");
+        Vessel::new(
+            id,
+            DVector::from_vec(vec![0.0, 1.0]),
+            dynamics,
+            disturbance,
+            1,
+        )
+    }
+
+    #[test]
+    fn plans_must_fit_the_vessel() {
+        let v = surge_vessel();
+        let good = AncillaryPlan {
+            nominal_states: vec![vec![0.0, 1.0], vec![0.1, 1.0]],
+            gain: vec![vec![13.0, 23.0]],
+        };
+        assert!(v.fits(&good));
+        let mut wide = good.clone();
+        wide.nominal_states = vec![vec![0.0, 1.0, 0.0], vec![0.1, 1.0, 0.0]];
+        wide.gain = vec![vec![1.0, 2.0, 3.0]];
+        assert!(!v.fits(&wide));
+        let mut two_inputs = good.clone();
+        two_inputs.gain.push(vec![0.0, 0.0]);
+        assert!(!v.fits(&two_inputs));
+        // A linear vessel takes no plan at all.
+        let linear = Vessel::new(
+            v.id,
+            DVector::zeros(2),
+            Dynamics::LinearDiscrete {
+                a: DMatrix::identity(2, 2),
+                b: DMatrix::zeros(2, 1),
+            },
+            Disturbance::new(DisturbanceSetup::None, 0, 1, 2),
+            1,
+        );
+        assert!(!linear.fits(&good));
+    }
+
+    #[test]
+    fn a_plan_is_used_once_and_only_for_its_own_tick() {
+        let mut v = surge_vessel();
+        let plan = AncillaryPlan {
+            nominal_states: vec![vec![0.0, 1.0], vec![0.1, 1.0]],
+            gain: vec![vec![13.0, 23.0]],
+        };
+        v.accept_sequence(&[vec![2.77], vec![2.77]]);
+        v.accept_ancillary(Some(plan));
+        let (u, source) = v.take_input(true);
+        let summary = v.advance(
+            &u,
+            &DVector::zeros(2),
+            (0.0, 0.1),
+            source == InputSource::Fresh,
+        );
+        assert!(summary.is_some(), "the fresh tick uses the plan");
+        let (u, source) = v.take_input(false);
+        assert_eq!(source, InputSource::Held);
+        let summary = v.advance(&u, &DVector::zeros(2), (0.1, 0.1), false);
+        assert!(summary.is_none(), "a held input gets no stale feedback");
+    }
+}
