@@ -1,5 +1,6 @@
-//! One Chapter 3 trigger (Algorithm 1 steps 5-11, every candidate `H` it tries) on the thesis's
-//! agent 1 of Section 3.5. Two representative states:
+//! One Chapter 3 trigger (Algorithm 1 steps 5-11, every candidate `H` it tries) of agent 1 of
+//! `scenarios/ch3-st-dmpc.toml` (thesis Section 3.5), neighbours at their initial broadcast.
+//! Two representative states:
 //! - `start`: `x = [1.5, 0.7]` at `t_0` (neighbours assumed zero, no consistency constraint);
 //!   the first candidate `H = H_bar` is accepted, so the trigger is two SCP runs;
 //! - `near_origin`: `x = [0.05, -0.005]` after an earlier trigger, where no `H > 1` beats
@@ -7,40 +8,19 @@
 //!
 //! Run: `cargo bench -p agent --bench ch3_trigger`.
 
+use std::path::Path;
+
+use agent::controller::{self, Controller, StepContext};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use models::Oscillator;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
-use agent::controller::{
-    build, Controller, ControllerParams, MinMaxParams, StepContext, TriggerCost,
-};
-
-fn thesis_params() -> MinMaxParams {
-    MinMaxParams {
-        model: Oscillator::thesis(),
-        horizon: 5,
-        max_interval: 4,
-        state_weight_q: DMatrix::from_diagonal_element(2, 2, 0.6),
-        coupling_weight_q: DMatrix::from_diagonal_element(2, 2, 0.5),
-        input_weight_r: DMatrix::from_element(1, 1, 1.0),
-        terminal_weight_p: DMatrix::from_row_slice(2, 2, &[8.05, 2.90, 2.90, 3.48]),
-        terminal_level: 6.0f64.sqrt(),
-        terminal_gain: DMatrix::from_row_slice(1, 2, &[-0.87, -1.04]),
-        h_bar: 1.1,
-        consistency_bound: 3.58,
-        u_max: 4.0,
-        position_max: 1.95,
-        w_bound: 0.1,
-        v_bound: 0.15,
-        max_delay_ticks: 1,
-        coupled: true,
-        max_scp_iterations: 10,
-        trigger_cost: TriggerCost::WorstCase,
-    }
-}
-
+/// Agent 1 of `scenarios/ch3-st-dmpc.toml`, as the coordinator serves it.
 fn controller() -> Box<dyn Controller> {
-    build(&ControllerParams::MinMax(thesis_params())).expect("thesis parameters are valid")
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch3-st-dmpc.toml");
+    let scenario = scenario::load(&path).expect("the ch3 scenario loads");
+    let run = msgs::RunId::new("bench").expect("valid run id");
+    let setups = coordinator::serve::agent_setups(&scenario, &run).expect("setups");
+    controller::build(&agent::controller_params(&setups[0])).expect("builds")
 }
 
 fn step(controller: &mut dyn Controller, tick: u64, state: [f64; 2]) -> u64 {
