@@ -423,6 +423,10 @@ impl Program {
             tol_gap_abs: 1e-7,
             tol_gap_rel: 1e-7,
             tol_feas: 1e-7,
+            // Refinement to 1e-13 spends a quarter of the time in triangular solves (perf);
+            // 1e-9 keeps the KKT residual far below the tolerances above.
+            iterative_refinement_reltol: 1e-9,
+            iterative_refinement_abstol: 1e-9,
             ..DefaultSettings::default()
         };
         let mut q = vec![0.0; cols.count()];
