@@ -81,7 +81,7 @@ impl ModelSetup {
         let (a, b) = match self {
             Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. } => (a, b),
             Self::Surge { params, .. } => return params.check("model.surge"),
-            Self::Auv3Dof { params, .. } => return params.check(),
+            Self::Auv3Dof { params, .. } => return crate::auv::check(params),
             Self::Oscillator {
                 mass,
                 stiffness,

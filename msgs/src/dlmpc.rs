@@ -77,7 +77,7 @@ impl DlmpcSetup {
                 "DLMPC needs n = 6, m = 3",
             ));
         }
-        self.model.check()?;
+        crate::auv::check(&self.model)?;
         let r = &self.reference;
         let mut all = vec![
             self.tau_max,

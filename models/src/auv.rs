@@ -1,0 +1,172 @@
+//! The 3-DOF AUV model of thesis Chapter 5, (5.1)-(5.3), and the ocean current (5.31).
+//!
+//! The plant integrates it as the true vessel and the agent's DLMPC predicts with it (the
+//! nominal model, `w = 0`); its parameters travel in the setups (`msgs::auv` re-exports them and
+//! validates them on the wire).
+//!
+//! State `x = (x, y, psi, u, v, r)`, input `tau = (X, Y, N)` in the body frame. The current
+//! `w` is an earth-frame acceleration entering as `tau_w = M R(psi)^T w`, so
+//! `nu' = M^-1 (tau - C(nu) nu - D(nu) nu) + R(psi)^T w`.
+
+use serde::{Deserialize, Serialize};
+
+pub type AuvState = [f64; 6];
+pub type Vec3 = [f64; 3];
+
+/// Falcon AUV parameters (thesis Section 5.4.1, from [129]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AuvParams {
+    /// Rigid-body mass `m` (kg) and yaw inertia `I_z` (kg m^2).
+    pub mass: f64,
+    pub inertia_z: f64,
+    /// Added-mass derivatives `X_u', Y_v', N_r'` (negative numbers as printed).
+    pub added_mass: Vec3,
+    /// Linear damping `X_u, Y_v, N_r`.
+    pub linear_damping: Vec3,
+    /// Quadratic damping `D_u, D_v, D_r` (multiplied by `|u|, |v|, |r|`).
+    pub quadratic_damping: Vec3,
+}
+
+impl AuvParams {
+    /// The values printed in Section 5.4.1.
+    pub const FALCON: Self = Self {
+        mass: 116.0,
+        inertia_z: 13.1,
+        added_mass: [-167.6, -477.2, -15.9],
+        linear_damping: [26.9, 35.8, 3.5],
+        quadratic_damping: [241.3, 503.8, 76.9],
+    };
+
+    /// `M = diag(m - X_u', m - Y_v', I_z - N_r')`.
+    pub fn inertia(&self) -> Vec3 {
+        [
+            self.mass - self.added_mass[0],
+            self.mass - self.added_mass[1],
+            self.inertia_z - self.added_mass[2],
+        ]
+    }
+
+    /// `D(nu) = diag(X_u + D_u |u|, Y_v + D_v |v|, N_r + D_r |r|)`.
+    pub fn damping(&self, nu: &Vec3) -> Vec3 {
+        std::array::from_fn(|i| self.linear_damping[i] + self.quadratic_damping[i] * nu[i].abs())
+    }
+
+    /// `C(nu) nu` with `C = [0, 0, -M_y v; 0, 0, M_x u; M_y v, -M_x u, 0]`.
+    pub fn coriolis_times(&self, nu: &Vec3, times: &Vec3) -> Vec3 {
+        let [mx, my, _] = self.inertia();
+        let (u, v) = (nu[0], nu[1]);
+        [
+            -my * v * times[2],
+            mx * u * times[2],
+            my * v * times[0] - mx * u * times[1],
+        ]
+    }
+
+    /// `dx/dt = f(x, tau, w)` of (5.3).
+    pub fn derivative(&self, x: &AuvState, tau: &Vec3, w: &Vec3) -> AuvState {
+        let (c, s) = (x[2].cos(), x[2].sin());
+        let nu = [x[3], x[4], x[5]];
+        let m = self.inertia();
+        let d = self.damping(&nu);
+        let cnu = self.coriolis_times(&nu, &nu);
+        // R^T w: the current seen in the body frame.
+        let w_body = [c * w[0] + s * w[1], -s * w[0] + c * w[1], w[2]];
+        [
+            c * nu[0] - s * nu[1],
+            s * nu[0] + c * nu[1],
+            nu[2],
+            (tau[0] - cnu[0] - d[0] * nu[0]) / m[0] + w_body[0],
+            (tau[1] - cnu[1] - d[1] * nu[1]) / m[1] + w_body[1],
+            (tau[2] - cnu[2] - d[2] * nu[2]) / m[2] + w_body[2],
+        ]
+    }
+
+    /// Integrates over `dt` with `substeps` classic RK4 steps, `tau` held; `current(t, x)` gives
+    /// the current at each stage (zero for the nominal model).
+    pub fn integrate(
+        &self,
+        x: &AuvState,
+        tau: &Vec3,
+        t0: f64,
+        dt: f64,
+        substeps: u32,
+        current: impl Fn(f64, &AuvState) -> Vec3,
+    ) -> AuvState {
+        let n = substeps.max(1);
+        let h = dt / f64::from(n);
+        let mut state = *x;
+        for k in 0..n {
+            let t = t0 + f64::from(k) * h;
+            let f = |tt: f64, xx: &AuvState| self.derivative(xx, tau, &current(tt, xx));
+            let k1 = f(t, &state);
+            let k2 = f(t + h / 2.0, &axpy(&state, h / 2.0, &k1));
+            let k3 = f(t + h / 2.0, &axpy(&state, h / 2.0, &k2));
+            let k4 = f(t + h, &axpy(&state, h, &k3));
+            state = std::array::from_fn(|i| {
+                state[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            });
+        }
+        state
+    }
+}
+
+fn axpy(x: &AuvState, a: f64, y: &AuvState) -> AuvState {
+    std::array::from_fn(|i| x[i] + a * y[i])
+}
+
+/// An angle mapped to (-pi, pi]: heading errors are compared modulo a turn.
+pub fn wrap_angle(angle: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let a = (angle + PI).rem_euclid(TAU) - PI;
+    if a <= -PI {
+        a + TAU
+    } else {
+        a
+    }
+}
+
+/// The ocean current of thesis (5.31) at time `t` (s) and state `x`, earth frame.
+pub fn ocean_current_5_31(t: f64, x: &AuvState) -> Vec3 {
+    let (u, v, r) = (x[3], x[4], x[5]);
+    [
+        0.5 * v.powi(3) + 0.3 * (0.7 * t).sin(),
+        0.6 * u * r + 0.3 * u + 0.2 * (0.6 * t).sin(),
+        -0.5 * v * v - u * r - 0.2 * (0.9 * t).sin(),
+    ]
+}
+
+/// No current: the nominal model of the predictions (5.25b).
+pub fn no_current(_t: f64, _x: &AuvState) -> Vec3 {
+    [0.0; 3]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn falcon_inertia_is_as_printed() {
+        assert_eq!(AuvParams::FALCON.inertia(), [283.6, 593.2, 29.0]);
+    }
+
+    #[test]
+    fn surge_decays_and_coriolis_does_no_work() {
+        let p = AuvParams::FALCON;
+        let x = [0.0, 0.0, 0.0, 0.4, 0.1, 0.2];
+        let next = p.integrate(&x, &[0.0; 3], 0.0, 0.1, 10, no_current);
+        assert!(next[3] < 0.4 && next[3] > 0.3, "{next:?}");
+        // nu' C(nu) nu = 0 (property P-2).
+        let nu = [0.4, 0.1, 0.2];
+        let c = p.coriolis_times(&nu, &nu);
+        assert!((nu[0] * c[0] + nu[1] * c[1] + nu[2] * c[2]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn current_enters_as_earth_frame_acceleration() {
+        // At rest with psi = pi/2 a current along earth x accelerates the vessel along -body v.
+        let p = AuvParams::FALCON;
+        let x = [0.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0];
+        let f = p.derivative(&x, &[0.0; 3], &[1.0, 0.0, 0.0]);
+        assert!(f[3].abs() < 1e-12 && (f[4] + 1.0).abs() < 1e-12, "{f:?}");
+    }
+}
