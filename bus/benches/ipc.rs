@@ -29,7 +29,10 @@ use msgs::{RunId, VesselId};
 const WARM_UP: usize = 500;
 const DEFAULT_ROUND_TRIPS: usize = 10_000;
 const STATE_DIM: u32 = 5;
-const PAYLOADS: [(&str, usize); 2] = [("ch4 trajectory (14 x 5)", 14), ("10x longer (140 x 5)", 140)];
+const PAYLOADS: [(&str, usize); 2] = [
+    ("ch4 trajectory (14 x 5)", 14),
+    ("10x longer (140 x 5)", 140),
+];
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Transport {
@@ -52,7 +55,9 @@ impl Transport {
     }
 
     fn parse(text: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|t| t.name().replace(", ", "-") == text)
+        Self::ALL
+            .into_iter()
+            .find(|t| t.name().replace(", ", "-") == text)
     }
 
     fn arg(self) -> String {
@@ -82,7 +87,9 @@ fn trajectory(states: usize) -> Trajectory {
     }
 }
 
-/// The two ends of one transport, as seen by one process.
+/// The two ends of one transport, as seen by one process. One exists at a time: its size does
+/// not matter.
+#[allow(clippy::large_enum_variant)]
 enum Link {
     Bus {
         publisher: Publisher,
@@ -131,7 +138,11 @@ impl Link {
                         .expect("wait");
                 }
             },
-            Link::Uds { stream, spin, frame } => {
+            Link::Uds {
+                stream,
+                spin,
+                frame,
+            } => {
                 let mut header = [0u8; 4];
                 read_exact(stream, &mut header, *spin);
                 frame.resize(u32::from_le_bytes(header) as usize, 0);
@@ -169,7 +180,8 @@ fn bus_link(run: &RunId, transport: Transport, creator: bool) -> Link {
         if creator {
             bus.create_service(topic, sizing).expect("create")
         } else {
-            bus.open_service(topic, Duration::from_secs(10)).expect("open")
+            bus.open_service(topic, Duration::from_secs(10))
+                .expect("open")
         }
     };
     let (send_service, receive_service) = (open(&send), open(&receive));
@@ -209,7 +221,11 @@ fn peer(args: &[String]) {
                 link.send(&hello);
                 std::thread::sleep(Duration::from_millis(5));
                 if let Link::Bus { subscriber, .. } = &link {
-                    if subscriber.receive::<Trajectory>().expect("receive").is_some() {
+                    if subscriber
+                        .receive::<Trajectory>()
+                        .expect("receive")
+                        .is_some()
+                    {
                         break;
                     }
                 }
@@ -270,13 +286,21 @@ fn run_one(transport: Transport, states: usize, round_trips: usize, scratch: &Pa
             let Link::Bus { subscriber, .. } = &link else {
                 unreachable!()
             };
-            while subscriber.receive::<Trajectory>().expect("receive").is_none() {
+            while subscriber
+                .receive::<Trajectory>()
+                .expect("receive")
+                .is_none()
+            {
                 std::thread::sleep(Duration::from_millis(1));
             }
             link.send(&trajectory(1));
             std::thread::sleep(Duration::from_millis(20));
             if let Link::Bus { subscriber, .. } = &link {
-                while subscriber.receive::<Trajectory>().expect("receive").is_some() {}
+                while subscriber
+                    .receive::<Trajectory>()
+                    .expect("receive")
+                    .is_some()
+                {}
             }
             let result = measure(&mut link, &message, round_trips);
             assert!(child.wait().expect("peer exits").success());
@@ -342,7 +366,9 @@ fn main() {
     std::fs::create_dir_all(&scratch).expect("scratch folder");
 
     println!("one-way latency, {round_trips} round trips each (half a round trip per sample)\n");
-    println!("| payload | bytes | transport | median [us] | p99 [us] | median / uds-block median |");
+    println!(
+        "| payload | bytes | transport | median [us] | p99 [us] | median / uds-block median |"
+    );
     println!("|---|---:|---|---:|---:|---:|");
     for (label, states) in PAYLOADS {
         let bytes = msgs::encoded_len(&trajectory(states));

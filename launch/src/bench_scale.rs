@@ -27,6 +27,8 @@ pub struct ScaleOptions {
     pub out: PathBuf,
     /// Skip the in-process run (e.g. for a single large fleet).
     pub runtime_only: bool,
+    /// Skip the runtime run.
+    pub in_process_only: bool,
 }
 
 /// One fleet size's measurements.
@@ -62,11 +64,13 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
     }
     println!("{}", table(&rows));
     println!("results: {}", options.out.display());
-    Ok(if rows.iter().all(|r| r.runtime_completed) {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    Ok(
+        if options.in_process_only || rows.iter().all(|r| r.runtime_completed) {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::FAILURE
+        },
+    )
 }
 
 async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> {
@@ -86,6 +90,18 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
         (Some(rate), Some(fleet.stats().fallbacks.values().sum()))
     };
 
+    if options.in_process_only {
+        return Ok(Row {
+            vessels,
+            ticks: options.ticks,
+            runtime_completed: false,
+            runtime_ticks_per_s: None,
+            runtime_total_s: 0.0,
+            in_process_ticks_per_s,
+            runtime_fallbacks: None,
+            in_process_fallbacks,
+        });
+    }
     eprintln!("{vessels} vessels over the runtime ...");
     let run_out = options.out.join(format!("run-{vessels}"));
     let _ = std::fs::remove_dir_all(&run_out);
@@ -143,6 +159,15 @@ fn count(value: Option<u64>) -> String {
     value.map_or("-".into(), |v| v.to_string())
 }
 
+/// The whole fleet run's wall time, or why there is none.
+fn whole_run(row: &Row) -> String {
+    match (row.runtime_completed, row.runtime_total_s > 0.0) {
+        (true, _) => format!("{:.1}", row.runtime_total_s),
+        (false, true) => format!("{:.1} (did not complete)", row.runtime_total_s),
+        (false, false) => "not run".into(),
+    }
+}
+
 fn table(rows: &[Row]) -> String {
     let mut out = String::from(
         "| vessels | ticks | runtime ticks/s | runtime ms/tick | in-process ticks/s | \
@@ -153,7 +178,7 @@ fn table(rows: &[Row]) -> String {
         let per_tick = |rate: Option<f64>| rate.map(|r| 1e3 / r);
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {} | {} / {} | {:.1}{} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} / {} | {} |",
             row.vessels,
             row.ticks,
             number(row.runtime_ticks_per_s, 1),
@@ -163,12 +188,7 @@ fn table(rows: &[Row]) -> String {
             number(row.overhead(), 2),
             count(row.runtime_fallbacks),
             count(row.in_process_fallbacks),
-            row.runtime_total_s,
-            if row.runtime_completed {
-                ""
-            } else {
-                " (did not complete)"
-            },
+            whole_run(row),
         );
     }
     out

@@ -68,8 +68,11 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Only the runtime, not the in-process comparison.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "in_process_only")]
         runtime_only: bool,
+        /// Only the in-process runner, not the runtime.
+        #[arg(long)]
+        in_process_only: bool,
     },
 }
 
@@ -110,6 +113,7 @@ fn main() -> ExitCode {
             seed,
             out,
             runtime_only,
+            in_process_only,
         } => {
             let options = bench_scale::ScaleOptions {
                 out: out.unwrap_or_else(|| PathBuf::from("runs").join(format!("bench-{name}"))),
@@ -117,6 +121,7 @@ fn main() -> ExitCode {
                 ticks,
                 seed,
                 runtime_only,
+                in_process_only,
             };
             runtime.block_on(bench_scale::bench(&name, &options))
         }

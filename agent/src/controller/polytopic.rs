@@ -90,9 +90,9 @@ fn row_has_entries(matrix: &CscMatrix<f64>, row: usize) -> bool {
 /// `A z` for a CSC `A`.
 fn multiply(a: &CscMatrix<f64>, z: &[f64]) -> Vec<f64> {
     let mut az = vec![0.0; a.m];
-    for col in 0..a.n {
+    for (col, value) in z.iter().enumerate().take(a.n) {
         for entry in a.colptr[col]..a.colptr[col + 1] {
-            az[a.rowval[entry]] += a.nzval[entry] * z[col];
+            az[a.rowval[entry]] += a.nzval[entry] * value;
         }
     }
     az
