@@ -23,8 +23,9 @@ use crate::inbox::{link_rng, DelayLine, Delivered};
 use crate::schedule::Schedule;
 
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
-/// Hundreds of processes starting at once on two cores take a while to get their setups.
-const SETUP_TIMEOUT: Duration = Duration::from_secs(120);
+/// Hundreds of processes starting at once on two cores take a while to get their setups (the
+/// setup service serves a few at a time; a thousand agents need minutes).
+const SETUP_TIMEOUT: Duration = Duration::from_secs(600);
 /// Longest wait for the plant's tick between checks of the silence limit; a tick wakes the agent
 /// at once (the tick topic has a paired event service).
 const POLL: Duration = Duration::from_millis(10);
@@ -86,7 +87,7 @@ pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentErro
             BusError::ServiceMissing { .. } => no_setup(OPEN_TIMEOUT),
             other => AgentError::Bus(other),
         })?;
-    let subscriber = service.subscriber()?;
+    let subscriber = service.subscriber_waiting(bus, SETUP_TIMEOUT)?;
     // The plant's part lists the whole fleet: seeing it without this id settles the question
     // at once instead of waiting for the timeout.
     let own = |setup: Setup| match setup {

@@ -411,6 +411,21 @@ impl ServiceHandle {
         })
     }
 
+    /// A subscriber, waiting up to `timeout` for a free slot when the service's subscriber
+    /// limit is reached (the setup service serves a few processes at a time).
+    pub fn subscriber_waiting(&self, bus: &Bus, timeout: Duration) -> Result<Subscriber, BusError> {
+        let start = Instant::now();
+        loop {
+            match self.subscriber() {
+                Err(error) if start.elapsed() < timeout => {
+                    tracing::debug!(%error, "no subscriber slot yet; waiting");
+                    bus.wait(Duration::from_millis(10))?;
+                }
+                result => return result,
+            }
+        }
+    }
+
     pub fn name(&self) -> &str {
         &self.name
     }

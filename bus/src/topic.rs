@@ -25,6 +25,9 @@ pub enum Topic {
     PlantLog,
 }
 
+/// Processes reading their setup at the same time (see [`Topic::Setup`]'s limits).
+const SETUP_SUBSCRIBERS: usize = 64;
+
 pub(crate) struct Limits {
     pub publishers: usize,
     pub subscribers: usize,
@@ -59,9 +62,14 @@ impl Topic {
         let spare = FleetSizing::SPARE;
         match self {
             // History holds every process's setup; a subscriber's buffer must hold it all.
+            // Every connection's shared memory grows with the publisher's sample count, which
+            // is subscribers x buffer: with a subscriber per process that is cubic in the fleet
+            // (1.2 GB of connections at 200 agents, out of memory at 1000). Processes only
+            // subscribe until they have their setup, so a few at a time are served and the
+            // others wait for a free slot (`ServiceHandle::subscriber_waiting`).
             Topic::Setup => Limits {
                 publishers: 1,
-                subscribers: processes + spare,
+                subscribers: (processes + spare).min(SETUP_SUBSCRIBERS),
                 buffer: processes,
                 history: processes,
                 safe_overflow: true,

@@ -61,7 +61,7 @@ struct Ports {
 /// Receives the plant's part of the scenario from the coordinator.
 pub fn receive_setup(bus: &Bus) -> Result<PlantSetup, PlantError> {
     let service = bus.open_service(&Topic::Setup, OPEN_TIMEOUT)?;
-    let subscriber = service.subscriber()?;
+    let subscriber = service.subscriber_waiting(bus, SETUP_TIMEOUT)?;
     let own = |setup: Setup| match setup {
         Setup::Plant(setup) if &setup.run == bus.run() => Some(setup),
         _ => None,
