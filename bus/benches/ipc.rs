@@ -87,7 +87,9 @@ fn trajectory(states: usize) -> Trajectory {
     }
 }
 
-/// The two ends of one transport, as seen by one process.
+/// The two ends of one transport, as seen by one process. One exists at a time: its size does
+/// not matter.
+#[allow(clippy::large_enum_variant)]
 enum Link {
     Bus {
         publisher: Publisher,
