@@ -73,7 +73,7 @@ fn closed_loop(max_interval: usize, coupled: bool) -> Outcome {
 fn closed_loop_with(params: &MinMaxParams) -> Outcome {
     let model = Oscillator::thesis();
     let mut agents: Vec<MinMax> = (0..5)
-        .map(|_| MinMax::new(&params).expect("valid"))
+        .map(|_| MinMax::new(params).expect("valid"))
         .collect();
     let mut states = INITIAL;
     // Latest broadcast usable by receivers: (sent tick, states), and what was sent this tick.
