@@ -2,6 +2,7 @@
 
 mod bench_scale;
 mod children;
+mod live;
 mod reproduce;
 mod reproduce_ch3;
 mod reproduce_ch4;
@@ -77,6 +78,14 @@ enum Command {
         #[arg(long)]
         in_process_only: bool,
     },
+    /// List the running fleets, or one run's processes with their pids and states.
+    Ps { run: Option<String> },
+    /// SIGKILL one process of a running fleet (an agent id, or `plant`, `coordinator`).
+    Kill { run: String, process: String },
+    /// SIGSTOP one process of a running fleet (it freezes until `fleet resume`).
+    Stall { run: String, process: String },
+    /// SIGCONT a stalled process.
+    Resume { run: String, process: String },
 }
 
 fn main() -> ExitCode {
@@ -104,6 +113,10 @@ fn main() -> ExitCode {
             verbose,
         })),
         Command::Validate { scenario } => validate(&scenario),
+        Command::Ps { run } => live::ps(run.as_deref()),
+        Command::Kill { run, process } => live::signal(live::Action::Kill, &run, &process),
+        Command::Stall { run, process } => live::signal(live::Action::Stall, &run, &process),
+        Command::Resume { run, process } => live::signal(live::Action::Resume, &run, &process),
         Command::Reproduce {
             name,
             out,

@@ -13,6 +13,7 @@ use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::sync::mpsc;
 
 use crate::children::{self, FleetChild, SpawnSpec};
+use crate::live::RegistryFile;
 use crate::table;
 
 const READY_TIMEOUT: Duration = Duration::from_secs(30);
@@ -100,7 +101,9 @@ pub async fn run_fleet(
         children: Vec::new(),
         verbose: options.verbose,
         logs: logs.clone(),
+        registry: RegistryFile::create(run.as_str(), &out)?,
     };
+    eprintln!("run {run} (see it with `fleet ps {run}`)");
     let outcome = fleet.supervise(options, scenario, &run).await;
     fleet.stop().await;
     if let Err(error) = bus::cleanup_dead_nodes() {
@@ -124,6 +127,8 @@ struct Fleet {
     children: Vec<FleetChild>,
     verbose: bool,
     logs: PathBuf,
+    /// Lets `fleet ps|kill|stall|resume` find this run's processes; removed on drop.
+    registry: RegistryFile,
 }
 
 impl Fleet {
@@ -142,7 +147,9 @@ impl Fleet {
             verbose: self.verbose,
             pipe_stdout,
         };
-        self.children.push(children::spawn(spec)?);
+        let child = children::spawn(spec)?;
+        self.registry.add(&child.name, child.pid)?;
+        self.children.push(child);
         Ok(())
     }
 
