@@ -248,3 +248,33 @@ pub fn assert_no_leftovers(prefix: &str) {
     );
     remove_domain_counter(prefix);
 }
+
+/// Starts `fleet run` (from `command`, a [`fleet`] command the caller may add environment to)
+/// on Example 1 made practically endless, and waits until the plant is ticking. Returns the
+/// guarded `fleet` process and the results folder.
+pub fn start_long_fleet(mut command: Command, scratch: &Scratch) -> (ChildGuard, PathBuf) {
+    let long_run = scratch.path.join("long.toml");
+    let base = workspace().join("scenarios").join("ch4-ex1-proposed.toml");
+    std::fs::write(
+        &long_run,
+        format!(
+            "base = {:?}\nname = \"ch4-long\"\nduration_ticks = 10000000\n",
+            base.display().to_string()
+        ),
+    )
+    .expect("scenario written");
+    let out = scratch.path.join("out");
+    command.arg("run").arg(&long_run).arg("--out").arg(&out);
+    let guard = ChildGuard::spawn(command);
+    let started = std::time::Instant::now();
+    while !std::fs::read_to_string(out.join("logs/plant.log")).is_ok_and(|l| l.contains("starting"))
+    {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(60),
+            "fleet never started\n{}",
+            logs(&out)
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    (guard, out)
+}

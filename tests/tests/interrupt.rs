@@ -5,8 +5,7 @@
 use std::time::Duration;
 
 use fleet_tests::{
-    fleet, leftover_shared_memory, logs, remove_domain_counter, unique_prefix, workspace,
-    ChildGuard, Scratch,
+    fleet, leftover_shared_memory, logs, remove_domain_counter, unique_prefix, ChildGuard, Scratch,
 };
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
@@ -63,31 +62,7 @@ fn ctrl_c_stops_every_child_and_removes_the_runs_shared_memory() {
 
 /// Starts the long-running Example 1 fleet and waits until the plant is ticking.
 fn start_long_fleet(prefix: &str, scratch: &Scratch) -> (ChildGuard, std::path::PathBuf) {
-    let long_run = scratch.path.join("long.toml");
-    let base = workspace().join("scenarios").join("ch4-ex1-proposed.toml");
-    std::fs::write(
-        &long_run,
-        format!(
-            "base = {:?}\nname = \"ch4-long\"\nduration_ticks = 10000000\n",
-            base.display().to_string()
-        ),
-    )
-    .expect("scenario written");
-    let out = scratch.path.join("out");
-    let mut command = fleet(prefix);
-    command.arg("run").arg(&long_run).arg("--out").arg(&out);
-    let guard = ChildGuard::spawn(command);
-    let started = std::time::Instant::now();
-    while !std::fs::read_to_string(out.join("logs/plant.log")).is_ok_and(|l| l.contains("starting"))
-    {
-        assert!(
-            started.elapsed() < Duration::from_secs(60),
-            "fleet never started\n{}",
-            logs(&out)
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    (guard, out)
+    fleet_tests::start_long_fleet(fleet(prefix), scratch)
 }
 
 fn pid_of(needle: &str, role: &str) -> Option<i32> {

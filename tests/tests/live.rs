@@ -4,11 +4,11 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use fleet_tests::{
-    fleet, leftover_shared_memory, logs, remove_domain_counter, unique_prefix, workspace,
-    ChildGuard, Scratch,
+    fleet, leftover_shared_memory, logs, remove_domain_counter, start_long_fleet, unique_prefix,
+    Scratch,
 };
 
 /// A `fleet` command that sees only this test's registry (`$TMPDIR/dmpc-fleets`).
@@ -50,30 +50,7 @@ fn ps_stall_resume_and_kill_act_on_a_running_fleet() {
     let scratch = Scratch::new("live");
     let tmp = scratch.path.join("tmp");
     std::fs::create_dir_all(&tmp).expect("tmp");
-    let long_run = scratch.path.join("long.toml");
-    let base = workspace().join("scenarios").join("ch4-ex1-proposed.toml");
-    std::fs::write(
-        &long_run,
-        format!(
-            "base = {:?}\nname = \"ch4-live\"\nduration_ticks = 10000000\n",
-            base.display().to_string()
-        ),
-    )
-    .expect("scenario written");
-    let out = scratch.path.join("out");
-    let mut command = fleet_in(&prefix, &tmp);
-    command.arg("run").arg(&long_run).arg("--out").arg(&out);
-    let mut guard = ChildGuard::spawn(command);
-    let started = Instant::now();
-    while !std::fs::read_to_string(out.join("logs/plant.log")).is_ok_and(|l| l.contains("starting"))
-    {
-        assert!(
-            started.elapsed() < Duration::from_secs(60),
-            "fleet never started\n{}",
-            logs(&out)
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let (mut guard, out) = start_long_fleet(fleet_in(&prefix, &tmp), &scratch);
 
     let files = registry_files(&tmp);
     assert_eq!(files.len(), 1, "one registry file: {files:?}");
