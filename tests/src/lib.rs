@@ -221,7 +221,11 @@ macro_rules! check {
 /// Runs the shipped scenario `name` into `scratch/name` and requires a completed run; returns
 /// its summary and results folder.
 pub fn run_completed(name: &str, prefix: &str, scratch: &Scratch) -> (serde_json::Value, PathBuf) {
-    let out = scratch.path.join(name);
+    run_completed_into(name, prefix, scratch.path.join(name))
+}
+
+/// [`run_completed`] into the results folder `out`.
+pub fn run_completed_into(name: &str, prefix: &str, out: PathBuf) -> (serde_json::Value, PathBuf) {
     let output = run_scenario(prefix, &scenario(name), &out);
     check!(
         output.status.success(),

@@ -5,10 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use fleet_tests::{
-    check, leftover_shared_memory, read_summary, remove_domain_counter, run_scenario, scenario,
-    unique_prefix, Scratch,
-};
+use fleet_tests::{leftover_shared_memory, remove_domain_counter, unique_prefix, Scratch};
 use serde_json::Value;
 
 /// The actuator bound of Section 6.5.
@@ -17,22 +14,7 @@ const ACTUATOR_BOUND_N: f64 = 40.0;
 const TERMINAL_LEVEL: f64 = 0.2;
 
 fn run(name: &str, prefix: &str, scratch: &Scratch, out_name: &str) -> (Value, PathBuf) {
-    let out = scratch.path.join(out_name);
-    let output = run_scenario(prefix, &scenario(name), &out);
-    check!(
-        output.status.success(),
-        &out,
-        output,
-        "fleet run {name} failed"
-    );
-    let summary = read_summary(&out);
-    check!(
-        summary["completed"] == true,
-        &out,
-        output,
-        "{name} did not complete"
-    );
-    (summary, out)
+    fleet_tests::run_completed_into(name, prefix, scratch.path.join(out_name))
 }
 
 fn metric(summary: &Value, name: &str) -> f64 {

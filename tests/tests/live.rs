@@ -6,10 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::Duration;
 
-use fleet_tests::{
-    fleet, leftover_shared_memory, logs, remove_domain_counter, start_long_fleet, unique_prefix,
-    Scratch,
-};
+use fleet_tests::{assert_no_leftovers, fleet, start_long_fleet, unique_prefix, Scratch};
 
 /// A `fleet` command that sees only this test's registry (`$TMPDIR/dmpc-fleets`).
 fn fleet_in(prefix: &str, tmp: &Path) -> Command {
@@ -50,7 +47,7 @@ fn ps_stall_resume_and_kill_act_on_a_running_fleet() {
     let scratch = Scratch::new("live");
     let tmp = scratch.path.join("tmp");
     std::fs::create_dir_all(&tmp).expect("tmp");
-    let (mut guard, out) = start_long_fleet(fleet_in(&prefix, &tmp), &scratch);
+    let (mut guard, _out) = start_long_fleet(fleet_in(&prefix, &tmp), &scratch);
 
     let files = registry_files(&tmp);
     assert_eq!(files.len(), 1, "one registry file: {files:?}");
@@ -127,11 +124,5 @@ fn ps_stall_resume_and_kill_act_on_a_running_fleet() {
         registry_files(&tmp).is_empty(),
         "the registry is removed with the run"
     );
-    let leftovers = leftover_shared_memory(&prefix);
-    assert!(
-        leftovers.is_empty(),
-        "shared memory left behind: {leftovers:?}\n{}",
-        logs(&out)
-    );
-    remove_domain_counter(&prefix);
+    assert_no_leftovers(&prefix);
 }
