@@ -12,8 +12,6 @@ use coordinator::figures::{self, Series};
 use coordinator::metrics::solve_time_stats;
 use serde_json::Value;
 
-use crate::run::{run_fleet, RunOptions};
-
 /// Thesis Table 5.1: (scenario, method, printed x, y, psi).
 const TABLE_5_1: [(&str, &str, &str, &str, &str); 4] = [
     (
@@ -77,21 +75,11 @@ pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
         .map(|t| t.0)
         .chain(TABLE_5_1.iter().map(|t| t.0));
     for name in names {
-        let path = scenarios.join(format!("{name}.toml"));
-        let scenario = scenario::load(&path)?;
-        eprintln!("running {name} ...");
-        let options = RunOptions {
-            scenario: path,
-            out: Some(out.join(name)),
-            seed: None,
-            verbose: false,
-        };
-        let result = run_fleet(&options, &scenario).await?;
-        let summary = result.summary.context("the run wrote no summary.json")?;
+        let (summary, run_out) = crate::reproduce::run_experiment(out, scenarios, name).await?;
         let outcome = Outcome {
             name: name.to_string(),
-            lyapunov: lyapunov_sum(&result.out.join("lyapunov.csv"))?,
-            solve_times_us: solve_times(&result.out.join("agents.csv"))?,
+            lyapunov: lyapunov_sum(&run_out.join("lyapunov.csv"))?,
+            solve_times_us: solve_times(&run_out.join("agents.csv"))?,
             summary,
         };
         outcomes.insert(name, outcome);

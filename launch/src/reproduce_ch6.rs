@@ -11,8 +11,6 @@ use anyhow::Context;
 use coordinator::metrics::solve_time_stats;
 use serde_json::Value;
 
-use crate::run::{run_fleet, RunOptions};
-
 const SCENARIOS: [&str; 4] = [
     "ch6-platoon",
     "ch6-platoon-nominal",
@@ -35,21 +33,11 @@ pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut outcomes = Vec::new();
     for name in SCENARIOS {
-        let path = scenarios.join(format!("{name}.toml"));
-        let scenario = scenario::load(&path)?;
-        eprintln!("running {name} ...");
-        let options = RunOptions {
-            scenario: path,
-            out: Some(out.join(name)),
-            seed: None,
-            verbose: false,
-        };
-        let result = run_fleet(&options, &scenario).await?;
-        let summary = result.summary.context("the run wrote no summary.json")?;
-        let solve_times_us = read_solve_times(&result.out.join("agents.csv"))?;
+        let (summary, run_out) = crate::reproduce::run_experiment(out, scenarios, name).await?;
+        let solve_times_us = read_solve_times(&run_out.join("agents.csv"))?;
         outcomes.push(Outcome {
             name,
-            out: result.out,
+            out: run_out,
             summary,
             solve_times_us,
         });
