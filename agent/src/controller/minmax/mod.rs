@@ -135,14 +135,8 @@ impl MinMax {
             }
         }
         plan.interval = 0;
-        let mut x = self.ctx.x0;
-        for s in 0..horizon {
-            let u = plan
-                .input(s, x, self.stage.gain)
-                .clamp(-self.params.u_max, self.params.u_max);
-            plan.open_loop[s] = u;
-            x = self.stage.model.step(x, u, [0.0; 2]);
-        }
+        let (_, inputs) = self.nominal(&plan);
+        plan.open_loop.copy_from_slice(&inputs);
         plan.interval = interval;
         plan
     }
