@@ -6,6 +6,7 @@
 
 pub mod controller;
 pub mod inbox;
+pub mod outbox;
 pub mod runtime;
 pub mod schedule;
 mod setup;

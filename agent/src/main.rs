@@ -15,6 +15,10 @@ struct Args {
     /// Vessel id (1..65535) this agent controls.
     #[arg(long)]
     id: VesselId,
+    /// A restarted agent joining a running fleet (it does not assume its neighbours' first
+    /// broadcasts; it waits for their next ones).
+    #[arg(long)]
+    rejoin: bool,
     /// Log file (default: stderr only).
     #[arg(long)]
     log_file: Option<PathBuf>,
@@ -37,6 +41,11 @@ fn main() -> anyhow::Result<()> {
 fn run(args: &Args) -> anyhow::Result<()> {
     let bus = bus::Bus::new(&args.run, &format!("agent-{}", args.id))?;
     let setup = agent::runtime::receive_setup(&bus, args.id)?;
-    agent::runtime::run(&bus, setup)?;
+    let start = if args.rejoin {
+        agent::runtime::Start::Rejoin
+    } else {
+        agent::runtime::Start::Fresh
+    };
+    agent::runtime::run(&bus, setup, start)?;
     Ok(())
 }

@@ -11,7 +11,7 @@ use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
 use msgs::agent_to_agent::Trajectory;
 use msgs::agent_to_coordinator::{AgentReport, AgentTotals, SolveStatus, StepReport};
 use msgs::agent_to_plant::AgentToPlant;
-use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, Setup};
+use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, RunControl, Setup};
 use msgs::plant_to_agent::{PlantTick, RunPhase};
 use msgs::VesselId;
 use nalgebra::DVector;
@@ -20,6 +20,7 @@ use crate::controller::{
     self, Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome,
 };
 use crate::inbox::{link_rng, DelayLine, Delivered};
+use crate::outbox::Outbox;
 use crate::schedule::Schedule;
 
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
@@ -37,6 +38,8 @@ const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
 /// Reports are a handful of numbers; totals are larger than steps but still tiny.
 const REPORT_BYTES: usize = 128;
 const READY_REPEAT: Duration = Duration::from_millis(100);
+/// How long without a tick before the agent asks iceoryx2 whether the plant is still alive.
+const WATCH_PERIOD: Duration = Duration::from_millis(300);
 
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
@@ -56,6 +59,10 @@ pub enum AgentError {
     Controller(#[from] ControllerError),
     #[error("no tick from the plant for {0:?}: the plant is gone")]
     PlantSilent(Duration),
+    #[error("the plant died (iceoryx2 reports its node dead)")]
+    PlantDied,
+    #[error("the run was aborted (the plant or the coordinator died)")]
+    Aborted,
 }
 
 struct Neighbour {
@@ -181,11 +188,46 @@ struct Agent {
     controller: Box<dyn Controller>,
     schedule: Schedule,
     neighbours: Vec<Neighbour>,
+    outbox: Outbox,
+    /// Ticks after which a neighbour's last broadcast no longer counts ([`age_out_ticks`]).
+    age_out_ticks: u64,
+    /// A rejoining agent assumes its neighbours at the first tick it sees ([`Start::Rejoin`]).
+    rejoining: bool,
     totals: AgentTotals,
 }
 
+impl Neighbour {
+    fn view<'a>(&self, delivered: &'a Delivered) -> NeighbourInfo<'a> {
+        NeighbourInfo {
+            id: self.id.get(),
+            weight: self.weight,
+            sent_tick: delivered.sent_tick,
+            states: &delivered.states,
+        }
+    }
+}
+
+/// How the agent process starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// With the fleet, at `t_0`: the neighbours' first broadcasts are known (Assumption 4.3).
+    Fresh,
+    /// A restarted process joining a running fleet. It starts as the algorithm starts, at the
+    /// first tick it sees: each neighbour not yet heard is assumed to broadcast what the
+    /// algorithm's first step would from the state the plant measured for it at that tick
+    /// (Assumption 4.3 moved to the rejoin tick); the neighbours' next broadcasts replace that.
+    Rejoin,
+}
+
+/// A neighbour's broadcast older than this many ticks is left out of the problem (if the
+/// controller allows): past its own length it holds nothing but the extension rule, and with a
+/// dead or frozen neighbour it never gets fresher. The bound is the broadcast's length.
+pub fn age_out_ticks(broadcast_len: usize) -> u64 {
+    broadcast_len.max(1) as u64
+}
+
 /// Runs the agent until the plant says the run is over.
-pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
+pub fn run(bus: &Bus, setup: AgentSetup, start: Start) -> Result<AgentTotals, AgentError> {
     let controller = controller::build(&crate::controller_params(&setup))?;
     let plan_len = controller
         .initial_broadcast(&DVector::from_column_slice(&setup.initial_state))
@@ -193,60 +235,28 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
     let broadcast_dim = controller.broadcast_dim(setup.state_dim as usize);
     let (mut ports, neighbours) = open_ports(bus, &setup, (plan_len, broadcast_dim))?;
     let mut agent = Agent {
+        outbox: Outbox::new(setup.seed, setup.id),
         setup,
         controller,
         schedule: Schedule::new(),
         neighbours,
+        age_out_ticks: age_out_ticks(plan_len),
+        rejoining: start == Start::Rejoin,
         totals: AgentTotals::default(),
     };
-    agent.seed_initial_trajectories();
+    if start == Start::Fresh {
+        agent.seed_initial_trajectories();
+    }
     ports.answers.send(&AgentToPlant::Ready {
         agent: agent.setup.id,
     })?;
     tracing::info!(
         controller = agent.controller.name(),
         neighbours = agent.neighbours.len(),
+        ?start,
         "ready"
     );
-
-    let silence_limit = Duration::from_millis(3 * agent.setup.tick_deadline_ms + 10_000);
-    // Before the first tick the plant is waiting for the whole fleet to be ready, which takes
-    // as long as the plant's own start-up limit.
-    let startup_limit = Duration::from_millis(agent.setup.startup_timeout_ms) + silence_limit;
-    let mut last_tick = Instant::now();
-    let mut last_ready = Instant::now();
-    let mut ticking = false;
-    loop {
-        // The answer service keeps no history: until the first tick shows that the plant heard
-        // us, say `Ready` again now and then (the plant may have subscribed after our first one).
-        if !ticking && last_ready.elapsed() > READY_REPEAT {
-            ports.answers.send(&AgentToPlant::Ready {
-                agent: agent.setup.id,
-            })?;
-            last_ready = Instant::now();
-        }
-        match ports.ticks.receive::<PlantTick>()? {
-            Some(Ok(tick)) if tick.phase == RunPhase::Finished => break,
-            Some(Ok(tick)) => {
-                ticking = true;
-                agent.on_tick(&mut ports, &tick)?;
-                last_tick = Instant::now();
-            }
-            Some(Err(error)) => {
-                agent.totals.dropped_invalid += 1;
-                tracing::warn!(%error, "dropped an invalid tick message");
-            }
-            None if ticking && last_tick.elapsed() > silence_limit => {
-                return Err(AgentError::PlantSilent(silence_limit))
-            }
-            None if !ticking && last_tick.elapsed() > startup_limit => {
-                return Err(AgentError::PlantSilent(startup_limit))
-            }
-            // Agents still starting need the cores: wait politely until the plant ticks.
-            None if !ticking => bus.wait_for_message(&ports.ticks, STARTUP_POLL)?,
-            None => bus.wait_for_message(&ports.ticks, POLL)?,
-        }
-    }
+    agent.tick_loop(bus, &mut ports)?;
     let finished = AgentReport::Finished {
         agent: agent.setup.id,
         pid: std::process::id(),
@@ -260,7 +270,121 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
     Ok(agent.totals)
 }
 
+/// The newest of the tick messages waiting, and whether the run is over.
+enum Latest {
+    Nothing,
+    Tick(PlantTick),
+    Finished,
+}
+
 impl Agent {
+    /// Every tick until the plant says the run is over (or it, or the coordinator, is gone).
+    fn tick_loop(&mut self, bus: &Bus, ports: &mut Ports) -> Result<(), AgentError> {
+        let silence_limit = Duration::from_millis(3 * self.setup.tick_deadline_ms + 10_000);
+        // Before the first tick the plant is waiting for the whole fleet to be ready, which
+        // takes as long as the plant's own start-up limit.
+        let startup_limit = Duration::from_millis(self.setup.startup_timeout_ms) + silence_limit;
+        let mut last_tick = Instant::now();
+        let mut last_ready = Instant::now();
+        let mut last_watch = Instant::now();
+        let mut ticking = false;
+        loop {
+            // The answer service keeps no history: until the first tick shows that the plant
+            // heard us, say `Ready` again now and then (it may have subscribed after our first).
+            if !ticking && last_ready.elapsed() > READY_REPEAT {
+                ports.answers.send(&AgentToPlant::Ready {
+                    agent: self.setup.id,
+                })?;
+                last_ready = Instant::now();
+            }
+            self.read_control(ports)?;
+            match self.latest_tick(ports)? {
+                Latest::Finished => return Ok(()),
+                Latest::Tick(tick) => {
+                    ticking = true;
+                    self.on_tick(ports, &tick)?;
+                    last_tick = Instant::now();
+                    continue;
+                }
+                Latest::Nothing => {}
+            }
+            let quiet = last_tick.elapsed();
+            if quiet
+                > if ticking {
+                    silence_limit
+                } else {
+                    startup_limit
+                }
+            {
+                return Err(AgentError::PlantSilent(quiet));
+            }
+            // A quiet plant may be a dead one: ask iceoryx2 now and then.
+            if ticking && quiet > WATCH_PERIOD && last_watch.elapsed() > WATCH_PERIOD {
+                last_watch = Instant::now();
+                if !bus.process_alive("plant")? {
+                    return Err(AgentError::PlantDied);
+                }
+            }
+            // Agents still starting need the cores: wait politely until the plant ticks.
+            let poll = if ticking { POLL } else { STARTUP_POLL };
+            bus.wait_for_message(&ports.ticks, poll)?;
+        }
+    }
+
+    /// Drains the tick queue: after a stall several ticks wait, and only the newest matters
+    /// (the plant has moved on; answering old ticks would only keep the agent behind).
+    fn latest_tick(&mut self, ports: &Ports) -> Result<Latest, AgentError> {
+        let mut latest = Latest::Nothing;
+        while let Some(received) = ports.ticks.receive::<PlantTick>()? {
+            match received {
+                Ok(tick) => match tick.phase {
+                    RunPhase::Finished => return Ok(Latest::Finished),
+                    RunPhase::Aborted => return Err(AgentError::Aborted),
+                    RunPhase::Running => {
+                        if matches!(latest, Latest::Tick(_)) {
+                            self.totals.ticks_skipped += 1;
+                        }
+                        latest = Latest::Tick(tick);
+                    }
+                },
+                Err(error) => {
+                    self.totals.dropped_invalid += 1;
+                    tracing::warn!(%error, "dropped an invalid tick message");
+                }
+            }
+        }
+        Ok(latest)
+    }
+
+    /// Run control during the run: link faults on this agent, and the end of a broken run.
+    fn read_control(&mut self, ports: &Ports) -> Result<(), AgentError> {
+        while let Some(received) = ports.control.receive::<RunControl>()? {
+            match received {
+                Ok(RunControl::Abort) => return Err(AgentError::Aborted),
+                Ok(RunControl::LinkFault {
+                    agent,
+                    fault,
+                    from_tick,
+                    until_tick,
+                }) if agent == self.setup.id => {
+                    tracing::warn!(
+                        ?fault,
+                        from_tick,
+                        until_tick,
+                        "link fault on the outgoing links"
+                    );
+                    self.outbox.add_fault(fault, from_tick, until_tick);
+                }
+                Ok(_) => {}
+                Err(error) => {
+                    self.totals.dropped_invalid += 1;
+                    tracing::warn!(%error, "dropped an invalid control message");
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Thesis Assumption 4.3 (`tau(0) = 0`): what each neighbour broadcasts at `t_0` is known at
     /// `t_0`. Every agent runs the same algorithm, so it is computed from the neighbour's
     /// initial state, which the coordinator serves with the setup.
@@ -276,8 +400,31 @@ impl Agent {
         }
     }
 
+    /// [`Start::Rejoin`]: neighbours not heard yet are assumed from their measured states.
+    fn assume_neighbours_at(&mut self, tick: &PlantTick) {
+        for neighbour in &mut self.neighbours {
+            if neighbour.line.latest().is_some() {
+                continue;
+            }
+            let Some(state) = tick.state_of(neighbour.id) else {
+                continue;
+            };
+            let states = self
+                .controller
+                .initial_broadcast(&DVector::from_column_slice(state));
+            neighbour.line.seed(Delivered {
+                sent_tick: tick.tick,
+                states,
+            });
+        }
+    }
+
     fn on_tick(&mut self, ports: &mut Ports, tick: &PlantTick) -> Result<(), AgentError> {
         self.receive_trajectories(tick.tick)?;
+        if std::mem::take(&mut self.rejoining) {
+            self.assume_neighbours_at(tick);
+        }
+        self.release_held(ports, tick.tick)?;
         let Some(state) = tick.state_of(self.setup.id) else {
             tracing::warn!(
                 tick = tick.tick,
@@ -325,18 +472,38 @@ impl Agent {
     }
 
     fn compute(&mut self, tick: u64, state: &DVector<f64>) -> Result<StepOutcome, AgentError> {
+        let age_out = self
+            .controller
+            .drops_aged_neighbours()
+            .then_some(self.age_out_ticks);
+        let fresh =
+            |sent_tick: u64| age_out.is_none_or(|bound| tick.saturating_sub(sent_tick) <= bound);
+        let known = self
+            .neighbours
+            .iter()
+            .filter(|n| n.line.latest().is_some())
+            .count();
         let views: Vec<NeighbourInfo<'_>> = self
             .neighbours
             .iter()
             .filter_map(|n| {
-                n.line.latest().map(|d| NeighbourInfo {
-                    id: n.id.get(),
-                    weight: n.weight,
-                    sent_tick: d.sent_tick,
-                    states: &d.states,
-                })
+                n.line
+                    .latest()
+                    .filter(|d| fresh(d.sent_tick))
+                    .map(|d| n.view(d))
             })
             .collect();
+        // Never age out the last ones: with every neighbour dead or frozen, their old plans
+        // (extended by the algorithm's rule) are still better than none.
+        let views = if views.is_empty() && known > 0 {
+            self.neighbours
+                .iter()
+                .filter_map(|n| n.line.latest().map(|d| n.view(d)))
+                .collect()
+        } else {
+            views
+        };
+        self.totals.aged_out += (known - views.len()) as u64;
         let outcome = self.controller.step(&StepContext {
             tick,
             state,
@@ -388,8 +555,19 @@ impl Agent {
             state_dim: self.controller.broadcast_dim(self.setup.state_dim as usize) as u32,
             states: flat,
         };
-        ports.broadcast.send(&message)?;
+        self.outbox.post(tick, message);
         self.totals.trajectories_sent += 1;
+        self.release_held(ports, tick)
+    }
+
+    /// Publishes what the outbox lets go at `tick` (everything, unless a link fault holds or
+    /// drops messages).
+    fn release_held(&mut self, ports: &mut Ports, tick: u64) -> Result<(), AgentError> {
+        for message in self.outbox.due(tick) {
+            ports.broadcast.send(&message)?;
+        }
+        self.totals.dropped_by_fault = self.outbox.dropped;
+        self.totals.delayed_by_fault = self.outbox.delayed;
         Ok(())
     }
 

@@ -10,6 +10,7 @@ mod topic;
 
 use std::time::{Duration, Instant};
 
+use iceoryx2::node::NodeView;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use msgs::coordinator_to_all::RunControl;
@@ -154,6 +155,53 @@ impl Bus {
 
     pub fn run(&self) -> &RunId {
         &self.run
+    }
+
+    /// iceoryx2's dead-node detection, for this run: the processes (`agent-3`, `plant`, ...)
+    /// whose node is dead, i.e. whose process ended without releasing its resources (SIGKILL,
+    /// a crash). Their stale resources are removed here, which frees their port slots for a
+    /// restarted process; each dead process is therefore reported once.
+    pub fn reap_dead_processes(&self) -> Result<Vec<String>, BusError> {
+        let mut dead = Vec::new();
+        let own_prefix = format!("{}/", self.run);
+        Node::<ipc::Service>::list(self.node.config(), |state| {
+            if let NodeState::Dead(view) = state {
+                let name = view
+                    .details()
+                    .as_ref()
+                    .and_then(|d| d.name().as_str().strip_prefix(&own_prefix).map(String::from));
+                if let Some(name) = name {
+                    if let Err(error) = view.blocking_remove_stale_resources(Duration::from_millis(500)) {
+                        tracing::warn!(process = %name, ?error, "could not remove a dead node's resources");
+                    }
+                    dead.push(name);
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| BusError::Node(format!("listing nodes: {e:?}")))?;
+        Ok(dead)
+    }
+
+    /// Whether this run's `process` has a living node (false once it is dead or gone).
+    pub fn process_alive(&self, process: &str) -> Result<bool, BusError> {
+        let wanted = format!("{}/{process}", self.run);
+        let mut alive = false;
+        Node::<ipc::Service>::list(self.node.config(), |state| {
+            if let NodeState::Alive(view) = &state {
+                if view
+                    .details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_str() == wanted)
+                {
+                    alive = true;
+                    return CallbackProgression::Stop;
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| BusError::Node(format!("listing nodes: {e:?}")))?;
+        Ok(alive)
     }
 
     /// Sleeps for `period`; fails with [`BusError::Terminated`] on SIGINT or SIGTERM, which

@@ -76,10 +76,11 @@ impl Topic {
                 wakes: false,
             },
             // History: a process that subscribes late still sees the decision.
+            // Depth: fault notices come in bursts between two reads of a busy process.
             Topic::Control => Limits {
                 publishers: 1,
                 subscribers: processes + spare,
-                buffer: 4,
+                buffer: 64,
                 history: 1,
                 safe_overflow: true,
                 wakes: false,
@@ -93,21 +94,26 @@ impl Topic {
                 safe_overflow: true,
                 wakes: true,
             },
+            // Overflow drops the oldest answer rather than blocking the agent: a lockstep agent
+            // sends at most two per tick, so only a plant that is stalled or dead lets 16 pile
+            // up, and then the newest plan is the one that matters.
             Topic::AgentToPlant => Limits {
                 publishers: sizing.vessels + spare,
                 subscribers: 1 + spare,
-                // Per connection (one per agent): an agent sends at most two answers per tick.
                 buffer: 16,
                 history: 0,
-                safe_overflow: false,
+                safe_overflow: true,
                 wakes: true,
             },
+            // Overflow drops the oldest: a stalled or dead neighbour must never block the sender
+            // (iceoryx2 otherwise retries until delivered). History 1: a restarted agent gets
+            // each neighbour's latest trajectory as soon as that neighbour sends again.
             Topic::Trajectory(_) => Limits {
                 publishers: 1 + spare,
                 subscribers: sizing.max_degree + spare,
                 buffer: 64,
-                history: 0,
-                safe_overflow: false,
+                history: 1,
+                safe_overflow: true,
                 wakes: false,
             },
             // Per connection (one per agent). The coordinator drains continuously; the depth

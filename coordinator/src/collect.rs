@@ -8,10 +8,11 @@ use std::time::{Duration, Instant};
 use bus::{Bus, BusError, FleetSizing, Publisher, ServiceHandle, Subscriber, Topic};
 use msgs::agent_to_coordinator::{AgentReport, AgentTotals, StepDiagnostics, StepReport};
 use msgs::coordinator_to_all::{RunControl, Setup};
-use msgs::plant_to_coordinator::{PlantToCoordinator, TickRecord};
+use msgs::plant_to_coordinator::{PlantEvent, PlantToCoordinator, TickRecord};
 use msgs::{IdError, RunId, VesselId};
 use scenario::Scenario;
 
+use crate::fault_control::{FaultControl, FaultRecord, ProcessEvent};
 use crate::progress;
 use crate::serve;
 
@@ -57,6 +58,12 @@ pub struct Collected {
     pub dropped_invalid: u64,
     /// Why collection stopped without the plant's end message, if it did.
     pub abort_reason: Option<String>,
+    /// What the plant noticed about the agents (down, up) and the scripted faults it reached.
+    pub plant_events: Vec<(u64, PlantEvent)>,
+    /// Every fault injected, scripted or live.
+    pub faults: Vec<FaultRecord>,
+    /// Processes that ended or were found dead during the run.
+    pub process_events: Vec<ProcessEvent>,
 }
 
 struct Ports {
@@ -124,17 +131,24 @@ fn setups(scenario: &Scenario, run: &RunId) -> Result<Vec<Setup>, CollectError> 
     Ok(setups)
 }
 
-/// Runs the coordinator's side of the run to its end. Prints the stdout protocol lines.
-pub fn run(bus: &Bus, scenario: &Scenario) -> Result<(Collected, Release), CollectError> {
+/// Runs the coordinator's side of the run to its end. Prints the stdout protocol lines;
+/// `with_launcher`: `fleet` writes to stdin and applies process faults.
+pub fn run(
+    bus: &Bus,
+    scenario: &Scenario,
+    with_launcher: bool,
+) -> Result<(Collected, Release), CollectError> {
     let setups = setups(scenario, bus.run())?;
     let mut ports = create_services(bus, scenario, &setups)?;
     for setup in &setups {
         ports.setup.send(setup)?;
     }
+    let mut faults = FaultControl::new(scenario, with_launcher)?;
     announce(progress::READY);
 
     let mut collected = Collected::default();
     let mut state = Watch::new(scenario);
+    let mut latest_tick = 0;
     loop {
         // Delivers the setup history to processes that connected since the last call.
         ports.setup.update_connections()?;
@@ -143,14 +157,26 @@ pub fn run(bus: &Bus, scenario: &Scenario) -> Result<(Collected, Release), Colle
             state.heard();
         }
         if let Some(tick) = news.latest_tick {
+            latest_tick = tick;
             announce(&progress::progress_line(tick + 1, scenario.duration_ticks));
         }
-        if let Some(reason) = state.should_stop(&collected, scenario.vessels.len()) {
+        let control = &mut ports.control.as_mut().ok_or(CollectError::ControlGone)?.1;
+        for (index, tick) in news.faults_due {
+            faults.fault_due(bus, index, tick, control)?;
+        }
+        if let Some(reason) = faults.poll(bus, latest_tick, control)? {
+            collected.abort_reason = Some(reason);
+            break;
+        }
+        let expected = scenario.vessels.len() - faults.dead.len();
+        if let Some(reason) = state.should_stop(&collected, expected) {
             collected.abort_reason = reason;
             break;
         }
         bus.wait(POLL)?;
     }
+    collected.faults = std::mem::take(&mut faults.faults);
+    collected.process_events = std::mem::take(&mut faults.process_events);
     let completed = collected
         .plant_end
         .as_ref()
@@ -186,7 +212,7 @@ impl Release {
     }
 }
 
-fn announce(line: &str) {
+pub(crate) fn announce(line: &str) {
     let mut stdout = std::io::stdout().lock();
     // `fleet` reads these lines; if it is gone there is nobody to tell.
     let _ = writeln!(stdout, "{line}");
@@ -196,12 +222,15 @@ fn announce(line: &str) {
 struct News {
     latest_tick: Option<u64>,
     any: bool,
+    /// Scripted faults the plant has reached: `(index, tick)`.
+    faults_due: Vec<(u32, u64)>,
 }
 
 fn drain(ports: &Ports, collected: &mut Collected) -> News {
     let mut news = News {
         latest_tick: None,
         any: false,
+        faults_due: Vec::new(),
     };
     while let Some(received) = receive_logged::<PlantToCoordinator>(&ports.log) {
         news.any = true;
@@ -209,6 +238,12 @@ fn drain(ports: &Ports, collected: &mut Collected) -> News {
             Ok(PlantToCoordinator::Record(record)) => {
                 news.latest_tick = Some(record.tick);
                 collected.records.push(record);
+            }
+            Ok(PlantToCoordinator::Event { tick, event }) => {
+                if let PlantEvent::FaultDue { index } = event {
+                    news.faults_due.push((index, tick));
+                }
+                collected.plant_events.push((tick, event));
             }
             Ok(PlantToCoordinator::Finished {
                 ticks,
@@ -280,6 +315,7 @@ impl Watch {
     }
 
     /// `Some(None)`: the run is over normally; `Some(Some(reason))`: collection gave up.
+    /// `fleet_size`: the agents whose process is alive, which all send a final report.
     fn should_stop(&mut self, collected: &Collected, fleet_size: usize) -> Option<Option<String>> {
         if collected.plant_end.is_some() {
             let seen = *self.plant_end_seen.get_or_insert_with(Instant::now);

@@ -4,6 +4,7 @@
 //! [`metrics_ch3`], [`figures`]). [`progress`] is its stdout protocol with `fleet`.
 
 pub mod collect;
+pub mod fault_control;
 pub mod figures;
 mod figures_ch5;
 pub mod metrics;

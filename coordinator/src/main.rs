@@ -21,6 +21,9 @@ struct Args {
     /// Overrides the scenario's seed.
     #[arg(long)]
     seed: Option<u64>,
+    /// `fleet` is on stdin (it applies process faults and reports what its children do).
+    #[arg(long)]
+    launcher: bool,
     #[arg(long)]
     log_file: Option<PathBuf>,
     #[arg(long)]
@@ -44,7 +47,7 @@ fn run(args: &Args) -> anyhow::Result<ExitCode> {
         Err(error) => tracing::warn!(%error, "could not clean up dead nodes"),
     }
     let bus = bus::Bus::new(&args.run, "coordinator")?;
-    let (collected, release) = coordinator::collect::run(&bus, &scenario)?;
+    let (collected, release) = coordinator::collect::run(&bus, &scenario, args.launcher)?;
     let summary = coordinator::results::write_all(&args.out, &scenario, &collected)?;
     release.wait_for_fleet_exit(&bus, Duration::from_secs(5))?;
     let completed = summary["completed"].as_bool().unwrap_or(false);

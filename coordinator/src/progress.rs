@@ -1,4 +1,7 @@
-//! The coordinator's stdout protocol, read by `fleet run`: one line per event.
+//! The coordinator's protocol with `fleet run`: one line per event on its stdout, and one JSON
+//! line per message from `fleet` on its stdin ([`FromLauncher`], with `--launcher`).
+
+use serde::{Deserialize, Serialize};
 
 /// The services exist and the setups are published: the other processes may start.
 pub const READY: &str = "READY";
@@ -6,12 +9,62 @@ pub const READY: &str = "READY";
 pub const PROGRESS: &str = "PROGRESS";
 /// `DONE <completed:true|false>`
 pub const DONE: &str = "DONE";
+/// `FAULT <index>`: the plant waits until `fleet` has applied scripted fault `index`.
+pub const FAULT: &str = "FAULT";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Line {
     Ready,
     Progress { tick: u64, total: u64 },
     Done { completed: bool },
+    Fault { index: u32 },
+}
+
+/// What `fleet` tells the coordinator about the processes it owns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum FromLauncher {
+    /// Scripted fault `index` has been applied (the process is dead, stopped or started).
+    Applied { index: u32 },
+    /// A fault asked for on the command line (`fleet kill|stall|... RUN AGENT`), applied.
+    Live { agent: u16, fault: LiveFault },
+    /// A process of the fleet ended (`status` as `fleet` describes it).
+    Exited { process: String, status: String },
+}
+
+/// A fault asked for on a running fleet.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+pub enum LiveFault {
+    Kill,
+    Stall,
+    Resume,
+    Restart,
+    Delay { extra_ticks: u32, for_ticks: u64 },
+    Drop { fraction: f64, for_ticks: u64 },
+}
+
+impl LiveFault {
+    pub fn name(&self) -> &'static str {
+        match self {
+            LiveFault::Kill => "kill",
+            LiveFault::Stall => "stall",
+            LiveFault::Resume => "resume",
+            LiveFault::Restart => "restart",
+            LiveFault::Delay { .. } => "delay",
+            LiveFault::Drop { .. } => "drop",
+        }
+    }
+}
+
+impl FromLauncher {
+    pub fn to_line(&self) -> String {
+        serde_json::to_string(self).unwrap_or_default()
+    }
+
+    pub fn parse(line: &str) -> Option<Self> {
+        serde_json::from_str(line).ok()
+    }
 }
 
 pub fn progress_line(tick: u64, total: u64) -> String {
@@ -28,6 +81,9 @@ pub fn parse(line: &str) -> Option<Line> {
         }),
         DONE => Some(Line::Done {
             completed: words.next()? == "true",
+        }),
+        FAULT => Some(Line::Fault {
+            index: words.next()?.parse().ok()?,
         }),
         _ => None,
     }
@@ -46,5 +102,30 @@ mod tests {
         );
         assert_eq!(parse("DONE false"), Some(Line::Done { completed: false }));
         assert_eq!(parse("noise"), None);
+        assert_eq!(parse("FAULT 3"), Some(Line::Fault { index: 3 }));
+    }
+
+    #[test]
+    fn launcher_messages_round_trip() {
+        for message in [
+            FromLauncher::Applied { index: 2 },
+            FromLauncher::Live {
+                agent: 3,
+                fault: LiveFault::Drop {
+                    fraction: 0.5,
+                    for_ticks: 10,
+                },
+            },
+            FromLauncher::Exited {
+                process: "agent-3".into(),
+                status: "killed by signal SIGKILL".into(),
+            },
+        ] {
+            assert_eq!(FromLauncher::parse(&message.to_line()), Some(message));
+        }
+        assert_eq!(
+            FromLauncher::parse("{\"applied\":{\"index\":1,\"x\":0}}"),
+            None
+        );
     }
 }

@@ -115,6 +115,17 @@ fn series_csv(header: &str, series: &[(u64, f64)], period_s: f64) -> String {
     out
 }
 
+fn events_json(collected: &Collected, steps: &[StepReport]) -> Value {
+    let mut events = crate::fault_control::event_counts(collected);
+    events["late"] = json!(collected
+        .records
+        .iter()
+        .map(|r| r.late.len())
+        .sum::<usize>());
+    events["fallbacks"] = json!(steps.iter().filter(|s| s.fallback.is_some()).count());
+    events
+}
+
 fn events_jsonl(collected: &Collected) -> String {
     let mut out = String::new();
     let mut push = |value: Value| {
@@ -123,7 +134,15 @@ fn events_jsonl(collected: &Collected) -> String {
     };
     for record in &collected.records {
         for agent in &record.late {
-            push(json!({ "tick": record.tick, "kind": "late", "agent": agent.get() }));
+            // What the vessel got instead: the rest of the last sequence, or zero.
+            let input = record
+                .rows
+                .iter()
+                .find(|r| r.vessel == *agent)
+                .map(|r| format!("{:?}", r.input_source).to_lowercase());
+            push(
+                json!({ "tick": record.tick, "kind": "late", "agent": agent.get(), "input": input }),
+            );
         }
     }
     for step in collected.steps.iter().filter(|s| s.fallback.is_some()) {
@@ -131,6 +150,14 @@ fn events_jsonl(collected: &Collected) -> String {
         push(
             json!({ "tick": step.tick, "kind": "fallback", "agent": step.agent.get(),
                      "status": step.status.as_str(), "fallback": fallback }),
+        );
+    }
+    for (tick, event) in &collected.plant_events {
+        push(json!({ "tick": tick, "kind": "plant", "event": format!("{event:?}") }));
+    }
+    for event in &collected.process_events {
+        push(
+            json!({ "tick": event.tick, "kind": "process", "process": event.process, "what": event.what }),
         );
     }
     if let Some(reason) = &collected.abort_reason {
@@ -290,10 +317,8 @@ pub fn write_all(
             "state_violations": state_violations,
         },
         "messages": messages_json(collected),
-        "events": {
-            "late": collected.records.iter().map(|r| r.late.len()).sum::<usize>(),
-            "fallbacks": steps.iter().filter(|s| s.fallback.is_some()).count(),
-        },
+        "events": events_json(collected, &steps),
+        "faults": crate::fault_control::faults_json(collected),
         "metrics": metrics,
     });
     let mut summary = summary;

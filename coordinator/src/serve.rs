@@ -7,8 +7,11 @@ use msgs::coordinator_to_all::{
     AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, MinMaxSetup, ModelSetup,
     NeighbourSetup, PlantSetup, PlantVessel, TriggerCost,
 };
+use msgs::faults::{FaultKind, ScriptedFault};
 use msgs::{IdError, Matrix, RunId, VesselId};
-use scenario::{ControllerSpec, DelaySpec, DisturbanceSpec, MinMaxSpec, ModelSpec, Scenario};
+use scenario::{
+    ControllerSpec, DelaySpec, DisturbanceSpec, FaultSpec, MinMaxSpec, ModelSpec, Scenario,
+};
 
 /// How long the plant waits for every agent to be ready: process start-up grows with the fleet.
 pub fn startup_timeout(scenario: &Scenario) -> Duration {
@@ -44,7 +47,46 @@ pub fn plant_setup(scenario: &Scenario, run: &RunId) -> Result<PlantSetup, IdErr
         startup_timeout_ms: startup_timeout(scenario).as_millis() as u64,
         input_bound_inf: scenario.input_bound_inf,
         vessels,
+        faults: scripted_faults(scenario)?,
     })
+}
+
+/// The scenario's faults as the plant pauses for them.
+pub fn scripted_faults(scenario: &Scenario) -> Result<Vec<ScriptedFault>, IdError> {
+    scenario
+        .faults
+        .iter()
+        .map(|fault| {
+            Ok(ScriptedFault {
+                index: fault.index,
+                tick: fault.tick,
+                agent: VesselId::new(u64::from(fault.agent))?,
+                kind: fault_kind(&fault.kind),
+            })
+        })
+        .collect()
+}
+
+pub fn fault_kind(spec: &FaultSpec) -> FaultKind {
+    match *spec {
+        FaultSpec::Kill => FaultKind::Kill,
+        FaultSpec::Stall { for_s } => FaultKind::Stall { for_s },
+        FaultSpec::Restart => FaultKind::Restart,
+        FaultSpec::Delay {
+            extra_ticks,
+            for_ticks,
+        } => FaultKind::Delay {
+            extra_ticks,
+            for_ticks,
+        },
+        FaultSpec::Drop {
+            fraction,
+            for_ticks,
+        } => FaultKind::Drop {
+            fraction,
+            for_ticks,
+        },
+    }
 }
 
 pub fn agent_setups(scenario: &Scenario, run: &RunId) -> Result<Vec<AgentSetup>, IdError> {

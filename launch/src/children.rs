@@ -29,33 +29,42 @@ pub struct FleetChild {
     pub child: Child,
     pub pid: u32,
     pub log: PathBuf,
+    /// Its end has been dealt with (reported, or caused by `fleet` itself).
+    pub ended: bool,
 }
 
 pub struct SpawnSpec<'a> {
     pub name: String,
+    /// Name of its log files (the process name, with a suffix for a restarted process).
+    pub log_stem: String,
     pub binary: &'a str,
     pub args: Vec<String>,
     pub logs_dir: &'a Path,
     pub verbose: bool,
     pub pipe_stdout: bool,
+    pub pipe_stdin: bool,
 }
 
 /// Starts a child with its own log file (and its stderr in `logs/<name>.stderr`, so a panic
 /// message is kept). `kill_on_drop` makes sure no child outlives a `fleet` that errors out.
 pub fn spawn(spec: SpawnSpec<'_>) -> anyhow::Result<FleetChild> {
-    let log = spec.logs_dir.join(format!("{}.log", spec.name));
+    let log = spec.logs_dir.join(format!("{}.log", spec.log_stem));
     let program = bin_dir()?.join(spec.binary);
     let mut command = Command::new(&program);
     command
         .args(&spec.args)
+        .stdin(if spec.pipe_stdin {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
         .arg("--log-file")
         .arg(&log)
-        .stdin(Stdio::null())
         .kill_on_drop(true);
     if spec.verbose {
         command.arg("--log-stderr").stderr(Stdio::inherit());
     } else {
-        let stderr_path = spec.logs_dir.join(format!("{}.stderr", spec.name));
+        let stderr_path = spec.logs_dir.join(format!("{}.stderr", spec.log_stem));
         let stderr = std::fs::File::create(&stderr_path)
             .with_context(|| format!("creating {}", stderr_path.display()))?;
         command.stderr(Stdio::from(stderr));
@@ -74,6 +83,7 @@ pub fn spawn(spec: SpawnSpec<'_>) -> anyhow::Result<FleetChild> {
         child,
         pid,
         log,
+        ended: false,
     })
 }
 

@@ -1,5 +1,11 @@
 //! Running fleets, seen and touched from another shell: `fleet ps [RUN]` and
-//! `fleet kill|stall|resume RUN PROCESS`.
+//! `fleet kill|stall|resume|restart|delay|drop RUN PROCESS`.
+//!
+//! Faults go to the run's supervisor over a Unix socket (`$TMPDIR/dmpc-fleets/<fleet pid>.sock`)
+//! as one JSON line ([`LiveRequest`]); the supervisor applies them (it owns the processes: a
+//! restarted agent is its child) and records them in the run's `summary.json`. If the
+//! supervisor cannot be reached, `kill|stall|resume` still signal the process directly (the
+//! fault is then not recorded).
 //!
 //! Every `fleet run` keeps a registry file `$TMPDIR/dmpc-fleets/<run>.json` (the run id, its own
 //! pid, the results folder, and every child's name and pid), rewritten at each spawn and removed
@@ -40,6 +46,108 @@ fn registry_path(run: &str) -> PathBuf {
     registry_dir().join(format!("{run}.json"))
 }
 
+/// The supervisor's socket (named by its pid: a Unix socket path must stay under 108 bytes).
+pub fn socket_path(fleet_pid: u32) -> PathBuf {
+    registry_dir().join(format!("{fleet_pid}.sock"))
+}
+
+/// A fault asked of a running fleet's supervisor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "action", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LiveRequest {
+    Kill {
+        process: String,
+    },
+    Stall {
+        process: String,
+    },
+    Resume {
+        process: String,
+    },
+    Restart {
+        process: String,
+    },
+    Delay {
+        process: String,
+        extra_ticks: u32,
+        for_ticks: u64,
+    },
+    Drop {
+        process: String,
+        fraction: f64,
+        for_ticks: u64,
+    },
+}
+
+impl LiveRequest {
+    pub fn process(&self) -> &str {
+        match self {
+            LiveRequest::Kill { process }
+            | LiveRequest::Stall { process }
+            | LiveRequest::Resume { process }
+            | LiveRequest::Restart { process }
+            | LiveRequest::Delay { process, .. }
+            | LiveRequest::Drop { process, .. } => process,
+        }
+    }
+}
+
+/// The supervisor's answer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LiveReply {
+    pub ok: bool,
+    pub message: String,
+}
+
+/// `process` as an agent id (`3`) or a process name (`agent-3`, `plant`) -> the process name.
+pub fn process_name(process: &str) -> String {
+    if process.chars().all(|c| c.is_ascii_digit()) {
+        format!("agent-{process}")
+    } else {
+        process.to_string()
+    }
+}
+
+/// `fleet kill|stall|resume|restart|delay|drop RUN ...`: asks the run's supervisor.
+pub fn request(run: &str, request: &LiveRequest) -> anyhow::Result<ExitCode> {
+    use std::io::{BufRead, BufReader, Write};
+    let registry = read(run)?;
+    find(&registry, request.process())?;
+    let path = socket_path(registry.fleet_pid);
+    let connected = std::os::unix::net::UnixStream::connect(&path);
+    let mut stream = match connected {
+        Ok(stream) => stream,
+        Err(error) => {
+            let action = match request {
+                LiveRequest::Kill { .. } => Action::Kill,
+                LiveRequest::Stall { .. } => Action::Stall,
+                LiveRequest::Resume { .. } => Action::Resume,
+                _ => bail!(
+                    "the supervisor of run {run} cannot be reached at {} ({error})",
+                    path.display()
+                ),
+            };
+            eprintln!("warning: the supervisor cannot be reached ({error}); signalling directly, the fault is not recorded");
+            return signal(action, run, request.process());
+        }
+    };
+    stream.set_read_timeout(Some(std::time::Duration::from_secs(30)))?;
+    writeln!(stream, "{}", serde_json::to_string(request)?)?;
+    let mut line = String::new();
+    BufReader::new(&stream)
+        .read_line(&mut line)
+        .context("reading the supervisor's reply")?;
+    let reply: LiveReply =
+        serde_json::from_str(line.trim()).context("the supervisor's reply is unreadable")?;
+    if reply.ok {
+        println!("{}", reply.message);
+        Ok(ExitCode::SUCCESS)
+    } else {
+        bail!("{}", reply.message)
+    }
+}
+
 /// Keeps the registry file of one run up to date; removes it when dropped.
 #[derive(Debug)]
 pub struct RegistryFile {
@@ -62,11 +170,19 @@ impl RegistryFile {
         Ok(file)
     }
 
+    pub fn fleet_pid(&self) -> u32 {
+        self.registry.fleet_pid
+    }
+
+    /// Adds a process, or gives a restarted one its new pid.
     pub fn add(&mut self, name: &str, pid: u32) -> anyhow::Result<()> {
-        self.registry.processes.push(Entry {
-            name: name.to_string(),
-            pid,
-        });
+        match self.registry.processes.iter_mut().find(|e| e.name == name) {
+            Some(entry) => entry.pid = pid,
+            None => self.registry.processes.push(Entry {
+                name: name.to_string(),
+                pid,
+            }),
+        }
         self.write()
     }
 
@@ -204,11 +320,7 @@ impl Action {
 
 /// `process` is an agent id (`3`) or a process name (`agent-3`, `plant`, `coordinator`).
 fn find<'a>(registry: &'a Registry, process: &str) -> anyhow::Result<&'a Entry> {
-    let name = if process.chars().all(|c| c.is_ascii_digit()) {
-        format!("agent-{process}")
-    } else {
-        process.to_string()
-    };
+    let name = process_name(process);
     match registry.processes.iter().find(|e| e.name == name) {
         Some(entry) => Ok(entry),
         None => {

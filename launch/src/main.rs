@@ -3,6 +3,7 @@
 mod bench_scale;
 mod children;
 mod live;
+mod memory;
 mod reproduce;
 mod reproduce_ch3;
 mod reproduce_ch4;
@@ -10,6 +11,7 @@ mod reproduce_ch5;
 mod reproduce_ch6;
 mod run;
 mod scale_scenario;
+mod supervise;
 mod table;
 
 use std::path::PathBuf;
@@ -86,6 +88,28 @@ enum Command {
     Stall { run: String, process: String },
     /// SIGCONT a stalled process.
     Resume { run: String, process: String },
+    /// Start a new process for a killed agent; it rejoins the running fleet.
+    Restart { run: String, process: String },
+    /// Hold back every message out of an agent by extra ticks, for a number of ticks.
+    Delay {
+        run: String,
+        process: String,
+        /// Extra delay on every outgoing link, in ticks.
+        extra_ticks: u32,
+        /// How long, in ticks.
+        #[arg(long = "for", default_value_t = 20)]
+        for_ticks: u64,
+    },
+    /// Drop a fraction of an agent's outgoing messages, for a number of ticks.
+    Drop {
+        run: String,
+        process: String,
+        /// Share of messages lost, in [0, 1].
+        fraction: f64,
+        /// How long, in ticks.
+        #[arg(long = "for", default_value_t = 20)]
+        for_ticks: u64,
+    },
 }
 
 fn main() -> ExitCode {
@@ -114,9 +138,42 @@ fn main() -> ExitCode {
         })),
         Command::Validate { scenario } => validate(&scenario),
         Command::Ps { run } => live::ps(run.as_deref()),
-        Command::Kill { run, process } => live::signal(live::Action::Kill, &run, &process),
-        Command::Stall { run, process } => live::signal(live::Action::Stall, &run, &process),
-        Command::Resume { run, process } => live::signal(live::Action::Resume, &run, &process),
+        Command::Kill { run, process } => live::request(&run, &live::LiveRequest::Kill { process }),
+        Command::Stall { run, process } => {
+            live::request(&run, &live::LiveRequest::Stall { process })
+        }
+        Command::Resume { run, process } => {
+            live::request(&run, &live::LiveRequest::Resume { process })
+        }
+        Command::Restart { run, process } => {
+            live::request(&run, &live::LiveRequest::Restart { process })
+        }
+        Command::Delay {
+            run,
+            process,
+            extra_ticks,
+            for_ticks,
+        } => live::request(
+            &run,
+            &live::LiveRequest::Delay {
+                process,
+                extra_ticks,
+                for_ticks,
+            },
+        ),
+        Command::Drop {
+            run,
+            process,
+            fraction,
+            for_ticks,
+        } => live::request(
+            &run,
+            &live::LiveRequest::Drop {
+                process,
+                fraction,
+                for_ticks,
+            },
+        ),
         Command::Reproduce {
             name,
             out,

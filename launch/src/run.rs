@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::{bail, Context};
-use coordinator::progress::{self, Line};
+use coordinator::progress::{self, FromLauncher, Line};
 use indicatif::{ProgressBar, ProgressStyle};
 use msgs::RunId;
 use tokio::io::{AsyncBufReadExt, BufReader};
@@ -20,6 +20,8 @@ const READY_TIMEOUT: Duration = Duration::from_secs(30);
 const STOP_GRACE: Duration = Duration::from_secs(2);
 /// After the coordinator is done, how long the others get to exit by themselves.
 const EXIT_GRACE: Duration = Duration::from_secs(5);
+/// After the plant or the coordinator died, how long the others get to leave by themselves.
+const EXIT_AFTER_FAILURE: Duration = Duration::from_secs(2);
 
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -102,6 +104,12 @@ pub async fn run_fleet(
         verbose: options.verbose,
         logs: logs.clone(),
         registry: RegistryFile::create(run.as_str(), &out)?,
+        run: Some(run.clone()),
+        coordinator_stdin: None,
+        faults: scenario.faults.clone(),
+        resumes: Vec::new(),
+        restarts: 0,
+        memory: crate::memory::MemoryLog::new(),
     };
     eprintln!("run {run} (see it with `fleet ps {run}`)");
     let outcome = fleet.supervise(options, scenario, &run).await;
@@ -123,29 +131,48 @@ pub async fn run_fleet(
     })
 }
 
-struct Fleet {
-    children: Vec<FleetChild>,
-    verbose: bool,
-    logs: PathBuf,
+pub(crate) struct Fleet {
+    /// Every child ever started; a restarted agent's new process comes after its old one.
+    pub(crate) children: Vec<FleetChild>,
+    pub(crate) verbose: bool,
+    pub(crate) logs: PathBuf,
     /// Lets `fleet ps|kill|stall|resume` find this run's processes; removed on drop.
-    registry: RegistryFile,
+    pub(crate) registry: RegistryFile,
+    pub(crate) run: Option<RunId>,
+    /// Tells the coordinator what `fleet` did to the processes and what became of them.
+    pub(crate) coordinator_stdin: Option<tokio::process::ChildStdin>,
+    /// The scenario's faults, by index.
+    pub(crate) faults: Vec<scenario::Fault>,
+    /// Stalled processes to resume: when, and which.
+    pub(crate) resumes: Vec<(tokio::time::Instant, String)>,
+    /// Restarts so far, for the log files' names.
+    pub(crate) restarts: u32,
+    pub(crate) memory: crate::memory::MemoryLog,
 }
 
 impl Fleet {
-    fn spawn(
+    pub(crate) fn spawn(
         &mut self,
         name: String,
         binary: &str,
         args: Vec<String>,
-        pipe_stdout: bool,
+        pipes: (bool, bool),
     ) -> anyhow::Result<()> {
+        let log_stem = if self.children.iter().any(|c| c.name == name) {
+            self.restarts += 1;
+            format!("{name}.restart{}", self.restarts)
+        } else {
+            name.clone()
+        };
         let spec = SpawnSpec {
             name,
+            log_stem,
             binary,
             args,
             logs_dir: &self.logs,
             verbose: self.verbose,
-            pipe_stdout,
+            pipe_stdout: pipes.0,
+            pipe_stdin: pipes.1,
         };
         let child = children::spawn(spec)?;
         self.registry.add(&child.name, child.pid)?;
@@ -175,11 +202,13 @@ impl Fleet {
             run.to_string(),
             "--out".into(),
             out.display().to_string(),
+            "--launcher".into(),
         ];
         if let Some(seed) = options.seed {
             args.extend(["--seed".into(), seed.to_string()]);
         }
-        self.spawn("coordinator".into(), "coordinator", args, true)?;
+        self.spawn("coordinator".into(), "coordinator", args, (true, true))?;
+        self.coordinator_stdin = self.children[0].child.stdin.take();
         let mut lines = self.coordinator_lines()?;
         self.wait_ready(&mut lines).await?;
 
@@ -187,21 +216,35 @@ impl Fleet {
             "plant".into(),
             "plant",
             vec!["--run".into(), run.to_string()],
-            false,
+            (false, false),
         )?;
         for vessel in &scenario.vessels {
-            let args = vec![
-                "--run".into(),
-                run.to_string(),
-                "--id".into(),
-                vessel.id.to_string(),
-            ];
-            self.spawn(format!("agent-{}", vessel.id), "agent", args, false)?;
+            self.spawn_agent(vessel.id, false)?;
         }
+        let listener = crate::supervise::listen(self.registry.fleet_pid())?;
         let bar = progress_bar(scenario.duration_ticks, self.verbose);
-        let result = self.watch(&mut lines, &bar).await;
+        let result = self.watch(&mut lines, &bar, &listener).await;
         bar.finish_and_clear();
+        let _ = std::fs::remove_file(crate::live::socket_path(self.registry.fleet_pid()));
+        if let Err(error) = self.memory.write(&out.join("memory.csv")) {
+            eprintln!("warning: writing memory.csv: {error}");
+        }
         result
+    }
+
+    /// `rejoin`: a restarted agent joining the running fleet.
+    pub(crate) fn spawn_agent(&mut self, id: u16, rejoin: bool) -> anyhow::Result<()> {
+        let run = self.run.clone().context("no run id")?;
+        let mut args = vec![
+            "--run".into(),
+            run.to_string(),
+            "--id".into(),
+            id.to_string(),
+        ];
+        if rejoin {
+            args.push("--rejoin".into());
+        }
+        self.spawn(format!("agent-{id}"), "agent", args, (false, false))
     }
 
     fn coordinator_lines(&mut self) -> anyhow::Result<mpsc::UnboundedReceiver<Line>> {
@@ -254,11 +297,14 @@ impl Fleet {
         }
     }
 
-    /// Until every child has exited: progress lines, Ctrl-C, and children that die.
+    /// Until every child has exited: progress lines, scripted faults, live requests, Ctrl-C,
+    /// and children that end. An agent that dies is reported and the fleet goes on; the plant
+    /// or the coordinator dying ends the run.
     async fn watch(
         &mut self,
         lines: &mut mpsc::UnboundedReceiver<Line>,
         bar: &ProgressBar,
+        listener: &tokio::net::UnixListener,
     ) -> anyhow::Result<()> {
         let mut coordinator_done: Option<tokio::time::Instant> = None;
         let ctrl_c = tokio::signal::ctrl_c();
@@ -266,17 +312,23 @@ impl Fleet {
         loop {
             tokio::select! {
                 _ = &mut ctrl_c => bail!("interrupted: every process of the fleet was stopped"),
-                Some(line) = lines.recv() => {
-                    if let Line::Progress { tick, .. } = line {
-                        bar.set_position(tick);
-                    }
-                }
+                Some(line) = lines.recv() => match line {
+                    Line::Progress { tick, .. } => bar.set_position(tick),
+                    Line::Fault { index } => self.apply_scripted(index).await,
+                    _ => {}
+                },
+                Ok((stream, _)) = listener.accept() => self.serve_request(stream).await,
                 _ = tokio::time::sleep(Duration::from_millis(50)) => {}
             }
-            if let Some(failure) = self.first_failure(coordinator_done.is_some())? {
+            self.resume_due();
+            self.memory.sample(&self.children);
+            if let Some(failure) = self.check_children(coordinator_done.is_some()).await? {
+                // The others notice too (iceoryx2's dead-node detection) and leave; give the
+                // coordinator the moment it needs to write what it collected.
+                self.wait_all_exited(EXIT_AFTER_FAILURE).await;
                 bail!(failure);
             }
-            if coordinator_done.is_none() && self.children[0].child.try_wait()?.is_some() {
+            if coordinator_done.is_none() && self.children[0].ended {
                 coordinator_done = Some(tokio::time::Instant::now());
             }
             if self.all_exited()? {
@@ -288,35 +340,80 @@ impl Fleet {
         }
     }
 
-    /// A child that ended abnormally: a signal, or a non-zero status from a plant or agent (the
-    /// coordinator's non-zero status only says the run did not complete; the summary says why).
-    fn first_failure(&mut self, coordinator_done: bool) -> anyhow::Result<Option<String>> {
-        for child in &mut self.children {
-            let Some(status) = child.child.try_wait()? else {
+    /// Children that ended since the last look. An agent's end is reported to the coordinator
+    /// (and on stderr); the plant's or the coordinator's abnormal end is the run's failure.
+    async fn check_children(&mut self, coordinator_done: bool) -> anyhow::Result<Option<String>> {
+        let mut ended = Vec::new();
+        for (index, child) in self.children.iter_mut().enumerate() {
+            if child.ended {
                 continue;
-            };
+            }
+            if let Some(status) = child.child.try_wait()? {
+                child.ended = true;
+                ended.push((index, status));
+            }
+        }
+        for (index, status) in ended {
+            let child = &self.children[index];
+            let how = children::describe(status);
             let abnormal =
                 status.code().is_none() || (child.name != "coordinator" && !status.success());
-            if abnormal && !(coordinator_done && status.code().is_none()) {
-                return Ok(Some(format!(
-                    "process {} (pid {}) {}\n{}",
-                    child.name,
-                    child.pid,
-                    children::describe(status),
-                    children::log_tail(child, 20)
-                )));
+            if !child.name.starts_with("agent-") {
+                if abnormal && !(coordinator_done && status.code().is_none()) {
+                    return Ok(Some(format!(
+                        "process {} (pid {}) {how}\n{}",
+                        child.name,
+                        child.pid,
+                        children::log_tail(child, 20)
+                    )));
+                }
+                continue;
             }
+            if abnormal && !coordinator_done {
+                eprintln!(
+                    "agent {} (pid {}) {how}; the fleet goes on without it",
+                    child.name, child.pid
+                );
+            }
+            let message = FromLauncher::Exited {
+                process: child.name.clone(),
+                status: how,
+            };
+            self.tell_coordinator(&message).await;
         }
         Ok(None)
     }
 
+    /// Waits until every child has ended, at most `limit`.
+    async fn wait_all_exited(&mut self, limit: Duration) {
+        let deadline = tokio::time::Instant::now() + limit;
+        while tokio::time::Instant::now() < deadline {
+            if self.all_exited().unwrap_or(true) {
+                return;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
     fn all_exited(&mut self) -> anyhow::Result<bool> {
         for child in &mut self.children {
-            if child.child.try_wait()?.is_none() {
+            if !child.ended && child.child.try_wait()?.is_none() {
                 return Ok(false);
             }
         }
         Ok(true)
+    }
+
+    pub(crate) async fn tell_coordinator(&mut self, message: &FromLauncher) {
+        use tokio::io::AsyncWriteExt;
+        let Some(stdin) = self.coordinator_stdin.as_mut() else {
+            return;
+        };
+        let line = message.to_line() + "\n";
+        // A coordinator that is gone cannot be told; its end is handled as a child's end.
+        if stdin.write_all(line.as_bytes()).await.is_err() || stdin.flush().await.is_err() {
+            self.coordinator_stdin = None;
+        }
     }
 }
 

@@ -97,6 +97,14 @@ pub struct AgentTotals {
     pub trajectories_sent: u64,
     pub trajectories_delivered: u64,
     pub dropped_invalid: u64,
+    /// Own trajectories lost to a `drop` fault.
+    pub dropped_by_fault: u64,
+    /// Own trajectories held back by a `delay` fault.
+    pub delayed_by_fault: u64,
+    /// Neighbour trajectories left out of a step because they had aged out.
+    pub aged_out: u64,
+    /// Tick messages skipped because a newer one was already there (after a stall).
+    pub ticks_skipped: u64,
 }
 
 /// What only the agent knows about its step (Chapter 5): the value of its Lyapunov function

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::auv::AuvParams;
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::dlmpc::DlmpcSetup;
+use crate::faults::{LinkFault, ScriptedFault};
 use crate::ids::{RunId, VesselId};
 use crate::matrix::{check_vector, Matrix};
 use crate::tube_platoon::{SurgeParams, TubePlatoonSetup};
@@ -17,17 +18,34 @@ pub enum Setup {
 }
 
 /// What the coordinator tells every process while a run goes on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum RunControl {
     /// Everything of the run has been collected: processes may exit. A publisher that exits
     /// before its last messages are read takes them with it (its shared memory goes), so the
     /// plant and the agents wait for this before leaving.
     Collected,
+    /// iceoryx2 reports `agent`'s process dead: the plant stops waiting for it at once.
+    AgentDown { agent: VesselId },
+    /// The scripted fault `index` the plant paused for has been applied.
+    FaultApplied { index: u32 },
+    /// `agent` applies `fault` to its outgoing trajectories from `from_tick` until (excluded)
+    /// `until_tick`.
+    LinkFault {
+        agent: VesselId,
+        fault: LinkFault,
+        from_tick: u64,
+        until_tick: u64,
+    },
+    /// The plant died: the run cannot go on; every process exits now.
+    Abort,
 }
 
 impl Validate for RunControl {
     fn validate(&self) -> Result<(), ValidationError> {
-        Ok(())
+        match self {
+            RunControl::LinkFault { fault, .. } => fault.check(),
+            _ => Ok(()),
+        }
     }
 }
 
@@ -160,6 +178,9 @@ pub struct PlantSetup {
     pub startup_timeout_ms: u64,
     pub input_bound_inf: f64,
     pub vessels: Vec<PlantVessel>,
+    /// Scripted faults, by tick: before publishing a fault's tick the plant tells the
+    /// coordinator and waits until the fault is applied (so a lockstep run stays reproducible).
+    pub faults: Vec<ScriptedFault>,
 }
 
 /// How long a trajectory on one link takes, in ticks (1 = available at the next tick).
@@ -347,6 +368,9 @@ impl PlantSetup {
             let (n, _) = vessel.model.dims();
             check_vector("initial_state", &vessel.initial_state, n)?;
             vessel.disturbance.check(vessel.model.disturbance_dim())?;
+        }
+        for fault in &self.faults {
+            fault.kind.check()?;
         }
         Ok(())
     }

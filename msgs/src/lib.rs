@@ -16,6 +16,7 @@ pub mod agent_to_plant;
 pub mod auv;
 pub mod coordinator_to_all;
 pub mod dlmpc;
+pub mod faults;
 pub mod plant_to_agent;
 pub mod plant_to_coordinator;
 pub mod tube_platoon;

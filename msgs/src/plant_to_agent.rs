@@ -12,10 +12,13 @@ pub struct MeasuredState {
 }
 
 /// Whether the run goes on. `Finished` is sent once after the last tick: agents exit on it.
+/// `Aborted` likewise, when the run cannot go on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum RunPhase {
     Running,
     Finished,
+    /// The run was cut short (the coordinator died): agents exit without waiting for anyone.
+    Aborted,
 }
 
 /// Tick `tick` has started: these are the states at time `time_s`.

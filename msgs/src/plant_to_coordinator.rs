@@ -40,9 +40,27 @@ pub struct TickRecord {
     pub late: Vec<VesselId>,
 }
 
+/// Something the plant noticed about an agent, or a scripted fault it paused for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PlantEvent {
+    /// The agent missed a deadline or was reported dead: the plant no longer waits for it and
+    /// applies its fallback input (the rest of its last sequence, then zero).
+    AgentDown { agent: VesselId },
+    /// The agent is heard again (ready after a restart, or answering after a stall): the plant
+    /// waits for it again from `tick` on.
+    AgentUp { agent: VesselId },
+    /// The scripted fault `index` is due before `tick`: the plant waits until it is applied.
+    FaultDue { index: u32 },
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum PlantToCoordinator {
     Record(TickRecord),
+    /// At `tick` (before its states go out).
+    Event {
+        tick: u64,
+        event: PlantEvent,
+    },
     /// The plant has stopped after `ticks` ticks; `completed` when it reached the scenario's end.
     Finished {
         ticks: u64,

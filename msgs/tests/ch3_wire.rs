@@ -43,6 +43,7 @@ fn plant(disturbance_len: usize) -> Setup {
                 phase: vec![0.0; disturbance_len],
             },
         }],
+        faults: vec![],
     })
 }
 

@@ -147,6 +147,30 @@ fn ancillary_plans_are_checked_on_decode() {
     assert!(decode::<AgentToPlant>(&encode(&wide)).is_err());
 }
 
+#[test]
+fn fault_messages_are_checked_on_decode() {
+    use msgs::coordinator_to_all::RunControl;
+    use msgs::faults::LinkFault;
+    let agent = VesselId::new(2).expect("id");
+    let link = |fraction: f64| RunControl::LinkFault {
+        agent,
+        fault: LinkFault::Drop { fraction },
+        from_tick: 3,
+        until_tick: 5,
+    };
+    let good = link(0.5);
+    assert_eq!(
+        msgs::decode::<RunControl>(&msgs::encode(&good)).ok(),
+        Some(good)
+    );
+    for bad in [1.5, -0.1, f64::NAN] {
+        assert!(
+            msgs::decode::<RunControl>(&msgs::encode(&link(bad))).is_err(),
+            "drop fraction {bad} accepted"
+        );
+    }
+}
+
 proptest::proptest! {
     /// Arbitrary bytes never panic the decoder, whatever message type they are read as.
     #[test]

@@ -9,4 +9,5 @@ pub mod disturbance;
 pub mod dynamics;
 pub mod lockstep;
 pub mod models;
+mod roster;
 pub mod vessel;

@@ -1,23 +1,28 @@
 //! The lockstep tick protocol, plant side.
 //!
-//! At tick `k` the plant publishes every vessel's state, waits until every agent has answered
-//! `k` (or the wall-clock deadline passes: the agent is then late and its vessel gets the next
-//! input of its last sequence, else zero), logs the tick, and steps the dynamics.
+//! At tick `k` the plant publishes every vessel's state, waits until every agent that is up has
+//! answered `k` (or the wall-clock deadline passes: the agent is then late, goes down, and its
+//! vessel gets the next input of its last sequence, else zero; see [`crate::roster`]), logs the
+//! tick, and steps the dynamics. Scripted faults are applied between two ticks.
 
 use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
 use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
 use msgs::agent_to_plant::AgentToPlant;
-use msgs::coordinator_to_all::{PlantSetup, Setup};
+use msgs::coordinator_to_all::{PlantSetup, RunControl, Setup};
+use msgs::faults::{FaultKind, ScriptedFault};
 use msgs::plant_to_agent::{MeasuredState, PlantTick, RunPhase};
-use msgs::plant_to_coordinator::{InputSource, PlantToCoordinator, TickRecord, VesselRow};
+use msgs::plant_to_coordinator::{
+    InputSource, PlantEvent, PlantToCoordinator, TickRecord, VesselRow,
+};
 use msgs::tube_platoon::AncillaryPlan;
 use msgs::VesselId;
 use nalgebra::DVector;
 
 use crate::disturbance::Disturbance;
 use crate::dynamics::Dynamics;
+use crate::roster::Roster;
 use crate::vessel::Vessel;
 
 /// How long a process waits for a service or its setup before concluding the run is broken.
@@ -29,6 +34,11 @@ const SETUP_TIMEOUT: Duration = Duration::from_secs(120);
 const POLL: Duration = Duration::from_millis(10);
 /// How long the plant waits, after its last tick, for the coordinator to confirm collection.
 const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
+/// How long a scripted fault may take to be applied (a restart also gets the start-up limit).
+const FAULT_TIMEOUT: Duration = Duration::from_secs(30);
+/// How often the plant checks that the coordinator is alive while it waits: well inside the
+/// two seconds in which the rest of the fleet must notice a dead coordinator.
+const WATCH_PERIOD: Duration = Duration::from_millis(300);
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlantError {
@@ -38,6 +48,8 @@ pub enum PlantError {
     NoSetup(Duration),
     #[error("agents {missing:?} did not report ready within {waited_ms} ms")]
     AgentsNotReady { missing: Vec<u16>, waited_ms: u64 },
+    #[error("the coordinator died (iceoryx2 reports its node dead): the run is aborted")]
+    CoordinatorDied,
 }
 
 /// How the plant's run ended.
@@ -107,66 +119,296 @@ pub fn build_fleet(setup: &PlantSetup) -> Vec<Vessel> {
         .collect()
 }
 
-/// Runs the whole lockstep protocol: setup, wait for agents, every tick, the end message.
+/// Runs the whole lockstep protocol: setup, wait for agents, every tick, the end message. If
+/// the coordinator dies the agents are told (`RunPhase::Aborted`) and the plant fails.
 pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
-    let mut fleet = build_fleet(setup);
-    let mut ports = open_ports(bus, &fleet)?;
-    let mut dropped_invalid = 0;
-    wait_for_ready(bus, &ports, setup, &mut dropped_invalid)?;
-    tracing::info!(
-        vessels = fleet.len(),
-        ticks = setup.duration_ticks,
-        "all agents ready; starting"
-    );
+    let fleet = build_fleet(setup);
+    let ports = open_ports(bus, &fleet)?;
+    let mut plant = Plant {
+        bus,
+        setup,
+        roster: Roster::new(fleet.iter().map(|v| v.id)),
+        fleet,
+        ports,
+        dropped_invalid: 0,
+        watchdog: Watchdog::new(),
+    };
+    match plant.run() {
+        Err(PlantError::CoordinatorDied) => {
+            plant.send_end(0, RunPhase::Aborted)?;
+            Err(PlantError::CoordinatorDied)
+        }
+        result => result,
+    }
+}
 
-    let mut ended = None;
-    let loop_started = Instant::now();
-    for tick in 0..setup.duration_ticks {
-        let time_s = tick as f64 * setup.sampling_period_s;
-        ports
-            .ticks
-            .send(&tick_message(tick, time_s, RunPhase::Running, &fleet))?;
-        let answered = collect_answers(bus, &ports, setup, tick, &mut fleet, &mut dropped_invalid)?;
-        let record = apply_and_step(tick, time_s, setup.sampling_period_s, &mut fleet, &answered);
-        ports.log.send(&PlantToCoordinator::Record(record))?;
-        if let Some(vessel) = fleet.iter().find(|v| v.dynamics.diverged(&v.state)) {
-            ended = Some((tick + 1, false, format!("vessel {} diverged", vessel.id)));
-            break;
+/// The plant's state across ticks.
+struct Plant<'a> {
+    bus: &'a Bus,
+    setup: &'a PlantSetup,
+    fleet: Vec<Vessel>,
+    ports: Ports,
+    roster: Roster,
+    dropped_invalid: u64,
+    watchdog: Watchdog,
+}
+
+impl Plant<'_> {
+    fn run(&mut self) -> Result<PlantOutcome, PlantError> {
+        wait_for_ready(self.bus, &self.ports, self.setup, &mut self.dropped_invalid)?;
+        tracing::info!(
+            vessels = self.fleet.len(),
+            ticks = self.setup.duration_ticks,
+            "all agents ready; starting"
+        );
+        let mut ended = None;
+        let loop_started = Instant::now();
+        let dt = self.setup.sampling_period_s;
+        for tick in 0..self.setup.duration_ticks {
+            let time_s = tick as f64 * dt;
+            self.apply_scripted_faults(tick)?;
+            self.ports
+                .ticks
+                .send(&tick_message(tick, time_s, RunPhase::Running, &self.fleet))?;
+            let answered = self.collect_answers(tick)?;
+            self.send_events()?;
+            let record = apply_and_step(tick, time_s, dt, &mut self.fleet, &answered);
+            self.ports.log.send(&PlantToCoordinator::Record(record))?;
+            if let Some(vessel) = self.fleet.iter().find(|v| v.dynamics.diverged(&v.state)) {
+                ended = Some((tick + 1, false, format!("vessel {} diverged", vessel.id)));
+                break;
+            }
+        }
+        let (ticks, completed, reason) =
+            ended.unwrap_or((self.setup.duration_ticks, true, "completed".to_string()));
+        // `fleet bench scale` reads the tick loop's wall time from this line.
+        tracing::info!(
+            ticks,
+            loop_us = loop_started.elapsed().as_micros() as u64,
+            "tick loop finished"
+        );
+        // A diverged state cannot travel (the wire rejects non-finite numbers): send none then.
+        self.send_end(
+            ticks,
+            if completed {
+                RunPhase::Finished
+            } else {
+                RunPhase::Aborted
+            },
+        )?;
+        self.ports.log.send(&PlantToCoordinator::Finished {
+            ticks,
+            completed,
+            reason: reason.clone(),
+        })?;
+        wait_until_collected(self.bus, &self.ports.control)?;
+        Ok(PlantOutcome {
+            ticks,
+            completed,
+            reason,
+            dropped_invalid: self.dropped_invalid,
+        })
+    }
+
+    /// The last tick message: `Finished` carries the final states, `Aborted` none.
+    fn send_end(&mut self, ticks: u64, phase: RunPhase) -> Result<(), PlantError> {
+        let time_s = ticks as f64 * self.setup.sampling_period_s;
+        let states = match phase {
+            RunPhase::Finished => tick_message(ticks, time_s, phase, &self.fleet).states,
+            _ => vec![],
+        };
+        self.ports.ticks.send(&PlantTick {
+            tick: ticks,
+            time_s,
+            phase,
+            states,
+        })?;
+        Ok(())
+    }
+
+    fn send_events(&mut self) -> Result<(), PlantError> {
+        for (tick, event) in self.roster.take_events() {
+            self.ports
+                .log
+                .send(&PlantToCoordinator::Event { tick, event })?;
+        }
+        Ok(())
+    }
+
+    /// Before `tick` goes out: every scripted fault of `tick`, one after the other. The plant
+    /// tells the coordinator, waits until the fault is applied, and after a restart waits for
+    /// the new agent's `Ready`, so the new process computes at this very tick.
+    fn apply_scripted_faults(&mut self, tick: u64) -> Result<(), PlantError> {
+        let due: Vec<ScriptedFault> = self
+            .setup
+            .faults
+            .iter()
+            .filter(|f| f.tick == tick)
+            .copied()
+            .collect();
+        for fault in due {
+            self.ports.log.send(&PlantToCoordinator::Event {
+                tick,
+                event: PlantEvent::FaultDue { index: fault.index },
+            })?;
+            let restart = (fault.kind == FaultKind::Restart).then_some(fault.agent);
+            self.wait_until_applied(tick, fault.index, restart)?;
+        }
+        self.send_events()
+    }
+
+    fn wait_until_applied(
+        &mut self,
+        tick: u64,
+        index: u32,
+        restart: Option<VesselId>,
+    ) -> Result<(), PlantError> {
+        let timeout = FAULT_TIMEOUT + Duration::from_millis(self.setup.startup_timeout_ms);
+        let start = Instant::now();
+        let mut applied = false;
+        let mut ready = restart.is_none();
+        while !(applied && ready) {
+            applied |= self.drain_control(tick)?.contains(&index);
+            while let Some(received) = self.ports.answers.receive::<AgentToPlant>()? {
+                match received {
+                    Ok(AgentToPlant::Ready { agent }) if Some(agent) == restart => {
+                        self.roster.mark_up(agent, tick);
+                        ready = true;
+                    }
+                    Ok(_) => {}
+                    Err(error) => self.count_invalid(&error),
+                }
+            }
+            if start.elapsed() > timeout {
+                tracing::warn!(
+                    index,
+                    applied,
+                    ready,
+                    "scripted fault not confirmed in time; going on"
+                );
+                return Ok(());
+            }
+            self.watchdog.check(self.bus)?;
+            self.bus.wait_for_message(&self.ports.answers, POLL)?;
+        }
+        Ok(())
+    }
+
+    /// Handles run control: agents reported dead go down. Returns the faults confirmed applied.
+    fn drain_control(&mut self, tick: u64) -> Result<Vec<u32>, PlantError> {
+        let mut applied = Vec::new();
+        while let Some(received) = self.ports.control.receive::<RunControl>()? {
+            match received {
+                Ok(RunControl::AgentDown { agent }) => {
+                    self.roster.mark_down(agent, tick);
+                }
+                Ok(RunControl::FaultApplied { index }) => applied.push(index),
+                Ok(_) => {}
+                Err(error) => self.count_invalid(&error),
+            }
+        }
+        Ok(applied)
+    }
+
+    fn count_invalid(&mut self, error: &msgs::DecodeError) {
+        self.dropped_invalid += 1;
+        tracing::warn!(%error, "dropped an invalid message");
+    }
+
+    /// Waits for the answer to `tick` of every agent that is up, at most the tick's deadline;
+    /// stores the sequences that came with them. An agent still missing at the deadline goes
+    /// down. Returns the set of vessels that answered in time.
+    fn collect_answers(&mut self, tick: u64) -> Result<BTreeSet<VesselId>, PlantError> {
+        let deadline = Instant::now() + Duration::from_millis(self.setup.tick_deadline_ms);
+        let mut answered = BTreeSet::new();
+        loop {
+            self.drain_answers(tick, &mut answered)?;
+            self.drain_control(tick)?;
+            let waiting: Vec<VesselId> = self
+                .roster
+                .up_at(tick)
+                .filter(|id| !answered.contains(id))
+                .collect();
+            if waiting.is_empty() {
+                return Ok(answered);
+            }
+            if Instant::now() >= deadline {
+                for agent in waiting {
+                    self.roster.mark_down(agent, tick);
+                }
+                return Ok(answered);
+            }
+            self.watchdog.check(self.bus)?;
+            let left = deadline.saturating_duration_since(Instant::now());
+            self.bus
+                .wait_for_message(&self.ports.answers, left.min(POLL))?;
         }
     }
-    let (ticks, completed, reason) =
-        ended.unwrap_or((setup.duration_ticks, true, "completed".to_string()));
-    // `fleet bench scale` reads the tick loop's wall time from this line.
-    tracing::info!(
-        ticks,
-        loop_us = loop_started.elapsed().as_micros() as u64,
-        "tick loop finished"
-    );
-    let final_time = ticks as f64 * setup.sampling_period_s;
-    // A diverged state cannot travel (the wire rejects non-finite numbers): send none then.
-    let final_states = if completed {
-        tick_message(ticks, final_time, RunPhase::Finished, &fleet).states
-    } else {
-        vec![]
-    };
-    ports.ticks.send(&PlantTick {
-        tick: ticks,
-        time_s: final_time,
-        phase: RunPhase::Finished,
-        states: final_states,
-    })?;
-    ports.log.send(&PlantToCoordinator::Finished {
-        ticks,
-        completed,
-        reason: reason.clone(),
-    })?;
-    wait_until_collected(bus, &ports.control)?;
-    Ok(PlantOutcome {
-        ticks,
-        completed,
-        reason,
-        dropped_invalid,
-    })
+
+    fn drain_answers(
+        &mut self,
+        tick: u64,
+        answered: &mut BTreeSet<VesselId>,
+    ) -> Result<(), PlantError> {
+        while let Some(received) = self.ports.answers.receive::<AgentToPlant>()? {
+            match received {
+                Ok(AgentToPlant::Done {
+                    agent,
+                    tick: answered_tick,
+                    inputs,
+                    ancillary,
+                }) if answered_tick == tick => {
+                    self.roster.mark_up(agent, tick);
+                    if let Some(vessel) = self.fleet.iter_mut().find(|v| v.id == agent) {
+                        if accept(vessel, &inputs, ancillary) {
+                            answered.insert(agent);
+                        } else {
+                            self.dropped_invalid += 1;
+                        }
+                    }
+                }
+                // A sign of life from an agent that is down (a resumed one answering a tick it
+                // slept through, a restarted one saying it is ready): wait for it from the next
+                // tick on, which it will see.
+                Ok(AgentToPlant::Done {
+                    agent, tick: stale, ..
+                }) => {
+                    tracing::debug!(%agent, stale, tick, "answer for another tick ignored");
+                    self.roster.mark_up(agent, tick + 1);
+                }
+                Ok(AgentToPlant::Ready { agent }) => {
+                    self.roster.mark_up(agent, tick + 1);
+                }
+                Err(error) => self.count_invalid(&error),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Notices a dead coordinator through iceoryx2's node states, at most every [`WATCH_PERIOD`].
+struct Watchdog {
+    last_check: Instant,
+}
+
+impl Watchdog {
+    fn new() -> Self {
+        Self {
+            last_check: Instant::now(),
+        }
+    }
+
+    fn check(&mut self, bus: &Bus) -> Result<(), PlantError> {
+        if self.last_check.elapsed() < WATCH_PERIOD {
+            return Ok(());
+        }
+        self.last_check = Instant::now();
+        if bus.process_alive("coordinator")? {
+            Ok(())
+        } else {
+            Err(PlantError::CoordinatorDied)
+        }
+    }
 }
 
 /// A log record as large as this fleet's can be: every vessel's row, and every agent late.
@@ -247,55 +489,6 @@ fn wait_for_ready(
         bus.wait(Duration::from_millis(1))?;
     }
     Ok(())
-}
-
-/// Waits for every vessel's answer to `tick`; stores the sequences that came with them.
-/// Returns the set of vessels that answered in time.
-fn collect_answers(
-    bus: &Bus,
-    ports: &Ports,
-    setup: &PlantSetup,
-    tick: u64,
-    fleet: &mut [Vessel],
-    dropped: &mut u64,
-) -> Result<BTreeSet<VesselId>, PlantError> {
-    let deadline = Instant::now() + Duration::from_millis(setup.tick_deadline_ms);
-    let mut answered = BTreeSet::new();
-    while answered.len() < fleet.len() && Instant::now() < deadline {
-        while let Some(received) = ports.answers.receive::<AgentToPlant>()? {
-            match received {
-                Ok(AgentToPlant::Done {
-                    agent,
-                    tick: answered_tick,
-                    inputs,
-                    ancillary,
-                }) if answered_tick == tick => {
-                    if let Some(vessel) = fleet.iter_mut().find(|v| v.id == agent) {
-                        if accept(vessel, &inputs, ancillary) {
-                            answered.insert(agent);
-                        } else {
-                            *dropped += 1;
-                        }
-                    }
-                }
-                Ok(AgentToPlant::Done {
-                    agent, tick: stale, ..
-                }) => {
-                    tracing::warn!(%agent, stale, tick, "answer for another tick ignored");
-                }
-                Ok(AgentToPlant::Ready { .. }) => {}
-                Err(error) => {
-                    *dropped += 1;
-                    tracing::warn!(%error, "dropped an invalid answer");
-                }
-            }
-        }
-        if answered.len() < fleet.len() {
-            let left = deadline.saturating_duration_since(Instant::now());
-            bus.wait_for_message(&ports.answers, left.min(POLL))?;
-        }
-    }
-    Ok(answered)
 }
 
 /// Takes a sequence whose inputs have the vessel's input dimension; refuses anything else.

@@ -10,6 +10,7 @@
 //! See the crate README for the file format and the full list of rules.
 
 mod error;
+mod faults;
 pub mod limits;
 mod platoon;
 mod raw;
@@ -23,6 +24,7 @@ mod validate;
 use std::path::Path;
 
 pub use error::ScenarioError;
+pub use faults::{Fault, FaultSpec, MAX_EXTRA_DELAY_TICKS, MAX_FAULTS};
 pub use platoon::{
     AncillarySpec, NominalStartSpec, PlatoonWeightsSpec, SurgeSpec, TubePlatoonSpec,
 };

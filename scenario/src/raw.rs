@@ -39,6 +39,8 @@ pub(crate) struct RawScenario {
     #[serde(default)]
     pub vessel: Vec<RawVessel>,
     pub controller: Value,
+    #[serde(default)]
+    pub fault: Vec<crate::faults::RawFault>,
 }
 
 #[derive(Debug, Default, Deserialize)]

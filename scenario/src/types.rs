@@ -30,6 +30,8 @@ pub struct Scenario {
     /// Every directed link j->i for j in N_i, sorted by `(to, from)`.
     pub links: Vec<Link>,
     pub controller: ControllerSpec,
+    /// Scripted faults, sorted by `(tick, index)`.
+    pub faults: Vec<crate::faults::Fault>,
     /// The merged document (bases applied, seed override applied)
     /// re-serialised, so a run can store exactly what it ran. Loading it
     /// again (e.g. with [`crate::load_str`]) yields an equal `Scenario`.

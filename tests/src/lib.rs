@@ -226,7 +226,13 @@ pub fn run_completed(name: &str, prefix: &str, scratch: &Scratch) -> (serde_json
 
 /// [`run_completed`] into the results folder `out`.
 pub fn run_completed_into(name: &str, prefix: &str, out: PathBuf) -> (serde_json::Value, PathBuf) {
-    let output = run_scenario(prefix, &scenario(name), &out);
+    run_path_completed(&scenario(name), prefix, out)
+}
+
+/// Runs the scenario file `path` into `out` and requires a completed run.
+pub fn run_path_completed(path: &Path, prefix: &str, out: PathBuf) -> (serde_json::Value, PathBuf) {
+    let name = path.display();
+    let output = run_scenario(prefix, path, &out);
     check!(
         output.status.success(),
         &out,
@@ -241,6 +247,39 @@ pub fn run_completed_into(name: &str, prefix: &str, out: PathBuf) -> (serde_json
         "{name} did not complete"
     );
     (summary, out)
+}
+
+/// A scenario file in `scratch` that takes the shipped scenario `base` and adds `extra` (TOML:
+/// overridden fields, `[[fault]]` entries, ...).
+pub fn variant(scratch: &Scratch, base: &str, name: &str, extra: &str) -> PathBuf {
+    let path = scratch.path.join(format!("{name}.toml"));
+    let text = format!(
+        "base = {:?}\nname = {name:?}\n{extra}\n",
+        scenario(base).display().to_string()
+    );
+    std::fs::write(&path, text).expect("scenario variant written");
+    path
+}
+
+/// A results CSV as rows of `column -> value`.
+pub fn csv(path: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap_or_default()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    lines
+        .map(|line| {
+            header
+                .iter()
+                .cloned()
+                .zip(line.split(',').map(str::to_string))
+                .collect()
+        })
+        .collect()
 }
 
 /// No shared-memory file of this test's prefix is left; then removes its domain counter.

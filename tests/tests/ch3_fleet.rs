@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use fleet_tests::{
-    check, leftover_shared_memory, read_summary, remove_domain_counter, run_scenario, scenario,
-    unique_prefix, workspace,
+    check, csv, leftover_shared_memory, read_summary, remove_domain_counter, run_scenario,
+    scenario, unique_prefix, workspace,
 };
 use serde_json::Value;
 
@@ -96,27 +96,6 @@ fn metric(name: &str, key: &str) -> f64 {
     get(name).summary["metrics"][key]
         .as_f64()
         .unwrap_or_else(|| panic!("{name}: metrics.{key} is not a number"))
-}
-
-/// The rows of a results CSV as maps from column name to text.
-fn csv(path: &Path) -> Vec<BTreeMap<String, String>> {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .unwrap_or_default()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    lines
-        .map(|line| {
-            header
-                .iter()
-                .cloned()
-                .zip(line.split(',').map(str::to_string))
-                .collect()
-        })
-        .collect()
 }
 
 fn number(row: &BTreeMap<String, String>, column: &str) -> f64 {

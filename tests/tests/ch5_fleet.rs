@@ -12,8 +12,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use fleet_tests::{
-    assert_no_leftovers, check, read_summary, run_completed, run_scenario, scenario, unique_prefix,
-    Scratch,
+    assert_no_leftovers, check, csv, read_summary, run_completed, run_scenario, scenario,
+    unique_prefix, Scratch,
 };
 use serde_json::Value;
 
@@ -29,26 +29,6 @@ fn metric(summary: &Value, key: &str) -> f64 {
 
 fn mse(summary: &Value) -> [f64; 3] {
     ["mse_x", "mse_y", "mse_psi"].map(|k| metric(summary, k))
-}
-
-fn csv(path: &Path) -> Vec<BTreeMap<String, String>> {
-    let text = std::fs::read_to_string(path).expect("csv exists");
-    let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .expect("header")
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    lines
-        .map(|l| {
-            header
-                .iter()
-                .cloned()
-                .zip(l.split(',').map(str::to_string))
-                .collect()
-        })
-        .collect()
 }
 
 fn number(row: &BTreeMap<String, String>, key: &str) -> f64 {

@@ -78,18 +78,27 @@ fn pid_of(needle: &str, role: &str) -> Option<i32> {
     None
 }
 
-/// Cost: one 5-agent fleet for about a second.
+/// An agent that crashes (SIGKILL from outside, not a scripted fault) is named with how it
+/// died, the fleet goes on without it, and what it held in shared memory is cleaned up.
+/// Cost: one 5-agent fleet for about two seconds.
 #[test]
-fn a_killed_agent_stops_the_fleet_and_fleet_says_which_and_how() {
+fn a_crashed_agent_is_reported_and_the_fleet_goes_on() {
     let prefix = unique_prefix("killed");
     let scratch = Scratch::new("killed");
     let (mut guard, out) = start_long_fleet(&prefix, &scratch);
     let needle = out.display().to_string();
     let agent = pid_of(&needle, "agent-3.log").expect("agent 3 is running");
     kill(Pid::from_raw(agent), Signal::SIGKILL).expect("signal sent");
+    std::thread::sleep(Duration::from_secs(1));
+    assert!(
+        guard.wait_for(Duration::ZERO).is_none(),
+        "the fleet stopped when one agent died"
+    );
+    assert!(pid_of(&needle, "plant.log").is_some(), "the plant stopped");
+    kill(Pid::from_raw(guard.0.id() as i32), Signal::SIGINT).expect("signal sent");
     let status = guard
         .wait_for(Duration::from_secs(15))
-        .expect("fleet exits when an agent dies");
+        .expect("fleet exits when interrupted");
     assert!(!status.success());
     let mut stderr = String::new();
     std::io::Read::read_to_string(&mut guard.0.stderr.take().expect("piped"), &mut stderr)
@@ -98,15 +107,11 @@ fn a_killed_agent_stops_the_fleet_and_fleet_says_which_and_how() {
         stderr.contains("agent-3") && stderr.contains("killed by signal SIGKILL"),
         "{stderr}"
     );
-    assert!(
-        stderr.contains("agent-3.log"),
-        "no log tail shown: {stderr}"
-    );
+    assert!(stderr.contains("goes on without it"), "{stderr}");
     assert!(
         processes_mentioning(&needle).is_empty(),
         "processes left running"
     );
-    // iceoryx2's dead-node cleanup (by fleet after the run) removed what the killed agent held.
     let leftovers = leftover_shared_memory(&prefix);
     assert!(
         leftovers.is_empty(),

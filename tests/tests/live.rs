@@ -1,12 +1,37 @@
 //! Live commands on a running fleet, from another `fleet` process: `ps` lists the run and its
 //! processes with their states, `stall`/`resume` freeze and thaw one agent, `kill` takes one
-//! down. Cost: one 5-agent fleet for a few seconds.
+//! down and `restart` brings it back, `delay`/`drop` disturb its links, and a second fleet run
+//! beside it is not affected. Cost: one endless 5-agent fleet for a few seconds, and two runs
+//! of 100 ticks of Example 1 (about a second each).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::Duration;
 
-use fleet_tests::{assert_no_leftovers, fleet, start_long_fleet, unique_prefix, Scratch};
+use fleet_tests::{
+    assert_no_leftovers, fleet, read_summary, run_path_completed, start_long_fleet, unique_prefix,
+    variant, Scratch,
+};
+
+const KILL_AND_RESTART: &str = r#"
+[[fault]]
+kind = "kill"
+agent = 2
+at_tick = 20
+
+[[fault]]
+kind = "restart"
+agent = 2
+at_tick = 40
+"#;
+
+fn pid_of(ps: &str, process: &str) -> String {
+    ps.lines()
+        .find(|l| l.split_whitespace().next() == Some(process))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .unwrap_or("missing")
+        .to_string()
+}
 
 /// A `fleet` command that sees only this test's registry (`$TMPDIR/dmpc-fleets`).
 fn fleet_in(prefix: &str, tmp: &Path) -> Command {
@@ -42,12 +67,12 @@ fn state_of(ps: &str, process: &str) -> String {
 }
 
 #[test]
-fn ps_stall_resume_and_kill_act_on_a_running_fleet() {
+fn live_faults_act_on_a_running_fleet_and_a_fleet_beside_it_is_not_affected() {
     let prefix = unique_prefix("live");
     let scratch = Scratch::new("live");
     let tmp = scratch.path.join("tmp");
     std::fs::create_dir_all(&tmp).expect("tmp");
-    let (mut guard, _out) = start_long_fleet(fleet_in(&prefix, &tmp), &scratch);
+    let (mut guard, out) = start_long_fleet(fleet_in(&prefix, &tmp), &scratch);
 
     let files = registry_files(&tmp);
     assert_eq!(files.len(), 1, "one registry file: {files:?}");
@@ -86,6 +111,15 @@ fn ps_stall_resume_and_kill_act_on_a_running_fleet() {
             "fleet {verb} {process}: {result:?}"
         );
     };
+    let act_with = |verb: &str, process: &str, extra: &[&str]| {
+        let mut c = fleet_in(&prefix, &tmp);
+        c.args([verb, &run, process]).args(extra);
+        let result = output(c);
+        assert!(
+            result.status.success(),
+            "fleet {verb} {process}: {result:?}"
+        );
+    };
     act("stall", "2");
     std::thread::sleep(Duration::from_millis(200));
     assert_eq!(state_of(&ps(&tmp), "agent-2"), "stopped");
@@ -100,13 +134,42 @@ fn ps_stall_resume_and_kill_act_on_a_running_fleet() {
     assert!(!refused.status.success());
     assert!(String::from_utf8_lossy(&refused.stderr).contains("agent-1"));
 
+    // A killed agent no longer stops the fleet: the plant goes on without it.
     act("kill", "3");
+    std::thread::sleep(Duration::from_millis(500));
+    let table = ps(&tmp);
+    assert_eq!(state_of(&table, "agent-3"), "exited", "{table}");
+    assert_ne!(state_of(&table, "plant"), "exited", "{table}");
+    assert!(
+        guard.wait_for(Duration::ZERO).is_none(),
+        "the fleet stopped"
+    );
+
+    // Meanwhile a second fleet on the same machine and prefix runs a scripted kill and restart
+    // to its end; it must be exactly what it is when run alone.
+    let scripted = variant(&scratch, "ch4-ex1-proposed", "ch4-kill", KILL_AND_RESTART);
+    let (beside, beside_out) = run_path_completed(&scripted, &prefix, scratch.path.join("beside"));
+    assert_eq!(beside["completed"], true);
+
+    let pid_before = pid_of(&table, "agent-3");
+    act("restart", "3");
+    std::thread::sleep(Duration::from_millis(500));
+    let table = ps(&tmp);
+    let state = state_of(&table, "agent-3");
+    assert!(state == "running" || state == "sleeping", "{table}");
+    assert_ne!(pid_of(&table, "agent-3"), pid_before, "a new process");
+    act_with("delay", "2", &["2", "--for", "5"]);
+    act_with("drop", "4", &["0.5", "--for", "5"]);
+    std::thread::sleep(Duration::from_millis(300));
+
+    // The plant's death ends the first fleet; what it collected, faults included, is written.
+    act("kill", "plant");
     let status = guard
         .wait_for(Duration::from_secs(20))
-        .expect("the fleet stops once an agent is killed");
+        .expect("the fleet stops once its plant is killed");
     assert!(
         !status.success(),
-        "a run with a killed agent must not report success"
+        "a run without its plant must not report success"
     );
     let stderr = {
         let mut text = String::new();
@@ -117,12 +180,34 @@ fn ps_stall_resume_and_kill_act_on_a_running_fleet() {
         text
     };
     assert!(
-        stderr.contains("agent-3"),
+        stderr.contains("plant"),
         "the dead process is named: {stderr}"
     );
+    let summary = read_summary(&out);
+    let live: Vec<String> = summary["faults"]
+        .as_array()
+        .expect("faults")
+        .iter()
+        .filter(|f| f["source"] == "live")
+        .map(|f| f["kind"].as_str().unwrap_or("?").to_string())
+        .collect();
+    for kind in ["stall", "resume", "kill", "restart", "delay", "drop"] {
+        assert!(
+            live.iter().any(|k| k == kind),
+            "{kind} not recorded: {live:?}"
+        );
+    }
     assert!(
         registry_files(&tmp).is_empty(),
         "the registry is removed with the run"
+    );
+
+    let (alone, alone_out) = run_path_completed(&scripted, &prefix, scratch.path.join("alone"));
+    assert_eq!(alone["faults"], beside["faults"]);
+    let read = |out: &Path| std::fs::read(out.join("trajectories.csv")).expect("trajectories.csv");
+    assert!(
+        read(&alone_out) == read(&beside_out),
+        "the fleet beside the broken one is not the fleet run alone"
     );
     assert_no_leftovers(&prefix);
 }

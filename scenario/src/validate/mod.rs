@@ -63,6 +63,11 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
         links::check_undirected(&fleet)?;
         links::check_connected(&fleet)?;
     }
+    let faults = crate::faults::build(
+        raw.fault,
+        &fleet.vessels,
+        (sampling_period_s, raw.duration_ticks),
+    )?;
     Ok(Scenario {
         name: raw.name,
         description: raw.description,
@@ -77,6 +82,7 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
         vessels: fleet.vessels,
         links,
         controller,
+        faults,
         resolved_toml,
     })
 }

@@ -297,6 +297,12 @@ impl Controller for TubePlatoon {
         }
     }
 
+    /// (6.11f)-(6.11k) need the predecessor's plan: an old one, extended by the feed-forward,
+    /// is better than none.
+    fn drops_aged_neighbours(&self) -> bool {
+        false
+    }
+
     fn broadcast_dim(&self, _state_dim: usize) -> usize {
         BROADCAST_DIM
     }

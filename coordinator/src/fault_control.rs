@@ -1,0 +1,389 @@
+//! Faults during a run, as the coordinator sees them: the scripted ones the plant pauses for
+//! (link faults it hands the agent itself; process faults it asks `fleet` to apply), the live
+//! ones `fleet` reports, and processes that die, found by iceoryx2's dead-node detection.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::BufRead;
+use std::sync::mpsc::{self, Receiver, TryRecvError};
+use std::time::{Duration, Instant};
+
+use bus::{Bus, BusError, Publisher};
+use msgs::coordinator_to_all::RunControl;
+use msgs::faults::{FaultKind, LinkFault, ScriptedFault};
+use msgs::plant_to_coordinator::TickRecord;
+use msgs::{IdError, VesselId};
+use scenario::Scenario;
+
+use crate::progress::{self, FromLauncher, LiveFault};
+
+/// How often iceoryx2 is asked which processes of the run are dead.
+const REAP_PERIOD: Duration = Duration::from_millis(200);
+
+/// A fault that was injected, as `summary.json` lists it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaultRecord {
+    /// Position in the scenario's `[[fault]]` list (scripted faults only).
+    pub index: Option<u32>,
+    pub kind: &'static str,
+    pub agent: u16,
+    /// The first tick the fault acts on.
+    pub tick: u64,
+    /// `script` or `live`.
+    pub source: &'static str,
+    /// Link faults: the first tick after the fault.
+    pub until_tick: Option<u64>,
+    /// False when nobody could apply it (a process fault with no `fleet` to apply it).
+    pub applied: bool,
+}
+
+/// A process of the run that ended, or that iceoryx2 found dead.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProcessEvent {
+    /// The last tick the coordinator had heard of when it learnt of it.
+    pub tick: u64,
+    pub process: String,
+    pub what: String,
+}
+
+/// What `FaultControl::poll` found that ends the collection.
+pub type Abort = Option<String>;
+
+#[derive(Debug)]
+pub struct FaultControl {
+    scripted: BTreeMap<u32, ScriptedFault>,
+    launcher: Option<Receiver<FromLauncher>>,
+    last_reap: Instant,
+    /// Agents whose process is gone and not restarted: no final report will come from them.
+    pub dead: BTreeSet<VesselId>,
+    pub faults: Vec<FaultRecord>,
+    pub process_events: Vec<ProcessEvent>,
+}
+
+impl FaultControl {
+    /// `with_launcher`: `fleet` is on the other end of stdin and applies process faults.
+    pub fn new(scenario: &Scenario, with_launcher: bool) -> Result<Self, IdError> {
+        let scripted = crate::serve::scripted_faults(scenario)?
+            .into_iter()
+            .map(|f| (f.index, f))
+            .collect();
+        Ok(Self {
+            scripted,
+            launcher: with_launcher.then(read_launcher),
+            last_reap: Instant::now(),
+            dead: BTreeSet::new(),
+            faults: Vec::new(),
+            process_events: Vec::new(),
+        })
+    }
+
+    /// The plant has reached scripted fault `index`, due before `tick`.
+    pub fn fault_due(
+        &mut self,
+        bus: &Bus,
+        index: u32,
+        tick: u64,
+        control: &mut Publisher,
+    ) -> Result<(), BusError> {
+        let Some(fault) = self.scripted.get(&index).copied() else {
+            tracing::warn!(index, "the plant asked for an unknown fault");
+            return control.send(&RunControl::FaultApplied { index });
+        };
+        if let Some((link_fault, for_ticks)) = fault.kind.link_fault() {
+            self.start_link_fault(fault.agent, link_fault, (tick, tick + for_ticks), control)?;
+            self.record(&fault, true);
+            return control.send(&RunControl::FaultApplied { index });
+        }
+        if self.launcher.is_none() {
+            tracing::warn!(
+                index,
+                kind = fault.kind.name(),
+                "no launcher to apply a process fault; skipped"
+            );
+            self.record(&fault, false);
+            return control.send(&RunControl::FaultApplied { index });
+        }
+        if fault.kind == FaultKind::Restart {
+            // The old process's dead node goes first, so it is never mistaken for the new one.
+            self.reap(bus, tick, control)?;
+        }
+        crate::collect::announce(&format!("{} {index}", progress::FAULT));
+        Ok(())
+    }
+
+    fn start_link_fault(
+        &mut self,
+        agent: VesselId,
+        fault: LinkFault,
+        (from_tick, until_tick): (u64, u64),
+        control: &mut Publisher,
+    ) -> Result<(), BusError> {
+        control.send(&RunControl::LinkFault {
+            agent,
+            fault,
+            from_tick,
+            until_tick,
+        })
+    }
+
+    fn record(&mut self, fault: &ScriptedFault, applied: bool) {
+        self.faults.push(FaultRecord {
+            index: Some(fault.index),
+            kind: fault.kind.name(),
+            agent: fault.agent.get(),
+            tick: fault.tick,
+            source: "script",
+            until_tick: fault.kind.link_fault().map(|(_, n)| fault.tick + n),
+            applied,
+        });
+        if applied {
+            self.on_applied(fault.agent, &fault.kind);
+        }
+    }
+
+    fn on_applied(&mut self, agent: VesselId, kind: &FaultKind) {
+        match kind {
+            FaultKind::Restart => {
+                self.dead.remove(&agent);
+            }
+            FaultKind::Kill => {
+                self.dead.insert(agent);
+            }
+            _ => {}
+        }
+    }
+
+    /// Messages from `fleet`, and iceoryx2's dead nodes. `latest_tick`: the last tick recorded.
+    pub fn poll(
+        &mut self,
+        bus: &Bus,
+        latest_tick: u64,
+        control: &mut Publisher,
+    ) -> Result<Abort, BusError> {
+        while let Some(message) = self.next_from_launcher() {
+            self.on_launcher(bus, message, latest_tick, control)?;
+        }
+        if self.last_reap.elapsed() < REAP_PERIOD {
+            return Ok(None);
+        }
+        self.reap(bus, latest_tick, control)
+    }
+
+    fn next_from_launcher(&mut self) -> Option<FromLauncher> {
+        let receiver = self.launcher.as_ref()?;
+        match receiver.try_recv() {
+            Ok(message) => Some(message),
+            Err(TryRecvError::Empty) => None,
+            Err(TryRecvError::Disconnected) => {
+                tracing::warn!("fleet closed the coordinator's stdin");
+                self.launcher = None;
+                None
+            }
+        }
+    }
+
+    fn on_launcher(
+        &mut self,
+        bus: &Bus,
+        message: FromLauncher,
+        latest_tick: u64,
+        control: &mut Publisher,
+    ) -> Result<(), BusError> {
+        match message {
+            FromLauncher::Applied { index } => {
+                if let Some(fault) = self.scripted.get(&index).copied() {
+                    self.record(&fault, true);
+                    if fault.kind == FaultKind::Kill {
+                        // Tell the plant now rather than at the next periodic look.
+                        self.reap(bus, latest_tick, control)?;
+                    }
+                }
+                control.send(&RunControl::FaultApplied { index })?;
+            }
+            FromLauncher::Live { agent, fault } => {
+                let id = VesselId::new(u64::from(agent)).map_err(|e| BusError::Send {
+                    service: "launcher".into(),
+                    reason: e.to_string(),
+                })?;
+                self.live(bus, id, fault, latest_tick + 1, control)?;
+            }
+            FromLauncher::Exited { process, status } => {
+                tracing::warn!(%process, %status, "a process of the fleet ended");
+                if let Some(agent) = agent_of(&process) {
+                    self.dead.insert(agent);
+                }
+                self.process_events.push(ProcessEvent {
+                    tick: latest_tick,
+                    process,
+                    what: status,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn live(
+        &mut self,
+        bus: &Bus,
+        agent: VesselId,
+        fault: LiveFault,
+        tick: u64,
+        control: &mut Publisher,
+    ) -> Result<(), BusError> {
+        let link = match fault {
+            LiveFault::Delay {
+                extra_ticks,
+                for_ticks,
+            } => Some((LinkFault::Delay { extra_ticks }, for_ticks)),
+            LiveFault::Drop {
+                fraction,
+                for_ticks,
+            } => Some((LinkFault::Drop { fraction }, for_ticks)),
+            _ => None,
+        };
+        if let Some((link_fault, for_ticks)) = link {
+            self.start_link_fault(agent, link_fault, (tick, tick + for_ticks), control)?;
+        }
+        match fault {
+            LiveFault::Restart => {
+                self.dead.remove(&agent);
+            }
+            LiveFault::Kill => {
+                self.dead.insert(agent);
+                self.reap(bus, tick, control)?;
+            }
+            _ => {}
+        }
+        self.faults.push(FaultRecord {
+            index: None,
+            kind: fault.name(),
+            agent: agent.get(),
+            tick,
+            source: "live",
+            until_tick: link.map(|(_, n)| tick + n),
+            applied: true,
+        });
+        Ok(())
+    }
+
+    /// iceoryx2's dead-node detection: a dead agent is reported to the plant (which stops
+    /// waiting for it); a dead plant ends the run.
+    fn reap(&mut self, bus: &Bus, tick: u64, control: &mut Publisher) -> Result<Abort, BusError> {
+        self.last_reap = Instant::now();
+        let mut abort = None;
+        for process in bus.reap_dead_processes()? {
+            tracing::warn!(%process, "iceoryx2 reports the process dead");
+            if let Some(agent) = agent_of(&process) {
+                self.dead.insert(agent);
+                control.send(&RunControl::AgentDown { agent })?;
+            } else if process == "plant" {
+                control.send(&RunControl::Abort)?;
+                abort = Some("the plant died (iceoryx2 reports its node dead)".to_string());
+            }
+            self.process_events.push(ProcessEvent {
+                tick,
+                process,
+                what: "dead node".to_string(),
+            });
+        }
+        Ok(abort)
+    }
+}
+
+/// `summary.json`'s `faults`: each fault with the tick its agent recovered (`null`: never).
+pub fn faults_json(collected: &crate::collect::Collected) -> serde_json::Value {
+    let faults: Vec<serde_json::Value> = collected
+        .faults
+        .iter()
+        .map(|fault| {
+            serde_json::json!({
+                "index": fault.index,
+                "kind": fault.kind,
+                "agent": fault.agent,
+                "tick": fault.tick,
+                "source": fault.source,
+                "applied": fault.applied,
+                "until_tick": fault.until_tick,
+                "recovered_tick": recovered_tick(fault, &collected.records),
+            })
+        })
+        .collect();
+    serde_json::Value::Array(faults)
+}
+
+/// The tick from which the fault's agent answers the plant in time again. A link fault
+/// recovers when it ends; a restart at the first tick its agent answers; a kill or a stall
+/// at the first tick answered after the agent was first late (the fault's own tick if it was
+/// never late). Resume faults end a stall: they recover like a restart.
+pub fn recovered_tick(fault: &FaultRecord, records: &[TickRecord]) -> Option<u64> {
+    if let Some(until) = fault.until_tick {
+        return Some(until);
+    }
+    let agent = VesselId::new(u64::from(fault.agent)).ok()?;
+    let mut after = records.iter().filter(|r| r.tick >= fault.tick);
+    let answered = |r: &&TickRecord| !r.late.contains(&agent);
+    match fault.kind {
+        "restart" | "resume" => after.find(answered).map(|r| r.tick),
+        _ => {
+            if !after.by_ref().any(|r| r.late.contains(&agent)) {
+                return Some(fault.tick);
+            }
+            after.find(answered).map(|r| r.tick)
+        }
+    }
+}
+
+/// `summary.json`'s `events` beyond the late ticks and fallbacks: counts by kind.
+pub fn event_counts(collected: &crate::collect::Collected) -> serde_json::Value {
+    use msgs::plant_to_coordinator::PlantEvent;
+    let count =
+        |f: fn(&PlantEvent) -> bool| collected.plant_events.iter().filter(|(_, e)| f(e)).count();
+    let totals = collected.agents.values().map(|a| &a.totals);
+    serde_json::json!({
+        "agent_down": count(|e| matches!(e, PlantEvent::AgentDown { .. })),
+        "agent_up": count(|e| matches!(e, PlantEvent::AgentUp { .. })),
+        "faults": collected.faults.len(),
+        "dead_nodes": collected.process_events.iter().filter(|e| e.what == "dead node").count(),
+        "process_exits": collected.process_events.iter().filter(|e| e.what != "dead node").count(),
+        "trajectories_dropped_by_fault": totals.clone().map(|t| t.dropped_by_fault).sum::<u64>(),
+        "trajectories_delayed_by_fault": totals.clone().map(|t| t.delayed_by_fault).sum::<u64>(),
+        "trajectories_aged_out": totals.clone().map(|t| t.aged_out).sum::<u64>(),
+        "ticks_skipped": totals.map(|t| t.ticks_skipped).sum::<u64>(),
+    })
+}
+
+/// `agent-3` -> vessel 3.
+fn agent_of(process: &str) -> Option<VesselId> {
+    let id = process.strip_prefix("agent-")?.parse::<u64>().ok()?;
+    VesselId::new(id).ok()
+}
+
+/// `fleet`'s messages, read from stdin on a thread of their own (the collection loop polls).
+fn read_launcher() -> Receiver<FromLauncher> {
+    let (sender, receiver) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::stdin().lock().lines() {
+            let Ok(line) = line else { break };
+            match FromLauncher::parse(&line) {
+                Some(message) => {
+                    if sender.send(message).is_err() {
+                        break;
+                    }
+                }
+                None => tracing::warn!(%line, "unreadable line from fleet ignored"),
+            }
+        }
+    });
+    receiver
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn agent_processes_are_recognised_by_name() {
+        assert_eq!(agent_of("agent-3").map(|a| a.get()), Some(3));
+        assert_eq!(agent_of("plant"), None);
+        assert_eq!(agent_of("agent-0"), None);
+    }
+}

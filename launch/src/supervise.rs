@@ -1,0 +1,222 @@
+//! What the supervisor of a run does to its own processes: the scripted faults the plant
+//! pauses for, and the live requests of `fleet kill|stall|resume|restart|delay|drop`.
+
+use std::time::Duration;
+
+use anyhow::{bail, Context};
+use coordinator::progress::{FromLauncher, LiveFault};
+use nix::sys::signal::{kill, Signal};
+use nix::unistd::Pid;
+use scenario::FaultSpec;
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::net::{UnixListener, UnixStream};
+
+use crate::children;
+use crate::live::{self, LiveReply, LiveRequest};
+use crate::run::Fleet;
+
+/// How long a killed process may take to be reaped.
+const KILL_WAIT: Duration = Duration::from_secs(5);
+
+/// The supervisor's socket for live requests.
+pub fn listen(fleet_pid: u32) -> anyhow::Result<UnixListener> {
+    let path = live::socket_path(fleet_pid);
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    // A socket left by an earlier `fleet` of the same pid (killed with SIGKILL) is stale.
+    let _ = std::fs::remove_file(&path);
+    UnixListener::bind(&path).with_context(|| format!("listening on {}", path.display()))
+}
+
+impl Fleet {
+    /// Scripted fault `index` (the plant waits for it): applied, then confirmed.
+    pub(crate) async fn apply_scripted(&mut self, index: u32) {
+        let Some(fault) = self.faults.iter().find(|f| f.index == index).copied() else {
+            return;
+        };
+        let process = format!("agent-{}", fault.agent);
+        let result = match fault.kind {
+            FaultSpec::Kill => self.kill(&process).await,
+            FaultSpec::Stall { for_s } => {
+                self.stall(&process, Some(Duration::from_secs_f64(for_s)))
+            }
+            FaultSpec::Restart => self.restart(&process),
+            // Link faults never reach `fleet`: the coordinator hands them to the agent.
+            FaultSpec::Delay { .. } | FaultSpec::Drop { .. } => Ok(String::new()),
+        };
+        if let Err(error) = result {
+            eprintln!("warning: scripted fault {index} on {process}: {error:#}");
+        }
+        self.tell_coordinator(&FromLauncher::Applied { index })
+            .await;
+    }
+
+    /// One live request from the socket: applied, recorded by the coordinator, answered.
+    pub(crate) async fn serve_request(&mut self, stream: UnixStream) {
+        let (read, mut write) = stream.into_split();
+        let mut line = String::new();
+        let mut reader = BufReader::new(read);
+        let read_line = reader.read_line(&mut line);
+        let reply = match tokio::time::timeout(Duration::from_secs(5), read_line).await {
+            Ok(Ok(_)) => match serde_json::from_str::<LiveRequest>(line.trim()) {
+                Ok(request) => self.live(&request).await,
+                Err(error) => Err(anyhow::anyhow!("unreadable request: {error}")),
+            },
+            _ => Err(anyhow::anyhow!("no request")),
+        };
+        let reply = match reply {
+            Ok(message) => LiveReply { ok: true, message },
+            Err(error) => LiveReply {
+                ok: false,
+                message: format!("{error:#}"),
+            },
+        };
+        let text = serde_json::to_string(&reply).unwrap_or_default() + "\n";
+        // A client that left does not need the answer.
+        let _ = write.write_all(text.as_bytes()).await;
+    }
+
+    async fn live(&mut self, request: &LiveRequest) -> anyhow::Result<String> {
+        let process = live::process_name(request.process());
+        let agent = process
+            .strip_prefix("agent-")
+            .and_then(|id| id.parse::<u16>().ok());
+        let (message, fault) = match request {
+            LiveRequest::Kill { .. } => (self.kill(&process).await?, LiveFault::Kill),
+            LiveRequest::Stall { .. } => (self.stall(&process, None)?, LiveFault::Stall),
+            LiveRequest::Resume { .. } => (self.resume(&process)?, LiveFault::Resume),
+            LiveRequest::Restart { .. } => (self.restart(&process)?, LiveFault::Restart),
+            LiveRequest::Delay {
+                extra_ticks,
+                for_ticks,
+                ..
+            } => (
+                format!(
+                    "{process}: outgoing messages {extra_ticks} ticks late for {for_ticks} ticks"
+                ),
+                LiveFault::Delay {
+                    extra_ticks: *extra_ticks,
+                    for_ticks: *for_ticks,
+                },
+            ),
+            LiveRequest::Drop {
+                fraction,
+                for_ticks,
+                ..
+            } => {
+                if !(0.0..=1.0).contains(fraction) {
+                    bail!("a drop fraction is in [0, 1], not {fraction}");
+                }
+                (
+                    format!(
+                        "{process}: {fraction} of outgoing messages dropped for {for_ticks} ticks"
+                    ),
+                    LiveFault::Drop {
+                        fraction: *fraction,
+                        for_ticks: *for_ticks,
+                    },
+                )
+            }
+        };
+        match agent {
+            Some(agent) => {
+                self.tell_coordinator(&FromLauncher::Live { agent, fault })
+                    .await
+            }
+            None if matches!(fault, LiveFault::Delay { .. } | LiveFault::Drop { .. }) => {
+                bail!("link faults are for agents, not {process}")
+            }
+            None => {}
+        }
+        Ok(message)
+    }
+
+    /// The running process called `name` (the newest one of that name).
+    fn running(&mut self, name: &str) -> anyhow::Result<&mut children::FleetChild> {
+        let known: Vec<String> = self.children.iter().map(|c| c.name.clone()).collect();
+        let Some(child) = self.children.iter_mut().rev().find(|c| c.name == name) else {
+            bail!(
+                "the run has no process {name:?}; it has {}",
+                known.join(", ")
+            );
+        };
+        if child.ended || child.child.try_wait()?.is_some() {
+            bail!("{name} (pid {}) has already exited", child.pid);
+        }
+        Ok(child)
+    }
+
+    /// SIGKILL, and wait until the process is gone (so the fault has happened when we say so).
+    async fn kill(&mut self, name: &str) -> anyhow::Result<String> {
+        let child = self.running(name)?;
+        signal(child.pid, Signal::SIGKILL)?;
+        let pid = child.pid;
+        let status = tokio::time::timeout(KILL_WAIT, child.child.wait())
+            .await
+            .context("the killed process did not end")??;
+        // An agent's end is reported now, as part of the fault, not again as a surprise; the
+        // plant's or the coordinator's is the run's end and is reported as such.
+        child.ended = name.starts_with("agent-");
+        Ok(format!(
+            "killed {name} (pid {pid}): {}",
+            children::describe(status)
+        ))
+    }
+
+    fn stall(&mut self, name: &str, for_wall: Option<Duration>) -> anyhow::Result<String> {
+        let child = self.running(name)?;
+        let pid = child.pid;
+        signal(pid, Signal::SIGSTOP)?;
+        if let Some(duration) = for_wall {
+            self.resumes
+                .push((tokio::time::Instant::now() + duration, name.to_string()));
+            return Ok(format!("stalled {name} (pid {pid}) for {duration:?}"));
+        }
+        Ok(format!("stalled {name} (pid {pid})"))
+    }
+
+    fn resume(&mut self, name: &str) -> anyhow::Result<String> {
+        let child = self.running(name)?;
+        signal(child.pid, Signal::SIGCONT)?;
+        Ok(format!("resumed {name} (pid {})", child.pid))
+    }
+
+    /// A new agent process for a vessel whose agent is gone.
+    fn restart(&mut self, name: &str) -> anyhow::Result<String> {
+        let Some(id) = name
+            .strip_prefix("agent-")
+            .and_then(|id| id.parse::<u16>().ok())
+        else {
+            bail!("only agents can be restarted, not {name}");
+        };
+        if let Ok(child) = self.running(name) {
+            bail!("{name} (pid {}) is still running; kill it first", child.pid);
+        }
+        self.spawn_agent(id, true)?;
+        let pid = self.children.last().map_or(0, |c| c.pid);
+        Ok(format!("restarted {name} (pid {pid})"))
+    }
+
+    /// Stalls whose time is up end now.
+    pub(crate) fn resume_due(&mut self) {
+        let now = tokio::time::Instant::now();
+        let due: Vec<String> = self
+            .resumes
+            .iter()
+            .filter(|(at, _)| *at <= now)
+            .map(|(_, name)| name.clone())
+            .collect();
+        self.resumes.retain(|(at, _)| *at > now);
+        for name in due {
+            if let Err(error) = self.resume(&name) {
+                eprintln!("warning: resuming {name}: {error:#}");
+            }
+        }
+    }
+}
+
+fn signal(pid: u32, signal: Signal) -> anyhow::Result<()> {
+    let raw = i32::try_from(pid).context("pid out of range")?;
+    kill(Pid::from_raw(raw), signal).with_context(|| format!("signalling pid {pid}"))
+}
