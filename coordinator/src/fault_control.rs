@@ -106,6 +106,7 @@ impl FaultControl {
             // The old process's dead node goes first, so it is never mistaken for the new one.
             self.reap(bus, tick, control)?;
         }
+        tracing::info!(index, tick, kind = fault.kind.name(), agent = %fault.agent, "scripted fault due; asking fleet");
         crate::collect::announce(&format!("{} {index}", progress::FAULT));
         Ok(())
     }
@@ -190,6 +191,7 @@ impl FaultControl {
     ) -> Result<(), BusError> {
         match message {
             FromLauncher::Applied { index } => {
+                tracing::info!(index, "fleet applied the scripted fault");
                 if let Some(fault) = self.scripted.get(&index).copied() {
                     self.record(&fault, true);
                     if fault.kind == FaultKind::Kill {

@@ -275,6 +275,7 @@ fn kill_core_process(victim: &str) {
         std::thread::sleep(Duration::from_millis(20));
     }
     let took = killed_at.elapsed();
+    eprintln!("after the {victim} was killed, the fleet's processes were gone in {took:?}");
     let survivors: Vec<_> = pids.iter().filter(|(_, pid)| alive(*pid)).collect();
     assert!(survivors.is_empty(), "still running: {survivors:?}");
     assert!(
