@@ -193,6 +193,8 @@ struct Agent {
     age_out_ticks: u64,
     /// A rejoining agent assumes its neighbours at the first tick it sees ([`Start::Rejoin`]).
     rejoining: bool,
+    /// The tick a rejoining agent joined at: broadcasts sent before it are ignored.
+    joined_at: u64,
     totals: AgentTotals,
 }
 
@@ -213,9 +215,11 @@ pub enum Start {
     /// With the fleet, at `t_0`: the neighbours' first broadcasts are known (Assumption 4.3).
     Fresh,
     /// A restarted process joining a running fleet. It starts as the algorithm starts, at the
-    /// first tick it sees: each neighbour not yet heard is assumed to broadcast what the
-    /// algorithm's first step would from the state the plant measured for it at that tick
-    /// (Assumption 4.3 moved to the rejoin tick); the neighbours' next broadcasts replace that.
+    /// first tick it sees: each neighbour is assumed to broadcast what the algorithm's first
+    /// step would from the state the plant measured for it at that tick (Assumption 4.3 moved
+    /// to the rejoin tick); the neighbours' next broadcasts replace that. Broadcasts sent
+    /// before that tick are ignored: whether one is still in flight when the process subscribes
+    /// is a race, and a lockstep run must not depend on it.
     Rejoin,
 }
 
@@ -242,6 +246,7 @@ pub fn run(bus: &Bus, setup: AgentSetup, start: Start) -> Result<AgentTotals, Ag
         neighbours,
         age_out_ticks: age_out_ticks(plan_len),
         rejoining: start == Start::Rejoin,
+        joined_at: 0,
         totals: AgentTotals::default(),
     };
     if start == Start::Fresh {
@@ -420,8 +425,12 @@ impl Agent {
     }
 
     fn on_tick(&mut self, ports: &mut Ports, tick: &PlantTick) -> Result<(), AgentError> {
+        let rejoining = std::mem::take(&mut self.rejoining);
+        if rejoining {
+            self.joined_at = tick.tick;
+        }
         self.receive_trajectories(tick.tick)?;
-        if std::mem::take(&mut self.rejoining) {
+        if rejoining {
             self.assume_neighbours_at(tick);
         }
         self.release_held(ports, tick.tick)?;
@@ -521,6 +530,7 @@ impl Agent {
         for neighbour in &mut self.neighbours {
             while let Some(received) = neighbour.subscriber.receive::<Trajectory>()? {
                 match received {
+                    Ok(trajectory) if trajectory.sent_tick < self.joined_at => {}
                     Ok(trajectory)
                         if trajectory.sender == neighbour.id
                             && trajectory.state_dim == state_dim =>

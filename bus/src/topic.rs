@@ -106,13 +106,13 @@ impl Topic {
                 wakes: true,
             },
             // Overflow drops the oldest: a stalled or dead neighbour must never block the sender
-            // (iceoryx2 otherwise retries until delivered). History 1: a restarted agent gets
-            // each neighbour's latest trajectory as soon as that neighbour sends again.
+            // (iceoryx2 otherwise retries until delivered). No history: a restarted agent
+            // assumes its neighbours from the plant's measurement instead (deterministically).
             Topic::Trajectory(_) => Limits {
                 publishers: 1 + spare,
                 subscribers: sizing.max_degree + spare,
                 buffer: 64,
-                history: 1,
+                history: 0,
                 safe_overflow: true,
                 wakes: false,
             },

@@ -168,7 +168,7 @@ pub fn run(
             collected.abort_reason = Some(reason);
             break;
         }
-        let expected = scenario.vessels.len() - faults.dead.len();
+        let expected = scenario.vessels.len().saturating_sub(faults.dead.len());
         if let Some(reason) = state.should_stop(&collected, expected) {
             collected.abort_reason = reason;
             break;

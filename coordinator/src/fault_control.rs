@@ -247,6 +247,9 @@ impl FaultControl {
         }
         match fault {
             LiveFault::Restart => {
+                // `fleet` says so before it starts the new process: the old one's dead node
+                // goes now, so that it is never taken for the new one.
+                self.reap(bus, tick, control)?;
                 self.dead.remove(&agent);
             }
             LiveFault::Kill => {

@@ -86,7 +86,15 @@ impl Fleet {
             LiveRequest::Kill { .. } => (self.kill(&process).await?, LiveFault::Kill),
             LiveRequest::Stall { .. } => (self.stall(&process, None)?, LiveFault::Stall),
             LiveRequest::Resume { .. } => (self.resume(&process)?, LiveFault::Resume),
-            LiveRequest::Restart { .. } => (self.restart(&process)?, LiveFault::Restart),
+            LiveRequest::Restart { .. } => {
+                // The coordinator first removes the old process's dead node, so that it is
+                // never taken for the new one.
+                let agent = self.restartable(&process)?;
+                let fault = LiveFault::Restart;
+                self.tell_coordinator(&FromLauncher::Live { agent, fault })
+                    .await;
+                return self.restart(&process);
+            }
             LiveRequest::Delay {
                 extra_ticks,
                 for_ticks,
@@ -182,17 +190,26 @@ impl Fleet {
         Ok(format!("resumed {name} (pid {})", child.pid))
     }
 
-    /// A new agent process for a vessel whose agent is gone.
-    fn restart(&mut self, name: &str) -> anyhow::Result<String> {
+    /// The agent id of `name`, if it names an agent that can be restarted (one that is gone).
+    fn restartable(&mut self, name: &str) -> anyhow::Result<u16> {
         let Some(id) = name
             .strip_prefix("agent-")
             .and_then(|id| id.parse::<u16>().ok())
         else {
             bail!("only agents can be restarted, not {name}");
         };
+        if !self.children.iter().any(|c| c.name == name) {
+            bail!("the run has no process {name:?}");
+        }
         if let Ok(child) = self.running(name) {
             bail!("{name} (pid {}) is still running; kill it first", child.pid);
         }
+        Ok(id)
+    }
+
+    /// A new agent process for a vessel whose agent is gone.
+    fn restart(&mut self, name: &str) -> anyhow::Result<String> {
+        let id = self.restartable(name)?;
         self.spawn_agent(id, true)?;
         let pid = self.children.last().map_or(0, |c| c.pid);
         Ok(format!("restarted {name} (pid {pid})"))
