@@ -38,6 +38,8 @@ pub enum InProcessError {
         #[source]
         source: ControllerError,
     },
+    #[error("the scenario scripts {0} faults: killing and restarting processes needs the multi-process runtime (`fleet run`)")]
+    Faults(usize),
     #[error("agent {agent} lists neighbour {neighbour}, which is not in the fleet")]
     UnknownNeighbour {
         agent: VesselId,
@@ -106,6 +108,9 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         scenario: &Scenario,
         mut build: impl FnMut(&ControllerParams) -> Result<Box<C>, ControllerError>,
     ) -> Result<Self, InProcessError> {
+        if !scenario.faults.is_empty() {
+            return Err(InProcessError::Faults(scenario.faults.len()));
+        }
         let run = RunId::new("in-process".to_string())
             .map_err(|e| InProcessError::Setup(e.to_string()))?;
         let setup_error = |e: msgs::IdError| InProcessError::Setup(e.to_string());

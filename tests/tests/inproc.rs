@@ -53,3 +53,11 @@ fn in_process_run_gives_the_fleet_runs_trajectories() {
         remove_domain_counter(&prefix);
     }
 }
+
+#[test]
+fn in_process_refuses_scripted_faults() {
+    let scenario =
+        scenario::load(&fleet_tests::scenario("ch4-ex1-kill-restart")).expect("valid scenario");
+    let error = inproc::InProcessFleet::from_scenario(&scenario).expect_err("faults refused");
+    assert!(error.to_string().contains("2 faults"), "{error}");
+}
