@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::auv::AuvParams;
+use crate::clock::{AgentClockSetup, ClockSetup};
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::dlmpc::DlmpcSetup;
 use crate::ids::{RunId, VesselId};
@@ -160,6 +161,8 @@ pub struct PlantSetup {
     pub startup_timeout_ms: u64,
     pub input_bound_inf: f64,
     pub vessels: Vec<PlantVessel>,
+    /// Lockstep or real time (docs/REALTIME.md).
+    pub clock: ClockSetup,
 }
 
 /// How long a trajectory on one link takes, in ticks (1 = available at the next tick).
@@ -325,6 +328,8 @@ pub struct AgentSetup {
     pub initial_state: Vec<f64>,
     pub neighbours: Vec<NeighbourSetup>,
     pub controller: ControllerSetup,
+    /// The run's clock and this agent's own timer (docs/REALTIME.md).
+    pub clock: AgentClockSetup,
 }
 
 impl Validate for Setup {
@@ -342,6 +347,7 @@ impl PlantSetup {
             "sampling_period_s",
             &[self.sampling_period_s, self.input_bound_inf],
         )?;
+        self.clock.check()?;
         for vessel in &self.vessels {
             vessel.model.check()?;
             let (n, _) = vessel.model.dims();
@@ -356,6 +362,7 @@ impl AgentSetup {
     fn check(&self) -> Result<(), ValidationError> {
         let n = self.state_dim as usize;
         check_vector("initial_state", &self.initial_state, n)?;
+        self.clock.check()?;
         for neighbour in &self.neighbours {
             check_vector("neighbours.initial_state", &neighbour.initial_state, n)?;
             check_finite("neighbours.weight", &[neighbour.weight])?;

@@ -14,6 +14,7 @@ pub mod agent_to_agent;
 pub mod agent_to_coordinator;
 pub mod agent_to_plant;
 pub mod auv;
+pub mod clock;
 pub mod coordinator_to_all;
 pub mod dlmpc;
 pub mod plant_to_agent;

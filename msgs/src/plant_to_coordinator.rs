@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::clock::TickTiming;
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::ids::VesselId;
 use crate::tube_platoon::SubstepSummary;
@@ -49,6 +50,9 @@ pub enum PlantToCoordinator {
         completed: bool,
         reason: String,
     },
+    /// Real time only, after each tick's record: when the tick was published and when the
+    /// answers arrived (docs/REALTIME.md).
+    Timing(TickTiming),
 }
 
 impl Validate for PlantToCoordinator {

@@ -1,6 +1,7 @@
 //! The Chapter 3 parts of the wire: the oscillator model with its `d = [w, v]` disturbance, the
 //! min-max controller setup, and the self-triggering fields of a step report.
 
+use msgs::clock::{AgentClockSetup, ClockSetup};
 use msgs::agent_to_coordinator::{AgentReport, SolveStatus, StepReport};
 use msgs::coordinator_to_all::{
     AgentSetup, ControllerSetup, DisturbanceSetup, MinMaxSetup, ModelSetup, PlantSetup,
@@ -43,6 +44,7 @@ fn plant(disturbance_len: usize) -> Setup {
                 phase: vec![0.0; disturbance_len],
             },
         }],
+        clock: ClockSetup::LOCKSTEP,
     })
 }
 
@@ -87,6 +89,12 @@ fn agent(controller: MinMaxSetup) -> Setup {
         initial_state: vec![-2.0, 0.5],
         neighbours: vec![],
         controller: ControllerSetup::MinMax(Box::new(controller)),
+        clock: AgentClockSetup {
+            clock: ClockSetup::LOCKSTEP,
+            offset_ms: 0.0,
+            drift_ppm: 0.0,
+            jitter_ms: 0.0,
+        },
     }))
 }
 

@@ -27,7 +27,7 @@ pub use platoon::{
     AncillarySpec, NominalStartSpec, PlatoonWeightsSpec, SurgeSpec, TubePlatoonSpec,
 };
 pub use types::{
-    ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link, MinMaxSpec,
+    AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link, MinMaxSpec,
     ModelSpec, RobustConsensusSpec, Scenario, TriggerCost, Vessel,
 };
 pub use types_ch5::{AuvModelSpec, DlmpcModeSpec, DlmpcSpec, SineReferenceSpec};
@@ -44,11 +44,46 @@ pub fn load_with_seed(path: &Path, seed: Option<u64>) -> Result<Scenario, Scenar
     load_str(&text, path, seed)
 }
 
+/// What the command line may change in a scenario; applied to the merged document before
+/// validation, so `resolved_toml` records what ran.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Overrides {
+    pub seed: Option<u64>,
+    /// `--clock`: `clock.mode`.
+    pub clock_mode: Option<ClockMode>,
+    /// `--time-scale`: `clock.time_scale`.
+    pub time_scale: Option<f64>,
+}
+
+/// Like [`load`], with the command line's overrides.
+pub fn load_with(path: &Path, overrides: &Overrides) -> Result<Scenario, ScenarioError> {
+    let text = source::read(path)?;
+    load_str_with(&text, path, overrides)
+}
+
 /// Loads a scenario from text, as if it were the content of `origin`: errors
 /// name `origin`, and a `base` is resolved relative to its directory. Useful
 /// to re-load a stored `resolved_toml` or for in-memory tests.
 pub fn load_str(text: &str, origin: &Path, seed: Option<u64>) -> Result<Scenario, ScenarioError> {
-    let merged = source::resolve(text, origin, seed)?;
+    let overrides = Overrides {
+        seed,
+        ..Overrides::default()
+    };
+    load_str_with(text, origin, &overrides)
+}
+
+/// [`load_str`] with every command-line override.
+pub fn load_str_with(
+    text: &str,
+    origin: &Path,
+    overrides: &Overrides,
+) -> Result<Scenario, ScenarioError> {
+    let mut merged = source::resolve(text, origin, overrides.seed)?;
+    source::apply_clock(
+        &mut merged.table,
+        overrides.clock_mode.map(ClockMode::name),
+        overrides.time_scale,
+    );
     let note = merged.note();
     let resolved_toml = toml::to_string(&merged.table).map_err(|e| {
         ScenarioError::new(

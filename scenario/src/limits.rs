@@ -30,3 +30,10 @@ pub const MAX_BASE_DEPTH: usize = 8;
 pub const SYMMETRY_RELATIVE_TOLERANCE: f64 = 1e-9;
 /// Largest bound on the sequential-convex-programming iterations of the min-max controller.
 pub const MAX_SCP_ITERATIONS: usize = 100;
+/// Shortest wall-clock tick of a real-time run (`sampling_period_s / time_scale`): below it
+/// the operating system's timers and the bus cannot keep a period.
+pub const MIN_REALTIME_PERIOD_MS: f64 = 1.0;
+/// Largest `|clock.drift_ppm|` (10 %).
+pub const MAX_DRIFT_PPM: f64 = 1e5;
+/// Largest `clock.offset_ms`, in periods (an agent that starts later misses the run).
+pub const MAX_OFFSET_PERIODS: f64 = 100.0;

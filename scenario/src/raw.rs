@@ -47,6 +47,33 @@ pub(crate) struct RawClock {
     #[serde(default)]
     pub mode: RawClockMode,
     pub tick_deadline_ms: Option<u64>,
+    /// Real time: wall seconds per tick are `sampling_period_s / time_scale`.
+    pub time_scale: Option<f64>,
+    /// Every agent's own timer (see [`RawAgentClock`]), unless its `[vessel.clock]` says
+    /// otherwise. Not `#[serde(flatten)]`: that defeats `deny_unknown_fields`.
+    pub offset_ms: Option<f64>,
+    pub drift_ppm: Option<f64>,
+    pub jitter_ms: Option<f64>,
+}
+
+impl RawClock {
+    /// The fleet-wide defaults of every agent's timer.
+    pub fn agent(&self) -> RawAgentClock {
+        RawAgentClock {
+            offset_ms: self.offset_ms,
+            drift_ppm: self.drift_ppm,
+            jitter_ms: self.jitter_ms,
+        }
+    }
+}
+
+/// An agent's own timer in real time (docs/REALTIME.md); plant-time milliseconds.
+#[derive(Debug, Default, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawAgentClock {
+    pub offset_ms: Option<f64>,
+    pub drift_ppm: Option<f64>,
+    pub jitter_ms: Option<f64>,
 }
 
 #[derive(Debug, Default, Clone, Copy, Deserialize)]
@@ -54,6 +81,7 @@ pub(crate) struct RawClock {
 pub(crate) enum RawClockMode {
     #[default]
     Lockstep,
+    Realtime,
 }
 
 #[derive(Debug, Deserialize)]
@@ -90,6 +118,8 @@ pub(crate) struct RawVessel {
     pub disturbance: Option<Value>,
     /// Chapter 6: the vessel's surge parameters (model `kind = "surge"`).
     pub surge: Option<crate::raw_platoon::RawSurge>,
+    /// Real time: this agent's own timer, field by field over `[clock]`'s.
+    pub clock: Option<RawAgentClock>,
 }
 
 // ---- tagged tables -------------------------------------------------------

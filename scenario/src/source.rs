@@ -185,6 +185,24 @@ fn apply_seed(table: &mut Table, seed: Option<u64>, origin: &Path) -> Result<(),
     Ok(())
 }
 
+/// Applies the CLI `--clock` and `--time-scale` overrides to `[clock]` (created if absent; a
+/// `clock` that is not a table is left for validation to refuse).
+pub(crate) fn apply_clock(table: &mut Table, mode: Option<&str>, time_scale: Option<f64>) {
+    if mode.is_none() && time_scale.is_none() {
+        return;
+    }
+    let clock = table
+        .entry("clock")
+        .or_insert_with(|| Value::Table(Table::new()));
+    let Value::Table(clock) = clock else { return };
+    if let Some(mode) = mode {
+        clock.insert("mode".to_string(), Value::String(mode.to_string()));
+    }
+    if let Some(scale) = time_scale {
+        clock.insert("time_scale".to_string(), Value::Float(scale));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -37,12 +37,19 @@ pub struct Scenario {
 }
 
 /// How simulated time advances.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ClockConfig {
     pub mode: ClockMode,
     /// How long the coordinator waits for all agents in one tick before it
     /// declares the tick failed, in `1..=600_000`.
     pub tick_deadline_ms: u64,
+    /// Real time: a tick lasts `sampling_period_s / time_scale` wall seconds (> 0, and at least
+    /// `limits::MIN_REALTIME_PERIOD_MS`). Ignored in lockstep.
+    pub time_scale: f64,
+    /// Real time: every agent's own timer unless overridden in `vessel_clocks`.
+    pub agent: AgentClock,
+    /// Real time: `[vessel.clock]` overrides, already merged with `agent`, by vessel id.
+    pub vessel_clocks: std::collections::BTreeMap<u16, AgentClock>,
 }
 
 impl Default for ClockConfig {
@@ -50,14 +57,60 @@ impl Default for ClockConfig {
         Self {
             mode: ClockMode::Lockstep,
             tick_deadline_ms: crate::limits::DEFAULT_TICK_DEADLINE_MS,
+            time_scale: 1.0,
+            agent: AgentClock::default(),
+            vessel_clocks: std::collections::BTreeMap::new(),
         }
     }
 }
 
-/// Clock modes; only lockstep exists so far (every tick waits for everyone).
+impl ClockConfig {
+    /// Vessel `id`'s own timer: its override, else the fleet's default.
+    pub fn agent_clock(&self, id: u16) -> AgentClock {
+        self.vessel_clocks.get(&id).copied().unwrap_or(self.agent)
+    }
+}
+
+/// One agent's own timer in real time, in plant-time milliseconds (docs/REALTIME.md).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct AgentClock {
+    /// Phase of the first instant after the plant's tick 0, `>= 0`.
+    pub offset_ms: f64,
+    /// Fast (> 0) or slow (< 0) clock, `|drift_ppm| <= 1e5`.
+    pub drift_ppm: f64,
+    /// Uniform lateness of each instant in `[0, jitter_ms]`, `0 <= jitter_ms < T`.
+    pub jitter_ms: f64,
+}
+
+/// Clock modes: lockstep (every tick waits for everyone, deterministic) or real time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ClockMode {
     Lockstep,
+    Realtime,
+}
+
+impl ClockMode {
+    /// The name used in scenario files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lockstep => "lockstep",
+            Self::Realtime => "realtime",
+        }
+    }
+}
+
+impl std::str::FromStr for ClockMode {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        match text {
+            "lockstep" => Ok(Self::Lockstep),
+            "realtime" => Ok(Self::Realtime),
+            other => Err(format!(
+                "unknown clock mode `{other}`: expected lockstep or realtime"
+            )),
+        }
+    }
 }
 
 /// The (identical) vessel dynamics.

@@ -4,6 +4,7 @@
 //! controller, graph) and stop at the first failure, so every error names one
 //! precise field.
 
+mod clock;
 mod controller;
 mod dlmpc;
 mod fleet;
@@ -18,12 +19,9 @@ mod tests;
 use toml::Table;
 
 use crate::error::FieldError;
-use crate::limits::{
-    DEFAULT_SUBSTEPS, DEFAULT_TICK_DEADLINE_MS, MAX_DURATION_TICKS, MAX_SUBSTEPS,
-    MAX_TICK_DEADLINE_MS, MIN_SUBSTEPS, MIN_TICK_DEADLINE_MS,
-};
-use crate::raw::{decode, reject_non_finite, RawClock, RawClockMode, RawModel, RawScenario};
-use crate::types::{ClockConfig, ClockMode, ControllerSpec, DisturbanceSpec, ModelSpec, Scenario};
+use crate::limits::{DEFAULT_SUBSTEPS, MAX_DURATION_TICKS, MAX_SUBSTEPS, MIN_SUBSTEPS};
+use crate::raw::{decode, reject_non_finite, RawModel, RawScenario};
+use crate::types::{ControllerSpec, DisturbanceSpec, ModelSpec, Scenario};
 
 /// Validates a merged document. `resolved_toml` is its serialised form,
 /// stored verbatim in the result.
@@ -32,7 +30,7 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
     let raw: RawScenario = decode(toml::Value::Table(table), "")?;
     let sampling_period_s = positive(raw.sampling_period_s, "sampling_period_s")?;
     check_duration(raw.duration_ticks)?;
-    let clock = clock(&raw.clock)?;
+    let clock = clock::build(&raw.clock, &raw.vessel, sampling_period_s)?;
     let model = model(raw.model)?;
     let (state_dim, input_dim) = model.dims();
     let input_bound_inf = positive(raw.input_bound.inf_norm, "input_bound.inf_norm")?;
@@ -151,23 +149,6 @@ pub(crate) fn in_range<T: PartialOrd + std::fmt::Display>(
 
 fn check_duration(ticks: u64) -> Result<(), FieldError> {
     in_range(ticks, 1, MAX_DURATION_TICKS, "duration_ticks").map(|_| ())
-}
-
-fn clock(raw: &RawClock) -> Result<ClockConfig, FieldError> {
-    let deadline = raw.tick_deadline_ms.unwrap_or(DEFAULT_TICK_DEADLINE_MS);
-    let tick_deadline_ms = in_range(
-        deadline,
-        MIN_TICK_DEADLINE_MS,
-        MAX_TICK_DEADLINE_MS,
-        "clock.tick_deadline_ms",
-    )?;
-    let mode = match raw.mode {
-        RawClockMode::Lockstep => ClockMode::Lockstep,
-    };
-    Ok(ClockConfig {
-        mode,
-        tick_deadline_ms,
-    })
 }
 
 /// A must be square (n x n), B must have n rows; m = columns of B >= 1 is

@@ -160,10 +160,10 @@ fn tick_deadline_range() {
 }
 
 #[test]
-fn clock_mode_must_be_lockstep() {
+fn clock_mode_must_be_lockstep_or_realtime() {
     fails(
         "mode = \"lockstep\"",
-        "mode = \"realtime\"",
+        "mode = \"wallclock\"",
         "clock.mode",
         "unknown variant",
     );

@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+mod clock;
 mod document;
 mod fleet_and_controller;
 
