@@ -28,6 +28,17 @@ pub struct Delivered {
     pub states: Vec<DVector<f64>>,
 }
 
+impl From<&Trajectory> for Delivered {
+    fn from(trajectory: &Trajectory) -> Self {
+        Self {
+            sent_tick: trajectory.sent_tick,
+            states: (0..trajectory.len())
+                .map(|k| DVector::from_column_slice(trajectory.state(k)))
+                .collect(),
+        }
+    }
+}
+
 /// One incoming link.
 #[derive(Debug)]
 pub struct DelayLine {
@@ -70,16 +81,14 @@ impl DelayLine {
         // FIFO: a message never overtakes an earlier one on the same link.
         let delivery_tick = (trajectory.sent_tick + tau).max(self.last_delivery_tick);
         self.last_delivery_tick = delivery_tick;
-        let states = (0..trajectory.len())
-            .map(|k| DVector::from_column_slice(trajectory.state(k)))
-            .collect();
-        self.in_flight.push_back((
-            delivery_tick,
-            Delivered {
-                sent_tick: trajectory.sent_tick,
-                states,
-            },
-        ));
+        self.in_flight
+            .push_back((delivery_tick, Delivered::from(trajectory)));
+    }
+
+    /// Makes `message` the latest delivered broadcast now (real time: the wall-clock line
+    /// `wall_inbox::WallLine` has already delayed it).
+    pub fn deliver(&mut self, message: Delivered) {
+        self.latest = Some(message);
     }
 
     /// Delivers everything due by `tick`; returns how many messages were delivered.

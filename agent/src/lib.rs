@@ -2,12 +2,16 @@
 //!
 //! [`controller`] holds the thesis's controllers (pure numerics, no IPC); [`inbox`] delays the
 //! neighbours' broadcasts by each link's delay model; [`schedule`] decides at which ticks the
-//! agent computes; [`runtime`] ties them to the bus.
+//! agent computes; [`runtime`] ties them to the bus in lockstep, [`realtime`] on the agent's own timer
+//! ([`own_clock`]) with wall-clock delays ([`wall_inbox`]).
 
 pub mod controller;
 pub mod inbox;
+pub mod own_clock;
+pub mod realtime;
 pub mod runtime;
 pub mod schedule;
 mod setup;
+pub mod wall_inbox;
 
 pub use setup::controller_params;

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
+use msgs::clock::ClockModeSetup;
 use msgs::{RunId, VesselId};
 
 #[derive(Debug, Parser)]
@@ -37,6 +38,9 @@ fn main() -> anyhow::Result<()> {
 fn run(args: &Args) -> anyhow::Result<()> {
     let bus = bus::Bus::new(&args.run, &format!("agent-{}", args.id))?;
     let setup = agent::runtime::receive_setup(&bus, args.id)?;
-    agent::runtime::run(&bus, setup)?;
+    match setup.clock.clock.mode {
+        ClockModeSetup::Lockstep => agent::runtime::run(&bus, setup)?,
+        ClockModeSetup::Realtime => agent::realtime::run(&bus, setup)?,
+    };
     Ok(())
 }

@@ -22,7 +22,7 @@ use crate::controller::{
 use crate::inbox::{link_rng, DelayLine, Delivered};
 use crate::schedule::Schedule;
 
-const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups (the
 /// setup service serves a few at a time; a thousand agents need minutes).
 const SETUP_TIMEOUT: Duration = Duration::from_secs(600);
@@ -30,13 +30,13 @@ const SETUP_TIMEOUT: Duration = Duration::from_secs(600);
 /// at once (the tick topic has a paired event service).
 const POLL: Duration = Duration::from_millis(10);
 /// Polling period before the first tick, while the rest of the fleet starts.
-const STARTUP_POLL: Duration = Duration::from_millis(2);
+pub(crate) const STARTUP_POLL: Duration = Duration::from_millis(2);
 /// How often an agent repeats `Ready` until the plant starts ticking.
 /// How long an agent waits, after its totals, for the coordinator to confirm collection.
 const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
 /// Reports are a handful of numbers; totals are larger than steps but still tiny.
 const REPORT_BYTES: usize = 128;
-const READY_REPEAT: Duration = Duration::from_millis(100);
+pub(crate) const READY_REPEAT: Duration = Duration::from_millis(100);
 
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
@@ -58,17 +58,17 @@ pub enum AgentError {
     PlantSilent(Duration),
 }
 
-struct Neighbour {
-    id: VesselId,
+pub(crate) struct Neighbour {
+    pub(crate) id: VesselId,
     weight: f64,
-    line: DelayLine,
-    subscriber: Subscriber,
+    pub(crate) line: DelayLine,
+    pub(crate) subscriber: Subscriber,
 }
 
-struct Ports {
+pub(crate) struct Ports {
     _services: Vec<ServiceHandle>,
-    ticks: Subscriber,
-    answers: Publisher,
+    pub(crate) ticks: Subscriber,
+    pub(crate) answers: Publisher,
     reports: Publisher,
     broadcast: Publisher,
     control: Subscriber,
@@ -176,38 +176,17 @@ fn open_ports(
 }
 
 /// State of one agent across ticks.
-struct Agent {
-    setup: AgentSetup,
+pub(crate) struct Agent {
+    pub(crate) setup: AgentSetup,
     controller: Box<dyn Controller>,
-    schedule: Schedule,
-    neighbours: Vec<Neighbour>,
-    totals: AgentTotals,
+    pub(crate) schedule: Schedule,
+    pub(crate) neighbours: Vec<Neighbour>,
+    pub(crate) totals: AgentTotals,
 }
 
 /// Runs the agent until the plant says the run is over.
 pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
-    let controller = controller::build(&crate::controller_params(&setup))?;
-    let plan_len = controller
-        .initial_broadcast(&DVector::from_column_slice(&setup.initial_state))
-        .len();
-    let broadcast_dim = controller.broadcast_dim(setup.state_dim as usize);
-    let (mut ports, neighbours) = open_ports(bus, &setup, (plan_len, broadcast_dim))?;
-    let mut agent = Agent {
-        setup,
-        controller,
-        schedule: Schedule::new(),
-        neighbours,
-        totals: AgentTotals::default(),
-    };
-    agent.seed_initial_trajectories();
-    ports.answers.send(&AgentToPlant::Ready {
-        agent: agent.setup.id,
-    })?;
-    tracing::info!(
-        controller = agent.controller.name(),
-        neighbours = agent.neighbours.len(),
-        "ready"
-    );
+    let (mut agent, mut ports) = prepare(bus, setup)?;
 
     let silence_limit = Duration::from_millis(3 * agent.setup.tick_deadline_ms + 10_000);
     // Before the first tick the plant is waiting for the whole fleet to be ready, which takes
@@ -247,6 +226,11 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
             None => bus.wait_for_message(&ports.ticks, POLL)?,
         }
     }
+    finish(bus, &mut ports, agent)
+}
+
+/// Sends the totals and waits until the coordinator has read everything.
+pub(crate) fn finish(bus: &Bus, ports: &mut Ports, agent: Agent) -> Result<AgentTotals, AgentError> {
     let finished = AgentReport::Finished {
         agent: agent.setup.id,
         pid: std::process::id(),
@@ -260,11 +244,40 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
     Ok(agent.totals)
 }
 
+/// Builds the controller, opens the ports, seeds the neighbours' initial trajectories and
+/// says `Ready` to the plant (both clocks start this way).
+pub(crate) fn prepare(bus: &Bus, setup: AgentSetup) -> Result<(Agent, Ports), AgentError> {
+    let controller = controller::build(&crate::controller_params(&setup))?;
+    let plan_len = controller
+        .initial_broadcast(&DVector::from_column_slice(&setup.initial_state))
+        .len();
+    let broadcast_dim = controller.broadcast_dim(setup.state_dim as usize);
+    let (mut ports, neighbours) = open_ports(bus, &setup, (plan_len, broadcast_dim))?;
+    let mut agent = Agent {
+        setup,
+        controller,
+        schedule: Schedule::new(),
+        neighbours,
+        totals: AgentTotals::default(),
+    };
+    agent.seed_initial_trajectories();
+    ports.answers.send(&AgentToPlant::Ready {
+        agent: agent.setup.id,
+    })?;
+    tracing::info!(
+        controller = agent.controller.name(),
+        neighbours = agent.neighbours.len(),
+        "ready"
+    );
+    Ok((agent, ports))
+}
+
+
 impl Agent {
     /// Thesis Assumption 4.3 (`tau(0) = 0`): what each neighbour broadcasts at `t_0` is known at
     /// `t_0`. Every agent runs the same algorithm, so it is computed from the neighbour's
     /// initial state, which the coordinator serves with the setup.
-    fn seed_initial_trajectories(&mut self) {
+    pub(crate) fn seed_initial_trajectories(&mut self) {
         for (neighbour, spec) in self.neighbours.iter_mut().zip(&self.setup.neighbours) {
             let states = self
                 .controller
@@ -286,23 +299,38 @@ impl Agent {
             return Ok(());
         };
         let state = DVector::from_column_slice(state);
-        if !self.schedule.is_due(tick.tick) {
+        let due = self.schedule.is_due(tick.tick);
+        if let Some(hold_ticks) = self.act(ports, tick.tick, &state, due)? {
+            self.schedule.computed(tick.tick, hold_ticks);
+        }
+        Ok(())
+    }
+
+    /// Answers the plant's measurement of `tick`: computes if `due` (then broadcasts, answers,
+    /// reports, and returns the plan's `hold_ticks`), else answers with an empty sequence.
+    pub(crate) fn act(
+        &mut self,
+        ports: &mut Ports,
+        tick: u64,
+        state: &DVector<f64>,
+        due: bool,
+    ) -> Result<Option<u64>, AgentError> {
+        if !due {
             ports.answers.send(&AgentToPlant::Done {
                 agent: self.setup.id,
-                tick: tick.tick,
+                tick,
                 inputs: vec![],
                 ancillary: None,
             })?;
-            return ports
+            ports
                 .reports
-                .send(&AgentReport::Step(self.skipped(tick.tick)))
-                .map_err(Into::into);
+                .send(&AgentReport::Step(self.skipped(tick)))?;
+            return Ok(None);
         }
-        let outcome = self.compute(tick.tick, &state)?;
-        self.schedule.computed(tick.tick, outcome.hold_ticks);
+        let outcome = self.compute(tick, state)?;
         // A decentralised controller has nothing to tell anyone: it broadcasts nothing.
         if !outcome.broadcast.is_empty() {
-            self.broadcast(ports, tick.tick, &outcome.broadcast)?;
+            self.broadcast(ports, tick, &outcome.broadcast)?;
         }
         let inputs = outcome
             .inputs
@@ -311,17 +339,17 @@ impl Agent {
             .collect();
         ports.answers.send(&AgentToPlant::Done {
             agent: self.setup.id,
-            tick: tick.tick,
+            tick,
             inputs,
             ancillary: outcome.ancillary.clone(),
         })?;
         ports
             .reports
-            .send(&AgentReport::Step(self.report(tick.tick, &outcome)))?;
+            .send(&AgentReport::Step(self.report(tick, &outcome)))?;
         if let Some(diagnostics) = self.controller.diagnostics() {
             ports.reports.send(&AgentReport::Diagnostics(diagnostics))?;
         }
-        Ok(())
+        Ok(Some(outcome.hold_ticks))
     }
 
     fn compute(&mut self, tick: u64, state: &DVector<f64>) -> Result<StepOutcome, AgentError> {
@@ -350,29 +378,22 @@ impl Agent {
 
     /// Drains every neighbour's queue into its delay line and delivers what is due.
     fn receive_trajectories(&mut self, tick: u64) -> Result<(), AgentError> {
-        let state_dim = self.controller.broadcast_dim(self.setup.state_dim as usize) as u32;
+        let state_dim = self.broadcast_state_dim();
         for neighbour in &mut self.neighbours {
-            while let Some(received) = neighbour.subscriber.receive::<Trajectory>()? {
-                match received {
-                    Ok(trajectory)
-                        if trajectory.sender == neighbour.id
-                            && trajectory.state_dim == state_dim =>
-                    {
-                        neighbour.line.push(&trajectory);
-                    }
-                    Ok(trajectory) => {
-                        self.totals.dropped_invalid += 1;
-                        tracing::warn!(sender = %trajectory.sender, "trajectory with wrong sender or dimension dropped");
-                    }
-                    Err(error) => {
-                        self.totals.dropped_invalid += 1;
-                        tracing::warn!(%error, neighbour = %neighbour.id, "invalid trajectory dropped");
-                    }
-                }
-            }
+            let line = &mut neighbour.line;
+            drain_valid(
+                (&neighbour.subscriber, neighbour.id, state_dim),
+                &mut self.totals,
+                |trajectory| line.push(trajectory),
+            )?;
             self.totals.trajectories_delivered += neighbour.line.deliver_up_to(tick);
         }
         Ok(())
+    }
+
+    /// Length of each broadcast state (a trajectory of another length is refused).
+    pub(crate) fn broadcast_state_dim(&self) -> u32 {
+        self.controller.broadcast_dim(self.setup.state_dim as usize) as u32
     }
 
     fn broadcast(
@@ -420,4 +441,29 @@ impl Agent {
             consistency_active: false,
         }
     }
+}
+
+/// Takes every trajectory waiting on a neighbour's subscriber, hands the valid ones (right
+/// sender, right state dimension) to `take` and counts the others as dropped.
+pub(crate) fn drain_valid(
+    (subscriber, sender, state_dim): (&Subscriber, VesselId, u32),
+    totals: &mut AgentTotals,
+    mut take: impl FnMut(&Trajectory),
+) -> Result<(), AgentError> {
+    while let Some(received) = subscriber.receive::<Trajectory>()? {
+        match received {
+            Ok(trajectory) if trajectory.sender == sender && trajectory.state_dim == state_dim => {
+                take(&trajectory);
+            }
+            Ok(trajectory) => {
+                totals.dropped_invalid += 1;
+                tracing::warn!(sender = %trajectory.sender, "trajectory with wrong sender or dimension dropped");
+            }
+            Err(error) => {
+                totals.dropped_invalid += 1;
+                tracing::warn!(%error, neighbour = %sender, "invalid trajectory dropped");
+            }
+        }
+    }
+    Ok(())
 }

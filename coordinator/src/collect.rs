@@ -57,6 +57,8 @@ pub struct Collected {
     pub dropped_invalid: u64,
     /// Why collection stopped without the plant's end message, if it did.
     pub abort_reason: Option<String>,
+    /// Real time: when each tick was published and its answers arrived.
+    pub timings: Vec<msgs::clock::TickTiming>,
 }
 
 struct Ports {
@@ -221,6 +223,7 @@ fn drain(ports: &Ports, collected: &mut Collected) -> News {
                     reason,
                 });
             }
+            Ok(PlantToCoordinator::Timing(timing)) => collected.timings.push(timing),
             Err(error) => count_invalid(collected, &error),
         }
     }

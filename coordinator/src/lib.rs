@@ -12,6 +12,7 @@ pub mod metrics_ch5;
 pub mod metrics_platoon;
 pub mod progress;
 pub mod results;
+pub mod results_clock;
 pub mod results_ch3;
 pub mod serve;
 pub mod serve_ch5;

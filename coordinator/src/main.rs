@@ -21,6 +21,12 @@ struct Args {
     /// Overrides the scenario's seed.
     #[arg(long)]
     seed: Option<u64>,
+    /// Overrides the scenario's clock mode (lockstep or realtime).
+    #[arg(long)]
+    clock: Option<scenario::ClockMode>,
+    /// Overrides the scenario's real-time scale.
+    #[arg(long)]
+    time_scale: Option<f64>,
     #[arg(long)]
     log_file: Option<PathBuf>,
     #[arg(long)]
@@ -36,7 +42,12 @@ fn main() -> anyhow::Result<ExitCode> {
 }
 
 fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let scenario = scenario::load_with_seed(&args.scenario, args.seed)?;
+    let overrides = scenario::Overrides {
+        seed: args.seed,
+        clock_mode: args.clock,
+        time_scale: args.time_scale,
+    };
+    let scenario = scenario::load_with(&args.scenario, &overrides)?;
     tracing::info!(summary = scenario.summary_line(), "scenario loaded");
     match bus::cleanup_dead_nodes() {
         Ok(0) => {}

@@ -311,6 +311,9 @@ pub fn write_all(
             object.extend(extra);
         }
     }
+    if let Some(clock) = crate::results_clock::write_all(dir, scenario, collected)? {
+        summary["clock"] = clock;
+    }
     let pretty = serde_json::to_string_pretty(&summary).unwrap_or_default();
     write(dir, "summary.json", &(pretty + "\n"))?;
     draw_figures(dir, scenario, &rows, &disagreement);

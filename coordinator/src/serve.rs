@@ -7,8 +7,9 @@ use msgs::coordinator_to_all::{
     AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, MinMaxSetup, ModelSetup,
     NeighbourSetup, PlantSetup, PlantVessel, TriggerCost,
 };
+use msgs::clock::{AgentClockSetup, ClockModeSetup, ClockSetup};
 use msgs::{IdError, Matrix, RunId, VesselId};
-use scenario::{ControllerSpec, DelaySpec, DisturbanceSpec, MinMaxSpec, ModelSpec, Scenario};
+use scenario::{ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, MinMaxSpec, ModelSpec, Scenario};
 
 /// How long the plant waits for every agent to be ready: process start-up grows with the fleet.
 pub fn startup_timeout(scenario: &Scenario) -> Duration {
@@ -44,6 +45,7 @@ pub fn plant_setup(scenario: &Scenario, run: &RunId) -> Result<PlantSetup, IdErr
         startup_timeout_ms: startup_timeout(scenario).as_millis() as u64,
         input_bound_inf: scenario.input_bound_inf,
         vessels,
+        clock: clock_setup(scenario),
     })
 }
 
@@ -111,6 +113,7 @@ fn agent_setup(
         initial_state: vessel.initial_state.as_slice().to_vec(),
         neighbours,
         controller: controller_setup(scenario, broadcast_extension, vessel.id)?,
+        clock: agent_clock_setup(scenario, vessel.id),
     })
 }
 
@@ -207,6 +210,26 @@ fn min_max_setup(scenario: &Scenario, spec: &MinMaxSpec, max_delay_ticks: u32) -
             scenario::TriggerCost::WorstCase => TriggerCost::WorstCase,
             scenario::TriggerCost::Nominal => TriggerCost::Nominal,
         },
+    }
+}
+
+fn clock_setup(scenario: &Scenario) -> ClockSetup {
+    ClockSetup {
+        mode: match scenario.clock.mode {
+            ClockMode::Lockstep => ClockModeSetup::Lockstep,
+            ClockMode::Realtime => ClockModeSetup::Realtime,
+        },
+        time_scale: scenario.clock.time_scale,
+    }
+}
+
+fn agent_clock_setup(scenario: &Scenario, vessel: u16) -> AgentClockSetup {
+    let own = scenario.clock.agent_clock(vessel);
+    AgentClockSetup {
+        clock: clock_setup(scenario),
+        offset_ms: own.offset_ms,
+        drift_ppm: own.drift_ppm,
+        jitter_ms: own.jitter_ms,
     }
 }
 

@@ -111,6 +111,7 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
         out: Some(run_out.clone()),
         seed: None,
         verbose: false,
+        ..RunOptions::default()
     };
     let result = run_fleet(&run_options, &scenario).await?;
     let runtime_total_s = started.elapsed().as_secs_f64();

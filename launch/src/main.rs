@@ -38,6 +38,12 @@ enum Command {
         /// Overrides the scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
+        /// Overrides the scenario's clock: lockstep (deterministic) or realtime.
+        #[arg(long)]
+        clock: Option<scenario::ClockMode>,
+        /// Real time: this many times faster than real (a tick lasts T / S of wall time).
+        #[arg(long)]
+        time_scale: Option<f64>,
         /// Mirror every process's log to the terminal.
         #[arg(short, long)]
         verbose: bool,
@@ -105,12 +111,16 @@ fn main() -> ExitCode {
             scenario,
             out,
             seed,
+            clock,
+            time_scale,
             verbose,
         } => runtime.block_on(run::run_and_report(&run::RunOptions {
             scenario,
             out,
             seed,
             verbose,
+            clock_mode: clock,
+            time_scale,
         })),
         Command::Validate { scenario } => validate(&scenario),
         Command::Ps { run } => live::ps(run.as_deref()),

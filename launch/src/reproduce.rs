@@ -52,6 +52,7 @@ pub async fn run_experiment(
         out: Some(out.join(name)),
         seed: None,
         verbose: false,
+        ..RunOptions::default()
     };
     let result = run_fleet(&options, &scenario).await?;
     let summary = result.summary.context("the run wrote no summary.json")?;

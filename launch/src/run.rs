@@ -21,12 +21,26 @@ const STOP_GRACE: Duration = Duration::from_secs(2);
 /// After the coordinator is done, how long the others get to exit by themselves.
 const EXIT_GRACE: Duration = Duration::from_secs(5);
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     pub scenario: PathBuf,
     pub out: Option<PathBuf>,
     pub seed: Option<u64>,
     pub verbose: bool,
+    /// `--clock`, `--time-scale`: override the scenario's clock (docs/REALTIME.md).
+    pub clock_mode: Option<scenario::ClockMode>,
+    pub time_scale: Option<f64>,
+}
+
+impl RunOptions {
+    /// What the command line changes in the scenario (the coordinator applies the same).
+    pub fn overrides(&self) -> scenario::Overrides {
+        scenario::Overrides {
+            seed: self.seed,
+            clock_mode: self.clock_mode,
+            time_scale: self.time_scale,
+        }
+    }
 }
 
 /// What a finished run left.
@@ -56,7 +70,7 @@ fn run_id(name: &str) -> anyhow::Result<RunId> {
 }
 
 pub async fn run_and_report(options: &RunOptions) -> anyhow::Result<ExitCode> {
-    let scenario = match scenario::load_with_seed(&options.scenario, options.seed) {
+    let scenario = match scenario::load_with(&options.scenario, &options.overrides()) {
         Ok(scenario) => scenario,
         Err(error) => {
             eprintln!("error: {error}");
@@ -178,6 +192,12 @@ impl Fleet {
         ];
         if let Some(seed) = options.seed {
             args.extend(["--seed".into(), seed.to_string()]);
+        }
+        if let Some(mode) = options.clock_mode {
+            args.extend(["--clock".into(), mode.name().into()]);
+        }
+        if let Some(scale) = options.time_scale {
+            args.extend(["--time-scale".into(), scale.to_string()]);
         }
         self.spawn("coordinator".into(), "coordinator", args, true)?;
         let mut lines = self.coordinator_lines()?;

@@ -21,12 +21,12 @@ use crate::dynamics::Dynamics;
 use crate::vessel::Vessel;
 
 /// How long a process waits for a service or its setup before concluding the run is broken.
-const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups.
 const SETUP_TIMEOUT: Duration = Duration::from_secs(120);
 /// Longest wait for answers between deadline checks; an answer wakes the plant at once (the
 /// answer topic has a paired event service).
-const POLL: Duration = Duration::from_millis(10);
+pub(crate) const POLL: Duration = Duration::from_millis(10);
 /// How long the plant waits, after its last tick, for the coordinator to confirm collection.
 const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
 
@@ -49,12 +49,12 @@ pub struct PlantOutcome {
     pub dropped_invalid: u64,
 }
 
-struct Ports {
+pub(crate) struct Ports {
     _services: Vec<ServiceHandle>,
-    ticks: Publisher,
-    answers: Subscriber,
-    log: Publisher,
-    control: Subscriber,
+    pub(crate) ticks: Publisher,
+    pub(crate) answers: Subscriber,
+    pub(crate) log: Publisher,
+    pub(crate) control: Subscriber,
 }
 
 /// Receives the plant's part of the scenario from the coordinator.
@@ -69,7 +69,7 @@ pub fn receive_setup(bus: &Bus) -> Result<PlantSetup, PlantError> {
         .ok_or(PlantError::NoSetup(SETUP_TIMEOUT))
 }
 
-fn open_ports(bus: &Bus, fleet: &[Vessel]) -> Result<Ports, PlantError> {
+pub(crate) fn open_ports(bus: &Bus, fleet: &[Vessel]) -> Result<Ports, PlantError> {
     let tick_service = bus.open_service(&Topic::PlantTick, OPEN_TIMEOUT)?;
     let answer_service = bus.open_service(&Topic::AgentToPlant, OPEN_TIMEOUT)?;
     let log_service = bus.open_service(&Topic::PlantLog, OPEN_TIMEOUT)?;
@@ -134,6 +134,20 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
             break;
         }
     }
+    finish(bus, &mut ports, setup, &fleet, ended, (loop_started, dropped_invalid))
+}
+
+/// After the last tick (or a diverged one): `Finished` to the agents and the coordinator, then
+/// wait until the coordinator has read everything. `ended`: `(ticks, completed, reason)` when
+/// the run stopped early.
+pub(crate) fn finish(
+    bus: &Bus,
+    ports: &mut Ports,
+    setup: &PlantSetup,
+    fleet: &[Vessel],
+    ended: Option<(u64, bool, String)>,
+    (loop_started, dropped_invalid): (Instant, u64),
+) -> Result<PlantOutcome, PlantError> {
     let (ticks, completed, reason) =
         ended.unwrap_or((setup.duration_ticks, true, "completed".to_string()));
     // `fleet bench scale` reads the tick loop's wall time from this line.
@@ -145,7 +159,7 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
     let final_time = ticks as f64 * setup.sampling_period_s;
     // A diverged state cannot travel (the wire rejects non-finite numbers): send none then.
     let final_states = if completed {
-        tick_message(ticks, final_time, RunPhase::Finished, &fleet).states
+        tick_message(ticks, final_time, RunPhase::Finished, fleet).states
     } else {
         vec![]
     };
@@ -170,7 +184,7 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
 }
 
 /// A log record as large as this fleet's can be: every vessel's row, and every agent late.
-fn largest_record(fleet: &[Vessel]) -> PlantToCoordinator {
+pub(crate) fn largest_record(fleet: &[Vessel]) -> PlantToCoordinator {
     let rows = fleet
         .iter()
         .map(|v| VesselRow {
@@ -199,7 +213,7 @@ fn wait_until_collected(bus: &Bus, control: &Subscriber) -> Result<(), PlantErro
     Ok(())
 }
 
-fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Vessel]) -> PlantTick {
+pub(crate) fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Vessel]) -> PlantTick {
     let states = fleet
         .iter()
         .map(|v| MeasuredState {
@@ -215,7 +229,7 @@ fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Vessel]) -> Pl
     }
 }
 
-fn wait_for_ready(
+pub(crate) fn wait_for_ready(
     bus: &Bus,
     ports: &Ports,
     setup: &PlantSetup,
@@ -300,6 +314,17 @@ fn collect_answers(
 
 /// Takes a sequence whose inputs have the vessel's input dimension; refuses anything else.
 fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>], ancillary: Option<AncillaryPlan>) -> bool {
+    accept_at(vessel, inputs, ancillary, 0)
+}
+
+/// [`accept`], the sequence applying from its input `index` on (real time: an answer that
+/// arrives `index` ticks after the measurement it was computed on).
+pub(crate) fn accept_at(
+    vessel: &mut Vessel,
+    inputs: &[Vec<f64>],
+    ancillary: Option<AncillaryPlan>,
+    index: usize,
+) -> bool {
     if inputs.iter().any(|u| u.len() != vessel.input_dim()) {
         tracing::warn!(vessel = %vessel.id, "input of the wrong dimension dropped");
         return false;
@@ -311,7 +336,7 @@ fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>], ancillary: Option<AncillaryP
         }
     }
     if !inputs.is_empty() {
-        vessel.accept_sequence(inputs);
+        vessel.accept_sequence_at(inputs, index);
         vessel.accept_ancillary(ancillary);
     }
     true

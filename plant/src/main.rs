@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
+use msgs::clock::ClockModeSetup;
 use msgs::RunId;
 
 #[derive(Debug, Parser)]
@@ -30,7 +31,10 @@ fn main() -> anyhow::Result<()> {
 fn run(args: &Args) -> anyhow::Result<()> {
     let bus = bus::Bus::new(&args.run, "plant")?;
     let setup = plant::lockstep::receive_setup(&bus)?;
-    let outcome = plant::lockstep::run(&bus, &setup)?;
+    let outcome = match setup.clock.mode {
+        ClockModeSetup::Lockstep => plant::lockstep::run(&bus, &setup)?,
+        ClockModeSetup::Realtime => plant::realtime::run(&bus, &setup)?,
+    };
     tracing::info!(?outcome, "plant finished");
     // A run that stopped early (a diverged vessel) is a result the coordinator reports, not a
     // failure of this process.

@@ -44,11 +44,17 @@ impl Vessel {
 
     /// Replaces the input sequence with one the agent just sent.
     pub fn accept_sequence(&mut self, inputs: &[Vec<f64>]) {
+        self.accept_sequence_at(inputs, 0);
+    }
+
+    /// Replaces the input sequence, the next input being `inputs[index]` (real time: the
+    /// answer arrived `index` ticks after its measurement; beyond the end the input is zero).
+    pub fn accept_sequence_at(&mut self, inputs: &[Vec<f64>], index: usize) {
         self.sequence = inputs
             .iter()
             .map(|u| DVector::from_column_slice(u))
             .collect();
-        self.next_in_sequence = 0;
+        self.next_in_sequence = index;
         self.ancillary = None;
     }
 

@@ -1,0 +1,133 @@
+//! Real-time runs: `timing.csv` (each tick's publication lateness), `answers.csv` (when each
+//! answer reached the plant) and `summary.json`'s `clock` object (docs/REALTIME.md). Lockstep
+//! runs get none of it, so their results are unchanged.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use msgs::plant_to_coordinator::InputSource;
+use scenario::{ClockMode, Scenario};
+use serde_json::{json, Value};
+
+use crate::collect::Collected;
+use crate::metrics;
+use crate::results::{write, ResultsError};
+
+/// Writes the real-time files and returns the `clock` object; `None` in lockstep.
+pub fn write_all(
+    dir: &Path,
+    scenario: &Scenario,
+    collected: &Collected,
+) -> Result<Option<Value>, ResultsError> {
+    if scenario.clock.mode != ClockMode::Realtime {
+        return Ok(None);
+    }
+    write(dir, "timing.csv", &timing_csv(collected))?;
+    write(dir, "answers.csv", &answers_csv(collected))?;
+    Ok(Some(clock_json(scenario, collected)))
+}
+
+fn timing_csv(collected: &Collected) -> String {
+    let mut out = String::from("tick,lateness_us\n");
+    for timing in &collected.timings {
+        let _ = writeln!(out, "{},{}", timing.tick, timing.lateness_us);
+    }
+    out
+}
+
+fn answers_csv(collected: &Collected) -> String {
+    let mut out = String::from("tick,vessel,measured_tick,arrival_us,computed\n");
+    for timing in &collected.timings {
+        for answer in &timing.answers {
+            let _ = writeln!(
+                out,
+                "{},{},{},{},{}",
+                timing.tick, answer.vessel, answer.measured_tick, answer.arrival_us, answer.computed
+            );
+        }
+    }
+    out
+}
+
+/// Milliseconds from microseconds, for people.
+fn ms(us: u64) -> f64 {
+    us as f64 / 1000.0
+}
+
+/// Per agent: what the plant saw of it, tick by tick.
+#[derive(Default)]
+struct AgentClockStats {
+    late: u64,
+    held: u64,
+    zero: u64,
+    answers: u64,
+    computed: u64,
+    first_computed: Option<Value>,
+}
+
+fn clock_json(scenario: &Scenario, collected: &Collected) -> Value {
+    let lateness: Vec<u64> = collected.timings.iter().map(|t| t.lateness_us).collect();
+    let stats = metrics::solve_time_stats(&lateness);
+    let mut agents: BTreeMap<u16, AgentClockStats> = scenario
+        .vessels
+        .iter()
+        .map(|v| (v.id, AgentClockStats::default()))
+        .collect();
+    for record in &collected.records {
+        for vessel in &record.late {
+            agents.entry(vessel.get()).or_default().late += 1;
+        }
+        for row in &record.rows {
+            let entry = agents.entry(row.vessel.get()).or_default();
+            match row.input_source {
+                InputSource::Held => entry.held += 1,
+                InputSource::Zero => entry.zero += 1,
+                InputSource::Fresh => {}
+            }
+        }
+    }
+    for timing in &collected.timings {
+        for answer in &timing.answers {
+            let entry = agents.entry(answer.vessel.get()).or_default();
+            entry.answers += 1;
+            if answer.computed {
+                entry.computed += 1;
+                entry.first_computed.get_or_insert_with(|| {
+                    json!({ "tick": timing.tick, "measured_tick": answer.measured_tick,
+                            "arrival_ms": ms(answer.arrival_us) })
+                });
+            }
+        }
+    }
+    let agents: Vec<Value> = agents
+        .into_iter()
+        .map(|(id, a)| {
+            let own = scenario.clock.agent_clock(id);
+            json!({
+                "id": id,
+                "offset_ms": own.offset_ms,
+                "drift_ppm": own.drift_ppm,
+                "jitter_ms": own.jitter_ms,
+                "late_ticks": a.late,
+                "held_ticks": a.held,
+                "zero_ticks": a.zero,
+                "answers": a.answers,
+                "computed_answers": a.computed,
+                "first_computed_answer": a.first_computed,
+            })
+        })
+        .collect();
+    json!({
+        "mode": "realtime",
+        "time_scale": scenario.clock.time_scale,
+        "period_ms": scenario.sampling_period_s * 1000.0 / scenario.clock.time_scale,
+        "ticks_timed": collected.timings.len(),
+        "tick_lateness_ms": {
+            "median": ms(stats.median),
+            "p99": ms(stats.p99),
+            "max": ms(stats.max),
+        },
+        "agents": agents,
+    })
+}

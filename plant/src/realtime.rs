@@ -1,0 +1,249 @@
+//! The real-time clock, plant side (docs/REALTIME.md).
+//!
+//! Tick `k` is published at `start + k T / S` of wall time (`T` the sampling period, `S` the
+//! time scale), on a deadline timer: instants are computed from the start, never from the
+//! previous tick, so lateness does not accumulate. The plant never waits for an agent beyond
+//! the period: whatever answers reach it during tick `k` decide the input over `[k, k + 1)`.
+//! An answer computed on the measurement of tick `j <= k` applies its sequence from index
+//! `k - j` (the first `k - j` inputs were meant for ticks already gone); an agent that sent
+//! nothing keeps its last sequence, then zero, as in lockstep. An agent that has not answered
+//! tick `k`'s own measurement during tick `k` is recorded as late at `k`.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::{Duration, Instant};
+
+use bus::Bus;
+use msgs::agent_to_plant::AgentToPlant;
+use msgs::clock::{AnswerTiming, TickTiming};
+use msgs::coordinator_to_all::PlantSetup;
+use msgs::plant_to_agent::RunPhase;
+use msgs::plant_to_coordinator::PlantToCoordinator;
+use msgs::VesselId;
+
+use crate::lockstep::{
+    accept_at, apply_and_step, build_fleet, finish, open_ports, tick_message, wait_for_ready,
+    PlantError, PlantOutcome, Ports, POLL,
+};
+use crate::vessel::Vessel;
+
+/// One wall-clock tick: `T / S`.
+pub fn wall_period(setup: &PlantSetup) -> Duration {
+    Duration::from_secs_f64(setup.sampling_period_s / setup.clock.time_scale)
+}
+
+/// What reached the plant during one tick.
+#[derive(Debug, Default)]
+struct Heard {
+    /// Vessels whose agent answered this tick's own measurement in time.
+    on_time: BTreeSet<VesselId>,
+    /// Each vessel's last accepted answer of the tick.
+    answers: BTreeMap<VesselId, AnswerTiming>,
+}
+
+/// Runs the whole real-time protocol: setup, wait for agents, every tick on its instant.
+pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
+    let mut fleet = build_fleet(setup);
+    let mut ports = open_ports(bus, &fleet)?;
+    let mut dropped_invalid = 0;
+    wait_for_ready(bus, &ports, setup, &mut dropped_invalid)?;
+    let period = wall_period(setup);
+    tracing::info!(
+        vessels = fleet.len(),
+        ticks = setup.duration_ticks,
+        period_us = period.as_micros() as u64,
+        "all agents ready; starting in real time"
+    );
+    let start = Instant::now();
+    let instant = |tick: u64| start + period.mul_f64(tick as f64);
+    let mut ended = None;
+    for tick in 0..setup.duration_ticks {
+        let due = instant(tick);
+        sleep_until(bus, due)?;
+        let time_s = tick as f64 * setup.sampling_period_s;
+        ports
+            .ticks
+            .send(&tick_message(tick, time_s, RunPhase::Running, &fleet))?;
+        let lateness_us = due.elapsed().as_micros() as u64;
+        let window = (tick, due, instant(tick + 1));
+        let heard = collect_until(bus, &ports, window, &mut fleet, &mut dropped_invalid)?;
+        let record = apply_and_step(
+            tick,
+            time_s,
+            setup.sampling_period_s,
+            &mut fleet,
+            &heard.on_time,
+        );
+        ports.log.send(&PlantToCoordinator::Record(record))?;
+        ports.log.send(&PlantToCoordinator::Timing(TickTiming {
+            tick,
+            lateness_us,
+            answers: heard.answers.into_values().collect(),
+        }))?;
+        if let Some(vessel) = fleet.iter().find(|v| v.dynamics.diverged(&v.state)) {
+            ended = Some((tick + 1, false, format!("vessel {} diverged", vessel.id)));
+            break;
+        }
+    }
+    finish(bus, &mut ports, setup, &fleet, ended, (start, dropped_invalid))
+}
+
+/// Sleeps until `due` (at once if it has passed); a termination request ends the wait.
+fn sleep_until(bus: &Bus, due: Instant) -> Result<(), PlantError> {
+    loop {
+        let left = due.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Ok(());
+        }
+        bus.wait(left)?;
+    }
+}
+
+/// Takes every answer that arrives until `next`, the instant of the following tick.
+/// `(tick, due, next)`: the tick, its instant and the next one.
+fn collect_until(
+    bus: &Bus,
+    ports: &Ports,
+    (tick, due, next): (u64, Instant, Instant),
+    fleet: &mut [Vessel],
+    dropped: &mut u64,
+) -> Result<Heard, PlantError> {
+    let mut heard = Heard::default();
+    loop {
+        while let Some(received) = ports.answers.receive::<AgentToPlant>()? {
+            match received {
+                Ok(AgentToPlant::Done {
+                    agent,
+                    tick: measured,
+                    inputs,
+                    ancillary,
+                }) if measured <= tick => {
+                    let Some(vessel) = fleet.iter_mut().find(|v| v.id == agent) else {
+                        *dropped += 1;
+                        continue;
+                    };
+                    let index = usize::try_from(tick - measured).unwrap_or(usize::MAX);
+                    if !accept_at(vessel, &inputs, ancillary, index) {
+                        *dropped += 1;
+                        continue;
+                    }
+                    if measured == tick {
+                        heard.on_time.insert(agent);
+                    }
+                    heard.answers.insert(
+                        agent,
+                        AnswerTiming {
+                            vessel: agent,
+                            measured_tick: measured,
+                            arrival_us: due.elapsed().as_micros() as u64,
+                            computed: !inputs.is_empty(),
+                        },
+                    );
+                }
+                Ok(AgentToPlant::Done {
+                    agent, tick: future, ..
+                }) => {
+                    // No agent can have measured a tick that has not been published yet.
+                    *dropped += 1;
+                    tracing::warn!(%agent, future, tick, "answer for a future tick dropped");
+                }
+                Ok(AgentToPlant::Ready { .. }) => {}
+                Err(error) => {
+                    *dropped += 1;
+                    tracing::warn!(%error, "dropped an invalid answer");
+                }
+            }
+        }
+        let left = next.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Ok(heard);
+        }
+        bus.wait_for_message(&ports.answers, left.min(POLL))?;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use msgs::clock::{ClockModeSetup, ClockSetup};
+    use msgs::coordinator_to_all::{DisturbanceSetup, ModelSetup, PlantVessel};
+    use msgs::{Matrix, RunId};
+
+    fn setup(vessels: u64) -> PlantSetup {
+        let identity = Matrix {
+            rows: 2,
+            cols: 2,
+            data: vec![1.0, 0.0, 0.0, 1.0],
+        };
+        let b = Matrix {
+            rows: 2,
+            cols: 1,
+            data: vec![0.0, 1.0],
+        };
+        PlantSetup {
+            run: RunId::new("rt").expect("valid"),
+            seed: 1,
+            sampling_period_s: 0.5,
+            duration_ticks: 10,
+            tick_deadline_ms: 1000,
+            startup_timeout_ms: 1000,
+            input_bound_inf: 1.0,
+            vessels: (1..=vessels)
+                .map(|id| PlantVessel {
+                    id: VesselId::new(id).expect("valid"),
+                    model: ModelSetup::LinearDiscrete {
+                        a: identity.clone(),
+                        b: b.clone(),
+                    },
+                    initial_state: vec![0.0, 0.0],
+                    disturbance: DisturbanceSetup::None,
+                })
+                .collect(),
+            clock: ClockSetup {
+                mode: ClockModeSetup::Realtime,
+                time_scale: 4.0,
+            },
+        }
+    }
+
+    #[test]
+    fn the_wall_period_is_the_sampling_period_over_the_scale() {
+        assert_eq!(wall_period(&setup(1)), Duration::from_millis(125));
+    }
+
+    /// The log publisher is sized from the largest record; a timing message of the same fleet
+    /// must fit in it (one answer per vessel at most, with the largest numbers).
+    #[test]
+    fn a_timing_message_is_smaller_than_the_largest_record() {
+        let fleet = build_fleet(&setup(50));
+        let timing = PlantToCoordinator::Timing(TickTiming {
+            tick: u64::MAX,
+            lateness_us: u64::MAX,
+            answers: fleet
+                .iter()
+                .map(|v| AnswerTiming {
+                    vessel: v.id,
+                    measured_tick: u64::MAX,
+                    arrival_us: u64::MAX,
+                    computed: true,
+                })
+                .collect(),
+        });
+        let record = crate::lockstep::largest_record(&fleet);
+        assert!(msgs::encoded_len(&timing) <= msgs::encoded_len(&record));
+    }
+
+    #[test]
+    fn a_late_answer_applies_from_its_age_and_runs_out_to_zero() {
+        use msgs::plant_to_coordinator::InputSource;
+        let mut fleet = build_fleet(&setup(1));
+        let vessel = &mut fleet[0];
+        // Computed on tick 3's measurement, arrived during tick 4: inputs[1] applies at 4.
+        assert!(accept_at(vessel, &[vec![1.0], vec![2.0]], None, 1));
+        let (u, source) = vessel.take_input(true);
+        assert_eq!((u[0], source), (2.0, InputSource::Held));
+        assert_eq!(vessel.take_input(false).1, InputSource::Zero);
+        // Older than its whole sequence: zero at once.
+        assert!(accept_at(vessel, &[vec![1.0]], None, 5));
+        assert_eq!(vessel.take_input(true).1, InputSource::Zero);
+    }
+}
