@@ -59,9 +59,8 @@ struct Realtime {
 /// Runs the agent in real time until the plant says the run is over.
 pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
     let (mut agent, mut ports) = prepare(bus, setup)?;
-    let period = Duration::from_secs_f64(
-        agent.setup.sampling_period_s / agent.setup.clock.clock.time_scale,
-    );
+    let period =
+        Duration::from_secs_f64(agent.setup.sampling_period_s / agent.setup.clock.clock.time_scale);
     let silence_limit = Duration::from_millis(3 * agent.setup.tick_deadline_ms + 10_000);
     let Some(first) = wait_for_first_tick(bus, &mut ports, &mut agent, silence_limit)? else {
         return finish(bus, &mut ports, agent);
@@ -82,7 +81,13 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
         .setup
         .neighbours
         .iter()
-        .map(|n| WallLine::new(n.delay, link_rng(agent.setup.seed, n.id, agent.setup.id), period))
+        .map(|n| {
+            WallLine::new(
+                n.delay,
+                link_rng(agent.setup.seed, n.id, agent.setup.id),
+                period,
+            )
+        })
         .collect();
     let mut rt = Realtime {
         newest: Some(first),
@@ -164,8 +169,8 @@ impl Realtime {
             if stop_on_new && self.newest_unused().is_some() {
                 return Ok(Heard::Continue);
             }
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
+            let now = Instant::now();
+            if now >= deadline {
                 return Ok(Heard::Continue);
             }
             if self.last_tick_at.elapsed() > self.silence_limit {
@@ -177,7 +182,7 @@ impl Realtime {
             } else {
                 RECEIVE_POLL
             };
-            bus.wait_for_message(&ports.ticks, left.min(poll))?;
+            bus.wait_for_message_until(&ports.ticks, deadline.min(now + poll))?;
         }
     }
 
@@ -214,7 +219,10 @@ impl Realtime {
                 line.deliver_due(now, |message| neighbour_line.deliver(message));
         }
         let Some(state) = tick.state_of(agent.setup.id) else {
-            tracing::warn!(tick = tick.tick, "no state for this vessel in the tick message");
+            tracing::warn!(
+                tick = tick.tick,
+                "no state for this vessel in the tick message"
+            );
             return Ok(());
         };
         let state = DVector::from_column_slice(state);

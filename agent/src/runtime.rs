@@ -230,7 +230,11 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
 }
 
 /// Sends the totals and waits until the coordinator has read everything.
-pub(crate) fn finish(bus: &Bus, ports: &mut Ports, agent: Agent) -> Result<AgentTotals, AgentError> {
+pub(crate) fn finish(
+    bus: &Bus,
+    ports: &mut Ports,
+    agent: Agent,
+) -> Result<AgentTotals, AgentError> {
     let finished = AgentReport::Finished {
         agent: agent.setup.id,
         pid: std::process::id(),
@@ -271,7 +275,6 @@ pub(crate) fn prepare(bus: &Bus, setup: AgentSetup) -> Result<(Agent, Ports), Ag
     );
     Ok((agent, ports))
 }
-
 
 impl Agent {
     /// Thesis Assumption 4.3 (`tau(0) = 0`): what each neighbour broadcasts at `t_0` is known at
@@ -322,9 +325,7 @@ impl Agent {
                 inputs: vec![],
                 ancillary: None,
             })?;
-            ports
-                .reports
-                .send(&AgentReport::Step(self.skipped(tick)))?;
+            ports.reports.send(&AgentReport::Step(self.skipped(tick)))?;
             return Ok(None);
         }
         let outcome = self.compute(tick, state)?;

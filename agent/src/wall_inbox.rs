@@ -59,8 +59,7 @@ impl WallLine {
             .last_due
             .map_or(received + delay, |last| (received + delay).max(last));
         self.last_due = Some(due);
-        self.in_flight
-            .push_back((due, Delivered::from(trajectory)));
+        self.in_flight.push_back((due, Delivered::from(trajectory)));
     }
 
     /// Hands every message due by `now` to `deliver`, oldest first; returns how many.
@@ -107,8 +106,14 @@ mod tests {
         let t = Instant::now();
         line.push(&message(4), t);
         let mut seen = Vec::new();
-        assert_eq!(line.deliver_due(t + Duration::from_millis(199), |d| seen.push(d)), 0);
-        assert_eq!(line.deliver_due(t + Duration::from_millis(200), |d| seen.push(d)), 1);
+        assert_eq!(
+            line.deliver_due(t + Duration::from_millis(199), |d| seen.push(d)),
+            0
+        );
+        assert_eq!(
+            line.deliver_due(t + Duration::from_millis(200), |d| seen.push(d)),
+            1
+        );
         assert_eq!(seen[0].sent_tick, 4);
     }
 
@@ -129,7 +134,10 @@ mod tests {
         assert_eq!(ticks, draw(9));
         assert_ne!(ticks, draw(10));
         assert!(ticks.iter().all(|t| (1.0..3.0).contains(t)));
-        assert!(ticks.iter().any(|t| t.fract() != 0.0), "not rounded to ticks");
+        assert!(
+            ticks.iter().any(|t| t.fract() != 0.0),
+            "not rounded to ticks"
+        );
         // FIFO on the wall clock.
         let mut line = WallLine::new(
             DelaySetup::Uniform {

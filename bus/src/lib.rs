@@ -128,6 +128,11 @@ pub fn cleanup_dead_nodes() -> Result<u64, BusError> {
     Ok(cleaned)
 }
 
+/// See [`Bus::wait_for_message_until`].
+pub const PRECISE_MARGIN: Duration = Duration::from_millis(12);
+/// See [`Bus::wait_for_message_until`].
+pub const PRECISE_STEP: Duration = Duration::from_micros(500);
+
 /// One process's connection to the bus.
 #[derive(Debug)]
 pub struct Bus {
@@ -316,6 +321,26 @@ impl Bus {
             Ok(_) => Ok(()),
             // Interrupted by a signal: let the node say whether it was a termination request.
             Err(_) => self.wait(Duration::ZERO),
+        }
+    }
+
+    /// Like [`Self::wait_for_message`] until the instant `deadline`, but precise at the end.
+    /// A timed wait on iceoryx2's event service is a socket receive timeout, which the kernel
+    /// rounds up to its timer tick (measured: up to 11 ms late), so the last [`PRECISE_MARGIN`]
+    /// before the deadline is spent in short sleeps of at most [`PRECISE_STEP`] instead; the
+    /// caller receives between calls. Real-time clocks use it.
+    pub fn wait_for_message_until(
+        &self,
+        subscriber: &Subscriber,
+        deadline: Instant,
+    ) -> Result<(), BusError> {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left > PRECISE_MARGIN {
+            self.wait_for_message(subscriber, left - PRECISE_MARGIN)
+        } else {
+            std::thread::sleep(left.min(PRECISE_STEP));
+            // A termination request that came during the sleep.
+            self.wait(Duration::ZERO)
         }
     }
 

@@ -43,7 +43,11 @@ fn answers_csv(collected: &Collected) -> String {
             let _ = writeln!(
                 out,
                 "{},{},{},{},{}",
-                timing.tick, answer.vessel, answer.measured_tick, answer.arrival_us, answer.computed
+                timing.tick,
+                answer.vessel,
+                answer.measured_tick,
+                answer.arrival_us,
+                answer.computed
             );
         }
     }

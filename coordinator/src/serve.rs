@@ -3,13 +3,15 @@
 
 use std::time::Duration;
 
+use msgs::clock::{AgentClockSetup, ClockModeSetup, ClockSetup};
 use msgs::coordinator_to_all::{
     AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, MinMaxSetup, ModelSetup,
     NeighbourSetup, PlantSetup, PlantVessel, TriggerCost,
 };
-use msgs::clock::{AgentClockSetup, ClockModeSetup, ClockSetup};
 use msgs::{IdError, Matrix, RunId, VesselId};
-use scenario::{ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, MinMaxSpec, ModelSpec, Scenario};
+use scenario::{
+    ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, MinMaxSpec, ModelSpec, Scenario,
+};
 
 /// How long the plant waits for every agent to be ready: process start-up grows with the fleet.
 pub fn startup_timeout(scenario: &Scenario) -> Duration {

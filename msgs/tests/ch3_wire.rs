@@ -1,8 +1,8 @@
 //! The Chapter 3 parts of the wire: the oscillator model with its `d = [w, v]` disturbance, the
 //! min-max controller setup, and the self-triggering fields of a step report.
 
-use msgs::clock::{AgentClockSetup, ClockSetup};
 use msgs::agent_to_coordinator::{AgentReport, SolveStatus, StepReport};
+use msgs::clock::{AgentClockSetup, ClockSetup};
 use msgs::coordinator_to_all::{
     AgentSetup, ControllerSetup, DisturbanceSetup, MinMaxSetup, ModelSetup, PlantSetup,
     PlantVessel, Setup, TriggerCost,

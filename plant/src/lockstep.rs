@@ -134,7 +134,14 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
             break;
         }
     }
-    finish(bus, &mut ports, setup, &fleet, ended, (loop_started, dropped_invalid))
+    finish(
+        bus,
+        &mut ports,
+        setup,
+        &fleet,
+        ended,
+        (loop_started, dropped_invalid),
+    )
 }
 
 /// After the last tick (or a diverged one): `Finished` to the agents and the coordinator, then

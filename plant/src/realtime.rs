@@ -58,7 +58,7 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
     let mut ended = None;
     for tick in 0..setup.duration_ticks {
         let due = instant(tick);
-        sleep_until(bus, due)?;
+        sleep_until(bus, &ports, due)?;
         let time_s = tick as f64 * setup.sampling_period_s;
         ports
             .ticks
@@ -84,18 +84,23 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
             break;
         }
     }
-    finish(bus, &mut ports, setup, &fleet, ended, (start, dropped_invalid))
+    finish(
+        bus,
+        &mut ports,
+        setup,
+        &fleet,
+        ended,
+        (start, dropped_invalid),
+    )
 }
 
 /// Sleeps until `due` (at once if it has passed); a termination request ends the wait.
-fn sleep_until(bus: &Bus, due: Instant) -> Result<(), PlantError> {
-    loop {
-        let left = due.saturating_duration_since(Instant::now());
-        if left.is_zero() {
-            return Ok(());
-        }
-        bus.wait(left)?;
+/// Answers that come meanwhile (none should: they answer published ticks) wait in the queue.
+fn sleep_until(bus: &Bus, ports: &Ports, due: Instant) -> Result<(), PlantError> {
+    while Instant::now() < due {
+        bus.wait_for_message_until(&ports.answers, due)?;
     }
+    Ok(())
 }
 
 /// Takes every answer that arrives until `next`, the instant of the following tick.
@@ -140,7 +145,9 @@ fn collect_until(
                     );
                 }
                 Ok(AgentToPlant::Done {
-                    agent, tick: future, ..
+                    agent,
+                    tick: future,
+                    ..
                 }) => {
                     // No agent can have measured a tick that has not been published yet.
                     *dropped += 1;
@@ -153,11 +160,11 @@ fn collect_until(
                 }
             }
         }
-        let left = next.saturating_duration_since(Instant::now());
-        if left.is_zero() {
+        let now = Instant::now();
+        if now >= next {
             return Ok(heard);
         }
-        bus.wait_for_message(&ports.answers, left.min(POLL))?;
+        bus.wait_for_message_until(&ports.answers, next.min(now + POLL))?;
     }
 }
 

@@ -27,8 +27,8 @@ pub use platoon::{
     AncillarySpec, NominalStartSpec, PlatoonWeightsSpec, SurgeSpec, TubePlatoonSpec,
 };
 pub use types::{
-    AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link, MinMaxSpec,
-    ModelSpec, RobustConsensusSpec, Scenario, TriggerCost, Vessel,
+    AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link,
+    MinMaxSpec, ModelSpec, RobustConsensusSpec, Scenario, TriggerCost, Vessel,
 };
 pub use types_ch5::{AuvModelSpec, DlmpcModeSpec, DlmpcSpec, SineReferenceSpec};
 

@@ -91,7 +91,10 @@ fn agent_clock(
         return fail("offset_ms", reason);
     }
     if clock.drift_ppm.is_nan() || clock.drift_ppm.abs() > MAX_DRIFT_PPM {
-        let reason = format!("is {}, |drift_ppm| must be <= {MAX_DRIFT_PPM}", clock.drift_ppm);
+        let reason = format!(
+            "is {}, |drift_ppm| must be <= {MAX_DRIFT_PPM}",
+            clock.drift_ppm
+        );
         return fail("drift_ppm", reason);
     }
     // A jitter of a whole period would let instants overtake each other.

@@ -50,17 +50,42 @@ fn lockstep_defaults_are_zero_and_scale_one() {
 #[test]
 fn clock_fields_are_range_checked() {
     let set = |extra: &str| format!("{LOCKSTEP}\n{extra}");
-    fails(LOCKSTEP, &set("time_scale = 0.0"), "clock.time_scale", "> 0");
+    fails(
+        LOCKSTEP,
+        &set("time_scale = 0.0"),
+        "clock.time_scale",
+        "> 0",
+    );
     fails(
         LOCKSTEP,
         &set("time_scale = 5000.0"),
         "clock.time_scale",
         "at least 1 ms",
     );
-    fails(LOCKSTEP, &set("offset_ms = -1.0"), "clock.offset_ms", "0..=");
-    fails(LOCKSTEP, &set("drift_ppm = 2e5"), "clock.drift_ppm", "<= 100000");
-    fails(LOCKSTEP, &set("jitter_ms = 1000.0"), "clock.jitter_ms", "below");
-    fails(LOCKSTEP, &set("skew_ms = 1.0"), "clock.skew_ms", "unknown field");
+    fails(
+        LOCKSTEP,
+        &set("offset_ms = -1.0"),
+        "clock.offset_ms",
+        "0..=",
+    );
+    fails(
+        LOCKSTEP,
+        &set("drift_ppm = 2e5"),
+        "clock.drift_ppm",
+        "<= 100000",
+    );
+    fails(
+        LOCKSTEP,
+        &set("jitter_ms = 1000.0"),
+        "clock.jitter_ms",
+        "below",
+    );
+    fails(
+        LOCKSTEP,
+        &set("skew_ms = 1.0"),
+        "clock.skew_ms",
+        "unknown field",
+    );
 }
 
 #[test]
@@ -87,7 +112,10 @@ fn command_line_overrides_the_clock_and_records_it() {
         time_scale: Some(4.0),
     };
     let s = load_str_with(VALID, Path::new("t.toml"), &overrides).expect("valid");
-    assert_eq!((s.clock.mode, s.clock.time_scale), (ClockMode::Realtime, 4.0));
+    assert_eq!(
+        (s.clock.mode, s.clock.time_scale),
+        (ClockMode::Realtime, 4.0)
+    );
     let stored = load(&s.resolved_toml).expect("round trip");
     assert_eq!(stored.clock.mode, ClockMode::Realtime);
     // Back to lockstep from a real-time file, and a bad scale is refused.
@@ -96,7 +124,10 @@ fn command_line_overrides_the_clock_and_records_it() {
         ..Overrides::default()
     };
     let s = load_str_with(&s.resolved_toml, Path::new("t.toml"), &back).expect("valid");
-    assert_eq!((s.clock.mode, s.clock.time_scale), (ClockMode::Lockstep, 4.0));
+    assert_eq!(
+        (s.clock.mode, s.clock.time_scale),
+        (ClockMode::Lockstep, 4.0)
+    );
     let bad = Overrides {
         time_scale: Some(-1.0),
         ..Overrides::default()

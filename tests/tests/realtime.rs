@@ -1,0 +1,209 @@
+//! The real-time clock end to end (docs/REALTIME.md), each run a fleet of real processes.
+//! Cost: three fleet runs, about 11 s of wall time on two cores once the binaries are built:
+//! Chapter 4 Example 1 in real time (100 ticks of 50 ms: 5 s) and in lockstep (under 1 s), and
+//! the self-triggered Chapter 3 ST-DMPC in real time (50 ticks of 75 ms: 4 s).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use fleet_tests::{
+    assert_no_leftovers, check, fleet, read_summary, run_completed, scenario, unique_prefix,
+    Scratch,
+};
+use serde_json::Value;
+
+/// Consensus as in the lockstep test (`ch4_fleet.rs`): `D(T) / D(0) <= 1e-3`.
+const CONSENSUS_RATIO: f64 = 1e-3;
+/// Interior-point solutions sit at the bound up to the solver's tolerance.
+const BOUND_TOLERANCE: f64 = 1e-6;
+/// The plant keeps its period: 99 % of the ticks are published within a tenth of the 50 ms
+/// tick of `ch4-ex1-realtime`, none later than half a tick.
+const LATENESS_P99_MS: f64 = 5.0;
+const LATENESS_MAX_MS: f64 = 25.0;
+/// How far the real-time settling tick (`D < 1e-2 D(0)`) may be from lockstep's.
+const SETTLING_TOLERANCE_TICKS: i64 = 10;
+
+/// `fleet run NAME --out OUT EXTRA...` to completion; returns the summary.
+fn run_with(prefix: &str, name: &str, out: &Path, extra: &[&str]) -> Value {
+    let output = fleet(prefix)
+        .arg("run")
+        .arg(scenario(name))
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .expect("fleet can be started");
+    check!(
+        output.status.success(),
+        out,
+        output,
+        "fleet run {name} failed"
+    );
+    let summary = read_summary(out);
+    check!(
+        summary["completed"] == true,
+        out,
+        output,
+        "{name} did not complete"
+    );
+    summary
+}
+
+fn number(value: &Value, what: &str) -> f64 {
+    value
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what} is not a number: {value}"))
+}
+
+fn clock_agents(summary: &Value) -> &Vec<Value> {
+    summary["clock"]["agents"].as_array().expect("clock.agents")
+}
+
+#[test]
+fn example_1_in_real_time_keeps_the_period_shows_the_offsets_and_reaches_consensus() {
+    let prefix = unique_prefix("rtex1");
+    let scratch = Scratch::new("rtex1");
+    let out = scratch.path.join("realtime");
+    let realtime = run_with(&prefix, "ch4-ex1-realtime", &out, &[]);
+    let (lockstep, _) = run_completed("ch4-ex1-proposed", &prefix, &scratch);
+
+    let clock = &realtime["clock"];
+    assert_eq!(clock["mode"], "realtime");
+    assert_eq!(number(&clock["period_ms"], "period"), 50.0);
+    assert_eq!(clock["ticks_timed"], 100);
+    let lateness = &clock["tick_lateness_ms"];
+    println!("plant tick lateness (ms): {lateness}");
+    assert!(
+        number(&lateness["p99"], "p99") < LATENESS_P99_MS,
+        "{lateness}"
+    );
+    assert!(
+        number(&lateness["max"], "max") < LATENESS_MAX_MS,
+        "{lateness}"
+    );
+
+    // Each agent's first answer comes after its own offset (plant ms / time scale 20), and
+    // the offsets (0..20 ms of wall time) spread the answers.
+    let mut arrivals = Vec::new();
+    for agent in clock_agents(&realtime) {
+        let offset_wall_ms = number(&agent["offset_ms"], "offset") / 20.0;
+        let first = &agent["first_computed_answer"];
+        let arrival = number(&first["arrival_ms"], "arrival");
+        assert_eq!(first["measured_tick"], 0, "{agent}");
+        assert!(
+            arrival >= offset_wall_ms,
+            "answered before its instant: {agent}"
+        );
+        arrivals.push(arrival);
+    }
+    println!("first answers (ms after tick 0): {arrivals:?}");
+    let spread = arrivals.iter().cloned().fold(f64::MIN, f64::max)
+        - arrivals.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(spread >= 10.0, "offsets not visible: {arrivals:?}");
+
+    let ratio = number(&realtime["metrics"]["disagreement_ratio_final"], "ratio");
+    assert!(ratio <= CONSENSUS_RATIO, "D(T)/D(0) = {ratio}");
+    let input_ratio = number(&realtime["constraints"]["max_input_ratio"], "input ratio");
+    assert!(
+        input_ratio <= 1.0 + BOUND_TOLERANCE,
+        "bound exceeded: {input_ratio}"
+    );
+    let settling = |s: &Value| s["metrics"]["disagreement_settling_tick"]["1e-2"].as_i64();
+    let (rt, ls) = (settling(&realtime), settling(&lockstep));
+    println!("D < 1e-2 D(0) at tick: real time {rt:?}, lockstep {ls:?}");
+    let (Some(rt), Some(ls)) = (rt, ls) else {
+        panic!("no settling tick: real time {rt:?}, lockstep {ls:?}")
+    };
+    assert!(
+        (rt - ls).abs() <= SETTLING_TOLERANCE_TICKS,
+        "real time {rt}, lockstep {ls}"
+    );
+
+    // The results say what ran, and lockstep results carry no clock section.
+    let stored = std::fs::read_to_string(out.join("scenario.toml")).expect("scenario.toml");
+    assert!(stored.contains("mode = \"realtime\""), "{stored}");
+    assert!(out.join("timing.csv").exists() && out.join("answers.csv").exists());
+    assert!(lockstep.get("clock").is_none());
+    assert_no_leftovers(&prefix);
+}
+
+/// `agents.csv` rows of one agent, in tick order: (triggered, hold_ticks).
+fn agent_rows(out: &Path, agent: u64) -> Vec<(bool, u64)> {
+    let text = std::fs::read_to_string(out.join("agents.csv")).expect("agents.csv");
+    text.lines()
+        .skip(1)
+        .filter_map(|line| {
+            let cells: Vec<&str> = line.split(',').collect();
+            (cells.get(1)?.parse::<u64>().ok()? == agent)
+                .then(|| Some((cells.get(2)? == &"true", cells.get(7)?.parse().ok()?)))
+                .flatten()
+        })
+        .collect()
+}
+
+#[test]
+fn self_triggered_agents_sleep_between_their_own_instants_in_real_time() {
+    let prefix = unique_prefix("rtst");
+    let scratch = Scratch::new("rtst");
+    let out: PathBuf = scratch.path.join("st");
+    let summary = run_with(
+        &prefix,
+        "ch3-st-dmpc",
+        &out,
+        &["--clock", "realtime", "--time-scale", "4"],
+    );
+    assert_eq!(summary["clock"]["time_scale"], 4.0);
+    let mut skipped_total = 0;
+    // Holds of more than one instant honoured to the instant (an instant lost to an overrun
+    // shortens a hold; the log counts them as `overrun`).
+    let mut exact_holds = 0;
+    let held: BTreeMap<u64, u64> = clock_agents(&summary)
+        .iter()
+        .map(|a| {
+            (
+                a["id"].as_u64().expect("id"),
+                a["held_ticks"].as_u64().expect("held"),
+            )
+        })
+        .collect();
+    for agent in 1..=5 {
+        let rows = agent_rows(&out, agent);
+        assert!(!rows.is_empty(), "no reports of agent {agent}");
+        // After a trigger that holds for h own periods, the agent computes nothing for the
+        // next h - 1 instants (fewer if an instant was lost), then triggers again.
+        let mut index = 0;
+        while index < rows.len() {
+            let (triggered, hold) = rows[index];
+            assert!(
+                triggered,
+                "agent {agent}: row {index} skipped outside a hold"
+            );
+            let skipped = rows[index + 1..]
+                .iter()
+                .take_while(|(triggered, _)| !triggered)
+                .count();
+            assert!(
+                skipped as u64 <= hold.saturating_sub(1),
+                "agent {agent}: hold {hold} at row {index}, then {skipped} skipped"
+            );
+            if hold > 1 && skipped as u64 + 1 == hold {
+                exact_holds += 1;
+            }
+            skipped_total += skipped;
+            index += 1 + skipped;
+        }
+        // The plant held the plan over the skipped ticks.
+        assert!(
+            held[&agent] > 0,
+            "agent {agent}: the plant never held its plan"
+        );
+    }
+    assert!(skipped_total > 0, "no agent ever skipped an instant");
+    println!("skipped instants {skipped_total}, holds honoured exactly {exact_holds}");
+    assert!(
+        exact_holds > 0,
+        "no hold of more than one instant was honoured"
+    );
+    assert_eq!(summary["constraints"]["state_violations"], 0);
+    assert_no_leftovers(&prefix);
+}
