@@ -110,14 +110,15 @@ impl DelayLine {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn id(value: u64) -> VesselId {
+    pub(crate) fn id(value: u64) -> VesselId {
         VesselId::new(value).expect("valid id")
     }
 
-    fn message(sent_tick: u64) -> Trajectory {
+    /// A one-state broadcast from vessel 2 whose state is its tick.
+    pub(crate) fn message(sent_tick: u64) -> Trajectory {
         Trajectory {
             sender: id(2),
             sent_tick,

@@ -67,18 +67,9 @@ impl OwnClock {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use msgs::clock::{ClockModeSetup, ClockSetup};
 
     fn clock(offset_ms: f64, drift_ppm: f64, jitter_ms: f64) -> OwnClock {
-        let setup = AgentClockSetup {
-            clock: ClockSetup {
-                mode: ClockModeSetup::Realtime,
-                time_scale: 10.0,
-            },
-            offset_ms,
-            drift_ppm,
-            jitter_ms,
-        };
+        let setup = AgentClockSetup::realtime(10.0, (offset_ms, drift_ppm, jitter_ms));
         let vessel = VesselId::new(3).expect("valid");
         OwnClock::new(&setup, (7, vessel), 1.0, Instant::now())
     }

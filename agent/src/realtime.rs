@@ -20,7 +20,6 @@ use msgs::agent_to_coordinator::AgentTotals;
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::AgentSetup;
 use msgs::plant_to_agent::{PlantTick, RunPhase};
-use nalgebra::DVector;
 
 use crate::inbox::link_rng;
 use crate::own_clock::OwnClock;
@@ -218,14 +217,9 @@ impl Realtime {
             agent.totals.trajectories_delivered +=
                 line.deliver_due(now, |message| neighbour_line.deliver(message));
         }
-        let Some(state) = tick.state_of(agent.setup.id) else {
-            tracing::warn!(
-                tick = tick.tick,
-                "no state for this vessel in the tick message"
-            );
+        let Some(state) = agent.own_state(tick) else {
             return Ok(());
         };
-        let state = DVector::from_column_slice(state);
         let due = agent.schedule.is_due(instant);
         if let Some(hold_instants) = agent.act(ports, tick.tick, &state, due)? {
             agent.schedule.computed(instant, hold_instants);

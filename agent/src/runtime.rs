@@ -294,19 +294,26 @@ impl Agent {
 
     fn on_tick(&mut self, ports: &mut Ports, tick: &PlantTick) -> Result<(), AgentError> {
         self.receive_trajectories(tick.tick)?;
-        let Some(state) = tick.state_of(self.setup.id) else {
-            tracing::warn!(
-                tick = tick.tick,
-                "no state for this vessel in the tick message"
-            );
+        let Some(state) = self.own_state(tick) else {
             return Ok(());
         };
-        let state = DVector::from_column_slice(state);
         let due = self.schedule.is_due(tick.tick);
         if let Some(hold_ticks) = self.act(ports, tick.tick, &state, due)? {
             self.schedule.computed(tick.tick, hold_ticks);
         }
         Ok(())
+    }
+
+    /// This vessel's state in a tick message (a message without it is logged and ignored).
+    pub(crate) fn own_state(&self, tick: &PlantTick) -> Option<DVector<f64>> {
+        let state = tick.state_of(self.setup.id).map(DVector::from_column_slice);
+        if state.is_none() {
+            tracing::warn!(
+                tick = tick.tick,
+                "no state for this vessel in the tick message"
+            );
+        }
+        state
     }
 
     /// Answers the plant's measurement of `tick`: computes if `due` (then broadcasts, answers,

@@ -79,20 +79,7 @@ impl WallLine {
 mod tests {
     use super::*;
     use crate::inbox::link_rng;
-    use msgs::VesselId;
-
-    fn id(value: u64) -> VesselId {
-        VesselId::new(value).expect("valid id")
-    }
-
-    fn message(sent_tick: u64) -> Trajectory {
-        Trajectory {
-            sender: id(2),
-            sent_tick,
-            state_dim: 1,
-            states: vec![sent_tick as f64],
-        }
-    }
+    use crate::inbox::tests::{id, message};
 
     const PERIOD: Duration = Duration::from_millis(100);
 

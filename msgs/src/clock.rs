@@ -57,6 +57,19 @@ impl ClockSetup {
 }
 
 impl AgentClockSetup {
+    /// A real-time clock at `time_scale` with this agent's `(offset_ms, drift_ppm, jitter_ms)`.
+    pub fn realtime(time_scale: f64, (offset_ms, drift_ppm, jitter_ms): (f64, f64, f64)) -> Self {
+        Self {
+            clock: ClockSetup {
+                mode: ClockModeSetup::Realtime,
+                time_scale,
+            },
+            offset_ms,
+            drift_ppm,
+            jitter_ms,
+        }
+    }
+
     pub(crate) fn check(&self) -> Result<(), ValidationError> {
         self.clock.check()?;
         check_finite(
@@ -105,15 +118,7 @@ mod tests {
     use super::*;
 
     fn agent(offset_ms: f64, drift_ppm: f64, jitter_ms: f64) -> AgentClockSetup {
-        AgentClockSetup {
-            clock: ClockSetup {
-                mode: ClockModeSetup::Realtime,
-                time_scale: 10.0,
-            },
-            offset_ms,
-            drift_ppm,
-            jitter_ms,
-        }
+        AgentClockSetup::realtime(10.0, (offset_ms, drift_ppm, jitter_ms))
     }
 
     #[test]

@@ -226,21 +226,39 @@ pub fn run_completed(name: &str, prefix: &str, scratch: &Scratch) -> (serde_json
 
 /// [`run_completed`] into the results folder `out`.
 pub fn run_completed_into(name: &str, prefix: &str, out: PathBuf) -> (serde_json::Value, PathBuf) {
-    let output = run_scenario(prefix, &scenario(name), &out);
+    (run_completed_with(name, prefix, &out, &[]), out)
+}
+
+/// `fleet run NAME --out OUT EXTRA...` (e.g. `--clock realtime`), which must complete; returns
+/// its summary.
+pub fn run_completed_with(
+    name: &str,
+    prefix: &str,
+    out: &Path,
+    extra: &[&str],
+) -> serde_json::Value {
+    let output = fleet(prefix)
+        .arg("run")
+        .arg(scenario(name))
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .expect("fleet can be started");
     check!(
         output.status.success(),
-        &out,
+        out,
         output,
         "fleet run {name} failed"
     );
-    let summary = read_summary(&out);
+    let summary = read_summary(out);
     check!(
         summary["completed"] == true,
-        &out,
+        out,
         output,
         "{name} did not complete"
     );
-    (summary, out)
+    summary
 }
 
 /// No shared-memory file of this test's prefix is left; then removes its domain counter.

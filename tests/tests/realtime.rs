@@ -6,10 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use fleet_tests::{
-    assert_no_leftovers, check, fleet, read_summary, run_completed, scenario, unique_prefix,
-    Scratch,
-};
+use fleet_tests::{assert_no_leftovers, run_completed, run_completed_with, unique_prefix, Scratch};
 use serde_json::Value;
 
 /// Consensus as in the lockstep test (`ch4_fleet.rs`): `D(T) / D(0) <= 1e-3`.
@@ -22,32 +19,6 @@ const LATENESS_P99_MS: f64 = 5.0;
 const LATENESS_MAX_MS: f64 = 25.0;
 /// How far the real-time settling tick (`D < 1e-2 D(0)`) may be from lockstep's.
 const SETTLING_TOLERANCE_TICKS: i64 = 10;
-
-/// `fleet run NAME --out OUT EXTRA...` to completion; returns the summary.
-fn run_with(prefix: &str, name: &str, out: &Path, extra: &[&str]) -> Value {
-    let output = fleet(prefix)
-        .arg("run")
-        .arg(scenario(name))
-        .arg("--out")
-        .arg(out)
-        .args(extra)
-        .output()
-        .expect("fleet can be started");
-    check!(
-        output.status.success(),
-        out,
-        output,
-        "fleet run {name} failed"
-    );
-    let summary = read_summary(out);
-    check!(
-        summary["completed"] == true,
-        out,
-        output,
-        "{name} did not complete"
-    );
-    summary
-}
 
 fn number(value: &Value, what: &str) -> f64 {
     value
@@ -64,7 +35,7 @@ fn example_1_in_real_time_keeps_the_period_shows_the_offsets_and_reaches_consens
     let prefix = unique_prefix("rtex1");
     let scratch = Scratch::new("rtex1");
     let out = scratch.path.join("realtime");
-    let realtime = run_with(&prefix, "ch4-ex1-realtime", &out, &[]);
+    let realtime = run_completed_with("ch4-ex1-realtime", &prefix, &out, &[]);
     let (lockstep, _) = run_completed("ch4-ex1-proposed", &prefix, &scratch);
 
     let clock = &realtime["clock"];
@@ -146,9 +117,9 @@ fn self_triggered_agents_sleep_between_their_own_instants_in_real_time() {
     let prefix = unique_prefix("rtst");
     let scratch = Scratch::new("rtst");
     let out: PathBuf = scratch.path.join("st");
-    let summary = run_with(
-        &prefix,
+    let summary = run_completed_with(
         "ch3-st-dmpc",
+        &prefix,
         &out,
         &["--clock", "realtime", "--time-scale", "4"],
     );
