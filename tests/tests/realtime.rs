@@ -1,7 +1,7 @@
 //! The real-time clock end to end (docs/REALTIME.md), each run a fleet of real processes.
-//! Cost: three fleet runs, about 11 s of wall time on two cores once the binaries are built:
-//! Chapter 4 Example 1 in real time (100 ticks of 50 ms: 5 s) and in lockstep (under 1 s), and
-//! the self-triggered Chapter 3 ST-DMPC in real time (50 ticks of 75 ms: 4 s).
+//! Cost: three fleet runs, one after the other, about 11 s of wall time once the binaries are
+//! built: Chapter 4 Example 1 in real time (100 ticks of 50 ms: 5 s) and in lockstep (under
+//! 1 s), and the self-triggered Chapter 3 ST-DMPC in real time (50 ticks of 75 ms: 4 s).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -13,10 +13,21 @@ use serde_json::Value;
 const CONSENSUS_RATIO: f64 = 1e-3;
 /// Interior-point solutions sit at the bound up to the solver's tolerance.
 const BOUND_TOLERANCE: f64 = 1e-6;
-/// The plant keeps its period: 99 % of the ticks are published within a tenth of the 50 ms
-/// tick of `ch4-ex1-realtime`, none later than half a tick.
-const LATENESS_P99_MS: f64 = 5.0;
-const LATENESS_MAX_MS: f64 = 25.0;
+/// The plant keeps its period: 99 % of the ticks are published within a fifth of the 50 ms
+/// tick of `ch4-ex1-realtime`, none a whole tick late (idle, the p99 is about 0.3 ms; two cores
+/// shared with other fleets reach a few ms).
+const LATENESS_P99_MS: f64 = 10.0;
+const LATENESS_MAX_MS: f64 = 50.0;
+
+/// The two real-time fleets of this file run one after the other: each one's timing is what
+/// is measured.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
 /// How far the real-time settling tick (`D < 1e-2 D(0)`) may be from lockstep's.
 const SETTLING_TOLERANCE_TICKS: i64 = 10;
 
@@ -32,6 +43,7 @@ fn clock_agents(summary: &Value) -> &Vec<Value> {
 
 #[test]
 fn example_1_in_real_time_keeps_the_period_shows_the_offsets_and_reaches_consensus() {
+    let _alone = one_at_a_time();
     let prefix = unique_prefix("rtex1");
     let scratch = Scratch::new("rtex1");
     let out = scratch.path.join("realtime");
@@ -114,6 +126,7 @@ fn agent_rows(out: &Path, agent: u64) -> Vec<(bool, u64)> {
 
 #[test]
 fn self_triggered_agents_sleep_between_their_own_instants_in_real_time() {
+    let _alone = one_at_a_time();
     let prefix = unique_prefix("rtst");
     let scratch = Scratch::new("rtst");
     let out: PathBuf = scratch.path.join("st");
