@@ -26,7 +26,7 @@ pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 const SETUP_TIMEOUT: Duration = Duration::from_secs(120);
 /// Longest wait for answers between deadline checks; an answer wakes the plant at once (the
 /// answer topic has a paired event service).
-pub(crate) const POLL: Duration = Duration::from_millis(10);
+const POLL: Duration = Duration::from_millis(10);
 /// How long the plant waits, after its last tick, for the coordinator to confirm collection.
 const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
 

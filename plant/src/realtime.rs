@@ -22,7 +22,7 @@ use msgs::VesselId;
 
 use crate::lockstep::{
     accept_at, apply_and_step, build_fleet, finish, open_ports, tick_message, wait_for_ready,
-    PlantError, PlantOutcome, Ports, POLL,
+    PlantError, PlantOutcome, Ports,
 };
 use crate::vessel::Vessel;
 
@@ -160,11 +160,11 @@ fn collect_until(
                 }
             }
         }
-        let now = Instant::now();
-        if now >= next {
+        if Instant::now() >= next {
             return Ok(heard);
         }
-        bus.wait_for_message_until(&ports.answers, next.min(now + POLL))?;
+        // An answer wakes the plant at once; the deadline is the next tick's instant.
+        bus.wait_for_message_until(&ports.answers, next)?;
     }
 }
 
