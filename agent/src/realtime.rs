@@ -64,39 +64,7 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
     let Some(first) = wait_for_first_tick(bus, &mut ports, &mut agent, silence_limit)? else {
         return finish(bus, &mut ports, agent);
     };
-    // The plant published tick `k` at its start + k T / S: this agent's estimate of the start
-    // is the arrival of the first tick it saw, at most the bus's latency late.
-    let arrived = Instant::now();
-    let start = arrived
-        .checked_sub(period.mul_f64(first.tick as f64))
-        .unwrap_or(arrived);
-    let mut clock = OwnClock::new(
-        &agent.setup.clock,
-        (agent.setup.seed, agent.setup.id),
-        agent.setup.sampling_period_s,
-        start,
-    );
-    let lines = agent
-        .setup
-        .neighbours
-        .iter()
-        .map(|n| {
-            WallLine::new(
-                n.delay,
-                link_rng(agent.setup.seed, n.id, agent.setup.id),
-                period,
-            )
-        })
-        .collect();
-    let mut rt = Realtime {
-        newest: Some(first),
-        last_used: None,
-        last_tick_at: arrived,
-        silence_limit,
-        lines,
-        stale_instants: 0,
-        overrun_instants: 0,
-    };
+    let (mut clock, mut rt) = Realtime::start(&agent, first, period, silence_limit);
     let mut instant = 0;
     loop {
         let due = clock.instant(instant);
@@ -134,6 +102,43 @@ pub fn run(bus: &Bus, setup: AgentSetup) -> Result<AgentTotals, AgentError> {
 const SILENCE_CHECK: Duration = Duration::from_millis(100);
 
 impl Realtime {
+    /// The agent's own clock and loop state, from the first tick it received.
+    fn start(
+        agent: &Agent,
+        first: PlantTick,
+        period: Duration,
+        silence_limit: Duration,
+    ) -> (OwnClock, Self) {
+        // The plant published tick `k` at its start + k T / S: this agent's estimate of the
+        // start is the arrival of the first tick it saw, at most the bus's latency late.
+        let arrived = Instant::now();
+        let start = arrived
+            .checked_sub(period.mul_f64(first.tick as f64))
+            .unwrap_or(arrived);
+        let setup = &agent.setup;
+        let clock = OwnClock::new(
+            &setup.clock,
+            (setup.seed, setup.id),
+            setup.sampling_period_s,
+            start,
+        );
+        let lines = setup
+            .neighbours
+            .iter()
+            .map(|n| WallLine::new(n.delay, link_rng(setup.seed, n.id, setup.id), period))
+            .collect();
+        let realtime = Self {
+            newest: Some(first),
+            last_used: None,
+            last_tick_at: arrived,
+            silence_limit,
+            lines,
+            stale_instants: 0,
+            overrun_instants: 0,
+        };
+        (clock, realtime)
+    }
+
     /// The newest tick, if it is newer than the one used last.
     fn newest_unused(&self) -> Option<&PlantTick> {
         self.newest
