@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
+use msgs::clock::ClockModeSetup;
 use msgs::{RunId, VesselId};
 
 #[derive(Debug, Parser)]
@@ -46,6 +47,9 @@ fn run(args: &Args) -> anyhow::Result<()> {
     } else {
         agent::runtime::Start::Fresh
     };
-    agent::runtime::run(&bus, setup, start)?;
+    match setup.clock.clock.mode {
+        ClockModeSetup::Lockstep => agent::runtime::run(&bus, setup, start)?,
+        ClockModeSetup::Realtime => agent::realtime::run(&bus, setup, start)?,
+    };
     Ok(())
 }

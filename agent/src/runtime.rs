@@ -7,11 +7,11 @@
 
 use std::time::{Duration, Instant};
 
-use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
+use bus::{Bus, BusError, Subscriber};
 use msgs::agent_to_agent::Trajectory;
 use msgs::agent_to_coordinator::{AgentReport, AgentTotals, SolveStatus, StepReport};
 use msgs::agent_to_plant::AgentToPlant;
-use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, RunControl, Setup};
+use msgs::coordinator_to_all::{AgentSetup, RunControl};
 use msgs::plant_to_agent::{PlantTick, RunPhase};
 use msgs::VesselId;
 use nalgebra::DVector;
@@ -19,25 +19,28 @@ use nalgebra::DVector;
 use crate::controller::{
     self, Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome,
 };
-use crate::inbox::{link_rng, DelayLine, Delivered};
+use crate::inbox::Delivered;
 use crate::outbox::Outbox;
+use crate::ports::open_ports;
+pub use crate::ports::receive_setup;
+pub(crate) use crate::ports::{Neighbour, Ports};
 use crate::schedule::Schedule;
 
-const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups (the
 /// setup service serves a few at a time; a thousand agents need minutes).
-const SETUP_TIMEOUT: Duration = Duration::from_secs(600);
+pub(crate) const SETUP_TIMEOUT: Duration = Duration::from_secs(600);
 /// Longest wait for the plant's tick between checks of the silence limit; a tick wakes the agent
 /// at once (the tick topic has a paired event service).
 const POLL: Duration = Duration::from_millis(10);
 /// Polling period before the first tick, while the rest of the fleet starts.
-const STARTUP_POLL: Duration = Duration::from_millis(2);
+pub(crate) const STARTUP_POLL: Duration = Duration::from_millis(2);
 /// How often an agent repeats `Ready` until the plant starts ticking.
 /// How long an agent waits, after its totals, for the coordinator to confirm collection.
 const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
 /// Reports are a handful of numbers; totals are larger than steps but still tiny.
-const REPORT_BYTES: usize = 128;
-const READY_REPEAT: Duration = Duration::from_millis(100);
+pub(crate) const REPORT_BYTES: usize = 128;
+pub(crate) const READY_REPEAT: Duration = Duration::from_millis(100);
 /// How long without a tick before the agent asks iceoryx2 whether the plant is still alive.
 const WATCH_PERIOD: Duration = Duration::from_millis(300);
 
@@ -65,129 +68,12 @@ pub enum AgentError {
     Aborted,
 }
 
-struct Neighbour {
-    id: VesselId,
-    weight: f64,
-    line: DelayLine,
-    subscriber: Subscriber,
-}
-
-struct Ports {
-    _services: Vec<ServiceHandle>,
-    ticks: Subscriber,
-    answers: Publisher,
-    reports: Publisher,
-    broadcast: Publisher,
-    control: Subscriber,
-}
-
-/// Receives this agent's part of the scenario; fails clearly when the run or id is wrong.
-pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentError> {
-    let no_setup = |waited| AgentError::NoSetup {
-        agent,
-        run: bus.run().to_string(),
-        waited,
-    };
-    let service = bus
-        .open_service(&Topic::Setup, OPEN_TIMEOUT)
-        .map_err(|error| match error {
-            BusError::ServiceMissing { .. } => no_setup(OPEN_TIMEOUT),
-            other => AgentError::Bus(other),
-        })?;
-    let subscriber = service.subscriber_waiting(bus, SETUP_TIMEOUT)?;
-    // The plant's part lists the whole fleet: seeing it without this id settles the question
-    // at once instead of waiting for the timeout.
-    let own = |setup: Setup| match setup {
-        Setup::Agent(setup) if setup.id == agent && &setup.run == bus.run() => Some(Ok(*setup)),
-        Setup::Plant(plant)
-            if &plant.run == bus.run() && plant.vessels.iter().all(|v| v.id != agent) =>
-        {
-            Some(Err(AgentError::NotInFleet {
-                agent,
-                run: bus.run().to_string(),
-            }))
-        }
-        _ => None,
-    };
-    bus.wait_for(&subscriber, SETUP_TIMEOUT, own)?
-        .unwrap_or_else(|| Err(no_setup(SETUP_TIMEOUT)))
-}
-
-/// `plan_len`: states in a broadcast (and, at most, inputs in a sequence), to size the ports.
-/// The largest ancillary plan this agent can send (to size its answer port).
-fn largest_ancillary(setup: &AgentSetup) -> Option<msgs::tube_platoon::AncillaryPlan> {
-    let ControllerSetup::TubePlatoon(platoon) = &setup.controller else {
-        return None;
-    };
-    let n = setup.state_dim as usize;
-    Some(msgs::tube_platoon::AncillaryPlan {
-        nominal_states: vec![vec![0.0; n]; platoon.plan_points as usize],
-        gain: vec![vec![0.0; n]; setup.input_dim as usize],
-    })
-}
-
-fn open_ports(
-    bus: &Bus,
-    setup: &AgentSetup,
-    (plan_len, broadcast_dim): (usize, usize),
-) -> Result<(Ports, Vec<Neighbour>), AgentError> {
-    let open = |topic: Topic| bus.open_service(&topic, OPEN_TIMEOUT);
-    let tick_service = open(Topic::PlantTick)?;
-    let answer_service = open(Topic::AgentToPlant)?;
-    let report_service = open(Topic::AgentReport)?;
-    let own_trajectory = open(Topic::Trajectory(setup.id))?;
-    let control_service = open(Topic::Control)?;
-    let mut neighbours = Vec::with_capacity(setup.neighbours.len());
-    let mut services = Vec::new();
-    for neighbour in &setup.neighbours {
-        let service = open(Topic::Trajectory(neighbour.id))?;
-        neighbours.push(Neighbour {
-            id: neighbour.id,
-            weight: neighbour.weight,
-            line: DelayLine::new(
-                neighbour.delay,
-                link_rng(setup.seed, neighbour.id, setup.id),
-            ),
-            subscriber: service.subscriber()?,
-        });
-        services.push(service);
-    }
-    let ports = Ports {
-        control: control_service.subscriber()?,
-        ticks: tick_service.subscriber()?,
-        answers: answer_service.publisher(msgs::encoded_len(&AgentToPlant::Done {
-            agent: setup.id,
-            tick: u64::MAX,
-            inputs: vec![vec![0.0; setup.input_dim as usize]; plan_len],
-            ancillary: largest_ancillary(setup),
-        }))?,
-        reports: report_service.publisher(REPORT_BYTES)?,
-        broadcast: own_trajectory.publisher(msgs::encoded_len(&Trajectory {
-            sender: setup.id,
-            sent_tick: u64::MAX,
-            state_dim: broadcast_dim as u32,
-            states: vec![0.0; plan_len * broadcast_dim],
-        }))?,
-        _services: {
-            services.extend([
-                tick_service,
-                answer_service,
-                report_service,
-                own_trajectory,
-                control_service,
-            ]);
-            services
-        },
-    };
-    Ok((ports, neighbours))
-}
-
 /// State of one agent across ticks.
-struct Agent {
-    setup: AgentSetup,
+pub(crate) struct Agent {
+    pub(crate) setup: AgentSetup,
     controller: Box<dyn Controller>,
-    schedule: Schedule,
-    neighbours: Vec<Neighbour>,
+    pub(crate) schedule: Schedule,
+    pub(crate) neighbours: Vec<Neighbour>,
     outbox: Outbox,
     /// Ticks after which a neighbour's last broadcast no longer counts ([`age_out_ticks`]).
     age_out_ticks: u64,
@@ -195,18 +81,7 @@ struct Agent {
     rejoining: bool,
     /// The tick a rejoining agent joined at: broadcasts sent before it are ignored.
     joined_at: u64,
-    totals: AgentTotals,
-}
-
-impl Neighbour {
-    fn view<'a>(&self, delivered: &'a Delivered) -> NeighbourInfo<'a> {
-        NeighbourInfo {
-            id: self.id.get(),
-            weight: self.weight,
-            sent_tick: delivered.sent_tick,
-            states: &delivered.states,
-        }
-    }
+    pub(crate) totals: AgentTotals,
 }
 
 /// How the agent process starts.
@@ -232,6 +107,44 @@ pub fn age_out_ticks(broadcast_len: usize) -> u64 {
 
 /// Runs the agent until the plant says the run is over.
 pub fn run(bus: &Bus, setup: AgentSetup, start: Start) -> Result<AgentTotals, AgentError> {
+    let (mut agent, mut ports) = prepare(bus, setup, start)?;
+    agent.tick_loop(bus, &mut ports)?;
+    finish(bus, &mut ports, agent)
+}
+
+/// Sends the totals and waits until the coordinator has read everything.
+pub(crate) fn finish(
+    bus: &Bus,
+    ports: &mut Ports,
+    agent: Agent,
+) -> Result<AgentTotals, AgentError> {
+    let finished = AgentReport::Finished {
+        agent: agent.setup.id,
+        pid: std::process::id(),
+        totals: agent.totals.clone(),
+    };
+    ports.reports.send(&finished)?;
+    if !bus.wait_until_collected(&ports.control, COLLECT_TIMEOUT)? {
+        tracing::warn!(timeout = ?COLLECT_TIMEOUT, "the coordinator did not confirm collection; leaving anyway");
+    }
+    tracing::info!(totals = ?agent.totals, "run finished");
+    Ok(agent.totals)
+}
+
+/// The newest of the tick messages waiting, and whether the run is over.
+enum Latest {
+    Nothing,
+    Tick(PlantTick),
+    Finished,
+}
+
+/// Builds the controller, opens the ports, seeds the neighbours' initial trajectories (a fresh
+/// start) and says `Ready` to the plant (both clocks start this way).
+pub(crate) fn prepare(
+    bus: &Bus,
+    setup: AgentSetup,
+    start: Start,
+) -> Result<(Agent, Ports), AgentError> {
     let controller = controller::build(&crate::controller_params(&setup))?;
     let plan_len = controller
         .initial_broadcast(&DVector::from_column_slice(&setup.initial_state))
@@ -261,25 +174,7 @@ pub fn run(bus: &Bus, setup: AgentSetup, start: Start) -> Result<AgentTotals, Ag
         ?start,
         "ready"
     );
-    agent.tick_loop(bus, &mut ports)?;
-    let finished = AgentReport::Finished {
-        agent: agent.setup.id,
-        pid: std::process::id(),
-        totals: agent.totals.clone(),
-    };
-    ports.reports.send(&finished)?;
-    if !bus.wait_until_collected(&ports.control, COLLECT_TIMEOUT)? {
-        tracing::warn!(timeout = ?COLLECT_TIMEOUT, "the coordinator did not confirm collection; leaving anyway");
-    }
-    tracing::info!(totals = ?agent.totals, "run finished");
-    Ok(agent.totals)
-}
-
-/// The newest of the tick messages waiting, and whether the run is over.
-enum Latest {
-    Nothing,
-    Tick(PlantTick),
-    Finished,
+    Ok((agent, ports))
 }
 
 impl Agent {
@@ -362,7 +257,7 @@ impl Agent {
     }
 
     /// Run control during the run: link faults on this agent, and the end of a broken run.
-    fn read_control(&mut self, ports: &Ports) -> Result<(), AgentError> {
+    pub(crate) fn read_control(&mut self, ports: &Ports) -> Result<(), AgentError> {
         while let Some(received) = ports.control.receive::<RunControl>()? {
             match received {
                 Ok(RunControl::Abort) => return Err(AgentError::Aborted),
@@ -393,7 +288,7 @@ impl Agent {
     /// Thesis Assumption 4.3 (`tau(0) = 0`): what each neighbour broadcasts at `t_0` is known at
     /// `t_0`. Every agent runs the same algorithm, so it is computed from the neighbour's
     /// initial state, which the coordinator serves with the setup.
-    fn seed_initial_trajectories(&mut self) {
+    pub(crate) fn seed_initial_trajectories(&mut self) {
         for (neighbour, spec) in self.neighbours.iter_mut().zip(&self.setup.neighbours) {
             let states = self
                 .controller
@@ -402,6 +297,15 @@ impl Agent {
                 sent_tick: 0,
                 states,
             });
+        }
+    }
+
+    /// Real time: a rejoining agent's first measurement (see [`Start::Rejoin`]; the lockstep
+    /// loop does the same around its first receive).
+    pub(crate) fn rejoin_at(&mut self, tick: &PlantTick) {
+        if std::mem::take(&mut self.rejoining) {
+            self.joined_at = tick.tick;
+            self.assume_neighbours_at(tick);
         }
     }
 
@@ -434,31 +338,51 @@ impl Agent {
             self.assume_neighbours_at(tick);
         }
         self.release_held(ports, tick.tick)?;
-        let Some(state) = tick.state_of(self.setup.id) else {
+        let Some(state) = self.own_state(tick) else {
+            return Ok(());
+        };
+        let due = self.schedule.is_due(tick.tick);
+        if let Some(hold_ticks) = self.act(ports, tick.tick, &state, due)? {
+            self.schedule.computed(tick.tick, hold_ticks);
+        }
+        Ok(())
+    }
+
+    /// This vessel's state in a tick message (a message without it is logged and ignored).
+    pub(crate) fn own_state(&self, tick: &PlantTick) -> Option<DVector<f64>> {
+        let state = tick.state_of(self.setup.id).map(DVector::from_column_slice);
+        if state.is_none() {
             tracing::warn!(
                 tick = tick.tick,
                 "no state for this vessel in the tick message"
             );
-            return Ok(());
-        };
-        let state = DVector::from_column_slice(state);
-        if !self.schedule.is_due(tick.tick) {
+        }
+        state
+    }
+
+    /// Answers the plant's measurement of `tick`: computes if `due` (then broadcasts, answers,
+    /// reports, and returns the plan's `hold_ticks`), else answers with an empty sequence.
+    pub(crate) fn act(
+        &mut self,
+        ports: &mut Ports,
+        tick: u64,
+        state: &DVector<f64>,
+        due: bool,
+    ) -> Result<Option<u64>, AgentError> {
+        if !due {
             ports.answers.send(&AgentToPlant::Done {
                 agent: self.setup.id,
-                tick: tick.tick,
+                tick,
                 inputs: vec![],
                 ancillary: None,
             })?;
-            return ports
-                .reports
-                .send(&AgentReport::Step(self.skipped(tick.tick)))
-                .map_err(Into::into);
+            ports.reports.send(&AgentReport::Step(self.skipped(tick)))?;
+            return Ok(None);
         }
-        let outcome = self.compute(tick.tick, &state)?;
-        self.schedule.computed(tick.tick, outcome.hold_ticks);
+        let outcome = self.compute(tick, state)?;
         // A decentralised controller has nothing to tell anyone: it broadcasts nothing.
         if !outcome.broadcast.is_empty() {
-            self.broadcast(ports, tick.tick, &outcome.broadcast)?;
+            self.broadcast(ports, tick, &outcome.broadcast)?;
         }
         let inputs = outcome
             .inputs
@@ -467,17 +391,17 @@ impl Agent {
             .collect();
         ports.answers.send(&AgentToPlant::Done {
             agent: self.setup.id,
-            tick: tick.tick,
+            tick,
             inputs,
             ancillary: outcome.ancillary.clone(),
         })?;
         ports
             .reports
-            .send(&AgentReport::Step(self.report(tick.tick, &outcome)))?;
+            .send(&AgentReport::Step(self.report(tick, &outcome)))?;
         if let Some(diagnostics) = self.controller.diagnostics() {
             ports.reports.send(&AgentReport::Diagnostics(diagnostics))?;
         }
-        Ok(())
+        Ok(Some(outcome.hold_ticks))
     }
 
     fn compute(&mut self, tick: u64, state: &DVector<f64>) -> Result<StepOutcome, AgentError> {
@@ -526,30 +450,28 @@ impl Agent {
 
     /// Drains every neighbour's queue into its delay line and delivers what is due.
     fn receive_trajectories(&mut self, tick: u64) -> Result<(), AgentError> {
-        let state_dim = self.controller.broadcast_dim(self.setup.state_dim as usize) as u32;
+        let state_dim = self.broadcast_state_dim();
         for neighbour in &mut self.neighbours {
-            while let Some(received) = neighbour.subscriber.receive::<Trajectory>()? {
-                match received {
-                    Ok(trajectory) if trajectory.sent_tick < self.joined_at => {}
-                    Ok(trajectory)
-                        if trajectory.sender == neighbour.id
-                            && trajectory.state_dim == state_dim =>
-                    {
-                        neighbour.line.push(&trajectory);
+            let line = &mut neighbour.line;
+            let joined_at = self.joined_at;
+            drain_valid(
+                (&neighbour.subscriber, neighbour.id, state_dim),
+                &mut self.totals,
+                |trajectory| {
+                    // See [`Start::Rejoin`]: what was sent before the rejoin tick is ignored.
+                    if trajectory.sent_tick >= joined_at {
+                        line.push(trajectory);
                     }
-                    Ok(trajectory) => {
-                        self.totals.dropped_invalid += 1;
-                        tracing::warn!(sender = %trajectory.sender, "trajectory with wrong sender or dimension dropped");
-                    }
-                    Err(error) => {
-                        self.totals.dropped_invalid += 1;
-                        tracing::warn!(%error, neighbour = %neighbour.id, "invalid trajectory dropped");
-                    }
-                }
-            }
+                },
+            )?;
             self.totals.trajectories_delivered += neighbour.line.deliver_up_to(tick);
         }
         Ok(())
+    }
+
+    /// Length of each broadcast state (a trajectory of another length is refused).
+    pub(crate) fn broadcast_state_dim(&self) -> u32 {
+        self.controller.broadcast_dim(self.setup.state_dim as usize) as u32
     }
 
     fn broadcast(
@@ -572,7 +494,7 @@ impl Agent {
 
     /// Publishes what the outbox lets go at `tick` (everything, unless a link fault holds or
     /// drops messages).
-    fn release_held(&mut self, ports: &mut Ports, tick: u64) -> Result<(), AgentError> {
+    pub(crate) fn release_held(&mut self, ports: &mut Ports, tick: u64) -> Result<(), AgentError> {
         for message in self.outbox.due(tick) {
             ports.broadcast.send(&message)?;
         }
@@ -608,4 +530,29 @@ impl Agent {
             consistency_active: false,
         }
     }
+}
+
+/// Takes every trajectory waiting on a neighbour's subscriber, hands the valid ones (right
+/// sender, right state dimension) to `take` and counts the others as dropped.
+pub(crate) fn drain_valid(
+    (subscriber, sender, state_dim): (&Subscriber, VesselId, u32),
+    totals: &mut AgentTotals,
+    mut take: impl FnMut(&Trajectory),
+) -> Result<(), AgentError> {
+    while let Some(received) = subscriber.receive::<Trajectory>()? {
+        match received {
+            Ok(trajectory) if trajectory.sender == sender && trajectory.state_dim == state_dim => {
+                take(&trajectory);
+            }
+            Ok(trajectory) => {
+                totals.dropped_invalid += 1;
+                tracing::warn!(sender = %trajectory.sender, "trajectory with wrong sender or dimension dropped");
+            }
+            Err(error) => {
+                totals.dropped_invalid += 1;
+                tracing::warn!(%error, neighbour = %sender, "invalid trajectory dropped");
+            }
+        }
+    }
+    Ok(())
 }

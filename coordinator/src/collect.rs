@@ -64,6 +64,8 @@ pub struct Collected {
     pub faults: Vec<FaultRecord>,
     /// Processes that ended or were found dead during the run.
     pub process_events: Vec<ProcessEvent>,
+    /// Real time: when each tick was published and its answers arrived.
+    pub timings: Vec<msgs::clock::TickTiming>,
 }
 
 struct Ports {
@@ -256,6 +258,7 @@ fn drain(ports: &Ports, collected: &mut Collected) -> News {
                     reason,
                 });
             }
+            Ok(PlantToCoordinator::Timing(timing)) => collected.timings.push(timing),
             Err(error) => count_invalid(collected, &error),
         }
     }

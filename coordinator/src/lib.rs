@@ -14,6 +14,7 @@ pub mod metrics_platoon;
 pub mod progress;
 pub mod results;
 pub mod results_ch3;
+pub mod results_clock;
 pub mod serve;
 pub mod serve_ch5;
 pub mod serve_platoon;

@@ -24,6 +24,12 @@ struct Args {
     /// `fleet` is on stdin (it applies process faults and reports what its children do).
     #[arg(long)]
     launcher: bool,
+    /// Overrides the scenario's clock mode (lockstep or realtime).
+    #[arg(long)]
+    clock: Option<scenario::ClockMode>,
+    /// Overrides the scenario's real-time scale.
+    #[arg(long)]
+    time_scale: Option<f64>,
     #[arg(long)]
     log_file: Option<PathBuf>,
     #[arg(long)]
@@ -39,7 +45,12 @@ fn main() -> anyhow::Result<ExitCode> {
 }
 
 fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let scenario = scenario::load_with_seed(&args.scenario, args.seed)?;
+    let overrides = scenario::Overrides {
+        seed: args.seed,
+        clock_mode: args.clock,
+        time_scale: args.time_scale,
+    };
+    let scenario = scenario::load_with(&args.scenario, &overrides)?;
     tracing::info!(summary = scenario.summary_line(), "scenario loaded");
     match bus::cleanup_dead_nodes() {
         Ok(0) => {}

@@ -23,12 +23,26 @@ const EXIT_GRACE: Duration = Duration::from_secs(5);
 /// After the plant or the coordinator died, how long the others get to leave by themselves.
 const EXIT_AFTER_FAILURE: Duration = Duration::from_secs(2);
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     pub scenario: PathBuf,
     pub out: Option<PathBuf>,
     pub seed: Option<u64>,
     pub verbose: bool,
+    /// `--clock`, `--time-scale`: override the scenario's clock (docs/REALTIME.md).
+    pub clock_mode: Option<scenario::ClockMode>,
+    pub time_scale: Option<f64>,
+}
+
+impl RunOptions {
+    /// What the command line changes in the scenario (the coordinator applies the same).
+    pub fn overrides(&self) -> scenario::Overrides {
+        scenario::Overrides {
+            seed: self.seed,
+            clock_mode: self.clock_mode,
+            time_scale: self.time_scale,
+        }
+    }
 }
 
 /// What a finished run left.
@@ -58,7 +72,7 @@ fn run_id(name: &str) -> anyhow::Result<RunId> {
 }
 
 pub async fn run_and_report(options: &RunOptions) -> anyhow::Result<ExitCode> {
-    let scenario = match scenario::load_with_seed(&options.scenario, options.seed) {
+    let scenario = match scenario::load_with(&options.scenario, &options.overrides()) {
         Ok(scenario) => scenario,
         Err(error) => {
             eprintln!("error: {error}");
@@ -108,6 +122,10 @@ pub async fn run_fleet(
         coordinator_stdin: None,
         faults: scenario.faults.clone(),
         resumes: Vec::new(),
+        time_scale: match scenario.clock.mode {
+            scenario::ClockMode::Realtime => scenario.clock.time_scale,
+            scenario::ClockMode::Lockstep => 1.0,
+        },
         restarts: 0,
         memory: crate::memory::MemoryLog::new(),
     };
@@ -145,6 +163,9 @@ pub(crate) struct Fleet {
     pub(crate) faults: Vec<scenario::Fault>,
     /// Stalled processes to resume: when, and which.
     pub(crate) resumes: Vec<(tokio::time::Instant, String)>,
+    /// Simulated seconds per wall second: a scripted stall of `for_s` lasts `for_s / this`
+    /// (1 in lockstep, where a stall is wall time).
+    pub(crate) time_scale: f64,
     /// Restarts so far, for the log files' names.
     pub(crate) restarts: u32,
     pub(crate) memory: crate::memory::MemoryLog,
@@ -206,6 +227,12 @@ impl Fleet {
         ];
         if let Some(seed) = options.seed {
             args.extend(["--seed".into(), seed.to_string()]);
+        }
+        if let Some(mode) = options.clock_mode {
+            args.extend(["--clock".into(), mode.name().into()]);
+        }
+        if let Some(scale) = options.time_scale {
+            args.extend(["--time-scale".into(), scale.to_string()]);
         }
         self.spawn("coordinator".into(), "coordinator", args, (true, true))?;
         self.coordinator_stdin = self.children[0].child.stdin.take();

@@ -39,7 +39,8 @@ impl Fleet {
         let result = match fault.kind {
             FaultSpec::Kill => self.kill(&process).await,
             FaultSpec::Stall { for_s } => {
-                self.stall(&process, Some(Duration::from_secs_f64(for_s)))
+                let wall = Duration::from_secs_f64(for_s / self.time_scale);
+                self.stall(&process, Some(wall))
             }
             FaultSpec::Restart => self.restart(&process),
             // Link faults never reach `fleet`: the coordinator hands them to the agent.

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::auv::AuvParams;
+use crate::clock::{AgentClockSetup, ClockSetup};
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::dlmpc::DlmpcSetup;
 use crate::faults::{LinkFault, ScriptedFault};
@@ -181,6 +182,8 @@ pub struct PlantSetup {
     /// Scripted faults, by tick: before publishing a fault's tick the plant tells the
     /// coordinator and waits until the fault is applied (so a lockstep run stays reproducible).
     pub faults: Vec<ScriptedFault>,
+    /// Lockstep or real time (docs/REALTIME.md).
+    pub clock: ClockSetup,
 }
 
 /// How long a trajectory on one link takes, in ticks (1 = available at the next tick).
@@ -346,6 +349,8 @@ pub struct AgentSetup {
     pub initial_state: Vec<f64>,
     pub neighbours: Vec<NeighbourSetup>,
     pub controller: ControllerSetup,
+    /// The run's clock and this agent's own timer (docs/REALTIME.md).
+    pub clock: AgentClockSetup,
 }
 
 impl Validate for Setup {
@@ -363,6 +368,7 @@ impl PlantSetup {
             "sampling_period_s",
             &[self.sampling_period_s, self.input_bound_inf],
         )?;
+        self.clock.check()?;
         for vessel in &self.vessels {
             vessel.model.check()?;
             let (n, _) = vessel.model.dims();
@@ -380,6 +386,7 @@ impl AgentSetup {
     fn check(&self) -> Result<(), ValidationError> {
         let n = self.state_dim as usize;
         check_vector("initial_state", &self.initial_state, n)?;
+        self.clock.check()?;
         for neighbour in &self.neighbours {
             check_vector("neighbours.initial_state", &neighbour.initial_state, n)?;
             check_finite("neighbours.weight", &[neighbour.weight])?;

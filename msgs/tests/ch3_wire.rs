@@ -2,6 +2,7 @@
 //! min-max controller setup, and the self-triggering fields of a step report.
 
 use msgs::agent_to_coordinator::{AgentReport, SolveStatus, StepReport};
+use msgs::clock::{AgentClockSetup, ClockSetup};
 use msgs::coordinator_to_all::{
     AgentSetup, ControllerSetup, DisturbanceSetup, MinMaxSetup, ModelSetup, PlantSetup,
     PlantVessel, Setup, TriggerCost,
@@ -44,6 +45,7 @@ fn plant(disturbance_len: usize) -> Setup {
             },
         }],
         faults: vec![],
+        clock: ClockSetup::LOCKSTEP,
     })
 }
 
@@ -88,6 +90,12 @@ fn agent(controller: MinMaxSetup) -> Setup {
         initial_state: vec![-2.0, 0.5],
         neighbours: vec![],
         controller: ControllerSetup::MinMax(Box::new(controller)),
+        clock: AgentClockSetup {
+            clock: ClockSetup::LOCKSTEP,
+            offset_ms: 0.0,
+            drift_ppm: 0.0,
+            jitter_ms: 0.0,
+        },
     }))
 }
 

@@ -26,7 +26,7 @@ use crate::roster::Roster;
 use crate::vessel::Vessel;
 
 /// How long a process waits for a service or its setup before concluding the run is broken.
-const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups.
 const SETUP_TIMEOUT: Duration = Duration::from_secs(120);
 /// Longest wait for answers between deadline checks; an answer wakes the plant at once (the
@@ -61,12 +61,12 @@ pub struct PlantOutcome {
     pub dropped_invalid: u64,
 }
 
-struct Ports {
+pub(crate) struct Ports {
     _services: Vec<ServiceHandle>,
-    ticks: Publisher,
-    answers: Subscriber,
-    log: Publisher,
-    control: Subscriber,
+    pub(crate) ticks: Publisher,
+    pub(crate) answers: Subscriber,
+    pub(crate) log: Publisher,
+    pub(crate) control: Subscriber,
 }
 
 /// Receives the plant's part of the scenario from the coordinator.
@@ -81,7 +81,7 @@ pub fn receive_setup(bus: &Bus) -> Result<PlantSetup, PlantError> {
         .ok_or(PlantError::NoSetup(SETUP_TIMEOUT))
 }
 
-fn open_ports(bus: &Bus, fleet: &[Vessel]) -> Result<Ports, PlantError> {
+pub(crate) fn open_ports(bus: &Bus, fleet: &[Vessel]) -> Result<Ports, PlantError> {
     let tick_service = bus.open_service(&Topic::PlantTick, OPEN_TIMEOUT)?;
     let answer_service = bus.open_service(&Topic::AgentToPlant, OPEN_TIMEOUT)?;
     let log_service = bus.open_service(&Topic::PlantLog, OPEN_TIMEOUT)?;
@@ -135,7 +135,7 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
     };
     match plant.run() {
         Err(PlantError::CoordinatorDied) => {
-            plant.send_end(0, RunPhase::Aborted)?;
+            send_aborted(&mut plant.ports, setup)?;
             Err(PlantError::CoordinatorDied)
         }
         result => result,
@@ -179,51 +179,13 @@ impl Plant<'_> {
                 break;
             }
         }
-        let (ticks, completed, reason) =
-            ended.unwrap_or((self.setup.duration_ticks, true, "completed".to_string()));
-        // `fleet bench scale` reads the tick loop's wall time from this line.
-        tracing::info!(
-            ticks,
-            loop_us = loop_started.elapsed().as_micros() as u64,
-            "tick loop finished"
-        );
-        // A diverged state cannot travel (the wire rejects non-finite numbers): send none then.
-        self.send_end(
-            ticks,
-            if completed {
-                RunPhase::Finished
-            } else {
-                RunPhase::Aborted
-            },
-        )?;
-        self.ports.log.send(&PlantToCoordinator::Finished {
-            ticks,
-            completed,
-            reason: reason.clone(),
-        })?;
-        wait_until_collected(self.bus, &self.ports.control)?;
-        Ok(PlantOutcome {
-            ticks,
-            completed,
-            reason,
-            dropped_invalid: self.dropped_invalid,
-        })
-    }
-
-    /// The last tick message: `Finished` carries the final states, `Aborted` none.
-    fn send_end(&mut self, ticks: u64, phase: RunPhase) -> Result<(), PlantError> {
-        let time_s = ticks as f64 * self.setup.sampling_period_s;
-        let states = match phase {
-            RunPhase::Finished => tick_message(ticks, time_s, phase, &self.fleet).states,
-            _ => vec![],
-        };
-        self.ports.ticks.send(&PlantTick {
-            tick: ticks,
-            time_s,
-            phase,
-            states,
-        })?;
-        Ok(())
+        finish(
+            self.bus,
+            &mut self.ports,
+            (self.setup, &self.fleet),
+            ended,
+            (loop_started, self.dropped_invalid),
+        )
     }
 
     fn send_events(&mut self) -> Result<(), PlantError> {
@@ -386,19 +348,30 @@ impl Plant<'_> {
     }
 }
 
+/// The coordinator is gone: the agents are told to leave at once (both clocks).
+pub(crate) fn send_aborted(ports: &mut Ports, setup: &PlantSetup) -> Result<(), PlantError> {
+    ports.ticks.send(&PlantTick {
+        tick: setup.duration_ticks,
+        time_s: setup.duration_ticks as f64 * setup.sampling_period_s,
+        phase: RunPhase::Aborted,
+        states: vec![],
+    })?;
+    Ok(())
+}
+
 /// Notices a dead coordinator through iceoryx2's node states, at most every [`WATCH_PERIOD`].
-struct Watchdog {
+pub(crate) struct Watchdog {
     last_check: Instant,
 }
 
 impl Watchdog {
-    fn new() -> Self {
+    pub(crate) fn new() -> Self {
         Self {
             last_check: Instant::now(),
         }
     }
 
-    fn check(&mut self, bus: &Bus) -> Result<(), PlantError> {
+    pub(crate) fn check(&mut self, bus: &Bus) -> Result<(), PlantError> {
         if self.last_check.elapsed() < WATCH_PERIOD {
             return Ok(());
         }
@@ -411,8 +384,53 @@ impl Watchdog {
     }
 }
 
+/// After the last tick (or a diverged one): `Finished` to the agents and the coordinator, then
+/// wait until the coordinator has read everything. `ended`: `(ticks, completed, reason)` when
+/// the run stopped early. Both clocks end this way.
+pub(crate) fn finish(
+    bus: &Bus,
+    ports: &mut Ports,
+    (setup, fleet): (&PlantSetup, &[Vessel]),
+    ended: Option<(u64, bool, String)>,
+    (loop_started, dropped_invalid): (Instant, u64),
+) -> Result<PlantOutcome, PlantError> {
+    let (ticks, completed, reason) =
+        ended.unwrap_or((setup.duration_ticks, true, "completed".to_string()));
+    // `fleet bench scale` reads the tick loop's wall time from this line.
+    tracing::info!(
+        ticks,
+        loop_us = loop_started.elapsed().as_micros() as u64,
+        "tick loop finished"
+    );
+    let final_time = ticks as f64 * setup.sampling_period_s;
+    // A diverged state cannot travel (the wire rejects non-finite numbers): send none then.
+    let final_states = if completed {
+        tick_message(ticks, final_time, RunPhase::Finished, fleet).states
+    } else {
+        vec![]
+    };
+    ports.ticks.send(&PlantTick {
+        tick: ticks,
+        time_s: final_time,
+        phase: RunPhase::Finished,
+        states: final_states,
+    })?;
+    ports.log.send(&PlantToCoordinator::Finished {
+        ticks,
+        completed,
+        reason: reason.clone(),
+    })?;
+    wait_until_collected(bus, &ports.control)?;
+    Ok(PlantOutcome {
+        ticks,
+        completed,
+        reason,
+        dropped_invalid,
+    })
+}
+
 /// A log record as large as this fleet's can be: every vessel's row, and every agent late.
-fn largest_record(fleet: &[Vessel]) -> PlantToCoordinator {
+pub(crate) fn largest_record(fleet: &[Vessel]) -> PlantToCoordinator {
     let rows = fleet
         .iter()
         .map(|v| VesselRow {
@@ -441,7 +459,7 @@ fn wait_until_collected(bus: &Bus, control: &Subscriber) -> Result<(), PlantErro
     Ok(())
 }
 
-fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Vessel]) -> PlantTick {
+pub(crate) fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Vessel]) -> PlantTick {
     let states = fleet
         .iter()
         .map(|v| MeasuredState {
@@ -457,7 +475,7 @@ fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Vessel]) -> Pl
     }
 }
 
-fn wait_for_ready(
+pub(crate) fn wait_for_ready(
     bus: &Bus,
     ports: &Ports,
     setup: &PlantSetup,
@@ -493,6 +511,17 @@ fn wait_for_ready(
 
 /// Takes a sequence whose inputs have the vessel's input dimension; refuses anything else.
 fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>], ancillary: Option<AncillaryPlan>) -> bool {
+    accept_at(vessel, inputs, ancillary, 0)
+}
+
+/// [`accept`], the sequence applying from its input `index` on (real time: an answer that
+/// arrives `index` ticks after the measurement it was computed on).
+pub(crate) fn accept_at(
+    vessel: &mut Vessel,
+    inputs: &[Vec<f64>],
+    ancillary: Option<AncillaryPlan>,
+    index: usize,
+) -> bool {
     if inputs.iter().any(|u| u.len() != vessel.input_dim()) {
         tracing::warn!(vessel = %vessel.id, "input of the wrong dimension dropped");
         return false;
@@ -504,7 +533,7 @@ fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>], ancillary: Option<AncillaryP
         }
     }
     if !inputs.is_empty() {
-        vessel.accept_sequence(inputs);
+        vessel.accept_sequence_at(inputs, index);
         vessel.accept_ancillary(ancillary);
     }
     true

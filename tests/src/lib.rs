@@ -226,27 +226,55 @@ pub fn run_completed(name: &str, prefix: &str, scratch: &Scratch) -> (serde_json
 
 /// [`run_completed`] into the results folder `out`.
 pub fn run_completed_into(name: &str, prefix: &str, out: PathBuf) -> (serde_json::Value, PathBuf) {
-    run_path_completed(&scenario(name), prefix, out)
+    (run_file_completed(&scenario(name), prefix, &out, &[]), out)
+}
+
+/// `fleet run NAME --out OUT EXTRA...` (e.g. `--clock realtime`), which must complete; returns
+/// its summary.
+pub fn run_completed_with(
+    name: &str,
+    prefix: &str,
+    out: &Path,
+    extra: &[&str],
+) -> serde_json::Value {
+    run_file_completed(&scenario(name), prefix, out, extra)
 }
 
 /// Runs the scenario file `path` into `out` and requires a completed run.
 pub fn run_path_completed(path: &Path, prefix: &str, out: PathBuf) -> (serde_json::Value, PathBuf) {
+    (run_file_completed(path, prefix, &out, &[]), out)
+}
+
+/// `fleet run PATH --out OUT EXTRA...`, which must complete; returns its summary.
+pub fn run_file_completed(
+    path: &Path,
+    prefix: &str,
+    out: &Path,
+    extra: &[&str],
+) -> serde_json::Value {
     let name = path.display();
-    let output = run_scenario(prefix, path, &out);
+    let output = fleet(prefix)
+        .arg("run")
+        .arg(path)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .expect("fleet can be started");
     check!(
         output.status.success(),
-        &out,
+        out,
         output,
         "fleet run {name} failed"
     );
-    let summary = read_summary(&out);
+    let summary = read_summary(out);
     check!(
         summary["completed"] == true,
-        &out,
+        out,
         output,
         "{name} did not complete"
     );
-    (summary, out)
+    summary
 }
 
 /// A scenario file in `scratch` that takes the shipped scenario `base` and adds `extra` (TOML:
