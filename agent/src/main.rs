@@ -30,6 +30,7 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
+    bus::exit_with_parent().context("tying this process to its fleet")?;
     let _process_span = bus::logging::init(
         &format!("agent-{}", args.id),
         args.log_file.as_deref(),

@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use iceoryx2_bb_posix::signal::SignalHandler;
 use msgs::coordinator_to_all::RunControl;
 use msgs::{DecodeError, RunId, Validate};
 use serde::{de::DeserializeOwned, Serialize};
@@ -73,6 +74,27 @@ impl FleetSizing {
     fn nodes(&self) -> usize {
         self.vessels + 2 + Self::SPARE
     }
+}
+
+/// Set by `fleet` for its children: they get SIGTERM when `fleet` dies, even by SIGKILL, so
+/// that no process of a fleet outlives its supervisor.
+pub const EXIT_WITH_PARENT_ENV: &str = "DMPC_EXIT_WITH_PARENT";
+
+/// With [`EXIT_WITH_PARENT_ENV`] set: asks the kernel for SIGTERM when the parent dies (and
+/// leaves at once if it already has). Call first thing in `main`.
+pub fn exit_with_parent() -> std::io::Result<()> {
+    if std::env::var_os(EXIT_WITH_PARENT_ENV).is_none() {
+        return Ok(());
+    }
+    nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)?;
+    // The parent may have died before the request: then we are init's (or a subreaper's).
+    let parent = std::env::var(EXIT_WITH_PARENT_ENV).unwrap_or_default();
+    if parent != nix::unistd::getppid().to_string() {
+        return Err(std::io::Error::other(
+            "the fleet that started this process is gone",
+        ));
+    }
+    Ok(())
 }
 
 /// The shared-memory prefix this process uses.
@@ -366,6 +388,9 @@ impl Bus {
             return self.wait(timeout);
         };
         match listener.timed_wait(|_| {}, timeout) {
+            // The wait is restarted after a signal, so a termination request that came during
+            // it is only seen here (a process would otherwise ignore SIGTERM while it waits).
+            Ok(_) if SignalHandler::termination_requested() => Err(BusError::Terminated),
             Ok(_) => Ok(()),
             // Interrupted by a signal: let the node say whether it was a termination request.
             Err(_) => self.wait(Duration::ZERO),

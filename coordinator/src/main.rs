@@ -38,6 +38,7 @@ struct Args {
 
 fn main() -> anyhow::Result<ExitCode> {
     let args = Args::parse();
+    bus::exit_with_parent().context("tying this process to its fleet")?;
     let _process_span =
         bus::logging::init("coordinator", args.log_file.as_deref(), args.log_stderr)
             .context("opening the log file")?;

@@ -60,6 +60,8 @@ pub fn spawn(spec: SpawnSpec<'_>) -> anyhow::Result<FleetChild> {
         })
         .arg("--log-file")
         .arg(&log)
+        // The child asks for SIGTERM when this process dies: none outlives a killed `fleet`.
+        .env(bus::EXIT_WITH_PARENT_ENV, std::process::id().to_string())
         .kill_on_drop(true);
     if spec.verbose {
         command.arg("--log-stderr").stderr(Stdio::inherit());

@@ -128,9 +128,8 @@ fn a_run_after_a_crashed_fleet_cleans_up_and_succeeds() {
     let scratch = Scratch::new("crashed");
     let (mut guard, out) = start_long_fleet(&prefix, &scratch);
     let needle = out.display().to_string();
-    // Kill fleet first so that it cannot clean up, then every process of the run.
-    kill(Pid::from_raw(guard.0.id() as i32), Signal::SIGKILL).expect("signal sent");
-    let _ = guard.wait_for(Duration::from_secs(5));
+    // Every process of the run at once, then fleet, so that nobody can clean up (children
+    // told of fleet's death would leave cleanly).
     for role in [
         "coordinator.log",
         "plant.log",
@@ -144,6 +143,8 @@ fn a_run_after_a_crashed_fleet_cleans_up_and_succeeds() {
             let _ = kill(Pid::from_raw(pid), Signal::SIGKILL);
         }
     }
+    kill(Pid::from_raw(guard.0.id() as i32), Signal::SIGKILL).expect("signal sent");
+    let _ = guard.wait_for(Duration::from_secs(5));
     std::thread::sleep(Duration::from_millis(300));
     assert!(
         !leftover_shared_memory(&prefix).is_empty(),
@@ -163,6 +164,37 @@ fn a_run_after_a_crashed_fleet_cleans_up_and_succeeds() {
     assert!(
         leftovers.is_empty(),
         "stale shared memory not cleaned: {leftovers:?}"
+    );
+    remove_domain_counter(&prefix);
+}
+
+/// `fleet` killed with SIGKILL cannot stop its children; the kernel tells them (each asked for
+/// SIGTERM on its parent's death) and they leave cleanly. Cost: one 5-agent fleet, 2 s.
+#[test]
+fn a_killed_fleet_takes_its_processes_with_it() {
+    let prefix = unique_prefix("orphans");
+    let scratch = Scratch::new("orphans");
+    let (mut guard, out) = start_long_fleet(&prefix, &scratch);
+    let needle = out.display().to_string();
+    assert!(pid_of(&needle, "plant.log").is_some(), "the plant runs");
+    kill(Pid::from_raw(guard.0.id() as i32), Signal::SIGKILL).expect("signal sent");
+    let _ = guard.wait_for(Duration::from_secs(5));
+    let killed_at = std::time::Instant::now();
+    while !processes_mentioning(&needle).is_empty() && killed_at.elapsed() < Duration::from_secs(5)
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let took = killed_at.elapsed();
+    eprintln!("the processes of a killed fleet were gone in {took:?}");
+    assert!(
+        processes_mentioning(&needle).is_empty(),
+        "orphans left running"
+    );
+    assert!(took <= Duration::from_secs(2), "{took:?}");
+    let leftovers = leftover_shared_memory(&prefix);
+    assert!(
+        leftovers.is_empty(),
+        "shared memory left behind: {leftovers:?}"
     );
     remove_domain_counter(&prefix);
 }
