@@ -122,10 +122,15 @@ pub async fn run_fleet(
         coordinator_stdin: None,
         faults: scenario.faults.clone(),
         resumes: Vec::new(),
-        time_scale: match scenario.clock.mode {
-            scenario::ClockMode::Realtime => scenario.clock.time_scale,
-            scenario::ClockMode::Lockstep => 1.0,
+        stall_clock: match scenario.clock.mode {
+            scenario::ClockMode::Realtime => StallClock::Wall {
+                time_scale: scenario.clock.time_scale,
+            },
+            scenario::ClockMode::Lockstep => StallClock::Ticks {
+                sampling_period_s: scenario.sampling_period_s,
+            },
         },
+        tick: 0,
         restarts: 0,
         memory: crate::memory::MemoryLog::new(),
     };
@@ -149,6 +154,23 @@ pub async fn run_fleet(
     })
 }
 
+/// When a stalled process is resumed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum ResumeAt {
+    Wall(tokio::time::Instant),
+    /// Once the fleet has reached this tick (lockstep: the fleet runs on without the agent).
+    Tick(u64),
+}
+
+/// Simulated time, as `fleet` sees it pass: real time is scaled wall time, lockstep time is
+/// the ticks the coordinator reports (a lockstep fleet runs as fast as it can, so a stall in
+/// wall time would be any number of ticks).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum StallClock {
+    Wall { time_scale: f64 },
+    Ticks { sampling_period_s: f64 },
+}
+
 pub(crate) struct Fleet {
     /// Every child ever started; a restarted agent's new process comes after its old one.
     pub(crate) children: Vec<FleetChild>,
@@ -162,10 +184,11 @@ pub(crate) struct Fleet {
     /// The scenario's faults, by index.
     pub(crate) faults: Vec<scenario::Fault>,
     /// Stalled processes to resume: when, and which.
-    pub(crate) resumes: Vec<(tokio::time::Instant, String)>,
-    /// Simulated seconds per wall second: a scripted stall of `for_s` lasts `for_s / this`
-    /// (1 in lockstep, where a stall is wall time).
-    pub(crate) time_scale: f64,
+    pub(crate) resumes: Vec<(ResumeAt, String)>,
+    /// How a scripted stall's `for_s` (simulated seconds) is measured.
+    pub(crate) stall_clock: StallClock,
+    /// The last tick the coordinator reported.
+    pub(crate) tick: u64,
     /// Restarts so far, for the log files' names.
     pub(crate) restarts: u32,
     pub(crate) memory: crate::memory::MemoryLog,
@@ -340,7 +363,10 @@ impl Fleet {
             tokio::select! {
                 _ = &mut ctrl_c => bail!("interrupted: every process of the fleet was stopped"),
                 Some(line) = lines.recv() => match line {
-                    Line::Progress { tick, .. } => bar.set_position(tick),
+                    Line::Progress { tick, .. } => {
+                        self.tick = tick;
+                        bar.set_position(tick);
+                    }
                     Line::Fault { index } => self.apply_scripted(index).await,
                     _ => {}
                 },

@@ -13,7 +13,7 @@ use tokio::net::{UnixListener, UnixStream};
 
 use crate::children;
 use crate::live::{self, LiveReply, LiveRequest};
-use crate::run::Fleet;
+use crate::run::{Fleet, ResumeAt, StallClock};
 
 /// How long a killed process may take to be reaped.
 const KILL_WAIT: Duration = Duration::from_secs(5);
@@ -39,8 +39,16 @@ impl Fleet {
         let result = match fault.kind {
             FaultSpec::Kill => self.kill(&process).await,
             FaultSpec::Stall { for_s } => {
-                let wall = Duration::from_secs_f64(for_s / self.time_scale);
-                self.stall(&process, Some(wall))
+                let until = match self.stall_clock {
+                    StallClock::Wall { time_scale } => ResumeAt::Wall(
+                        tokio::time::Instant::now() + Duration::from_secs_f64(for_s / time_scale),
+                    ),
+                    StallClock::Ticks { sampling_period_s } => {
+                        let ticks = (for_s / sampling_period_s - 1e-9).ceil().max(1.0) as u64;
+                        ResumeAt::Tick(fault.tick + ticks)
+                    }
+                };
+                self.stall(&process, Some(until))
             }
             FaultSpec::Restart => self.restart(&process),
             // Link faults never reach `fleet`: the coordinator hands them to the agent.
@@ -173,14 +181,13 @@ impl Fleet {
         ))
     }
 
-    fn stall(&mut self, name: &str, for_wall: Option<Duration>) -> anyhow::Result<String> {
+    fn stall(&mut self, name: &str, until: Option<ResumeAt>) -> anyhow::Result<String> {
         let child = self.running(name)?;
         let pid = child.pid;
         signal(pid, Signal::SIGSTOP)?;
-        if let Some(duration) = for_wall {
-            self.resumes
-                .push((tokio::time::Instant::now() + duration, name.to_string()));
-            return Ok(format!("stalled {name} (pid {pid}) for {duration:?}"));
+        if let Some(until) = until {
+            self.resumes.push((until, name.to_string()));
+            return Ok(format!("stalled {name} (pid {pid}) until {until:?}"));
         }
         Ok(format!("stalled {name} (pid {pid})"))
     }
@@ -219,13 +226,18 @@ impl Fleet {
     /// Stalls whose time is up end now.
     pub(crate) fn resume_due(&mut self) {
         let now = tokio::time::Instant::now();
+        let tick = self.tick;
+        let is_due = |at: &ResumeAt| match *at {
+            ResumeAt::Wall(instant) => instant <= now,
+            ResumeAt::Tick(resume_tick) => resume_tick <= tick,
+        };
         let due: Vec<String> = self
             .resumes
             .iter()
-            .filter(|(at, _)| *at <= now)
+            .filter(|(at, _)| is_due(at))
             .map(|(_, name)| name.clone())
             .collect();
-        self.resumes.retain(|(at, _)| *at > now);
+        self.resumes.retain(|(at, _)| !is_due(at));
         for name in due {
             if let Err(error) = self.resume(&name) {
                 eprintln!("warning: resuming {name}: {error:#}");

@@ -11,8 +11,9 @@ use crate::ids::VesselId;
 pub enum FaultKind {
     /// SIGKILL: the process dies without cleaning up, as a crashed computer would.
     Kill,
-    /// SIGSTOP, then SIGCONT after `for_s` seconds (of wall time in lockstep, of simulated time
-    /// in real-time mode), as a frozen computer would.
+    /// SIGSTOP, then SIGCONT after `for_s` simulated seconds (real time: scaled wall time;
+    /// lockstep: once the fleet, running on without the agent, has advanced that many
+    /// seconds of ticks), as a frozen computer would.
     Stall { for_s: f64 },
     /// A new agent process for a vessel whose agent is down.
     Restart,

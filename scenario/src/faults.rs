@@ -10,7 +10,7 @@
 //! kind = "drop"
 //! agent = 2
 //! at_s = 1.0
-//! for_s = 0.5         # stall, delay, drop: how long
+//! for_s = 0.5         # stall, delay, drop: how long, in simulated seconds
 //! fraction = 0.5      # drop: share of outgoing messages lost
 //! # extra_delay_ticks = 4   (delay: added to every link out of the agent)
 //! ```

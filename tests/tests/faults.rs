@@ -169,10 +169,8 @@ fn every_controller_survives_a_kill_and_a_restart() {
 fn link_faults_and_a_stall_are_applied_recorded_and_recovered() {
     let prefix = unique_prefix("linkf");
     let scratch = Scratch::new("linkf");
-    // Lockstep runs about a hundred ticks a second here: 240 ticks after the stall leave the
-    // stalled agent seconds to come back before the run ends.
     let faults = r#"
-duration_ticks = 300
+duration_ticks = 150
 
 [clock]
 tick_deadline_ms = 300
@@ -195,7 +193,7 @@ fraction = 1.0
 kind = "stall"
 agent = 5
 at_tick = 60
-for_s = 0.5
+for_s = 20.0
 "#;
     let path = variant(&scratch, "ch4-ex1-proposed", "ch4-link", faults);
     let (summary, out) = run_path_completed(&path, &prefix, scratch.path.join("out"));
@@ -207,7 +205,8 @@ for_s = 0.5
     assert_eq!(fault(&summary, "delay")["recovered_tick"], 20);
     assert_eq!(fault(&summary, "drop")["recovered_tick"], 35);
     // The stalled agent misses tick 60's deadline; its vessel gets the rest of its last
-    // sequence (held), and the agent answers again once resumed.
+    // sequence (held), and the agent answers again once resumed, when the fleet has run on
+    // 20 s (20 ticks) without it.
     let late = late_ticks(&out, 5);
     assert_eq!(late.first().map(|(t, _)| *t), Some(60), "{late:?}");
     assert_eq!(late[0].1, "held", "{late:?}");
@@ -215,7 +214,8 @@ for_s = 0.5
     let recovered = stall["recovered_tick"]
         .as_u64()
         .expect("the stall recovered");
-    assert!(recovered > 60, "{stall}");
+    assert!((80..100).contains(&recovered), "{stall}");
+    assert!(late.len() >= 20, "{late:?}");
     assert_eq!(summary["events"]["agent_down"], 1);
     assert_eq!(summary["events"]["agent_up"], 1);
     let ratio = summary["metrics"]["disagreement_ratio_final"]

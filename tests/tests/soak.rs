@@ -33,12 +33,7 @@ fn random_faults(ticks: u64, seed: u64) -> (String, usize) {
     };
     while tick + 60 < ticks {
         let agent = rng.random_range(1..=5u8);
-        // A lockstep stall lasts wall time while the fleet runs on (about a hundred ticks a
-        // second): none so late that the run could end before the agent is back.
-        let kind = match rng.random_range(0..4) {
-            3 if tick + 500 >= ticks => 1,
-            other => other,
-        };
+        let kind = rng.random_range(0..4);
         let span = match kind {
             0 => {
                 let down = rng.random_range(5..=40);
@@ -47,16 +42,16 @@ fn random_faults(ticks: u64, seed: u64) -> (String, usize) {
                 down
             }
             3 => {
-                let seconds = rng.random_range(0.2..0.8);
+                // In lockstep a stall lasts until the fleet has run on `for_s` (ticks of 1 s).
+                let span = rng.random_range(5..=30);
                 push(
                     &mut toml,
                     "stall",
                     agent,
                     tick,
-                    &format!("for_s = {seconds:.3}"),
+                    &format!("for_s = {span}.0"),
                 );
-                // A lockstep stall lasts wall time; leave the agent a margin to come back.
-                50
+                span + 5
             }
             1 => {
                 let (extra, span) = (rng.random_range(1..=5), rng.random_range(5..=30));
