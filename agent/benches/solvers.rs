@@ -11,9 +11,10 @@ mod support;
 
 use std::hint::black_box;
 
-use agent::controller::Controller;
+use agent::controller::{Controller, Formulation};
+use clarabel::solver::DefaultSettings;
 use criterion::measurement::{Measurement, WallTime};
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use support::cpu_time::ThreadCpuTime;
 
 fn wall(c: &mut Criterion<WallTime>) {
@@ -24,19 +25,91 @@ fn cpu(c: &mut Criterion<ThreadCpuTime>) {
     chapter_4_step(c, "ch4_cpu");
 }
 
-fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
-    let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK);
-    let mut group = c.benchmark_group(group_name);
-    // The step as the agent runs it (Clarabel's default tolerances, 1e-8), roll-out included.
-    // Repeated at the same tick: the tube centre is the plan of the previous call, shifted by 0.
+/// `RobustConsensus::step` as the agent runs it (Clarabel's default tolerances, 1e-8), roll-out
+/// included, in the given layout. Repeated at the same tick: the tube centre is the plan of the
+/// previous call, shifted by 0.
+fn step_case<M: Measurement>(group: &mut BenchmarkGroup<'_, M>, name: &str, f: Formulation) {
+    let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK, f);
     fleet.with_next_context(0, |controller, ctx| {
-        group.bench_function("robust_consensus_step", |b| {
+        group.bench_function(name, |b| {
             b.iter(|| black_box(controller.step(ctx).expect("step")))
         });
     });
+}
 
+/// Clarabel settings tried on both layouts (presolve and zero dropping off, as the controller
+/// builds its solver); the first are Clarabel's defaults.
+fn settings_variants() -> Vec<(&'static str, DefaultSettings<f64>)> {
+    let controller = DefaultSettings {
+        verbose: false,
+        presolve_enable: false,
+        input_sparse_dropzeros: false,
+        ..DefaultSettings::default()
+    };
+    vec![
+        ("1e-8", controller.clone()),
+        ("1e-6", support::clarabel_settings()),
+        (
+            "1e-8_no_refinement",
+            DefaultSettings {
+                iterative_refinement_enable: false,
+                ..controller.clone()
+            },
+        ),
+        (
+            "1e-8_refine_1e-9",
+            DefaultSettings {
+                iterative_refinement_reltol: 1e-9,
+                iterative_refinement_abstol: 1e-9,
+                ..controller.clone()
+            },
+        ),
+        (
+            "1e-8_no_equilibration",
+            DefaultSettings {
+                equilibrate_enable: false,
+                ..controller
+            },
+        ),
+    ]
+}
+
+fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
+    let mut group = c.benchmark_group(group_name);
+    step_case(&mut group, "robust_consensus_step", Formulation::Condensed);
+    // The layout the controller used before (states as variables, dynamics as equalities).
+    step_case(
+        &mut group,
+        "robust_consensus_step_sparse",
+        Formulation::Sparse,
+    );
+
+    for (layout, formulation) in [
+        ("condensed", Formulation::Condensed),
+        ("sparse", Formulation::Sparse),
+    ] {
+        let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK, formulation);
+        let program = support::conic_program(&mut fleet, 0);
+        for (variant, settings) in settings_variants() {
+            let name = format!("{layout}_clarabel_{variant}");
+            let mut solver = support::clarabel_with(&program, settings);
+            support::clarabel_solve(&mut solver).expect("solved");
+            eprintln!("{name}: {} iterations", solver.info.iterations);
+            group.bench_function(name, |b| {
+                b.iter(|| black_box(support::clarabel_solve(&mut solver).expect("solved")))
+            });
+        }
+    }
+
+    // The solver comparisons below use the sparse program (section 1 of BENCHMARKS.md).
+    let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK, Formulation::Sparse);
     let conic = support::conic_program(&mut fleet, 0);
     let mut solver = support::clarabel(&conic);
+    support::clarabel_solve(&mut solver).expect("solved");
+    eprintln!(
+        "conic_clarabel_1e-6 (sparse): {} iterations",
+        solver.info.iterations
+    );
     group.bench_function("conic_clarabel_1e-6", |b| {
         b.iter(|| black_box(support::clarabel_solve(&mut solver).expect("solved")))
     });
@@ -53,7 +126,8 @@ fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
     });
 
     // Warm start as a receding-horizon loop would use it: from the previous tick's solution.
-    let mut previous_fleet = support::fleet_at(support::REPRESENTATIVE_TICK - 1);
+    let mut previous_fleet =
+        support::fleet_at(support::REPRESENTATIVE_TICK - 1, Formulation::Sparse);
     let previous = support::conic_program(&mut previous_fleet, 0)
         .polytopic_inner()
         .expect("polytopic");

@@ -8,7 +8,7 @@ pub mod cpu_time;
 use std::path::Path;
 
 use agent::controller::{
-    ConicProgram, ControllerError, ControllerParams, IntervalQp, RobustConsensus,
+    ConicProgram, ControllerError, ControllerParams, Formulation, IntervalQp, RobustConsensus,
 };
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
@@ -21,12 +21,15 @@ pub const REPRESENTATIVE_TICK: u64 = 10;
 /// OSQP stands in for infinity with 1e30 (`OSQP_INFTY`).
 const OSQP_INFINITY: f64 = 1e30;
 
-/// Example 1 with the proposed controller, as a concrete type so its program can be read.
-pub fn example_1_fleet() -> InProcessFleet<RobustConsensus> {
+/// Example 1 with the proposed controller, as a concrete type so its program can be read,
+/// solving (4.16) in the given layout.
+pub fn example_1_fleet(formulation: Formulation) -> InProcessFleet<RobustConsensus> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch4-ex1-proposed.toml");
     let scenario = scenario::load(&path).expect("the Example 1 scenario loads");
     InProcessFleet::with_controllers(&scenario, |params| match params {
-        ControllerParams::RobustConsensus(p) => Ok(Box::new(RobustConsensus::new(p)?)),
+        ControllerParams::RobustConsensus(p) => {
+            Ok(Box::new(RobustConsensus::with_formulation(p, formulation)?))
+        }
         _ => Err(ControllerError::InvalidParameter {
             name: "controller",
             reason: "expected robust_consensus".into(),
@@ -36,8 +39,8 @@ pub fn example_1_fleet() -> InProcessFleet<RobustConsensus> {
 }
 
 /// The fleet after `ticks` lockstep ticks.
-pub fn fleet_at(ticks: u64) -> InProcessFleet<RobustConsensus> {
-    let mut fleet = example_1_fleet();
+pub fn fleet_at(ticks: u64, formulation: Formulation) -> InProcessFleet<RobustConsensus> {
+    let mut fleet = example_1_fleet(formulation);
     for _ in 0..ticks {
         fleet.step().expect("tick");
     }

@@ -18,10 +18,9 @@ use nalgebra::{DMatrix, DVector};
 use super::assumed::{
     free_response_into, own_tube_centre_into, weighted_neighbour_sum_into, PredesignedLaw,
 };
+use super::formulation::{Formulation, Layout};
 use super::linalg::{self, Dims};
-use super::qp_layout::{
-    terminal_ball, AffineConstraintValues, ConstraintModel, QpLayout, StepData,
-};
+use super::qp_layout::{terminal_ball, ConstraintModel, StepData};
 use super::{
     ConicProgram, Controller, ControllerError, Fallback, RobustConsensusParams, SolveStatus,
     StepContext, StepOutcome,
@@ -34,9 +33,8 @@ const NOMINAL_WEIGHT_SUM: f64 = 1.0;
 /// Robust DMPC consensus controller (problem (4.16)) with a Clarabel solver built once.
 pub struct RobustConsensus {
     model: Model,
-    layout: QpLayout,
+    layout: Layout,
     solver: DefaultSolver<f64>,
-    constraint_values: AffineConstraintValues,
     constraint_nzval: Vec<f64>,
     /// Copies of the matrices the solver was built with (its own are not readable), for
     /// [`RobustConsensus::conic_program`].
@@ -112,19 +110,34 @@ impl std::fmt::Debug for RobustConsensus {
 }
 
 impl RobustConsensus {
+    /// The controller as the agent runs it ([`Formulation::Condensed`]).
     pub fn new(params: &RobustConsensusParams) -> Result<Self, ControllerError> {
+        Self::with_formulation(params, Formulation::default())
+    }
+
+    /// The controller solving (4.16) in the given layout (the sparse one is the reference the
+    /// condensed one is tested and benchmarked against).
+    pub fn with_formulation(
+        params: &RobustConsensusParams,
+        formulation: Formulation,
+    ) -> Result<Self, ControllerError> {
         let model = validate(params)?;
-        let layout = QpLayout::new(model.dims, model.horizon);
         let constraint_model = ConstraintModel {
             a: &model.a,
             b: &model.b,
             gain_k: &model.gain_k,
             s_factor_t: &model.s_factor_t,
         };
-        let (constraint_matrix, constraint_values) = layout.constraint_matrix(&constraint_model);
+        let law = PredesignedLaw::new(&model.a, &model.b, &model.gain_k, NOMINAL_WEIGHT_SUM);
+        let (layout, constraint_matrix) = Layout::new(
+            formulation,
+            model.dims,
+            model.horizon,
+            &constraint_model,
+            &law,
+        );
         let objective = layout.objective_matrix(&model.cost_weight_p);
         let solver = build_solver(&layout, &objective, &constraint_matrix)?;
-        let law = PredesignedLaw::new(&model.a, &model.b, &model.gain_k, NOMINAL_WEIGHT_SUM);
         Ok(Self {
             constraint_nzval: constraint_matrix.nzval.clone(),
             constraint_matrix,
@@ -135,7 +148,6 @@ impl RobustConsensus {
             model,
             layout,
             solver,
-            constraint_values,
             law,
         })
     }
@@ -146,13 +158,15 @@ impl RobustConsensus {
         if weight_sum == self.law.weight_sum() {
             return Ok(());
         }
-        self.constraint_values
-            .evaluate_into(weight_sum, &mut self.constraint_nzval);
-        self.solver
-            .update_A(&self.constraint_nzval)
-            .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
+        let previous = self.law.weight_sum();
         self.law.set_weight_sum(&self.model.a, weight_sum);
-        Ok(())
+        self.layout
+            .constraint_values_into(&self.law, &self.model.b, &mut self.constraint_nzval);
+        self.solver.update_A(&self.constraint_nzval).map_err(|e| {
+            // Keep the law at the weight sum the solver still encodes; the next step retries.
+            self.law.set_weight_sum(&self.model.a, previous);
+            ControllerError::SolverSetup(e.to_string())
+        })
     }
 
     /// Everything a step does before the solver runs: checks, neighbour sums (4.7), own tube
@@ -426,7 +440,7 @@ fn validate(params: &RobustConsensusParams) -> Result<Model, ControllerError> {
 /// accepted (chordal decomposition only exists with clarabel's `sdp` feature, which this crate
 /// does not enable, and only acts on PSD cones, which this problem has none of).
 fn build_solver(
-    layout: &QpLayout,
+    layout: &Layout,
     objective: &CscMatrix<f64>,
     constraint_matrix: &CscMatrix<f64>,
 ) -> Result<DefaultSolver<f64>, ControllerError> {

@@ -171,9 +171,19 @@ pub(crate) fn simulate(
     delays: Delays,
     ticks: u64,
 ) -> RunSummary {
-    let mut controllers: Vec<Box<dyn Controller>> = (0..example.fleet_size())
+    let controllers = (0..example.fleet_size())
         .map(|_| build(params).expect("valid example parameters"))
         .collect();
+    simulate_controllers(example, controllers, delays, ticks)
+}
+
+/// [`simulate`] with the given controllers, one per agent.
+pub(crate) fn simulate_controllers(
+    example: &Example,
+    mut controllers: Vec<Box<dyn Controller>>,
+    delays: Delays,
+    ticks: u64,
+) -> RunSummary {
     let mut links = build_links(example, &controllers, delays);
     let mut states = example.initial_states.clone();
     let mut summary = RunSummary::default();
