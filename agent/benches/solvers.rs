@@ -11,7 +11,7 @@ mod support;
 
 use std::hint::black_box;
 
-use agent::controller::{Controller, Formulation};
+use agent::controller::{Controller, SolveOptions};
 use clarabel::solver::DefaultSettings;
 use criterion::measurement::{Measurement, WallTime};
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
@@ -25,91 +25,100 @@ fn cpu(c: &mut Criterion<ThreadCpuTime>) {
     chapter_4_step(c, "ch4_cpu");
 }
 
-/// `RobustConsensus::step` as the agent runs it (Clarabel's default tolerances, 1e-8), roll-out
-/// included, in the given layout. Repeated at the same tick: the tube centre is the plan of the
-/// previous call, shifted by 0.
-fn step_case<M: Measurement>(group: &mut BenchmarkGroup<'_, M>, name: &str, f: Formulation) {
-    let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK, f);
-    fleet.with_next_context(0, |controller, ctx| {
+/// `RobustConsensus::step` of `agent` (neighbour sums, tube centre, `b`, solve, roll-out) with
+/// `options`. Repeated at the same tick: the tube centre is the plan of the previous call,
+/// shifted by 0.
+fn step_case<M: Measurement>(
+    group: &mut BenchmarkGroup<'_, M>,
+    name: &str,
+    agent: usize,
+    options: &SolveOptions,
+) {
+    let fleet = support::example_1_fleet_with(options);
+    let mut fleet = support::advance(fleet, support::REPRESENTATIVE_TICK);
+    fleet.with_next_context(agent, |controller, ctx| {
         group.bench_function(name, |b| {
             b.iter(|| black_box(controller.step(ctx).expect("step")))
         });
     });
 }
 
-/// Clarabel settings tried on both layouts (presolve and zero dropping off, as the controller
-/// builds its solver); the first are Clarabel's defaults.
+/// Clarabel settings tried on the step's conic program, all at the default tolerances 1e-8
+/// (presolve and zero dropping off, as the controller builds its solver). Only those that leave
+/// the plans unchanged (`agent/src/controller/tests/settings.rs`) can be used by the controller.
 fn settings_variants() -> Vec<(&'static str, DefaultSettings<f64>)> {
-    let controller = DefaultSettings {
+    let defaults = DefaultSettings {
         verbose: false,
         presolve_enable: false,
         input_sparse_dropzeros: false,
         ..DefaultSettings::default()
     };
+    let variant = |f: fn(&mut DefaultSettings<f64>)| {
+        let mut settings = defaults.clone();
+        f(&mut settings);
+        settings
+    };
     vec![
-        ("1e-8", controller.clone()),
-        ("1e-6", support::clarabel_settings()),
+        ("1e-8", defaults.clone()),
         (
-            "1e-8_no_refinement",
-            DefaultSettings {
-                iterative_refinement_enable: false,
-                ..controller.clone()
-            },
+            "1e-8_refine_max_1",
+            variant(|s| s.iterative_refinement_max_iter = 1),
         ),
         (
-            "1e-8_refine_1e-9",
-            DefaultSettings {
-                iterative_refinement_reltol: 1e-9,
-                iterative_refinement_abstol: 1e-9,
-                ..controller.clone()
-            },
+            "1e-8_refine_to_1e-10",
+            variant(|s| {
+                s.iterative_refinement_reltol = 1e-10;
+                s.iterative_refinement_abstol = 1e-10;
+            }),
+        ),
+        (
+            "1e-8_no_refinement",
+            variant(|s| s.iterative_refinement_enable = false),
         ),
         (
             "1e-8_no_equilibration",
-            DefaultSettings {
-                equilibrate_enable: false,
-                ..controller
-            },
+            variant(|s| s.equilibrate_enable = false),
         ),
     ]
 }
 
 fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
     let mut group = c.benchmark_group(group_name);
-    step_case(&mut group, "robust_consensus_step", Formulation::Condensed);
-    // The layout the controller used before (states as variables, dynamics as equalities).
+    // The step as the agent runs it; agent 1's input bound is active, so Clarabel solves.
+    let controller = SolveOptions::default();
+    step_case(&mut group, "robust_consensus_step", 0, &controller);
+    // Agent 2 at the same tick: the predesigned law is feasible, c = 0 is taken without a solve,
+    // beside the same step always solving (the controller before the shortcut).
     step_case(
         &mut group,
-        "robust_consensus_step_sparse",
-        Formulation::Sparse,
+        "robust_consensus_step_law_feasible",
+        1,
+        &controller,
+    );
+    let always_solve = SolveOptions {
+        law_shortcut: false,
+        ..controller
+    };
+    step_case(
+        &mut group,
+        "robust_consensus_step_law_feasible_solved",
+        1,
+        &always_solve,
     );
 
-    for (layout, formulation) in [
-        ("condensed", Formulation::Condensed),
-        ("sparse", Formulation::Sparse),
-    ] {
-        let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK, formulation);
-        let program = support::conic_program(&mut fleet, 0);
-        for (variant, settings) in settings_variants() {
-            let name = format!("{layout}_clarabel_{variant}");
-            let mut solver = support::clarabel_with(&program, settings);
-            support::clarabel_solve(&mut solver).expect("solved");
-            eprintln!("{name}: {} iterations", solver.info.iterations);
-            group.bench_function(name, |b| {
-                b.iter(|| black_box(support::clarabel_solve(&mut solver).expect("solved")))
-            });
-        }
+    let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK);
+    let conic = support::conic_program(&mut fleet, 0);
+    for (variant, settings) in settings_variants() {
+        let name = format!("conic_clarabel_{variant}");
+        let mut solver = support::clarabel_with(&conic, settings);
+        support::clarabel_solve(&mut solver).expect("solved");
+        eprintln!("{name}: {} iterations", solver.info.iterations);
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(support::clarabel_solve(&mut solver).expect("solved")))
+        });
     }
 
-    // The solver comparisons below use the sparse program (section 1 of BENCHMARKS.md).
-    let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK, Formulation::Sparse);
-    let conic = support::conic_program(&mut fleet, 0);
     let mut solver = support::clarabel(&conic);
-    support::clarabel_solve(&mut solver).expect("solved");
-    eprintln!(
-        "conic_clarabel_1e-6 (sparse): {} iterations",
-        solver.info.iterations
-    );
     group.bench_function("conic_clarabel_1e-6", |b| {
         b.iter(|| black_box(support::clarabel_solve(&mut solver).expect("solved")))
     });
@@ -126,8 +135,7 @@ fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
     });
 
     // Warm start as a receding-horizon loop would use it: from the previous tick's solution.
-    let mut previous_fleet =
-        support::fleet_at(support::REPRESENTATIVE_TICK - 1, Formulation::Sparse);
+    let mut previous_fleet = support::fleet_at(support::REPRESENTATIVE_TICK - 1);
     let previous = support::conic_program(&mut previous_fleet, 0)
         .polytopic_inner()
         .expect("polytopic");

@@ -4,8 +4,6 @@
 #[path = "../benches/support/mod.rs"]
 mod support;
 
-use agent::controller::Formulation;
-
 fn max_abs_difference(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
         .zip(b)
@@ -16,7 +14,7 @@ fn max_abs_difference(a: &[f64], b: &[f64]) -> f64 {
 #[test]
 fn clarabel_and_osqp_agree_on_the_polytopic_step() {
     for tick in [0, 3, support::REPRESENTATIVE_TICK] {
-        let mut fleet = support::fleet_at(tick, Formulation::Sparse);
+        let mut fleet = support::fleet_at(tick);
         for agent in 0..fleet.len() {
             let conic = support::conic_program(&mut fleet, agent);
             let polytopic = conic.polytopic_inner().expect("polytopic");

@@ -8,7 +8,7 @@ pub mod cpu_time;
 use std::path::Path;
 
 use agent::controller::{
-    ConicProgram, ControllerError, ControllerParams, Formulation, IntervalQp, RobustConsensus,
+    ConicProgram, ControllerError, ControllerParams, IntervalQp, RobustConsensus, SolveOptions,
 };
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
@@ -21,14 +21,19 @@ pub const REPRESENTATIVE_TICK: u64 = 10;
 /// OSQP stands in for infinity with 1e30 (`OSQP_INFTY`).
 const OSQP_INFINITY: f64 = 1e30;
 
-/// Example 1 with the proposed controller, as a concrete type so its program can be read,
-/// solving (4.16) in the given layout.
-pub fn example_1_fleet(formulation: Formulation) -> InProcessFleet<RobustConsensus> {
+/// Example 1 with the proposed controller, as a concrete type so its program can be read.
+pub fn example_1_fleet() -> InProcessFleet<RobustConsensus> {
+    example_1_fleet_with(&SolveOptions::default())
+}
+
+/// [`example_1_fleet`] with other solve options in the controllers.
+pub fn example_1_fleet_with(options: &SolveOptions) -> InProcessFleet<RobustConsensus> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch4-ex1-proposed.toml");
     let scenario = scenario::load(&path).expect("the Example 1 scenario loads");
     InProcessFleet::with_controllers(&scenario, |params| match params {
         ControllerParams::RobustConsensus(p) => {
-            Ok(Box::new(RobustConsensus::with_formulation(p, formulation)?))
+            let controller = RobustConsensus::with_options(p, options.clone())?;
+            Ok(Box::new(controller))
         }
         _ => Err(ControllerError::InvalidParameter {
             name: "controller",
@@ -39,8 +44,15 @@ pub fn example_1_fleet(formulation: Formulation) -> InProcessFleet<RobustConsens
 }
 
 /// The fleet after `ticks` lockstep ticks.
-pub fn fleet_at(ticks: u64, formulation: Formulation) -> InProcessFleet<RobustConsensus> {
-    let mut fleet = example_1_fleet(formulation);
+pub fn fleet_at(ticks: u64) -> InProcessFleet<RobustConsensus> {
+    advance(example_1_fleet(), ticks)
+}
+
+/// `fleet` after `ticks` lockstep ticks.
+pub fn advance(
+    mut fleet: InProcessFleet<RobustConsensus>,
+    ticks: u64,
+) -> InProcessFleet<RobustConsensus> {
     for _ in 0..ticks {
         fleet.step().expect("tick");
     }

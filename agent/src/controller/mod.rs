@@ -20,11 +20,10 @@ use nalgebra::{DMatrix, DVector};
 mod assumed;
 mod baselines;
 mod dlmpc;
-mod formulation;
+mod law_feasible;
 mod linalg;
 mod minmax;
 mod polytopic;
-mod qp_condensed;
 mod qp_layout;
 mod robust_consensus;
 mod status;
@@ -36,10 +35,9 @@ mod tests;
 pub use assumed::{assumed_trajectory, assumed_trajectory_into};
 pub use baselines::{Bounded, Predesigned};
 pub use dlmpc::{Dlmpc, DlmpcParams};
-pub use formulation::Formulation;
 pub use minmax::{MinMaxParams, TriggerCost};
 pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
-pub use robust_consensus::RobustConsensus;
+pub use robust_consensus::{RobustConsensus, SolveOptions};
 pub use tube::{TubePlatoon, TubePlatoonParams};
 
 /// What an agent knows about one neighbour at the current tick.

@@ -18,9 +18,11 @@ use nalgebra::{DMatrix, DVector};
 use super::assumed::{
     free_response_into, own_tube_centre_into, weighted_neighbour_sum_into, PredesignedLaw,
 };
-use super::formulation::{Formulation, Layout};
+use super::law_feasible::LawCheck;
 use super::linalg::{self, Dims};
-use super::qp_layout::{terminal_ball, ConstraintModel, StepData};
+use super::qp_layout::{
+    terminal_ball, AffineConstraintValues, ConstraintModel, QpLayout, StepData,
+};
 use super::{
     ConicProgram, Controller, ControllerError, Fallback, RobustConsensusParams, SolveStatus,
     StepContext, StepOutcome,
@@ -33,8 +35,9 @@ const NOMINAL_WEIGHT_SUM: f64 = 1.0;
 /// Robust DMPC consensus controller (problem (4.16)) with a Clarabel solver built once.
 pub struct RobustConsensus {
     model: Model,
-    layout: Layout,
+    layout: QpLayout,
     solver: DefaultSolver<f64>,
+    constraint_values: AffineConstraintValues,
     constraint_nzval: Vec<f64>,
     /// Copies of the matrices the solver was built with (its own are not readable), for
     /// [`RobustConsensus::conic_program`].
@@ -43,6 +46,7 @@ pub struct RobustConsensus {
     b: Vec<f64>,
     /// Predesigned law at the weight sum the solver's constraint matrix currently encodes.
     law: PredesignedLaw,
+    options: SolveOptions,
     work: Workspace,
     memory: Memory,
 }
@@ -71,6 +75,27 @@ impl Model {
     }
 }
 
+/// How the controller solves (4.16); [`Default`] is what the agent runs.
+#[derive(Debug, Clone)]
+pub struct SolveOptions {
+    /// Clarabel's settings (presolve and zero dropping are switched off whatever they say, so
+    /// that the solver accepts data updates). Default: Clarabel's defaults, tolerances 1e-8.
+    pub settings: DefaultSettings<f64>,
+    /// Skip the solver when `c = 0` is feasible, which makes it the optimum
+    /// ([`super::law_feasible`]). Off only to check or benchmark the shortcut against the
+    /// solver.
+    pub law_shortcut: bool,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        Self {
+            settings: DefaultSettings::default(),
+            law_shortcut: true,
+        }
+    }
+}
+
 /// Preallocated per-step buffers.
 #[derive(Debug, Clone)]
 struct Workspace {
@@ -80,6 +105,7 @@ struct Workspace {
     neighbour_sum: Vec<DVector<f64>>,
     tube_centre: Vec<DVector<f64>>,
     terminal_centre: DVector<f64>,
+    terminal_radius: f64,
     /// The `c` sequence being rolled out.
     plan_c: Vec<DVector<f64>>,
     states: Vec<DVector<f64>>,
@@ -110,34 +136,33 @@ impl std::fmt::Debug for RobustConsensus {
 }
 
 impl RobustConsensus {
-    /// The controller as the agent runs it ([`Formulation::Condensed`]).
+    /// The controller as the agent runs it ([`SolveOptions::default`]).
     pub fn new(params: &RobustConsensusParams) -> Result<Self, ControllerError> {
-        Self::with_formulation(params, Formulation::default())
+        Self::with_options(params, SolveOptions::default())
     }
 
-    /// The controller solving (4.16) in the given layout (the sparse one is the reference the
-    /// condensed one is tested and benchmarked against).
-    pub fn with_formulation(
+    /// The controller with other solve options (tests and benchmarks).
+    pub fn with_options(
         params: &RobustConsensusParams,
-        formulation: Formulation,
+        options: SolveOptions,
     ) -> Result<Self, ControllerError> {
         let model = validate(params)?;
+        let layout = QpLayout::new(model.dims, model.horizon);
         let constraint_model = ConstraintModel {
             a: &model.a,
             b: &model.b,
             gain_k: &model.gain_k,
             s_factor_t: &model.s_factor_t,
         };
-        let law = PredesignedLaw::new(&model.a, &model.b, &model.gain_k, NOMINAL_WEIGHT_SUM);
-        let (layout, constraint_matrix) = Layout::new(
-            formulation,
-            model.dims,
-            model.horizon,
-            &constraint_model,
-            &law,
-        );
+        let (constraint_matrix, constraint_values) = layout.constraint_matrix(&constraint_model);
         let objective = layout.objective_matrix(&model.cost_weight_p);
-        let solver = build_solver(&layout, &objective, &constraint_matrix)?;
+        let solver = build_solver(
+            &layout,
+            &objective,
+            &constraint_matrix,
+            options.settings.clone(),
+        )?;
+        let law = PredesignedLaw::new(&model.a, &model.b, &model.gain_k, NOMINAL_WEIGHT_SUM);
         Ok(Self {
             constraint_nzval: constraint_matrix.nzval.clone(),
             constraint_matrix,
@@ -148,7 +173,9 @@ impl RobustConsensus {
             model,
             layout,
             solver,
+            constraint_values,
             law,
+            options,
         })
     }
 
@@ -158,15 +185,13 @@ impl RobustConsensus {
         if weight_sum == self.law.weight_sum() {
             return Ok(());
         }
-        let previous = self.law.weight_sum();
+        self.constraint_values
+            .evaluate_into(weight_sum, &mut self.constraint_nzval);
+        self.solver
+            .update_A(&self.constraint_nzval)
+            .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
         self.law.set_weight_sum(&self.model.a, weight_sum);
-        self.layout
-            .constraint_values_into(&self.law, &self.model.b, &mut self.constraint_nzval);
-        self.solver.update_A(&self.constraint_nzval).map_err(|e| {
-            // Keep the law at the weight sum the solver still encodes; the next step retries.
-            self.law.set_weight_sum(&self.model.a, previous);
-            ControllerError::SolverSetup(e.to_string())
-        })
+        Ok(())
     }
 
     /// Everything a step does before the solver runs: checks, neighbour sums (4.7), own tube
@@ -222,7 +247,7 @@ impl RobustConsensus {
     /// Writes `b` for this step.
     fn fill_b(&mut self, state: &DVector<f64>) -> Result<(), ControllerError> {
         let (model, work) = (&self.model, &mut self.work);
-        let terminal_radius = terminal_ball(
+        work.terminal_radius = terminal_ball(
             &model.s_factor_t,
             &work.neighbour_sum[model.horizon],
             self.law.weight_sum(),
@@ -238,7 +263,7 @@ impl RobustConsensus {
             gain_k: &model.gain_k,
             u_max: model.u_max,
             tube_radius: model.tube_radius,
-            terminal_radius,
+            terminal_radius: work.terminal_radius,
             terminal_centre: &work.terminal_centre,
         };
         self.layout
@@ -246,26 +271,54 @@ impl RobustConsensus {
         linalg::check_finite("conic program data b", &self.b)
     }
 
-    /// Solves with the `b` of [`Self::prepare`]; returns the classified status.
-    fn solve(&mut self) -> Result<SolveStatus, ControllerError> {
+    /// Whether `c = 0` is feasible at this step (then the optimum); uses `work.states`.
+    fn law_is_feasible(&mut self, state: &DVector<f64>) -> bool {
+        let (model, work) = (&self.model, &mut self.work);
+        let check = LawCheck {
+            law: &self.law,
+            gain_k: &model.gain_k,
+            s_factor_t: &model.s_factor_t,
+            neighbour_sum: &work.neighbour_sum,
+            tube_centre: &work.tube_centre,
+            u_max: model.u_max,
+            tube_radius: model.tube_radius,
+            terminal_centre: &work.terminal_centre,
+            terminal_radius: work.terminal_radius,
+        };
+        work.states[0].copy_from(state);
+        let horizon_states = &mut work.states[..=model.horizon];
+        check.holds(horizon_states, &mut work.scratch_n, &mut work.scratch_m)
+    }
+
+    /// Solves (4.16) with the `b` of [`Self::prepare`]: `c = 0` if that is feasible (and the
+    /// shortcut is on), else by Clarabel. Returns the classified status; when it is usable,
+    /// `work.plan_c` holds the solution.
+    fn solve(&mut self, state: &DVector<f64>) -> Result<SolveStatus, ControllerError> {
+        if self.options.law_shortcut && self.law_is_feasible(state) {
+            self.work.plan_c.iter_mut().for_each(|c| c.fill(0.0));
+            return Ok(SolveStatus::Solved);
+        }
         self.solver
             .update_b(&self.b)
             .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
         self.solver.solve();
         let status = super::status::from_clarabel(self.solver.solution.status);
         let solution_finite = self.solver.solution.x.iter().all(|v| v.is_finite());
-        Ok(match (status.is_usable(), solution_finite) {
+        let status = match (status.is_usable(), solution_finite) {
             (true, false) => SolveStatus::NumericalError,
             _ => status,
-        })
+        };
+        if status.is_usable() {
+            self.layout
+                .read_inputs(&self.solver.solution.x, &mut self.work.plan_c);
+        }
+        Ok(status)
     }
 
     /// Puts the `c` sequence to roll out into `work.plan_c` and says which fallback, if any.
     fn choose_plan(&mut self, tick: u64, status: SolveStatus) -> Option<Fallback> {
         let work = &mut self.work;
         if status.is_usable() {
-            self.layout
-                .read_inputs(&self.solver.solution.x, &mut work.plan_c);
             for (kept, new) in self.memory.solution_c.iter_mut().zip(&work.plan_c) {
                 kept.copy_from(new);
             }
@@ -339,7 +392,7 @@ impl Controller for RobustConsensus {
     fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError> {
         let started = Instant::now();
         self.prepare(ctx)?;
-        let status = self.solve()?;
+        let status = self.solve(ctx.state)?;
         let fallback = self.choose_plan(ctx.tick, status);
         let cost = self.roll_out(ctx.state);
         linalg::check_finite_all("planned inputs", &self.work.inputs)?;
@@ -372,6 +425,7 @@ impl Workspace {
             neighbour_sum: states(model.broadcast_len()),
             tube_centre: states(model.horizon + 1),
             terminal_centre: DVector::zeros(n),
+            terminal_radius: 0.0,
             plan_c: vec![DVector::zeros(m); model.horizon],
             states: states(model.broadcast_len()),
             inputs: vec![DVector::zeros(m); model.horizon],
@@ -440,15 +494,16 @@ fn validate(params: &RobustConsensusParams) -> Result<Model, ControllerError> {
 /// accepted (chordal decomposition only exists with clarabel's `sdp` feature, which this crate
 /// does not enable, and only acts on PSD cones, which this problem has none of).
 fn build_solver(
-    layout: &Layout,
+    layout: &QpLayout,
     objective: &CscMatrix<f64>,
     constraint_matrix: &CscMatrix<f64>,
+    settings: DefaultSettings<f64>,
 ) -> Result<DefaultSolver<f64>, ControllerError> {
     let settings = DefaultSettings {
         verbose: false,
         presolve_enable: false,
         input_sparse_dropzeros: false,
-        ..DefaultSettings::default()
+        ..settings
     };
     let q = vec![0.0; layout.num_variables()];
     let b = vec![0.0; layout.num_constraints()];

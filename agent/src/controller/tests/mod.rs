@@ -9,7 +9,7 @@
 mod api;
 mod examples;
 mod fleet;
-mod formulations;
+mod law_shortcut;
 
 use examples::{example_1, example_2, Example};
 use fleet::{simulate, Delays, RunSummary};

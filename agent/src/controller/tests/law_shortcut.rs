@@ -1,44 +1,44 @@
-//! The condensed conic program (the controller's) against the sparse one (the reference): both
-//! are problem (4.16), so on the same data they must give the same plan. Every agent of
-//! Examples 1 and 2 runs both formulations side by side on the same contexts (the condensed
-//! one's plan is applied), through the transient where the input bound, the tube and (Example 2,
-//! ticks 0-2) infeasibility occur.
+//! The controller with its shortcut (`c = 0` taken without a solve when it is feasible, hence
+//! optimal) against the same controller always calling Clarabel (the reference the Chapter 4
+//! results were first produced with): on the same data they must give the same plan. Every
+//! agent of Examples 1 and 2 runs both side by side on the same contexts (the controller's plan
+//! is applied), through the transient where the input bound, the tube and (Example 2, ticks
+//! 0-2) infeasibility occur, and on into consensus where the shortcut applies.
 
 use std::sync::{Arc, Mutex};
 
 use nalgebra::DVector;
 
 use super::super::{
-    Controller, ControllerError, ControllerParams, Formulation, RobustConsensus, StepContext,
+    Controller, ControllerError, ControllerParams, RobustConsensus, SolveOptions, StepContext,
     StepOutcome,
 };
 use super::examples::{example_1, example_2, Example};
 use super::fleet::{simulate_controllers, Delays};
 
-/// Largest allowed difference of the broadcasts (inf-norm) and costs (relative to
-/// `1 + |cost|`). Both formulations are solved to Clarabel's default tolerances (1e-8 on gap and
-/// residuals); observed: states 4.4e-6, costs 7.7e-7.
-const TOLERANCE: f64 = 1e-5;
-/// The same for the inputs: near the optimum the cost is flat in some input directions (the
-/// bound and tube active), so the inputs are fixed less tightly by the solver's tolerance than
-/// the cost; observed 1.25e-5 (Example 1, `u_max = 0.3`).
-const INPUT_TOLERANCE: f64 = 5e-5;
-const TICKS: u64 = 60;
+/// Largest allowed difference of the inputs and broadcasts (inf-norm) and of the costs
+/// (relative to `1 + |cost|`): where the shortcut applies, the reference's interior-point
+/// solution approximates `c = 0` to its tolerances (1e-8 on gap and residuals). Observed values
+/// are printed with `-- --nocapture`.
+const TOLERANCE: f64 = 1e-6;
+const TICKS: u64 = 100;
 
 #[derive(Debug, Default)]
 struct Differences {
     steps: usize,
+    /// Steps the controller answered with `c = 0` (cost exactly 0) without a solve.
+    shortcuts: usize,
     input: f64,
     broadcast: f64,
     cost: f64,
-    /// `(tick, sparse status, condensed status)` where the two disagree.
+    /// `(tick, reference status/fallback, controller status/fallback)` where the two disagree.
     status_mismatches: Vec<(u64, String, String)>,
 }
 
-/// Steps both formulations on every context; returns the condensed one's outcome.
+/// Steps both controllers on every context; returns the tuned one's outcome.
 struct Paired {
-    sparse: RobustConsensus,
-    condensed: RobustConsensus,
+    reference: RobustConsensus,
+    tuned: RobustConsensus,
     differences: Arc<Mutex<Differences>>,
 }
 
@@ -52,31 +52,32 @@ fn largest_difference(a: &[DVector<f64>], b: &[DVector<f64>]) -> f64 {
 
 impl Controller for Paired {
     fn initial_broadcast(&self, initial_state: &DVector<f64>) -> Vec<DVector<f64>> {
-        self.condensed.initial_broadcast(initial_state)
+        self.tuned.initial_broadcast(initial_state)
     }
 
     fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError> {
-        let sparse = self.sparse.step(ctx)?;
-        let condensed = self.condensed.step(ctx)?;
+        let reference = self.reference.step(ctx)?;
+        let tuned = self.tuned.step(ctx)?;
         let mut d = self.differences.lock().expect("not poisoned");
         d.steps += 1;
+        d.shortcuts += usize::from(tuned.cost == 0.0 && tuned.fallback.is_none());
         d.input = d
             .input
-            .max(largest_difference(&sparse.inputs, &condensed.inputs));
-        let broadcast = largest_difference(&sparse.broadcast, &condensed.broadcast);
+            .max(largest_difference(&reference.inputs, &tuned.inputs));
+        let broadcast = largest_difference(&reference.broadcast, &tuned.broadcast);
         d.broadcast = d.broadcast.max(broadcast);
-        let cost = (sparse.cost - condensed.cost).abs() / (1.0 + sparse.cost.abs());
+        let cost = (reference.cost - tuned.cost).abs() / (1.0 + reference.cost.abs());
         d.cost = d.cost.max(cost);
-        if sparse.status != condensed.status || sparse.fallback != condensed.fallback {
+        if reference.status != tuned.status || reference.fallback != tuned.fallback {
             let describe = |o: &StepOutcome| format!("{:?}/{:?}", o.status, o.fallback);
             d.status_mismatches
-                .push((ctx.tick, describe(&sparse), describe(&condensed)));
+                .push((ctx.tick, describe(&reference), describe(&tuned)));
         }
-        Ok(condensed)
+        Ok(tuned)
     }
 
     fn name(&self) -> &'static str {
-        "paired_formulations"
+        "paired_shortcut"
     }
 }
 
@@ -85,12 +86,16 @@ fn compare(name: &str, example: &Example, delays: Delays) -> Differences {
         unreachable!("Example::robust builds robust consensus parameters")
     };
     let differences = Arc::new(Mutex::new(Differences::default()));
+    let always_solve = SolveOptions {
+        law_shortcut: false,
+        ..SolveOptions::default()
+    };
     let controllers = (0..example.fleet_size())
         .map(|_| {
-            let build = |f| RobustConsensus::with_formulation(&params, f).expect("valid");
             Box::new(Paired {
-                sparse: build(Formulation::Sparse),
-                condensed: build(Formulation::Condensed),
+                reference: RobustConsensus::with_options(&params, always_solve.clone())
+                    .expect("valid"),
+                tuned: RobustConsensus::new(&params).expect("valid"),
                 differences: Arc::clone(&differences),
             }) as Box<dyn Controller>
         })
@@ -101,17 +106,18 @@ fn compare(name: &str, example: &Example, delays: Delays) -> Differences {
         .into_inner()
         .expect("not poisoned");
     eprintln!(
-        "{name} {delays:?}: {} steps, max |du| {:.2e}, max |dx| {:.2e}, max cost diff {:.2e}, \
+        "{name} {delays:?}: {} steps ({} without a solve), max |du| {:.2e}, max |dx| {:.2e}, max cost diff {:.2e}, \
          statuses {:?}, fallbacks {:?}",
-        d.steps, d.input, d.broadcast, d.cost, summary.statuses, summary.fallbacks
+        d.steps, d.shortcuts, d.input, d.broadcast, d.cost, summary.statuses, summary.fallbacks
     );
     d
 }
 
 fn check(d: &Differences, expected_steps: usize) {
     assert_eq!(d.steps, expected_steps);
+    assert!(d.shortcuts > 0, "the shortcut was never taken");
     assert!(d.status_mismatches.is_empty(), "{:?}", d.status_mismatches);
-    assert!(d.input <= INPUT_TOLERANCE, "inputs differ by {:e}", d.input);
+    assert!(d.input <= TOLERANCE, "inputs differ by {:e}", d.input);
     assert!(
         d.broadcast <= TOLERANCE,
         "broadcasts differ by {:e}",
@@ -121,7 +127,7 @@ fn check(d: &Differences, expected_steps: usize) {
 }
 
 #[test]
-fn condensed_and_sparse_formulations_agree_on_example_1() {
+fn the_shortcut_gives_the_solved_plans_of_example_1() {
     let example = example_1();
     for delays in [
         Delays::Fixed(1),
@@ -136,7 +142,7 @@ fn condensed_and_sparse_formulations_agree_on_example_1() {
 }
 
 #[test]
-fn condensed_and_sparse_formulations_agree_on_example_2() {
+fn the_shortcut_gives_the_solved_plans_of_example_2() {
     let example = example_2();
     for delays in [
         Delays::Fixed(1),
