@@ -2,7 +2,9 @@
 //!
 //! Each step: build the neighbour sums `s(k) = sum_j a_ij x_hat_j(k)` from the delivered
 //! broadcasts (4.7), the own tube centre (previous plan shifted), write them into the conic
-//! program's `b`, solve, and roll the chosen `c` sequence out through the protocol
+//! program's `b`, solve (`c = 0` without the solver when the predesigned law alone is feasible,
+//! which makes it the optimum: [`super::law_feasible`]), and roll the chosen `c` sequence out
+//! through the protocol
 //! `u(k) = K (w x(k) - s(k)) + c(k)` (note 5: `+` sign) from the measured state.
 //!
 //! Rolling out (rather than returning the solver's `x`) makes the broadcast exactly consistent
