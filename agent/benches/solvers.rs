@@ -11,9 +11,10 @@ mod support;
 
 use std::hint::black_box;
 
-use agent::controller::Controller;
+use agent::controller::{Controller, SolveOptions};
+use clarabel::solver::DefaultSettings;
 use criterion::measurement::{Measurement, WallTime};
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use support::cpu_time::ThreadCpuTime;
 
 fn wall(c: &mut Criterion<WallTime>) {
@@ -24,18 +25,99 @@ fn cpu(c: &mut Criterion<ThreadCpuTime>) {
     chapter_4_step(c, "ch4_cpu");
 }
 
-fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
-    let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK);
-    let mut group = c.benchmark_group(group_name);
-    // The step as the agent runs it (Clarabel's default tolerances, 1e-8), roll-out included.
-    // Repeated at the same tick: the tube centre is the plan of the previous call, shifted by 0.
-    fleet.with_next_context(0, |controller, ctx| {
-        group.bench_function("robust_consensus_step", |b| {
+/// `RobustConsensus::step` of `agent` (neighbour sums, tube centre, `b`, solve, roll-out) with
+/// `options`. Repeated at the same tick: the tube centre is the plan of the previous call,
+/// shifted by 0.
+fn step_case<M: Measurement>(
+    group: &mut BenchmarkGroup<'_, M>,
+    name: &str,
+    agent: usize,
+    options: &SolveOptions,
+) {
+    let fleet = support::example_1_fleet_with(options);
+    let mut fleet = support::advance(fleet, support::REPRESENTATIVE_TICK);
+    fleet.with_next_context(agent, |controller, ctx| {
+        group.bench_function(name, |b| {
             b.iter(|| black_box(controller.step(ctx).expect("step")))
         });
     });
+}
 
+/// Clarabel settings tried on the step's conic program, all at the default tolerances 1e-8
+/// (presolve and zero dropping off, as the controller builds its solver). Only those that leave
+/// the plans unchanged (`agent/src/controller/tests/settings.rs`) can be used by the controller.
+fn settings_variants() -> Vec<(&'static str, DefaultSettings<f64>)> {
+    let defaults = DefaultSettings {
+        verbose: false,
+        presolve_enable: false,
+        input_sparse_dropzeros: false,
+        ..DefaultSettings::default()
+    };
+    let variant = |f: fn(&mut DefaultSettings<f64>)| {
+        let mut settings = defaults.clone();
+        f(&mut settings);
+        settings
+    };
+    vec![
+        ("1e-8", defaults.clone()),
+        (
+            "1e-8_refine_max_1",
+            variant(|s| s.iterative_refinement_max_iter = 1),
+        ),
+        (
+            "1e-8_refine_to_1e-10",
+            variant(|s| {
+                s.iterative_refinement_reltol = 1e-10;
+                s.iterative_refinement_abstol = 1e-10;
+            }),
+        ),
+        (
+            "1e-8_no_refinement",
+            variant(|s| s.iterative_refinement_enable = false),
+        ),
+        (
+            "1e-8_no_equilibration",
+            variant(|s| s.equilibrate_enable = false),
+        ),
+    ]
+}
+
+fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
+    let mut group = c.benchmark_group(group_name);
+    // The step as the agent runs it; agent 1's input bound is active, so Clarabel solves.
+    let controller = SolveOptions::default();
+    step_case(&mut group, "robust_consensus_step", 0, &controller);
+    // Agent 2 at the same tick: the predesigned law is feasible, c = 0 is taken without a solve,
+    // beside the same step always solving (the controller before the shortcut).
+    step_case(
+        &mut group,
+        "robust_consensus_step_law_feasible",
+        1,
+        &controller,
+    );
+    let always_solve = SolveOptions {
+        law_shortcut: false,
+        ..controller
+    };
+    step_case(
+        &mut group,
+        "robust_consensus_step_law_feasible_solved",
+        1,
+        &always_solve,
+    );
+
+    let mut fleet = support::fleet_at(support::REPRESENTATIVE_TICK);
     let conic = support::conic_program(&mut fleet, 0);
+    for (variant, settings) in settings_variants() {
+        let name = format!("conic_clarabel_{variant}");
+        let mut solver = support::clarabel_with(&conic, settings);
+        support::clarabel_solve(&mut solver).expect("solved");
+        eprintln!("{name}: {} iterations", solver.info.iterations);
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(support::clarabel_solve(&mut solver).expect("solved")))
+        });
+    }
+
     let mut solver = support::clarabel(&conic);
     group.bench_function("conic_clarabel_1e-6", |b| {
         b.iter(|| black_box(support::clarabel_solve(&mut solver).expect("solved")))

@@ -20,6 +20,7 @@ use nalgebra::{DMatrix, DVector};
 mod assumed;
 mod baselines;
 mod dlmpc;
+mod law_feasible;
 mod linalg;
 mod minmax;
 mod polytopic;
@@ -36,7 +37,7 @@ pub use baselines::{Bounded, Predesigned};
 pub use dlmpc::{Dlmpc, DlmpcParams};
 pub use minmax::{MinMaxParams, TriggerCost};
 pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
-pub use robust_consensus::RobustConsensus;
+pub use robust_consensus::{RobustConsensus, SolveOptions};
 pub use tube::{TubePlatoon, TubePlatoonParams};
 
 /// What an agent knows about one neighbour at the current tick.
