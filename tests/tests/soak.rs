@@ -3,8 +3,8 @@
 //! agent, drawn from a seeded stream). It must complete without a deadlock or a panic, recover
 //! from every fault, and keep the memory of its processes flat.
 //!
-//! Cost: the fast test runs 1 000 ticks (about ten seconds); the full soak of 10 000 ticks
-//! (about two minutes) is ignored by default:
+//! Cost: the fast test runs 1 000 ticks (a few seconds); the full soak of 10 000 ticks (10 s
+//! on a quiet machine, a minute on a loaded one) is ignored by default:
 //! `cargo test --release -p fleet-tests --test soak -- --ignored`.
 
 use std::collections::BTreeMap;
@@ -166,7 +166,7 @@ fn a_thousand_ticks_with_a_random_fault_every_50_to_200_ticks() {
 }
 
 #[test]
-#[ignore = "the full soak: about two minutes; run with --ignored"]
+#[ignore = "the full soak: 10-60 s; run with --ignored"]
 fn ten_thousand_ticks_with_a_random_fault_every_50_to_200_ticks() {
     soak(10_000, 2);
 }
