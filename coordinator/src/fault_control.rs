@@ -201,13 +201,11 @@ impl FaultControl {
                 }
                 control.send(&RunControl::FaultApplied { index })?;
             }
-            FromLauncher::Live { agent, fault } => {
-                let id = VesselId::new(u64::from(agent)).map_err(|e| BusError::Send {
-                    service: "launcher".into(),
-                    reason: e.to_string(),
-                })?;
-                self.live(bus, id, fault, latest_tick + 1, control)?;
-            }
+            FromLauncher::Live { agent, fault } => match VesselId::new(u64::from(agent)) {
+                Ok(id) => self.live(bus, id, fault, latest_tick + 1, control)?,
+                // `fleet` checked the name against its own children; an id 0 is a bug there.
+                Err(error) => tracing::warn!(%error, "live fault on an invalid agent ignored"),
+            },
             FromLauncher::Exited { process, status } => {
                 tracing::warn!(%process, %status, "a process of the fleet ended");
                 if let Some(agent) = agent_of(&process) {
