@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use fleet_tests::{
-    check, csv, leftover_shared_memory, read_summary, remove_domain_counter, run_scenario,
-    scenario, unique_prefix, workspace,
+    csv, leftover_shared_memory, remove_domain_counter, run_completed_with, unique_prefix,
+    workspace,
 };
 use serde_json::Value;
 
@@ -68,22 +68,8 @@ fn runs() -> &'static Runs {
 
 fn run(name: &str, prefix: &str, out: &Path) -> Run {
     let _ = std::fs::remove_dir_all(out);
-    let output = run_scenario(prefix, &scenario(name), out);
-    check!(
-        output.status.success(),
-        out,
-        output,
-        "fleet run {name} failed"
-    );
-    let summary = read_summary(out);
-    check!(
-        summary["completed"] == true,
-        out,
-        output,
-        "{name} did not complete"
-    );
     Run {
-        summary,
+        summary: run_completed_with(name, prefix, out, &[]),
         out: out.to_path_buf(),
     }
 }
