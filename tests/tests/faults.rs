@@ -214,7 +214,9 @@ for_s = 20.0
     let recovered = stall["recovered_tick"]
         .as_u64()
         .expect("the stall recovered");
-    assert!((80..100).contains(&recovered), "{stall}");
+    // Not before the stall's 20 ticks are over; how much later depends on how many ticks the
+    // fleet runs in the milliseconds `fleet` takes to resume it (at 2000 ticks/s, tens).
+    assert!((80..150).contains(&recovered), "{stall}");
     assert!(late.len() >= 20, "{late:?}");
     assert_eq!(summary["events"]["agent_down"], 1);
     assert_eq!(summary["events"]["agent_up"], 1);
