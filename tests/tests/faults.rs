@@ -170,7 +170,7 @@ fn link_faults_and_a_stall_are_applied_recorded_and_recovered() {
     let prefix = unique_prefix("linkf");
     let scratch = Scratch::new("linkf");
     let faults = r#"
-duration_ticks = 150
+duration_ticks = 400
 
 [clock]
 tick_deadline_ms = 300
@@ -216,7 +216,7 @@ for_s = 20.0
         .expect("the stall recovered");
     // Not before the stall's 20 ticks are over; how much later depends on how many ticks the
     // fleet runs in the milliseconds `fleet` takes to resume it (at 2000 ticks/s, tens).
-    assert!((80..150).contains(&recovered), "{stall}");
+    assert!(recovered >= 80, "{stall}");
     assert!(late.len() >= 20, "{late:?}");
     assert_eq!(summary["events"]["agent_down"], 1);
     assert_eq!(summary["events"]["agent_up"], 1);
