@@ -118,7 +118,7 @@ pub async fn run_fleet(
         verbose: options.verbose,
         logs: logs.clone(),
         registry: RegistryFile::create(run.as_str(), &out)?,
-        run: Some(run.clone()),
+        run: run.clone(),
         coordinator_stdin: None,
         faults: scenario.faults.clone(),
         resumes: Vec::new(),
@@ -178,7 +178,7 @@ pub(crate) struct Fleet {
     pub(crate) logs: PathBuf,
     /// Lets `fleet ps|kill|stall|resume` find this run's processes; removed on drop.
     pub(crate) registry: RegistryFile,
-    pub(crate) run: Option<RunId>,
+    pub(crate) run: RunId,
     /// Tells the coordinator what `fleet` did to the processes and what became of them.
     pub(crate) coordinator_stdin: Option<tokio::process::ChildStdin>,
     /// The scenario's faults, by index.
@@ -284,10 +284,9 @@ impl Fleet {
 
     /// `rejoin`: a restarted agent joining the running fleet.
     pub(crate) fn spawn_agent(&mut self, id: u16, rejoin: bool) -> anyhow::Result<()> {
-        let run = self.run.clone().context("no run id")?;
         let mut args = vec![
             "--run".into(),
-            run.to_string(),
+            self.run.to_string(),
             "--id".into(),
             id.to_string(),
         ];

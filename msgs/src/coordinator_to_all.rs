@@ -378,6 +378,13 @@ impl PlantSetup {
         for fault in &self.faults {
             fault.kind.check()?;
         }
+        if self
+            .faults
+            .windows(2)
+            .any(|pair| pair[0].tick > pair[1].tick)
+        {
+            return Err(ValidationError::new("faults", "not sorted by tick"));
+        }
         Ok(())
     }
 }

@@ -201,14 +201,8 @@ impl Plant<'_> {
     /// tells the coordinator, waits until the fault is applied, and after a restart waits for
     /// the new agent's `Ready`, so the new process computes at this very tick.
     fn apply_scripted_faults(&mut self, tick: u64) -> Result<(), PlantError> {
-        let due: Vec<ScriptedFault> = self
-            .setup
-            .faults
-            .iter()
-            .filter(|f| f.tick == tick)
-            .copied()
-            .collect();
-        for fault in due {
+        let setup = self.setup;
+        for fault in faults_due(&setup.faults, tick) {
             self.ports.log.send(&PlantToCoordinator::Event {
                 tick,
                 event: PlantEvent::FaultDue { index: fault.index },
@@ -286,16 +280,17 @@ impl Plant<'_> {
         loop {
             self.drain_answers(tick, &mut answered)?;
             self.drain_control(tick)?;
-            let waiting: Vec<VesselId> = self
-                .roster
-                .up_at(tick)
-                .filter(|id| !answered.contains(id))
-                .collect();
-            if waiting.is_empty() {
+            // Checked at every wake-up (one per answer): no allocation until the deadline.
+            if self.roster.up_at(tick).all(|id| answered.contains(&id)) {
                 return Ok(answered);
             }
             if Instant::now() >= deadline {
-                for agent in waiting {
+                let missing: Vec<VesselId> = self
+                    .roster
+                    .up_at(tick)
+                    .filter(|id| !answered.contains(id))
+                    .collect();
+                for agent in missing {
                     self.roster.mark_down(agent, tick);
                 }
                 return Ok(answered);
@@ -346,6 +341,14 @@ impl Plant<'_> {
         }
         Ok(())
     }
+}
+
+/// The scripted faults of `tick`, from the setup's list sorted by tick (checked on decode):
+/// found by bisection, so a tick without faults costs nothing (both clocks).
+pub(crate) fn faults_due(faults: &[ScriptedFault], tick: u64) -> &[ScriptedFault] {
+    let first = faults.partition_point(|f| f.tick < tick);
+    let end = faults.partition_point(|f| f.tick <= tick);
+    &faults[first..end]
 }
 
 /// The coordinator is gone: the agents are told to leave at once (both clocks).

@@ -21,8 +21,8 @@ use msgs::plant_to_coordinator::{PlantEvent, PlantToCoordinator};
 use msgs::VesselId;
 
 use crate::lockstep::{
-    accept_at, apply_and_step, build_fleet, finish, open_ports, send_aborted, tick_message,
-    wait_for_ready, PlantError, PlantOutcome, Ports, Watchdog,
+    accept_at, apply_and_step, build_fleet, faults_due, finish, open_ports, send_aborted,
+    tick_message, wait_for_ready, PlantError, PlantOutcome, Ports, Watchdog,
 };
 use crate::vessel::Vessel;
 
@@ -57,7 +57,7 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
 /// Scripted faults are not waited for in real time (the clock does not stop): the plant tells
 /// the coordinator at the fault's tick, and `fleet` applies it while the fleet runs on.
 fn announce_faults(ports: &mut Ports, setup: &PlantSetup, tick: u64) -> Result<(), PlantError> {
-    for fault in setup.faults.iter().filter(|f| f.tick == tick) {
+    for fault in faults_due(&setup.faults, tick) {
         ports.log.send(&PlantToCoordinator::Event {
             tick,
             event: PlantEvent::FaultDue { index: fault.index },
