@@ -151,6 +151,8 @@ pub fn cleanup_dead_nodes() -> Result<u64, BusError> {
     Ok(cleaned)
 }
 
+/// The resolution of the socket receive timeout iceoryx2's event wait is built on.
+const SOCKET_TIMEOUT_RESOLUTION: Duration = Duration::from_micros(1);
 /// See [`Bus::wait_for_message_until`].
 pub const PRECISE_MARGIN: Duration = Duration::from_millis(12);
 /// See [`Bus::wait_for_message_until`].
@@ -387,7 +389,15 @@ impl Bus {
         let Some(listener) = &subscriber.listener else {
             return self.wait(timeout);
         };
-        match listener.timed_wait(|_| {}, timeout) {
+        // iceoryx2 waits with a socket receive timeout of microsecond resolution, and a zero
+        // socket timeout means "wait forever": a wait of less than a microsecond (what is left
+        // of a deadline that is just passing) would never return. It only looks instead.
+        let waited = if timeout < SOCKET_TIMEOUT_RESOLUTION {
+            listener.try_wait(|_| {})
+        } else {
+            listener.timed_wait(|_| {}, timeout)
+        };
+        match waited {
             // The wait is restarted after a signal, so a termination request that came during
             // it is only seen here (a process would otherwise ignore SIGTERM while it waits).
             Ok(_) if SignalHandler::termination_requested() => Err(BusError::Terminated),
