@@ -37,6 +37,15 @@ fn step_case<M: Measurement>(
     let fleet = support::example_1_fleet_with(options);
     let mut fleet = support::advance(fleet, support::REPRESENTATIVE_TICK);
     fleet.with_next_context(agent, |controller, ctx| {
+        let before = controller.solve_paths();
+        controller.step(ctx).expect("step");
+        let after = controller.solve_paths();
+        let path = match () {
+            () if after.law > before.law => "c = 0 (law feasible)",
+            () if after.relaxation > before.relaxation => "input relaxation",
+            () => "Clarabel",
+        };
+        eprintln!("{name}: solved by {path}");
         group.bench_function(name, |b| {
             b.iter(|| black_box(controller.step(ctx).expect("step")))
         });
@@ -84,9 +93,21 @@ fn settings_variants() -> Vec<(&'static str, DefaultSettings<f64>)> {
 
 fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
     let mut group = c.benchmark_group(group_name);
-    // The step as the agent runs it; agent 1's input bound is active, so Clarabel solves.
+    // The step as the agent runs it; agent 1's input bound is active (the law alone breaks it)
+    // and the cones are not, so the input relaxation answers; beside it the same step solved by
+    // Clarabel (the controller before the relaxation).
     let controller = SolveOptions::default();
     step_case(&mut group, "robust_consensus_step", 0, &controller);
+    let without_relaxation = SolveOptions {
+        input_relaxation: false,
+        ..controller.clone()
+    };
+    step_case(
+        &mut group,
+        "robust_consensus_step_clarabel",
+        0,
+        &without_relaxation,
+    );
     // Agent 2 at the same tick: the predesigned law is feasible, c = 0 is taken without a solve,
     // beside the same step always solving (the controller before the shortcut).
     step_case(

@@ -1,7 +1,8 @@
 //! The exact shortcut of the Chapter 4 step: when the predesigned law alone (`c = 0`) satisfies
 //! every constraint of (4.16), it is the problem's unique optimum, because the cost (4.15)
 //! `sum_k c(k)' P c(k)` is positive definite in `c` (`P` is checked positive definite on load)
-//! and zero only at `c = 0`. Checking that takes one roll-out of the law and no solver.
+//! and zero only at `c = 0`. Checking that takes one roll-out of the law and no solver. When
+//! only the input bound fails, the law's inputs are what [`super::input_relaxation`] starts from.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -23,28 +24,53 @@ pub(crate) struct LawCheck<'a> {
     pub terminal_radius: f64,
 }
 
+/// Which constraints of (4.16) the law alone (`c = 0`) meets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum LawVerdict {
+    /// All of them: `c = 0` is the optimum.
+    Feasible,
+    /// Not the input bound (the cones are not checked then).
+    InputsBeyondBound,
+    /// The input bound, but not the tube or the terminal set.
+    ConesViolated,
+}
+
 impl LawCheck<'_> {
-    /// Rolls the law out from `states[0]` into `states[1..=N]` (`N = states.len() - 1`) and says
-    /// whether that prediction satisfies the input bounds, the tube (4.16e) and the terminal set
-    /// (4.14) exactly as the conic program states them (no tolerance: a `true` means `c = 0` is
-    /// feasible, hence optimal). No allocation (`scratch_n`, `scratch_m`: lengths `n`, `m`).
-    pub fn holds(
+    /// Rolls the law out from `states[0]` into `states[1..=N]` (`N = states.len() - 1`), its
+    /// inputs into `law_inputs[0..N]`, and says which constraints that prediction satisfies,
+    /// exactly as the conic program states them (no tolerance: `Feasible` means `c = 0` is
+    /// feasible, hence optimal). No allocation (`scratch_n`: length `n`).
+    pub fn check(
         &self,
         states: &mut [DVector<f64>],
+        law_inputs: &mut [DVector<f64>],
         scratch_n: &mut DVector<f64>,
-        scratch_m: &mut DVector<f64>,
-    ) -> bool {
+    ) -> LawVerdict {
         let horizon = states.len() - 1;
         self.law.extend(states, 1, self.neighbour_sum);
         let w = self.law.weight_sum();
-        let inputs_within = (0..horizon).all(|k| {
-            scratch_m.gemv(w, self.gain_k, &states[k], 0.0);
-            scratch_m.gemv(-1.0, self.gain_k, &self.neighbour_sum[k], 1.0);
-            scratch_m.amax() <= self.u_max
-        });
+        let mut inputs_within = true;
+        for (k, u) in law_inputs.iter_mut().enumerate().take(horizon) {
+            u.gemv(w, self.gain_k, &states[k], 0.0);
+            u.gemv(-1.0, self.gain_k, &self.neighbour_sum[k], 1.0);
+            inputs_within &= u.amax() <= self.u_max;
+        }
+        if !inputs_within {
+            LawVerdict::InputsBeyondBound
+        } else if self.cones_hold(states, scratch_n) {
+            LawVerdict::Feasible
+        } else {
+            LawVerdict::ConesViolated
+        }
+    }
+
+    /// Whether the prediction `states[0..=N]` lies in the tube (4.16e), `k = 1..N-1`, and ends
+    /// in the terminal set (4.14), exactly as the conic program states them.
+    pub fn cones_hold(&self, states: &[DVector<f64>], scratch_n: &mut DVector<f64>) -> bool {
+        let horizon = states.len() - 1;
         let in_tube =
             |k: usize| states[k].metric_distance(&self.tube_centre[k]) <= self.tube_radius;
-        if !inputs_within || !(1..horizon).all(in_tube) {
+        if !(1..horizon).all(in_tube) {
             return false;
         }
         scratch_n.gemv(1.0, self.s_factor_t, &states[horizon], 0.0);

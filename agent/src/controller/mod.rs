@@ -20,6 +20,7 @@ use nalgebra::{DMatrix, DVector};
 mod assumed;
 mod baselines;
 mod dlmpc;
+mod input_relaxation;
 mod law_feasible;
 mod linalg;
 mod minmax;
@@ -37,7 +38,7 @@ pub use baselines::{Bounded, Predesigned};
 pub use dlmpc::{Dlmpc, DlmpcParams};
 pub use minmax::{MinMaxParams, TriggerCost};
 pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
-pub use robust_consensus::{RobustConsensus, SolveOptions};
+pub use robust_consensus::{RobustConsensus, SolveOptions, SolvePaths};
 pub use tube::{TubePlatoon, TubePlatoonParams};
 
 /// What an agent knows about one neighbour at the current tick.

@@ -1,6 +1,7 @@
-//! The controller with its shortcut (`c = 0` taken without a solve when it is feasible, hence
-//! optimal) against the same controller always calling Clarabel (the reference the Chapter 4
-//! results were first produced with): on the same data they must give the same plan. Every
+//! The controller with its shortcuts (`c = 0` taken without a solve when it is feasible, hence
+//! optimal; the cone-free relaxation's optimum when it lies in the cones, hence optimal too)
+//! against the same controller always calling Clarabel (the reference the Chapter 4 results
+//! were first produced with): on the same data they must give the same plan. Every
 //! agent of Examples 1 and 2 runs both side by side on the same contexts (the controller's plan
 //! is applied), through the transient where the input bound, the tube and (Example 2, ticks
 //! 0-2) infeasibility occur, and on into consensus where the shortcut applies.
@@ -17,10 +18,15 @@ use super::examples::{example_1, example_2, Example};
 use super::fleet::{simulate_controllers, Delays};
 
 /// Largest allowed difference of the inputs and broadcasts (inf-norm) and of the costs
-/// (relative to `1 + |cost|`): where the shortcut applies, the reference's interior-point
-/// solution approximates `c = 0` to its tolerances (1e-8 on gap and residuals). Observed values
-/// are printed with `-- --nocapture`.
-const TOLERANCE: f64 = 1e-6;
+/// (relative to `1 + |cost|`): the shortcuts are exact, the reference's interior-point solution
+/// approximates the optimum to its tolerances (1e-8 on gap and residuals). Along directions in
+/// which the cost is flat its inputs may lie further off: 2.2e-6 measured (Example 1, tick 1,
+/// where the exact answer's cost is 5.7e-12 lower than Clarabel's). Observed values are printed
+/// with `-- --nocapture`.
+const TOLERANCE: f64 = 1e-5;
+/// How much more the shortcut's plan may cost than the reference's (relative to
+/// `1 + |cost|`): it is the exact optimum, so never more than rounding.
+const COST_EXCESS: f64 = 1e-12;
 const TICKS: u64 = 100;
 
 #[derive(Debug, Default)]
@@ -28,9 +34,15 @@ struct Differences {
     steps: usize,
     /// Steps the controller answered with `c = 0` (cost exactly 0) without a solve.
     shortcuts: usize,
+    /// Steps the controller answered with the relaxation's optimum.
+    relaxations: u64,
+    /// Steps the controller still gave to Clarabel.
+    solver_calls: u64,
     input: f64,
     broadcast: f64,
     cost: f64,
+    /// Largest relative amount by which the shortcut's cost exceeds the reference's.
+    cost_excess: f64,
     /// `(tick, reference status/fallback, controller status/fallback)` where the two disagree.
     status_mismatches: Vec<(u64, String, String)>,
 }
@@ -57,9 +69,13 @@ impl Controller for Paired {
 
     fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError> {
         let reference = self.reference.step(ctx)?;
+        let before = self.tuned.solve_paths();
         let tuned = self.tuned.step(ctx)?;
+        let after = self.tuned.solve_paths();
         let mut d = self.differences.lock().expect("not poisoned");
         d.steps += 1;
+        d.relaxations += after.relaxation - before.relaxation;
+        d.solver_calls += after.solver - before.solver;
         d.shortcuts += usize::from(tuned.cost == 0.0 && tuned.fallback.is_none());
         d.input = d
             .input
@@ -68,6 +84,8 @@ impl Controller for Paired {
         d.broadcast = d.broadcast.max(broadcast);
         let cost = (reference.cost - tuned.cost).abs() / (1.0 + reference.cost.abs());
         d.cost = d.cost.max(cost);
+        let excess = (tuned.cost - reference.cost) / (1.0 + reference.cost.abs());
+        d.cost_excess = d.cost_excess.max(excess);
         if reference.status != tuned.status || reference.fallback != tuned.fallback {
             let describe = |o: &StepOutcome| format!("{:?}/{:?}", o.status, o.fallback);
             d.status_mismatches
@@ -106,9 +124,9 @@ fn compare(name: &str, example: &Example, delays: Delays) -> Differences {
         .into_inner()
         .expect("not poisoned");
     eprintln!(
-        "{name} {delays:?}: {} steps ({} without a solve), max |du| {:.2e}, max |dx| {:.2e}, max cost diff {:.2e}, \
+        "{name} {delays:?}: {} steps ({} with c = 0, {} by the relaxation, {} by Clarabel), max |du| {:.2e}, max |dx| {:.2e}, max cost diff {:.2e} (excess {:.2e}), \
          statuses {:?}, fallbacks {:?}",
-        d.steps, d.shortcuts, d.input, d.broadcast, d.cost, summary.statuses, summary.fallbacks
+        d.steps, d.shortcuts, d.relaxations, d.solver_calls, d.input, d.broadcast, d.cost, d.cost_excess, summary.statuses, summary.fallbacks
     );
     d
 }
@@ -116,6 +134,7 @@ fn compare(name: &str, example: &Example, delays: Delays) -> Differences {
 fn check(d: &Differences, expected_steps: usize) {
     assert_eq!(d.steps, expected_steps);
     assert!(d.shortcuts > 0, "the shortcut was never taken");
+    assert!(d.relaxations > 0, "the relaxation was never taken");
     assert!(d.status_mismatches.is_empty(), "{:?}", d.status_mismatches);
     assert!(d.input <= TOLERANCE, "inputs differ by {:e}", d.input);
     assert!(
@@ -124,6 +143,11 @@ fn check(d: &Differences, expected_steps: usize) {
         d.broadcast
     );
     assert!(d.cost <= TOLERANCE, "costs differ by {:e}", d.cost);
+    assert!(
+        d.cost_excess <= COST_EXCESS,
+        "a shortcut's plan costs {:e} more than the solver's",
+        d.cost_excess
+    );
 }
 
 #[test]

@@ -3,13 +3,17 @@
 //! Each step: build the neighbour sums `s(k) = sum_j a_ij x_hat_j(k)` from the delivered
 //! broadcasts (4.7), the own tube centre (previous plan shifted), write them into the conic
 //! program's `b`, solve (`c = 0` without the solver when the predesigned law alone is feasible,
-//! which makes it the optimum: [`super::law_feasible`]), and roll the chosen `c` sequence out
+//! which makes it the optimum: [`super::law_feasible`]; else, when the law breaks only the
+//! input bound, the cone-free relaxation's optimum if it lies in the cones, which makes it the
+//! optimum too: [`super::input_relaxation`]; else Clarabel), and roll the chosen `c` sequence out
 //! through the protocol
 //! `u(k) = K (w x(k) - s(k)) + c(k)` (note 5: `+` sign) from the measured state.
 //!
 //! Rolling out (rather than returning the solver's `x`) makes the broadcast exactly consistent
 //! with the inputs; the inputs are clamped to `u_max`, which for a solved problem only removes
 //! solver-tolerance residuals and for the shifted candidate is the documented saturation.
+
+mod setup;
 
 use std::time::Instant;
 
@@ -20,7 +24,8 @@ use nalgebra::{DMatrix, DVector};
 use super::assumed::{
     free_response_into, own_tube_centre_into, weighted_neighbour_sum_into, PredesignedLaw,
 };
-use super::law_feasible::LawCheck;
+use super::input_relaxation::InputRelaxation;
+use super::law_feasible::{LawCheck, LawVerdict};
 use super::linalg::{self, Dims};
 use super::qp_layout::{
     terminal_ball, AffineConstraintValues, ConstraintModel, QpLayout, StepData,
@@ -29,6 +34,7 @@ use super::{
     ConicProgram, Controller, ControllerError, Fallback, RobustConsensusParams, SolveStatus,
     StepContext, StepOutcome,
 };
+use setup::{build_solver, relaxation_model, validate};
 
 /// Weight sum the solver is first built with (thesis convention `a_ij = 1 / |N_i|`); the
 /// constraint values are re-targeted in place if the neighbours' weights sum differently.
@@ -48,9 +54,23 @@ pub struct RobustConsensus {
     b: Vec<f64>,
     /// Predesigned law at the weight sum the solver's constraint matrix currently encodes.
     law: PredesignedLaw,
+    /// The cone-free relaxation at the law's weight sum.
+    relaxation: InputRelaxation,
     options: SolveOptions,
+    paths: SolvePaths,
     work: Workspace,
     memory: Memory,
+}
+
+/// How many steps each way of solving (4.16) answered.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SolvePaths {
+    /// `c = 0`: the law alone is feasible.
+    pub law: u64,
+    /// The cone-free relaxation's optimum, which lay in the cones.
+    pub relaxation: u64,
+    /// Clarabel, whatever its status.
+    pub solver: u64,
 }
 
 #[derive(Debug, Clone)]
@@ -87,6 +107,10 @@ pub struct SolveOptions {
     /// ([`super::law_feasible`]). Off only to check or benchmark the shortcut against the
     /// solver.
     pub law_shortcut: bool,
+    /// When the law breaks only the input bound, try the cone-free relaxation before the
+    /// solver ([`super::input_relaxation`]); needs `law_shortcut`. Off only to check or
+    /// benchmark it against the solver.
+    pub input_relaxation: bool,
 }
 
 impl Default for SolveOptions {
@@ -94,6 +118,7 @@ impl Default for SolveOptions {
         Self {
             settings: DefaultSettings::default(),
             law_shortcut: true,
+            input_relaxation: true,
         }
     }
 }
@@ -112,6 +137,8 @@ struct Workspace {
     plan_c: Vec<DVector<f64>>,
     states: Vec<DVector<f64>>,
     inputs: Vec<DVector<f64>>,
+    /// The predesigned law's inputs over the horizon (`c = 0`).
+    law_inputs: Vec<DVector<f64>>,
     scratch_n: DVector<f64>,
     scratch_m: DVector<f64>,
 }
@@ -165,6 +192,7 @@ impl RobustConsensus {
             options.settings.clone(),
         )?;
         let law = PredesignedLaw::new(&model.a, &model.b, &model.gain_k, NOMINAL_WEIGHT_SUM);
+        let relaxation = InputRelaxation::new(&relaxation_model(&model, &law));
         Ok(Self {
             constraint_nzval: constraint_matrix.nzval.clone(),
             constraint_matrix,
@@ -177,7 +205,9 @@ impl RobustConsensus {
             solver,
             constraint_values,
             law,
+            relaxation,
             options,
+            paths: SolvePaths::default(),
         })
     }
 
@@ -193,6 +223,7 @@ impl RobustConsensus {
             .update_A(&self.constraint_nzval)
             .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
         self.law.set_weight_sum(&self.model.a, weight_sum);
+        self.relaxation = InputRelaxation::new(&relaxation_model(&self.model, &self.law));
         Ok(())
     }
 
@@ -273,10 +304,10 @@ impl RobustConsensus {
         linalg::check_finite("conic program data b", &self.b)
     }
 
-    /// Whether `c = 0` is feasible at this step (then the optimum); uses `work.states`.
-    fn law_is_feasible(&mut self, state: &DVector<f64>) -> bool {
-        let (model, work) = (&self.model, &mut self.work);
-        let check = LawCheck {
+    /// The constraints of this step, for checking a prediction against them.
+    fn law_check(&self) -> LawCheck<'_> {
+        let (model, work) = (&self.model, &self.work);
+        LawCheck {
             law: &self.law,
             gain_k: &model.gain_k,
             s_factor_t: &model.s_factor_t,
@@ -286,20 +317,66 @@ impl RobustConsensus {
             tube_radius: model.tube_radius,
             terminal_centre: &work.terminal_centre,
             terminal_radius: work.terminal_radius,
-        };
-        work.states[0].copy_from(state);
-        let horizon_states = &mut work.states[..=model.horizon];
-        check.holds(horizon_states, &mut work.scratch_n, &mut work.scratch_m)
+        }
+    }
+
+    /// Which constraints `c = 0` meets at this step; rolls the law into `work.states` and its
+    /// inputs into `work.law_inputs`.
+    fn law_verdict(&mut self, state: &DVector<f64>) -> LawVerdict {
+        let mut states = std::mem::take(&mut self.work.states);
+        let mut law_inputs = std::mem::take(&mut self.work.law_inputs);
+        let mut scratch_n = std::mem::take(&mut self.work.scratch_n);
+        states[0].copy_from(state);
+        let horizon_states = &mut states[..=self.model.horizon];
+        let verdict = self
+            .law_check()
+            .check(horizon_states, &mut law_inputs, &mut scratch_n);
+        (self.work.states, self.work.law_inputs, self.work.scratch_n) =
+            (states, law_inputs, scratch_n);
+        verdict
+    }
+
+    /// The relaxation's optimum into `work.plan_c`, if it lies in the cones (then it is the
+    /// optimum of (4.16)); rolls it out into `work.states` to check.
+    fn relaxation_solves(&mut self, state: &DVector<f64>) -> bool {
+        let work = &mut self.work;
+        if !self
+            .relaxation
+            .solve(&work.law_inputs, self.model.u_max, &mut work.plan_c)
+        {
+            return false;
+        }
+        self.roll_out(state);
+        let states = std::mem::take(&mut self.work.states);
+        let mut scratch_n = std::mem::take(&mut self.work.scratch_n);
+        let inside = self
+            .law_check()
+            .cones_hold(&states[..=self.model.horizon], &mut scratch_n);
+        (self.work.states, self.work.scratch_n) = (states, scratch_n);
+        inside
     }
 
     /// Solves (4.16) with the `b` of [`Self::prepare`]: `c = 0` if that is feasible (and the
     /// shortcut is on), else by Clarabel. Returns the classified status; when it is usable,
     /// `work.plan_c` holds the solution.
     fn solve(&mut self, state: &DVector<f64>) -> Result<SolveStatus, ControllerError> {
-        if self.options.law_shortcut && self.law_is_feasible(state) {
-            self.work.plan_c.iter_mut().for_each(|c| c.fill(0.0));
-            return Ok(SolveStatus::Solved);
+        if self.options.law_shortcut {
+            match self.law_verdict(state) {
+                LawVerdict::Feasible => {
+                    self.work.plan_c.iter_mut().for_each(|c| c.fill(0.0));
+                    self.paths.law += 1;
+                    return Ok(SolveStatus::Solved);
+                }
+                LawVerdict::InputsBeyondBound
+                    if self.options.input_relaxation && self.relaxation_solves(state) =>
+                {
+                    self.paths.relaxation += 1;
+                    return Ok(SolveStatus::Solved);
+                }
+                _ => {}
+            }
         }
+        self.paths.solver += 1;
         self.solver
             .update_b(&self.b)
             .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
@@ -376,6 +453,11 @@ impl RobustConsensus {
         cost
     }
 
+    /// How many steps each way of solving answered, since the controller was built.
+    pub fn solve_paths(&self) -> SolvePaths {
+        self.paths
+    }
+
     fn remember_plan(&mut self, tick: u64) {
         for (kept, state) in self.memory.plan.iter_mut().zip(&self.work.states) {
             kept.copy_from(state);
@@ -431,6 +513,7 @@ impl Workspace {
             plan_c: vec![DVector::zeros(m); model.horizon],
             states: states(model.broadcast_len()),
             inputs: vec![DVector::zeros(m); model.horizon],
+            law_inputs: vec![DVector::zeros(m); model.horizon],
             scratch_n: DVector::zeros(n),
             scratch_m: DVector::zeros(m),
         }
@@ -446,83 +529,5 @@ impl Memory {
             solution_tick: None,
             solution_c: vec![DVector::zeros(m); model.horizon],
         }
-    }
-}
-
-fn validate(params: &RobustConsensusParams) -> Result<Model, ControllerError> {
-    let dims = linalg::validate_system(&params.a, &params.b, &params.gain_k)?;
-    if params.horizon == 0 {
-        return Err(ControllerError::InvalidParameter {
-            name: "horizon",
-            reason: "must be at least 1".into(),
-        });
-    }
-    if params.fleet_size == 0 {
-        return Err(ControllerError::InvalidParameter {
-            name: "fleet_size",
-            reason: "must be at least 1".into(),
-        });
-    }
-    linalg::check_positive("eta", params.eta)?;
-    linalg::check_positive("epsilon_squared", params.epsilon_squared)?;
-    linalg::check_positive("u_max", params.u_max)?;
-    linalg::check_shape("cost_weight_p", &params.cost_weight_p, dims.m, dims.m)?;
-    // Only checks positive definiteness of P (the factor itself is not needed).
-    linalg::cholesky_upper("cost_weight_p", &params.cost_weight_p)?;
-    linalg::check_shape(
-        "terminal_weight_s",
-        &params.terminal_weight_s,
-        dims.n,
-        dims.n,
-    )?;
-    let s_factor_t = linalg::cholesky_upper("terminal_weight_s", &params.terminal_weight_s)?;
-    Ok(Model {
-        dims,
-        a: params.a.clone(),
-        b: params.b.clone(),
-        gain_k: params.gain_k.clone(),
-        cost_weight_p: params.cost_weight_p.clone(),
-        s_factor_t,
-        horizon: params.horizon,
-        tube_radius: params.eta,
-        epsilon_squared: params.epsilon_squared,
-        u_max: params.u_max,
-        fleet_size: params.fleet_size,
-        broadcast_extension: params.broadcast_extension,
-    })
-}
-
-/// Builds the solver once. Presolve and zero dropping are off so that `update_A`/`update_b` are
-/// accepted (chordal decomposition only exists with clarabel's `sdp` feature, which this crate
-/// does not enable, and only acts on PSD cones, which this problem has none of).
-fn build_solver(
-    layout: &QpLayout,
-    objective: &CscMatrix<f64>,
-    constraint_matrix: &CscMatrix<f64>,
-    settings: DefaultSettings<f64>,
-) -> Result<DefaultSolver<f64>, ControllerError> {
-    let settings = DefaultSettings {
-        verbose: false,
-        presolve_enable: false,
-        input_sparse_dropzeros: false,
-        ..settings
-    };
-    let q = vec![0.0; layout.num_variables()];
-    let b = vec![0.0; layout.num_constraints()];
-    let solver = DefaultSolver::new(
-        objective,
-        &q,
-        constraint_matrix,
-        &b,
-        &layout.cones(),
-        settings,
-    )
-    .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
-    if solver.is_data_update_allowed() {
-        Ok(solver)
-    } else {
-        Err(ControllerError::SolverSetup(
-            "solver does not accept data updates".into(),
-        ))
     }
 }
