@@ -12,7 +12,7 @@ use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{PlantSetup, RunControl, Setup};
 use msgs::faults::{FaultKind, ScriptedFault};
-use msgs::plant_to_agent::{MeasuredState, PlantTick, RunPhase};
+use msgs::plant_to_agent::{MeasuredStates, PlantTick, RunPhase};
 use msgs::plant_to_coordinator::{
     InputSource, PlantEvent, PlantToCoordinator, TickRecord, VesselRow,
 };
@@ -357,7 +357,7 @@ pub(crate) fn send_aborted(ports: &mut Ports, setup: &PlantSetup) -> Result<(), 
         tick: setup.duration_ticks,
         time_s: setup.duration_ticks as f64 * setup.sampling_period_s,
         phase: RunPhase::Aborted,
-        states: vec![],
+        states: MeasuredStates::default(),
     })?;
     Ok(())
 }
@@ -410,7 +410,7 @@ pub(crate) fn finish(
     let final_states = if completed {
         tick_message(ticks, final_time, RunPhase::Finished, fleet).states
     } else {
-        vec![]
+        MeasuredStates::default()
     };
     ports.ticks.send(&PlantTick {
         tick: ticks,
@@ -463,13 +463,11 @@ fn wait_until_collected(bus: &Bus, control: &Subscriber) -> Result<(), PlantErro
 }
 
 pub(crate) fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Vessel]) -> PlantTick {
-    let states = fleet
-        .iter()
-        .map(|v| MeasuredState {
-            vessel: v.id,
-            state: v.state.as_slice().to_vec(),
-        })
-        .collect();
+    let values = fleet.iter().map(|v| v.state.len()).sum();
+    let mut states = MeasuredStates::with_capacity(fleet.len(), values);
+    for vessel in fleet {
+        states.push(vessel.id, vessel.state.as_slice());
+    }
     PlantTick {
         tick,
         time_s,
