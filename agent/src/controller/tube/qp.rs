@@ -203,6 +203,12 @@ impl Subproblem {
             verbose: false,
             presolve_enable: false,
             input_sparse_dropzeros: false,
+            // Refinement to Clarabel's 1e-13/1e-12 is spent on digits the SCP's 1e-4 acceptance
+            // never sees; 1e-9 (as in Chapter 3) made the follower step 14 % faster (693 to 599
+            // us, bench `tube_platoon`) and moved one printed digit of `fleet reproduce fig-6`,
+            // a norm of 2.67e-11 that became 2.68e-11.
+            iterative_refinement_reltol: 1e-9,
+            iterative_refinement_abstol: 1e-9,
             ..DefaultSettings::default()
         };
         let q = vec![0.0; layout.num_variables()];
