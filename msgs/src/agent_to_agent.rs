@@ -14,6 +14,7 @@ pub struct Trajectory {
     pub sender: VesselId,
     pub sent_tick: u64,
     pub state_dim: u32,
+    #[serde(with = "crate::packed::f64s")]
     pub states: Vec<f64>,
 }
 

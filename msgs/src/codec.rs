@@ -5,7 +5,7 @@ use serde::{de::DeserializeOwned, Serialize};
 /// Bumped whenever a message layout changes; travels first in every message.
 /// 2: Chapter 3 (oscillator model, min-max controller, `StepReport::hold_ticks` and
 /// `consistency_active`) and Chapter 6 (surge model, tube platoon controller, ancillary plans).
-pub const PROTOCOL_VERSION: u16 = 4;
+pub const PROTOCOL_VERSION: u16 = 5;
 
 /// Upper bound on any decoded allocation, so a hostile length prefix cannot exhaust memory.
 const MAX_MESSAGE_BYTES: usize = 64 * 1024 * 1024;

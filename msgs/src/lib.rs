@@ -9,6 +9,7 @@
 mod codec;
 mod ids;
 mod matrix;
+mod packed;
 
 pub mod agent_to_agent;
 pub mod agent_to_coordinator;

@@ -14,6 +14,7 @@ use crate::ids::VesselId;
 pub struct MeasuredStates {
     vessels: Vec<VesselId>,
     ends: Vec<u32>,
+    #[serde(with = "crate::packed::f64s")]
     values: Vec<f64>,
 }
 
