@@ -69,10 +69,11 @@ impl InputRelaxation {
         let m = model.b.ncols();
         let dim = m * model.horizon;
         let g = input_map(model);
-        // G is unit lower triangular, hence invertible; its inverse by a triangular solve.
+        // G is unit lower triangular (its diagonal is the identity's, written above nothing
+        // else), so the triangular solve cannot meet a zero pivot, whatever the model.
         let g_inverse = g
             .solve_lower_triangular(&DMatrix::identity(dim, dim))
-            .unwrap_or_else(|| DMatrix::identity(dim, dim));
+            .expect("a unit lower triangular matrix is invertible");
         let mut p_bar = DMatrix::zeros(dim, dim);
         for k in 0..model.horizon {
             p_bar

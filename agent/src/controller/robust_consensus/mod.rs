@@ -323,6 +323,8 @@ impl RobustConsensus {
     /// Which constraints `c = 0` meets at this step; rolls the law into `work.states` and its
     /// inputs into `work.law_inputs`.
     fn law_verdict(&mut self, state: &DVector<f64>) -> LawVerdict {
+        // The buffers the check writes are taken out of the workspace (no allocation: empty
+        // vectors) so that the check can borrow the rest of it.
         let mut states = std::mem::take(&mut self.work.states);
         let mut law_inputs = std::mem::take(&mut self.work.law_inputs);
         let mut scratch_n = std::mem::take(&mut self.work.scratch_n);
@@ -346,6 +348,8 @@ impl RobustConsensus {
         {
             return false;
         }
+        // The step rolls the chosen plan out again afterwards (a few microseconds): simpler
+        // than telling it that this roll-out already is the plan's.
         self.roll_out(state);
         let states = std::mem::take(&mut self.work.states);
         let mut scratch_n = std::mem::take(&mut self.work.scratch_n);
