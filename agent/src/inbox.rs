@@ -39,6 +39,28 @@ impl From<&Trajectory> for Delivered {
     }
 }
 
+impl Delivered {
+    /// Overwrites `self` with `trajectory`, reusing the state vectors already there (a fleet's
+    /// agents receive a few trajectories a tick each; allocating every state of each was a
+    /// visible part of an agent's tick in 100-agent fleets).
+    fn overwrite_with(&mut self, trajectory: &Trajectory) {
+        self.sent_tick = trajectory.sent_tick;
+        let dim = trajectory.state_dim as usize;
+        self.states
+            .resize_with(trajectory.len(), || DVector::zeros(dim));
+        for (k, state) in self.states.iter_mut().enumerate() {
+            if state.len() == dim {
+                state.copy_from_slice(trajectory.state(k));
+            } else {
+                *state = DVector::from_column_slice(trajectory.state(k));
+            }
+        }
+    }
+}
+
+/// Delivered broadcasts kept per link for reuse: one being read, a few in flight.
+const SPARE_BROADCASTS: usize = 4;
+
 /// One incoming link.
 #[derive(Debug)]
 pub struct DelayLine {
@@ -47,6 +69,8 @@ pub struct DelayLine {
     in_flight: VecDeque<(u64, Delivered)>,
     last_delivery_tick: u64,
     latest: Option<Delivered>,
+    /// Replaced broadcasts, whose vectors the next ones reuse.
+    spare: Vec<Delivered>,
 }
 
 impl DelayLine {
@@ -57,6 +81,7 @@ impl DelayLine {
             in_flight: VecDeque::new(),
             last_delivery_tick: 0,
             latest: None,
+            spare: Vec::with_capacity(SPARE_BROADCASTS),
         }
     }
 
@@ -81,14 +106,29 @@ impl DelayLine {
         // FIFO: a message never overtakes an earlier one on the same link.
         let delivery_tick = (trajectory.sent_tick + tau).max(self.last_delivery_tick);
         self.last_delivery_tick = delivery_tick;
-        self.in_flight
-            .push_back((delivery_tick, Delivered::from(trajectory)));
+        let message = match self.spare.pop() {
+            Some(mut reused) => {
+                reused.overwrite_with(trajectory);
+                reused
+            }
+            None => Delivered::from(trajectory),
+        };
+        self.in_flight.push_back((delivery_tick, message));
+    }
+
+    /// Makes `message` the latest; the one it replaces is kept for reuse.
+    fn make_latest(&mut self, message: Delivered) {
+        if let Some(old) = self.latest.replace(message) {
+            if self.spare.len() < SPARE_BROADCASTS {
+                self.spare.push(old);
+            }
+        }
     }
 
     /// Makes `message` the latest delivered broadcast now (real time: the wall-clock line
     /// `wall_inbox::WallLine` has already delayed it).
     pub fn deliver(&mut self, message: Delivered) {
-        self.latest = Some(message);
+        self.make_latest(message);
     }
 
     /// Delivers everything due by `tick`; returns how many messages were delivered.
@@ -96,7 +136,7 @@ impl DelayLine {
         let mut delivered = 0;
         while self.in_flight.front().is_some_and(|(due, _)| *due <= tick) {
             if let Some((_, message)) = self.in_flight.pop_front() {
-                self.latest = Some(message);
+                self.make_latest(message);
                 delivered += 1;
             }
         }
@@ -124,6 +164,27 @@ pub(crate) mod tests {
             sent_tick,
             state_dim: 1,
             states: vec![sent_tick as f64],
+        }
+    }
+
+    /// Reused broadcasts carry the new message exactly, whatever their old length or dimension.
+    #[test]
+    fn reused_broadcasts_hold_the_new_message() {
+        let mut line = DelayLine::new(DelaySetup::Fixed { ticks: 0 }, link_rng(0, id(2), id(1)));
+        let shapes: [(u32, usize); 5] = [(2, 3), (2, 5), (3, 2), (2, 1), (2, 4)];
+        for (tick, (dim, len)) in shapes.into_iter().enumerate() {
+            let states: Vec<f64> = (0..dim as usize * len)
+                .map(|i| (tick * 100 + i) as f64)
+                .collect();
+            let trajectory = Trajectory {
+                sender: id(2),
+                sent_tick: tick as u64,
+                state_dim: dim,
+                states,
+            };
+            line.push(&trajectory);
+            assert_eq!(line.deliver_up_to(tick as u64), 1);
+            assert_eq!(line.latest(), Some(&Delivered::from(&trajectory)));
         }
     }
 

@@ -230,14 +230,7 @@ impl FaultControl {
         control: &mut Publisher,
     ) -> Result<(), BusError> {
         let link = match fault {
-            LiveFault::Delay {
-                extra_ticks,
-                for_ticks,
-            } => Some((LinkFault::Delay { extra_ticks }, for_ticks)),
-            LiveFault::Drop {
-                fraction,
-                for_ticks,
-            } => Some((LinkFault::Drop { fraction }, for_ticks)),
+            LiveFault::Link { fault, for_ticks } => Some((fault, for_ticks)),
             _ => None,
         };
         if let Some((link_fault, for_ticks)) = link {

@@ -1,6 +1,7 @@
 //! The coordinator's protocol with `fleet run`: one line per event on its stdout, and one JSON
 //! line per message from `fleet` on its stdin ([`FromLauncher`], with `--launcher`).
 
+use msgs::faults::LinkFault;
 use serde::{Deserialize, Serialize};
 
 /// The services exist and the setups are published: the other processes may start.
@@ -40,8 +41,11 @@ pub enum LiveFault {
     Stall,
     Resume,
     Restart,
-    Delay { extra_ticks: u32, for_ticks: u64 },
-    Drop { fraction: f64, for_ticks: u64 },
+    /// Outgoing messages delayed or dropped for `for_ticks` ticks.
+    Link {
+        fault: LinkFault,
+        for_ticks: u64,
+    },
 }
 
 impl LiveFault {
@@ -51,8 +55,7 @@ impl LiveFault {
             LiveFault::Stall => "stall",
             LiveFault::Resume => "resume",
             LiveFault::Restart => "restart",
-            LiveFault::Delay { .. } => "delay",
-            LiveFault::Drop { .. } => "drop",
+            LiveFault::Link { fault, .. } => fault.name(),
         }
     }
 }
@@ -111,8 +114,8 @@ mod tests {
             FromLauncher::Applied { index: 2 },
             FromLauncher::Live {
                 agent: 3,
-                fault: LiveFault::Drop {
-                    fraction: 0.5,
+                fault: LiveFault::Link {
+                    fault: LinkFault::Drop { fraction: 0.5 },
                     for_ticks: 10,
                 },
             },

@@ -5,6 +5,7 @@ use std::time::Duration;
 
 use anyhow::{bail, Context};
 use coordinator::progress::{FromLauncher, LiveFault};
+use msgs::faults::LinkFault;
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 use scenario::FaultSpec;
@@ -112,8 +113,10 @@ impl Fleet {
                 format!(
                     "{process}: outgoing messages {extra_ticks} ticks late for {for_ticks} ticks"
                 ),
-                LiveFault::Delay {
-                    extra_ticks: *extra_ticks,
+                LiveFault::Link {
+                    fault: LinkFault::Delay {
+                        extra_ticks: *extra_ticks,
+                    },
                     for_ticks: *for_ticks,
                 },
             ),
@@ -129,8 +132,10 @@ impl Fleet {
                     format!(
                         "{process}: {fraction} of outgoing messages dropped for {for_ticks} ticks"
                     ),
-                    LiveFault::Drop {
-                        fraction: *fraction,
+                    LiveFault::Link {
+                        fault: LinkFault::Drop {
+                            fraction: *fraction,
+                        },
                         for_ticks: *for_ticks,
                     },
                 )
@@ -141,7 +146,7 @@ impl Fleet {
                 self.tell_coordinator(&FromLauncher::Live { agent, fault })
                     .await
             }
-            None if matches!(fault, LiveFault::Delay { .. } | LiveFault::Drop { .. }) => {
+            None if matches!(fault, LiveFault::Link { .. }) => {
                 bail!("link faults are for agents, not {process}")
             }
             None => {}

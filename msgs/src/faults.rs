@@ -81,6 +81,14 @@ pub enum LinkFault {
 }
 
 impl LinkFault {
+    /// As `summary.json` and `[[fault]]` name it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            LinkFault::Delay { .. } => "delay",
+            LinkFault::Drop { .. } => "drop",
+        }
+    }
+
     pub(crate) fn check(&self) -> Result<(), ValidationError> {
         if let LinkFault::Drop { fraction } = *self {
             check_finite("fault.fraction", &[fraction])?;
