@@ -227,8 +227,9 @@ impl RobustConsensus {
         Ok(())
     }
 
-    /// Everything a step does before the solver runs: checks, neighbour sums (4.7), own tube
-    /// centre, and the conic program's `b`.
+    /// Everything a step does before it solves: checks, neighbour sums (4.7), own tube centre,
+    /// terminal ball. The conic program's `b` is only written when Clarabel is called
+    /// ([`Self::fill_b`]): most steps never need it.
     fn prepare(&mut self, ctx: &StepContext<'_>) -> Result<(), ControllerError> {
         let n = self.model.dims.n;
         linalg::check_vector("measured state", ctx.state, n)?;
@@ -255,7 +256,15 @@ impl RobustConsensus {
             &work.neighbour_sum,
             &mut work.tube_centre,
         );
-        self.fill_b(ctx.state)
+        work.terminal_radius = terminal_ball(
+            &self.model.s_factor_t,
+            &work.neighbour_sum[self.model.horizon],
+            self.law.weight_sum(),
+            self.model.epsilon_squared,
+            self.model.fleet_size,
+            &mut work.terminal_centre,
+        );
+        Ok(())
     }
 
     /// The conic program this controller would solve at `ctx` (problem (4.16), Clarabel's
@@ -266,6 +275,7 @@ impl RobustConsensus {
         ctx: &StepContext<'_>,
     ) -> Result<ConicProgram, ControllerError> {
         self.prepare(ctx)?;
+        self.fill_b(ctx.state)?;
         let mut constraints = self.constraint_matrix.clone();
         constraints.nzval.copy_from_slice(&self.constraint_nzval);
         Ok(ConicProgram {
@@ -277,17 +287,9 @@ impl RobustConsensus {
         })
     }
 
-    /// Writes `b` for this step.
+    /// Writes `b` for this step (after [`Self::prepare`]).
     fn fill_b(&mut self, state: &DVector<f64>) -> Result<(), ControllerError> {
         let (model, work) = (&self.model, &mut self.work);
-        work.terminal_radius = terminal_ball(
-            &model.s_factor_t,
-            &work.neighbour_sum[model.horizon],
-            self.law.weight_sum(),
-            model.epsilon_squared,
-            model.fleet_size,
-            &mut work.terminal_centre,
-        );
         let data = StepData {
             x0: state,
             neighbour_sum: &work.neighbour_sum,
@@ -360,8 +362,9 @@ impl RobustConsensus {
         inside
     }
 
-    /// Solves (4.16) with the `b` of [`Self::prepare`]: `c = 0` if that is feasible (and the
-    /// shortcut is on), else by Clarabel. Returns the classified status; when it is usable,
+    /// Solves (4.16) after [`Self::prepare`]: `c = 0` if that is feasible (and the shortcut is
+    /// on), else the input relaxation's optimum if it lies in the cones, else by Clarabel (with
+    /// `b` written now). Returns the classified status; when it is usable,
     /// `work.plan_c` holds the solution.
     fn solve(&mut self, state: &DVector<f64>) -> Result<SolveStatus, ControllerError> {
         if self.options.law_shortcut {
@@ -381,6 +384,7 @@ impl RobustConsensus {
             }
         }
         self.paths.solver += 1;
+        self.fill_b(state)?;
         self.solver
             .update_b(&self.b)
             .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
