@@ -37,13 +37,6 @@ impl MeasuredStates {
             .push(u32::try_from(self.values.len()).unwrap_or(u32::MAX));
     }
 
-    /// Removes every state, keeping the room.
-    pub fn clear(&mut self) {
-        self.vessels.clear();
-        self.ends.clear();
-        self.values.clear();
-    }
-
     pub fn len(&self) -> usize {
         self.vessels.len()
     }
