@@ -13,6 +13,9 @@
 //! - `uds, block`: blocking `read` on a connected Unix stream socket (length-prefixed frames);
 //! - `uds, spin`: the same socket non-blocking, polled in a loop.
 //!
+//! A `codec only` row times encode + decode alone in this process, the serialisation part of
+//! each one-way figure.
+//!
 //! Payloads: a Chapter 4 Example 1 broadcast (N + 1 + E = 14 states of 5) and one 10 times as
 //! long (140 states). Shared memory lives under a prefix unique to this run, removed at the end.
 
@@ -265,6 +268,31 @@ fn measure(link: &mut Link, message: &Trajectory, round_trips: usize) -> Latenci
     }
 }
 
+/// Encode + decode of one message in this process, no transport: the codec's share of a
+/// one-way figure. Timed over batches of 100 (a single pass is near the clock's resolution).
+fn codec_only(message: &Trajectory, samples: usize) -> Latencies {
+    const BATCH: u32 = 100;
+    let mut buffer = Vec::new();
+    let mut per_message_ns = Vec::with_capacity(samples);
+    for i in 0..WARM_UP + samples {
+        let started = Instant::now();
+        for _ in 0..BATCH {
+            msgs::encode_into(std::hint::black_box(message), &mut buffer);
+            let decoded: Trajectory = msgs::decode(&buffer).expect("decodes");
+            std::hint::black_box(decoded);
+        }
+        if i >= WARM_UP {
+            per_message_ns.push((started.elapsed() / BATCH).as_nanos() as f64);
+        }
+    }
+    per_message_ns.sort_by(f64::total_cmp);
+    let at = |q: f64| per_message_ns[((per_message_ns.len() - 1) as f64 * q) as usize] / 1e3;
+    Latencies {
+        median_us: at(0.5),
+        p99_us: at(0.99),
+    }
+}
+
 fn spawn_peer(args: &[String]) -> Child {
     Command::new(std::env::current_exe().expect("own path"))
         .arg("--peer")
@@ -381,6 +409,13 @@ fn main() {
             .find(|(t, _)| *t == Transport::UdsBlock)
             .map(|(_, l)| l.median_us)
             .unwrap_or(f64::NAN);
+        let codec = codec_only(&trajectory(states), round_trips);
+        println!(
+            "| {label} | {bytes} | codec only (encode + decode, no transport) | {:.2} | {:.2} | {:.2} |",
+            codec.median_us,
+            codec.p99_us,
+            codec.median_us / uds
+        );
         for (transport, latency) in &results {
             println!(
                 "| {label} | {bytes} | {} | {:.2} | {:.2} | {:.2} |",

@@ -88,7 +88,9 @@ pub fn decode<T: DeserializeOwned + Validate>(bytes: &[u8]) -> Result<T, DecodeE
         });
     }
     let body = &bytes[used..];
-    let (message, body_used): (T, usize) = bincode::serde::decode_from_slice(body, config())
+    // The borrowing decoder hands byte strings (the packed numbers) to the visitor in place;
+    // the owning one would first copy each into a `Vec<u8>` of its own.
+    let (message, body_used): (T, usize) = bincode::serde::borrow_decode_from_slice(body, config())
         .map_err(|e| DecodeError::Malformed(e.to_string()))?;
     if body_used != body.len() {
         return Err(DecodeError::TrailingBytes(body.len() - body_used));
