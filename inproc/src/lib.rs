@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 
 use agent::controller::{
     self, Controller, ControllerError, ControllerParams, Fallback, NeighbourInfo, SolveStatus,
-    StepContext,
+    StepContext, StepOutcome,
 };
 use agent::inbox::{link_rng, DelayLine, Delivered};
 use agent::schedule::Schedule;
@@ -217,14 +217,17 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
                 continue;
             }
             let state = self.vessels[index].state.clone();
-            let (broadcast, inputs) = self.compute(index, tick, &state)?;
+            let (broadcast, outcome) = self.compute(index, tick, &state)?;
             for &(receiver, slot) in &self.receivers[index] {
                 self.agents[receiver].links[slot].line.push(&broadcast);
             }
-            let inputs: Vec<Vec<f64>> = inputs.iter().map(|u| u.as_slice().to_vec()).collect();
-            if !inputs.is_empty() {
-                self.vessels[index].accept_sequence(&inputs);
-            }
+            let inputs: Vec<Vec<f64>> = outcome
+                .inputs
+                .iter()
+                .map(|u| u.as_slice().to_vec())
+                .collect();
+            // The plant's own acceptance: the sequence with its ancillary plan (Chapter 6).
+            plant::lockstep::accept(&mut self.vessels[index], &inputs, outcome.ancillary);
             answered.insert(self.agents[index].setup.id);
         }
         let time_s = tick as f64 * self.plant.sampling_period_s;
@@ -259,13 +262,13 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         with_context(&mut self.agents[index], tick, &state, f)
     }
 
-    /// The controller step of agent `index`; returns its broadcast and its input sequence.
+    /// The controller step of agent `index`; returns its broadcast and the step's outcome.
     fn compute(
         &mut self,
         index: usize,
         tick: u64,
         state: &DVector<f64>,
-    ) -> Result<(Trajectory, Vec<DVector<f64>>), InProcessError> {
+    ) -> Result<(Trajectory, StepOutcome), InProcessError> {
         let agent = &mut self.agents[index];
         let outcome = with_context(agent, tick, state, |controller, ctx| controller.step(ctx))
             .map_err(|source| InProcessError::Controller {
@@ -283,14 +286,17 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         let broadcast = Trajectory {
             sender: agent.setup.id,
             sent_tick: tick,
-            state_dim: agent.setup.state_dim,
+            // What the agent process sends: Chapter 6 broadcasts carry the input beside the state.
+            state_dim: agent
+                .controller
+                .broadcast_dim(agent.setup.state_dim as usize) as u32,
             states: outcome
                 .broadcast
                 .iter()
                 .flat_map(|x| x.iter().copied())
                 .collect(),
         };
-        Ok((broadcast, outcome.inputs))
+        Ok((broadcast, outcome))
     }
 }
 

@@ -510,8 +510,9 @@ pub(crate) fn wait_for_ready(
     Ok(())
 }
 
-/// Takes a sequence whose inputs have the vessel's input dimension; refuses anything else.
-fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>], ancillary: Option<AncillaryPlan>) -> bool {
+/// Takes a sequence whose inputs have the vessel's input dimension, with its ancillary plan
+/// (Chapter 6) if it fits the vessel; refuses anything else. Also used in-process.
+pub fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>], ancillary: Option<AncillaryPlan>) -> bool {
     accept_at(vessel, inputs, ancillary, 0)
 }
 

@@ -1,7 +1,8 @@
 //! The in-process runner (crate `inproc`) runs the same controllers, delays and plant as a fleet
-//! of processes: the same scenario gives the same trajectories, digit for digit. Cost: one
-//! five-agent fleet run of 100 ticks (well under a second once the binaries are built) and the
-//! same run in-process.
+//! of processes: the same scenario gives the same trajectories, digit for digit (Chapter 4's
+//! Examples 1 and 2, and the Chapter 6 platoon, whose answers carry the ancillary plan). Cost:
+//! three small fleet runs (under two seconds in all once the binaries are built) and the same
+//! runs in-process.
 
 use std::fmt::Write as _;
 
@@ -27,7 +28,7 @@ fn rows(records: &[msgs::plant_to_coordinator::TickRecord]) -> Vec<String> {
 
 #[test]
 fn in_process_run_gives_the_fleet_runs_trajectories() {
-    for name in ["ch4-ex1-proposed", "ch4-ex2-proposed"] {
+    for name in ["ch4-ex1-proposed", "ch4-ex2-proposed", "ch6-platoon"] {
         let prefix = unique_prefix("inproc");
         let scratch = Scratch::new("inproc");
         let out = scratch.path.join(name);
