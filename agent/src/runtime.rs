@@ -33,16 +33,17 @@ pub(crate) const SETUP_TIMEOUT: Duration = Duration::from_secs(600);
 /// Longest wait for the plant's tick between checks of the silence limit; a tick wakes the agent
 /// at once (the tick topic has a paired event service).
 const POLL: Duration = Duration::from_millis(10);
-/// Polling period before the first tick, while the rest of the fleet starts.
-pub(crate) const STARTUP_POLL: Duration = Duration::from_millis(2);
+/// Longest wait before the first tick, while the rest of the fleet starts. The first tick
+/// wakes the agent at once; this only paces the `Ready` repeats and the control checks. It was
+/// 2 ms: a thousand ready agents waking 500 times a second each took the cores from those
+/// still starting (BENCHMARKS.md 3.2).
+pub(crate) const STARTUP_POLL: Duration = Duration::from_millis(50);
 /// How often an agent repeats `Ready` until the plant starts ticking.
+pub(crate) const READY_REPEAT: Duration = Duration::from_millis(100);
 /// How long an agent waits, after its totals, for the coordinator to confirm collection.
 const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
 /// Reports are a handful of numbers; totals are larger than steps but still tiny.
 pub(crate) const REPORT_BYTES: usize = 128;
-pub(crate) const READY_REPEAT: Duration = Duration::from_millis(100);
-/// How long without a tick before the agent asks iceoryx2 whether the plant is still alive.
-const WATCH_PERIOD: Duration = Duration::from_millis(300);
 
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
@@ -62,8 +63,6 @@ pub enum AgentError {
     Controller(#[from] ControllerError),
     #[error("no tick from the plant for {0:?}: the plant is gone")]
     PlantSilent(Duration),
-    #[error("the plant died (iceoryx2 reports its node dead)")]
-    PlantDied,
     #[error("the run was aborted (the plant or the coordinator died)")]
     Aborted,
 }
@@ -186,7 +185,6 @@ impl Agent {
         let startup_limit = Duration::from_millis(self.setup.startup_timeout_ms) + silence_limit;
         let mut last_tick = Instant::now();
         let mut last_ready = Instant::now();
-        let mut last_watch = Instant::now();
         let mut ticking = false;
         loop {
             // The answer service keeps no history: until the first tick shows that the plant
@@ -218,13 +216,10 @@ impl Agent {
             {
                 return Err(AgentError::PlantSilent(quiet));
             }
-            // A quiet plant may be a dead one: ask iceoryx2 now and then.
-            if ticking && quiet > WATCH_PERIOD && last_watch.elapsed() > WATCH_PERIOD {
-                last_watch = Instant::now();
-                if !bus.process_alive("plant")? {
-                    return Err(AgentError::PlantDied);
-                }
-            }
+            // A dead plant is not looked for here: listing iceoryx2's nodes costs as much as
+            // the fleet is large, and every agent doing it made a large fleet's ticks
+            // quadratic (BENCHMARKS.md 3.2). The coordinator watches the nodes and sends
+            // `Abort`; the plant watches the coordinator and sends `Aborted`.
             // Agents still starting need the cores: wait politely until the plant ticks.
             let poll = if ticking { POLL } else { STARTUP_POLL };
             bus.wait_for_message(&ports.ticks, poll)?;

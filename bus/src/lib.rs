@@ -106,6 +106,15 @@ fn iceoryx_config() -> Result<Config, BusError> {
     let mut config = Config::default();
     config.global.prefix = FileName::new(prefix().as_bytes())
         .map_err(|e| BusError::Config(format!("prefix {:?}: {e:?}", prefix())))?;
+    // iceoryx2 by default scans every node of the prefix for dead ones (reading each node's
+    // details file) whenever a node is made or dropped and whenever a service is opened: a
+    // dozen scans per process, each as long as the fleet, which made a large fleet's start-up
+    // quadratic (BENCHMARKS.md 3.2). Dead nodes are cleaned up explicitly instead: by `fleet`
+    // and the coordinator before a run ([`cleanup_dead_nodes`]) and by the coordinator's
+    // watch during it ([`Bus::reap_dead_processes`]).
+    config.global.node.cleanup_dead_nodes_on_creation = false;
+    config.global.node.cleanup_dead_nodes_on_destruction = false;
+    config.global.service.cleanup_dead_nodes_on_open = false;
     install_as_global(&config)?;
     Ok(config)
 }
@@ -153,6 +162,21 @@ pub fn cleanup_dead_nodes() -> Result<u64, BusError> {
 
 /// The resolution of the socket receive timeout iceoryx2's event wait is built on.
 const SOCKET_TIMEOUT_RESOLUTION: Duration = Duration::from_micros(1);
+/// How often a process may list iceoryx2's nodes (dead-node detection) in a fleet of
+/// `processes`: at least `base`, and 1 ms per process. A listing reads every node's details
+/// file (tens of microseconds each), so this keeps a watcher's share of a core to a few
+/// per cent however large the fleet.
+pub fn node_watch_period(base: Duration, processes: usize) -> Duration {
+    base.max(Duration::from_millis(processes as u64))
+}
+
+/// How often [`Bus::wait_for`] looks (a setup, `Collected`; topics without wake-ups). It was
+/// 2 ms: at the end of a 1000-agent run, every agent waiting for `Collected` woke 500 times a
+/// second and starved the coordinator that was to send it (BENCHMARKS.md 3.2).
+const WAIT_FOR_POLL: Duration = Duration::from_millis(20);
+
+/// How often a process waiting for a subscriber slot (the setup service) looks for one.
+const SUBSCRIBER_SLOT_POLL: Duration = Duration::from_millis(20);
 /// See [`Bus::wait_for_message_until`].
 pub const PRECISE_MARGIN: Duration = Duration::from_millis(12);
 /// See [`Bus::wait_for_message_until`].
@@ -264,7 +288,7 @@ impl Bus {
             if start.elapsed() >= timeout {
                 return Ok(None);
             }
-            self.wait(Duration::from_millis(2))?;
+            self.wait(WAIT_FOR_POLL)?;
         }
     }
 
@@ -324,6 +348,7 @@ impl Bus {
             service,
             name,
             buffer: limits.buffer,
+            resizable: limits.resizable,
             wake,
         })
     }
@@ -340,7 +365,8 @@ impl Bus {
             match self.builder(&name)?.publish_subscribe::<[u8]>().open() {
                 Ok(service) => {
                     let buffer = service.static_config().subscriber_max_buffer_size();
-                    let wake = if topic.limits(FleetSizing::ANY).wakes {
+                    let limits = topic.limits(FleetSizing::ANY);
+                    let wake = if limits.wakes {
                         Some(self.open_wake(topic)?)
                     } else {
                         None
@@ -349,6 +375,7 @@ impl Bus {
                         service,
                         name,
                         buffer,
+                        resizable: limits.resizable,
                         wake,
                     });
                 }
@@ -445,22 +472,30 @@ pub struct ServiceHandle {
     service: IpcService,
     name: String,
     buffer: usize,
+    /// Publishers' shared memory may grow ([`Topic`]'s limits).
+    resizable: bool,
     /// The paired event service of a waking topic.
     wake: Option<IpcEvent>,
 }
 
 impl ServiceHandle {
     /// A publisher whose shared memory is sized for messages of up to `largest_message` bytes
-    /// (see [`msgs::encoded_len`]). Larger ones still go out (the segment grows), but a grown
-    /// segment can be lost to a subscriber that maps it after the publisher has exited, so the
-    /// size is stated up front, with a factor two of head-room.
+    /// (see [`msgs::encoded_len`]), with a factor two of head-room. A larger message is a send
+    /// error, except on the one resizable topic (the plant's log), whose segment grows; a
+    /// grown segment can be lost to a subscriber that maps it after the publisher has exited,
+    /// so the size is stated up front there too.
     pub fn publisher(&self, largest_message: usize) -> Result<Publisher, BusError> {
         let initial_max_slice_len = (2 * largest_message).next_power_of_two().max(256);
+        let strategy = if self.resizable {
+            AllocationStrategy::PowerOfTwo
+        } else {
+            AllocationStrategy::Static
+        };
         let inner = self
             .service
             .publisher_builder()
             .initial_max_slice_len(initial_max_slice_len)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .allocation_strategy(strategy)
             .create()
             .map_err(|e| BusError::Service {
                 service: self.name.clone(),
@@ -484,6 +519,7 @@ impl ServiceHandle {
             inner,
             name: self.name.clone(),
             buffer: Vec::with_capacity(initial_max_slice_len),
+            largest_message: (!self.resizable).then_some(initial_max_slice_len),
             notifier,
         })
     }
@@ -523,11 +559,18 @@ impl ServiceHandle {
     /// limit is reached (the setup service serves a few processes at a time).
     pub fn subscriber_waiting(&self, bus: &Bus, timeout: Duration) -> Result<Subscriber, BusError> {
         let start = Instant::now();
+        let max = self.service.static_config().max_subscribers();
         loop {
+            // A failed attempt costs iceoryx2 its error reporting; with hundreds of processes
+            // waiting, trying blindly took most of a large fleet's start-up. Look first.
+            if self.subscriber_count() >= max && start.elapsed() < timeout {
+                bus.wait(SUBSCRIBER_SLOT_POLL)?;
+                continue;
+            }
             match self.subscriber() {
                 Err(error) if start.elapsed() < timeout => {
                     tracing::debug!(%error, "no subscriber slot yet; waiting");
-                    bus.wait(Duration::from_millis(10))?;
+                    bus.wait(SUBSCRIBER_SLOT_POLL)?;
                 }
                 result => return result,
             }
@@ -550,6 +593,8 @@ pub struct Publisher {
     inner: IpcPublisher,
     name: String,
     buffer: Vec<u8>,
+    /// The largest message that fits, on a topic whose shared memory does not grow.
+    largest_message: Option<usize>,
     /// Wakes the subscribers of a waking topic after each send.
     notifier: Option<IpcNotifier>,
 }
@@ -572,6 +617,12 @@ impl Publisher {
             service: self.name.clone(),
             reason: e,
         };
+        if let Some(largest) = self.largest_message.filter(|&l| self.buffer.len() > l) {
+            return Err(error(format!(
+                "a message of {} bytes does not fit the {largest} bytes this publisher was sized for",
+                self.buffer.len()
+            )));
+        }
         let sample = self
             .inner
             .loan_slice_uninit(self.buffer.len())

@@ -37,6 +37,12 @@ pub(crate) struct Limits {
     /// A paired event service wakes subscribers when a message is sent (see
     /// [`crate::Bus::wait_for_message`]); for the topics someone waits on in the tick loop.
     pub wakes: bool,
+    /// The publisher's shared memory may grow past the size it was made with. iceoryx2 then
+    /// reserves, in every connection, room to track samples of up to 255 segments: 255 times
+    /// the connection's memory and set-up work, most of a 200-agent fleet's start-up
+    /// (BENCHMARKS.md 3.2). Only for the plant's log, which has one publisher and one
+    /// subscriber and whose messages are not all sized in advance (a reason string).
+    pub resizable: bool,
 }
 
 impl Topic {
@@ -74,6 +80,7 @@ impl Topic {
                 history: processes,
                 safe_overflow: true,
                 wakes: false,
+                resizable: false,
             },
             // History: a process that subscribes late still sees the decision.
             // Depth: fault notices come in bursts between two reads of a busy process.
@@ -84,6 +91,7 @@ impl Topic {
                 history: 1,
                 safe_overflow: true,
                 wakes: false,
+                resizable: false,
             },
             // Lockstep: the plant never runs more than one tick ahead of an agent that answers.
             Topic::PlantTick => Limits {
@@ -93,6 +101,7 @@ impl Topic {
                 history: 0,
                 safe_overflow: true,
                 wakes: true,
+                resizable: false,
             },
             // Overflow drops the oldest answer rather than blocking the agent: a lockstep agent
             // sends at most two per tick, so only a plant that is stalled or dead lets 16 pile
@@ -104,6 +113,7 @@ impl Topic {
                 history: 0,
                 safe_overflow: true,
                 wakes: true,
+                resizable: false,
             },
             // Overflow drops the oldest: a stalled or dead neighbour must never block the sender
             // (iceoryx2 otherwise retries until delivered). No history: a restarted agent
@@ -115,6 +125,7 @@ impl Topic {
                 history: 0,
                 safe_overflow: true,
                 wakes: false,
+                resizable: false,
             },
             // Per connection (one per agent). The coordinator drains continuously; the depth
             // absorbs a slow moment of hundreds of ticks.
@@ -125,6 +136,7 @@ impl Topic {
                 history: 0,
                 safe_overflow: false,
                 wakes: false,
+                resizable: false,
             },
             Topic::PlantLog => Limits {
                 publishers: 1 + spare,
@@ -133,6 +145,7 @@ impl Topic {
                 history: 0,
                 safe_overflow: false,
                 wakes: false,
+                resizable: true,
             },
         }
     }

@@ -53,6 +53,8 @@ pub struct FaultControl {
     scripted: BTreeMap<u32, ScriptedFault>,
     launcher: Option<Receiver<FromLauncher>>,
     last_reap: Instant,
+    /// [`REAP_PERIOD`], longer in a large fleet ([`bus::node_watch_period`]).
+    reap_period: Duration,
     /// Agents whose process is gone and not restarted: no final report will come from them.
     pub dead: BTreeSet<VesselId>,
     pub faults: Vec<FaultRecord>,
@@ -70,6 +72,7 @@ impl FaultControl {
             scripted,
             launcher: with_launcher.then(read_launcher),
             last_reap: Instant::now(),
+            reap_period: bus::node_watch_period(REAP_PERIOD, scenario.vessels.len() + 2),
             dead: BTreeSet::new(),
             faults: Vec::new(),
             process_events: Vec::new(),
@@ -163,7 +166,7 @@ impl FaultControl {
         while let Some(message) = self.next_from_launcher() {
             self.on_launcher(bus, message, latest_tick, control)?;
         }
-        if self.last_reap.elapsed() < REAP_PERIOD {
+        if self.last_reap.elapsed() < self.reap_period {
             return Ok(None);
         }
         self.reap(bus, latest_tick, control)

@@ -39,6 +39,8 @@ const FAULT_TIMEOUT: Duration = Duration::from_secs(30);
 /// How often the plant checks that the coordinator is alive while it waits: well inside the
 /// two seconds in which the rest of the fleet must notice a dead coordinator.
 const WATCH_PERIOD: Duration = Duration::from_millis(300);
+/// Longest the plant waits for the agents to leave after telling them the run is aborted.
+const ABORT_LINGER: Duration = Duration::from_millis(1500);
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlantError {
@@ -62,6 +64,8 @@ pub struct PlantOutcome {
 }
 
 pub(crate) struct Ports {
+    /// The tick service itself: [`send_aborted`] watches its subscribers leave.
+    tick_service: ServiceHandle,
     _services: Vec<ServiceHandle>,
     pub(crate) ticks: Publisher,
     pub(crate) answers: Subscriber,
@@ -96,7 +100,8 @@ pub(crate) fn open_ports(bus: &Bus, fleet: &[Vessel]) -> Result<Ports, PlantErro
         )))?,
         answers: answer_service.subscriber()?,
         log: log_service.publisher(msgs::encoded_len(&largest_record(fleet)))?,
-        _services: vec![tick_service, answer_service, log_service, control_service],
+        tick_service,
+        _services: vec![answer_service, log_service, control_service],
     })
 }
 
@@ -131,11 +136,11 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
         fleet,
         ports,
         dropped_invalid: 0,
-        watchdog: Watchdog::new(),
+        watchdog: Watchdog::new(setup.vessels.len()),
     };
     match plant.run() {
         Err(PlantError::CoordinatorDied) => {
-            send_aborted(&mut plant.ports, setup)?;
+            send_aborted(bus, &mut plant.ports, setup)?;
             Err(PlantError::CoordinatorDied)
         }
         result => result,
@@ -351,39 +356,57 @@ pub(crate) fn faults_due(faults: &[ScriptedFault], tick: u64) -> &[ScriptedFault
     &faults[first..end]
 }
 
-/// The coordinator is gone: the agents are told to leave at once (both clocks).
-pub(crate) fn send_aborted(ports: &mut Ports, setup: &PlantSetup) -> Result<(), PlantError> {
+/// The coordinator is gone: the agents are told to leave at once (both clocks). The message
+/// lives in the plant's shared memory, so the plant stays until the agents have left (their
+/// tick subscribers gone), at most [`ABORT_LINGER`]; agents do not watch the plant themselves.
+pub(crate) fn send_aborted(
+    bus: &Bus,
+    ports: &mut Ports,
+    setup: &PlantSetup,
+) -> Result<(), PlantError> {
     ports.ticks.send(&PlantTick {
         tick: setup.duration_ticks,
         time_s: setup.duration_ticks as f64 * setup.sampling_period_s,
         phase: RunPhase::Aborted,
         states: MeasuredStates::default(),
     })?;
+    let sent = Instant::now();
+    while ports.tick_service.subscriber_count() > 0 && sent.elapsed() < ABORT_LINGER {
+        bus.wait(Duration::from_millis(10))?;
+    }
     Ok(())
 }
 
-/// Notices a dead coordinator through iceoryx2's node states, at most every [`WATCH_PERIOD`].
+/// Notices a dead coordinator through iceoryx2's node states, at most every [`WATCH_PERIOD`]
+/// (longer in a large fleet: [`bus::node_watch_period`]).
 pub(crate) struct Watchdog {
     last_check: Instant,
+    period: Duration,
 }
 
 impl Watchdog {
-    pub(crate) fn new() -> Self {
+    pub(crate) fn new(vessels: usize) -> Self {
         Self {
             last_check: Instant::now(),
+            period: bus::node_watch_period(WATCH_PERIOD, vessels + 2),
         }
     }
 
     pub(crate) fn check(&mut self, bus: &Bus) -> Result<(), PlantError> {
-        if self.last_check.elapsed() < WATCH_PERIOD {
+        if self.last_check.elapsed() < self.period {
             return Ok(());
         }
         self.last_check = Instant::now();
         if bus.process_alive("coordinator")? {
-            Ok(())
-        } else {
-            Err(PlantError::CoordinatorDied)
+            return Ok(());
         }
+        // The dead coordinator's subscribers stay registered until someone removes them, and
+        // an agent reporting to a full one blocks (reports are never dropped); only its removal
+        // frees the agents to read the plant's `Aborted`. The coordinator, which normally reaps
+        // dead nodes, is the one gone, so the plant does it here.
+        let reaped = bus.reap_dead_processes()?;
+        tracing::debug!(?reaped, "removed the dead processes' resources");
+        Err(PlantError::CoordinatorDied)
     }
 }
 

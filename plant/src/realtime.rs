@@ -47,7 +47,7 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
     let mut ports = open_ports(bus, &fleet)?;
     match run_ticks(bus, setup, fleet, &mut ports) {
         Err(PlantError::CoordinatorDied) => {
-            send_aborted(&mut ports, setup)?;
+            send_aborted(bus, &mut ports, setup)?;
             Err(PlantError::CoordinatorDied)
         }
         result => result,
@@ -74,7 +74,7 @@ fn run_ticks(
     mut fleet: Vec<Vessel>,
     ports: &mut Ports,
 ) -> Result<PlantOutcome, PlantError> {
-    let mut watchdog = Watchdog::new();
+    let mut watchdog = Watchdog::new(setup.vessels.len());
     let mut dropped_invalid = 0;
     wait_for_ready(bus, ports, setup, &mut dropped_invalid)?;
     let period = wall_period(setup);
