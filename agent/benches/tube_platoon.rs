@@ -2,13 +2,19 @@
 //! setups the coordinator serves for `scenarios/ch6-platoon.toml`:
 //! - a follower's step at the start of the acceleration phase (t = 1.6 s), its solver already
 //!   built (the controller is rebuilt outside the timed part for every sample);
-//! - the lead's step in a cruise.
+//! - the lead's step in a cruise;
+//! - mid-run: follower 3 at tick 17 (1.7 s, accelerating) after the platoon has run in-process
+//!   to there, so its candidate is its previous plan shifted, as in a run (a fresh controller
+//!   has no previous plan: the first case); each sample steps a duplicate of it from the same
+//!   context (`TubePlatoon::duplicate`, made outside the timed part).
 //!
 //! `cargo bench -p agent --bench tube_platoon`
 
 use std::path::Path;
 
-use agent::controller::{self, Controller, NeighbourInfo, StepContext};
+use agent::controller::{
+    self, Controller, ControllerError, ControllerParams, NeighbourInfo, StepContext, TubePlatoon,
+};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use nalgebra::DVector;
 
@@ -21,6 +27,24 @@ fn controllers() -> Vec<Box<dyn Controller>> {
         .iter()
         .map(|setup| controller::build(&agent::controller_params(setup)).expect("builds"))
         .collect()
+}
+
+/// The seven-vessel platoon as concrete controllers, run in-process for `ticks` ticks.
+fn platoon_at(ticks: u64) -> inproc::InProcessFleet<TubePlatoon> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch6-platoon.toml");
+    let scenario = scenario::load(&path).expect("the ch6 scenario loads");
+    let mut fleet = inproc::InProcessFleet::with_controllers(&scenario, |params| match params {
+        ControllerParams::TubePlatoon(p) => Ok(Box::new(TubePlatoon::new(p)?)),
+        _ => Err(ControllerError::InvalidParameter {
+            name: "controller",
+            reason: "expected tube_platoon".into(),
+        }),
+    })
+    .expect("the platoon builds");
+    for _ in 0..ticks {
+        fleet.step().expect("tick");
+    }
+    fleet
 }
 
 fn step(c: &mut dyn Controller, tick: u64, state: &DVector<f64>, predecessor: &[DVector<f64>]) {
@@ -63,7 +87,25 @@ fn bench(c: &mut Criterion) {
             BatchSize::PerIteration,
         )
     });
+    let mut platoon = platoon_at(MID_RUN_TICK);
+    platoon.with_next_context(MID_RUN_FOLLOWER, |follower, ctx| {
+        c.bench_function("ch6 follower step, mid-run (tick 17)", |b| {
+            b.iter_batched(
+                || follower.duplicate().expect("duplicates"),
+                |mut copy| {
+                    let outcome = copy.step(ctx).expect("steps");
+                    assert!(outcome.status.is_usable());
+                },
+                BatchSize::PerIteration,
+            )
+        });
+    });
 }
+
+/// Tick and vessel index of the mid-run case: the acceleration phase, where the follower's SCP
+/// takes three subproblems (a fresh follower at 1.6 s takes two).
+const MID_RUN_TICK: u64 = 17;
+const MID_RUN_FOLLOWER: usize = 3;
 
 criterion_group!(benches, bench);
 criterion_main!(benches);

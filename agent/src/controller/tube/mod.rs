@@ -99,6 +99,17 @@ impl TubePlatoon {
         })
     }
 
+    /// A controller in the same state (the plan last applied) with a solver of its own: a
+    /// step taken mid-run from the same context twice (benchmarks).
+    pub fn duplicate(&self) -> Result<Self, ControllerError> {
+        let mut copy = Self::new(&TubePlatoonParams {
+            setup: self.setup.clone(),
+            sampling_period_s: self.reference.period_s,
+        })?;
+        copy.last.clone_from(&self.last);
+        Ok(copy)
+    }
+
     fn horizon(&self) -> usize {
         self.setup.horizon as usize
     }

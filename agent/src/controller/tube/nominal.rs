@@ -10,9 +10,6 @@ use msgs::tube_platoon::{SpeedProfile, SurgeParams};
 /// `[position, velocity]`.
 pub(crate) type Pair = [f64; 2];
 
-/// Step used for the central differences of the discrete map (inputs are O(10) N, speeds O(1)).
-const DIFF_STEP: f64 = 1e-6;
-
 /// One modelled platoon member: the own vessel or the local copy of the predecessor.
 #[derive(Debug, Clone)]
 pub(crate) struct Member {
@@ -80,37 +77,47 @@ impl Reference {
         mut visit: impl FnMut(usize, Pair),
     ) -> Pair {
         let h = self.period_s / f64::from(substeps.max(1));
-        let f = |q: Pair| [q[1], member.surge.acceleration(q[1], u)];
+        let f = |q: [f64; 2]| [q[1], member.surge.acceleration(q[1], u)];
         let mut q = q;
         visit(0, q);
         for k in 0..substeps.max(1) {
-            let k1 = f(q);
-            let k2 = f([q[0] + h / 2.0 * k1[0], q[1] + h / 2.0 * k1[1]]);
-            let k3 = f([q[0] + h / 2.0 * k2[0], q[1] + h / 2.0 * k2[1]]);
-            let k4 = f([q[0] + h * k3[0], q[1] + h * k3[1]]);
-            for i in 0..2 {
-                q[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
+            q = rk4_step(q, h, f);
             visit(k as usize + 1, q);
         }
         q
     }
 
-    /// Central differences of the map in the velocity and the input (the position enters
-    /// only additively, with derivative 1).
+    /// The map's value and derivatives in the velocity and the input (the position enters only
+    /// additively, with derivative 1). The same RK4 steps integrate the state and its
+    /// variational equations together, which gives the exact derivatives of the discrete map
+    /// in one pass (central differences took four more integrations, the SCP's largest cost
+    /// besides Clarabel, and were accurate to about 1e-10).
     pub fn linearise(&self, member: &Member, q: Pair, u: f64) -> Linearisation {
-        let value = self.step(member, q, u);
-        let plus_mu = self.step(member, [q[0], q[1] + DIFF_STEP], u);
-        let minus_mu = self.step(member, [q[0], q[1] - DIFF_STEP], u);
-        let plus_u = self.step(member, q, u + DIFF_STEP);
-        let minus_u = self.step(member, q, u - DIFF_STEP);
-        let d = 2.0 * DIFF_STEP;
+        let surge = &member.surge;
+        let h = self.period_s / f64::from(self.substeps.max(1));
+        // [position, speed, d/d mu0 of both, d/du of both]
+        let f = |x: [f64; 6]| {
+            let slope =
+                (surge.linear_drag + 2.0 * surge.quadratic_drag * x[1].abs()) / surge.mass_x;
+            [
+                x[1],
+                surge.acceleration(x[1], u),
+                x[3],
+                slope * x[3],
+                x[5],
+                slope * x[5] + 1.0 / surge.mass_x,
+            ]
+        };
+        let mut x = [q[0], q[1], 0.0, 1.0, 0.0, 0.0];
+        for _ in 0..self.substeps.max(1) {
+            x = rk4_step(x, h, f);
+        }
         Linearisation {
-            value,
-            psi_mu: (plus_mu[0] - minus_mu[0]) / d,
-            phi_mu: (plus_mu[1] - minus_mu[1]) / d,
-            psi_u: (plus_u[0] - minus_u[0]) / d,
-            phi_u: (plus_u[1] - minus_u[1]) / d,
+            value: [x[0], x[1]],
+            psi_mu: x[2],
+            phi_mu: x[3],
+            psi_u: x[4],
+            phi_u: x[5],
         }
     }
 
@@ -138,6 +145,16 @@ impl Reference {
         let u = self.feedforward(member, t) - gain[0] * z[0] - gain[1] * z[1];
         u.clamp(-member.input_bound, member.input_bound)
     }
+}
+
+/// One classical Runge-Kutta step of `x' = f(x)`.
+fn rk4_step<const N: usize>(x: [f64; N], h: f64, f: impl Fn([f64; N]) -> [f64; N]) -> [f64; N] {
+    let shifted = |k: &[f64; N], by: f64| std::array::from_fn(|i| x[i] + by * k[i]);
+    let k1 = f(x);
+    let k2 = f(shifted(&k1, h / 2.0));
+    let k3 = f(shifted(&k2, h / 2.0));
+    let k4 = f(shifted(&k3, h));
+    std::array::from_fn(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
 }
 
 pub(crate) fn add(a: Pair, b: Pair) -> Pair {

@@ -203,12 +203,14 @@ impl Subproblem {
             verbose: false,
             presolve_enable: false,
             input_sparse_dropzeros: false,
-            // Refinement to Clarabel's 1e-13/1e-12 is spent on digits the SCP's 1e-4 acceptance
-            // never sees; 1e-9 (as in Chapter 3) made the follower step 14 % faster (693 to 599
-            // us, bench `tube_platoon`) and moved one printed digit of `fleet reproduce fig-6`,
-            // a norm of 2.67e-11 that became 2.68e-11.
-            iterative_refinement_reltol: 1e-9,
-            iterative_refinement_abstol: 1e-9,
+            // Iterative refinement of each KKT solve is spent on digits the SCP's 1e-4
+            // acceptance never sees, on a problem of 30 variables: without it the mid-run
+            // follower step took 639-739 us instead of 879-1398 (three alternating pairs,
+            // bench `tube_platoon`), and `fleet reproduce fig-6` printed the same digits but
+            // one, a final norm at the solver's residual (2.68e-11, now 1.75e-11); the
+            // 20-vessel run had 1 `almost_solved` step of 6000 instead of 5. (Refining to
+            // 1e-9 instead of 1e-13 had already taken the step from 693 to 599 us.)
+            iterative_refinement_enable: false,
             ..DefaultSettings::default()
         };
         let q = vec![0.0; layout.num_variables()];

@@ -124,6 +124,31 @@ fn linearisation_matches_the_map() {
     );
     // d mu+ / d u is about T / M for a short period.
     assert!((lin.phi_u - 0.1 / 17.0).abs() < 2e-4, "{}", lin.phi_u);
+    // The value is the map's own, and the derivatives those of the discrete map (central
+    // differences of it, accurate to about 1e-10 with this step).
+    assert_eq!(lin.value, r.step(&m, q, u));
+    let d = 1e-6;
+    let central = |dq: [f64; 2], du: f64| {
+        let plus = r.step(&m, [q[0] + dq[0], q[1] + dq[1]], u + du);
+        let minus = r.step(&m, [q[0] - dq[0], q[1] - dq[1]], u - du);
+        [
+            (plus[0] - minus[0]) / (2.0 * d),
+            (plus[1] - minus[1]) / (2.0 * d),
+        ]
+    };
+    let by_speed = central([0.0, d], 0.0);
+    let by_input = central([0.0, 0.0], d);
+    for (exact, differenced) in [
+        (lin.psi_mu, by_speed[0]),
+        (lin.phi_mu, by_speed[1]),
+        (lin.psi_u, by_input[0]),
+        (lin.phi_u, by_input[1]),
+    ] {
+        assert!(
+            (exact - differenced).abs() < 1e-8,
+            "{exact} vs {differenced}"
+        );
+    }
 }
 
 #[test]
