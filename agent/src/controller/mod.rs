@@ -28,6 +28,7 @@ mod polytopic;
 mod qp_layout;
 mod robust_consensus;
 mod status;
+mod terminal_reach;
 mod tube;
 
 #[cfg(test)]

@@ -5,8 +5,9 @@
 //! program's `b`, solve (`c = 0` without the solver when the predesigned law alone is feasible,
 //! which makes it the optimum: [`super::law_feasible`]; else, when the law breaks only the
 //! input bound, the cone-free relaxation's optimum if it lies in the cones, which makes it the
-//! optimum too: [`super::input_relaxation`]; else Clarabel), and roll the chosen `c` sequence out
-//! through the protocol
+//! optimum too: [`super::input_relaxation`]; else, when the terminal set is provably out of
+//! reach within the input bound, infeasible: [`super::terminal_reach`]; else Clarabel), and roll
+//! the chosen `c` sequence out through the protocol
 //! `u(k) = K (w x(k) - s(k)) + c(k)` (note 5: `+` sign) from the measured state.
 //!
 //! Rolling out (rather than returning the solver's `x`) makes the broadcast exactly consistent
@@ -30,6 +31,7 @@ use super::linalg::{self, Dims};
 use super::qp_layout::{
     terminal_ball, AffineConstraintValues, ConstraintModel, QpLayout, StepData,
 };
+use super::terminal_reach::TerminalReach;
 use super::{
     ConicProgram, Controller, ControllerError, Fallback, RobustConsensusParams, SolveStatus,
     StepContext, StepOutcome,
@@ -56,6 +58,8 @@ pub struct RobustConsensus {
     law: PredesignedLaw,
     /// The cone-free relaxation at the law's weight sum.
     relaxation: InputRelaxation,
+    /// The proof that the terminal set is out of reach (independent of the weight sum).
+    terminal_reach: TerminalReach,
     options: SolveOptions,
     paths: SolvePaths,
     work: Workspace,
@@ -69,6 +73,8 @@ pub struct SolvePaths {
     pub law: u64,
     /// The cone-free relaxation's optimum, which lay in the cones.
     pub relaxation: u64,
+    /// Infeasible, proven without a solver: the terminal set out of reach within the bound.
+    pub infeasible: u64,
     /// Clarabel, whatever its status.
     pub solver: u64,
 }
@@ -111,6 +117,9 @@ pub struct SolveOptions {
     /// solver ([`super::input_relaxation`]); needs `law_shortcut`. Off only to check or
     /// benchmark it against the solver.
     pub input_relaxation: bool,
+    /// Before the solver, try to prove the terminal set out of reach within the input bound
+    /// ([`super::terminal_reach`]); needs `law_shortcut`. Off only to check or benchmark it.
+    pub terminal_reach: bool,
 }
 
 impl Default for SolveOptions {
@@ -119,6 +128,7 @@ impl Default for SolveOptions {
             settings: DefaultSettings::default(),
             law_shortcut: true,
             input_relaxation: true,
+            terminal_reach: true,
         }
     }
 }
@@ -141,6 +151,8 @@ struct Workspace {
     law_inputs: Vec<DVector<f64>>,
     scratch_n: DVector<f64>,
     scratch_m: DVector<f64>,
+    /// `L^T x_law(N) - centre`: where the law alone ends, relative to the terminal set.
+    terminal_offset: DVector<f64>,
 }
 
 /// What the controller remembers between steps.
@@ -193,6 +205,8 @@ impl RobustConsensus {
         )?;
         let law = PredesignedLaw::new(&model.a, &model.b, &model.gain_k, NOMINAL_WEIGHT_SUM);
         let relaxation = InputRelaxation::new(&relaxation_model(&model, &law));
+        let terminal_reach =
+            TerminalReach::new(&model.a, &model.b, &model.s_factor_t, model.horizon);
         Ok(Self {
             constraint_nzval: constraint_matrix.nzval.clone(),
             constraint_matrix,
@@ -206,6 +220,7 @@ impl RobustConsensus {
             constraint_values,
             law,
             relaxation,
+            terminal_reach,
             options,
             paths: SolvePaths::default(),
         })
@@ -337,7 +352,26 @@ impl RobustConsensus {
             .check(horizon_states, &mut law_inputs, &mut scratch_n);
         (self.work.states, self.work.law_inputs, self.work.scratch_n) =
             (states, law_inputs, scratch_n);
+        let work = &mut self.work;
+        work.terminal_offset.gemv(
+            1.0,
+            &self.model.s_factor_t,
+            &work.states[self.model.horizon],
+            0.0,
+        );
+        work.terminal_offset -= &work.terminal_centre;
         verdict
+    }
+
+    /// Whether (4.16) is proven infeasible without the solver (after [`Self::law_verdict`]).
+    fn terminal_out_of_reach(&mut self) -> bool {
+        let work = &self.work;
+        self.terminal_reach.proves_unreachable(
+            &work.law_inputs,
+            self.model.u_max,
+            &work.terminal_offset,
+            work.terminal_radius,
+        )
     }
 
     /// The relaxation's optimum into `work.plan_c`, if it lies in the cones (then it is the
@@ -379,6 +413,10 @@ impl RobustConsensus {
                 {
                     self.paths.relaxation += 1;
                     return Ok(SolveStatus::Solved);
+                }
+                _ if self.options.terminal_reach && self.terminal_out_of_reach() => {
+                    self.paths.infeasible += 1;
+                    return Ok(SolveStatus::PrimalInfeasible);
                 }
                 _ => {}
             }
@@ -524,6 +562,7 @@ impl Workspace {
             law_inputs: vec![DVector::zeros(m); model.horizon],
             scratch_n: DVector::zeros(n),
             scratch_m: DVector::zeros(m),
+            terminal_offset: DVector::zeros(n),
         }
     }
 }

@@ -1,5 +1,6 @@
 //! The controller with its shortcuts (`c = 0` taken without a solve when it is feasible, hence
-//! optimal; the cone-free relaxation's optimum when it lies in the cones, hence optimal too)
+//! optimal; the cone-free relaxation's optimum when it lies in the cones, hence optimal too;
+//! infeasibility proven when the terminal set is out of reach within the input bound)
 //! against the same controller always calling Clarabel (the reference the Chapter 4 results
 //! were first produced with): on the same data they must give the same plan. Every
 //! agent of Examples 1 and 2 runs both side by side on the same contexts (the controller's plan
@@ -36,6 +37,8 @@ struct Differences {
     shortcuts: usize,
     /// Steps the controller answered with the relaxation's optimum.
     relaxations: u64,
+    /// Steps the controller proved infeasible without a solver (terminal set out of reach).
+    proven_infeasible: u64,
     /// Steps the controller still gave to Clarabel.
     solver_calls: u64,
     input: f64,
@@ -75,6 +78,7 @@ impl Controller for Paired {
         let mut d = self.differences.lock().expect("not poisoned");
         d.steps += 1;
         d.relaxations += after.relaxation - before.relaxation;
+        d.proven_infeasible += after.infeasible - before.infeasible;
         d.solver_calls += after.solver - before.solver;
         d.shortcuts += usize::from(tuned.cost == 0.0 && tuned.fallback.is_none());
         d.input = d
@@ -124,9 +128,9 @@ fn compare(name: &str, example: &Example, delays: Delays) -> Differences {
         .into_inner()
         .expect("not poisoned");
     eprintln!(
-        "{name} {delays:?}: {} steps ({} with c = 0, {} by the relaxation, {} by Clarabel), max |du| {:.2e}, max |dx| {:.2e}, max cost diff {:.2e} (excess {:.2e}), \
+        "{name} {delays:?}: {} steps ({} with c = 0, {} by the relaxation, {} proven infeasible, {} by Clarabel), max |du| {:.2e}, max |dx| {:.2e}, max cost diff {:.2e} (excess {:.2e}), \
          statuses {:?}, fallbacks {:?}",
-        d.steps, d.shortcuts, d.relaxations, d.solver_calls, d.input, d.broadcast, d.cost, d.cost_excess, summary.statuses, summary.fallbacks
+        d.steps, d.shortcuts, d.relaxations, d.proven_infeasible, d.solver_calls, d.input, d.broadcast, d.cost, d.cost_excess, summary.statuses, summary.fallbacks
     );
     d
 }
@@ -177,5 +181,6 @@ fn the_shortcut_gives_the_solved_plans_of_example_2() {
     ] {
         let d = compare("ex2", &example, delays);
         check(&d, example.fleet_size() * TICKS as usize);
+        assert!(d.proven_infeasible > 0, "infeasibility was never proven");
     }
 }
