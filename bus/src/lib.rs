@@ -163,9 +163,9 @@ pub fn cleanup_dead_nodes() -> Result<u64, BusError> {
 /// The resolution of the socket receive timeout iceoryx2's event wait is built on.
 const SOCKET_TIMEOUT_RESOLUTION: Duration = Duration::from_micros(1);
 /// How often a process may list iceoryx2's nodes (dead-node detection) in a fleet of
-/// `processes`: at least `base`, and 1 ms per process. A listing reads every node's details
-/// file (tens of microseconds each), so this keeps a watcher's share of a core to a few
-/// per cent however large the fleet.
+/// `processes`: at least `base`, and 1 ms per process. A listing reads (and parses) every
+/// node's details file, so its cost grows with the fleet; with the period growing alike, a
+/// watcher's cost per second stays what it is in a fleet of a few hundred.
 pub fn node_watch_period(base: Duration, processes: usize) -> Duration {
     base.max(Duration::from_millis(processes as u64))
 }
