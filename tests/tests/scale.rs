@@ -1,5 +1,9 @@
-//! A fleet of 100 agents (plus plant and coordinator: 102 processes) completes a lockstep run
-//! with every message accounted for. Cost: about 10 s on two cores, mostly process start-up.
+//! Fleets of 100 and 400 agents (plus plant and coordinator) complete a lockstep run with every
+//! message accounted for. The 400-agent one guards the start-up work of issue 7 (before it, such a
+//! fleet's start-up grew with the square of its size and overran the plant's start-up limit;
+//! at the end, agents waiting for `Collected` starved the coordinator). Cost: about 2.5 s and
+//! 7-9 s on two cores once the binaries are built, mostly process start-up; the 400-agent fleet
+//! raised the machine's used memory by about 0.8 GB at its peak (`free`, sampled every 0.25 s).
 
 use std::fmt::Write as _;
 
@@ -8,11 +12,10 @@ use fleet_tests::{
     unique_prefix, Scratch,
 };
 
-const FLEET: u16 = 100;
 const TICKS: u64 = 20;
 
-/// A ring of `FLEET` Example-2 oscillators with the robust consensus controller.
-fn ring_scenario() -> String {
+/// A ring of `fleet` Example-2 oscillators with the robust consensus controller.
+fn ring_scenario(fleet: u16) -> String {
     let mut text = format!(
         "name = \"scale-ring\"\nseed = 5\nsampling_period_s = 1.0\nduration_ticks = {TICKS}\n\
          [model]\nkind = \"linear_discrete\"\na = [[0.0, 1.0], [-1.15, 0.0]]\nb = [[0.5], [0.5]]\n\
@@ -21,9 +24,9 @@ fn ring_scenario() -> String {
          [controller]\nkind = \"robust_consensus\"\nhorizon = 7\ngain_k = [[0.2748, -0.3148]]\neta = 0.1\n\
          epsilon_squared = 0.96\ncost_weight_p = [[50.0]]\nterminal_weight_s = [[4.4733, 0.8746], [0.8746, 3.3690]]\n"
     );
-    for id in 1..=FLEET {
-        let previous = if id == 1 { FLEET } else { id - 1 };
-        let next = if id == FLEET { 1 } else { id + 1 };
+    for id in 1..=fleet {
+        let previous = if id == 1 { fleet } else { id - 1 };
+        let next = if id == fleet { 1 } else { id + 1 };
         let phase = f64::from(id) * 0.37;
         let _ = write!(
             text,
@@ -39,23 +42,32 @@ fn ring_scenario() -> String {
 
 #[test]
 fn a_fleet_of_one_hundred_agents_completes_and_loses_no_message() {
-    let prefix = unique_prefix("scale");
-    let scratch = Scratch::new("scale");
+    completes_and_loses_no_message(100);
+}
+
+#[test]
+fn a_fleet_of_four_hundred_agents_completes_and_loses_no_message() {
+    completes_and_loses_no_message(400);
+}
+
+fn completes_and_loses_no_message(fleet: u16) {
+    let prefix = unique_prefix(&format!("scale{fleet}"));
+    let scratch = Scratch::new(&format!("scale{fleet}"));
     let path = scratch.path.join("ring.toml");
-    std::fs::write(&path, ring_scenario()).expect("scenario written");
+    std::fs::write(&path, ring_scenario(fleet)).expect("scenario written");
     let out = scratch.path.join("out");
     let output = run_scenario(&prefix, &path, &out);
     check!(
         output.status.success(),
         &out,
         output,
-        "100-agent fleet failed"
+        "{fleet}-agent fleet failed"
     );
     let summary = read_summary(&out);
     assert_eq!(summary["completed"], true);
     assert_eq!(summary["ticks"], TICKS);
     let agents = summary["agents"].as_array().expect("agents");
-    assert_eq!(agents.len(), usize::from(FLEET));
+    assert_eq!(agents.len(), usize::from(fleet));
     assert!(
         agents
             .iter()
@@ -63,7 +75,7 @@ fn a_fleet_of_one_hundred_agents_completes_and_loses_no_message() {
         "an agent missed ticks or totals"
     );
     let messages = &summary["messages"];
-    assert_eq!(messages["trajectories_sent"], u64::from(FLEET) * TICKS);
+    assert_eq!(messages["trajectories_sent"], u64::from(fleet) * TICKS);
     assert_eq!(messages["dropped_invalid"], 0);
     let rows = std::fs::read_to_string(out.join("trajectories.csv"))
         .expect("csv")
@@ -71,7 +83,7 @@ fn a_fleet_of_one_hundred_agents_completes_and_loses_no_message() {
         .count();
     assert_eq!(
         rows as u64,
-        1 + u64::from(FLEET) * TICKS,
+        1 + u64::from(fleet) * TICKS,
         "plant log rows missing"
     );
     assert_eq!(summary["events"]["late"], 0);
