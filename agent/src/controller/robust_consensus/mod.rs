@@ -352,14 +352,17 @@ impl RobustConsensus {
             .check(horizon_states, &mut law_inputs, &mut scratch_n);
         (self.work.states, self.work.law_inputs, self.work.scratch_n) =
             (states, law_inputs, scratch_n);
-        let work = &mut self.work;
-        work.terminal_offset.gemv(
-            1.0,
-            &self.model.s_factor_t,
-            &work.states[self.model.horizon],
-            0.0,
-        );
-        work.terminal_offset -= &work.terminal_centre;
+        // Only a step that may go on to the terminal-reach proof needs where the law ends.
+        if verdict != LawVerdict::Feasible {
+            let work = &mut self.work;
+            work.terminal_offset.gemv(
+                1.0,
+                &self.model.s_factor_t,
+                &work.states[self.model.horizon],
+                0.0,
+            );
+            work.terminal_offset -= &work.terminal_centre;
+        }
         verdict
     }
 

@@ -77,7 +77,7 @@ impl Reference {
         mut visit: impl FnMut(usize, Pair),
     ) -> Pair {
         let h = self.period_s / f64::from(substeps.max(1));
-        let f = |q: [f64; 2]| [q[1], member.surge.acceleration(q[1], u)];
+        let f = |q: Pair| [q[1], member.surge.acceleration(q[1], u)];
         let mut q = q;
         visit(0, q);
         for k in 0..substeps.max(1) {
