@@ -202,7 +202,7 @@ impl Stage {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
     pub fn thesis_stage() -> Stage {

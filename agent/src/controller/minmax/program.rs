@@ -252,13 +252,13 @@ impl<S: Sink> Assembly<'_, S> {
     }
 
     /// Rows of `s = b - A z = (gamma + 1, gamma - 1, 2 y)`, `y` the square roots of the cost
-    /// terms: per stage `sqrt(w) Lq' x`, `sqrt(w R) u`, `sqrt(w |N_i|) Lc' (x - mean_j x_j)`,
-    /// then `Lp' x(N)`. The coupling sum equals `|N_i| ||x - mean||^2` plus a constant that
-    /// does not change the minimiser (the exact value is recomputed by the plan evaluation).
+    /// terms: per stage `sqrt(w) L' (x - m_s)` for the state and coupling terms together (see
+    /// [`StageCostSquare`]), `sqrt(w R) u`, then `Lp' x(N)`. What that square leaves out is a
+    /// constant, the same in every scenario, that [`cost_constant`] adds back to the prediction.
     fn cost_cones(&mut self, lin: &Linearisation<'_>) {
         let n = self.stage.horizon;
-        let factors = Factors::of(self.stage);
-        let count = lin.ctx.neighbours.len() as f64;
+        let square = StageCostSquare::of(self.stage, lin.ctx.neighbours.len());
+        let terminal = upper_factor(&self.stage.terminal_weight);
         for sigma in 0..SCENARIOS {
             let row = self.new_row(1.0);
             self.put(row, self.cols.gamma(), -1.0);
@@ -266,18 +266,16 @@ impl<S: Sink> Assembly<'_, S> {
             self.put(row, self.cols.gamma(), -1.0);
             for s in 0..n {
                 let w = self.stage.stage_weight(s, lin.plan.interval);
-                let mean = neighbour_mean(&lin.ctx.neighbours, s);
-                self.factor_rows(sigma, s, &factors.state, w.sqrt(), lin.ctx.x0, [0.0; 2]);
+                let centre = square.centre(neighbour_mean(&lin.ctx.neighbours, s));
+                self.factor_rows(sigma, s, &square.factor_t, w.sqrt(), lin.ctx.x0, centre);
                 let row = self.new_row(0.0);
                 self.put(
                     row,
                     self.cols.input(sigma, s),
-                    -2.0 * (w * factors.input).sqrt(),
+                    -2.0 * (w * self.stage.input_weight).sqrt(),
                 );
-                let scale = (w * count).sqrt();
-                self.factor_rows(sigma, s, &factors.coupling, scale, lin.ctx.x0, mean);
             }
-            self.factor_rows(sigma, n, &factors.terminal, 1.0, lin.ctx.x0, [0.0; 2]);
+            self.factor_rows(sigma, n, &terminal, 1.0, lin.ctx.x0, [0.0; 2]);
         }
     }
 
@@ -308,7 +306,7 @@ impl<S: Sink> Assembly<'_, S> {
 
     fn terminal_cones(&mut self) {
         let n = self.stage.horizon;
-        let lp = Factors::of(self.stage).terminal;
+        let lp = upper_factor(&self.stage.terminal_weight);
         for sigma in 0..SCENARIOS {
             self.new_row(self.stage.terminal_level);
             for l in lp {
@@ -348,24 +346,66 @@ fn neighbour_mean(neighbours: &[Vec<State>], stage: usize) -> State {
     [sum[0] / count, sum[1] / count]
 }
 
-/// Upper Cholesky factors `L'` with `M = L L'` of the cost weights; `input` is `R` itself.
+/// The state and coupling terms of one stage as one square: with `c` neighbours of mean `m`,
+/// `x'Q x + sum_j (x - x_j)'Q_c (x - x_j) = (x - m_s)'M (x - m_s) + const`, where
+/// `M = Q + c Q_c` and `m_s = M^-1 c Q_c m`. Two cost rows per stage instead of four.
 #[derive(Debug, Clone, Copy)]
-struct Factors {
-    state: [[f64; 2]; 2],
-    coupling: [[f64; 2]; 2],
-    terminal: [[f64; 2]; 2],
-    input: f64,
+struct StageCostSquare {
+    /// `M`.
+    weight: [[f64; 2]; 2],
+    /// `L'` with `M = L L'`.
+    factor_t: [[f64; 2]; 2],
+    /// `M^-1 c Q_c`: maps the neighbours' mean to the centre `m_s`.
+    centring: [[f64; 2]; 2],
 }
 
-impl Factors {
-    fn of(stage: &Stage) -> Self {
+impl StageCostSquare {
+    fn of(stage: &Stage, neighbour_count: usize) -> Self {
+        let count = neighbour_count as f64;
+        let (q, qc) = (stage.state_weight, stage.coupling_weight);
+        let weight = [0, 1].map(|i| [0, 1].map(|j| q[i][j] + count * qc[i][j]));
+        let det = weight[0][0] * weight[1][1] - weight[0][1] * weight[1][0];
+        let inverse = [
+            [weight[1][1] / det, -weight[0][1] / det],
+            [-weight[1][0] / det, weight[0][0] / det],
+        ];
+        let centring = [0, 1]
+            .map(|i| [0, 1].map(|j| count * (inverse[i][0] * qc[0][j] + inverse[i][1] * qc[1][j])));
         Self {
-            state: upper_factor(&stage.state_weight),
-            coupling: upper_factor(&stage.coupling_weight),
-            terminal: upper_factor(&stage.terminal_weight),
-            input: stage.input_weight,
+            weight,
+            factor_t: upper_factor(&weight),
+            centring,
         }
     }
+
+    fn centre(&self, mean: State) -> State {
+        let g = &self.centring;
+        [
+            g[0][0] * mean[0] + g[0][1] * mean[1],
+            g[1][0] * mean[0] + g[1][1] * mean[1],
+        ]
+    }
+}
+
+/// What the subproblem's cost rows leave out of the exact cost (3.4a) of every scenario: per
+/// stage, `w_s (sum_j x_j'Q_c x_j - m_s'M m_s)`, the exact cost at `x = 0` minus the square's.
+fn cost_constant(stage: &Stage, lin: &Linearisation<'_>) -> f64 {
+    let neighbours = &lin.ctx.neighbours;
+    if neighbours.is_empty() {
+        return 0.0;
+    }
+    let square = StageCostSquare::of(stage, neighbours.len());
+    (0..stage.horizon)
+        .map(|s| {
+            let exact = stage.stage_cost([0.0; 2], 0.0, neighbours, s);
+            let centre = square.centre(neighbour_mean(neighbours, s));
+            stage.stage_weight(s, lin.plan.interval) * (exact - quad(&square.weight, centre))
+        })
+        .sum()
+}
+
+fn quad(m: &[[f64; 2]; 2], x: State) -> f64 {
+    x[0] * (m[0][0] * x[0] + m[0][1] * x[1]) + x[1] * (m[1][0] * x[0] + m[1][1] * x[1])
 }
 
 /// `L'` (upper triangular) with `M = L L'`; `M` was checked positive definite on construction.
@@ -384,6 +424,8 @@ pub struct Program {
     slots: Vec<usize>,
     nzval: Vec<f64>,
     b: Vec<f64>,
+    /// [`cost_constant`] of the last subproblem.
+    cost_constant: f64,
 }
 
 impl std::fmt::Debug for Program {
@@ -451,6 +493,7 @@ impl Program {
             slots,
             nzval: a.nzval,
             b,
+            cost_constant: 0.0,
         })
     }
 
@@ -479,6 +522,7 @@ impl Program {
             .update_A(&self.nzval)
             .and_then(|()| self.solver.update_b(&self.b))
             .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
+        self.cost_constant = cost_constant(stage, lin);
         self.solver.solve();
         let status = status::from_clarabel(self.solver.solution.status);
         let z = &self.solver.solution.x;
@@ -501,10 +545,10 @@ impl Program {
 }
 
 impl Program {
-    /// The last subproblem's `gamma`: the linearised model's prediction of the proposed plan's
-    /// worst-case cost.
+    /// The linearised model's prediction of the last proposed plan's worst-case cost: `gamma`
+    /// and the constant the cost rows leave out.
     pub fn predicted_cost(&self) -> f64 {
-        self.solver.solution.x[self.cols.gamma()]
+        self.solver.solution.x[self.cols.gamma()] + self.cost_constant
     }
 }
 
@@ -523,7 +567,7 @@ fn cones(horizon: usize) -> Vec<SupportedConeT<f64>> {
         ZeroConeT(2 * per + per),
         NonnegativeConeT(2 * per + 2 * per + trust),
     ];
-    cones.extend((0..SCENARIOS).map(|_| SecondOrderConeT(2 + 5 * horizon + 2)));
+    cones.extend((0..SCENARIOS).map(|_| SecondOrderConeT(2 + 3 * horizon + 2)));
     cones.extend((0..SCENARIOS).map(|_| SecondOrderConeT(3)));
     cones.extend((0..per).map(|_| SecondOrderConeT(3)));
     cones
@@ -552,4 +596,36 @@ fn csc_with_slots(
         colptr[c + 1] += colptr[c];
     }
     (CscMatrix::new(rows, cols, colptr, rowval, nzval), slots)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::plan::tests::thesis_stage;
+    use super::*;
+
+    /// The square and its constant together are the exact stage cost, at any state.
+    #[test]
+    fn stage_cost_square_plus_constant_is_the_stage_cost() {
+        let mut stage = thesis_stage();
+        stage.coupling_weight = [[0.5, 0.1], [0.1, 0.3]];
+        let neighbours = vec![
+            vec![[0.4, -0.3]; 5],
+            vec![[-1.2, 0.7]; 5],
+            vec![[0.1, 2.0]; 5],
+        ];
+        let square = StageCostSquare::of(&stage, neighbours.len());
+        let centre = square.centre(neighbour_mean(&neighbours, 2));
+        let constant =
+            stage.stage_cost([0.0; 2], 0.0, &neighbours, 2) - quad(&square.weight, centre);
+        for x in [[0.0, 0.0], [1.5, -0.7], [-0.3, 0.9], [4.0, 3.0]] {
+            let exact = stage.stage_cost(x, 0.0, &neighbours, 2);
+            let l = square.factor_t;
+            let y = [0, 1].map(|i| l[i][0] * (x[0] - centre[0]) + l[i][1] * (x[1] - centre[1]));
+            let squared = y[0] * y[0] + y[1] * y[1];
+            assert!(
+                (squared + constant - exact).abs() < 1e-12,
+                "{x:?}: {squared} + {constant} vs {exact}"
+            );
+        }
+    }
 }

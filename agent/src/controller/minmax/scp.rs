@@ -46,8 +46,12 @@ pub struct ScpWork {
     candidate_eval: Evaluation,
 }
 
+/// Violation within [`FEASIBILITY_TOLERANCE`] is not penalised: such a plan counts as feasible,
+/// and penalising it made the SCP reject converged steps for their solver-tolerance-sized
+/// linearisation error and shrink the trust region until it vanished (three extra subproblems
+/// at the bench's start state).
 fn merit(evaluation: &Evaluation) -> f64 {
-    evaluation.worst_cost + PENALTY * evaluation.violation
+    evaluation.worst_cost + PENALTY * (evaluation.violation - FEASIBILITY_TOLERANCE).max(0.0)
 }
 
 /// Improves `plan` (warm start in, best plan found out); `work.evaluation` ends up holding the
