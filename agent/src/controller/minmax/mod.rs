@@ -15,9 +15,12 @@
 //! shifted previous policy, then the terminal controller; saturated to the input bound) and the
 //! agent tries again at the next tick.
 
+mod cost_square;
+mod linearised;
 mod params;
 mod plan;
 mod program;
+mod scenarios;
 mod scp;
 
 #[cfg(test)]
@@ -29,7 +32,8 @@ use nalgebra::{DMatrix, DVector};
 
 pub use params::{MinMaxParams, TriggerCost};
 use plan::{Context, Plan, Stage, State};
-use program::{Linearisation, Program, TrustRegion};
+use program::{Linearisation, TrustRegion};
+use scenarios::ScenarioPrograms;
 use scp::{optimise, ScpWork};
 
 use super::{
@@ -44,7 +48,7 @@ const ACTIVE_FRACTION: f64 = 1.0 - 1e-3;
 pub struct MinMax {
     params: MinMaxParams,
     stage: Stage,
-    program: Program,
+    program: ScenarioPrograms,
     work: ScpWork,
     ctx: Context,
     first_trust: TrustRegion,
@@ -85,7 +89,7 @@ impl MinMax {
             ctx: &ctx,
             trust: first_trust,
         };
-        let program = Program::new(&stage, &lin)?;
+        let program = ScenarioPrograms::new(&stage, &lin)?;
         Ok(Self {
             params: params.clone(),
             stage,

@@ -111,6 +111,8 @@ pub struct Evaluation {
     pub worst_cost: f64,
     /// `J_0`: the cost of the nominal scenario (`d = 0`).
     pub nominal_cost: f64,
+    /// The scenario whose cost is `worst_cost` (the first, on a tie).
+    pub worst_scenario: usize,
     /// Total constraint violation over all scenarios (0 = feasible).
     pub violation: f64,
     /// Largest `||x(s) - x_b(...)|| / Delta` over scenarios and stages `1..=N`.
@@ -166,6 +168,7 @@ impl Stage {
     pub fn evaluate(&self, plan: &Plan, ctx: &Context, out: &mut Evaluation) {
         out.rollouts.resize_with(SCENARIOS, Rollout::default);
         out.worst_cost = f64::NEG_INFINITY;
+        out.worst_scenario = 0;
         out.violation = 0.0;
         out.consistency_use = 0.0;
         for sigma in 0..SCENARIOS {
@@ -193,7 +196,10 @@ impl Stage {
             if !cost.is_finite() {
                 out.violation = f64::INFINITY;
             }
-            out.worst_cost = out.worst_cost.max(cost);
+            if cost > out.worst_cost {
+                out.worst_cost = cost;
+                out.worst_scenario = sigma;
+            }
             if sigma == 0 {
                 out.nominal_cost = cost;
             }

@@ -1,9 +1,10 @@
 //! The convex subproblem of the sequential convex programme: problem (3.4) with the model and
-//! the policy linearised around a plan's exact rollouts, in epigraph form, as one Clarabel
-//! second-order cone program built once per agent.
+//! the policy linearised around a plan's exact rollouts, in epigraph form, as a Clarabel
+//! second-order cone program over some of the scenarios (which ones is data; the scenario
+//! generation in `scenarios.rs` decides), built once per agent for each scenario count.
 //!
 //! Variables: open-loop inputs `u_ol(s)`, policy coefficients `[a_s, b_s, c_s]` (`s >= 1`), and
-//! per scenario `sigma` the states `x_sigma(1..=N)` and inputs `u_sigma(0..N)`; the epigraph
+//! per scenario slot `sigma` the states `x_sigma(1..=N)` and inputs `u_sigma(0..N)`; the epigraph
 //! variable `gamma`. One layout serves every triggering interval `H`: stage `s` is tied to the
 //! open-loop input (`u_sigma(s) = u_ol(s)`) or to the linearised policy by the VALUES of the
 //! same rows, so changing `H` is a data update, never a rebuild (presolve and zero dropping are
@@ -13,17 +14,20 @@
 //! bounds (non-negative cone); per scenario the cost epigraph `J_sigma <= gamma` as
 //! `||(2 y_sigma, gamma - 1)|| <= gamma + 1` with `J_sigma = ||y_sigma||^2`; per scenario the
 //! terminal set `||x_sigma(N)||_P <= rho`; per scenario and stage `1..=N` the consistency
-//! constraint (3.4d) `||x_sigma(s) - x_b(s)|| <= Delta`.
+//! constraint (3.4d) `||x_sigma(s) - x_b(s)|| <= Delta`. A [`ScenarioRows::Core`] program
+//! leaves out the input and position bounds and the consistency constraint.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SupportedConeT};
 
-use super::plan::{scenario_disturbance, Context, Evaluation, Plan, Stage, State, SCENARIOS};
+use super::cost_square::{cost_constant, neighbour_mean, upper_factor, StageCostSquare};
+use super::linearised::{LinearPolicy, LinearStep};
+use super::plan::{scenario_disturbance, Context, Evaluation, Plan, Stage, State};
 use crate::controller::{status, ControllerError, SolveStatus};
 
 /// Consistency bound written when the constraint is off (`t_0`): far outside any state the
 /// position and terminal constraints allow, so the cone never binds.
-const CONSISTENCY_OFF: f64 = 1e3;
+pub const CONSISTENCY_OFF: f64 = 1e3;
 /// Keeps the variables that a given `H` leaves out of every constraint (open-loop inputs past
 /// `H`, policy coefficients before it) at a defined value.
 const REGULARISATION: f64 = 1e-6;
@@ -44,10 +48,12 @@ impl TrustRegion {
     }
 }
 
-/// Column indices.
+/// Column indices. Scenario blocks are numbered by slot: the program hosts `scenarios` of the
+/// disturbance scenarios, which ones is data (the assembly's scenario list).
 #[derive(Debug, Clone, Copy)]
 struct Columns {
     horizon: usize,
+    scenarios: usize,
 }
 
 impl Columns {
@@ -58,18 +64,18 @@ impl Columns {
     fn policy(self, stage: usize, k: usize) -> usize {
         self.horizon + 3 * (stage - 1) + k
     }
-    fn scenario_base(self, sigma: usize) -> usize {
-        self.horizon + 3 * (self.horizon - 1) + sigma * 3 * self.horizon
+    fn scenario_base(self, slot: usize) -> usize {
+        self.horizon + 3 * (self.horizon - 1) + slot * 3 * self.horizon
     }
     /// `stage` in `1..=N`.
-    fn state(self, sigma: usize, stage: usize, i: usize) -> usize {
-        self.scenario_base(sigma) + 2 * (stage - 1) + i
+    fn state(self, slot: usize, stage: usize, i: usize) -> usize {
+        self.scenario_base(slot) + 2 * (stage - 1) + i
     }
-    fn input(self, sigma: usize, stage: usize) -> usize {
-        self.scenario_base(sigma) + 2 * self.horizon + stage
+    fn input(self, slot: usize, stage: usize) -> usize {
+        self.scenario_base(slot) + 2 * self.horizon + stage
     }
     fn gamma(self) -> usize {
-        self.scenario_base(SCENARIOS)
+        self.scenario_base(self.scenarios)
     }
     fn count(self) -> usize {
         self.gamma() + 1
@@ -114,10 +120,22 @@ pub struct Linearisation<'a> {
     pub trust: TrustRegion,
 }
 
+/// Which of each scenario's rows a program has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ScenarioRows {
+    /// Dynamics, input links, cost epigraph and terminal set.
+    Core,
+    /// Also the input and position bounds and the consistency constraint (3.4d).
+    All,
+}
+
 /// Row-wise assembly of `A` (through a sink) and `b`, in a fixed order independent of the
 /// values, so the same traversal both builds the pattern and updates it.
 struct Assembly<'s, S: Sink> {
     stage: &'s Stage,
+    /// The scenario in each slot.
+    scenarios: &'s [usize],
+    rows: ScenarioRows,
     cols: Columns,
     sink: &'s mut S,
     b: &'s mut Vec<f64>,
@@ -135,76 +153,69 @@ impl<S: Sink> Assembly<'_, S> {
     }
 
     fn all(&mut self, lin: &Linearisation<'_>) {
+        let all = self.rows == ScenarioRows::All;
         self.dynamics(lin);
         self.input_links(lin);
-        self.bounds();
+        if all {
+            self.bounds();
+        }
         self.trust_region(lin);
         self.cost_cones(lin);
         self.terminal_cones();
-        self.consistency_cones(lin);
+        if all {
+            self.consistency_cones(lin);
+        }
     }
 
     /// `x(s+1) = f(xbar, ubar) + J (x - xbar) + g (u - ubar)`.
     fn dynamics(&mut self, lin: &Linearisation<'_>) {
         let n = self.stage.horizon;
-        for sigma in 0..SCENARIOS {
+        for (slot, &sigma) in self.scenarios.iter().enumerate() {
             let d = scenario_disturbance(sigma, self.stage.w_bound, self.stage.v_bound);
             let rollout = &lin.evaluation.rollouts[sigma];
             for s in 0..n {
                 let (xbar, ubar) = (rollout.states[s], rollout.inputs[s]);
-                let (jac, g) = self.stage.model.jacobians(xbar, d);
-                let next = self.stage.model.step(xbar, ubar, d);
-                for i in 0..2 {
-                    // rhs = f(xbar, ubar) - J xbar - g ubar; at s = 0 x is the measured state,
-                    // a constant, so J x0 stays on the right-hand side: rhs = f - g ubar.
-                    let jx = jac[i][0] * xbar[0] + jac[i][1] * xbar[1];
+                let step = LinearStep::at(self.stage, xbar, ubar, d);
+                for (i, jac) in step.jacobian.iter().enumerate() {
+                    // At s = 0 x is the measured state, a constant: J x0 moves to the
+                    // right-hand side.
                     let rhs = if s == 0 {
-                        next[i] - g[i] * ubar
+                        step.offset[i] + jac[0] * xbar[0] + jac[1] * xbar[1]
                     } else {
-                        next[i] - jx - g[i] * ubar
+                        step.offset[i]
                     };
                     let row = self.new_row(rhs);
-                    self.put(row, self.cols.state(sigma, s + 1, i), 1.0);
+                    self.put(row, self.cols.state(slot, s + 1, i), 1.0);
                     if s > 0 {
-                        self.put(row, self.cols.state(sigma, s, 0), -jac[i][0]);
-                        self.put(row, self.cols.state(sigma, s, 1), -jac[i][1]);
+                        self.put(row, self.cols.state(slot, s, 0), -jac[0]);
+                        self.put(row, self.cols.state(slot, s, 1), -jac[1]);
                     }
-                    self.put(row, self.cols.input(sigma, s), -g[i]);
+                    self.put(row, self.cols.input(slot, s), -step.input_gain[i]);
                 }
             }
         }
     }
 
-    /// `u_sigma(s) = u_ol(s)` for `s < H`, the policy linearised around the plan otherwise:
-    /// `u - (kappa xbar) a - ||xbar||^2 b - c - (abar kappa + 2 bbar xbar') x
-    ///   = -abar kappa xbar - 2 bbar ||xbar||^2`.
+    /// `u_sigma(s) = u_ol(s)` for `s < H`, the policy linearised around the plan otherwise
+    /// ([`LinearPolicy`]).
     fn input_links(&mut self, lin: &Linearisation<'_>) {
         let n = self.stage.horizon;
-        let gain = self.stage.gain;
-        for sigma in 0..SCENARIOS {
+        for (slot, &sigma) in self.scenarios.iter().enumerate() {
             let rollout = &lin.evaluation.rollouts[sigma];
             for s in 0..n {
                 let open = s < lin.plan.interval;
-                let xbar = rollout.states[s];
-                let [abar, bbar, _] = lin.plan.policy[s];
-                let kx = gain[0] * xbar[0] + gain[1] * xbar[1];
-                let sq = xbar[0] * xbar[0] + xbar[1] * xbar[1];
-                let rhs = if open {
-                    0.0
-                } else {
-                    -abar * kx - 2.0 * bbar * sq
-                };
-                let row = self.new_row(rhs);
-                self.put(row, self.cols.input(sigma, s), 1.0);
+                let policy =
+                    LinearPolicy::at(self.stage.gain, rollout.states[s], lin.plan.policy[s]);
+                let row = self.new_row(if open { 0.0 } else { policy.offset });
+                self.put(row, self.cols.input(slot, s), 1.0);
                 self.put(row, self.cols.open_loop(s), if open { -1.0 } else { 0.0 });
                 if s > 0 {
                     let on = if open { 0.0 } else { 1.0 };
-                    self.put(row, self.cols.policy(s, 0), -kx * on);
-                    self.put(row, self.cols.policy(s, 1), -sq * on);
+                    self.put(row, self.cols.policy(s, 0), -policy.kappa * on);
+                    self.put(row, self.cols.policy(s, 1), -policy.square * on);
                     self.put(row, self.cols.policy(s, 2), -on);
                     for i in 0..2 {
-                        let slope = abar * gain[i] + 2.0 * bbar * xbar[i];
-                        self.put(row, self.cols.state(sigma, s, i), -slope * on);
+                        self.put(row, self.cols.state(slot, s, i), -policy.slope[i] * on);
                     }
                 }
             }
@@ -214,17 +225,17 @@ impl<S: Sink> Assembly<'_, S> {
     /// `|u_sigma(s)| <= u_max`, `|x_sigma(s)_1| <= position_max` for `s >= 1`.
     fn bounds(&mut self) {
         let n = self.stage.horizon;
-        for sigma in 0..SCENARIOS {
+        for slot in 0..self.cols.scenarios {
             for s in 0..n {
                 for sign in [1.0, -1.0] {
                     let row = self.new_row(self.stage.u_max);
-                    self.put(row, self.cols.input(sigma, s), sign);
+                    self.put(row, self.cols.input(slot, s), sign);
                 }
             }
             for s in 1..=n {
                 for sign in [1.0, -1.0] {
                     let row = self.new_row(self.stage.position_max);
-                    self.put(row, self.cols.state(sigma, s, 0), sign);
+                    self.put(row, self.cols.state(slot, s, 0), sign);
                 }
             }
         }
@@ -259,7 +270,7 @@ impl<S: Sink> Assembly<'_, S> {
         let n = self.stage.horizon;
         let square = StageCostSquare::of(self.stage, lin.ctx.neighbours.len());
         let terminal = upper_factor(&self.stage.terminal_weight);
-        for sigma in 0..SCENARIOS {
+        for slot in 0..self.cols.scenarios {
             let row = self.new_row(1.0);
             self.put(row, self.cols.gamma(), -1.0);
             let row = self.new_row(-1.0);
@@ -267,22 +278,22 @@ impl<S: Sink> Assembly<'_, S> {
             for s in 0..n {
                 let w = self.stage.stage_weight(s, lin.plan.interval);
                 let centre = square.centre(neighbour_mean(&lin.ctx.neighbours, s));
-                self.factor_rows(sigma, s, &square.factor_t, w.sqrt(), lin.ctx.x0, centre);
+                self.factor_rows(slot, s, &square.factor_t, w.sqrt(), lin.ctx.x0, centre);
                 let row = self.new_row(0.0);
                 self.put(
                     row,
-                    self.cols.input(sigma, s),
+                    self.cols.input(slot, s),
                     -2.0 * (w * self.stage.input_weight).sqrt(),
                 );
             }
-            self.factor_rows(sigma, n, &terminal, 1.0, lin.ctx.x0, [0.0; 2]);
+            self.factor_rows(slot, n, &terminal, 1.0, lin.ctx.x0, [0.0; 2]);
         }
     }
 
     /// Two rows `2 scale L' (x_sigma(s) - offset)`; at `s = 0` the state is the constant `x0`.
     fn factor_rows(
         &mut self,
-        sigma: usize,
+        slot: usize,
         s: usize,
         factor_t: &[[f64; 2]; 2],
         scale: f64,
@@ -298,8 +309,8 @@ impl<S: Sink> Assembly<'_, S> {
             let value = 2.0 * scale * (l[0] * shifted[0] + l[1] * shifted[1]);
             let row = self.new_row(if s == 0 { value } else { -value });
             if s > 0 {
-                self.put(row, self.cols.state(sigma, s, 0), -2.0 * scale * l[0]);
-                self.put(row, self.cols.state(sigma, s, 1), -2.0 * scale * l[1]);
+                self.put(row, self.cols.state(slot, s, 0), -2.0 * scale * l[0]);
+                self.put(row, self.cols.state(slot, s, 1), -2.0 * scale * l[1]);
             }
         }
     }
@@ -307,19 +318,19 @@ impl<S: Sink> Assembly<'_, S> {
     fn terminal_cones(&mut self) {
         let n = self.stage.horizon;
         let lp = upper_factor(&self.stage.terminal_weight);
-        for sigma in 0..SCENARIOS {
+        for slot in 0..self.cols.scenarios {
             self.new_row(self.stage.terminal_level);
             for l in lp {
                 let row = self.new_row(0.0);
-                self.put(row, self.cols.state(sigma, n, 0), -l[0]);
-                self.put(row, self.cols.state(sigma, n, 1), -l[1]);
+                self.put(row, self.cols.state(slot, n, 0), -l[0]);
+                self.put(row, self.cols.state(slot, n, 1), -l[1]);
             }
         }
     }
 
     fn consistency_cones(&mut self, lin: &Linearisation<'_>) {
         let n = self.stage.horizon;
-        for sigma in 0..SCENARIOS {
+        for slot in 0..self.cols.scenarios {
             for s in 1..=n {
                 let (bound, reference) = match &lin.ctx.consistency_reference {
                     Some(reference) => (lin.ctx.consistency_bound, reference[s]),
@@ -328,97 +339,17 @@ impl<S: Sink> Assembly<'_, S> {
                 self.new_row(bound);
                 for (i, target) in reference.iter().enumerate() {
                     let row = self.new_row(-target);
-                    self.put(row, self.cols.state(sigma, s, i), -1.0);
+                    self.put(row, self.cols.state(slot, s, i), -1.0);
                 }
             }
         }
     }
 }
 
-fn neighbour_mean(neighbours: &[Vec<State>], stage: usize) -> State {
-    if neighbours.is_empty() {
-        return [0.0; 2];
-    }
-    let count = neighbours.len() as f64;
-    let sum = neighbours.iter().fold([0.0; 2], |acc, x| {
-        [acc[0] + x[stage][0], acc[1] + x[stage][1]]
-    });
-    [sum[0] / count, sum[1] / count]
-}
-
-/// The state and coupling terms of one stage as one square: with `c` neighbours of mean `m`,
-/// `x'Q x + sum_j (x - x_j)'Q_c (x - x_j) = (x - m_s)'M (x - m_s) + const`, where
-/// `M = Q + c Q_c` and `m_s = M^-1 c Q_c m`. Two cost rows per stage instead of four.
-#[derive(Debug, Clone, Copy)]
-struct StageCostSquare {
-    /// `M`.
-    weight: [[f64; 2]; 2],
-    /// `L'` with `M = L L'`.
-    factor_t: [[f64; 2]; 2],
-    /// `M^-1 c Q_c`: maps the neighbours' mean to the centre `m_s`.
-    centring: [[f64; 2]; 2],
-}
-
-impl StageCostSquare {
-    fn of(stage: &Stage, neighbour_count: usize) -> Self {
-        let count = neighbour_count as f64;
-        let (q, qc) = (stage.state_weight, stage.coupling_weight);
-        let weight = [0, 1].map(|i| [0, 1].map(|j| q[i][j] + count * qc[i][j]));
-        let det = weight[0][0] * weight[1][1] - weight[0][1] * weight[1][0];
-        let inverse = [
-            [weight[1][1] / det, -weight[0][1] / det],
-            [-weight[1][0] / det, weight[0][0] / det],
-        ];
-        let centring = [0, 1]
-            .map(|i| [0, 1].map(|j| count * (inverse[i][0] * qc[0][j] + inverse[i][1] * qc[1][j])));
-        Self {
-            weight,
-            factor_t: upper_factor(&weight),
-            centring,
-        }
-    }
-
-    fn centre(&self, mean: State) -> State {
-        let g = &self.centring;
-        [
-            g[0][0] * mean[0] + g[0][1] * mean[1],
-            g[1][0] * mean[0] + g[1][1] * mean[1],
-        ]
-    }
-}
-
-/// What the subproblem's cost rows leave out of the exact cost (3.4a) of every scenario: per
-/// stage, `w_s (sum_j x_j'Q_c x_j - m_s'M m_s)`, the exact cost at `x = 0` minus the square's.
-fn cost_constant(stage: &Stage, lin: &Linearisation<'_>) -> f64 {
-    let neighbours = &lin.ctx.neighbours;
-    if neighbours.is_empty() {
-        return 0.0;
-    }
-    let square = StageCostSquare::of(stage, neighbours.len());
-    (0..stage.horizon)
-        .map(|s| {
-            let exact = stage.stage_cost([0.0; 2], 0.0, neighbours, s);
-            let centre = square.centre(neighbour_mean(neighbours, s));
-            stage.stage_weight(s, lin.plan.interval) * (exact - quad(&square.weight, centre))
-        })
-        .sum()
-}
-
-fn quad(m: &[[f64; 2]; 2], x: State) -> f64 {
-    x[0] * (m[0][0] * x[0] + m[0][1] * x[1]) + x[1] * (m[1][0] * x[0] + m[1][1] * x[1])
-}
-
-/// `L'` (upper triangular) with `M = L L'`; `M` was checked positive definite on construction.
-pub fn upper_factor(m: &[[f64; 2]; 2]) -> [[f64; 2]; 2] {
-    let l00 = m[0][0].sqrt();
-    let l10 = m[1][0] / l00;
-    let l11 = (m[1][1] - l10 * l10).sqrt();
-    [[l00, l10], [0.0, l11]]
-}
-
 /// The subproblem's Clarabel solver and the buffers its data is updated through.
 pub struct Program {
     cols: Columns,
+    rows: ScenarioRows,
     solver: DefaultSolver<f64>,
     /// CSC slot of the k-th entry the assembly emits.
     slots: Vec<usize>,
@@ -438,17 +369,27 @@ impl std::fmt::Debug for Program {
 }
 
 impl Program {
-    /// Builds the solver once, around `lin` (any plan of the right horizon will do).
-    pub fn new(stage: &Stage, lin: &Linearisation<'_>) -> Result<Self, ControllerError> {
+    /// Builds the solver once, for `scenarios` scenario slots with `rows`, around `lin` (any
+    /// plan of the right horizon will do).
+    pub fn new(
+        stage: &Stage,
+        lin: &Linearisation<'_>,
+        scenarios: usize,
+        rows: ScenarioRows,
+    ) -> Result<Self, ControllerError> {
         let cols = Columns {
             horizon: stage.horizon,
+            scenarios,
         };
         let mut pattern = PatternSink {
             triplets: Vec::new(),
         };
         let mut b = Vec::new();
+        let slots: Vec<usize> = (0..scenarios).collect();
         Assembly {
             stage,
+            scenarios: &slots,
+            rows,
             cols,
             sink: &mut pattern,
             b: &mut b,
@@ -478,7 +419,7 @@ impl Program {
             &q,
             &a,
             &b,
-            &cones(stage.horizon),
+            &cones(stage.horizon, scenarios, rows),
             settings,
         )
         .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
@@ -489,6 +430,7 @@ impl Program {
         }
         Ok(Self {
             cols,
+            rows,
             solver,
             slots,
             nzval: a.nzval,
@@ -497,13 +439,16 @@ impl Program {
         })
     }
 
-    /// Re-assembles around `lin`, solves, and writes the proposed plan into `out`.
+    /// Re-assembles around `lin` with `scenarios` in its slots, solves, and writes the proposed
+    /// plan into `out`.
     pub fn solve(
         &mut self,
         stage: &Stage,
         lin: &Linearisation<'_>,
+        scenarios: &[usize],
         out: &mut Plan,
     ) -> Result<SolveStatus, ControllerError> {
+        debug_assert_eq!(scenarios.len(), self.cols.scenarios);
         self.b.clear();
         let mut values = ValueSink {
             slots: &self.slots,
@@ -512,6 +457,8 @@ impl Program {
         };
         Assembly {
             stage,
+            scenarios,
+            rows: self.rows,
             cols: self.cols,
             sink: &mut values,
             b: &mut self.b,
@@ -522,7 +469,7 @@ impl Program {
             .update_A(&self.nzval)
             .and_then(|()| self.solver.update_b(&self.b))
             .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
-        self.cost_constant = cost_constant(stage, lin);
+        self.cost_constant = cost_constant(stage, &lin.ctx.neighbours, lin.plan.interval);
         self.solver.solve();
         let status = status::from_clarabel(self.solver.solution.status);
         let z = &self.solver.solution.x;
@@ -548,7 +495,12 @@ impl Program {
     /// The linearised model's prediction of the last proposed plan's worst-case cost: `gamma`
     /// and the constant the cost rows leave out.
     pub fn predicted_cost(&self) -> f64 {
-        self.solver.solution.x[self.cols.gamma()] + self.cost_constant
+        self.gamma() + self.cost_constant
+    }
+
+    /// The last solution's epigraph variable: the largest of the cost rows' squares.
+    pub fn gamma(&self) -> f64 {
+        self.solver.solution.x[self.cols.gamma()]
     }
 }
 
@@ -559,17 +511,20 @@ fn regularisation(cols: Columns) -> CscMatrix<f64> {
     csc_with_slots(n, n, &diag).0
 }
 
-fn cones(horizon: usize) -> Vec<SupportedConeT<f64>> {
+fn cones(horizon: usize, scenarios: usize, rows: ScenarioRows) -> Vec<SupportedConeT<f64>> {
     use SupportedConeT::{NonnegativeConeT, SecondOrderConeT, ZeroConeT};
-    let per = SCENARIOS * horizon;
+    let per = scenarios * horizon;
     let trust = 2 * (horizon + 3 * (horizon - 1));
-    let mut cones = vec![
-        ZeroConeT(2 * per + per),
-        NonnegativeConeT(2 * per + 2 * per + trust),
-    ];
-    cones.extend((0..SCENARIOS).map(|_| SecondOrderConeT(2 + 3 * horizon + 2)));
-    cones.extend((0..SCENARIOS).map(|_| SecondOrderConeT(3)));
-    cones.extend((0..per).map(|_| SecondOrderConeT(3)));
+    let bounds = match rows {
+        ScenarioRows::Core => 0,
+        ScenarioRows::All => 2 * per + 2 * per,
+    };
+    let mut cones = vec![ZeroConeT(2 * per + per), NonnegativeConeT(bounds + trust)];
+    cones.extend((0..scenarios).map(|_| SecondOrderConeT(2 + 3 * horizon + 2)));
+    cones.extend((0..scenarios).map(|_| SecondOrderConeT(3)));
+    if rows == ScenarioRows::All {
+        cones.extend((0..per).map(|_| SecondOrderConeT(3)));
+    }
     cones
 }
 
@@ -596,36 +551,4 @@ fn csc_with_slots(
         colptr[c + 1] += colptr[c];
     }
     (CscMatrix::new(rows, cols, colptr, rowval, nzval), slots)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::super::plan::tests::thesis_stage;
-    use super::*;
-
-    /// The square and its constant together are the exact stage cost, at any state.
-    #[test]
-    fn stage_cost_square_plus_constant_is_the_stage_cost() {
-        let mut stage = thesis_stage();
-        stage.coupling_weight = [[0.5, 0.1], [0.1, 0.3]];
-        let neighbours = vec![
-            vec![[0.4, -0.3]; 5],
-            vec![[-1.2, 0.7]; 5],
-            vec![[0.1, 2.0]; 5],
-        ];
-        let square = StageCostSquare::of(&stage, neighbours.len());
-        let centre = square.centre(neighbour_mean(&neighbours, 2));
-        let constant =
-            stage.stage_cost([0.0; 2], 0.0, &neighbours, 2) - quad(&square.weight, centre);
-        for x in [[0.0, 0.0], [1.5, -0.7], [-0.3, 0.9], [4.0, 3.0]] {
-            let exact = stage.stage_cost(x, 0.0, &neighbours, 2);
-            let l = square.factor_t;
-            let y = [0, 1].map(|i| l[i][0] * (x[0] - centre[0]) + l[i][1] * (x[1] - centre[1]));
-            let squared = y[0] * y[0] + y[1] * y[1];
-            assert!(
-                (squared + constant - exact).abs() < 1e-12,
-                "{x:?}: {squared} + {constant} vs {exact}"
-            );
-        }
-    }
 }

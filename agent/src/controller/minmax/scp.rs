@@ -11,7 +11,8 @@
 //! exact cost: linearising again there would give the same subproblem.
 
 use super::plan::{Context, Evaluation, Plan, Stage};
-use super::program::{Linearisation, Program, TrustRegion};
+use super::program::{Linearisation, TrustRegion};
+use super::scenarios::ScenarioPrograms;
 use crate::controller::{ControllerError, SolveStatus};
 
 /// Exact-penalty weight on constraint violation in the merit.
@@ -57,7 +58,7 @@ fn merit(evaluation: &Evaluation) -> f64 {
 /// Improves `plan` (warm start in, best plan found out); `work.evaluation` ends up holding the
 /// exact evaluation of the returned plan.
 pub fn optimise(
-    program: &mut Program,
+    program: &mut ScenarioPrograms,
     stage: &Stage,
     ctx: &Context,
     plan: &mut Plan,
