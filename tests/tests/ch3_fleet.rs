@@ -1,9 +1,10 @@
 //! Chapter 3 (Table 3.1) end to end: the five variants as fleets of real processes (coordinator,
 //! plant, five agents) over iceoryx2, checked against issue 3's "what must hold". Cost: eight
-//! fleet runs of 5 agents and 50 ticks (the five of Table 3.1, two explorations, one rerun); each takes about 3 s (periodic) to 8 s
-//! (self-triggered: up to five min-max problems per trigger) on two loaded cores; the whole
-//! file took 18 s on two idle cores and about three minutes on two busy ones. The five Table 3.1 runs are made once per test process and
-//! shared by the tests below.
+//! fleet runs of 5 agents and 50 ticks (the five of Table 3.1, two explorations, one rerun); each
+//! takes about 0.3 s (periodic) to 0.7 s (self-triggered: up to five min-max problems per
+//! trigger) on two idle cores; the whole file took 3.6 s there (18 s before the Chapter 3
+//! subproblem's scenario generation) and several times that on two busy ones. The five Table 3.1
+//! runs are made once per test process and shared by the tests below.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
