@@ -114,6 +114,18 @@ impl TubePlatoon {
         self.setup.horizon as usize
     }
 
+    /// The subproblem's row generation on (the default) or off.
+    #[cfg(test)]
+    fn set_row_generation(&mut self, on: bool) {
+        self.scp.problem.set_generation(on);
+    }
+
+    /// Solves the relaxation decided, and solves that needed every row.
+    #[cfg(test)]
+    fn row_generation_counts(&self) -> [u64; 2] {
+        self.scp.problem.decided
+    }
+
     /// `d_hat_safe = d_safe + e^x_max,i + e^x_max,i-1 + delta_check` of (6.11k), as a bound on
     /// `E (z_i - z_{i-1})`.
     fn safety_level(&self) -> f64 {

@@ -13,6 +13,13 @@
 //!
 //! The objective is (6.10) with the integral as `T sum_j` (rectangle rule) and every weight
 //! diagonal, so `P` is diagonal and fixed; the assumed trajectories and feed-forwards enter `q`.
+//!
+//! Row generation: each subproblem is first solved without the safety rows and the
+//! assumed-trajectory cones ([`Rows::Core`]: dynamics, (6.11h), input bounds and terminal sets;
+//! the input bounds bind at almost every follower step, the others rarely). `P`
+//! is positive definite, so the optimum is unique, and when that relaxation's optimum meets the
+//! rows it left out it is the optimum of the whole subproblem; otherwise the program with every
+//! row ([`Rows::All`]) decides. A relaxation that is infeasible makes the whole one infeasible.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -23,14 +30,27 @@ use msgs::tube_platoon::PlatoonWeights;
 use super::nominal::{Linearisation, Pair};
 use crate::controller::ControllerError;
 
+/// Which rows a program has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Rows {
+    /// Dynamics, (6.11h), the input bounds and the terminal sets.
+    Core,
+    /// Also the safety rows (6.11k) and the assumed-trajectory cones (6.11d).
+    All,
+}
+
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Layout {
     pub horizon: usize,
     /// 1 (lead ASV) or 2 (own + predecessor copy).
     pub members: usize,
+    pub rows: Rows,
 }
 
 impl Layout {
+    fn all(&self) -> bool {
+        self.rows == Rows::All
+    }
     fn block(&self) -> usize {
         3 * self.horizon
     }
@@ -60,7 +80,15 @@ impl Layout {
         self.num_eq() + 2 * self.horizon * self.members + (j - 1)
     }
     fn num_nonneg(&self) -> usize {
-        2 * self.horizon * self.members + (self.members - 1) * self.horizon
+        let safety = if self.all() { self.members - 1 } else { 0 };
+        2 * self.horizon * self.members + safety * self.horizon
+    }
+    fn num_assumed_cones(&self) -> usize {
+        if self.all() {
+            self.horizon - 1
+        } else {
+            0
+        }
     }
     fn soc_start(&self) -> usize {
         self.num_eq() + self.num_nonneg()
@@ -69,17 +97,18 @@ impl Layout {
         self.soc_start() + 3 * (j - 1)
     }
     fn terminal_row(&self, p: usize) -> usize {
-        self.soc_start() + 3 * (self.horizon - 1) + 3 * p
+        self.soc_start() + 3 * self.num_assumed_cones() + 3 * p
     }
     pub fn num_rows(&self) -> usize {
-        self.soc_start() + 3 * (self.horizon - 1) + 3 * self.members
+        self.soc_start() + 3 * self.num_assumed_cones() + 3 * self.members
     }
     fn cones(&self) -> Vec<SupportedConeT<f64>> {
         let mut cones = vec![
             ZeroConeT(self.num_eq()),
             NonnegativeConeT(self.num_nonneg()),
         ];
-        cones.extend((0..self.horizon - 1 + self.members).map(|_| SecondOrderConeT(3)));
+        let socs = self.num_assumed_cones() + self.members;
+        cones.extend((0..socs).map(|_| SecondOrderConeT(3)));
         cones
     }
 }
@@ -126,8 +155,93 @@ pub(crate) struct ProblemData<'a> {
     pub terminal_level: f64,
 }
 
+/// The subproblem, by row generation over two programs.
 pub(crate) struct Subproblem {
-    pub layout: Layout,
+    core: Program,
+    all: Program,
+    /// Whether the last solve needed every row.
+    all_rows_used: bool,
+    /// `false`: every solve goes to the program with every row (tests compare the two).
+    generation: bool,
+    /// Solves the relaxation decided, and solves that needed every row.
+    pub decided: [u64; 2],
+}
+
+impl Subproblem {
+    pub fn new(
+        layout: Layout,
+        weights: PlatoonWeights,
+        period_s: f64,
+    ) -> Result<Self, ControllerError> {
+        let program = |rows| Program::new(Layout { rows, ..layout }, weights, period_s);
+        Ok(Self {
+            core: program(Rows::Core)?,
+            all: program(Rows::All)?,
+            all_rows_used: false,
+            generation: true,
+            decided: [0; 2],
+        })
+    }
+
+    /// Writes one iteration's data and solves: the relaxation first, every row when its
+    /// optimum misses one. Returns Clarabel's status.
+    pub fn solve(
+        &mut self,
+        data: &ProblemData<'_>,
+    ) -> Result<clarabel::solver::SolverStatus, ControllerError> {
+        use clarabel::solver::SolverStatus::{AlmostSolved, PrimalInfeasible, Solved};
+        if !self.generation {
+            self.all_rows_used = true;
+            return self.all.solve(data);
+        }
+        let status = self.core.solve(data)?;
+        let relaxation_decides = match status {
+            PrimalInfeasible => true,
+            Solved | AlmostSolved => {
+                self.core.solution_finite() && self.core.meets_left_out_rows(data)
+            }
+            _ => false,
+        };
+        self.all_rows_used = !relaxation_decides;
+        self.decided[usize::from(self.all_rows_used)] += 1;
+        if relaxation_decides {
+            Ok(status)
+        } else {
+            self.all.solve(data)
+        }
+    }
+
+    /// Row generation on (the default) or off.
+    #[cfg(test)]
+    pub fn set_generation(&mut self, on: bool) {
+        self.generation = on;
+    }
+
+    fn last(&self) -> &Program {
+        if self.all_rows_used {
+            &self.all
+        } else {
+            &self.core
+        }
+    }
+
+    pub fn solution_finite(&self) -> bool {
+        self.last().solution_finite()
+    }
+
+    /// The inputs `u(0..N)` of member `p` in the last solution.
+    pub fn inputs_of(&self, p: usize, out: &mut [f64]) {
+        self.last().inputs_of(p, out);
+    }
+}
+
+/// Excess a left-out row may have and still count as met, relative to its bound (at least 1):
+/// of the order of Clarabel's feasibility tolerance (1e-8).
+const LEFT_OUT_SLACK: f64 = 1e-7;
+
+/// One Clarabel program of the subproblem, with the rows of its layout.
+struct Program {
+    layout: Layout,
     solver: DefaultSolver<f64>,
     slots: Vec<Vec<StepSlots>>,
     nzval: Vec<f64>,
@@ -137,8 +251,8 @@ pub(crate) struct Subproblem {
     period_s: f64,
 }
 
-impl Subproblem {
-    pub fn new(
+impl Program {
+    fn new(
         layout: Layout,
         weights: PlatoonWeights,
         period_s: f64,
@@ -167,12 +281,14 @@ impl Subproblem {
         }
         if layout.members == 2 {
             t.push(layout.fix_row(), layout.u_col(1, 0), 1.0);
+        }
+        if layout.members == 2 && layout.all() {
             for j in 1..=n {
                 t.push(layout.safety_row(j), layout.z_col(0, j, 0), 1.0);
                 t.push(layout.safety_row(j), layout.z_col(1, j, 0), -1.0);
             }
         }
-        for j in 1..n {
+        for j in 1..=layout.num_assumed_cones() {
             for c in 0..2 {
                 t.push(layout.assumed_row(j) + 1 + c, layout.z_col(0, j, c), -1.0);
             }
@@ -235,7 +351,7 @@ impl Subproblem {
     }
 
     /// Writes one iteration's data and solves; returns Clarabel's status.
-    pub fn solve(
+    fn solve(
         &mut self,
         data: &ProblemData<'_>,
     ) -> Result<clarabel::solver::SolverStatus, ControllerError> {
@@ -252,8 +368,26 @@ impl Subproblem {
         Ok(self.solver.solution.status)
     }
 
-    pub fn solution_finite(&self) -> bool {
+    fn solution_finite(&self) -> bool {
         self.solver.solution.x.iter().all(|v| v.is_finite())
+    }
+
+    /// Whether the last solution meets the rows a [`Rows::Core`] program leaves out: the safety
+    /// rows and the assumed-trajectory cones, as [`Rows::All`] states them.
+    fn meets_left_out_rows(&self, data: &ProblemData<'_>) -> bool {
+        let (x, layout, n) = (&self.solver.solution.x, self.layout, self.layout.horizon);
+        let within =
+            |value: f64, bound: f64| value <= bound + LEFT_OUT_SLACK * bound.abs().max(1.0);
+        let safety_ok = data.predecessor.is_none()
+            || (1..=n).all(|j| {
+                let gap = x[layout.z_col(0, j, 0)] - x[layout.z_col(1, j, 0)];
+                within(gap, data.safety_level)
+            });
+        let assumed_ok = (1..n).all(|j| {
+            let offset = [0, 1].map(|c| x[layout.z_col(0, j, c)] - data.own_assumed[j][c]);
+            within(offset[0].hypot(offset[1]), data.assumed_bound)
+        });
+        safety_ok && assumed_ok
     }
 
     fn fill(&mut self, data: &ProblemData<'_>) {
@@ -271,11 +405,11 @@ impl Subproblem {
         }
         if layout.members == 2 {
             self.b[layout.fix_row()] = data.predecessor_assumed_input;
-            for j in 1..=n {
-                self.b[layout.safety_row(j)] = data.safety_level;
-            }
         }
-        for j in 1..n {
+        for j in (1..=n).filter(|_| layout.members == 2 && layout.all()) {
+            self.b[layout.safety_row(j)] = data.safety_level;
+        }
+        for j in 1..=layout.num_assumed_cones() {
             let row = layout.assumed_row(j);
             self.b[row] = data.assumed_bound;
             self.b[row + 1] = -data.own_assumed[j][0];
@@ -330,8 +464,7 @@ impl Subproblem {
         }
     }
 
-    /// The inputs `u(0..N)` of member `p` in the last solution.
-    pub fn inputs_of(&self, p: usize, out: &mut [f64]) {
+    fn inputs_of(&self, p: usize, out: &mut [f64]) {
         let x = &self.solver.solution.x;
         for (j, slot) in out.iter_mut().enumerate().take(self.layout.horizon) {
             *slot = x[self.layout.u_col(p, j)];

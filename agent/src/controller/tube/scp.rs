@@ -7,7 +7,7 @@
 use msgs::tube_platoon::{PlatoonWeights, TubePlatoonSetup};
 
 use super::nominal::{add, norm, sub, Linearisation, Member, Pair, Reference};
-use super::qp::{Layout, MemberData, ProblemData, Subproblem};
+use super::qp::{Layout, MemberData, ProblemData, Rows, Subproblem};
 use crate::controller::{ControllerError, Fallback, SolveStatus};
 
 /// Slack allowed when checking the rolled-out plan against the constraints: the subproblem
@@ -43,7 +43,7 @@ pub(crate) struct ScpResult {
 }
 
 pub(crate) struct Scp {
-    problem: Subproblem,
+    pub problem: Subproblem,
     horizon: usize,
     max_iterations: u32,
     tolerance: f64,
@@ -133,6 +133,7 @@ impl Scp {
         let layout = Layout {
             horizon: setup.horizon as usize,
             members: 1 + usize::from(setup.predecessor.is_some()),
+            rows: Rows::All,
         };
         Ok(Self {
             problem: Subproblem::new(layout, setup.weights, period_s)?,

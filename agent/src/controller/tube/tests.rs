@@ -411,3 +411,82 @@ fn the_nominal_start_follows_the_chosen_mode() {
         );
     }
 }
+
+const ASSUMED_BOUND_TIGHT: f64 = 0.02;
+
+/// Row generation (qp.rs) against the program with every row, step by step on the same
+/// contexts: each subproblem's optimum is unique, so the plans agree to what the SCP itself
+/// resolves (it stops when no input moves by more than 1e-4 N); both paths (the relaxation
+/// decides, every row needed) are taken.
+#[test]
+fn row_generation_gives_the_full_programs_plans() {
+    let make = |generation: bool| -> Vec<TubePlatoon> {
+        (0..7)
+            .map(|i| {
+                // A tighter (6.11d) than the thesis's, so that its cones bind at some steps.
+                let setup = TubePlatoonSetup {
+                    assumed_bound: ASSUMED_BOUND_TIGHT,
+                    ..thesis_setup(i, true)
+                };
+                let mut c = TubePlatoon::new(&TubePlatoonParams {
+                    setup,
+                    sampling_period_s: 0.1,
+                })
+                .expect("builds");
+                c.set_row_generation(generation);
+                c
+            })
+            .collect()
+    };
+    let (mut generated, mut full) = (make(true), make(false));
+    let mut truth: Vec<[f64; 2]> = (0..7).map(|i| [-2.5 * i as f64, 1.0]).collect();
+    let mut broadcasts: Vec<(u64, Vec<DVector<f64>>)> = generated
+        .iter()
+        .map(|c| (0, c.initial_broadcast(&DVector::zeros(2))))
+        .collect();
+    let mut largest_gap: f64 = 0.0;
+    for tick in 0..40 {
+        let mut next = broadcasts.clone();
+        for i in 0..7 {
+            let state = DVector::from_column_slice(&truth[i]);
+            let neighbours: Vec<NeighbourInfo<'_>> = (i > 0)
+                .then(|| NeighbourInfo {
+                    id: i as u16,
+                    weight: 1.0,
+                    sent_tick: broadcasts[i - 1].0,
+                    states: &broadcasts[i - 1].1,
+                })
+                .into_iter()
+                .collect();
+            let ctx = StepContext {
+                tick,
+                state: &state,
+                neighbours: &neighbours,
+            };
+            let a = generated[i].step(&ctx).expect("steps");
+            let b = full[i].step(&ctx).expect("steps");
+            assert_eq!(a.status, b.status, "ASV {i} tick {tick}");
+            for (x, y) in a.inputs.iter().zip(&b.inputs) {
+                largest_gap = largest_gap.max((x[0] - y[0]).abs());
+            }
+            let u = a.inputs[0][0];
+            let s = surge(i);
+            for _ in 0..10 {
+                let q = truth[i];
+                truth[i] = [q[0] + 0.01 * q[1], q[1] + 0.01 * s.acceleration(q[1], u)];
+            }
+            next[i] = (tick, a.broadcast);
+        }
+        broadcasts = next;
+    }
+    assert!(largest_gap <= 1e-4, "inputs differ by {largest_gap} N");
+    let counts = generated
+        .iter()
+        .map(TubePlatoon::row_generation_counts)
+        .fold([0, 0], |acc, c| [acc[0] + c[0], acc[1] + c[1]]);
+    assert!(counts[0] > 0 && counts[1] > 0, "paths taken: {counts:?}");
+    eprintln!(
+        "relaxation decided {} solves, every row needed for {}; inputs within {largest_gap:.1e} N",
+        counts[0], counts[1]
+    );
+}
