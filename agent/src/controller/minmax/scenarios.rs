@@ -76,7 +76,8 @@ impl ScenarioPrograms {
                 return Ok(status);
             }
             if !status.is_usable() {
-                self.active = (0..SCENARIOS).collect();
+                self.active.clear();
+                self.active.extend(0..SCENARIOS);
                 rows = ScenarioRows::All;
                 continue;
             }

@@ -48,6 +48,14 @@ pub(crate) struct Layout {
 }
 
 impl Layout {
+    /// The layout with every row; [`Subproblem::new`] derives both programs' layouts from it.
+    pub fn new(horizon: usize, members: usize) -> Self {
+        Self {
+            horizon,
+            members,
+            rows: Rows::All,
+        }
+    }
     fn all(&self) -> bool {
         self.rows == Rows::All
     }

@@ -7,7 +7,7 @@
 use msgs::tube_platoon::{PlatoonWeights, TubePlatoonSetup};
 
 use super::nominal::{add, norm, sub, Linearisation, Member, Pair, Reference};
-use super::qp::{Layout, MemberData, ProblemData, Rows, Subproblem};
+use super::qp::{Layout, MemberData, ProblemData, Subproblem};
 use crate::controller::{ControllerError, Fallback, SolveStatus};
 
 /// Slack allowed when checking the rolled-out plan against the constraints: the subproblem
@@ -130,11 +130,10 @@ impl Track {
 
 impl Scp {
     pub fn new(setup: &TubePlatoonSetup, period_s: f64) -> Result<Self, ControllerError> {
-        let layout = Layout {
-            horizon: setup.horizon as usize,
-            members: 1 + usize::from(setup.predecessor.is_some()),
-            rows: Rows::All,
-        };
+        let layout = Layout::new(
+            setup.horizon as usize,
+            1 + usize::from(setup.predecessor.is_some()),
+        );
         Ok(Self {
             problem: Subproblem::new(layout, setup.weights, period_s)?,
             horizon: layout.horizon,
