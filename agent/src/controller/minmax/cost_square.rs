@@ -1,7 +1,7 @@
 //! The stage cost of problem (3.4a) as the subproblem writes it: squares of affine functions
 //! of the state, and the constant they leave out.
 
-use super::plan::{Stage, State};
+use super::plan::{quad, Stage, State};
 
 pub fn neighbour_mean(neighbours: &[Vec<State>], stage: usize) -> State {
     if neighbours.is_empty() {
@@ -69,10 +69,6 @@ pub fn cost_constant(stage: &Stage, neighbours: &[Vec<State>], interval: usize) 
             stage.stage_weight(s, interval) * (exact - quad(&square.weight, centre))
         })
         .sum()
-}
-
-pub fn quad(m: &[[f64; 2]; 2], x: State) -> f64 {
-    x[0] * (m[0][0] * x[0] + m[0][1] * x[1]) + x[1] * (m[1][0] * x[0] + m[1][1] * x[1])
 }
 
 /// `L'` (upper triangular) with `M = L L'`; `M` was checked positive definite on construction.

@@ -2,8 +2,8 @@
 //! maps the subproblem's rows encode, and the rollout of a proposed plan through them (what the
 //! scenario generation checks the scenarios a relaxed subproblem left out against).
 
-use super::cost_square::{neighbour_mean, quad, StageCostSquare};
-use super::plan::{policy_input, scenario_disturbance, Plan, Stage, State};
+use super::cost_square::{neighbour_mean, StageCostSquare};
+use super::plan::{policy_input, quad, scenario_disturbance, Plan, Stage, State};
 use super::program::{Linearisation, CONSISTENCY_OFF};
 
 /// `x(s+1) = J x(s) + g u(s) + offset`: the model linearised at `(xbar, ubar)`, with

@@ -119,7 +119,8 @@ pub struct Evaluation {
     pub consistency_use: f64,
 }
 
-fn quad(m: &[[f64; 2]; 2], x: State) -> f64 {
+/// `x' M x`.
+pub fn quad(m: &[[f64; 2]; 2], x: State) -> f64 {
     x[0] * (m[0][0] * x[0] + m[0][1] * x[1]) + x[1] * (m[1][0] * x[0] + m[1][1] * x[1])
 }
 
