@@ -25,29 +25,62 @@ fn cpu(c: &mut Criterion<ThreadCpuTime>) {
     chapter_4_step(c, "ch4_cpu");
 }
 
-/// `RobustConsensus::step` of `agent` (neighbour sums, tube centre, `b`, solve, roll-out) with
-/// `options`. Repeated at the same tick: the tube centre is the plan of the previous call,
-/// shifted by 0.
+/// Where a step case is taken: Example 1 run in-process to `tick`, then `agent`'s step.
+#[derive(Clone, Copy)]
+struct At {
+    tick: u64,
+    agent: usize,
+}
+
+/// The representative state (module header), agent 1.
+const REPRESENTATIVE: At = At {
+    tick: support::REPRESENTATIVE_TICK,
+    agent: 0,
+};
+/// A state where a cone is active at the optimum (tick 1, agent 5: the relaxation's minimiser
+/// leaves a cone, so the optimum lies on one), the case Clarabel used to solve and the dense
+/// solver now does.
+const CONE_ACTIVE: At = At { tick: 1, agent: 4 };
+
+/// How a step case is repeated.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Repeat {
+    /// At the same tick, the tube centre being the plan of the previous call, shifted by 0 (as
+    /// the cases were first measured).
+    OnOwnPlan,
+    /// From the same state each time: the controller's memory is put back before each step.
+    FromSameState,
+}
+
+/// `RobustConsensus::step` of `at.agent` (neighbour sums, tube centre, `b`, solve, roll-out)
+/// with `options`, repeated as `repeat` says.
 fn step_case<M: Measurement>(
     group: &mut BenchmarkGroup<'_, M>,
     name: &str,
-    agent: usize,
+    (at, repeat): (At, Repeat),
     options: &SolveOptions,
 ) {
-    let fleet = support::example_1_fleet_with(options);
-    let mut fleet = support::advance(fleet, support::REPRESENTATIVE_TICK);
+    let (agent, fleet) = (at.agent, support::example_1_fleet_with(options));
+    let mut fleet = support::advance(fleet, at.tick);
     fleet.with_next_context(agent, |controller, ctx| {
+        let memory = controller.memory();
         let before = controller.solve_paths();
         controller.step(ctx).expect("step");
         let after = controller.solve_paths();
         let path = match () {
             () if after.law > before.law => "c = 0 (law feasible)",
             () if after.relaxation > before.relaxation => "input relaxation",
+            () if after.condensed > before.condensed => "the dense solver (condensed)",
             () => "Clarabel",
         };
         eprintln!("{name}: solved by {path}");
         group.bench_function(name, |b| {
-            b.iter(|| black_box(controller.step(ctx).expect("step")))
+            b.iter(|| {
+                if repeat == Repeat::FromSameState {
+                    controller.restore_memory(&memory);
+                }
+                black_box(controller.step(ctx).expect("step"))
+            })
         });
     });
 }
@@ -97,23 +130,62 @@ fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
     // and the cones are not, so the input relaxation answers; beside it the same step solved by
     // Clarabel (the controller before the relaxation).
     let controller = SolveOptions::default();
-    step_case(&mut group, "robust_consensus_step", 0, &controller);
-    let without_relaxation = SolveOptions {
+    step_case(
+        &mut group,
+        "robust_consensus_step",
+        (REPRESENTATIVE, Repeat::OnOwnPlan),
+        &controller,
+    );
+    let clarabel_only = SolveOptions {
         input_relaxation: false,
+        condensed: false,
         ..controller.clone()
     };
     step_case(
         &mut group,
         "robust_consensus_step_clarabel",
-        0,
-        &without_relaxation,
+        (REPRESENTATIVE, Repeat::OnOwnPlan),
+        &clarabel_only,
+    );
+    // The same step with the relaxation off: the dense solver of the condensed problem answers.
+    let dense_only = SolveOptions {
+        input_relaxation: false,
+        ..controller.clone()
+    };
+    step_case(
+        &mut group,
+        "robust_consensus_step_dense",
+        (REPRESENTATIVE, Repeat::OnOwnPlan),
+        &dense_only,
+    );
+    // A step with a cone active at the optimum: as the agent runs it (the dense solver), and
+    // by Clarabel (the controller before it).
+    step_case(
+        &mut group,
+        "robust_consensus_step_cone_active",
+        (CONE_ACTIVE, Repeat::FromSameState),
+        &controller,
+    );
+    let without_dense = SolveOptions {
+        condensed: false,
+        ..controller.clone()
+    };
+    step_case(
+        &mut group,
+        "robust_consensus_step_cone_active_clarabel",
+        (CONE_ACTIVE, Repeat::FromSameState),
+        &without_dense,
     );
     // Agent 2 at the same tick: the predesigned law is feasible, c = 0 is taken without a solve,
     // beside the same step always solving (the controller before the shortcut).
+    let law_feasible = At {
+        agent: 1,
+        ..REPRESENTATIVE
+    };
     step_case(
         &mut group,
         "robust_consensus_step_law_feasible",
-        1,
+        (law_feasible, Repeat::OnOwnPlan),
         &controller,
     );
     let always_solve = SolveOptions {
@@ -123,7 +195,7 @@ fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
     step_case(
         &mut group,
         "robust_consensus_step_law_feasible_solved",
-        1,
+        (law_feasible, Repeat::OnOwnPlan),
         &always_solve,
     );
 

@@ -20,7 +20,9 @@
 //! here because no permissively licensed crate offers a dense one (`quadprog` is GPL-2.0) and
 //! Clarabel's interior-point method, built for the conic problem, is what it saves.
 
-use nalgebra::{Cholesky, DMatrix, DVector};
+use nalgebra::{DMatrix, DVector};
+
+use super::cholesky;
 
 /// Bounded iterations (each frees or fixes one variable): beyond them the step goes to Clarabel.
 const ITERATIONS_PER_VARIABLE: usize = 4;
@@ -41,8 +43,7 @@ pub(crate) struct InputRelaxation {
     g_inverse: DMatrix<f64>,
     /// `M = G^-T P_bar G^-1`.
     hessian: DMatrix<f64>,
-    /// The reduced system's matrix; passed through each factorisation and taken back, so that
-    /// no iteration allocates.
+    /// The reduced system's matrix, factorised in place.
     system: DMatrix<f64>,
     d: DVector<f64>,
     lower: DVector<f64>,
@@ -120,12 +121,24 @@ impl InputRelaxation {
             break;
         }
         if solved {
-            self.c.gemv(1.0, &self.g_inverse, &self.d, 0.0);
-            for (k, c) in plan_c.iter_mut().enumerate() {
-                c.copy_from(&self.c.rows(k * self.m, self.m));
-            }
+            let d = std::mem::take(&mut self.d);
+            self.write_plan(&d, plan_c);
+            self.d = d;
         }
         solved
+    }
+
+    /// `M = G^-T P_bar G^-1`: the cost (4.15) as a quadratic form in `d = u - h`.
+    pub fn hessian(&self) -> &DMatrix<f64> {
+        &self.hessian
+    }
+
+    /// The `c` sequence of the inputs `u = h + d` into `plan_c`.
+    pub fn write_plan(&mut self, d: &DVector<f64>, plan_c: &mut [DVector<f64>]) {
+        self.c.gemv(1.0, &self.g_inverse, d, 0.0);
+        for (k, c) in plan_c.iter_mut().enumerate() {
+            c.copy_from(&self.c.rows(k * self.m, self.m));
+        }
     }
 
     /// Bounds of `d` from `h`, and the feasible start nearest to `d = 0` (the law).
@@ -170,14 +183,13 @@ impl InputRelaxation {
     /// `target`: the minimiser over the free variables with the fixed ones where they are,
     /// `M_FF t_F = -M_FW d_W`, solved as one system with identity rows for the fixed ones.
     fn minimise_over_free(&mut self) -> Option<()> {
-        let mut system = std::mem::take(&mut self.system);
         let dim = self.d.len();
         for i in 0..dim {
             let free_i = self.bounds[i] == Bound::Free;
             let mut rhs = if free_i { 0.0 } else { self.d[i] };
             for j in 0..dim {
                 let free_j = self.bounds[j] == Bound::Free;
-                system[(i, j)] = match (free_i, free_j) {
+                self.system[(i, j)] = match (free_i, free_j) {
                     (true, true) => self.hessian[(i, j)],
                     _ => f64::from(u8::from(i == j)),
                 };
@@ -189,12 +201,10 @@ impl InputRelaxation {
         }
         // M is positive definite, and so is every principal submatrix; a failure here is
         // rounding in a badly conditioned M, and the step goes to Clarabel.
-        let Some(factor) = Cholesky::new(system) else {
-            self.system = DMatrix::zeros(dim, dim);
+        if !cholesky::factor_in_place(&mut self.system) {
             return None;
-        };
-        factor.solve_mut(&mut self.target);
-        self.system = factor.unpack();
+        }
+        cholesky::solve_in_place(&self.system, &mut self.target);
         Some(())
     }
 

@@ -19,6 +19,9 @@ use nalgebra::{DMatrix, DVector};
 
 mod assumed;
 mod baselines;
+mod cholesky;
+mod condensed_cones;
+mod cone_qp;
 mod dlmpc;
 mod input_relaxation;
 mod law_feasible;
@@ -39,7 +42,7 @@ pub use baselines::{Bounded, Predesigned};
 pub use dlmpc::{Dlmpc, DlmpcParams};
 pub use minmax::{MinMaxParams, TriggerCost};
 pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
-pub use robust_consensus::{RobustConsensus, SolveOptions, SolvePaths};
+pub use robust_consensus::{PlanMemory, RobustConsensus, SolveOptions, SolvePaths};
 pub use tube::{TubePlatoon, TubePlatoonParams};
 
 /// What an agent knows about one neighbour at the current tick.

@@ -6,7 +6,9 @@
 //! which makes it the optimum: [`super::law_feasible`]; else, when the law breaks only the
 //! input bound, the cone-free relaxation's optimum if it lies in the cones, which makes it the
 //! optimum too: [`super::input_relaxation`]; else, when the terminal set is provably out of
-//! reach within the input bound, infeasible: [`super::terminal_reach`]; else Clarabel), and roll
+//! reach within the input bound, infeasible: [`super::terminal_reach`]; else the problem
+//! condensed to its inputs, by a dense interior-point method: [`super::condensed_cones`]; else,
+//! when that does not reach its tolerances, Clarabel), and roll
 //! the chosen `c` sequence out through the protocol
 //! `u(k) = K (w x(k) - s(k)) + c(k)` (note 5: `+` sign) from the measured state.
 //!
@@ -15,18 +17,19 @@
 //! solver-tolerance residuals and for the shifted candidate is the documented saturation.
 
 mod setup;
+mod solve;
 
 use std::time::Instant;
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver};
+use clarabel::solver::{DefaultSettings, DefaultSolver};
 use nalgebra::{DMatrix, DVector};
 
 use super::assumed::{
     free_response_into, own_tube_centre_into, weighted_neighbour_sum_into, PredesignedLaw,
 };
+use super::condensed_cones::CondensedCones;
 use super::input_relaxation::InputRelaxation;
-use super::law_feasible::{LawCheck, LawVerdict};
 use super::linalg::{self, Dims};
 use super::qp_layout::{
     terminal_ball, AffineConstraintValues, ConstraintModel, QpLayout, StepData,
@@ -36,7 +39,7 @@ use super::{
     ConicProgram, Controller, ControllerError, Fallback, RobustConsensusParams, SolveStatus,
     StepContext, StepOutcome,
 };
-use setup::{build_solver, relaxation_model, validate};
+use setup::{build_solver, condensed_model, relaxation_model, validate};
 
 /// Weight sum the solver is first built with (thesis convention `a_ij = 1 / |N_i|`); the
 /// constraint values are re-targeted in place if the neighbours' weights sum differently.
@@ -58,6 +61,9 @@ pub struct RobustConsensus {
     law: PredesignedLaw,
     /// The cone-free relaxation at the law's weight sum.
     relaxation: InputRelaxation,
+    /// The whole problem condensed to the inputs, for the dense solver (at the law's weight
+    /// sum).
+    condensed: CondensedCones,
     /// The proof that the terminal set is out of reach (independent of the weight sum).
     terminal_reach: TerminalReach,
     options: SolveOptions,
@@ -75,6 +81,8 @@ pub struct SolvePaths {
     pub relaxation: u64,
     /// Infeasible, proven without a solver: the terminal set out of reach within the bound.
     pub infeasible: u64,
+    /// The condensed problem's dense interior-point method, solved to its tolerances.
+    pub condensed: u64,
     /// Clarabel, whatever its status.
     pub solver: u64,
 }
@@ -120,6 +128,9 @@ pub struct SolveOptions {
     /// Before the solver, try to prove the terminal set out of reach within the input bound
     /// ([`super::terminal_reach`]); needs `law_shortcut`. Off only to check or benchmark it.
     pub terminal_reach: bool,
+    /// Before Clarabel, solve the condensed problem with the dense interior-point method
+    /// ([`super::condensed_cones`]); needs `law_shortcut`. Off only to check or benchmark it.
+    pub condensed: bool,
 }
 
 impl Default for SolveOptions {
@@ -129,6 +140,7 @@ impl Default for SolveOptions {
             law_shortcut: true,
             input_relaxation: true,
             terminal_reach: true,
+            condensed: true,
         }
     }
 }
@@ -147,13 +159,20 @@ struct Workspace {
     plan_c: Vec<DVector<f64>>,
     states: Vec<DVector<f64>>,
     inputs: Vec<DVector<f64>>,
-    /// The predesigned law's inputs over the horizon (`c = 0`).
+    /// The predesigned law's inputs over the horizon (`c = 0`), and its states `x(0..=N)`.
     law_inputs: Vec<DVector<f64>>,
+    law_states: Vec<DVector<f64>>,
     scratch_n: DVector<f64>,
     scratch_m: DVector<f64>,
     /// `L^T x_law(N) - centre`: where the law alone ends, relative to the terminal set.
     terminal_offset: DVector<f64>,
 }
+
+/// What the controller remembers between steps (its last plan and solution): taken with
+/// [`RobustConsensus::memory`] and put back with [`RobustConsensus::restore_memory`] to replay a
+/// step from the same state (benchmarks, solver comparisons).
+#[derive(Debug, Clone)]
+pub struct PlanMemory(Memory);
 
 /// What the controller remembers between steps.
 #[derive(Debug, Clone)]
@@ -205,6 +224,7 @@ impl RobustConsensus {
         )?;
         let law = PredesignedLaw::new(&model.a, &model.b, &model.gain_k, NOMINAL_WEIGHT_SUM);
         let relaxation = InputRelaxation::new(&relaxation_model(&model, &law));
+        let condensed = CondensedCones::new(&condensed_model(&model, &relaxation));
         let terminal_reach =
             TerminalReach::new(&model.a, &model.b, &model.s_factor_t, model.horizon);
         Ok(Self {
@@ -220,6 +240,7 @@ impl RobustConsensus {
             constraint_values,
             law,
             relaxation,
+            condensed,
             terminal_reach,
             options,
             paths: SolvePaths::default(),
@@ -239,6 +260,7 @@ impl RobustConsensus {
             .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
         self.law.set_weight_sum(&self.model.a, weight_sum);
         self.relaxation = InputRelaxation::new(&relaxation_model(&self.model, &self.law));
+        self.condensed = CondensedCones::new(&condensed_model(&self.model, &self.relaxation));
         Ok(())
     }
 
@@ -321,128 +343,6 @@ impl RobustConsensus {
         linalg::check_finite("conic program data b", &self.b)
     }
 
-    /// The constraints of this step, for checking a prediction against them.
-    fn law_check(&self) -> LawCheck<'_> {
-        let (model, work) = (&self.model, &self.work);
-        LawCheck {
-            law: &self.law,
-            gain_k: &model.gain_k,
-            s_factor_t: &model.s_factor_t,
-            neighbour_sum: &work.neighbour_sum,
-            tube_centre: &work.tube_centre,
-            u_max: model.u_max,
-            tube_radius: model.tube_radius,
-            terminal_centre: &work.terminal_centre,
-            terminal_radius: work.terminal_radius,
-        }
-    }
-
-    /// Which constraints `c = 0` meets at this step; rolls the law into `work.states` and its
-    /// inputs into `work.law_inputs`.
-    fn law_verdict(&mut self, state: &DVector<f64>) -> LawVerdict {
-        // The buffers the check writes are taken out of the workspace (no allocation: empty
-        // vectors) so that the check can borrow the rest of it.
-        let mut states = std::mem::take(&mut self.work.states);
-        let mut law_inputs = std::mem::take(&mut self.work.law_inputs);
-        let mut scratch_n = std::mem::take(&mut self.work.scratch_n);
-        states[0].copy_from(state);
-        let horizon_states = &mut states[..=self.model.horizon];
-        let verdict = self
-            .law_check()
-            .check(horizon_states, &mut law_inputs, &mut scratch_n);
-        (self.work.states, self.work.law_inputs, self.work.scratch_n) =
-            (states, law_inputs, scratch_n);
-        // Only a step that may go on to the terminal-reach proof needs where the law ends.
-        if verdict != LawVerdict::Feasible {
-            let work = &mut self.work;
-            work.terminal_offset.gemv(
-                1.0,
-                &self.model.s_factor_t,
-                &work.states[self.model.horizon],
-                0.0,
-            );
-            work.terminal_offset -= &work.terminal_centre;
-        }
-        verdict
-    }
-
-    /// Whether (4.16) is proven infeasible without the solver (after [`Self::law_verdict`]).
-    fn terminal_out_of_reach(&mut self) -> bool {
-        let work = &self.work;
-        self.terminal_reach.proves_unreachable(
-            &work.law_inputs,
-            self.model.u_max,
-            &work.terminal_offset,
-            work.terminal_radius,
-        )
-    }
-
-    /// The relaxation's optimum into `work.plan_c`, if it lies in the cones (then it is the
-    /// optimum of (4.16)); rolls it out into `work.states` to check.
-    fn relaxation_solves(&mut self, state: &DVector<f64>) -> bool {
-        let work = &mut self.work;
-        if !self
-            .relaxation
-            .solve(&work.law_inputs, self.model.u_max, &mut work.plan_c)
-        {
-            return false;
-        }
-        // The step rolls the chosen plan out again afterwards (a few microseconds): simpler
-        // than telling it that this roll-out already is the plan's.
-        self.roll_out(state);
-        let states = std::mem::take(&mut self.work.states);
-        let mut scratch_n = std::mem::take(&mut self.work.scratch_n);
-        let inside = self
-            .law_check()
-            .cones_hold(&states[..=self.model.horizon], &mut scratch_n);
-        (self.work.states, self.work.scratch_n) = (states, scratch_n);
-        inside
-    }
-
-    /// Solves (4.16) after [`Self::prepare`]: `c = 0` if that is feasible (and the shortcut is
-    /// on), else the input relaxation's optimum if it lies in the cones, else by Clarabel (with
-    /// `b` written now). Returns the classified status; when it is usable,
-    /// `work.plan_c` holds the solution.
-    fn solve(&mut self, state: &DVector<f64>) -> Result<SolveStatus, ControllerError> {
-        if self.options.law_shortcut {
-            match self.law_verdict(state) {
-                LawVerdict::Feasible => {
-                    self.work.plan_c.iter_mut().for_each(|c| c.fill(0.0));
-                    self.paths.law += 1;
-                    return Ok(SolveStatus::Solved);
-                }
-                LawVerdict::InputsBeyondBound
-                    if self.options.input_relaxation && self.relaxation_solves(state) =>
-                {
-                    self.paths.relaxation += 1;
-                    return Ok(SolveStatus::Solved);
-                }
-                _ if self.options.terminal_reach && self.terminal_out_of_reach() => {
-                    self.paths.infeasible += 1;
-                    return Ok(SolveStatus::PrimalInfeasible);
-                }
-                _ => {}
-            }
-        }
-        self.paths.solver += 1;
-        self.fill_b(state)?;
-        self.solver
-            .update_b(&self.b)
-            .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
-        self.solver.solve();
-        let status = super::status::from_clarabel(self.solver.solution.status);
-        let solution_finite = self.solver.solution.x.iter().all(|v| v.is_finite());
-        let status = match (status.is_usable(), solution_finite) {
-            (true, false) => SolveStatus::NumericalError,
-            _ => status,
-        };
-        if status.is_usable() {
-            self.layout
-                .read_inputs(&self.solver.solution.x, &mut self.work.plan_c);
-        }
-        Ok(status)
-    }
-
     /// Puts the `c` sequence to roll out into `work.plan_c` and says which fallback, if any.
     fn choose_plan(&mut self, tick: u64, status: SolveStatus) -> Option<Fallback> {
         let work = &mut self.work;
@@ -500,6 +400,24 @@ impl RobustConsensus {
         self.law
             .extend(&mut work.states, model.horizon + 1, &work.neighbour_sum);
         cost
+    }
+
+    /// A copy of what the controller remembers between steps.
+    pub fn memory(&self) -> PlanMemory {
+        PlanMemory(self.memory.clone())
+    }
+
+    /// Puts back what [`Self::memory`] took: the next step is computed as it was then. No
+    /// allocation.
+    pub fn restore_memory(&mut self, memory: &PlanMemory) {
+        let (kept, saved) = (&mut self.memory, &memory.0);
+        for (k, s) in kept.plan.iter_mut().zip(&saved.plan) {
+            k.copy_from(s);
+        }
+        for (k, s) in kept.solution_c.iter_mut().zip(&saved.solution_c) {
+            k.copy_from(s);
+        }
+        (kept.plan_tick, kept.solution_tick) = (saved.plan_tick, saved.solution_tick);
     }
 
     /// How many steps each way of solving answered, since the controller was built.
@@ -563,6 +481,7 @@ impl Workspace {
             states: states(model.broadcast_len()),
             inputs: vec![DVector::zeros(m); model.horizon],
             law_inputs: vec![DVector::zeros(m); model.horizon],
+            law_states: states(model.horizon + 1),
             scratch_n: DVector::zeros(n),
             scratch_m: DVector::zeros(m),
             terminal_offset: DVector::zeros(n),

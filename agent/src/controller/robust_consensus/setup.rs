@@ -5,7 +5,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver};
 
 use super::super::assumed::PredesignedLaw;
-use super::super::input_relaxation::RelaxationModel;
+use super::super::condensed_cones::CondensedModel;
+use super::super::input_relaxation::{InputRelaxation, RelaxationModel};
 use super::super::linalg;
 use super::super::qp_layout::QpLayout;
 use super::super::{ControllerError, RobustConsensusParams};
@@ -65,6 +66,19 @@ pub(super) fn relaxation_model<'a>(
         a_closed: law.a_closed(),
         weight_sum: law.weight_sum(),
         horizon: model.horizon,
+    }
+}
+
+pub(super) fn condensed_model<'a>(
+    model: &'a Model,
+    relaxation: &'a InputRelaxation,
+) -> CondensedModel<'a> {
+    CondensedModel {
+        a: &model.a,
+        b: &model.b,
+        s_factor_t: &model.s_factor_t,
+        horizon: model.horizon,
+        hessian: relaxation.hessian(),
     }
 }
 

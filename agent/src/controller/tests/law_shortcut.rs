@@ -21,10 +21,15 @@ use super::fleet::{simulate_controllers, Delays};
 /// Largest allowed difference of the inputs and broadcasts (inf-norm) and of the costs
 /// (relative to `1 + |cost|`): the shortcuts are exact, the reference's interior-point solution
 /// approximates the optimum to its tolerances (1e-8 on gap and residuals). Along directions in
-/// which the cost is flat its inputs may lie further off: 2.2e-6 measured (Example 1, tick 1,
-/// where the exact answer's cost is 5.7e-12 lower than Clarabel's). Observed values are printed
-/// with `-- --nocapture`.
-const TOLERANCE: f64 = 1e-5;
+/// which the cost is flat its inputs may lie further off: 2.2e-6 measured against the exact
+/// shortcuts (Example 1, tick 1, where the exact answer's cost is 5.7e-12 lower than
+/// Clarabel's). The dense solver of the condensed problem is an interior-point method too, at
+/// the same tolerances; against the reference its inputs differ by up to 1.3e-5 (Example 1,
+/// tick 0). There Clarabel is the one off: its answer at 1e-8 lies 1.25e-5 from its own answer
+/// at 1e-12, which still costs 1.7e-9 more than the dense solver's, while the dense solver's
+/// answers at 1e-8 and 1e-11 agree to 1.4e-7. Observed values are printed with
+/// `-- --nocapture`.
+const TOLERANCE: f64 = 2e-5;
 /// How much more the shortcut's plan may cost than the reference's (relative to
 /// `1 + |cost|`): it is the exact optimum, so never more than rounding.
 const COST_EXCESS: f64 = 1e-12;
@@ -39,12 +44,15 @@ struct Differences {
     relaxations: u64,
     /// Steps the controller proved infeasible without a solver (terminal set out of reach).
     proven_infeasible: u64,
+    /// Steps the dense interior-point method solved (condensed problem).
+    condensed: u64,
     /// Steps the controller still gave to Clarabel.
     solver_calls: u64,
     input: f64,
     broadcast: f64,
     cost: f64,
-    /// Largest relative amount by which the shortcut's cost exceeds the reference's.
+    /// Largest relative amount by which an exact shortcut's cost exceeds the reference's (the
+    /// dense interior-point method is not exact, and is held to `TOLERANCE` only).
     cost_excess: f64,
     /// `(tick, reference status/fallback, controller status/fallback)` where the two disagree.
     status_mismatches: Vec<(u64, String, String)>,
@@ -80,6 +88,8 @@ impl Controller for Paired {
         d.relaxations += after.relaxation - before.relaxation;
         d.proven_infeasible += after.infeasible - before.infeasible;
         d.solver_calls += after.solver - before.solver;
+        let by_condensed = after.condensed - before.condensed;
+        d.condensed += by_condensed;
         d.shortcuts += usize::from(tuned.cost == 0.0 && tuned.fallback.is_none());
         d.input = d
             .input
@@ -89,7 +99,9 @@ impl Controller for Paired {
         let cost = (reference.cost - tuned.cost).abs() / (1.0 + reference.cost.abs());
         d.cost = d.cost.max(cost);
         let excess = (tuned.cost - reference.cost) / (1.0 + reference.cost.abs());
-        d.cost_excess = d.cost_excess.max(excess);
+        if by_condensed == 0 {
+            d.cost_excess = d.cost_excess.max(excess);
+        }
         if reference.status != tuned.status || reference.fallback != tuned.fallback {
             let describe = |o: &StepOutcome| format!("{:?}/{:?}", o.status, o.fallback);
             d.status_mismatches
@@ -128,9 +140,9 @@ fn compare(name: &str, example: &Example, delays: Delays) -> Differences {
         .into_inner()
         .expect("not poisoned");
     eprintln!(
-        "{name} {delays:?}: {} steps ({} with c = 0, {} by the relaxation, {} proven infeasible, {} by Clarabel), max |du| {:.2e}, max |dx| {:.2e}, max cost diff {:.2e} (excess {:.2e}), \
+        "{name} {delays:?}: {} steps ({} with c = 0, {} by the relaxation, {} proven infeasible, {} by the dense solver, {} by Clarabel), max |du| {:.2e}, max |dx| {:.2e}, max cost diff {:.2e} (excess {:.2e}), \
          statuses {:?}, fallbacks {:?}",
-        d.steps, d.shortcuts, d.relaxations, d.proven_infeasible, d.solver_calls, d.input, d.broadcast, d.cost, d.cost_excess, summary.statuses, summary.fallbacks
+        d.steps, d.shortcuts, d.relaxations, d.proven_infeasible, d.condensed, d.solver_calls, d.input, d.broadcast, d.cost, d.cost_excess, summary.statuses, summary.fallbacks
     );
     d
 }
@@ -139,6 +151,7 @@ fn check(d: &Differences, expected_steps: usize) {
     assert_eq!(d.steps, expected_steps);
     assert!(d.shortcuts > 0, "the shortcut was never taken");
     assert!(d.relaxations > 0, "the relaxation was never taken");
+    assert!(d.condensed > 0, "the dense solver never solved");
     assert!(d.status_mismatches.is_empty(), "{:?}", d.status_mismatches);
     assert!(d.input <= TOLERANCE, "inputs differ by {:e}", d.input);
     assert!(
