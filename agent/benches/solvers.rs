@@ -1,5 +1,5 @@
-//! One Chapter 4 control step, and the same step's polytopic version solved by Clarabel and by
-//! OSQP at equal accuracy. Representative state: thesis Example 1 (five agents, delays in
+//! One Chapter 4 control step, and the same step's polytopic version solved by Clarabel, by
+//! OSQP and by the project's dense solver of the condensed program at equal accuracy. Representative state: thesis Example 1 (five agents, delays in
 //! [1, 3]) run in-process to tick 10, agent 1.
 //!
 //! `cargo bench -p agent --bench solvers`
@@ -11,7 +11,7 @@ mod support;
 
 use std::hint::black_box;
 
-use agent::controller::{Controller, SolveOptions};
+use agent::controller::{CondensedShape, Controller, SolveOptions};
 use clarabel::solver::DefaultSettings;
 use criterion::measurement::{Measurement, WallTime};
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
@@ -216,7 +216,25 @@ fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
         b.iter(|| black_box(support::clarabel_solve(&mut solver).expect("solved")))
     });
 
+    // The same step condensed to its inputs, by the project's dense solver (the controller's
+    // path for the steps the shortcuts leave), at the controller's tolerances.
+    let mut dense = support::condensed_program(&mut fleet, 0, CondensedShape::Cones, 1e-8);
+    eprintln!("conic_dense_1e-8: {:?} iterations", dense.solve());
+    group.bench_function("conic_dense_1e-8", |b| {
+        b.iter(|| black_box(dense.solve().expect("solved")))
+    });
+
     let polytopic = conic.polytopic_inner().expect("polytopic");
+    let mut dense = support::condensed_program(
+        &mut fleet,
+        0,
+        CondensedShape::InnerBoxes,
+        support::TOLERANCE,
+    );
+    eprintln!("polytopic_dense_1e-6: {:?} iterations", dense.solve());
+    group.bench_function("polytopic_dense_1e-6", |b| {
+        b.iter(|| black_box(dense.solve().expect("solved")))
+    });
     let mut solver = support::clarabel(&polytopic.to_conic());
     group.bench_function("polytopic_clarabel_1e-6", |b| {
         b.iter(|| black_box(support::clarabel_solve(&mut solver).expect("solved")))

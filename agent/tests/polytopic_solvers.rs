@@ -1,5 +1,7 @@
 //! Clarabel and OSQP agree on the polytopic Chapter 4 step at the accuracy the bench uses, and
-//! the polytopic solution is feasible for the conic problem (the approximation is inner).
+//! the polytopic solution is feasible for the conic problem (the approximation is inner). The
+//! project's dense solver of the condensed program reaches the same optimal values, for the
+//! polytopic version (against Clarabel's) and for the conic problem itself.
 
 #[path = "../benches/support/mod.rs"]
 mod support;
@@ -45,6 +47,40 @@ fn clarabel_and_osqp_agree_on_the_polytopic_step() {
             assert!(polytopic.max_violation(&by_osqp) < 1e-4);
             // Inner approximation: the polytopic optimum is feasible for the cones too.
             assert!(conic.cone_violation(&by_clarabel) < 1e-5);
+            dense_reaches_the_optimal_values(&mut fleet, agent, (&conic, &polytopic), objective.0);
         }
+    }
+}
+
+/// The condensed programs, both shapes, by the dense solver: the same optimal values as
+/// Clarabel's polytopic solve (`polytopic_value`) and Clarabel's conic solve, to the relative
+/// 1e-5 that the 1e-6 tolerances give (the variables differ, so only values compare).
+fn dense_reaches_the_optimal_values(
+    fleet: &mut inproc::InProcessFleet<agent::controller::RobustConsensus>,
+    agent: usize,
+    (conic, polytopic): (
+        &agent::controller::ConicProgram,
+        &agent::controller::IntervalQp,
+    ),
+    polytopic_value: f64,
+) {
+    use agent::controller::CondensedShape;
+    let conic_value = {
+        let x = support::clarabel_solve(&mut support::clarabel(conic)).expect("clarabel solved");
+        // The two programs share their objective; only the constraints differ.
+        polytopic.objective_value(&x)
+    };
+    for (shape, reference) in [
+        (CondensedShape::InnerBoxes, polytopic_value),
+        (CondensedShape::Cones, conic_value),
+    ] {
+        let mut program = support::condensed_program(fleet, agent, shape, support::TOLERANCE);
+        let iterations = program.solve().expect("dense solver solved");
+        let value = program.objective();
+        eprintln!("  dense {shape:?}: {iterations} iterations, objective {value:.8} (Clarabel {reference:.8})");
+        assert!(
+            (value - reference).abs() <= 1e-5 * (1.0 + reference.abs()),
+            "{shape:?}: {value} against {reference}"
+        );
     }
 }

@@ -8,7 +8,8 @@ pub mod cpu_time;
 use std::path::Path;
 
 use agent::controller::{
-    ConicProgram, ControllerError, ControllerParams, IntervalQp, RobustConsensus, SolveOptions,
+    CondensedProgram, CondensedShape, ConicProgram, ControllerError, ControllerParams, IntervalQp,
+    RobustConsensus, SolveOptions,
 };
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
@@ -63,6 +64,21 @@ pub fn advance(
 pub fn conic_program(fleet: &mut InProcessFleet<RobustConsensus>, index: usize) -> ConicProgram {
     fleet
         .with_next_context(index, |controller, ctx| controller.conic_program(ctx))
+        .expect("program")
+}
+
+/// Agent `index`'s condensed program at the fleet's next tick, in `shape`, its dense solver at
+/// the gap and feasibility tolerance `tolerance`.
+pub fn condensed_program(
+    fleet: &mut InProcessFleet<RobustConsensus>,
+    index: usize,
+    shape: CondensedShape,
+    tolerance: f64,
+) -> CondensedProgram {
+    fleet
+        .with_next_context(index, |controller, ctx| {
+            controller.condensed_program(ctx, shape, tolerance)
+        })
         .expect("program")
 }
 

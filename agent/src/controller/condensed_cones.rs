@@ -17,6 +17,15 @@ use nalgebra::{DMatrix, DVector};
 
 use super::cone_qp::{Cone, ConeQp, NotSolved, Tolerances};
 
+/// Which sets the condensed program states: the problem's own, or the polytopic version of
+/// the Chapter 4 solver benchmark (each cone `||v|| <= t` replaced by the box
+/// `|v_i| <= t / sqrt(dim v)` inside it, as [`super::ConicProgram::polytopic_inner`] does).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CondensedShape {
+    Cones,
+    InnerBoxes,
+}
+
 /// The model the condensed program is built from.
 pub(crate) struct CondensedModel<'a> {
     pub a: &'a DMatrix<f64>,
@@ -54,48 +63,53 @@ pub(crate) struct CondensedCones {
     rhs: DVector<f64>,
 }
 
+/// One step's condensed program with its own dense solver, for benchmarks and solver
+/// comparisons ([`super::RobustConsensus::condensed_program`]).
+#[derive(Debug, Clone)]
+pub struct CondensedProgram {
+    solver: ConeQp,
+    linear_cost: DVector<f64>,
+    rhs: DVector<f64>,
+    hessian: DMatrix<f64>,
+}
+
+impl CondensedProgram {
+    /// Solves it; the interior-point iterations, or why it stopped without an answer.
+    pub fn solve(&mut self) -> Result<usize, NotSolved> {
+        self.solver.solve(&self.linear_cost, &self.rhs)
+    }
+
+    /// `d = u - h` of the last solve.
+    pub fn solution(&self) -> &[f64] {
+        self.solver.solution().as_slice()
+    }
+
+    /// The cost (4.15) of the last solve's answer, `d' M d`.
+    pub fn objective(&self) -> f64 {
+        let d = self.solver.solution();
+        d.dot(&(&self.hessian * d))
+    }
+}
+
 impl CondensedCones {
     pub fn new(model: &CondensedModel<'_>) -> Self {
+        Self::with(model, Tolerances::default())
+    }
+
+    fn with(model: &CondensedModel<'_>, tolerances: Tolerances) -> Self {
         let (n, m, horizon) = (model.a.nrows(), model.b.ncols(), model.horizon);
         let inputs = m * horizon;
-        let cone_rows = horizon * (n + 1);
-        let mut g = DMatrix::zeros(2 * inputs + cone_rows, inputs);
-        // Bounds: d <= u_max - h, then -d <= u_max + h.
-        for i in 0..inputs {
-            g[(i, i)] = 1.0;
-            g[(inputs + i, i)] = -1.0;
-        }
-        // Cone k (k = 1..=N): rows (t, v) with v = offset + S_k d, written s = h - G d, so G
-        // holds -S_k below a zero row. S_k's block j is A^(k-1-j) B; the terminal cone's is
-        // L^T times it.
-        let mut powers = vec![model.b.clone()];
-        for _ in 1..horizon {
-            let next = model.a * powers.last().expect("starts with B");
-            powers.push(next);
-        }
-        for k in 1..=horizon {
-            let row = 2 * inputs + (k - 1) * (n + 1) + 1;
-            for j in 0..k {
-                let block = &powers[k - 1 - j];
-                let block = if k == horizon {
-                    model.s_factor_t * block
-                } else {
-                    block.clone()
-                };
-                g.view_mut((row, j * m), (n, m)).copy_from(&(-block));
-            }
-        }
-        let mut cones = vec![Cone::Nonnegative { dim: 2 * inputs }];
-        cones.extend((0..horizon).map(|_| Cone::SecondOrder { dim: n + 1 }));
+        let (g, cones) = constraint_matrix(model);
+        let rows = g.nrows();
         // The cost d' M d is 1/2 d' (2 M) d.
-        let solver = ConeQp::new(model.hessian * 2.0, g, cones, Tolerances::default());
+        let solver = ConeQp::new(model.hessian * 2.0, g, cones, tolerances);
         Self {
             n,
             m,
             horizon,
             solver,
             linear_cost: DVector::zeros(inputs),
-            rhs: DVector::zeros(2 * inputs + cone_rows),
+            rhs: DVector::zeros(rows),
         }
     }
 
@@ -109,6 +123,65 @@ impl CondensedCones {
     /// `d = u - h` of the last solve.
     pub fn solution(&self) -> &DVector<f64> {
         self.solver.solution()
+    }
+
+    /// This step's program in `shape`, with a solver of its own at the gap and feasibility
+    /// tolerance `tolerance`.
+    pub fn program(
+        model: &CondensedModel<'_>,
+        step: &CondensedStep<'_>,
+        shape: CondensedShape,
+        tolerance: f64,
+    ) -> CondensedProgram {
+        let tolerances = Tolerances {
+            gap_abs: tolerance,
+            gap_rel: tolerance,
+            feasibility: tolerance,
+        };
+        let mut condensed = Self::with(model, tolerances);
+        condensed.fill_rhs(step);
+        let hessian = model.hessian.clone();
+        let (solver, rhs) = match shape {
+            CondensedShape::Cones => (condensed.solver, condensed.rhs),
+            CondensedShape::InnerBoxes => {
+                let (g, rhs, cones) = condensed.inner_boxes(&constraint_matrix(model).0);
+                (ConeQp::new(model.hessian * 2.0, g, cones, tolerances), rhs)
+            }
+        };
+        CondensedProgram {
+            solver,
+            linear_cost: condensed.linear_cost,
+            rhs,
+            hessian,
+        }
+    }
+
+    /// `G`, `h` and the cones with each second-order cone `(t, v)` (its `t` row of `G` zero:
+    /// the radii are data) replaced by the rows `-t / sqrt(dim v) <= v_i <= t / sqrt(dim v)`.
+    fn inner_boxes(&self, g: &DMatrix<f64>) -> (DMatrix<f64>, DVector<f64>, Vec<Cone>) {
+        let (n, inputs) = (self.n, self.m * self.horizon);
+        let box_rows = 2 * inputs + 2 * n * self.horizon;
+        let (mut boxed, mut rhs) = (DMatrix::zeros(box_rows, inputs), DVector::zeros(box_rows));
+        boxed
+            .rows_mut(0, 2 * inputs)
+            .copy_from(&g.rows(0, 2 * inputs));
+        rhs.rows_mut(0, 2 * inputs)
+            .copy_from(&self.rhs.rows(0, 2 * inputs));
+        let half_width_scale = 1.0 / (n as f64).sqrt();
+        for k in 0..self.horizon {
+            let cone = 2 * inputs + k * (n + 1);
+            let half_width = self.rhs[cone] * half_width_scale;
+            for i in 0..n {
+                let (source, row) = (cone + 1 + i, 2 * inputs + 2 * (k * n + i));
+                // v_i = h_i - G_i d: v_i <= w is s = (w - h_i) + G_i d >= 0, v_i >= -w is
+                // s = (w + h_i) - G_i d >= 0.
+                boxed.row_mut(row).copy_from(&(-g.row(source)));
+                rhs[row] = half_width - self.rhs[source];
+                boxed.row_mut(row + 1).copy_from(&g.row(source));
+                rhs[row + 1] = half_width + self.rhs[source];
+            }
+        }
+        (boxed, rhs, vec![Cone::Nonnegative { dim: box_rows }])
     }
 
     fn fill_rhs(&mut self, step: &CondensedStep<'_>) {
@@ -135,4 +208,41 @@ impl CondensedCones {
             }
         }
     }
+}
+
+/// `G` of the condensed program (`s = h - G d`, one row per entry of the cones) and its cones:
+/// the 2 `N m` bounds, then one second-order cone per step `k = 1..=N`.
+fn constraint_matrix(model: &CondensedModel<'_>) -> (DMatrix<f64>, Vec<Cone>) {
+    let (n, m, horizon) = (model.a.nrows(), model.b.ncols(), model.horizon);
+    let inputs = m * horizon;
+    let cone_rows = horizon * (n + 1);
+    let mut g = DMatrix::zeros(2 * inputs + cone_rows, inputs);
+    // Bounds: d <= u_max - h, then -d <= u_max + h.
+    for i in 0..inputs {
+        g[(i, i)] = 1.0;
+        g[(inputs + i, i)] = -1.0;
+    }
+    // Cone k (k = 1..=N): rows (t, v) with v = offset + S_k d, written s = h - G d, so G
+    // holds -S_k below a zero row. S_k's block j is A^(k-1-j) B; the terminal cone's is
+    // L^T times it.
+    let mut powers = vec![model.b.clone()];
+    for _ in 1..horizon {
+        let next = model.a * powers.last().expect("starts with B");
+        powers.push(next);
+    }
+    for k in 1..=horizon {
+        let row = 2 * inputs + (k - 1) * (n + 1) + 1;
+        for j in 0..k {
+            let block = &powers[k - 1 - j];
+            let block = if k == horizon {
+                model.s_factor_t * block
+            } else {
+                block.clone()
+            };
+            g.view_mut((row, j * m), (n, m)).copy_from(&(-block));
+        }
+    }
+    let mut cones = vec![Cone::Nonnegative { dim: 2 * inputs }];
+    cones.extend((0..horizon).map(|_| Cone::SecondOrder { dim: n + 1 }));
+    (g, cones)
 }

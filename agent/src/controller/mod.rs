@@ -39,6 +39,8 @@ mod tests;
 
 pub use assumed::{assumed_trajectory, assumed_trajectory_into};
 pub use baselines::{Bounded, Predesigned};
+pub use condensed_cones::{CondensedProgram, CondensedShape};
+pub use cone_qp::NotSolved as DenseNotSolved;
 pub use dlmpc::{Dlmpc, DlmpcParams};
 pub use minmax::{MinMaxParams, TriggerCost};
 pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};

@@ -55,7 +55,7 @@ impl Default for Tolerances {
 
 /// Why a solve ended without an answer; the caller then solves with Clarabel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum NotSolved {
+pub enum NotSolved {
     /// The tolerances were not reached within [`MAX_ITERATIONS`].
     IterationLimit,
     /// The steps stayed shorter than [`SHORT_STEP`] ([`SHORT_STEPS`] in a row): most often an

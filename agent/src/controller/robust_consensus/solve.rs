@@ -6,10 +6,13 @@
 use clarabel::solver::IPSolver;
 use nalgebra::DVector;
 
-use super::super::condensed_cones::CondensedStep;
+use super::super::condensed_cones::{
+    CondensedCones, CondensedProgram, CondensedShape, CondensedStep,
+};
 use super::super::law_feasible::{LawCheck, LawVerdict};
-use super::super::{ControllerError, SolveStatus};
-use super::RobustConsensus;
+use super::super::{ControllerError, SolveStatus, StepContext};
+use super::setup::condensed_model;
+use super::{Model, RobustConsensus, Workspace};
 
 impl RobustConsensus {
     /// The constraints of this step, for checking a prediction against them.
@@ -46,19 +49,47 @@ impl RobustConsensus {
         // Only a step that may go on to the terminal-reach proof or the condensed problem needs
         // where the law goes.
         if verdict != LawVerdict::Feasible {
-            let work = &mut self.work;
-            for (kept, state) in work.law_states.iter_mut().zip(&work.states) {
-                kept.copy_from(state);
-            }
-            work.terminal_offset.gemv(
-                1.0,
-                &self.model.s_factor_t,
-                &work.states[self.model.horizon],
-                0.0,
-            );
-            work.terminal_offset -= &work.terminal_centre;
+            self.keep_law_prediction();
         }
         verdict
+    }
+
+    /// Keeps the law's prediction (just rolled into `work.states`) and where it ends relative
+    /// to the terminal set.
+    fn keep_law_prediction(&mut self) {
+        let work = &mut self.work;
+        for (kept, state) in work.law_states.iter_mut().zip(&work.states) {
+            kept.copy_from(state);
+        }
+        work.terminal_offset.gemv(
+            1.0,
+            &self.model.s_factor_t,
+            &work.states[self.model.horizon],
+            0.0,
+        );
+        work.terminal_offset -= &work.terminal_centre;
+    }
+
+    /// The condensed program ([`super::super::condensed_cones`]) this controller would hand its
+    /// dense solver at `ctx`, in `shape`, with a solver of its own at the gap and feasibility
+    /// tolerance `tolerance`; for benchmarks and solver comparisons. Changes nothing the
+    /// controller remembers.
+    pub fn condensed_program(
+        &mut self,
+        ctx: &StepContext<'_>,
+        shape: CondensedShape,
+        tolerance: f64,
+    ) -> Result<CondensedProgram, ControllerError> {
+        self.prepare(ctx)?;
+        self.law_verdict(ctx.state);
+        self.keep_law_prediction();
+        let model = condensed_model(&self.model, &self.relaxation);
+        Ok(CondensedCones::program(
+            &model,
+            &condensed_step(&self.model, &self.work),
+            shape,
+            tolerance,
+        ))
     }
 
     /// Whether (4.16) is proven infeasible without the solver (after [`Self::law_verdict`]).
@@ -97,16 +128,7 @@ impl RobustConsensus {
     /// The condensed problem's optimum into `work.plan_c`, if the dense solver reaches its
     /// tolerances (after [`Self::law_verdict`]).
     fn condensed_solves(&mut self) -> bool {
-        let work = &self.work;
-        let step = CondensedStep {
-            law_states: &work.law_states,
-            law_inputs: &work.law_inputs,
-            tube_centre: &work.tube_centre,
-            u_max: self.model.u_max,
-            tube_radius: self.model.tube_radius,
-            terminal_offset: &work.terminal_offset,
-            terminal_radius: work.terminal_radius,
-        };
+        let step = condensed_step(&self.model, &self.work);
         if self.condensed.solve(&step).is_err() {
             return false;
         }
@@ -161,5 +183,18 @@ impl RobustConsensus {
                 .read_inputs(&self.solver.solution.x, &mut self.work.plan_c);
         }
         Ok(status)
+    }
+}
+
+/// This step's data for the condensed program (after the law's prediction is kept).
+fn condensed_step<'a>(model: &'a Model, work: &'a Workspace) -> CondensedStep<'a> {
+    CondensedStep {
+        law_states: &work.law_states,
+        law_inputs: &work.law_inputs,
+        tube_centre: &work.tube_centre,
+        u_max: model.u_max,
+        tube_radius: model.tube_radius,
+        terminal_offset: &work.terminal_offset,
+        terminal_radius: work.terminal_radius,
     }
 }
