@@ -22,7 +22,9 @@ use super::cone_qp::{Cone, ConeQp, NotSolved, Tolerances};
 /// `|v_i| <= t / sqrt(dim v)` inside it, as [`super::ConicProgram::polytopic_inner`] does).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CondensedShape {
+    /// The tube and terminal cones of (4.16).
     Cones,
+    /// Each cone replaced by the box inside it.
     InnerBoxes,
 }
 

@@ -9,10 +9,11 @@
 //! `P + G' W^-2 G` (dense, one rank-one term per second-order cone) and factorises it once.
 //!
 //! Why it exists next to Clarabel: the Chapter 4 step condensed to its 20 inputs is a problem of
-//! this size, and Clarabel's sparse machinery (a 240-row KKT system, iterative refinement) costs
-//! 55-60 us per iteration on it, where a 20 x 20 Cholesky costs about one. It does not detect
-//! infeasibility: a problem it does not solve to its tolerances within its iterations is
-//! reported as not solved and the caller goes to Clarabel.
+//! this size. Clarabel's sparse machinery (a 240-row KKT system for the sparse form, iterative
+//! refinement) costs 55-60 us per iteration on the step, and the condensed form's dense `G`
+//! fills its sparse factor; an iteration here costs 15-20 us (BENCHMARKS.md, 1.5). It does not
+//! detect infeasibility: a problem it does not solve to its tolerances, within its iterations
+//! and without stalling, is reported as not solved, and the caller goes to Clarabel.
 
 mod cones;
 mod kernels;
@@ -25,7 +26,7 @@ use rows::ConstraintRows;
 
 pub(crate) use cones::Cone;
 
-/// Iterations before giving up (the Chapter 4 programs take 8-15).
+/// Iterations before giving up (the Chapter 4 programs take 5-12).
 const MAX_ITERATIONS: usize = 40;
 /// The fraction of the longest step to the boundary that is taken.
 const STEP_FRACTION: f64 = 0.99;
