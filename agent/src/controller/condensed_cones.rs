@@ -81,11 +81,6 @@ impl CondensedProgram {
         self.solver.solve(&self.linear_cost, &self.rhs)
     }
 
-    /// `d = u - h` of the last solve.
-    pub fn solution(&self) -> &[f64] {
-        self.solver.solution().as_slice()
-    }
-
     /// The cost (4.15) of the last solve's answer, `d' M d`.
     pub fn objective(&self) -> f64 {
         let d = self.solver.solution();

@@ -184,6 +184,8 @@ struct Work {
     z: DVector<f64>,
     residual_x: DVector<f64>,
     residual_z: DVector<f64>,
+    /// `W^-1 r_z`, for the iteration's two directions.
+    scaled_residual_z: DVector<f64>,
     lambda: DVector<f64>,
     /// The reduced system, factorised in place (its lower triangle).
     reduced: DMatrix<f64>,
@@ -357,7 +359,7 @@ impl ConeQp {
             && kernels::amax(work.residual_x.as_slice()) <= tol.feasibility * dual_scale
     }
 
-    /// The Nesterov-Todd scaling of the current `s, z`, and `lambda = W z`.
+    /// The Nesterov-Todd scaling of the current `s, z`, `lambda = W z` and `W^-1 r_z`.
     fn scale(&mut self) -> Result<(), NotSolved> {
         let work = &mut self.work;
         for (cone, index, range) in self.blocks.iter() {
@@ -370,6 +372,9 @@ impl ConeQp {
             .ok_or(NotSolved::Numerical)?;
         }
         self.scaling.apply(&self.blocks, &work.z, &mut work.lambda);
+        // Both directions of the iteration start from it.
+        self.scaling
+            .apply_inverse(&self.blocks, &work.residual_z, &mut work.scaled_residual_z);
         Ok(())
     }
 
@@ -433,7 +438,7 @@ impl ConeQp {
     /// `W^-1 ds = t - W dz`.
     fn direction(&mut self) {
         let (blocks, scaling, work) = (&self.blocks, &self.scaling, &mut self.work);
-        scaling.apply_inverse(blocks, &work.residual_z, &mut work.rows_b);
+        work.rows_b.copy_from(&work.scaled_residual_z);
         work.rows_b.neg_mut();
         work.rows_b -= &work.t;
         scaling.apply_inverse(blocks, &work.rows_b, &mut work.rows_a);
@@ -498,6 +503,7 @@ impl Work {
             z: r(),
             residual_x: c(),
             residual_z: r(),
+            scaled_residual_z: r(),
             lambda: r(),
             reduced: DMatrix::zeros(cols, cols),
             dx: c(),
