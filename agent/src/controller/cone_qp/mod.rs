@@ -131,21 +131,24 @@ struct Scaling {
 impl Scaling {
     /// `out = W v`.
     fn apply(&self, blocks: &Blocks, v: &DVector<f64>, out: &mut DVector<f64>) {
-        for (cone, index, range) in blocks.iter() {
-            cones::apply_scaling(
-                cone,
-                &self.w.as_slice()[range.clone()],
-                self.beta[index],
-                &v.as_slice()[range.clone()],
-                &mut out.as_mut_slice()[range],
-            );
-        }
+        self.each_block(blocks, v, out, cones::apply_scaling);
     }
 
     /// `out = W^-1 v`.
     fn apply_inverse(&self, blocks: &Blocks, v: &DVector<f64>, out: &mut DVector<f64>) {
+        self.each_block(blocks, v, out, cones::apply_inverse_scaling);
+    }
+
+    /// `out = f(block of w, beta, block of v)` for every block.
+    fn each_block(
+        &self,
+        blocks: &Blocks,
+        v: &DVector<f64>,
+        out: &mut DVector<f64>,
+        f: impl Fn(Cone, &[f64], f64, &[f64], &mut [f64]),
+    ) {
         for (cone, index, range) in blocks.iter() {
-            cones::apply_inverse_scaling(
+            f(
                 cone,
                 &self.w.as_slice()[range.clone()],
                 self.beta[index],

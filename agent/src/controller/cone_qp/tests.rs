@@ -99,18 +99,23 @@ fn clarabel(problem: &Problem, tol: f64) -> (SolverStatus, Vec<f64>) {
     (solver.solution.status, solver.solution.x.clone())
 }
 
+/// The dense solver for `problem` at its default tolerances.
+fn dense_solver(problem: &Problem) -> ConeQp {
+    ConeQp::new(
+        problem.p.clone(),
+        problem.g.clone(),
+        cones(),
+        Tolerances::default(),
+    )
+}
+
 #[test]
 fn random_problems_match_clarabel() {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let (mut worst_ours, mut worst_clarabel) = (0.0_f64, 0.0_f64);
     for case in 0..50 {
         let problem = random_problem(&mut rng, true);
-        let mut dense = ConeQp::new(
-            problem.p.clone(),
-            problem.g.clone(),
-            cones(),
-            Tolerances::default(),
-        );
+        let mut dense = dense_solver(&problem);
         let iterations = dense
             .solve(&problem.q, &problem.h)
             .unwrap_or_else(|e| panic!("case {case}: {e:?}"));
@@ -157,12 +162,7 @@ fn an_infeasible_problem_is_not_solved() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     for _ in 0..5 {
         let problem = random_problem(&mut rng, false);
-        let mut dense = ConeQp::new(
-            problem.p.clone(),
-            problem.g.clone(),
-            cones(),
-            Tolerances::default(),
-        );
+        let mut dense = dense_solver(&problem);
         let outcome = dense.solve(&problem.q, &problem.h);
         assert!(
             matches!(
