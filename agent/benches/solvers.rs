@@ -158,13 +158,24 @@ fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
         (REPRESENTATIVE, Repeat::OnOwnPlan),
         &dense_only,
     );
-    // A step with a cone active at the optimum: as the agent runs it (the dense solver), and
-    // by Clarabel (the controller before it).
+    // A step with a cone active at the optimum: as the agent runs it (the dense solver, over
+    // the terminal cone first), over every cone at once, and by Clarabel (the controller
+    // before the dense solver).
     step_case(
         &mut group,
         "robust_consensus_step_cone_active",
         (CONE_ACTIVE, Repeat::FromSameState),
         &controller,
+    );
+    let all_cones = SolveOptions {
+        cone_generation: false,
+        ..controller.clone()
+    };
+    step_case(
+        &mut group,
+        "robust_consensus_step_cone_active_all_cones",
+        (CONE_ACTIVE, Repeat::FromSameState),
+        &all_cones,
     );
     let without_dense = SolveOptions {
         condensed: false,

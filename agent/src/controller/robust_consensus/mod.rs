@@ -83,6 +83,8 @@ pub struct SolvePaths {
     pub infeasible: u64,
     /// The condensed problem's dense interior-point method, solved to its tolerances.
     pub condensed: u64,
+    /// The programs those steps solved (one a step when the cones first included decide).
+    pub condensed_programs: u64,
     /// Clarabel, whatever its status.
     pub solver: u64,
 }
@@ -131,6 +133,10 @@ pub struct SolveOptions {
     /// Before Clarabel, solve the condensed problem with the dense interior-point method
     /// ([`super::condensed_cones`]); needs `law_shortcut`. Off only to check or benchmark it.
     pub condensed: bool,
+    /// Solve the condensed problem over the bounds and the terminal cone first, adding the
+    /// cones its optimum misses ([`super::condensed_cones`]); else over every cone at once.
+    /// Off only to check or benchmark it.
+    pub cone_generation: bool,
 }
 
 impl Default for SolveOptions {
@@ -141,6 +147,7 @@ impl Default for SolveOptions {
             input_relaxation: true,
             terminal_reach: true,
             condensed: true,
+            cone_generation: true,
         }
     }
 }

@@ -129,9 +129,10 @@ impl RobustConsensus {
     /// tolerances (after [`Self::law_verdict`]).
     fn condensed_solves(&mut self) -> bool {
         let step = condensed_step(&self.model, &self.work);
-        if self.condensed.solve(&step).is_err() {
+        let Ok(programs) = self.condensed.solve(&step, self.options.cone_generation) else {
             return false;
-        }
+        };
+        self.paths.condensed_programs += programs as u64;
         self.relaxation
             .write_plan(self.condensed.solution(), &mut self.work.plan_c);
         true

@@ -7,7 +7,7 @@
 //! `-- --nocapture` to print them).
 
 mod api;
-mod examples;
+pub(super) mod examples;
 mod fleet;
 mod law_shortcut;
 

@@ -11,11 +11,15 @@
 //!
 //! with `e = L^T x_law(N) - centre`: 20 variables, 40 bounds and ten cones of dimension 6 in
 //! Example 1, against the sparse program's 70 variables and 150 rows. The optimum is the same
-//! problem's; only the variables differ.
+//! problem's; only the variables differ. The step solves it over the bounds and the terminal
+//! cone first and adds the cones that optimum misses ([`subsets`]).
+
+mod subsets;
 
 use nalgebra::{DMatrix, DVector};
 
 use super::cone_qp::{Cone, ConeQp, NotSolved, Tolerances};
+use subsets::ConeSubsets;
 
 /// Which sets the condensed program states: the problem's own, or the polytopic version of
 /// the Chapter 4 solver benchmark (each cone `||v|| <= t` replaced by the box
@@ -26,6 +30,29 @@ pub enum CondensedShape {
     Cones,
     /// Each cone replaced by the box inside it.
     InnerBoxes,
+}
+
+/// Where the blocks of the whole program's rows lie: the bounds (a nonnegative orthant) first,
+/// then second-order cones of one dimension.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Layout {
+    pub bounds: usize,
+    pub cone_dim: usize,
+    pub cones: usize,
+}
+
+impl Layout {
+    /// The first row of cone `cone` (0-based; the cone of step `cone + 1`).
+    pub fn cone_start(&self, cone: usize) -> usize {
+        self.bounds + cone * self.cone_dim
+    }
+
+    /// The blocks in row order.
+    pub fn blocks(&self) -> Vec<Cone> {
+        let mut blocks = vec![Cone::Nonnegative { dim: self.bounds }];
+        blocks.extend((0..self.cones).map(|_| Cone::SecondOrder { dim: self.cone_dim }));
+        blocks
+    }
 }
 
 /// The model the condensed program is built from.
@@ -54,13 +81,13 @@ pub(crate) struct CondensedStep<'a> {
     pub terminal_radius: f64,
 }
 
-/// (4.16) condensed, with its solver and the right-hand side it fills each step.
+/// (4.16) condensed, with its solvers and the right-hand side it fills each step.
 #[derive(Debug, Clone)]
 pub(crate) struct CondensedCones {
     n: usize,
     m: usize,
     horizon: usize,
-    solver: ConeQp,
+    solvers: ConeSubsets,
     linear_cost: DVector<f64>,
     rhs: DVector<f64>,
 }
@@ -90,36 +117,38 @@ impl CondensedProgram {
 
 impl CondensedCones {
     pub fn new(model: &CondensedModel<'_>) -> Self {
-        Self::with(model, Tolerances::default())
-    }
-
-    fn with(model: &CondensedModel<'_>, tolerances: Tolerances) -> Self {
         let (n, m, horizon) = (model.a.nrows(), model.b.ncols(), model.horizon);
-        let inputs = m * horizon;
-        let (g, cones) = constraint_matrix(model);
+        let (g, layout) = constraint_matrix(model);
         let rows = g.nrows();
         // The cost d' M d is 1/2 d' (2 M) d.
-        let solver = ConeQp::new(model.hessian * 2.0, g, cones, tolerances);
+        let solvers = ConeSubsets::new(model.hessian * 2.0, g, layout, Tolerances::default());
         Self {
             n,
             m,
             horizon,
-            solver,
-            linear_cost: DVector::zeros(inputs),
+            solvers,
+            linear_cost: DVector::zeros(m * horizon),
             rhs: DVector::zeros(rows),
         }
     }
 
-    /// Solves this step's (4.16); the minimiser in `d` is [`Self::solution`]. Returns the
-    /// interior-point iterations.
-    pub fn solve(&mut self, step: &CondensedStep<'_>) -> Result<usize, NotSolved> {
+    /// Solves this step's (4.16); the minimiser in `d` is [`Self::solution`]. With
+    /// `cone_generation`, first over the bounds and the terminal cone only ([`subsets`]), else
+    /// over every cone at once. Returns how many programs were solved.
+    pub fn solve(
+        &mut self,
+        step: &CondensedStep<'_>,
+        cone_generation: bool,
+    ) -> Result<usize, NotSolved> {
         self.fill_rhs(step);
-        self.solver.solve(&self.linear_cost, &self.rhs)
+        let terminal = [self.horizon - 1];
+        let first = cone_generation.then_some(&terminal[..]);
+        self.solvers.solve(&self.linear_cost, &self.rhs, first)
     }
 
     /// `d = u - h` of the last solve.
     pub fn solution(&self) -> &DVector<f64> {
-        self.solver.solution()
+        self.solvers.solution()
     }
 
     /// This step's program in `shape`, with a solver of its own at the gap and feasibility
@@ -135,16 +164,15 @@ impl CondensedCones {
             gap_rel: tolerance,
             feasibility: tolerance,
         };
-        let mut condensed = Self::with(model, tolerances);
+        let mut condensed = Self::new(model);
         condensed.fill_rhs(step);
         let hessian = model.hessian.clone();
-        let (solver, rhs) = match shape {
-            CondensedShape::Cones => (condensed.solver, condensed.rhs),
-            CondensedShape::InnerBoxes => {
-                let (g, rhs, cones) = condensed.inner_boxes(&constraint_matrix(model).0);
-                (ConeQp::new(model.hessian * 2.0, g, cones, tolerances), rhs)
-            }
+        let (g, layout) = constraint_matrix(model);
+        let (g, rhs, cones) = match shape {
+            CondensedShape::Cones => (g, condensed.rhs, layout.blocks()),
+            CondensedShape::InnerBoxes => condensed.inner_boxes(&g),
         };
+        let solver = ConeQp::new(model.hessian * 2.0, g, cones, tolerances);
         CondensedProgram {
             solver,
             linear_cost: condensed.linear_cost,
@@ -207,13 +235,17 @@ impl CondensedCones {
     }
 }
 
-/// `G` of the condensed program (`s = h - G d`, one row per entry of the cones) and its cones:
-/// the 2 `N m` bounds, then one second-order cone per step `k = 1..=N`.
-fn constraint_matrix(model: &CondensedModel<'_>) -> (DMatrix<f64>, Vec<Cone>) {
+/// `G` of the condensed program (`s = h - G d`, one row per entry of the cones) and where its
+/// blocks lie: the 2 `N m` bounds, then one second-order cone per step `k = 1..=N`.
+fn constraint_matrix(model: &CondensedModel<'_>) -> (DMatrix<f64>, Layout) {
     let (n, m, horizon) = (model.a.nrows(), model.b.ncols(), model.horizon);
     let inputs = m * horizon;
-    let cone_rows = horizon * (n + 1);
-    let mut g = DMatrix::zeros(2 * inputs + cone_rows, inputs);
+    let layout = Layout {
+        bounds: 2 * inputs,
+        cone_dim: n + 1,
+        cones: horizon,
+    };
+    let mut g = DMatrix::zeros(layout.cone_start(horizon), inputs);
     // Bounds: d <= u_max - h, then -d <= u_max + h.
     for i in 0..inputs {
         g[(i, i)] = 1.0;
@@ -228,7 +260,7 @@ fn constraint_matrix(model: &CondensedModel<'_>) -> (DMatrix<f64>, Vec<Cone>) {
         powers.push(next);
     }
     for k in 1..=horizon {
-        let row = 2 * inputs + (k - 1) * (n + 1) + 1;
+        let row = layout.cone_start(k - 1) + 1;
         for j in 0..k {
             let block = &powers[k - 1 - j];
             let block = if k == horizon {
@@ -239,7 +271,8 @@ fn constraint_matrix(model: &CondensedModel<'_>) -> (DMatrix<f64>, Vec<Cone>) {
             g.view_mut((row, j * m), (n, m)).copy_from(&(-block));
         }
     }
-    let mut cones = vec![Cone::Nonnegative { dim: 2 * inputs }];
-    cones.extend((0..horizon).map(|_| Cone::SecondOrder { dim: n + 1 }));
-    (g, cones)
+    (g, layout)
 }
+
+#[cfg(test)]
+mod tests;
