@@ -22,7 +22,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::cholesky;
+use super::cholesky::Cholesky;
 
 /// Bounded iterations (each frees or fixes one variable): beyond them the step goes to Clarabel.
 const ITERATIONS_PER_VARIABLE: usize = 4;
@@ -43,8 +43,11 @@ pub(crate) struct InputRelaxation {
     g_inverse: DMatrix<f64>,
     /// `M = G^-T P_bar G^-1`.
     hessian: DMatrix<f64>,
-    /// The reduced system's matrix, factorised in place.
-    system: DMatrix<f64>,
+    /// The free variables' system `M_FF`, factorised in place.
+    system: Cholesky,
+    /// The free variables, and their part of the target.
+    free: Vec<usize>,
+    free_target: Vec<f64>,
     d: DVector<f64>,
     lower: DVector<f64>,
     upper: DVector<f64>,
@@ -89,7 +92,9 @@ impl InputRelaxation {
             m,
             g_inverse,
             hessian,
-            system: DMatrix::zeros(dim, dim),
+            system: Cholesky::zeros(dim),
+            free: Vec::with_capacity(dim),
+            free_target: vec![0.0; dim],
             d: zeros(),
             lower: zeros(),
             upper: zeros(),
@@ -181,30 +186,39 @@ impl InputRelaxation {
     }
 
     /// `target`: the minimiser over the free variables with the fixed ones where they are,
-    /// `M_FF t_F = -M_FW d_W`, solved as one system with identity rows for the fixed ones.
+    /// `M_FF t_F = -M_FW d_W`, solved over the free variables alone (a smaller system with
+    /// each bound that is fixed).
     fn minimise_over_free(&mut self) -> Option<()> {
         let dim = self.d.len();
-        for i in 0..dim {
-            let free_i = self.bounds[i] == Bound::Free;
-            let mut rhs = if free_i { 0.0 } else { self.d[i] };
-            for j in 0..dim {
-                let free_j = self.bounds[j] == Bound::Free;
-                self.system[(i, j)] = match (free_i, free_j) {
-                    (true, true) => self.hessian[(i, j)],
-                    _ => f64::from(u8::from(i == j)),
-                };
-                if free_i && !free_j {
-                    rhs -= self.hessian[(i, j)] * self.d[j];
-                }
+        self.free.clear();
+        self.free
+            .extend((0..dim).filter(|&i| self.bounds[i] == Bound::Free));
+        let free_count = self.free.len();
+        let hessian = self.hessian.as_slice();
+        self.system.resize(free_count);
+        let system = self.system.matrix_mut();
+        for (column, &j) in system.chunks_exact_mut(free_count.max(1)).zip(&self.free) {
+            let hessian_column = &hessian[j * dim..(j + 1) * dim];
+            for (entry, &i) in column.iter_mut().zip(&self.free) {
+                *entry = hessian_column[i];
             }
-            self.target[i] = rhs;
+        }
+        for (rhs, &i) in self.free_target.iter_mut().zip(&self.free) {
+            *rhs = 0.0;
+            for j in (0..dim).filter(|&j| self.bounds[j] != Bound::Free) {
+                *rhs -= hessian[j * dim + i] * self.d[j];
+            }
         }
         // M is positive definite, and so is every principal submatrix; a failure here is
         // rounding in a badly conditioned M, and the step goes to Clarabel.
-        if !cholesky::factor_in_place(&mut self.system) {
+        if !self.system.factor() {
             return None;
         }
-        cholesky::solve_in_place(&self.system, &mut self.target);
+        self.system.solve(&mut self.free_target[..free_count]);
+        self.target.copy_from(&self.d);
+        for (&i, t) in self.free.iter().zip(&self.free_target) {
+            self.target[i] = *t;
+        }
         Some(())
     }
 

@@ -24,6 +24,7 @@ mod condensed_cones;
 mod cone_qp;
 mod dlmpc;
 mod input_relaxation;
+mod kernels;
 mod law_feasible;
 mod linalg;
 mod minmax;

@@ -9,7 +9,7 @@
 //! then `W_bar^-1 = J W_bar J` and `W_bar^2 = 2 w w' - J`, which is what lets the reduced
 //! system be formed from one vector per cone.
 
-use super::kernels::dot;
+use super::super::kernels::dot;
 
 /// One block of the cone `K`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -16,12 +16,12 @@
 //! and without stalling, is reported as not solved, and the caller goes to Clarabel.
 
 mod cones;
-mod kernels;
 mod rows;
 
 use nalgebra::{DMatrix, DVector};
 
-use super::cholesky;
+use super::cholesky::Cholesky;
+use super::kernels;
 use rows::ConstraintRows;
 
 pub(crate) use cones::Cone;
@@ -172,7 +172,7 @@ pub(crate) struct ConeQp {
     jordan_gram: Vec<DMatrix<f64>>,
     /// `P + G' G`, factorised once (`None` if it is not positive definite): the system of the
     /// starting point.
-    start_factor: Option<DMatrix<f64>>,
+    start_factor: Option<Cholesky>,
     degree: f64,
     tolerances: Tolerances,
     scaling: Scaling,
@@ -191,7 +191,7 @@ struct Work {
     scaled_residual_z: DVector<f64>,
     lambda: DVector<f64>,
     /// The reduced system, factorised in place (its lower triangle).
-    reduced: DMatrix<f64>,
+    reduced: Cholesky,
     dx: DVector<f64>,
     ds: DVector<f64>,
     dz: DVector<f64>,
@@ -227,8 +227,7 @@ impl ConeQp {
             leading.push(lead);
             jordan_gram.push(gram);
         }
-        let mut start_factor = &p + g.transpose() * &g;
-        let start_factor = cholesky::factor_in_place(&mut start_factor).then_some(start_factor);
+        let start_factor = Cholesky::of(&(&p + g.transpose() * &g));
         let degree = blocks.cones.iter().map(|c| c.degree()).sum::<usize>() as f64;
         let (cols, rows) = (g.ncols(), g.nrows());
         let scaling = Scaling {
@@ -308,7 +307,7 @@ impl ConeQp {
         work.x.fill(0.0);
         self.g.add_transpose_mul(1.0, h, &mut work.x);
         work.x.axpy(-1.0, q, 1.0);
-        cholesky::solve_in_place(factor, &mut work.x);
+        factor.solve(work.x.as_mut_slice());
         work.s.copy_from(h);
         self.g.mul_into(-1.0, &work.x, 1.0, &mut work.s);
         work.z.copy_from(&work.s);
@@ -386,7 +385,7 @@ impl ConeQp {
     fn factor_reduced(&mut self) -> Result<(), NotSolved> {
         let work = &mut self.work;
         let n = self.p.nrows();
-        let reduced = work.reduced.as_mut_slice();
+        let reduced = work.reduced.matrix_mut();
         reduced.copy_from_slice(self.p.as_slice());
         // Only the lower triangle is formed: the factorisation reads no other.
         for (cone, index, range) in self.blocks.iter() {
@@ -396,6 +395,11 @@ impl ConeQp {
                     for r in range {
                         let weight = 1.0 / (w[r] * w[r]);
                         let (first, values) = self.g.span(r);
+                        if let &[value] = values {
+                            // A bound's row: one diagonal entry.
+                            reduced[first * n + first] += weight * value * value;
+                            continue;
+                        }
                         for (j, gj) in values.iter().enumerate() {
                             let at = (first + j) * n + first;
                             let column = &mut reduced[at + j..at + values.len()];
@@ -427,8 +431,7 @@ impl ConeQp {
                 }
             }
         }
-        let reduced = &mut work.reduced;
-        if cholesky::factor_in_place(reduced) {
+        if work.reduced.factor() {
             Ok(())
         } else {
             Err(NotSolved::Numerical)
@@ -448,7 +451,7 @@ impl ConeQp {
         work.dx.copy_from(&work.residual_x);
         work.dx.neg_mut();
         self.g.add_transpose_mul(1.0, &work.rows_a, &mut work.dx);
-        cholesky::solve_in_place(&work.reduced, &mut work.dx);
+        work.reduced.solve(work.dx.as_mut_slice());
         work.rows_a.copy_from(&work.residual_z);
         self.g.mul_into(1.0, &work.dx, 1.0, &mut work.rows_a);
         scaling.apply_inverse(blocks, &work.rows_a, &mut work.dz_scaled);
@@ -508,7 +511,7 @@ impl Work {
             residual_z: r(),
             scaled_residual_z: r(),
             lambda: r(),
-            reduced: DMatrix::zeros(cols, cols),
+            reduced: Cholesky::zeros(cols),
             dx: c(),
             ds: r(),
             dz: r(),

@@ -5,7 +5,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::kernels;
+use super::super::kernels;
 
 /// `G` as one dense span per row.
 #[derive(Debug, Clone)]
@@ -61,8 +61,11 @@ impl ConstraintRows {
     pub fn mul_into(&self, alpha: f64, x: &DVector<f64>, beta: f64, out: &mut DVector<f64>) {
         let x = x.as_slice();
         for (r, o) in out.iter_mut().enumerate() {
-            let (first, values) = self.span(r);
-            let dot = kernels::dot(values, &x[first..first + values.len()]);
+            let dot = match self.span(r) {
+                // A bound's row: one entry.
+                (first, &[value]) => value * x[first],
+                (first, values) => kernels::dot(values, &x[first..first + values.len()]),
+            };
             *o = alpha * dot + beta * *o;
         }
     }
@@ -71,8 +74,12 @@ impl ConstraintRows {
     pub fn add_transpose_mul(&self, alpha: f64, z: &DVector<f64>, out: &mut DVector<f64>) {
         let out = out.as_mut_slice();
         for (r, z_r) in z.iter().enumerate() {
-            let (first, values) = self.span(r);
-            kernels::axpy(alpha * z_r, values, &mut out[first..first + values.len()]);
+            match self.span(r) {
+                (first, &[value]) => out[first] += alpha * z_r * value,
+                (first, values) => {
+                    kernels::axpy(alpha * z_r, values, &mut out[first..first + values.len()]);
+                }
+            }
         }
     }
 }

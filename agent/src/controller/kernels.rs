@@ -1,6 +1,6 @@
-//! Slice loops for the solver's vector work. At the sizes of the Chapter 4 program (20 and 100
-//! entries) nalgebra's generic element-wise operations and column dot products cost several
-//! times their arithmetic (a probe had `amax` and `copy_from` at half of the residuals' time);
+//! Slice loops for the dense solvers' vector work (the cone QP's and the Cholesky solves). At
+//! the sizes of the Chapter 4 program (20 and 100 entries) nalgebra's generic element-wise
+//! operations and column dot products cost several times their arithmetic (a probe had `amax` and `copy_from` at half of the residuals' time);
 //! these are written so that the compiler vectorises them.
 
 /// `a' b`, with four partial sums so that the additions need not wait for each other.
