@@ -12,49 +12,22 @@
 //! (4.16): the relaxation's optimum is then feasible for the smaller set, and the cost is
 //! strictly convex. The controller checks exactly that and otherwise calls Clarabel.
 //!
-//! The box QP is solved by the primal active-set method for bounds (Nocedal & Wright,
-//! *Numerical Optimization*, 2nd ed., Algorithm 16.3 specialised to bounds): each iteration
-//! minimises over the free variables with the others at their bounds, steps as far as the box
-//! allows, and frees the bound with the most negative multiplier at a stationary point. It
-//! ends in finitely many iterations at the exact minimiser (up to rounding). It is written
-//! here because no permissively licensed crate offers a dense one (`quadprog` is GPL-2.0) and
-//! Clarabel's interior-point method, built for the conic problem, is what it saves.
+//! The box QP is solved by the exact active-set method of [`super::box_qp`]; Clarabel's
+//! interior-point method, built for the conic problem, is what it saves.
 
 use nalgebra::{DMatrix, DVector};
 
-use super::cholesky::Cholesky;
+use super::box_qp::BoxQp;
 
-/// Bounded iterations (each frees or fixes one variable): beyond them the step goes to Clarabel.
-const ITERATIONS_PER_VARIABLE: usize = 4;
-
-/// Where a variable of the box QP is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Bound {
-    Free,
-    Lower,
-    Upper,
-}
-
-/// The relaxation of one agent's (4.16) for one weight sum, with its solver's buffers.
+/// The relaxation of one agent's (4.16) for one weight sum, with its solver.
 #[derive(Debug, Clone)]
 pub(crate) struct InputRelaxation {
     m: usize,
     /// `G^-1`: maps `d = u - h` to the stacked `c`.
     g_inverse: DMatrix<f64>,
-    /// `M = G^-T P_bar G^-1`.
-    hessian: DMatrix<f64>,
-    /// The free variables' system `M_FF`, factorised in place.
-    system: Cholesky,
-    /// The free variables, and their part of the target.
-    free: Vec<usize>,
-    free_target: Vec<f64>,
-    d: DVector<f64>,
-    lower: DVector<f64>,
-    upper: DVector<f64>,
-    target: DVector<f64>,
-    gradient: DVector<f64>,
+    /// The box QP in `d`, with `H = M = G^-T P_bar G^-1` and `g = 0`.
+    box_qp: BoxQp,
     c: DVector<f64>,
-    bounds: Vec<Bound>,
 }
 
 /// The model matrices the relaxation is built from.
@@ -87,21 +60,11 @@ impl InputRelaxation {
         let hessian = g_inverse.transpose() * p_bar * &g_inverse;
         // Symmetric by construction; made exactly so, as the factorisation reads one triangle.
         let hessian = (&hessian + hessian.transpose()) * 0.5;
-        let zeros = || DVector::zeros(dim);
         Self {
             m,
             g_inverse,
-            hessian,
-            system: Cholesky::zeros(dim),
-            free: Vec::with_capacity(dim),
-            free_target: vec![0.0; dim],
-            d: zeros(),
-            lower: zeros(),
-            upper: zeros(),
-            target: zeros(),
-            gradient: zeros(),
-            c: zeros(),
-            bounds: vec![Bound::Free; dim],
+            box_qp: BoxQp::new(hessian),
+            c: DVector::zeros(dim),
         }
     }
 
@@ -114,165 +77,54 @@ impl InputRelaxation {
         u_max: f64,
         plan_c: &mut [DVector<f64>],
     ) -> bool {
-        self.start(law_inputs, u_max);
-        let limit = ITERATIONS_PER_VARIABLE * self.d.len();
-        let mut solved = false;
-        for _ in 0..limit {
-            match self.iterate() {
-                Some(true) => solved = true,
-                Some(false) => continue,
-                None => {}
-            }
-            break;
-        }
+        self.set_bounds(law_inputs, u_max);
+        self.box_qp.start_nearest_zero();
+        let solved = self.box_qp.solve();
         if solved {
-            let d = std::mem::take(&mut self.d);
-            self.write_plan(&d, plan_c);
-            self.d = d;
+            plan_of(
+                &self.g_inverse,
+                self.m,
+                self.box_qp.solution(),
+                &mut self.c,
+                plan_c,
+            );
         }
         solved
     }
 
     /// `M = G^-T P_bar G^-1`: the cost (4.15) as a quadratic form in `d = u - h`.
     pub fn hessian(&self) -> &DMatrix<f64> {
-        &self.hessian
+        &self.box_qp.hessian
     }
 
     /// The `c` sequence of the inputs `u = h + d` into `plan_c`.
     pub fn write_plan(&mut self, d: &DVector<f64>, plan_c: &mut [DVector<f64>]) {
-        self.c.gemv(1.0, &self.g_inverse, d, 0.0);
-        for (k, c) in plan_c.iter_mut().enumerate() {
-            c.copy_from(&self.c.rows(k * self.m, self.m));
-        }
+        plan_of(&self.g_inverse, self.m, d, &mut self.c, plan_c);
     }
 
-    /// Bounds of `d` from `h`, and the feasible start nearest to `d = 0` (the law).
-    fn start(&mut self, law_inputs: &[DVector<f64>], u_max: f64) {
+    /// The bounds of `d` from `h`: `-u_max - h <= d <= u_max - h`.
+    fn set_bounds(&mut self, law_inputs: &[DVector<f64>], u_max: f64) {
         for (k, h) in law_inputs.iter().enumerate() {
             for (i, h_i) in h.iter().enumerate() {
                 let index = k * self.m + i;
-                self.lower[index] = -u_max - h_i;
-                self.upper[index] = u_max - h_i;
-                (self.d[index], self.bounds[index]) = if self.lower[index] > 0.0 {
-                    (self.lower[index], Bound::Lower)
-                } else if self.upper[index] < 0.0 {
-                    (self.upper[index], Bound::Upper)
-                } else {
-                    (0.0, Bound::Free)
-                };
+                self.box_qp.lower[index] = -u_max - h_i;
+                self.box_qp.upper[index] = u_max - h_i;
             }
         }
     }
+}
 
-    /// One active-set iteration: `Some(true)` at the minimiser, `Some(false)` after a step or a
-    /// freed bound, `None` if the reduced system could not be factorised.
-    fn iterate(&mut self) -> Option<bool> {
-        self.minimise_over_free()?;
-        let (step, blocking) = self.longest_step();
-        for i in 0..self.d.len() {
-            if self.bounds[i] == Bound::Free {
-                self.d[i] += step * (self.target[i] - self.d[i]);
-            }
-        }
-        if let Some((i, bound)) = blocking {
-            self.d[i] = match bound {
-                Bound::Lower => self.lower[i],
-                _ => self.upper[i],
-            };
-            self.bounds[i] = bound;
-            return Some(false);
-        }
-        Some(self.free_worst_bound())
-    }
-
-    /// `target`: the minimiser over the free variables with the fixed ones where they are,
-    /// `M_FF t_F = -M_FW d_W`, solved over the free variables alone (a smaller system with
-    /// each bound that is fixed).
-    fn minimise_over_free(&mut self) -> Option<()> {
-        let dim = self.d.len();
-        self.free.clear();
-        self.free
-            .extend((0..dim).filter(|&i| self.bounds[i] == Bound::Free));
-        let free_count = self.free.len();
-        let hessian = self.hessian.as_slice();
-        self.system.resize(free_count);
-        let system = self.system.matrix_mut();
-        for (column, &j) in system.chunks_exact_mut(free_count.max(1)).zip(&self.free) {
-            let hessian_column = &hessian[j * dim..(j + 1) * dim];
-            for (entry, &i) in column.iter_mut().zip(&self.free) {
-                *entry = hessian_column[i];
-            }
-        }
-        for (rhs, &i) in self.free_target.iter_mut().zip(&self.free) {
-            *rhs = 0.0;
-            for j in (0..dim).filter(|&j| self.bounds[j] != Bound::Free) {
-                *rhs -= hessian[j * dim + i] * self.d[j];
-            }
-        }
-        // M is positive definite, and so is every principal submatrix; a failure here is
-        // rounding in a badly conditioned M, and the step goes to Clarabel.
-        if !self.system.factor() {
-            return None;
-        }
-        self.system.solve(&mut self.free_target[..free_count]);
-        self.target.copy_from(&self.d);
-        for (&i, t) in self.free.iter().zip(&self.free_target) {
-            self.target[i] = *t;
-        }
-        Some(())
-    }
-
-    /// The largest step in `[0, 1]` from `d` towards `target` that stays in the box, and the
-    /// bound that stops it (if it is shorter than 1).
-    fn longest_step(&self) -> (f64, Option<(usize, Bound)>) {
-        let mut step = 1.0;
-        let mut blocking = None;
-        for i in 0..self.d.len() {
-            if self.bounds[i] != Bound::Free {
-                continue;
-            }
-            let direction = self.target[i] - self.d[i];
-            let (room, bound) = if direction > 0.0 {
-                (self.upper[i] - self.d[i], Bound::Upper)
-            } else if direction < 0.0 {
-                (self.lower[i] - self.d[i], Bound::Lower)
-            } else {
-                continue;
-            };
-            let limit = (room / direction).max(0.0);
-            if limit < step {
-                step = limit;
-                blocking = Some((i, bound));
-            }
-        }
-        (step, blocking)
-    }
-
-    /// At a minimiser over the free variables: frees the fixed variable whose multiplier has
-    /// the wrong sign (the most negative one). `true` when there is none: the KKT conditions
-    /// hold and `d` is the minimiser.
-    fn free_worst_bound(&mut self) -> bool {
-        self.gradient.gemv(1.0, &self.hessian, &self.d, 0.0);
-        // Rounding in the gradient is relative to its size.
-        let tolerance = 1e-12 * (1.0 + self.gradient.amax());
-        let mut worst: Option<(usize, f64)> = None;
-        for (i, bound) in self.bounds.iter().enumerate() {
-            let multiplier = match bound {
-                Bound::Free => continue,
-                Bound::Lower => self.gradient[i],
-                Bound::Upper => -self.gradient[i],
-            };
-            if multiplier < -tolerance && worst.is_none_or(|(_, w)| multiplier < w) {
-                worst = Some((i, multiplier));
-            }
-        }
-        match worst {
-            Some((i, _)) => {
-                self.bounds[i] = Bound::Free;
-                false
-            }
-            None => true,
-        }
+/// `c = G^-1 d` (in `c`), one step's `m` entries into each of `plan_c`.
+fn plan_of(
+    g_inverse: &DMatrix<f64>,
+    m: usize,
+    d: &DVector<f64>,
+    c: &mut DVector<f64>,
+    plan_c: &mut [DVector<f64>],
+) {
+    c.gemv(1.0, g_inverse, d, 0.0);
+    for (k, step_c) in plan_c.iter_mut().enumerate() {
+        step_c.copy_from(&c.rows(k * m, m));
     }
 }
 
@@ -332,7 +184,7 @@ mod tests {
         // Stationarity with signed multipliers: the gradient in d points out of the box where a
         // bound is active and vanishes elsewhere.
         let d = &u - DVector::from_iterator(6, h.iter().map(|h| h[0]));
-        let gradient = &relaxation.hessian * &d;
+        let gradient = relaxation.hessian() * &d;
         for i in 0..6 {
             if (u[i] - 0.5).abs() < 1e-12 {
                 assert!(gradient[i] <= 1e-10, "upper bound {i}: {gradient}");

@@ -19,6 +19,7 @@ use nalgebra::{DMatrix, DVector};
 
 mod assumed;
 mod baselines;
+mod box_qp;
 mod cholesky;
 mod condensed_cones;
 mod cone_qp;
@@ -32,6 +33,7 @@ mod polytopic;
 mod qp_layout;
 mod robust_consensus;
 mod status;
+mod terminal_multiplier;
 mod terminal_reach;
 mod tube;
 

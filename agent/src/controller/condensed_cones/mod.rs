@@ -19,7 +19,28 @@ mod subsets;
 use nalgebra::{DMatrix, DVector};
 
 use super::cone_qp::{Cone, ConeQp, NotSolved, Tolerances};
+use super::terminal_multiplier::TerminalMultiplier;
 use subsets::ConeSubsets;
+
+/// How [`CondensedCones::solve`] goes about it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CondensedOptions {
+    /// Over the bounds and the terminal cone first, adding the cones that optimum misses;
+    /// else over every cone at once.
+    pub cone_generation: bool,
+    /// With `cone_generation`: the first program (the terminal cone alone) by the search for
+    /// its multiplier ([`super::terminal_multiplier`]) instead of the interior-point method.
+    pub terminal_multiplier: bool,
+}
+
+/// How a solve was answered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Answered {
+    /// By the terminal multiplier's search alone.
+    Multiplier,
+    /// By this many interior-point programs.
+    Programs(usize),
+}
 
 /// Which sets the condensed program states: the problem's own, or the polytopic version of
 /// the Chapter 4 solver benchmark (each cone `||v|| <= t` replaced by the box
@@ -88,8 +109,12 @@ pub(crate) struct CondensedCones {
     m: usize,
     horizon: usize,
     solvers: ConeSubsets,
+    terminal: TerminalMultiplier,
     linear_cost: DVector<f64>,
     rhs: DVector<f64>,
+    lower: DVector<f64>,
+    upper: DVector<f64>,
+    solution: DVector<f64>,
 }
 
 /// One step's condensed program with its own dense solver, for benchmarks and solver
@@ -120,35 +145,74 @@ impl CondensedCones {
         let (n, m, horizon) = (model.a.nrows(), model.b.ncols(), model.horizon);
         let (g, layout) = constraint_matrix(model);
         let rows = g.nrows();
+        // The terminal cone's v = e - G_v d = e + T d.
+        let terminal_map = -g.rows(layout.cone_start(horizon - 1) + 1, n);
+        let terminal = TerminalMultiplier::new(model.hessian, terminal_map);
         // The cost d' M d is 1/2 d' (2 M) d.
         let solvers = ConeSubsets::new(model.hessian * 2.0, g, layout, Tolerances::default());
+        let inputs = || DVector::zeros(m * horizon);
         Self {
             n,
             m,
             horizon,
             solvers,
-            linear_cost: DVector::zeros(m * horizon),
+            terminal,
+            linear_cost: inputs(),
             rhs: DVector::zeros(rows),
+            lower: inputs(),
+            upper: inputs(),
+            solution: inputs(),
         }
     }
 
-    /// Solves this step's (4.16); the minimiser in `d` is [`Self::solution`]. With
-    /// `cone_generation`, first over the bounds and the terminal cone only ([`subsets`]), else
-    /// over every cone at once. Returns how many programs were solved.
+    /// Solves this step's (4.16) as `options` say; the minimiser in `d` is
+    /// [`Self::solution`].
     pub fn solve(
         &mut self,
         step: &CondensedStep<'_>,
-        cone_generation: bool,
-    ) -> Result<usize, NotSolved> {
+        options: CondensedOptions,
+    ) -> Result<Answered, NotSolved> {
         self.fill_rhs(step);
         let terminal = [self.horizon - 1];
-        let first = cone_generation.then_some(&terminal[..]);
-        self.solvers.solve(&self.linear_cost, &self.rhs, first)
+        let programs = if !options.cone_generation {
+            self.solvers.solve(&self.linear_cost, &self.rhs, None)?
+        } else if options.terminal_multiplier && self.search_terminal_multiplier(step) {
+            let d = self.terminal.solution();
+            if self.solvers.lies_in_cones(&self.rhs, d, &terminal) {
+                self.solution.copy_from(d);
+                return Ok(Answered::Multiplier);
+            }
+            // The programs start from the cones the terminal cone's optimum misses.
+            self.solvers.solve_included(&self.linear_cost, &self.rhs)?
+        } else {
+            self.solvers
+                .solve(&self.linear_cost, &self.rhs, Some(&terminal))?
+        };
+        self.solution.copy_from(self.solvers.solution());
+        Ok(Answered::Programs(programs))
     }
 
     /// `d = u - h` of the last solve.
     pub fn solution(&self) -> &DVector<f64> {
-        self.solvers.solution()
+        &self.solution
+    }
+
+    /// Whether the search found the optimum over the bounds and the terminal cone (after
+    /// [`Self::fill_rhs`]).
+    fn search_terminal_multiplier(&mut self, step: &CondensedStep<'_>) -> bool {
+        let inputs = self.m * self.horizon;
+        for i in 0..inputs {
+            // Rows i: d_i <= u_max - h_i; rows inputs + i: -d_i <= u_max + h_i.
+            self.upper[i] = self.rhs[i];
+            self.lower[i] = -self.rhs[inputs + i];
+        }
+        self.terminal
+            .solve(
+                (&self.lower, &self.upper),
+                step.terminal_offset,
+                step.terminal_radius,
+            )
+            .is_ok()
     }
 
     /// This step's program in `shape`, with a solver of its own at the gap and feasibility

@@ -78,12 +78,37 @@ impl ConeSubsets {
             }
             None => self.included.fill(true),
         }
+        self.solve_included(q, h)
+    }
+
+    /// Whether `x` lies in every cone but `known` (the ones it was solved with); if not, the
+    /// next [`Self::solve_included`] starts from `known` and the cones `x` misses.
+    pub fn lies_in_cones(&mut self, h: &DVector<f64>, x: &DVector<f64>, known: &[usize]) -> bool {
+        self.included.fill(false);
+        known.iter().for_each(|&k| self.included[k] = true);
+        include_missed(
+            (&self.layout, &self.g, h, x),
+            &mut self.included,
+            &mut self.slack,
+        ) == 0
+    }
+
+    /// Solves for `q` and `h` from the set of cones a [`Self::solve`] or
+    /// [`Self::lies_in_cones`] left; returns how many programs were solved.
+    pub fn solve_included(
+        &mut self,
+        q: &DVector<f64>,
+        h: &DVector<f64>,
+    ) -> Result<usize, NotSolved> {
         let layout = self.layout;
         for programs in 1..=layout.cones {
             let program = self.program_for_included();
             fill_rhs(&layout, &program.included, h, &mut program.rhs);
             program.solver.solve(q, &program.rhs)?;
-            if self.include_missed(h) == 0 {
+            // Field by field: the solution is borrowed from the kept programs.
+            let x = self.kept.last().expect("just solved").solver.solution();
+            let data = (&self.layout, &self.g, h, x);
+            if include_missed(data, &mut self.included, &mut self.slack) == 0 {
                 return Ok(programs);
             }
         }
@@ -130,29 +155,30 @@ impl ConeSubsets {
             rhs: DVector::zeros(rows),
         }
     }
+}
 
-    /// Adds to the set the cones left out that the last solution misses; returns how many.
-    fn include_missed(&mut self, h: &DVector<f64>) -> usize {
-        let layout = self.layout;
-        let dim = layout.cone_dim;
-        // Field by field: the solution is borrowed from the kept programs.
-        let x = self.kept.last().expect("a solve has run").solver.solution();
-        let mut missed = 0;
-        for k in 0..layout.cones {
-            if self.included[k] {
-                continue;
-            }
-            let start = layout.cone_start(k);
-            self.slack.copy_from(&h.rows(start, dim));
-            self.slack.gemv(-1.0, &self.g.rows(start, dim), x, 1.0);
-            let (t, v) = (self.slack[0], self.slack.rows(1, dim - 1).norm());
-            if t - v < -LEFT_OUT_SLACK * t.max(1.0) {
-                self.included[k] = true;
-                missed += 1;
-            }
+/// Adds to `included` the cones left out that `x` misses; returns how many.
+fn include_missed(
+    (layout, g, h, x): (&Layout, &DMatrix<f64>, &DVector<f64>, &DVector<f64>),
+    included: &mut [bool],
+    slack: &mut DVector<f64>,
+) -> usize {
+    let dim = layout.cone_dim;
+    let mut missed = 0;
+    for (k, included_k) in included.iter_mut().enumerate() {
+        if *included_k {
+            continue;
         }
-        missed
+        let start = layout.cone_start(k);
+        slack.copy_from(&h.rows(start, dim));
+        slack.gemv(-1.0, &g.rows(start, dim), x, 1.0);
+        let (t, v) = (slack[0], slack.rows(1, dim - 1).norm());
+        if t - v < -LEFT_OUT_SLACK * t.max(1.0) {
+            *included_k = true;
+            missed += 1;
+        }
     }
+    missed
 }
 
 fn included_cones(included: &[bool]) -> impl Iterator<Item = usize> + '_ {

@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::super::tests::examples::example_1;
-use super::{CondensedCones, CondensedModel, CondensedStep};
+use super::{Answered, CondensedCones, CondensedModel, CondensedOptions, CondensedStep};
 
 const STEPS: usize = 60;
 /// Observed 8.5e-10 (both at Clarabel's default gap tolerance 1e-8).
@@ -65,9 +65,24 @@ fn growing_sets_of_cones_reach_the_whole_programs_optimum() {
         horizon: example.horizon,
         hessian: &hessian,
     };
-    let (mut generated, mut whole) = (CondensedCones::new(&model), CondensedCones::new(&model));
-    let (mut one_program, mut more_programs) = (0, 0);
-    let (mut largest_cost_difference, mut largest_input_difference) = (0.0_f64, 0.0_f64);
+    let options = |cone_generation, terminal_multiplier| CondensedOptions {
+        cone_generation,
+        terminal_multiplier,
+    };
+    let mut whole = CondensedCones::new(&model);
+    let mut variants = [
+        (
+            options(true, false),
+            CondensedCones::new(&model),
+            Differences::default(),
+        ),
+        (
+            options(true, true),
+            CondensedCones::new(&model),
+            Differences::default(),
+        ),
+    ];
+    let mut answers = std::collections::BTreeMap::new();
     for _ in 0..STEPS {
         let data = random_step(&mut rng, &model, example.u_max);
         let step = CondensedStep {
@@ -79,29 +94,63 @@ fn growing_sets_of_cones_reach_the_whole_programs_optimum() {
             terminal_offset: &data.terminal_offset,
             terminal_radius: data.terminal_radius,
         };
-        assert_eq!(whole.solve(&step, false), Ok(1), "the data are feasible");
-        let programs = generated
-            .solve(&step, true)
-            .expect("a relaxation is feasible too");
-        *(if programs == 1 {
-            &mut one_program
-        } else {
-            &mut more_programs
-        }) += 1;
-        let cost = |d: &DVector<f64>| d.dot(&(&hessian * d));
-        let (expected, got) = (cost(whole.solution()), cost(generated.solution()));
-        largest_cost_difference =
-            largest_cost_difference.max((got - expected).abs() / (1.0 + expected));
-        largest_input_difference =
-            largest_input_difference.max((whole.solution() - generated.solution()).amax());
+        let answered = whole.solve(&step, options(false, false));
+        assert_eq!(answered, Ok(Answered::Programs(1)), "the data are feasible");
+        for (options, condensed, differences) in &mut variants {
+            let answered = condensed
+                .solve(&step, *options)
+                .expect("a relaxation is feasible too");
+            *answers
+                .entry((options.terminal_multiplier, answered))
+                .or_insert(0) += 1;
+            differences.record(&hessian, whole.solution(), condensed.solution());
+        }
     }
-    eprintln!(
-        "{one_program} steps decided by the terminal cone alone, {more_programs} with more; \
-         largest cost difference {largest_cost_difference:.1e}, input {largest_input_difference:.1e}"
+    eprintln!("answers (terminal multiplier on, how): {answers:?}");
+    for (options, _, differences) in &variants {
+        eprintln!("{options:?}: {differences:?}");
+        assert!(differences.cost <= COST_TOLERANCE);
+        // Observed 0.9-2.3e-5 over seeds with the interior-point method: both are its answers at
+        // a 1e-8 gap, and the cost (its Hessian's smallest eigenvalue here 0.1 or more) is the
+        // measure of optimality.
+        assert!(differences.input <= 1e-4);
+    }
+    let count = |key| answers.get(&key).copied().unwrap_or(0);
+    assert!(
+        count((false, Answered::Programs(1))) > 0,
+        "the terminal cone alone decides"
     );
-    assert!(one_program > 0 && more_programs > 0, "both paths are taken");
-    assert!(largest_cost_difference <= COST_TOLERANCE);
-    // Observed 0.9-2.3e-5 over seeds: both are interior-point answers at a 1e-8 gap, and the
-    // cost (its Hessian's smallest eigenvalue here 0.1 or more) is the measure of optimality.
-    assert!(largest_input_difference <= 1e-4);
+    assert!(
+        count((true, Answered::Multiplier)) > 0,
+        "the search decides"
+    );
+    let needs_more = |multiplier: bool, fewest: usize| {
+        answers
+            .keys()
+            .any(|&(m, a)| m == multiplier && a >= Answered::Programs(fewest))
+    };
+    assert!(
+        needs_more(false, 2) && needs_more(true, 1),
+        "both need more cones at some steps"
+    );
+}
+
+/// The largest differences of a way of solving from the whole program's answer.
+#[derive(Debug, Default)]
+struct Differences {
+    /// Of the cost, relative to `1 + cost`.
+    cost: f64,
+    /// Of the inputs, inf-norm.
+    input: f64,
+}
+
+impl Differences {
+    fn record(&mut self, hessian: &DMatrix<f64>, expected: &DVector<f64>, got: &DVector<f64>) {
+        let cost = |d: &DVector<f64>| d.dot(&(hessian * d));
+        let (expected_cost, got_cost) = (cost(expected), cost(got));
+        self.cost = self
+            .cost
+            .max((got_cost - expected_cost).abs() / (1.0 + expected_cost));
+        self.input = self.input.max((expected - got).amax());
+    }
 }

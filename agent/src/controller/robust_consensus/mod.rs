@@ -83,8 +83,11 @@ pub struct SolvePaths {
     pub infeasible: u64,
     /// The condensed problem's dense interior-point method, solved to its tolerances.
     pub condensed: u64,
-    /// The programs those steps solved (one a step when the cones first included decide).
+    /// The programs those steps solved by the interior-point method (none when the terminal
+    /// multiplier's search decides, one when the cones first included do).
     pub condensed_programs: u64,
+    /// Of the condensed steps, those the terminal multiplier's search answered alone.
+    pub condensed_by_multiplier: u64,
     /// Clarabel, whatever its status.
     pub solver: u64,
 }
@@ -137,6 +140,10 @@ pub struct SolveOptions {
     /// cones its optimum misses ([`super::condensed_cones`]); else over every cone at once.
     /// Off only to check or benchmark it.
     pub cone_generation: bool,
+    /// With `cone_generation`: the condensed problem over the bounds and the terminal cone by
+    /// the search for that cone's multiplier ([`super::terminal_multiplier`]) instead of the
+    /// interior-point method. Off only to check or benchmark it.
+    pub terminal_multiplier: bool,
 }
 
 impl Default for SolveOptions {
@@ -148,6 +155,7 @@ impl Default for SolveOptions {
             terminal_reach: true,
             condensed: true,
             cone_generation: true,
+            terminal_multiplier: true,
         }
     }
 }

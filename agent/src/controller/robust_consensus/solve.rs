@@ -7,7 +7,7 @@ use clarabel::solver::IPSolver;
 use nalgebra::DVector;
 
 use super::super::condensed_cones::{
-    CondensedCones, CondensedProgram, CondensedShape, CondensedStep,
+    Answered, CondensedCones, CondensedOptions, CondensedProgram, CondensedShape, CondensedStep,
 };
 use super::super::law_feasible::{LawCheck, LawVerdict};
 use super::super::{ControllerError, SolveStatus, StepContext};
@@ -129,10 +129,15 @@ impl RobustConsensus {
     /// tolerances (after [`Self::law_verdict`]).
     fn condensed_solves(&mut self) -> bool {
         let step = condensed_step(&self.model, &self.work);
-        let Ok(programs) = self.condensed.solve(&step, self.options.cone_generation) else {
-            return false;
+        let options = CondensedOptions {
+            cone_generation: self.options.cone_generation,
+            terminal_multiplier: self.options.terminal_multiplier,
         };
-        self.paths.condensed_programs += programs as u64;
+        match self.condensed.solve(&step, options) {
+            Ok(Answered::Multiplier) => self.paths.condensed_by_multiplier += 1,
+            Ok(Answered::Programs(programs)) => self.paths.condensed_programs += programs as u64,
+            Err(_) => return false,
+        }
         self.relaxation
             .write_plan(self.condensed.solution(), &mut self.work.plan_c);
         true
