@@ -1,6 +1,7 @@
 //! One Chapter 4 control step, and the same step's polytopic version solved by Clarabel, by
-//! OSQP and by the project's dense solver of the condensed program at equal accuracy. Representative state: thesis Example 1 (five agents, delays in
-//! [1, 3]) run in-process to tick 10, agent 1.
+//! OSQP and by the project's dense solver of the condensed program at equal accuracy.
+//! Representative state: thesis Example 1 (five agents, delays in [1, 3]) run in-process to
+//! tick 10, agent 1.
 //!
 //! `cargo bench -p agent --bench solvers`
 
@@ -70,6 +71,9 @@ fn step_case<M: Measurement>(
         let path = match () {
             () if after.law > before.law => "c = 0 (law feasible)",
             () if after.relaxation > before.relaxation => "input relaxation",
+            () if after.condensed_by_multiplier > before.condensed_by_multiplier => {
+                "the terminal multiplier's search (condensed)"
+            }
             () if after.condensed > before.condensed => "the dense solver (condensed)",
             () => "Clarabel",
         };
@@ -147,9 +151,12 @@ fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
         (REPRESENTATIVE, Repeat::OnOwnPlan),
         &clarabel_only,
     );
-    // The same step with the relaxation off: the dense solver of the condensed problem answers.
+    // The same step with the relaxation off and the terminal multiplier's search off (whose
+    // first box QP is the relaxation itself): the dense interior-point solver of the condensed
+    // problem answers.
     let dense_only = SolveOptions {
         input_relaxation: false,
+        terminal_multiplier: false,
         ..controller.clone()
     };
     step_case(
@@ -158,14 +165,25 @@ fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
         (REPRESENTATIVE, Repeat::OnOwnPlan),
         &dense_only,
     );
-    // A step with a cone active at the optimum: as the agent runs it (the dense solver, over
-    // the terminal cone first), over every cone at once, and by Clarabel (the controller
-    // before the dense solver).
+    // A step with a cone active at the optimum: as the agent runs it (the terminal cone's
+    // multiplier searched for, then the dense solver with the tube cone that answer misses),
+    // with the dense solver over the terminal cone first, with it over every cone at once,
+    // and by Clarabel (the controller before the dense solver).
     step_case(
         &mut group,
         "robust_consensus_step_cone_active",
         (CONE_ACTIVE, Repeat::FromSameState),
         &controller,
+    );
+    let interior_point = SolveOptions {
+        terminal_multiplier: false,
+        ..controller.clone()
+    };
+    step_case(
+        &mut group,
+        "robust_consensus_step_cone_active_interior_point",
+        (CONE_ACTIVE, Repeat::FromSameState),
+        &interior_point,
     );
     let all_cones = SolveOptions {
         cone_generation: false,

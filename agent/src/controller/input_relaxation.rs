@@ -10,7 +10,8 @@
 //! (`P_bar = diag(P, ..., P)`), a box-constrained QP with a positive definite `M`. If its
 //! minimiser, rolled out, also satisfies the tube and the terminal set, it is the minimiser of
 //! (4.16): the relaxation's optimum is then feasible for the smaller set, and the cost is
-//! strictly convex. The controller checks exactly that and otherwise calls Clarabel.
+//! strictly convex. The controller checks exactly that and otherwise goes on to the condensed
+//! problem ([`super::condensed_cones`]).
 //!
 //! The box QP is solved by the exact active-set method of [`super::box_qp`]; Clarabel's
 //! interior-point method, built for the conic problem, is what it saves.
