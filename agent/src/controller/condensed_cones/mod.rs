@@ -1,6 +1,7 @@
 //! The fourth way the Chapter 4 step solves (4.16), for the steps the three shortcuts leave:
-//! the whole problem condensed to its inputs and solved by the dense interior-point method of
-//! [`super::cone_qp`], with Clarabel only when that does not reach its tolerances.
+//! the whole problem condensed to its inputs, solved by the dense methods of
+//! [`super::terminal_multiplier`] and [`super::cone_qp`], with Clarabel only when they do not
+//! reach their tolerances.
 //!
 //! In `d = u - h` (`h` the predesigned law's inputs, as in [`super::input_relaxation`]) the
 //! predicted states are `x(k) = x_law(k) + S_k d` with `S_k = [A^(k-1) B, ..., B, 0, ...]` (the
@@ -12,7 +13,8 @@
 //! with `e = L^T x_law(N) - centre`: 20 variables, 40 bounds and ten cones of dimension 6 in
 //! Example 1, against the sparse program's 70 variables and 150 rows. The optimum is the same
 //! problem's; only the variables differ. The step solves it over the bounds and the terminal
-//! cone first and adds the cones that optimum misses ([`subsets`]).
+//! cone first, by the search for that cone's multiplier, and adds the cones that optimum
+//! misses to the interior-point method's programs ([`subsets`]).
 
 mod subsets;
 
