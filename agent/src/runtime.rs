@@ -30,9 +30,12 @@ pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups (the
 /// setup service serves a few at a time; a thousand agents need minutes).
 pub(crate) const SETUP_TIMEOUT: Duration = Duration::from_secs(600);
-/// Longest wait for the plant's tick between checks of the silence limit; a tick wakes the agent
-/// at once (the tick topic has a paired event service).
-const POLL: Duration = Duration::from_millis(10);
+/// Longest wait for the plant's tick between looks at the control topic (an `Abort` when the
+/// plant is gone) and at the silence limit; a tick wakes the agent at once (the tick topic has a
+/// paired event service), and each tick the agent reads control first anyway. A wake-up without
+/// a tick costs the fleet's cores: at 10 ms, a thousand agents waiting out ticks of 150-250 ms
+/// woke about 100 000 times a second between them (BENCHMARKS.md 3.5).
+const POLL: Duration = Duration::from_millis(200);
 /// Longest wait before the first tick, while the rest of the fleet starts. The first tick
 /// wakes the agent at once; this only paces the `Ready` repeats and the control checks. It was
 /// 2 ms: a thousand ready agents waking 500 times a second each took the cores from those
