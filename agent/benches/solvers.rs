@@ -74,6 +74,9 @@ fn step_case<M: Measurement>(
             () if after.condensed_by_multiplier > before.condensed_by_multiplier => {
                 "the terminal multiplier's search (condensed)"
             }
+            () if after.condensed_by_multipliers > before.condensed_by_multipliers => {
+                "the terminal and then several cones' multiplier searches (condensed)"
+            }
             () if after.condensed > before.condensed => "the dense solver (condensed)",
             () => "Clarabel",
         };
@@ -166,14 +169,25 @@ fn chapter_4_step<M: Measurement>(c: &mut Criterion<M>, group_name: &str) {
         &dense_only,
     );
     // A step with a cone active at the optimum: as the agent runs it (the terminal cone's
-    // multiplier searched for, then the dense solver with the tube cone that answer misses),
-    // with the dense solver over the terminal cone first, with it over every cone at once,
-    // and by Clarabel (the controller before the dense solver).
+    // multiplier searched for, then the multipliers of it and the tube cone that answer
+    // misses), with the dense solver after the terminal search, with it over the terminal
+    // cone first, with it over every cone at once, and by Clarabel (the controller before the
+    // dense solver).
     step_case(
         &mut group,
         "robust_consensus_step_cone_active",
         (CONE_ACTIVE, Repeat::FromSameState),
         &controller,
+    );
+    let terminal_search_only = SolveOptions {
+        cone_multipliers: false,
+        ..controller.clone()
+    };
+    step_case(
+        &mut group,
+        "robust_consensus_step_cone_active_terminal_search",
+        (CONE_ACTIVE, Repeat::FromSameState),
+        &terminal_search_only,
     );
     let interior_point = SolveOptions {
         terminal_multiplier: false,

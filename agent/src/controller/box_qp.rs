@@ -76,6 +76,21 @@ impl BoxQp {
         }
     }
 
+    /// Starts from `other`'s point and active set (a problem of the same variables; the last
+    /// solve of one close to this): each variable at this box's bound where `other`'s is at
+    /// its own, and clamped into this box where it is free.
+    pub fn start_from(&mut self, other: &BoxQp) {
+        self.bounds.copy_from_slice(&other.bounds);
+        for i in 0..self.d.len() {
+            self.d[i] = match self.bounds[i] {
+                Bound::Lower => self.lower[i],
+                Bound::Upper => self.upper[i],
+                // Not `clamp`, which panics on a box with `lower > upper`.
+                Bound::Free => other.d[i].max(self.lower[i]).min(self.upper[i]),
+            };
+        }
+    }
+
     /// Iterates from the current point and active set (the start's, or the last solve's for
     /// the same box) to the minimiser; `false` if the iterations did not end or a system could
     /// not be factorised.

@@ -94,6 +94,10 @@ impl InputRelaxation {
     }
 
     /// `M = G^-T P_bar G^-1`: the cost (4.15) as a quadratic form in `d = u - h`.
+    pub fn box_qp(&self) -> &BoxQp {
+        &self.box_qp
+    }
+
     pub fn hessian(&self) -> &DMatrix<f64> {
         &self.box_qp.hessian
     }

@@ -36,8 +36,12 @@ pub(crate) enum SearchFailed {
     BoxQp,
     /// `MAX_EVALUATIONS` box QPs without reaching the cone's radius.
     Evaluations,
-    /// The multiplier grew beyond [`LARGEST_MULTIPLIER`] times its scale.
+    /// The multiplier grew beyond [`LARGEST_MULTIPLIER`] times its scale (or a radius is not
+    /// positive).
     Unbounded,
+    /// Several cones' search: no step along Newton's direction (or none at all) keeps the
+    /// dual function from falling.
+    Stalled,
 }
 
 /// The search's fixed data and buffers.
@@ -57,6 +61,8 @@ pub(crate) struct TerminalMultiplier {
     slope: DVector<f64>,
     /// `T` times that derivative.
     value_slope: DVector<f64>,
+    /// The last solve's multiplier.
+    multiplier: f64,
 }
 
 impl TerminalMultiplier {
@@ -75,22 +81,29 @@ impl TerminalMultiplier {
             value: DVector::zeros(n),
             slope: DVector::zeros(dim),
             value_slope: DVector::zeros(n),
+            multiplier: 0.0,
         }
     }
 
     /// Solves for the box `lower <= d <= upper` and the cone `||e + T d|| <= r`; returns the
-    /// box QPs solved. The minimiser is [`Self::solution`].
+    /// box QPs solved. The minimiser is [`Self::solution`]. The first box QP (`mu = 0`) starts
+    /// from `start`'s point and active set if given (a box QP of the same variables).
     pub fn solve(
         &mut self,
         bounds: (&DVector<f64>, &DVector<f64>),
         e: &DVector<f64>,
         r: f64,
+        start: Option<&BoxQp>,
     ) -> Result<usize, SearchFailed> {
         self.box_qp.lower.copy_from(bounds.0);
         self.box_qp.upper.copy_from(bounds.1);
         self.terminal_linear
             .gemv_tr(1.0, &self.terminal_map, e, 0.0);
-        self.box_qp.start_nearest_zero();
+        match start {
+            Some(start) => self.box_qp.start_from(start),
+            None => self.box_qp.start_nearest_zero(),
+        }
+        self.multiplier = 0.0;
         let mut rho = self.evaluate(0.0, e)?;
         let tolerance = RADIUS_TOLERANCE * r.max(1.0);
         if rho <= r + tolerance {
@@ -103,6 +116,7 @@ impl TerminalMultiplier {
                 return Err(SearchFailed::Unbounded);
             }
             rho = self.evaluate(mu, e)?;
+            self.multiplier = mu;
             if (rho - r).abs() <= tolerance {
                 return Ok(evaluations);
             }
@@ -118,6 +132,16 @@ impl TerminalMultiplier {
     /// The last solve's minimiser.
     pub fn solution(&self) -> &DVector<f64> {
         self.box_qp.solution()
+    }
+
+    /// The box QP of the last solve, at its minimiser.
+    pub fn box_qp(&self) -> &BoxQp {
+        &self.box_qp
+    }
+
+    /// The last solve's multiplier `mu`.
+    pub fn multiplier(&self) -> f64 {
+        self.multiplier
     }
 
     /// `d(mu)` from the last one's active set; returns `rho(mu)`.
@@ -234,11 +258,11 @@ mod tests {
             let mut search = TerminalMultiplier::new(&problem.hessian, problem.map.clone());
             let bounds = (&problem.lower, &problem.upper);
             // The box minimiser's distance, then radii below it (the cone binds) and above.
-            assert_eq!(search.solve(bounds, &problem.e, 1e9), Ok(1));
+            assert_eq!(search.solve(bounds, &problem.e, 1e9, None), Ok(1));
             let free_radius = (&problem.e + &problem.map * search.solution()).norm();
             for fraction in [0.3, 0.7, 0.95, 1.5] {
                 let r = fraction * free_radius;
-                let Ok(evaluations) = search.solve(bounds, &problem.e, r) else {
+                let Ok(evaluations) = search.solve(bounds, &problem.e, r, None) else {
                     // Out of reach within the box: the interior-point method decides.
                     continue;
                 };
@@ -269,7 +293,7 @@ mod tests {
         // `e + T d` cannot come within 1e-3 of zero inside the box.
         problem.e *= 1e3;
         let mut search = TerminalMultiplier::new(&problem.hessian, problem.map.clone());
-        let outcome = search.solve((&problem.lower, &problem.upper), &problem.e, 1e-3);
+        let outcome = search.solve((&problem.lower, &problem.upper), &problem.e, 1e-3, None);
         assert!(
             matches!(
                 outcome,

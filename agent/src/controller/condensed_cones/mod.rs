@@ -13,15 +13,20 @@
 //! with `e = L^T x_law(N) - centre`: 20 variables, 40 bounds and ten cones of dimension 6 in
 //! Example 1, against the sparse program's 70 variables and 150 rows. The optimum is the same
 //! problem's; only the variables differ. The step solves it over the bounds and the terminal
-//! cone first, by the search for that cone's multiplier, and adds the cones that optimum
-//! misses to the interior-point method's programs ([`subsets`]).
+//! cone first, by the search for that cone's multiplier; when that optimum misses cones, by a
+//! search for the multipliers of the terminal cone and those ([`multipliers`]), growing the set
+//! by the cones each answer misses; and only when a search fails, by the interior-point
+//! method's programs over the set reached ([`subsets`]).
 
+mod multipliers;
 mod subsets;
 
 use nalgebra::{DMatrix, DVector};
 
+use super::box_qp::BoxQp;
 use super::cone_qp::{Cone, ConeQp, NotSolved, Tolerances};
 use super::terminal_multiplier::TerminalMultiplier;
+use multipliers::ConeMultipliers;
 use subsets::ConeSubsets;
 
 /// How [`CondensedCones::solve`] goes about it.
@@ -33,6 +38,9 @@ pub(crate) struct CondensedOptions {
     /// With `cone_generation`: the first program (the terminal cone alone) by the search for
     /// its multiplier ([`super::terminal_multiplier`]) instead of the interior-point method.
     pub terminal_multiplier: bool,
+    /// With `terminal_multiplier`: when that search's answer misses cones, a search for the
+    /// multipliers of the terminal cone and those ([`multipliers`]) before the programs.
+    pub cone_multipliers: bool,
 }
 
 /// How a solve was answered.
@@ -40,6 +48,8 @@ pub(crate) struct CondensedOptions {
 pub(crate) enum Answered {
     /// By the terminal multiplier's search alone.
     Multiplier,
+    /// By the terminal multiplier's search, then the search over it and the cones it missed.
+    Multipliers,
     /// By this many interior-point programs.
     Programs(usize),
 }
@@ -91,6 +101,9 @@ pub(crate) struct CondensedModel<'a> {
 
 /// One step's data, besides the model.
 pub(crate) struct CondensedStep<'a> {
+    /// The input relaxation's box QP, if it was solved at this step: over the same box with
+    /// the same `M`, its minimiser is the terminal search's first.
+    pub relaxed: Option<&'a BoxQp>,
     /// The law's prediction `x_law(0..=N)`.
     pub law_states: &'a [DVector<f64>],
     /// The law's inputs `h(0..N)`.
@@ -112,6 +125,7 @@ pub(crate) struct CondensedCones {
     horizon: usize,
     solvers: ConeSubsets,
     terminal: TerminalMultiplier,
+    multipliers: ConeMultipliers,
     linear_cost: DVector<f64>,
     rhs: DVector<f64>,
     lower: DVector<f64>,
@@ -150,6 +164,7 @@ impl CondensedCones {
         // The terminal cone's v = e - G_v d = e + T d.
         let terminal_map = -g.rows(layout.cone_start(horizon - 1) + 1, n);
         let terminal = TerminalMultiplier::new(model.hessian, terminal_map);
+        let multipliers = ConeMultipliers::new(model.hessian, &g, layout);
         // The cost d' M d is 1/2 d' (2 M) d.
         let solvers = ConeSubsets::new(model.hessian * 2.0, g, layout, Tolerances::default());
         let inputs = || DVector::zeros(m * horizon);
@@ -159,6 +174,7 @@ impl CondensedCones {
             horizon,
             solvers,
             terminal,
+            multipliers,
             linear_cost: inputs(),
             rhs: DVector::zeros(rows),
             lower: inputs(),
@@ -183,6 +199,10 @@ impl CondensedCones {
             if self.solvers.lies_in_cones(&self.rhs, d, &terminal) {
                 self.solution.copy_from(d);
                 return Ok(Answered::Multiplier);
+            }
+            if options.cone_multipliers && self.search_cone_multipliers() {
+                self.solution.copy_from(self.multipliers.solution());
+                return Ok(Answered::Multipliers);
             }
             // The programs start from the cones the terminal cone's optimum misses.
             self.solvers.solve_included(&self.linear_cost, &self.rhs)?
@@ -213,8 +233,30 @@ impl CondensedCones {
                 (&self.lower, &self.upper),
                 step.terminal_offset,
                 step.terminal_radius,
+                step.relaxed,
             )
             .is_ok()
+    }
+
+    /// After the terminal search's answer missed the cones the subsets' set now includes
+    /// besides it: whether the search over that set (grown by the cones its answers miss)
+    /// found the optimum over the bounds and every cone. If not, the set is where the
+    /// programs start.
+    fn search_cone_multipliers(&mut self) -> bool {
+        self.multipliers.begin(self.terminal.box_qp(), &self.rhs);
+        self.multipliers
+            .start_at(self.horizon - 1, self.terminal.multiplier());
+        // Each round's set includes the cones the last answer missed: at most one per cone.
+        for _ in 0..self.horizon {
+            if self.multipliers.solve(self.solvers.included()).is_err() {
+                return false;
+            }
+            let d = self.multipliers.solution();
+            if self.solvers.lies_in_cones_left_out(&self.rhs, d) {
+                return true;
+            }
+        }
+        false
     }
 
     /// This step's program in `shape`, with a solver of its own at the gap and feasibility
@@ -338,6 +380,14 @@ fn constraint_matrix(model: &CondensedModel<'_>) -> (DMatrix<f64>, Layout) {
         }
     }
     (g, layout)
+}
+
+fn included_cones(included: &[bool]) -> impl Iterator<Item = usize> + '_ {
+    included
+        .iter()
+        .enumerate()
+        .filter(|(_, &i)| i)
+        .map(|(k, _)| k)
 }
 
 #[cfg(test)]

@@ -11,7 +11,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::super::cone_qp::{ConeQp, NotSolved, Tolerances};
-use super::Layout;
+use super::{included_cones, Layout};
 
 /// Programs kept, each with its solver (built the first time its set of cones is solved); the
 /// least recently used goes first.
@@ -86,6 +86,11 @@ impl ConeSubsets {
     pub fn lies_in_cones(&mut self, h: &DVector<f64>, x: &DVector<f64>, known: &[usize]) -> bool {
         self.included.fill(false);
         known.iter().for_each(|&k| self.included[k] = true);
+        self.lies_in_cones_left_out(h, x)
+    }
+
+    /// Whether `x` lies in every cone the current set leaves out; those it misses join the set.
+    pub fn lies_in_cones_left_out(&mut self, h: &DVector<f64>, x: &DVector<f64>) -> bool {
         include_missed(
             (&self.layout, &self.g, h, x),
             &mut self.included,
@@ -113,6 +118,11 @@ impl ConeSubsets {
             }
         }
         unreachable!("after as many solves as cones every cone is in the program")
+    }
+
+    /// The current set of cones, by cone.
+    pub fn included(&self) -> &[bool] {
+        &self.included
     }
 
     /// The last solve's minimiser.
@@ -179,14 +189,6 @@ fn include_missed(
         }
     }
     missed
-}
-
-fn included_cones(included: &[bool]) -> impl Iterator<Item = usize> + '_ {
-    included
-        .iter()
-        .enumerate()
-        .filter(|(_, &i)| i)
-        .map(|(k, _)| k)
 }
 
 /// The program's right-hand side: the bounds' rows and the included cones' rows of `h`.

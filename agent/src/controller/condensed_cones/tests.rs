@@ -5,7 +5,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::super::tests::examples::example_1;
-use super::{Answered, CondensedCones, CondensedModel, CondensedOptions, CondensedStep};
+use super::{
+    constraint_matrix, Answered, CondensedCones, CondensedModel, CondensedOptions, CondensedStep,
+};
 
 const STEPS: usize = 60;
 /// Observed 8.5e-10 (both at Clarabel's default gap tolerance 1e-8).
@@ -54,9 +56,7 @@ fn random_step(rng: &mut ChaCha8Rng, model: &CondensedModel<'_>, u_max: f64) -> 
 fn growing_sets_of_cones_reach_the_whole_programs_optimum() {
     let example = example_1();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let inputs = example.b.ncols() * example.horizon;
-    let root = DMatrix::from_fn(inputs, inputs, |_, _| rng.random_range(-1.0..1.0));
-    let hessian = root.transpose() * &root + DMatrix::identity(inputs, inputs) * 0.1;
+    let hessian = random_hessian(&mut rng, example.b.ncols() * example.horizon);
     let s_factor_t = DMatrix::identity(example.a.nrows(), example.a.nrows());
     let model = CondensedModel {
         a: &example.a,
@@ -65,27 +65,24 @@ fn growing_sets_of_cones_reach_the_whole_programs_optimum() {
         horizon: example.horizon,
         hessian: &hessian,
     };
-    let options = |cone_generation, terminal_multiplier| CondensedOptions {
+    let options = |cone_generation, terminal_multiplier, cone_multipliers| CondensedOptions {
         cone_generation,
         terminal_multiplier,
+        cone_multipliers,
     };
     let mut whole = CondensedCones::new(&model);
+    // The programs alone over growing sets; the terminal search first; both searches first.
     let mut variants = [
-        (
-            options(true, false),
-            CondensedCones::new(&model),
-            Differences::default(),
-        ),
-        (
-            options(true, true),
-            CondensedCones::new(&model),
-            Differences::default(),
-        ),
-    ];
+        options(true, false, false),
+        options(true, true, false),
+        options(true, true, true),
+    ]
+    .map(|options| (options, CondensedCones::new(&model), Differences::default()));
     let mut answers = std::collections::BTreeMap::new();
     for _ in 0..STEPS {
         let data = random_step(&mut rng, &model, example.u_max);
         let step = CondensedStep {
+            relaxed: None,
             law_states: &data.law_states,
             law_inputs: &data.law_inputs,
             tube_centre: &data.tube_centre,
@@ -94,19 +91,19 @@ fn growing_sets_of_cones_reach_the_whole_programs_optimum() {
             terminal_offset: &data.terminal_offset,
             terminal_radius: data.terminal_radius,
         };
-        let answered = whole.solve(&step, options(false, false));
+        let answered = whole.solve(&step, options(false, false, false));
         assert_eq!(answered, Ok(Answered::Programs(1)), "the data are feasible");
-        for (options, condensed, differences) in &mut variants {
+        for (variant, (options, condensed, differences)) in variants.iter_mut().enumerate() {
             let answered = condensed
                 .solve(&step, *options)
                 .expect("a relaxation is feasible too");
-            *answers
-                .entry((options.terminal_multiplier, answered))
-                .or_insert(0) += 1;
+            *answers.entry((variant, answered)).or_insert(0) += 1;
             differences.record(&hessian, whole.solution(), condensed.solution());
+            let violation = largest_violation(&model, &condensed.rhs, condensed.solution());
+            differences.violation = differences.violation.max(violation);
         }
     }
-    eprintln!("answers (terminal multiplier on, how): {answers:?}");
+    eprintln!("answers (variant, how): {answers:?}");
     for (options, _, differences) in &variants {
         eprintln!("{options:?}: {differences:?}");
         assert!(differences.cost <= COST_TOLERANCE);
@@ -114,25 +111,77 @@ fn growing_sets_of_cones_reach_the_whole_programs_optimum() {
         // a 1e-8 gap, and the cost (its Hessian's smallest eigenvalue here 0.1 or more) is the
         // measure of optimality.
         assert!(differences.input <= 1e-4);
+        // The interior-point method's feasibility tolerance.
+        assert!(differences.violation <= 1e-8);
     }
     let count = |key| answers.get(&key).copied().unwrap_or(0);
     assert!(
-        count((false, Answered::Programs(1))) > 0,
+        count((0, Answered::Programs(1))) > 0,
         "the terminal cone alone decides"
     );
+    assert!(count((1, Answered::Multiplier)) > 0, "the search decides");
     assert!(
-        count((true, Answered::Multiplier)) > 0,
-        "the search decides"
+        count((2, Answered::Multipliers)) > 0,
+        "the several cones' search decides"
     );
-    let needs_more = |multiplier: bool, fewest: usize| {
+    let needs_more = |variant: usize, fewest: usize| {
         answers
             .keys()
-            .any(|&(m, a)| m == multiplier && a >= Answered::Programs(fewest))
+            .any(|&(v, a)| v == variant && a >= Answered::Programs(fewest))
     };
     assert!(
-        needs_more(false, 2) && needs_more(true, 1),
+        needs_more(0, 2) && needs_more(1, 1),
         "both need more cones at some steps"
     );
+}
+
+fn random_hessian(rng: &mut ChaCha8Rng, inputs: usize) -> DMatrix<f64> {
+    let root = DMatrix::from_fn(inputs, inputs, |_, _| rng.random_range(-1.0..1.0));
+    root.transpose() * &root + DMatrix::identity(inputs, inputs) * 0.1
+}
+
+#[test]
+fn cones_out_of_reach_are_not_reported_solved() {
+    let example = example_1();
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let hessian = random_hessian(&mut rng, example.b.ncols() * example.horizon);
+    let s_factor_t = DMatrix::identity(example.a.nrows(), example.a.nrows());
+    let model = CondensedModel {
+        a: &example.a,
+        b: &example.b,
+        s_factor_t: &s_factor_t,
+        horizon: example.horizon,
+        hessian: &hessian,
+    };
+    let mut condensed = CondensedCones::new(&model);
+    let options = CondensedOptions {
+        cone_generation: true,
+        terminal_multiplier: true,
+        cone_multipliers: true,
+    };
+    for _ in 0..10 {
+        let data = random_step(&mut rng, &model, example.u_max);
+        let far_offset = &data.terminal_offset * 1e3;
+        // The terminal set a thousand times farther than the inputs reach; or the terminal
+        // set as drawn (its search succeeds) with tubes too thin to meet together.
+        for (terminal_offset, terminal_radius, tube_radius) in [
+            (&far_offset, 1e-3, data.tube_radius),
+            (&data.terminal_offset, data.terminal_radius, 1e-9),
+        ] {
+            let step = CondensedStep {
+                relaxed: None,
+                law_states: &data.law_states,
+                law_inputs: &data.law_inputs,
+                tube_centre: &data.tube_centre,
+                u_max: example.u_max,
+                tube_radius,
+                terminal_offset,
+                terminal_radius,
+            };
+            let answered = condensed.solve(&step, options);
+            assert!(answered.is_err(), "{answered:?}");
+        }
+    }
 }
 
 /// The largest differences of a way of solving from the whole program's answer.
@@ -142,6 +191,8 @@ struct Differences {
     cost: f64,
     /// Of the inputs, inf-norm.
     input: f64,
+    /// Of the answer from the bounds and cones, [`largest_violation`].
+    violation: f64,
 }
 
 impl Differences {
@@ -153,4 +204,19 @@ impl Differences {
             .max((got_cost - expected_cost).abs() / (1.0 + expected_cost));
         self.input = self.input.max((expected - got).amax());
     }
+}
+
+/// How far `d` lies outside the bounds and cones of the program with right-hand side `rhs`:
+/// the largest `-(t - ||v||) / max(1, t)` over the cones and `-s` over the bounds (zero inside).
+fn largest_violation(model: &CondensedModel<'_>, rhs: &DVector<f64>, d: &DVector<f64>) -> f64 {
+    let (g, layout) = constraint_matrix(model);
+    let slack = rhs - &g * d;
+    let bounds = (0..layout.bounds).map(|i| -slack[i]);
+    let cones = (0..layout.cones).map(|k| {
+        let start = layout.cone_start(k);
+        let t = slack[start];
+        let v = slack.rows(start + 1, layout.cone_dim - 1).norm();
+        (v - t) / t.max(1.0)
+    });
+    bounds.chain(cones).fold(0.0, f64::max)
 }

@@ -90,6 +90,9 @@ pub struct SolvePaths {
     pub condensed_programs: u64,
     /// Of the condensed steps, those the terminal multiplier's search answered alone.
     pub condensed_by_multiplier: u64,
+    /// Of the condensed steps, those the search over several cones' multipliers answered
+    /// (after the terminal one's).
+    pub condensed_by_multipliers: u64,
     /// Clarabel, whatever its status.
     pub solver: u64,
 }
@@ -146,6 +149,10 @@ pub struct SolveOptions {
     /// the search for that cone's multiplier ([`super::terminal_multiplier`]) instead of the
     /// interior-point method. Off only to check or benchmark it.
     pub terminal_multiplier: bool,
+    /// With `terminal_multiplier`: when that search's answer misses tube cones, search for the
+    /// multipliers of the terminal cone and those cones before the interior-point programs
+    /// ([`super::condensed_cones`]). Off only to check or benchmark it.
+    pub cone_multipliers: bool,
 }
 
 impl Default for SolveOptions {
@@ -158,6 +165,7 @@ impl Default for SolveOptions {
             condensed: true,
             cone_generation: true,
             terminal_multiplier: true,
+            cone_multipliers: true,
         }
     }
 }
@@ -183,6 +191,9 @@ struct Workspace {
     scratch_m: DVector<f64>,
     /// `L^T x_law(N) - centre`: where the law alone ends, relative to the terminal set.
     terminal_offset: DVector<f64>,
+    /// Whether the input relaxation's box QP solved at this step: the condensed problem's
+    /// searches then start from its minimiser, their first box QP's.
+    relaxed: bool,
 }
 
 /// What the controller remembers between steps (its last plan and solution): taken with
@@ -502,6 +513,7 @@ impl Workspace {
             scratch_n: DVector::zeros(n),
             scratch_m: DVector::zeros(m),
             terminal_offset: DVector::zeros(n),
+            relaxed: false,
         }
     }
 }

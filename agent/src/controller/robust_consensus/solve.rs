@@ -6,6 +6,7 @@
 use clarabel::solver::IPSolver;
 use nalgebra::DVector;
 
+use super::super::box_qp::BoxQp;
 use super::super::condensed_cones::{
     Answered, CondensedCones, CondensedOptions, CondensedProgram, CondensedShape, CondensedStep,
 };
@@ -86,7 +87,7 @@ impl RobustConsensus {
         let model = condensed_model(&self.model, &self.relaxation);
         Ok(CondensedCones::program(
             &model,
-            &condensed_step(&self.model, &self.work),
+            &condensed_step(&self.model, &self.work, None),
             shape,
             tolerance,
         ))
@@ -113,6 +114,7 @@ impl RobustConsensus {
         {
             return false;
         }
+        self.work.relaxed = true;
         // The step rolls the chosen plan out again afterwards (a few microseconds): simpler
         // than telling it that this roll-out already is the plan's.
         self.roll_out(state);
@@ -128,13 +130,16 @@ impl RobustConsensus {
     /// The condensed problem's optimum into `work.plan_c`, if the dense solver reaches its
     /// tolerances (after [`Self::law_verdict`]).
     fn condensed_solves(&mut self) -> bool {
-        let step = condensed_step(&self.model, &self.work);
+        let relaxed = self.work.relaxed.then(|| self.relaxation.box_qp());
+        let step = condensed_step(&self.model, &self.work, relaxed);
         let options = CondensedOptions {
             cone_generation: self.options.cone_generation,
             terminal_multiplier: self.options.terminal_multiplier,
+            cone_multipliers: self.options.cone_multipliers,
         };
         match self.condensed.solve(&step, options) {
             Ok(Answered::Multiplier) => self.paths.condensed_by_multiplier += 1,
+            Ok(Answered::Multipliers) => self.paths.condensed_by_multipliers += 1,
             Ok(Answered::Programs(programs)) => self.paths.condensed_programs += programs as u64,
             Err(_) => return false,
         }
@@ -148,6 +153,7 @@ impl RobustConsensus {
     /// `b` written now). Returns the classified status; when it is usable,
     /// `work.plan_c` holds the solution.
     pub(super) fn solve(&mut self, state: &DVector<f64>) -> Result<SolveStatus, ControllerError> {
+        self.work.relaxed = false;
         if self.options.law_shortcut {
             match self.law_verdict(state) {
                 LawVerdict::Feasible => {
@@ -193,8 +199,13 @@ impl RobustConsensus {
 }
 
 /// This step's data for the condensed program (after the law's prediction is kept).
-fn condensed_step<'a>(model: &'a Model, work: &'a Workspace) -> CondensedStep<'a> {
+fn condensed_step<'a>(
+    model: &'a Model,
+    work: &'a Workspace,
+    relaxed: Option<&'a BoxQp>,
+) -> CondensedStep<'a> {
     CondensedStep {
+        relaxed,
         law_states: &work.law_states,
         law_inputs: &work.law_inputs,
         tube_centre: &work.tube_centre,

@@ -48,6 +48,8 @@ struct Differences {
     condensed: u64,
     /// Of those, the ones the terminal multiplier's search answered alone.
     by_multiplier: u64,
+    /// And those the several cones' search answered after it.
+    by_multipliers: u64,
     /// Steps the controller still gave to Clarabel.
     solver_calls: u64,
     input: f64,
@@ -93,6 +95,7 @@ impl Controller for Paired {
         let by_condensed = after.condensed - before.condensed;
         d.condensed += by_condensed;
         d.by_multiplier += after.condensed_by_multiplier - before.condensed_by_multiplier;
+        d.by_multipliers += after.condensed_by_multipliers - before.condensed_by_multipliers;
         d.shortcuts += usize::from(tuned.cost == 0.0 && tuned.fallback.is_none());
         d.input = d
             .input
@@ -143,9 +146,9 @@ fn compare(name: &str, example: &Example, delays: Delays) -> Differences {
         .into_inner()
         .expect("not poisoned");
     eprintln!(
-        "{name} {delays:?}: {} steps ({} with c = 0, {} by the relaxation, {} proven infeasible, {} by the dense solvers ({} by the multiplier search), {} by Clarabel), max |du| {:.2e}, max |dx| {:.2e}, max cost diff {:.2e} (excess {:.2e}), \
+        "{name} {delays:?}: {} steps ({} with c = 0, {} by the relaxation, {} proven infeasible, {} by the dense solvers ({} by the terminal multiplier's search, {} by the several cones'), {} by Clarabel), max |du| {:.2e}, max |dx| {:.2e}, max cost diff {:.2e} (excess {:.2e}), \
          statuses {:?}, fallbacks {:?}",
-        d.steps, d.shortcuts, d.relaxations, d.proven_infeasible, d.condensed, d.by_multiplier, d.solver_calls, d.input, d.broadcast, d.cost, d.cost_excess, summary.statuses, summary.fallbacks
+        d.steps, d.shortcuts, d.relaxations, d.proven_infeasible, d.condensed, d.by_multiplier, d.by_multipliers, d.solver_calls, d.input, d.broadcast, d.cost, d.cost_excess, summary.statuses, summary.fallbacks
     );
     d
 }
