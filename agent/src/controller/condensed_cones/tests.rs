@@ -54,17 +54,9 @@ fn random_step(rng: &mut ChaCha8Rng, model: &CondensedModel<'_>, u_max: f64) -> 
 
 #[test]
 fn growing_sets_of_cones_reach_the_whole_programs_optimum() {
-    let example = example_1();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let hessian = random_hessian(&mut rng, example.b.ncols() * example.horizon);
-    let s_factor_t = DMatrix::identity(example.a.nrows(), example.a.nrows());
-    let model = CondensedModel {
-        a: &example.a,
-        b: &example.b,
-        s_factor_t: &s_factor_t,
-        horizon: example.horizon,
-        hessian: &hessian,
-    };
+    let fixture = Fixture::new(&mut rng);
+    let (model, u_max) = (fixture.model(), fixture.example.u_max);
     let options = |cone_generation, terminal_multiplier, cone_multipliers| CondensedOptions {
         cone_generation,
         terminal_multiplier,
@@ -80,17 +72,8 @@ fn growing_sets_of_cones_reach_the_whole_programs_optimum() {
     .map(|options| (options, CondensedCones::new(&model), Differences::default()));
     let mut answers = std::collections::BTreeMap::new();
     for _ in 0..STEPS {
-        let data = random_step(&mut rng, &model, example.u_max);
-        let step = CondensedStep {
-            relaxed: None,
-            law_states: &data.law_states,
-            law_inputs: &data.law_inputs,
-            tube_centre: &data.tube_centre,
-            u_max: example.u_max,
-            tube_radius: data.tube_radius,
-            terminal_offset: &data.terminal_offset,
-            terminal_radius: data.terminal_radius,
-        };
+        let data = random_step(&mut rng, &model, u_max);
+        let step = data.step(u_max);
         let answered = whole.solve(&step, options(false, false, false));
         assert_eq!(answered, Ok(Answered::Programs(1)), "the data are feasible");
         for (variant, (options, condensed, differences)) in variants.iter_mut().enumerate() {
@@ -98,7 +81,7 @@ fn growing_sets_of_cones_reach_the_whole_programs_optimum() {
                 .solve(&step, *options)
                 .expect("a relaxation is feasible too");
             *answers.entry((variant, answered)).or_insert(0) += 1;
-            differences.record(&hessian, whole.solution(), condensed.solution());
+            differences.record(&fixture.hessian, whole.solution(), condensed.solution());
             let violation = largest_violation(&model, &condensed.rhs, condensed.solution());
             differences.violation = differences.violation.max(violation);
         }
@@ -135,24 +118,57 @@ fn growing_sets_of_cones_reach_the_whole_programs_optimum() {
     );
 }
 
-fn random_hessian(rng: &mut ChaCha8Rng, inputs: usize) -> DMatrix<f64> {
-    let root = DMatrix::from_fn(inputs, inputs, |_, _| rng.random_range(-1.0..1.0));
-    root.transpose() * &root + DMatrix::identity(inputs, inputs) * 0.1
+/// Example 1's model with a random positive definite `M` and `L^T = I`.
+struct Fixture {
+    example: super::super::tests::examples::Example,
+    hessian: DMatrix<f64>,
+    s_factor_t: DMatrix<f64>,
+}
+
+impl Fixture {
+    fn new(rng: &mut ChaCha8Rng) -> Self {
+        let example = example_1();
+        let inputs = example.b.ncols() * example.horizon;
+        let root = DMatrix::from_fn(inputs, inputs, |_, _| rng.random_range(-1.0..1.0));
+        let n = example.a.nrows();
+        Self {
+            hessian: root.transpose() * &root + DMatrix::identity(inputs, inputs) * 0.1,
+            s_factor_t: DMatrix::identity(n, n),
+            example,
+        }
+    }
+
+    fn model(&self) -> CondensedModel<'_> {
+        CondensedModel {
+            a: &self.example.a,
+            b: &self.example.b,
+            s_factor_t: &self.s_factor_t,
+            horizon: self.example.horizon,
+            hessian: &self.hessian,
+        }
+    }
+}
+
+impl RandomStep {
+    fn step(&self, u_max: f64) -> CondensedStep<'_> {
+        CondensedStep {
+            relaxed: None,
+            law_states: &self.law_states,
+            law_inputs: &self.law_inputs,
+            tube_centre: &self.tube_centre,
+            u_max,
+            tube_radius: self.tube_radius,
+            terminal_offset: &self.terminal_offset,
+            terminal_radius: self.terminal_radius,
+        }
+    }
 }
 
 #[test]
 fn cones_out_of_reach_are_not_reported_solved() {
-    let example = example_1();
     let mut rng = ChaCha8Rng::seed_from_u64(12);
-    let hessian = random_hessian(&mut rng, example.b.ncols() * example.horizon);
-    let s_factor_t = DMatrix::identity(example.a.nrows(), example.a.nrows());
-    let model = CondensedModel {
-        a: &example.a,
-        b: &example.b,
-        s_factor_t: &s_factor_t,
-        horizon: example.horizon,
-        hessian: &hessian,
-    };
+    let fixture = Fixture::new(&mut rng);
+    let (model, u_max) = (fixture.model(), fixture.example.u_max);
     let mut condensed = CondensedCones::new(&model);
     let options = CondensedOptions {
         cone_generation: true,
@@ -160,7 +176,7 @@ fn cones_out_of_reach_are_not_reported_solved() {
         cone_multipliers: true,
     };
     for _ in 0..10 {
-        let data = random_step(&mut rng, &model, example.u_max);
+        let data = random_step(&mut rng, &model, u_max);
         let far_offset = &data.terminal_offset * 1e3;
         // The terminal set a thousand times farther than the inputs reach; or the terminal
         // set as drawn (its search succeeds) with tubes too thin to meet together.
@@ -169,14 +185,10 @@ fn cones_out_of_reach_are_not_reported_solved() {
             (&data.terminal_offset, data.terminal_radius, 1e-9),
         ] {
             let step = CondensedStep {
-                relaxed: None,
-                law_states: &data.law_states,
-                law_inputs: &data.law_inputs,
-                tube_centre: &data.tube_centre,
-                u_max: example.u_max,
                 tube_radius,
                 terminal_offset,
                 terminal_radius,
+                ..data.step(u_max)
             };
             let answered = condensed.solve(&step, options);
             assert!(answered.is_err(), "{answered:?}");
