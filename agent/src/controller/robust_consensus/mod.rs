@@ -8,8 +8,9 @@
 //! optimum too: [`super::input_relaxation`]; else, when the terminal set is provably out of
 //! reach within the input bound, infeasible: [`super::terminal_reach`]; else the problem
 //! condensed to its inputs, over the terminal cone first by a search for its multiplier
-//! ([`super::terminal_multiplier`]), then with the cones that answer misses by a dense
-//! interior-point method: [`super::condensed_cones`]; else, when that does not reach its
+//! ([`super::terminal_multiplier`]), then with the cones that answer misses by a search for
+//! their multipliers too and, when it fails, by a dense interior-point method:
+//! [`super::condensed_cones`]; else, when that does not reach its
 //! tolerances, Clarabel), and roll
 //! the chosen `c` sequence out through the protocol
 //! `u(k) = K (w x(k) - s(k)) + c(k)` (note 5: `+` sign) from the measured state.

@@ -1,7 +1,8 @@
 //! How a Chapter 4 step solves (4.16): `c = 0` when the law is feasible, the input relaxation,
 //! the proof of infeasibility (these three exact), the condensed problem (the terminal cone's
-//! multiplier search, then the dense interior-point method), and Clarabel, in that order; each
-//! module says when its answer is the problem's.
+//! multiplier search, then the search over several cones' multipliers, then the dense
+//! interior-point method), and Clarabel, in that order; each module says when its answer is
+//! the problem's.
 
 use clarabel::solver::IPSolver;
 use nalgebra::DVector;
