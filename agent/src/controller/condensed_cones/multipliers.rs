@@ -13,9 +13,9 @@
 //! `q(mu) = d' M d + sum mu_j (rho_j^2 - r_j^2)` (`rho_j = ||e_j + T_j d(mu)||`) is concave, and
 //! `d(mu)` at its maximiser over `mu >= 0` is the optimum: each cone is on its radius with a
 //! positive multiplier or inside it with a zero one. The maximiser is found by Newton's method
-//! on `psi_j = 1 / rho_j - 1 / r_j = 0` over the cones that have a positive multiplier or are
-//! missed (the form in which one cone's equation is close to linear, as in the terminal
-//! search), projected on `mu >= 0`; a step is kept only if it does not lower `q`, else it is
+//! on `psi_j = 1 / rho_j - 1 / r_j = 0` over the cones that have a positive multiplier and the
+//! one missed most (the form in which one cone's equation is close to linear, as in the
+//! terminal search), projected on `mu >= 0`; a step is kept only if it does not lower `q`, else it is
 //! halved. The Jacobian comes from the box QP's factor: on its active set
 //! `d'(mu_k) = -H_FF^-1 [T_k'(e_k + T_k d)]_F`.
 
@@ -71,9 +71,9 @@ impl ConeTerm {
         }
     }
 
-    /// In the Newton system: a positive multiplier, or a cone `d` misses.
-    fn is_working(&self) -> bool {
-        self.multiplier > 0.0 || self.rho > self.radius
+    /// How far `d` misses the cone, relative to its radius.
+    fn miss(&self) -> f64 {
+        self.rho / self.radius - 1.0
     }
 }
 
@@ -244,8 +244,18 @@ impl ConeMultipliers {
     /// Newton's step on `psi` over the working cones into `step` (indexed by cone).
     fn newton_step(&mut self, included: &[bool]) -> Result<(), SearchFailed> {
         self.working.clear();
-        let working = included_cones(included).filter(|&j| self.cones[j].is_working());
+        let working = included_cones(included).filter(|&j| self.cones[j].multiplier > 0.0);
         self.working.extend(working);
+        // Of the missed cones with a zero multiplier only the most missed joins (as in
+        // Goldfarb and Idnani's dual method): the others are often met once it is, and each
+        // cone in the system needs free variables to move it.
+        let most_missed = included_cones(included)
+            .filter(|&j| self.cones[j].multiplier == 0.0 && !self.cones[j].is_on_or_in())
+            .max_by(|&i, &k| self.cones[i].miss().total_cmp(&self.cones[k].miss()));
+        if let Some(j) = most_missed {
+            let at = self.working.partition_point(|&w| w < j);
+            self.working.insert(at, j);
+        }
         for &k in &self.working {
             let cone = &mut self.cones[k];
             cone.direction.gemv_tr(1.0, &cone.map, &cone.value, 0.0);
