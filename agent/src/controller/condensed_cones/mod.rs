@@ -238,10 +238,10 @@ impl CondensedCones {
             .is_ok()
     }
 
-    /// After the terminal search's answer missed the cones the subsets' set now includes
-    /// besides it: whether the search over that set (grown by the cones its answers miss)
-    /// found the optimum over the bounds and every cone. If not, the set is where the
-    /// programs start.
+    /// After the terminal search's answer missed some cones (the subsets' set is now the
+    /// terminal cone and those): whether the search over that set, grown by the cones each of
+    /// its answers misses, found the optimum over the bounds and every cone. If not, the set
+    /// reached is where the programs start.
     fn search_cone_multipliers(&mut self) -> bool {
         self.multipliers.begin(self.terminal.box_qp(), &self.rhs);
         self.multipliers

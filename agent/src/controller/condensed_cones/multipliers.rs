@@ -1,8 +1,8 @@
 //! The condensed (4.16) over the bounds and a few of its cones, by a search for the cones'
-//! multipliers: what [`super::super::terminal_multiplier`] does for the terminal cone alone, for the
-//! steps whose optimum touches a tube cone as well (about one in six of the 100-agent fleet's
-//! condensed steps, BENCHMARKS.md 1.7). Its answer satisfies the KKT conditions of the program
-//! over the bounds and those cones; when it ends without one, the caller solves the
+//! multipliers: what [`super::super::terminal_multiplier`] does for the terminal cone alone,
+//! for the steps whose optimum touches tube cones as well (about one in seven of the 100-agent
+//! fleet's condensed steps, BENCHMARKS.md 1.8). Its answer satisfies the KKT conditions of the
+//! program over the bounds and those cones; when it ends without one, the caller solves the
 //! interior-point programs instead.
 //!
 //! For multipliers `mu_j >= 0` of the squared cones `||e_j + T_j d||^2 <= r_j^2`, the box QP
@@ -13,10 +13,10 @@
 //! `q(mu) = d' M d + sum mu_j (rho_j^2 - r_j^2)` (`rho_j = ||e_j + T_j d(mu)||`) is concave, and
 //! `d(mu)` at its maximiser over `mu >= 0` is the optimum: each cone is on its radius with a
 //! positive multiplier or inside it with a zero one. The maximiser is found by Newton's method
-//! on `psi_j = 1 / rho_j - 1 / r_j = 0` over the cones that have a positive multiplier and the
-//! one missed most (the form in which one cone's equation is close to linear, as in the
-//! terminal search), projected on `mu >= 0`; a step is kept only if it does not lower `q`, else it is
-//! halved. The Jacobian comes from the box QP's factor: on its active set
+//! on `psi_j = 1 / rho_j - 1 / r_j = 0` (the form in which one cone's equation is close to
+//! linear, as in the terminal search) over the cones that have a positive multiplier and the
+//! one missed most, projected on `mu >= 0`; a step is kept only if it does not lower `q`, else
+//! it is halved. The Jacobian comes from the box QP's factor: on its active set
 //! `d'(mu_k) = -H_FF^-1 [T_k'(e_k + T_k d)]_F`.
 
 use nalgebra::{DMatrix, DVector};
