@@ -93,11 +93,12 @@ impl InputRelaxation {
         solved
     }
 
-    /// `M = G^-T P_bar G^-1`: the cost (4.15) as a quadratic form in `d = u - h`.
+    /// The box QP of the last [`Self::solve`], at its minimiser when that returned `true`.
     pub fn box_qp(&self) -> &BoxQp {
         &self.box_qp
     }
 
+    /// `M = G^-T P_bar G^-1`: the cost (4.15) as a quadratic form in `d = u - h`.
     pub fn hessian(&self) -> &DMatrix<f64> {
         &self.box_qp.hessian
     }
