@@ -204,7 +204,8 @@ impl CondensedCones {
                 self.solution.copy_from(self.multipliers.solution());
                 return Ok(Answered::Multipliers);
             }
-            // The programs start from the cones the terminal cone's optimum misses.
+            // The programs start from the set the searches reached: the terminal cone, the
+            // cones its optimum misses and those the several cones' answers missed.
             self.solvers.solve_included(&self.linear_cost, &self.rhs)?
         } else {
             self.solvers

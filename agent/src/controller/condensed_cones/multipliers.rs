@@ -88,8 +88,9 @@ pub(crate) struct ConeMultipliers {
     working: Vec<usize>,
     jacobian: Vec<f64>,
     step: Vec<f64>,
-    /// `M d`, then `T_j d'(mu_k)`.
+    /// `M d`.
     scratch: DVector<f64>,
+    /// `T_j d'(mu_k)`.
     scratch_cone: DVector<f64>,
 }
 
@@ -178,8 +179,8 @@ impl ConeMultipliers {
         dual: f64,
         evaluations: &mut usize,
     ) -> Result<f64, SearchFailed> {
-        for cone in &mut self.cones {
-            cone.base = cone.multiplier;
+        for &j in &self.working {
+            self.cones[j].base = self.cones[j].multiplier;
         }
         let mut fraction = 1.0;
         for _ in 0..=MAX_HALVINGS {
