@@ -22,6 +22,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::super::box_qp::BoxQp;
+use super::super::cholesky::Cholesky;
 use super::super::terminal_multiplier::SearchFailed;
 use super::{included_cones, Layout};
 
@@ -84,9 +85,9 @@ pub(crate) struct ConeMultipliers {
     layout: Layout,
     cones: Vec<ConeTerm>,
     box_qp: BoxQp,
-    /// The cones in the Newton system, the system `J step = -psi` (column-major) and `psi`.
+    /// The cones in the Newton system, its matrix (see [`Self::newton_step`]) and its step.
     working: Vec<usize>,
-    jacobian: Vec<f64>,
+    system: Cholesky,
     step: Vec<f64>,
     /// `M d`.
     scratch: DVector<f64>,
@@ -124,7 +125,7 @@ impl ConeMultipliers {
             cones,
             box_qp: BoxQp::new(hessian.clone()),
             working: Vec::with_capacity(layout.cones),
-            jacobian: vec![0.0; layout.cones * layout.cones],
+            system: Cholesky::zeros(layout.cones),
             step: vec![0.0; layout.cones],
             scratch: DVector::zeros(dim),
             scratch_cone: DVector::zeros(n),
@@ -263,67 +264,31 @@ impl ConeMultipliers {
             self.box_qp.minimiser_derivative(&mut cone.direction);
         }
         let size = self.working.len();
+        // psi_j's slope in mu_k is -(1 / rho_j^3) (e_j + T_j d)' T_j d'(mu_k)
+        // = (1 / rho_j^3) w_j' H_FF^-1 w_k (w_k = [T_k'(e_k + T_k d)]_F): J = D P with
+        // D = diag(1 / rho_j^3) and P = W' H_FF^-1 W symmetric positive semidefinite (minus
+        // half the dual function's Hessian). So J step = -psi is P step = -rho^3 psi, solved
+        // by P's Cholesky factor; a singular P fails.
+        self.system.resize(size);
+        let system = self.system.matrix_mut();
         for (row, &j) in self.working.iter().enumerate() {
             let cone = &self.cones[j];
-            // psi_j's slope in mu_k: -(1 / rho_j^3) (e_j + T_j d)' T_j d'(mu_k).
-            let factor = -1.0 / (cone.rho * cone.rho * cone.rho);
             for (column, &k) in self.working.iter().enumerate() {
                 self.scratch_cone
                     .gemv(1.0, &cone.map, &self.cones[k].direction, 0.0);
-                self.jacobian[row + size * column] = factor * cone.value.dot(&self.scratch_cone);
+                system[row + size * column] = -cone.value.dot(&self.scratch_cone);
             }
-            self.step[row] = -(1.0 / cone.rho - 1.0 / cone.radius);
+            let rho_cubed = cone.rho * cone.rho * cone.rho;
+            self.step[row] = -rho_cubed * (1.0 / cone.rho - 1.0 / cone.radius);
         }
-        if !solve_in_place(&mut self.jacobian[..size * size], &mut self.step[..size]) {
+        if !self.system.factor() {
             return Err(SearchFailed::Stalled);
         }
+        self.system.solve(&mut self.step[..size]);
         // From the working cones' order to the cones' indices (highest first: `j >= row`).
         for row in (0..size).rev() {
             self.step[self.working[row]] = self.step[row];
         }
         Ok(())
     }
-}
-
-/// Solves the small dense system `a x = b` (`a` column-major, `b` overwritten by `x`) by
-/// Gaussian elimination with partial pivoting; `false` if `a` is singular to rounding.
-fn solve_in_place(a: &mut [f64], b: &mut [f64]) -> bool {
-    let size = b.len();
-    let largest = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    let singular = 1e-14 * largest;
-    for column in 0..size {
-        let pivot_row = (column..size)
-            .max_by(|&i, &k| {
-                a[i + size * column]
-                    .abs()
-                    .total_cmp(&a[k + size * column].abs())
-            })
-            .unwrap_or(column);
-        let magnitude = a[pivot_row + size * column].abs();
-        if magnitude.is_nan() || magnitude <= singular {
-            return false;
-        }
-        if pivot_row != column {
-            for c in 0..size {
-                a.swap(column + size * c, pivot_row + size * c);
-            }
-            b.swap(column, pivot_row);
-        }
-        let pivot = a[column + size * column];
-        for row in column + 1..size {
-            let ratio = a[row + size * column] / pivot;
-            for c in column..size {
-                a[row + size * c] -= ratio * a[column + size * c];
-            }
-            b[row] -= ratio * b[column];
-        }
-    }
-    for row in (0..size).rev() {
-        let mut sum = b[row];
-        for c in row + 1..size {
-            sum -= a[row + size * c] * b[c];
-        }
-        b[row] = sum / a[row + size * row];
-    }
-    true
 }
