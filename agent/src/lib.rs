@@ -14,6 +14,7 @@ pub mod realtime;
 pub mod runtime;
 pub mod schedule;
 mod setup;
+mod tick;
 pub mod wall_inbox;
 
 pub use setup::controller_params;

@@ -19,13 +19,13 @@ use bus::Bus;
 use msgs::agent_to_coordinator::AgentTotals;
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::AgentSetup;
-use msgs::plant_to_agent::{PlantTick, RunPhase};
 
 use crate::inbox::link_rng;
 use crate::own_clock::OwnClock;
 use crate::runtime::{
     drain_valid, finish, prepare, Agent, AgentError, Ports, Start, READY_REPEAT, STARTUP_POLL,
 };
+use crate::tick::{MeasuredTick, TickMessage};
 use crate::wall_inbox::WallLine;
 
 /// How often a waiting agent looks at its neighbours' queues: a trajectory's send time is taken
@@ -44,7 +44,7 @@ enum Heard {
 /// The real-time state around the shared [`Agent`].
 struct Realtime {
     /// The newest plant tick received, and whether it has been used at an instant.
-    newest: Option<PlantTick>,
+    newest: Option<MeasuredTick>,
     last_used: Option<u64>,
     last_tick_at: Instant,
     silence_limit: Duration,
@@ -105,7 +105,7 @@ impl Realtime {
     /// The agent's own clock and loop state, from the first tick it received.
     fn start(
         agent: &Agent,
-        first: PlantTick,
+        first: MeasuredTick,
         period: Duration,
         silence_limit: Duration,
     ) -> (OwnClock, Self) {
@@ -140,7 +140,7 @@ impl Realtime {
     }
 
     /// The newest tick, if it is newer than the one used last.
-    fn newest_unused(&self) -> Option<&PlantTick> {
+    fn newest_unused(&self) -> Option<&MeasuredTick> {
         self.newest
             .as_ref()
             .filter(|tick| self.last_used.is_none_or(|used| tick.tick > used))
@@ -156,17 +156,13 @@ impl Realtime {
         (deadline, stop_on_new): (Instant, bool),
     ) -> Result<Heard, AgentError> {
         loop {
-            while let Some(received) = ports.ticks.receive::<PlantTick>()? {
-                match received {
-                    Ok(tick) if tick.phase == RunPhase::Finished => return Ok(Heard::Finished),
-                    Ok(tick) if tick.phase == RunPhase::Aborted => return Err(AgentError::Aborted),
-                    Ok(tick) => {
+            while let Some(message) = agent.receive_tick(ports)? {
+                match message {
+                    TickMessage::Finished => return Ok(Heard::Finished),
+                    TickMessage::Aborted => return Err(AgentError::Aborted),
+                    TickMessage::Running(tick) => {
                         self.last_tick_at = Instant::now();
                         self.newest = Some(tick);
-                    }
-                    Err(error) => {
-                        agent.totals.dropped_invalid += 1;
-                        tracing::warn!(%error, "dropped an invalid tick message");
                     }
                 }
             }
@@ -230,7 +226,7 @@ impl Realtime {
             return Ok(());
         };
         let due = agent.schedule.is_due(instant);
-        if let Some(hold_instants) = agent.act(ports, tick.tick, &state, due)? {
+        if let Some(hold_instants) = agent.act(ports, tick.tick, state, due)? {
             agent.schedule.computed(instant, hold_instants);
         }
         Ok(())
@@ -244,21 +240,18 @@ fn wait_for_first_tick(
     ports: &mut Ports,
     agent: &mut Agent,
     silence_limit: Duration,
-) -> Result<Option<PlantTick>, AgentError> {
+) -> Result<Option<MeasuredTick>, AgentError> {
     // Before the first tick the plant waits for the whole fleet to be ready.
     let startup_limit = Duration::from_millis(agent.setup.startup_timeout_ms) + silence_limit;
     let started = Instant::now();
     let mut last_ready = Instant::now();
     let mut newest = None;
     loop {
-        while let Some(received) = ports.ticks.receive::<PlantTick>()? {
-            match received {
-                Ok(tick) if tick.phase == RunPhase::Finished => return Ok(None),
-                Ok(tick) => newest = Some(tick),
-                Err(error) => {
-                    agent.totals.dropped_invalid += 1;
-                    tracing::warn!(%error, "dropped an invalid tick message");
-                }
+        while let Some(message) = agent.receive_tick(ports)? {
+            match message {
+                TickMessage::Finished => return Ok(None),
+                TickMessage::Aborted => return Err(AgentError::Aborted),
+                TickMessage::Running(tick) => newest = Some(tick),
             }
         }
         if newest.is_some() {

@@ -12,7 +12,6 @@ use msgs::agent_to_agent::Trajectory;
 use msgs::agent_to_coordinator::{AgentReport, AgentTotals, SolveStatus, StepReport};
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{AgentSetup, RunControl};
-use msgs::plant_to_agent::{PlantTick, RunPhase};
 use msgs::VesselId;
 use nalgebra::DVector;
 
@@ -25,6 +24,7 @@ use crate::ports::open_ports;
 pub use crate::ports::receive_setup;
 pub(crate) use crate::ports::{Neighbour, Ports};
 use crate::schedule::Schedule;
+use crate::tick::{MeasuredTick, TickMessage};
 
 pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups (the
@@ -136,7 +136,7 @@ pub(crate) fn finish(
 /// The newest of the tick messages waiting, and whether the run is over.
 enum Latest {
     Nothing,
-    Tick(PlantTick),
+    Tick(MeasuredTick),
     Finished,
 }
 
@@ -233,21 +233,15 @@ impl Agent {
     /// (the plant has moved on; answering old ticks would only keep the agent behind).
     fn latest_tick(&mut self, ports: &Ports) -> Result<Latest, AgentError> {
         let mut latest = Latest::Nothing;
-        while let Some(received) = ports.ticks.receive::<PlantTick>()? {
-            match received {
-                Ok(tick) => match tick.phase {
-                    RunPhase::Finished => return Ok(Latest::Finished),
-                    RunPhase::Aborted => return Err(AgentError::Aborted),
-                    RunPhase::Running => {
-                        if matches!(latest, Latest::Tick(_)) {
-                            self.totals.ticks_skipped += 1;
-                        }
-                        latest = Latest::Tick(tick);
+        while let Some(message) = self.receive_tick(ports)? {
+            match message {
+                TickMessage::Finished => return Ok(Latest::Finished),
+                TickMessage::Aborted => return Err(AgentError::Aborted),
+                TickMessage::Running(tick) => {
+                    if matches!(latest, Latest::Tick(_)) {
+                        self.totals.ticks_skipped += 1;
                     }
-                },
-                Err(error) => {
-                    self.totals.dropped_invalid += 1;
-                    tracing::warn!(%error, "dropped an invalid tick message");
+                    latest = Latest::Tick(tick);
                 }
             }
         }
@@ -300,7 +294,7 @@ impl Agent {
 
     /// Real time: a rejoining agent's first measurement (see [`Start::Rejoin`]; the lockstep
     /// loop does the same around its first receive).
-    pub(crate) fn rejoin_at(&mut self, tick: &PlantTick) {
+    pub(crate) fn rejoin_at(&mut self, tick: &MeasuredTick) {
         if std::mem::take(&mut self.rejoining) {
             self.joined_at = tick.tick;
             self.assume_neighbours_at(tick);
@@ -308,17 +302,15 @@ impl Agent {
     }
 
     /// [`Start::Rejoin`]: neighbours not heard yet are assumed from their measured states.
-    fn assume_neighbours_at(&mut self, tick: &PlantTick) {
+    fn assume_neighbours_at(&mut self, tick: &MeasuredTick) {
         for neighbour in &mut self.neighbours {
             if neighbour.line.latest().is_some() {
                 continue;
             }
-            let Some(state) = tick.state_of(neighbour.id) else {
+            let Some(state) = tick.neighbour_state(neighbour.id) else {
                 continue;
             };
-            let states = self
-                .controller
-                .initial_broadcast(&DVector::from_column_slice(state));
+            let states = self.controller.initial_broadcast(state);
             neighbour.line.seed(Delivered {
                 sent_tick: tick.tick,
                 states,
@@ -326,7 +318,7 @@ impl Agent {
         }
     }
 
-    fn on_tick(&mut self, ports: &mut Ports, tick: &PlantTick) -> Result<(), AgentError> {
+    fn on_tick(&mut self, ports: &mut Ports, tick: &MeasuredTick) -> Result<(), AgentError> {
         let rejoining = std::mem::take(&mut self.rejoining);
         if rejoining {
             self.joined_at = tick.tick;
@@ -340,22 +332,26 @@ impl Agent {
             return Ok(());
         };
         let due = self.schedule.is_due(tick.tick);
-        if let Some(hold_ticks) = self.act(ports, tick.tick, &state, due)? {
+        if let Some(hold_ticks) = self.act(ports, tick.tick, state, due)? {
             self.schedule.computed(tick.tick, hold_ticks);
         }
         Ok(())
     }
 
     /// This vessel's state in a tick message (a message without it is logged and ignored).
-    pub(crate) fn own_state(&self, tick: &PlantTick) -> Option<DVector<f64>> {
-        let state = tick.state_of(self.setup.id).map(DVector::from_column_slice);
-        if state.is_none() {
+    pub(crate) fn own_state<'t>(&self, tick: &'t MeasuredTick) -> Option<&'t DVector<f64>> {
+        if tick.own_state.is_none() {
             tracing::warn!(
                 tick = tick.tick,
                 "no state for this vessel in the tick message"
             );
         }
-        state
+        tick.own_state.as_ref()
+    }
+
+    /// Whether the agent is still to take its first measurement after a restart.
+    pub(crate) fn rejoining(&self) -> bool {
+        self.rejoining
     }
 
     /// Answers the plant's measurement of `tick`: computes if `due` (then broadcasts, answers,

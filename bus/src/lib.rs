@@ -16,12 +16,13 @@ use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use msgs::coordinator_to_all::RunControl;
 use msgs::{DecodeError, RunId, Validate};
-use serde::{de::DeserializeOwned, Serialize};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 pub use topic::Topic;
 
 type IpcPublisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>;
 type IpcSubscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>;
+type IpcSample = iceoryx2::sample::Sample<ipc::Service, [u8], ()>;
 type IpcService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>;
 type IpcEvent = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
@@ -662,13 +663,29 @@ impl Subscriber {
     /// The next message, if any. A payload that does not decode is returned as `Some(Err(..))`
     /// so the caller can count it and go on; it is never a reason to stop.
     pub fn receive<T: DeserializeOwned + Validate>(&self) -> Result<Option<Received<T>>, BusError> {
-        match self.inner.receive() {
-            Ok(Some(sample)) => Ok(Some(msgs::decode(sample.payload()))),
-            Ok(None) => Ok(None),
-            Err(e) => Err(BusError::Receive {
+        Ok(self.receive_payload()?.map(|payload| payload.decode()))
+    }
+
+    /// The next message's bytes, if any, still in shared memory: for a message type that reads
+    /// them in place ([`Payload::decode`]).
+    pub fn receive_payload(&self) -> Result<Option<Payload>, BusError> {
+        self.inner
+            .receive()
+            .map(|sample| sample.map(Payload))
+            .map_err(|e| BusError::Receive {
                 service: self.name.clone(),
                 reason: format!("{e:?}"),
-            }),
-        }
+            })
+    }
+}
+
+/// A received message, held in shared memory until dropped.
+#[derive(Debug)]
+pub struct Payload(IpcSample);
+
+impl Payload {
+    /// Decodes the message; a type that borrows (a view) reads the shared memory in place.
+    pub fn decode<'a, T: Deserialize<'a> + Validate>(&'a self) -> Received<T> {
+        msgs::decode(self.0.payload())
     }
 }

@@ -47,7 +47,7 @@ impl ClockSetup {
     };
 
     pub(crate) fn check(&self) -> Result<(), ValidationError> {
-        check_finite("clock.time_scale", &[self.time_scale])?;
+        check_finite("clock.time_scale", [self.time_scale])?;
         if self.time_scale > 0.0 {
             Ok(())
         } else {
@@ -74,7 +74,7 @@ impl AgentClockSetup {
         self.clock.check()?;
         check_finite(
             "clock.agent",
-            &[self.offset_ms, self.drift_ppm, self.jitter_ms],
+            [self.offset_ms, self.drift_ppm, self.jitter_ms],
         )?;
         if self.offset_ms < 0.0 || self.jitter_ms < 0.0 {
             return Err(ValidationError::new(

@@ -1,11 +1,13 @@
 //! The single codec of the project: bincode (standard config) around a protocol-version header.
 
-use serde::{de::DeserializeOwned, Serialize};
+use serde::{Deserialize, Serialize};
 
 /// Bumped whenever a message layout changes; travels first in every message.
 /// 2: Chapter 3 (oscillator model, min-max controller, `StepReport::hold_ticks` and
 /// `consistency_active`) and Chapter 6 (surge model, tube platoon controller, ancillary plans).
-pub const PROTOCOL_VERSION: u16 = 5;
+/// 6: the tick's vessel ids and state ends travel as byte strings too, so agents read the
+/// tick in place (`plant_to_agent::PlantTickView`).
+pub const PROTOCOL_VERSION: u16 = 6;
 
 /// Upper bound on any decoded allocation, so a hostile length prefix cannot exhaust memory.
 const MAX_MESSAGE_BYTES: usize = 64 * 1024 * 1024;
@@ -78,7 +80,9 @@ pub fn encoded_len<T: Serialize>(message: &T) -> usize {
 }
 
 /// Decodes one message: version first, then the body, then no trailing bytes, then [`Validate`].
-pub fn decode<T: DeserializeOwned + Validate>(bytes: &[u8]) -> Result<T, DecodeError> {
+/// A message type that borrows from `bytes` (a view such as
+/// [`crate::plant_to_agent::PlantTickView`]) reads it in place.
+pub fn decode<'a, T: Deserialize<'a> + Validate>(bytes: &'a [u8]) -> Result<T, DecodeError> {
     let (version, used): (u16, usize) = bincode::serde::decode_from_slice(bytes, config())
         .map_err(|e| DecodeError::Malformed(e.to_string()))?;
     if version != PROTOCOL_VERSION {
@@ -100,8 +104,11 @@ pub fn decode<T: DeserializeOwned + Validate>(bytes: &[u8]) -> Result<T, DecodeE
 }
 
 /// Checks that every value is finite; `field` names the message field in the error.
-pub(crate) fn check_finite(field: &'static str, values: &[f64]) -> Result<(), ValidationError> {
-    match values.iter().position(|v| !v.is_finite()) {
+pub(crate) fn check_finite(
+    field: &'static str,
+    values: impl IntoIterator<Item = impl std::borrow::Borrow<f64>>,
+) -> Result<(), ValidationError> {
+    match values.into_iter().position(|v| !v.borrow().is_finite()) {
         None => Ok(()),
         Some(index) => Err(ValidationError::new(
             field,

@@ -106,7 +106,7 @@ impl ModelSetup {
                 stiffness,
                 damping,
             } => {
-                check_finite("model.oscillator", &[*mass, *stiffness, *damping])?;
+                check_finite("model.oscillator", [*mass, *stiffness, *damping])?;
                 return if *mass > 0.0 {
                     Ok(())
                 } else {
@@ -308,7 +308,7 @@ impl MinMaxSetup {
             .check("controller.terminal_gain", Some((m, n)))?;
         check_finite(
             "controller.min_max",
-            &[
+            [
                 self.mass,
                 self.stiffness,
                 self.damping,
@@ -366,7 +366,7 @@ impl PlantSetup {
     fn check(&self) -> Result<(), ValidationError> {
         check_finite(
             "sampling_period_s",
-            &[self.sampling_period_s, self.input_bound_inf],
+            [self.sampling_period_s, self.input_bound_inf],
         )?;
         self.clock.check()?;
         for vessel in &self.vessels {
@@ -396,7 +396,7 @@ impl AgentSetup {
         self.clock.check()?;
         for neighbour in &self.neighbours {
             check_vector("neighbours.initial_state", &neighbour.initial_state, n)?;
-            check_finite("neighbours.weight", &[neighbour.weight])?;
+            check_finite("neighbours.weight", [neighbour.weight])?;
         }
         self.controller.check(n, self.input_dim as usize)
     }
@@ -420,7 +420,7 @@ impl ControllerSetup {
             } => {
                 terminal_weight_s.check("controller.terminal_weight_s", Some((n, n)))?;
                 cost_weight_p.check("controller.cost_weight_p", Some((m, m)))?;
-                check_finite("controller.eta", &[*eta, *epsilon_squared])?;
+                check_finite("controller.eta", [*eta, *epsilon_squared])?;
                 (a, b, gain_k, u_max)
             }
             Self::Predesigned {
@@ -440,6 +440,6 @@ impl ControllerSetup {
         a.check("controller.a", Some((n, n)))?;
         b.check("controller.b", Some((n, m)))?;
         gain_k.check("controller.gain_k", Some((m, n)))?;
-        check_finite("controller.u_max", &[*u_max])
+        check_finite("controller.u_max", [*u_max])
     }
 }

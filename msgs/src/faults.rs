@@ -91,7 +91,7 @@ impl LinkFault {
 
     pub(crate) fn check(&self) -> Result<(), ValidationError> {
         if let LinkFault::Drop { fraction } = *self {
-            check_finite("fault.fraction", &[fraction])?;
+            check_finite("fault.fraction", [fraction])?;
             if !(0.0..=1.0).contains(&fraction) {
                 return Err(ValidationError::new(
                     "fault.fraction",

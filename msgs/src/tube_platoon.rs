@@ -73,7 +73,7 @@ impl SpeedProfile {
             return Err(ValidationError::new(field, "must start at time 0"));
         }
         for (t, v) in &self.breakpoints {
-            check_finite(field, &[*t, *v])?;
+            check_finite(field, [*t, *v])?;
         }
         if self.breakpoints.windows(2).any(|w| w[1].0 <= w[0].0) {
             return Err(ValidationError::new(field, "times must increase strictly"));
@@ -105,7 +105,7 @@ impl SurgeParams {
     }
 
     pub(crate) fn check(&self, field: &'static str) -> Result<(), ValidationError> {
-        check_finite(field, &[self.mass_x, self.linear_drag, self.quadratic_drag])?;
+        check_finite(field, [self.mass_x, self.linear_drag, self.quadratic_drag])?;
         if self.mass_x <= 0.0 || self.linear_drag > 0.0 || self.quadratic_drag > 0.0 {
             return Err(ValidationError::new(
                 field,
@@ -290,7 +290,7 @@ impl SubstepSummary {
         }
         check_finite(
             "rows.substeps",
-            &[self.max_abs_input, self.max_abs_feedback, self.mean_input],
+            [self.max_abs_input, self.max_abs_feedback, self.mean_input],
         )
     }
 }

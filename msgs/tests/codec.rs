@@ -178,6 +178,12 @@ proptest::proptest! {
         let _ = decode::<Trajectory>(&bytes);
         let _ = decode::<AgentToPlant>(&bytes);
         let _ = decode::<msgs::plant_to_agent::PlantTick>(&bytes);
+        if let Ok(view) = decode::<msgs::plant_to_agent::PlantTickView>(&bytes) {
+            for vessel in 1..=4 {
+                let vessel = VesselId::new(vessel).expect("valid id");
+                let _ = view.states.state_of(vessel).map(Iterator::count);
+            }
+        }
         let _ = decode::<msgs::coordinator_to_all::Setup>(&bytes);
         let _ = decode::<msgs::agent_to_coordinator::AgentReport>(&bytes);
         let _ = decode::<msgs::plant_to_coordinator::PlantToCoordinator>(&bytes);

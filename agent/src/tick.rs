@@ -1,0 +1,85 @@
+//! What an agent takes from the plant's tick message.
+//!
+//! The tick carries every vessel's state, and every agent receives it. Decoding it whole cost
+//! each agent an allocation and a pass per vessel: at 1000 vessels, a sixth of the fleet's CPU
+//! (BENCHMARKS.md 3.6). The agent reads it in place instead, from shared memory
+//! ([`PlantTickView`], validated whole), and copies out only its own state and, when it rejoins
+//! a run, its neighbours'.
+
+use msgs::plant_to_agent::{PlantTickView, RunPhase};
+use msgs::VesselId;
+use nalgebra::DVector;
+
+use crate::runtime::{Agent, AgentError, Ports};
+
+/// One measurement, as much of it as this agent uses.
+#[derive(Debug, Clone)]
+pub(crate) struct MeasuredTick {
+    pub tick: u64,
+    /// This vessel's state; `None` if the plant did not send it (logged when used).
+    pub own_state: Option<DVector<f64>>,
+    /// The neighbours' states, filled only while the agent is rejoining ([`Agent::rejoining`]).
+    pub neighbour_states: Vec<(VesselId, DVector<f64>)>,
+}
+
+impl MeasuredTick {
+    pub fn neighbour_state(&self, neighbour: VesselId) -> Option<&DVector<f64>> {
+        self.neighbour_states
+            .iter()
+            .find(|(id, _)| *id == neighbour)
+            .map(|(_, state)| state)
+    }
+}
+
+/// A tick message that decoded and validated.
+#[derive(Debug, Clone)]
+pub(crate) enum TickMessage {
+    Running(MeasuredTick),
+    Finished,
+    Aborted,
+}
+
+impl Agent {
+    /// The next valid tick message, if any; invalid ones are counted, logged and skipped.
+    pub(crate) fn receive_tick(
+        &mut self,
+        ports: &Ports,
+    ) -> Result<Option<TickMessage>, AgentError> {
+        while let Some(payload) = ports.ticks.receive_payload()? {
+            match payload.decode::<PlantTickView>() {
+                Ok(view) => return Ok(Some(self.take_from(&view))),
+                Err(error) => {
+                    self.totals.dropped_invalid += 1;
+                    tracing::warn!(%error, "dropped an invalid tick message");
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    fn take_from(&self, view: &PlantTickView<'_>) -> TickMessage {
+        match view.phase {
+            RunPhase::Finished => return TickMessage::Finished,
+            RunPhase::Aborted => return TickMessage::Aborted,
+            RunPhase::Running => {}
+        }
+        let state_of = |vessel: VesselId| {
+            view.states
+                .state_of(vessel)
+                .map(|state| DVector::from_iterator(state.len(), state))
+        };
+        let neighbour_states = if self.rejoining() {
+            self.neighbours
+                .iter()
+                .filter_map(|n| Some((n.id, state_of(n.id)?)))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        TickMessage::Running(MeasuredTick {
+            tick: view.tick,
+            own_state: state_of(self.setup.id),
+            neighbour_states,
+        })
+    }
+}
