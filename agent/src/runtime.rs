@@ -201,11 +201,13 @@ impl Agent {
             self.read_control(ports)?;
             match self.latest_tick(ports)? {
                 Latest::Finished => return Ok(()),
+                // Straight to the wait after a tick: a tick that came meanwhile has left its
+                // wake-up there, so the wait returns at once, and looking for one first would
+                // cost two receives on empty queues a tick.
                 Latest::Tick(tick) => {
                     ticking = true;
                     self.on_tick(ports, &tick)?;
                     last_tick = Instant::now();
-                    continue;
                 }
                 Latest::Nothing => {}
             }

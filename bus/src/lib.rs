@@ -171,6 +171,11 @@ pub fn node_watch_period(base: Duration, processes: usize) -> Duration {
     base.max(Duration::from_millis(processes as u64))
 }
 
+/// The largest event id a wake-up service carries. Notifiers send only the default id 0, and a
+/// listener's wait clears every id's counter the service has (iceoryx2's default is 256 of
+/// them, an atomic swap each, at every wait of every agent and of the plant).
+const WAKE_EVENT_ID_MAX: usize = 0;
+
 /// How often [`Bus::wait_for`] looks (a setup, `Collected`; topics without wake-ups). It was
 /// 2 ms: at the end of a 1000-agent run, every agent waiting for `Collected` woke 500 times a
 /// second and starved the coordinator that was to send it (BENCHMARKS.md 3.2).
@@ -319,6 +324,7 @@ impl Bus {
             let event = self
                 .builder(&wake_name)?
                 .event()
+                .event_id_max_value(WAKE_EVENT_ID_MAX)
                 .max_notifiers(limits.publishers)
                 .max_listeners(limits.subscribers)
                 .max_nodes(sizing.nodes())
