@@ -1,7 +1,7 @@
 //! The agent's ports on the bus: its setup from the coordinator, the services it opens, and
 //! its neighbours' subscriptions with their delay lines.
 
-use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
+use bus::{Bus, BusError, Publisher, ServiceHandle, Shard, Subscriber, Topic};
 use msgs::agent_to_agent::Trajectory;
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, Setup};
@@ -79,8 +79,9 @@ pub(crate) fn open_ports(
 ) -> Result<(Ports, Vec<Neighbour>), AgentError> {
     let open = |topic: Topic| bus.open_service(&topic, OPEN_TIMEOUT);
     let tick_service = open(Topic::PlantTick)?;
-    let answer_service = open(Topic::AgentToPlant)?;
-    let report_service = open(Topic::AgentReport)?;
+    let shard = Shard::of(setup.id);
+    let answer_service = open(Topic::AgentToPlant(shard))?;
+    let report_service = open(Topic::AgentReport(shard))?;
     let own_trajectory = open(Topic::Trajectory(setup.id))?;
     let control_service = open(Topic::Control)?;
     let mut neighbours = Vec::with_capacity(setup.neighbours.len());

@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-use bus::{Bus, FleetSizing, Publisher, ServiceHandle, Subscriber, Topic};
+use bus::{Bus, FleetSizing, Publisher, ServiceHandle, Shard, Subscriber, Topic};
 use msgs::agent_to_agent::Trajectory;
 use msgs::{RunId, VesselId};
 
@@ -70,7 +70,10 @@ impl Transport {
     /// Topics there and back: trajectory services (no wake-ups) or the tick-loop topics.
     fn topics(self) -> (Topic, Topic) {
         match self {
-            Self::BusWake => (Topic::PlantTick, Topic::AgentToPlant),
+            Self::BusWake => (
+                Topic::PlantTick,
+                Topic::AgentToPlant(Shard::of(VesselId::FIRST)),
+            ),
             _ => (
                 Topic::Trajectory(VesselId::new(1).expect("id")),
                 Topic::Trajectory(VesselId::new(2).expect("id")),
@@ -178,6 +181,7 @@ fn bus_link(run: &RunId, transport: Transport, creator: bool) -> Link {
     let sizing = FleetSizing {
         vessels: 2,
         max_degree: 1,
+        largest_vessel_id: VesselId::FIRST,
     };
     let open = |topic: &Topic| {
         if creator {

@@ -6,23 +6,23 @@
 //! processes open them.
 
 pub mod logging;
+mod ports;
 mod topic;
 
 use std::time::{Duration, Instant};
 
 use iceoryx2::node::NodeView;
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use msgs::coordinator_to_all::RunControl;
-use msgs::{DecodeError, RunId, Validate};
-use serde::{de::DeserializeOwned, Deserialize, Serialize};
+use msgs::{RunId, Validate, VesselId};
+use serde::de::DeserializeOwned;
 
-pub use topic::Topic;
+pub use ports::{Payload, Publisher, Received, ServiceHandle, Subscriber};
+pub use topic::{Shard, Topic};
 
 type IpcPublisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>;
 type IpcSubscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>;
-type IpcSample = iceoryx2::sample::Sample<ipc::Service, [u8], ()>;
 type IpcService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>;
 type IpcEvent = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
@@ -61,6 +61,8 @@ pub struct FleetSizing {
     pub vessels: usize,
     /// Largest number of neighbours any vessel has (subscribers of one trajectory service).
     pub max_degree: usize,
+    /// The largest vessel id: it bounds the [`Shard`]s, whose wake-ups carry their number.
+    pub largest_vessel_id: VesselId,
 }
 
 impl FleetSizing {
@@ -70,10 +72,16 @@ impl FleetSizing {
     const ANY: FleetSizing = FleetSizing {
         vessels: 1,
         max_degree: 1,
+        largest_vessel_id: VesselId::FIRST,
     };
 
     fn nodes(&self) -> usize {
         self.vessels + 2 + Self::SPARE
+    }
+
+    /// Publishers of one shard's service.
+    fn shard_vessels(&self) -> usize {
+        self.vessels.min(usize::from(topic::SHARD_VESSELS))
     }
 }
 
@@ -171,9 +179,10 @@ pub fn node_watch_period(base: Duration, processes: usize) -> Duration {
     base.max(Duration::from_millis(processes as u64))
 }
 
-/// The largest event id a wake-up service carries. Notifiers send only the default id 0, and a
-/// listener's wait clears every id's counter the service has (iceoryx2's default is 256 of
-/// them, an atomic swap each, at every wait of every agent and of the plant).
+/// The largest event id a wake-up service of a topic that is not sharded carries: its notifiers
+/// send only id 0, and a listener's wait clears every id's counter the service has (iceoryx2's
+/// default is 256 of them, an atomic swap each, at every wait of every agent and of the plant).
+/// A sharded topic's wake-ups carry their shard's number, so it has as many ids as shards.
 const WAKE_EVENT_ID_MAX: usize = 0;
 
 /// How often [`Bus::wait_for`] looks (a setup, `Collected`; topics without wake-ups). It was
@@ -320,20 +329,7 @@ impl Bus {
         let limits = topic.limits(sizing);
         // The event service first: whoever finds the data service finds its wake-ups too.
         let wake = if limits.wakes {
-            let wake_name = topic.wake_service_name(&self.run);
-            let event = self
-                .builder(&wake_name)?
-                .event()
-                .event_id_max_value(WAKE_EVENT_ID_MAX)
-                .max_notifiers(limits.publishers)
-                .max_listeners(limits.subscribers)
-                .max_nodes(sizing.nodes())
-                .create()
-                .map_err(|e| BusError::Service {
-                    service: wake_name,
-                    reason: format!("create: {e:?}"),
-                })?;
-            Some(event)
+            Some(self.create_wake(topic, sizing, limits.publishers)?)
         } else {
             None
         };
@@ -357,6 +353,41 @@ impl Bus {
             buffer: limits.buffer,
             resizable: limits.resizable,
             wake,
+            shard: topic.shard(),
+        })
+    }
+
+    /// The event service of a waking topic. The shards of a sharded topic share one (the
+    /// first shard's creation makes it, the others open it): its notifiers are the whole
+    /// fleet's, and each wake-up carries its shard's number as event id.
+    fn create_wake(
+        &self,
+        topic: &Topic,
+        sizing: FleetSizing,
+        publishers: usize,
+    ) -> Result<IpcEvent, BusError> {
+        let wake_name = topic.wake_service_name(&self.run);
+        let (notifiers, event_id_max) = match topic.shard() {
+            Some(_) => (
+                sizing.vessels + FleetSizing::SPARE,
+                Shard::of(sizing.largest_vessel_id).index(),
+            ),
+            None => (publishers, WAKE_EVENT_ID_MAX),
+        };
+        let builder = self
+            .builder(&wake_name)?
+            .event()
+            .event_id_max_value(event_id_max)
+            .max_notifiers(notifiers)
+            .max_listeners(topic.limits(sizing).subscribers)
+            .max_nodes(sizing.nodes());
+        let event = match topic.shard() {
+            Some(_) => builder.open_or_create().map_err(|e| format!("{e:?}")),
+            None => builder.create().map_err(|e| format!("{e:?}")),
+        };
+        event.map_err(|reason| BusError::Service {
+            service: wake_name,
+            reason: format!("create: {reason}"),
         })
     }
 
@@ -384,6 +415,7 @@ impl Bus {
                         buffer,
                         resizable: limits.resizable,
                         wake,
+                        shard: topic.shard(),
                     });
                 }
                 Err(_) if start.elapsed() < timeout => self.wait(Duration::from_millis(10))?,
@@ -413,8 +445,10 @@ impl Bus {
     /// Waits until `subscriber` may have a message, at most `timeout`. On a waking topic this
     /// blocks on the paired event service and returns as soon as a publisher has sent (a
     /// notification that came before the call returns at once, so none is lost); elsewhere it
-    /// sleeps `timeout`. The caller then receives: a wake-up is a hint, not a message. Fails
-    /// with [`BusError::Terminated`] on SIGINT or SIGTERM.
+    /// sleeps `timeout`. The caller then receives: a wake-up is a hint, not a message. On a
+    /// sharded waking topic, a receive looks only at the shards whose wake-ups a wait has
+    /// collected (and at all of them before the first wait), so a message is seen after the
+    /// wait that follows its send. Fails with [`BusError::Terminated`] on SIGINT or SIGTERM.
     pub fn wait_for_message(
         &self,
         subscriber: &Subscriber,
@@ -426,11 +460,16 @@ impl Bus {
         // iceoryx2 waits with a socket receive timeout of microsecond resolution, and a zero
         // socket timeout means "wait forever": a wait of less than a microsecond (what is left
         // of a deadline that is just passing) would never return. It only looks instead.
+        let announced =
+            |activation: EventActivation| subscriber.announced(activation.id.as_value());
         let waited = if timeout < SOCKET_TIMEOUT_RESOLUTION {
-            listener.try_wait(|_| {})
+            listener.try_wait(announced)
         } else {
-            listener.timed_wait(|_| {}, timeout)
+            listener.timed_wait(announced, timeout)
         };
+        if waited.is_ok() {
+            subscriber.collected.set(true);
+        }
         match waited {
             // The wait is restarted after a signal, so a termination request that came during
             // it is only seen here (a process would otherwise ignore SIGTERM while it waits).
@@ -456,8 +495,9 @@ impl Bus {
             self.wait_for_message(subscriber, left - PRECISE_MARGIN)
         } else {
             std::thread::sleep(left.min(PRECISE_STEP));
-            // A termination request that came during the sleep.
-            self.wait(Duration::ZERO)
+            // Collects the wake-ups that came during the sleep (a sharded topic's receive looks
+            // only where one was announced) and sees a termination request.
+            self.wait_for_message(subscriber, Duration::ZERO)
         }
     }
 
@@ -470,228 +510,5 @@ impl Bus {
             reason: format!("bad name: {e:?}"),
         })?;
         Ok(self.node.service_builder(&service_name))
-    }
-}
-
-/// An open service, from which publishers and subscribers are made.
-#[derive(Debug)]
-pub struct ServiceHandle {
-    service: IpcService,
-    name: String,
-    buffer: usize,
-    /// Publishers' shared memory may grow ([`Topic`]'s limits).
-    resizable: bool,
-    /// The paired event service of a waking topic.
-    wake: Option<IpcEvent>,
-}
-
-impl ServiceHandle {
-    /// A publisher whose shared memory is sized for messages of up to `largest_message` bytes
-    /// (see [`msgs::encoded_len`]), with a factor two of head-room. A larger message is a send
-    /// error, except on the one resizable topic (the plant's log), whose segment grows; a
-    /// grown segment can be lost to a subscriber that maps it after the publisher has exited,
-    /// so the size is stated up front there too.
-    pub fn publisher(&self, largest_message: usize) -> Result<Publisher, BusError> {
-        let initial_max_slice_len = (2 * largest_message).next_power_of_two().max(256);
-        let strategy = if self.resizable {
-            AllocationStrategy::PowerOfTwo
-        } else {
-            AllocationStrategy::Static
-        };
-        let inner = self
-            .service
-            .publisher_builder()
-            .initial_max_slice_len(initial_max_slice_len)
-            .allocation_strategy(strategy)
-            .create()
-            .map_err(|e| BusError::Service {
-                service: self.name.clone(),
-                reason: format!("publisher: {e:?}"),
-            })?;
-        let notifier = match &self.wake {
-            Some(event) => {
-                Some(
-                    event
-                        .notifier_builder()
-                        .create()
-                        .map_err(|e| BusError::Service {
-                            service: self.name.clone(),
-                            reason: format!("notifier: {e:?}"),
-                        })?,
-                )
-            }
-            None => None,
-        };
-        Ok(Publisher {
-            inner,
-            name: self.name.clone(),
-            buffer: Vec::with_capacity(initial_max_slice_len),
-            largest_message: (!self.resizable).then_some(initial_max_slice_len),
-            notifier,
-        })
-    }
-
-    pub fn subscriber(&self) -> Result<Subscriber, BusError> {
-        let inner = self
-            .service
-            .subscriber_builder()
-            .buffer_size(self.buffer)
-            .create()
-            .map_err(|e| BusError::Service {
-                service: self.name.clone(),
-                reason: format!("subscriber: {e:?}"),
-            })?;
-        let listener = match &self.wake {
-            Some(event) => {
-                Some(
-                    event
-                        .listener_builder()
-                        .create()
-                        .map_err(|e| BusError::Service {
-                            service: self.name.clone(),
-                            reason: format!("listener: {e:?}"),
-                        })?,
-                )
-            }
-            None => None,
-        };
-        Ok(Subscriber {
-            inner,
-            name: self.name.clone(),
-            listener,
-        })
-    }
-
-    /// A subscriber, waiting up to `timeout` for a free slot when the service's subscriber
-    /// limit is reached (the setup service serves a few processes at a time).
-    pub fn subscriber_waiting(&self, bus: &Bus, timeout: Duration) -> Result<Subscriber, BusError> {
-        let start = Instant::now();
-        let max = self.service.static_config().max_subscribers();
-        loop {
-            // A failed attempt costs iceoryx2 its error reporting; with hundreds of processes
-            // waiting, trying blindly took most of a large fleet's start-up. Look first.
-            if self.subscriber_count() >= max && start.elapsed() < timeout {
-                bus.wait(SUBSCRIBER_SLOT_POLL)?;
-                continue;
-            }
-            match self.subscriber() {
-                Err(error) if start.elapsed() < timeout => {
-                    tracing::debug!(%error, "no subscriber slot yet; waiting");
-                    bus.wait(SUBSCRIBER_SLOT_POLL)?;
-                }
-                result => return result,
-            }
-        }
-    }
-
-    pub fn name(&self) -> &str {
-        &self.name
-    }
-
-    /// Subscribers currently connected, across all processes.
-    pub fn subscriber_count(&self) -> usize {
-        self.service.dynamic_config().number_of_subscribers()
-    }
-}
-
-/// Publishes `msgs` messages; encodes into a reused buffer, then copies into shared memory.
-#[derive(Debug)]
-pub struct Publisher {
-    inner: IpcPublisher,
-    name: String,
-    buffer: Vec<u8>,
-    /// The largest message that fits, on a topic whose shared memory does not grow.
-    largest_message: Option<usize>,
-    /// Wakes the subscribers of a waking topic after each send.
-    notifier: Option<IpcNotifier>,
-}
-
-impl Publisher {
-    pub fn send<T: Serialize>(&mut self, message: &T) -> Result<(), BusError> {
-        msgs::encode_into(message, &mut self.buffer);
-        self.send_bytes_from_buffer()
-    }
-
-    /// Sends raw bytes as they are (used by tests to inject malformed messages).
-    pub fn send_raw(&mut self, bytes: &[u8]) -> Result<(), BusError> {
-        self.buffer.clear();
-        self.buffer.extend_from_slice(bytes);
-        self.send_bytes_from_buffer()
-    }
-
-    fn send_bytes_from_buffer(&mut self) -> Result<(), BusError> {
-        let error = |e: String| BusError::Send {
-            service: self.name.clone(),
-            reason: e,
-        };
-        if let Some(largest) = self.largest_message.filter(|&l| self.buffer.len() > l) {
-            return Err(error(format!(
-                "a message of {} bytes does not fit the {largest} bytes this publisher was sized for",
-                self.buffer.len()
-            )));
-        }
-        let sample = self
-            .inner
-            .loan_slice_uninit(self.buffer.len())
-            .map_err(|e| error(format!("{e:?}")))?;
-        let sample = sample.write_from_slice(&self.buffer);
-        sample.send().map_err(|e| error(format!("{e:?}")))?;
-        if let Some(notifier) = &self.notifier {
-            notifier
-                .notify()
-                .map_err(|e| error(format!("notify: {e:?}")))?;
-        }
-        Ok(())
-    }
-
-    /// Connects subscribers that appeared since the last send, delivering the history to them.
-    pub fn update_connections(&self) -> Result<(), BusError> {
-        self.inner.update_connections().map_err(|e| BusError::Send {
-            service: self.name.clone(),
-            reason: format!("{e:?}"),
-        })
-    }
-}
-
-/// Receives `msgs` messages.
-#[derive(Debug)]
-pub struct Subscriber {
-    inner: IpcSubscriber,
-    name: String,
-    /// Woken by the publishers of a waking topic ([`Bus::wait_for_message`]).
-    listener: Option<IpcListener>,
-}
-
-/// One received payload: a decoded message, or the reason it was dropped.
-pub type Received<T> = Result<T, DecodeError>;
-
-impl Subscriber {
-    /// The next message, if any. A payload that does not decode is returned as `Some(Err(..))`
-    /// so the caller can count it and go on; it is never a reason to stop.
-    pub fn receive<T: DeserializeOwned + Validate>(&self) -> Result<Option<Received<T>>, BusError> {
-        Ok(self.receive_payload()?.map(|payload| payload.decode()))
-    }
-
-    /// The next message's bytes, if any, still in shared memory: for a message type that reads
-    /// them in place ([`Payload::decode`]).
-    pub fn receive_payload(&self) -> Result<Option<Payload>, BusError> {
-        self.inner
-            .receive()
-            .map(|sample| sample.map(Payload))
-            .map_err(|e| BusError::Receive {
-                service: self.name.clone(),
-                reason: format!("{e:?}"),
-            })
-    }
-}
-
-/// A received message, held in shared memory until dropped.
-#[derive(Debug)]
-pub struct Payload(IpcSample);
-
-impl Payload {
-    /// Decodes the message; a type that borrows (a view) reads the shared memory in place.
-    pub fn decode<'a, T: Deserialize<'a> + Validate>(&'a self) -> Received<T> {
-        msgs::decode(self.0.payload())
     }
 }

@@ -15,14 +15,46 @@ pub enum Topic {
     Control,
     /// plant -> agents: the measured states, once per tick.
     PlantTick,
-    /// agents -> plant: ready, and the answer (inputs) to each tick.
-    AgentToPlant,
+    /// agents -> plant: ready, and the answer (inputs) to each tick. One service per
+    /// [`Shard`] of the fleet, with one wake-up service for all of them.
+    AgentToPlant(Shard),
     /// one agent -> its neighbours: its predicted trajectory.
     Trajectory(VesselId),
-    /// agents -> coordinator: per-tick reports and final totals.
-    AgentReport,
+    /// agents -> coordinator: per-tick reports and final totals. One service per [`Shard`].
+    AgentReport(Shard),
     /// plant -> coordinator: per-tick log of states, inputs, disturbances, late agents.
     PlantLog,
+}
+
+/// Agents whose answers and reports share one service ([`Shard`]).
+pub(crate) const SHARD_VESSELS: u16 = 64;
+
+/// A group of up to 64 vessels (by id) whose agents send their answers and reports on a service
+/// of their own. One subscriber over every agent of a large fleet made each receive scan a
+/// thousand connections: iceoryx2's receive looks at the connections in order from the first
+/// until one has data, so draining a tick's answers cost the plant (and the reports the
+/// coordinator) about half a million looks (BENCHMARKS.md 3.8). The plant and the
+/// coordinator subscribe to every shard ([`crate::sharded_subscriber`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Shard(u16);
+
+impl Shard {
+    pub fn of(vessel: VesselId) -> Self {
+        Self((vessel.get() - 1) / SHARD_VESSELS)
+    }
+
+    /// The shards of a fleet, in order, each once.
+    pub fn covering(vessels: impl IntoIterator<Item = VesselId>) -> Vec<Self> {
+        let mut shards: Vec<Self> = vessels.into_iter().map(Self::of).collect();
+        shards.sort_unstable();
+        shards.dedup();
+        shards
+    }
+
+    /// Its wake-up's event id.
+    pub(crate) fn index(self) -> usize {
+        usize::from(self.0)
+    }
 }
 
 /// Processes reading their setup at the same time (see [`Topic::Setup`]'s limits).
@@ -46,9 +78,21 @@ pub(crate) struct Limits {
 }
 
 impl Topic {
-    /// Name of the event service paired with a waking topic's service.
+    /// Name of the event service paired with a waking topic's service (one for all the
+    /// shards of a sharded topic).
     pub fn wake_service_name(&self, run: &RunId) -> String {
-        format!("{}/wake", self.service_name(run))
+        match self {
+            Topic::AgentToPlant(_) => format!("dmpc/{run}/agent-to-plant/answer/wake"),
+            _ => format!("{}/wake", self.service_name(run)),
+        }
+    }
+
+    /// The shard of a sharded topic.
+    pub(crate) fn shard(&self) -> Option<Shard> {
+        match self {
+            Topic::AgentToPlant(shard) | Topic::AgentReport(shard) => Some(*shard),
+            _ => None,
+        }
     }
 
     pub fn service_name(&self, run: &RunId) -> String {
@@ -56,9 +100,11 @@ impl Topic {
             Topic::Setup => format!("dmpc/{run}/coordinator-to-all/setup"),
             Topic::Control => format!("dmpc/{run}/coordinator-to-all/control"),
             Topic::PlantTick => format!("dmpc/{run}/plant-to-agent/tick"),
-            Topic::AgentToPlant => format!("dmpc/{run}/agent-to-plant/answer"),
+            Topic::AgentToPlant(shard) => format!("dmpc/{run}/agent-to-plant/answer/{}", shard.0),
             Topic::Trajectory(id) => format!("dmpc/{run}/agent-to-agent/trajectory/{id}"),
-            Topic::AgentReport => format!("dmpc/{run}/agent-to-coordinator/report"),
+            Topic::AgentReport(shard) => {
+                format!("dmpc/{run}/agent-to-coordinator/report/{}", shard.0)
+            }
             Topic::PlantLog => format!("dmpc/{run}/plant-to-coordinator/log"),
         }
     }
@@ -106,8 +152,8 @@ impl Topic {
             // Overflow drops the oldest answer rather than blocking the agent: a lockstep agent
             // sends at most two per tick, so only a plant that is stalled or dead lets 16 pile
             // up, and then the newest plan is the one that matters.
-            Topic::AgentToPlant => Limits {
-                publishers: sizing.vessels + spare,
+            Topic::AgentToPlant(_) => Limits {
+                publishers: sizing.shard_vessels() + spare,
                 subscribers: 1 + spare,
                 buffer: 16,
                 history: 0,
@@ -129,8 +175,8 @@ impl Topic {
             },
             // Per connection (one per agent). The coordinator drains continuously; the depth
             // absorbs a slow moment of hundreds of ticks.
-            Topic::AgentReport => Limits {
-                publishers: sizing.vessels + spare,
+            Topic::AgentReport(_) => Limits {
+                publishers: sizing.shard_vessels() + spare,
                 subscribers: 1 + spare,
                 buffer: 256,
                 history: 0,

@@ -6,17 +6,17 @@
 use std::sync::mpsc;
 use std::time::Duration;
 
-use bus::{Bus, FleetSizing, Topic, PREFIX_ENV};
-use msgs::RunId;
+use bus::{Bus, FleetSizing, Topic};
+use msgs::{RunId, VesselId};
+
+mod common;
 
 /// Far longer than any of the waits below; only a wait that never ends reaches it.
 const HANG: Duration = Duration::from_secs(10);
 
 #[test]
 fn waits_shorter_than_a_microsecond_return() {
-    // This test binary has only this test: setting the variable cannot race another one.
-    let prefix = format!("bw{}_", std::process::id());
-    std::env::set_var(PREFIX_ENV, &prefix);
+    let prefix = common::isolated_prefix("bw");
     let run = RunId::new("wait-test").expect("run id");
     let (done, finished) = mpsc::channel();
     let waiter = std::thread::spawn(move || {
@@ -24,6 +24,7 @@ fn waits_shorter_than_a_microsecond_return() {
         let sizing = FleetSizing {
             vessels: 1,
             max_degree: 1,
+            largest_vessel_id: VesselId::FIRST,
         };
         let service = bus
             .create_service(&Topic::PlantTick, sizing)
@@ -45,16 +46,5 @@ fn waits_shorter_than_a_microsecond_return() {
     }
     // Joined so that the node and its service are gone before the process ends.
     waiter.join().expect("waiter");
-    let _ = std::fs::remove_file(std::env::temp_dir().join(format!("{prefix}iceoryx2.toml")));
-    // iceoryx2's node counter of the prefix, kept by design; the prefix is this test's own.
-    for entry in std::fs::read_dir("/dev/shm")
-        .into_iter()
-        .flatten()
-        .flatten()
-    {
-        let name = entry.file_name().to_string_lossy().to_string();
-        if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
-            let _ = std::fs::remove_file(entry.path());
-        }
-    }
+    common::remove_prefix_files(&prefix);
 }

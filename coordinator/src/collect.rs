@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::time::{Duration, Instant};
 
-use bus::{Bus, BusError, FleetSizing, Publisher, ServiceHandle, Subscriber, Topic};
+use bus::{Bus, BusError, FleetSizing, Publisher, ServiceHandle, Shard, Subscriber, Topic};
 use msgs::agent_to_coordinator::{AgentReport, AgentTotals, StepDiagnostics, StepReport};
 use msgs::coordinator_to_all::{RunControl, Setup};
 use msgs::plant_to_coordinator::{PlantEvent, PlantToCoordinator, TickRecord};
@@ -76,6 +76,14 @@ struct Ports {
     reports: Subscriber,
 }
 
+/// The fleet's vessel ids (the scenario's loader has validated each).
+fn vessel_ids(scenario: &Scenario) -> impl Iterator<Item = VesselId> + '_ {
+    scenario
+        .vessels
+        .iter()
+        .filter_map(|v| VesselId::new(u64::from(v.id)).ok())
+}
+
 fn sizing(scenario: &Scenario) -> FleetSizing {
     // A trajectory service has one subscriber per agent that listens to its sender: on a
     // digraph (Chapter 3) the out-degree can exceed every in-degree.
@@ -88,6 +96,7 @@ fn sizing(scenario: &Scenario) -> FleetSizing {
     FleetSizing {
         vessels: scenario.vessels.len(),
         max_degree,
+        largest_vessel_id: vessel_ids(scenario).max().unwrap_or(VesselId::FIRST),
     }
 }
 
@@ -98,8 +107,10 @@ fn create_services(
 ) -> Result<Ports, CollectError> {
     let sizing = sizing(scenario);
     let mut services = Vec::new();
-    for topic in [Topic::PlantTick, Topic::AgentToPlant] {
-        services.push(bus.create_service(&topic, sizing)?);
+    let shards = Shard::covering(vessel_ids(scenario));
+    services.push(bus.create_service(&Topic::PlantTick, sizing)?);
+    for shard in &shards {
+        services.push(bus.create_service(&Topic::AgentToPlant(*shard), sizing)?);
     }
     for vessel in &scenario.vessels {
         services.push(bus.create_service(
@@ -109,16 +120,20 @@ fn create_services(
     }
     let setup_service = bus.create_service(&Topic::Setup, sizing)?;
     let log_service = bus.create_service(&Topic::PlantLog, sizing)?;
-    let report_service = bus.create_service(&Topic::AgentReport, sizing)?;
+    let report_services = shards
+        .iter()
+        .map(|shard| bus.create_service(&Topic::AgentReport(*shard), sizing))
+        .collect::<Result<Vec<_>, _>>()?;
     let control_service = bus.create_service(&Topic::Control, sizing)?;
     let control_publisher = control_service.publisher(msgs::encoded_len(&RunControl::Collected))?;
     let ports = Ports {
         control: Some((control_service, control_publisher)),
         setup: setup_service.publisher(setups.iter().map(msgs::encoded_len).max().unwrap_or(0))?,
         log: log_service.subscriber()?,
-        reports: report_service.subscriber()?,
+        reports: Subscriber::over(&report_services)?,
         _services: {
-            services.extend([setup_service, log_service, report_service]);
+            services.extend([setup_service, log_service]);
+            services.extend(report_services);
             services
         },
     };

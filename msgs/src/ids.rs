@@ -61,6 +61,9 @@ impl<'de> Deserialize<'de> for RunId {
 pub struct VesselId(u16);
 
 impl VesselId {
+    /// The smallest id.
+    pub const FIRST: VesselId = VesselId(1);
+
     pub fn new(value: u64) -> Result<Self, IdError> {
         match u16::try_from(value) {
             Ok(id) if id > 0 => Ok(Self(id)),

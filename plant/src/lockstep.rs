@@ -8,7 +8,7 @@
 use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
-use bus::{Bus, BusError, Publisher, ServiceHandle, Subscriber, Topic};
+use bus::{Bus, BusError, Publisher, ServiceHandle, Shard, Subscriber, Topic};
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{PlantSetup, RunControl, Setup};
 use msgs::faults::{FaultKind, ScriptedFault};
@@ -87,7 +87,10 @@ pub fn receive_setup(bus: &Bus) -> Result<PlantSetup, PlantError> {
 
 pub(crate) fn open_ports(bus: &Bus, fleet: &[Vessel]) -> Result<Ports, PlantError> {
     let tick_service = bus.open_service(&Topic::PlantTick, OPEN_TIMEOUT)?;
-    let answer_service = bus.open_service(&Topic::AgentToPlant, OPEN_TIMEOUT)?;
+    let answer_services = Shard::covering(fleet.iter().map(|v| v.id))
+        .into_iter()
+        .map(|shard| bus.open_service(&Topic::AgentToPlant(shard), OPEN_TIMEOUT))
+        .collect::<Result<Vec<_>, _>>()?;
     let log_service = bus.open_service(&Topic::PlantLog, OPEN_TIMEOUT)?;
     let control_service = bus.open_service(&Topic::Control, OPEN_TIMEOUT)?;
     Ok(Ports {
@@ -98,10 +101,13 @@ pub(crate) fn open_ports(bus: &Bus, fleet: &[Vessel]) -> Result<Ports, PlantErro
             RunPhase::Running,
             fleet,
         )))?,
-        answers: answer_service.subscriber()?,
+        answers: Subscriber::over(&answer_services)?,
         log: log_service.publisher(msgs::encoded_len(&largest_record(fleet)))?,
         tick_service,
-        _services: vec![answer_service, log_service, control_service],
+        _services: answer_services
+            .into_iter()
+            .chain([log_service, control_service])
+            .collect(),
     })
 }
 

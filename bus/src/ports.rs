@@ -1,0 +1,319 @@
+//! The ports of one process: the services it opened, and the publishers and subscribers made
+//! from them.
+
+use std::cell::{Cell, RefCell};
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use msgs::{DecodeError, Validate};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+
+use crate::{
+    Bus, BusError, IpcEvent, IpcListener, IpcNotifier, IpcPublisher, IpcService, IpcSubscriber,
+    Shard, SUBSCRIBER_SLOT_POLL,
+};
+
+type IpcSample = iceoryx2::sample::Sample<ipc::Service, [u8], ()>;
+
+/// An open service, from which publishers and subscribers are made.
+#[derive(Debug)]
+pub struct ServiceHandle {
+    pub(crate) service: IpcService,
+    pub(crate) name: String,
+    pub(crate) buffer: usize,
+    /// Publishers' shared memory may grow ([`Topic`]'s limits).
+    pub(crate) resizable: bool,
+    /// The paired event service of a waking topic.
+    pub(crate) wake: Option<IpcEvent>,
+    /// The shard of a sharded topic: its wake-ups' event id.
+    pub(crate) shard: Option<Shard>,
+}
+
+impl ServiceHandle {
+    /// A publisher whose shared memory is sized for messages of up to `largest_message` bytes
+    /// (see [`msgs::encoded_len`]), with a factor two of head-room. A larger message is a send
+    /// error, except on the one resizable topic (the plant's log), whose segment grows; a
+    /// grown segment can be lost to a subscriber that maps it after the publisher has exited,
+    /// so the size is stated up front there too.
+    pub fn publisher(&self, largest_message: usize) -> Result<Publisher, BusError> {
+        let initial_max_slice_len = (2 * largest_message).next_power_of_two().max(256);
+        let strategy = if self.resizable {
+            AllocationStrategy::PowerOfTwo
+        } else {
+            AllocationStrategy::Static
+        };
+        let inner = self
+            .service
+            .publisher_builder()
+            .initial_max_slice_len(initial_max_slice_len)
+            .allocation_strategy(strategy)
+            .create()
+            .map_err(|e| BusError::Service {
+                service: self.name.clone(),
+                reason: format!("publisher: {e:?}"),
+            })?;
+        let event_id = EventId::new(self.shard.map_or(0, Shard::index));
+        let notifier = match &self.wake {
+            Some(event) => Some(
+                event
+                    .notifier_builder()
+                    .default_event_id(event_id)
+                    .create()
+                    .map_err(|e| BusError::Service {
+                        service: self.name.clone(),
+                        reason: format!("notifier: {e:?}"),
+                    })?,
+            ),
+            None => None,
+        };
+        Ok(Publisher {
+            inner,
+            name: self.name.clone(),
+            buffer: Vec::with_capacity(initial_max_slice_len),
+            largest_message: (!self.resizable).then_some(initial_max_slice_len),
+            notifier,
+        })
+    }
+
+    pub fn subscriber(&self) -> Result<Subscriber, BusError> {
+        Subscriber::over(std::slice::from_ref(self))
+    }
+
+    fn subscribe(&self) -> Result<IpcSubscriber, BusError> {
+        self.service
+            .subscriber_builder()
+            .buffer_size(self.buffer)
+            .create()
+            .map_err(|e| BusError::Service {
+                service: self.name.clone(),
+                reason: format!("subscriber: {e:?}"),
+            })
+    }
+
+    fn listener(&self) -> Result<Option<IpcListener>, BusError> {
+        let Some(event) = &self.wake else {
+            return Ok(None);
+        };
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|e| BusError::Service {
+                service: self.name.clone(),
+                reason: format!("listener: {e:?}"),
+            })?;
+        Ok(Some(listener))
+    }
+
+    /// A subscriber, waiting up to `timeout` for a free slot when the service's subscriber
+    /// limit is reached (the setup service serves a few processes at a time).
+    pub fn subscriber_waiting(&self, bus: &Bus, timeout: Duration) -> Result<Subscriber, BusError> {
+        let start = Instant::now();
+        let max = self.service.static_config().max_subscribers();
+        loop {
+            // A failed attempt costs iceoryx2 its error reporting; with hundreds of processes
+            // waiting, trying blindly took most of a large fleet's start-up. Look first.
+            if self.subscriber_count() >= max && start.elapsed() < timeout {
+                bus.wait(SUBSCRIBER_SLOT_POLL)?;
+                continue;
+            }
+            match self.subscriber() {
+                Err(error) if start.elapsed() < timeout => {
+                    tracing::debug!(%error, "no subscriber slot yet; waiting");
+                    bus.wait(SUBSCRIBER_SLOT_POLL)?;
+                }
+                result => return result,
+            }
+        }
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Subscribers currently connected, across all processes.
+    pub fn subscriber_count(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+}
+
+/// Publishes `msgs` messages; encodes into a reused buffer, then copies into shared memory.
+#[derive(Debug)]
+pub struct Publisher {
+    inner: IpcPublisher,
+    name: String,
+    buffer: Vec<u8>,
+    /// The largest message that fits, on a topic whose shared memory does not grow.
+    largest_message: Option<usize>,
+    /// Wakes the subscribers of a waking topic after each send.
+    notifier: Option<IpcNotifier>,
+}
+
+impl Publisher {
+    pub fn send<T: Serialize>(&mut self, message: &T) -> Result<(), BusError> {
+        msgs::encode_into(message, &mut self.buffer);
+        self.send_bytes_from_buffer()
+    }
+
+    /// Sends raw bytes as they are (used by tests to inject malformed messages).
+    pub fn send_raw(&mut self, bytes: &[u8]) -> Result<(), BusError> {
+        self.buffer.clear();
+        self.buffer.extend_from_slice(bytes);
+        self.send_bytes_from_buffer()
+    }
+
+    fn send_bytes_from_buffer(&mut self) -> Result<(), BusError> {
+        let error = |e: String| BusError::Send {
+            service: self.name.clone(),
+            reason: e,
+        };
+        if let Some(largest) = self.largest_message.filter(|&l| self.buffer.len() > l) {
+            return Err(error(format!(
+                "a message of {} bytes does not fit the {largest} bytes this publisher was sized for",
+                self.buffer.len()
+            )));
+        }
+        let sample = self
+            .inner
+            .loan_slice_uninit(self.buffer.len())
+            .map_err(|e| error(format!("{e:?}")))?;
+        let sample = sample.write_from_slice(&self.buffer);
+        sample.send().map_err(|e| error(format!("{e:?}")))?;
+        if let Some(notifier) = &self.notifier {
+            notifier
+                .notify()
+                .map_err(|e| error(format!("notify: {e:?}")))?;
+        }
+        Ok(())
+    }
+
+    /// Connects subscribers that appeared since the last send, delivering the history to them.
+    pub fn update_connections(&self) -> Result<(), BusError> {
+        self.inner.update_connections().map_err(|e| BusError::Send {
+            service: self.name.clone(),
+            reason: format!("{e:?}"),
+        })
+    }
+}
+
+/// Receives `msgs` messages, from one service or from every shard of a sharded topic.
+#[derive(Debug)]
+pub struct Subscriber {
+    /// One per shard (just one for a topic that is not sharded), with its wake-ups' event id.
+    shards: Vec<(usize, IpcSubscriber)>,
+    pub(crate) name: String,
+    /// Woken by the publishers of a waking topic ([`Bus::wait_for_message`]).
+    pub(crate) listener: Option<IpcListener>,
+    /// Which shards may hold messages. On a waking sharded topic a shard leaves when a receive
+    /// finds it empty and comes back with its next wake-up, so a receive looks only where a
+    /// message was announced; all of them at first, and always on other topics.
+    pending: RefCell<Vec<bool>>,
+    /// The shard a receive looks at first: the one that last had a message.
+    next: Cell<usize>,
+    /// A wait has collected the wake-ups since a receive last found every announced shard empty.
+    pub(crate) collected: Cell<bool>,
+}
+
+/// One received payload: a decoded message, or the reason it was dropped.
+pub type Received<T> = Result<T, DecodeError>;
+
+impl Subscriber {
+    /// The next message, if any. A payload that does not decode is returned as `Some(Err(..))`
+    /// so the caller can count it and go on; it is never a reason to stop.
+    pub fn receive<T: DeserializeOwned + Validate>(&self) -> Result<Option<Received<T>>, BusError> {
+        Ok(self.receive_payload()?.map(|payload| payload.decode()))
+    }
+
+    /// The next message's bytes, if any, still in shared memory: for a message type that reads
+    /// them in place ([`Payload::decode`]). On a sharded waking topic, a message sent after the
+    /// caller's last wait may be seen only after its next wait (which that message's wake-up
+    /// ends at once) or, if the caller only polls, by the receive after next.
+    pub fn receive_payload(&self) -> Result<Option<Payload>, BusError> {
+        if let Some(payload) = self.receive_pending()? {
+            return Ok(Some(payload));
+        }
+        // Every shard that was announced is empty. Wake-ups that came since are collected by
+        // the caller's next wait; if it did not wait since the last time (it sleeps or polls
+        // instead), collect them here, so that no message is missed whatever the caller does.
+        let Some(listener) = self.listener.as_ref().filter(|_| self.shards.len() > 1) else {
+            return Ok(None);
+        };
+        if self.collected.replace(false) {
+            return Ok(None);
+        }
+        // An interrupted look is only a look missed; the caller's own waits see the signal.
+        let _ = listener.try_wait(|activation| self.announced(activation.id.as_value()));
+        self.receive_pending()
+    }
+
+    /// The next message from a shard that may hold one (see [`Subscriber::pending`]).
+    fn receive_pending(&self) -> Result<Option<Payload>, BusError> {
+        let count = self.shards.len();
+        let tracked = count > 1 && self.listener.is_some();
+        let mut pending = self.pending.borrow_mut();
+        for step in 0..count {
+            let index = (self.next.get() + step) % count;
+            if !pending[index] {
+                continue;
+            }
+            let received = self.shards[index]
+                .1
+                .receive()
+                .map_err(|e| BusError::Receive {
+                    service: self.name.clone(),
+                    reason: format!("{e:?}"),
+                })?;
+            match received {
+                Some(sample) => {
+                    self.next.set(index);
+                    return Ok(Some(Payload(sample)));
+                }
+                None => pending[index] = !tracked,
+            }
+        }
+        Ok(None)
+    }
+
+    /// Subscribes to every service of `handles`, the shards of one topic, with one listener
+    /// for their shared wake-ups.
+    pub fn over(handles: &[ServiceHandle]) -> Result<Self, BusError> {
+        let first = handles.first().ok_or_else(|| BusError::Service {
+            service: "(none)".into(),
+            reason: "a subscriber needs at least one service".into(),
+        })?;
+        let shards = handles
+            .iter()
+            .map(|handle| Ok((handle.shard.map_or(0, Shard::index), handle.subscribe()?)))
+            .collect::<Result<Vec<_>, BusError>>()?;
+        let name = match (handles.len(), first.name.rsplit_once('/')) {
+            (1, _) | (_, None) => first.name.clone(),
+            (_, Some((family, _))) => format!("{family}/*"),
+        };
+        Ok(Self {
+            pending: RefCell::new(vec![true; shards.len()]),
+            next: Cell::new(0),
+            collected: Cell::new(false),
+            shards,
+            name,
+            listener: first.listener()?,
+        })
+    }
+
+    /// A wake-up came for the shard whose event id is `event_id`.
+    pub(crate) fn announced(&self, event_id: usize) {
+        if let Some(index) = self.shards.iter().position(|(id, _)| *id == event_id) {
+            self.pending.borrow_mut()[index] = true;
+        }
+    }
+}
+
+/// A received message, held in shared memory until dropped.
+#[derive(Debug)]
+pub struct Payload(IpcSample);
+
+impl Payload {
+    /// Decodes the message; a type that borrows (a view) reads the shared memory in place.
+    pub fn decode<'a, T: Deserialize<'a> + Validate>(&'a self) -> Received<T> {
+        msgs::decode(self.0.payload())
+    }
+}

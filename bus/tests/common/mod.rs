@@ -1,0 +1,27 @@
+//! What the bus's test binaries share: a shared-memory prefix of their own, and its removal.
+
+use bus::PREFIX_ENV;
+
+/// Sets this process's iceoryx2 prefix to one no other process uses. Each test binary has only
+/// one test, so setting the variable cannot race another thread.
+pub fn isolated_prefix(tag: &str) -> String {
+    let prefix = format!("{tag}{}_", std::process::id());
+    std::env::set_var(PREFIX_ENV, &prefix);
+    prefix
+}
+
+/// Removes what the prefix leaves once every node is gone: the configuration file and
+/// iceoryx2's node counter (kept by design; the prefix is the test's own).
+pub fn remove_prefix_files(prefix: &str) {
+    let _ = std::fs::remove_file(std::env::temp_dir().join(format!("{prefix}iceoryx2.toml")));
+    for entry in std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        let name = entry.file_name().to_string_lossy().to_string();
+        if name.starts_with(prefix) && name.ends_with(".global_mgmt") {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
