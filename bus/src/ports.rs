@@ -22,7 +22,7 @@ pub struct ServiceHandle {
     pub(crate) service: IpcService,
     pub(crate) name: String,
     pub(crate) buffer: usize,
-    /// Publishers' shared memory may grow ([`Topic`]'s limits).
+    /// Publishers' shared memory may grow ([`crate::Topic`]'s limits).
     pub(crate) resizable: bool,
     /// The paired event service of a waking topic.
     pub(crate) wake: Option<IpcEvent>,
