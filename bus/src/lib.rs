@@ -329,7 +329,7 @@ impl Bus {
         let limits = topic.limits(sizing);
         // The event service first: whoever finds the data service finds its wake-ups too.
         let wake = if limits.wakes {
-            Some(self.create_wake(topic, sizing, limits.publishers)?)
+            Some(self.create_wake(topic, sizing)?)
         } else {
             None
         };
@@ -360,30 +360,29 @@ impl Bus {
     /// The event service of a waking topic. The shards of a sharded topic share one (the
     /// first shard's creation makes it, the others open it): its notifiers are the whole
     /// fleet's, and each wake-up carries its shard's number as event id.
-    fn create_wake(
-        &self,
-        topic: &Topic,
-        sizing: FleetSizing,
-        publishers: usize,
-    ) -> Result<IpcEvent, BusError> {
+    fn create_wake(&self, topic: &Topic, sizing: FleetSizing) -> Result<IpcEvent, BusError> {
         let wake_name = topic.wake_service_name(&self.run);
-        let (notifiers, event_id_max) = match topic.shard() {
-            Some(_) => (
+        let limits = topic.limits(sizing);
+        let shared = topic.shard().is_some();
+        let (notifiers, event_id_max) = if shared {
+            (
                 sizing.vessels + FleetSizing::SPARE,
                 Shard::of(sizing.largest_vessel_id).index(),
-            ),
-            None => (publishers, WAKE_EVENT_ID_MAX),
+            )
+        } else {
+            (limits.publishers, WAKE_EVENT_ID_MAX)
         };
         let builder = self
             .builder(&wake_name)?
             .event()
             .event_id_max_value(event_id_max)
             .max_notifiers(notifiers)
-            .max_listeners(topic.limits(sizing).subscribers)
+            .max_listeners(limits.subscribers)
             .max_nodes(sizing.nodes());
-        let event = match topic.shard() {
-            Some(_) => builder.open_or_create().map_err(|e| format!("{e:?}")),
-            None => builder.create().map_err(|e| format!("{e:?}")),
+        let event = if shared {
+            builder.open_or_create().map_err(|e| format!("{e:?}"))
+        } else {
+            builder.create().map_err(|e| format!("{e:?}"))
         };
         event.map_err(|reason| BusError::Service {
             service: wake_name,

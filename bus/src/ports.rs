@@ -31,6 +31,11 @@ pub struct ServiceHandle {
 }
 
 impl ServiceHandle {
+    /// The event id of this service's wake-ups: its shard's number, 0 if it is not sharded.
+    fn event_id(&self) -> usize {
+        self.shard.map_or(0, Shard::index)
+    }
+
     /// A publisher whose shared memory is sized for messages of up to `largest_message` bytes
     /// (see [`msgs::encoded_len`]), with a factor two of head-room. A larger message is a send
     /// error, except on the one resizable topic (the plant's log), whose segment grows; a
@@ -53,7 +58,7 @@ impl ServiceHandle {
                 service: self.name.clone(),
                 reason: format!("publisher: {e:?}"),
             })?;
-        let event_id = EventId::new(self.shard.map_or(0, Shard::index));
+        let event_id = EventId::new(self.event_id());
         let notifier = match &self.wake {
             Some(event) => Some(
                 event
@@ -235,7 +240,11 @@ impl Subscriber {
         // Every shard that was announced is empty. Wake-ups that came since are collected by
         // the caller's next wait; if it did not wait since the last time (it sleeps or polls
         // instead), collect them here, so that no message is missed whatever the caller does.
-        let Some(listener) = self.listener.as_ref().filter(|_| self.shards.len() > 1) else {
+        let Some(listener) = self
+            .listener
+            .as_ref()
+            .filter(|_| self.tracks_announcements())
+        else {
             return Ok(None);
         };
         if self.collected.replace(false) {
@@ -249,7 +258,7 @@ impl Subscriber {
     /// The next message from a shard that may hold one (see [`Subscriber::pending`]).
     fn receive_pending(&self) -> Result<Option<Payload>, BusError> {
         let count = self.shards.len();
-        let tracked = count > 1 && self.listener.is_some();
+        let tracked = self.tracks_announcements();
         let mut pending = self.pending.borrow_mut();
         for step in 0..count {
             let index = (self.next.get() + step) % count;
@@ -283,7 +292,7 @@ impl Subscriber {
         })?;
         let shards = handles
             .iter()
-            .map(|handle| Ok((handle.shard.map_or(0, Shard::index), handle.subscribe()?)))
+            .map(|handle| Ok((handle.event_id(), handle.subscribe()?)))
             .collect::<Result<Vec<_>, BusError>>()?;
         let name = match (handles.len(), first.name.rsplit_once('/')) {
             (1, _) | (_, None) => first.name.clone(),
@@ -297,6 +306,11 @@ impl Subscriber {
             name,
             listener: first.listener()?,
         })
+    }
+
+    /// Whether a receive looks only at announced shards (see [`Subscriber::pending`]).
+    fn tracks_announcements(&self) -> bool {
+        self.shards.len() > 1 && self.listener.is_some()
     }
 
     /// A wake-up came for the shard whose event id is `event_id`.

@@ -40,6 +40,12 @@ pub(crate) fn numbers<T: LeNumber>(bytes: &[u8]) -> Option<impl ExactSizeIterato
         .then(|| bytes.chunks_exact(T::BYTES).map(T::from_le_chunk))
 }
 
+/// The number at `index` of a byte string of [`LeNumber`]s, if there is one.
+pub(crate) fn number_at<T: LeNumber>(bytes: &[u8], index: usize) -> Option<T> {
+    let start = index.checked_mul(T::BYTES)?;
+    bytes.get(start..start + T::BYTES).map(T::from_le_chunk)
+}
+
 fn serialize_numbers<T: LeNumber, S: serde::Serializer>(
     values: &[T],
     serializer: S,

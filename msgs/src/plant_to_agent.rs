@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::ids::VesselId;
-use crate::packed::numbers;
+use crate::packed::{number_at, numbers, LeNumber};
 
 /// Every vessel's measured state, stored flat: vessel `vessels[i]`'s state is
 /// `values[ends[i - 1]..ends[i]]` (from 0 for the first). All three travel as byte strings, so
@@ -64,18 +64,18 @@ impl MeasuredStates {
 
     /// `None` only for a layout that [`Validate`] rejects.
     fn state_at(&self, index: usize) -> Option<&[f64]> {
-        let (start, end) = state_range(&self.ends, index)?;
+        let (start, end) = state_range(|i| self.ends.get(i).copied(), index)?;
         self.values.get(start..end)
     }
 }
 
-/// Where the state at `index` lies among the values, given the states' ends.
-fn state_range(ends: &[u32], index: usize) -> Option<(usize, usize)> {
+/// Where the state at `index` lies among the values, given where each state ends.
+fn state_range(end_of: impl Fn(usize) -> Option<u32>, index: usize) -> Option<(usize, usize)> {
     let start = match index.checked_sub(1) {
-        Some(previous) => *ends.get(previous)? as usize,
+        Some(previous) => end_of(previous)? as usize,
         None => 0,
     };
-    Some((start, *ends.get(index)? as usize))
+    Some((start, end_of(index)? as usize))
 }
 
 impl Validate for MeasuredStates {
@@ -135,17 +135,12 @@ impl<'a> MeasuredStatesView<'a> {
     /// The state measured for `vessel` (its numbers, in order), if there is one.
     pub fn state_of(&self, vessel: VesselId) -> Option<impl ExactSizeIterator<Item = f64> + 'a> {
         let index = numbers::<u16>(self.vessels)?.position(|v| v == vessel.get())?;
-        let end_at = |i: usize| -> Option<usize> {
-            let bytes = self.ends.get(i * 4..(i + 1) * 4)?;
-            Some(u32::from_le_bytes(bytes.try_into().ok()?) as usize)
-        };
-        let start = index.checked_sub(1).map_or(Some(0), end_at)?;
-        let end = end_at(index)?;
-        numbers::<f64>(self.values.get(start * 8..end * 8)?)
+        let (start, end) = state_range(|i| number_at::<u32>(self.ends, i), index)?;
+        numbers::<f64>(self.values.get(start * f64::BYTES..end * f64::BYTES)?)
     }
 
     pub fn len(&self) -> usize {
-        self.vessels.len() / 2
+        self.vessels.len() / u16::BYTES
     }
 
     pub fn is_empty(&self) -> bool {
