@@ -181,7 +181,6 @@ fn bus_link(run: &RunId, transport: Transport, creator: bool) -> Link {
     let sizing = FleetSizing {
         vessels: 2,
         max_degree: 1,
-        largest_vessel_id: VesselId::FIRST,
     };
     let open = |topic: &Topic| {
         if creator {

@@ -5,6 +5,9 @@
 //! creates every service with limits sized from the scenario ([`FleetSizing`]); the other
 //! processes open them.
 
+// The one module with `unsafe`: a futex word in a shared-memory mapping (see its header).
+#[allow(unsafe_code)]
+mod bell;
 pub mod logging;
 mod ports;
 mod topic;
@@ -14,10 +17,13 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
+
+use bell::{Bell, Rang};
 use msgs::coordinator_to_all::RunControl;
-use msgs::{RunId, Validate, VesselId};
+use msgs::{RunId, Validate};
 use serde::de::DeserializeOwned;
 
+use ports::Wake;
 pub use ports::{Payload, Publisher, Received, ServiceHandle, Subscriber};
 pub use topic::{Shard, Topic};
 
@@ -25,9 +31,6 @@ type IpcPublisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>
 type IpcSubscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>;
 type IpcService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>;
-type IpcEvent = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
-type IpcNotifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
-type IpcListener = iceoryx2::port::listener::Listener<ipc::Service>;
 
 /// Environment variable that overrides the shared-memory file prefix (tests use a unique one
 /// each, so that what a test leaves behind can be found and nothing else is touched).
@@ -61,8 +64,6 @@ pub struct FleetSizing {
     pub vessels: usize,
     /// Largest number of neighbours any vessel has (subscribers of one trajectory service).
     pub max_degree: usize,
-    /// The largest vessel id: it bounds the [`Shard`]s, whose wake-ups carry their number.
-    pub largest_vessel_id: VesselId,
 }
 
 impl FleetSizing {
@@ -72,7 +73,6 @@ impl FleetSizing {
     const ANY: FleetSizing = FleetSizing {
         vessels: 1,
         max_degree: 1,
-        largest_vessel_id: VesselId::FIRST,
     };
 
     fn nodes(&self) -> usize {
@@ -166,11 +166,13 @@ pub fn cleanup_dead_nodes() -> Result<u64, BusError> {
         CallbackProgression::Continue
     })
     .map_err(|e| BusError::Node(format!("listing nodes: {e:?}")))?;
+    let bells = bell::remove_stale_bells(&prefix());
+    if bells > 0 {
+        tracing::debug!(bells, "removed the bells of dead creators");
+    }
     Ok(cleaned)
 }
 
-/// The resolution of the socket receive timeout iceoryx2's event wait is built on.
-const SOCKET_TIMEOUT_RESOLUTION: Duration = Duration::from_micros(1);
 /// How often a process may list iceoryx2's nodes (dead-node detection) in a fleet of
 /// `processes`: at least `base`, and 1 ms per process. A listing reads (and parses) every
 /// node's details file, so its cost grows with the fleet; with the period growing alike, a
@@ -179,12 +181,6 @@ pub fn node_watch_period(base: Duration, processes: usize) -> Duration {
     base.max(Duration::from_millis(processes as u64))
 }
 
-/// The largest event id a wake-up service of a topic that is not sharded carries: its notifiers
-/// send only id 0, and a listener's wait clears every id's counter the service has (iceoryx2's
-/// default is 256 of them, an atomic swap each, at every wait of every agent and of the plant).
-/// A sharded topic's wake-ups carry their shard's number, so it has as many ids as shards.
-const WAKE_EVENT_ID_MAX: usize = 0;
-
 /// How often [`Bus::wait_for`] looks (a setup, `Collected`; topics without wake-ups). It was
 /// 2 ms: at the end of a 1000-agent run, every agent waiting for `Collected` woke 500 times a
 /// second and starved the coordinator that was to send it (BENCHMARKS.md 3.2).
@@ -192,11 +188,6 @@ const WAIT_FOR_POLL: Duration = Duration::from_millis(20);
 
 /// How often a process waiting for a subscriber slot (the setup service) looks for one.
 const SUBSCRIBER_SLOT_POLL: Duration = Duration::from_millis(20);
-/// See [`Bus::wait_for_message_until`].
-pub const PRECISE_MARGIN: Duration = Duration::from_millis(12);
-/// See [`Bus::wait_for_message_until`].
-pub const PRECISE_STEP: Duration = Duration::from_micros(500);
-
 /// One process's connection to the bus.
 #[derive(Debug)]
 pub struct Bus {
@@ -327,9 +318,9 @@ impl Bus {
     ) -> Result<ServiceHandle, BusError> {
         let name = topic.service_name(&self.run);
         let limits = topic.limits(sizing);
-        // The event service first: whoever finds the data service finds its wake-ups too.
+        // The bell first: whoever finds the data service finds its wake-ups too.
         let wake = if limits.wakes {
-            Some(self.create_wake(topic, sizing)?)
+            Some(self.create_wake(topic)?)
         } else {
             None
         };
@@ -357,37 +348,23 @@ impl Bus {
         })
     }
 
-    /// The event service of a waking topic. The shards of a sharded topic share one (the
-    /// first shard's creation makes it, the others open it): its notifiers are the whole
-    /// fleet's, and each wake-up carries its shard's number as event id.
-    fn create_wake(&self, topic: &Topic, sizing: FleetSizing) -> Result<IpcEvent, BusError> {
-        let wake_name = topic.wake_service_name(&self.run);
-        let limits = topic.limits(sizing);
-        let shared = topic.shard().is_some();
-        let (notifiers, event_id_max) = if shared {
-            (
-                sizing.vessels + FleetSizing::SPARE,
-                Shard::of(sizing.largest_vessel_id).index(),
-            )
-        } else {
-            (limits.publishers, WAKE_EVENT_ID_MAX)
-        };
-        let builder = self
-            .builder(&wake_name)?
-            .event()
-            .event_id_max_value(event_id_max)
-            .max_notifiers(notifiers)
-            .max_listeners(limits.subscribers)
-            .max_nodes(sizing.nodes());
-        let event = if shared {
-            builder.open_or_create().map_err(|e| format!("{e:?}"))
-        } else {
-            builder.create().map_err(|e| format!("{e:?}"))
-        };
-        event.map_err(|reason| BusError::Service {
-            service: wake_name,
-            reason: format!("create: {reason}"),
+    /// The bell of a waking topic. The shards of a sharded topic share one (each shard's
+    /// creation opens what the first made): its ringers are the whole fleet's, and each ring
+    /// announces its shard's number.
+    fn create_wake(&self, topic: &Topic) -> Result<Wake, BusError> {
+        let path = self.bell_path(topic);
+        let bell = Bell::create(path.clone()).map_err(|e| BusError::Service {
+            service: topic.bell_name(&self.run),
+            reason: format!("create: {e}"),
+        })?;
+        Ok(Wake {
+            path,
+            _created: Some(bell),
         })
+    }
+
+    fn bell_path(&self, topic: &Topic) -> std::path::PathBuf {
+        Bell::path(&prefix(), &topic.bell_name(&self.run))
     }
 
     /// Opens `topic`'s service, retrying until it exists or `timeout` passes.
@@ -404,7 +381,10 @@ impl Bus {
                     let buffer = service.static_config().subscriber_max_buffer_size();
                     let limits = topic.limits(FleetSizing::ANY);
                     let wake = if limits.wakes {
-                        Some(self.open_wake(topic)?)
+                        Some(Wake {
+                            path: self.bell_path(topic),
+                            _created: None,
+                        })
                     } else {
                         None
                     };
@@ -429,25 +409,13 @@ impl Bus {
         }
     }
 
-    /// Opens the event service of a waking topic (created before the data service).
-    fn open_wake(&self, topic: &Topic) -> Result<IpcEvent, BusError> {
-        let name = topic.wake_service_name(&self.run);
-        self.builder(&name)?
-            .event()
-            .open()
-            .map_err(|e| BusError::Service {
-                service: name,
-                reason: format!("open: {e:?}"),
-            })
-    }
-
     /// Waits until `subscriber` may have a message, at most `timeout`. On a waking topic this
-    /// blocks on the paired event service and returns as soon as a publisher has sent (a
-    /// notification that came before the call returns at once, so none is lost); elsewhere it
-    /// sleeps `timeout`. The caller then receives: a wake-up is a hint, not a message. On a
-    /// sharded waking topic, a receive looks only at the shards whose wake-ups a wait has
-    /// collected (and at all of them before the first wait), so a message is seen after the
-    /// wait that follows its send. Fails with [`BusError::Terminated`] on SIGINT or SIGTERM.
+    /// sleeps on the topic's bell and returns as soon as a publisher has sent (a ring that
+    /// came before the call returns at once, so none is lost); elsewhere it sleeps `timeout`.
+    /// The caller then receives: a wake-up is a hint, not a message. On a sharded waking
+    /// topic, a receive looks only at the shards whose rings a wait has collected (and at all
+    /// of them before the first wait), so a message is seen after the wait that follows its
+    /// send. Fails with [`BusError::Terminated`] on SIGINT or SIGTERM.
     pub fn wait_for_message(
         &self,
         subscriber: &Subscriber,
@@ -456,48 +424,34 @@ impl Bus {
         let Some(listener) = &subscriber.listener else {
             return self.wait(timeout);
         };
-        // iceoryx2 waits with a socket receive timeout of microsecond resolution, and a zero
-        // socket timeout means "wait forever": a wait of less than a microsecond (what is left
-        // of a deadline that is just passing) would never return. It only looks instead.
-        let announced =
-            |activation: EventActivation| subscriber.announced(activation.id.as_value());
-        let waited = if timeout < SOCKET_TIMEOUT_RESOLUTION {
-            listener.try_wait(announced)
-        } else {
-            listener.timed_wait(announced, timeout)
-        };
-        if waited.is_ok() {
-            subscriber.collected.set(true);
-        }
-        match waited {
-            // The wait is restarted after a signal, so a termination request that came during
-            // it is only seen here (a process would otherwise ignore SIGTERM while it waits).
-            Ok(_) if SignalHandler::termination_requested() => Err(BusError::Terminated),
-            Ok(_) => Ok(()),
+        match listener.wait(timeout) {
             // Interrupted by a signal: let the node say whether it was a termination request.
-            Err(_) => self.wait(Duration::ZERO),
+            Rang::Interrupted => self.wait(Duration::ZERO),
+            Rang::Yes | Rang::TimedOut => {
+                subscriber.collect_announcements(listener);
+                // A termination request that came during the wait is seen here at the latest
+                // (a signal that came just before it did not interrupt it).
+                if SignalHandler::termination_requested() {
+                    Err(BusError::Terminated)
+                } else {
+                    Ok(())
+                }
+            }
         }
     }
 
-    /// Like [`Self::wait_for_message`] until the instant `deadline`, but precise at the end.
-    /// A timed wait on iceoryx2's event service is a socket receive timeout, which the kernel
-    /// rounds up to its timer tick (measured: up to 11 ms late), so the last [`PRECISE_MARGIN`]
-    /// before the deadline is spent in short sleeps of at most [`PRECISE_STEP`] instead; the
-    /// caller receives between calls. Real-time clocks use it.
+    /// Like [`Self::wait_for_message`] until the instant `deadline` (a bell's wait ends when
+    /// the kernel's high-resolution timer says, so the deadline is kept to tens of
+    /// microseconds). Real-time clocks use it.
     pub fn wait_for_message_until(
         &self,
         subscriber: &Subscriber,
         deadline: Instant,
     ) -> Result<(), BusError> {
-        let left = deadline.saturating_duration_since(Instant::now());
-        if left > PRECISE_MARGIN {
-            self.wait_for_message(subscriber, left - PRECISE_MARGIN)
-        } else {
-            std::thread::sleep(left.min(PRECISE_STEP));
-            // Collects the wake-ups that came during the sleep (a sharded topic's receive looks
-            // only where one was announced) and sees a termination request.
-            self.wait_for_message(subscriber, Duration::ZERO)
-        }
+        self.wait_for_message(
+            subscriber,
+            deadline.saturating_duration_since(Instant::now()),
+        )
     }
 
     fn builder(

@@ -9,10 +9,8 @@ use iceoryx2::prelude::*;
 use msgs::{DecodeError, Validate};
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
-use crate::{
-    Bus, BusError, IpcEvent, IpcListener, IpcNotifier, IpcPublisher, IpcService, IpcSubscriber,
-    Shard, SUBSCRIBER_SLOT_POLL,
-};
+use crate::bell::{Bell, BellListener};
+use crate::{Bus, BusError, IpcPublisher, IpcService, IpcSubscriber, Shard, SUBSCRIBER_SLOT_POLL};
 
 type IpcSample = iceoryx2::sample::Sample<ipc::Service, [u8], ()>;
 
@@ -24,10 +22,17 @@ pub struct ServiceHandle {
     pub(crate) buffer: usize,
     /// Publishers' shared memory may grow ([`crate::Topic`]'s limits).
     pub(crate) resizable: bool,
-    /// The paired event service of a waking topic.
-    pub(crate) wake: Option<IpcEvent>,
+    /// The bell of a waking topic.
+    pub(crate) wake: Option<Wake>,
     /// The shard of a sharded topic: its wake-ups' event id.
     pub(crate) shard: Option<Shard>,
+}
+
+/// Where a waking topic's bell is; its creator (the coordinator) holds it for the run.
+#[derive(Debug)]
+pub(crate) struct Wake {
+    pub(crate) path: std::path::PathBuf,
+    pub(crate) _created: Option<Bell>,
 }
 
 impl ServiceHandle {
@@ -58,18 +63,8 @@ impl ServiceHandle {
                 service: self.name.clone(),
                 reason: format!("publisher: {e:?}"),
             })?;
-        let event_id = EventId::new(self.event_id());
         let notifier = match &self.wake {
-            Some(event) => Some(
-                event
-                    .notifier_builder()
-                    .default_event_id(event_id)
-                    .create()
-                    .map_err(|e| BusError::Service {
-                        service: self.name.clone(),
-                        reason: format!("notifier: {e:?}"),
-                    })?,
-            ),
+            Some(_) => Some((self.open_bell()?, self.event_id())),
             None => None,
         };
         Ok(Publisher {
@@ -96,18 +91,19 @@ impl ServiceHandle {
             })
     }
 
-    fn listener(&self) -> Result<Option<IpcListener>, BusError> {
-        let Some(event) = &self.wake else {
-            return Ok(None);
-        };
-        let listener = event
-            .listener_builder()
-            .create()
-            .map_err(|e| BusError::Service {
-                service: self.name.clone(),
-                reason: format!("listener: {e:?}"),
-            })?;
-        Ok(Some(listener))
+    fn open_bell(&self) -> Result<Bell, BusError> {
+        let path = self.wake.as_ref().map(|wake| wake.path.clone());
+        Bell::open(path.unwrap_or_default()).map_err(|e| BusError::Service {
+            service: self.name.clone(),
+            reason: format!("its bell: {e}"),
+        })
+    }
+
+    fn listener(&self) -> Result<Option<BellListener>, BusError> {
+        match &self.wake {
+            Some(_) => Ok(Some(self.open_bell()?.listener())),
+            None => Ok(None),
+        }
     }
 
     /// A subscriber, waiting up to `timeout` for a free slot when the service's subscriber
@@ -150,8 +146,8 @@ pub struct Publisher {
     buffer: Vec<u8>,
     /// The largest message that fits, on a topic whose shared memory does not grow.
     largest_message: Option<usize>,
-    /// Wakes the subscribers of a waking topic after each send.
-    notifier: Option<IpcNotifier>,
+    /// Rings a waking topic's bell after each send, with this publisher's event id.
+    notifier: Option<(Bell, usize)>,
 }
 
 impl Publisher {
@@ -184,10 +180,9 @@ impl Publisher {
             .map_err(|e| error(format!("{e:?}")))?;
         let sample = sample.write_from_slice(&self.buffer);
         sample.send().map_err(|e| error(format!("{e:?}")))?;
-        if let Some(notifier) = &self.notifier {
-            notifier
-                .notify()
-                .map_err(|e| error(format!("notify: {e:?}")))?;
+        if let Some((bell, event_id)) = &self.notifier {
+            bell.ring(*event_id)
+                .map_err(|e| error(format!("ringing: {e}")))?;
         }
         Ok(())
     }
@@ -208,7 +203,7 @@ pub struct Subscriber {
     shards: Vec<(usize, IpcSubscriber)>,
     pub(crate) name: String,
     /// Woken by the publishers of a waking topic ([`Bus::wait_for_message`]).
-    pub(crate) listener: Option<IpcListener>,
+    pub(crate) listener: Option<BellListener>,
     /// Which shards may hold messages. On a waking sharded topic a shard leaves when a receive
     /// finds it empty and comes back with its next wake-up, so a receive looks only where a
     /// message was announced; all of them at first, and always on other topics.
@@ -250,8 +245,8 @@ impl Subscriber {
         if self.collected.replace(false) {
             return Ok(None);
         }
-        // An interrupted look is only a look missed; the caller's own waits see the signal.
-        let _ = listener.try_wait(|activation| self.announced(activation.id.as_value()));
+        listener.wait(Duration::ZERO);
+        self.collect_announcements(listener);
         self.receive_pending()
     }
 
@@ -313,11 +308,18 @@ impl Subscriber {
         self.shards.len() > 1 && self.listener.is_some()
     }
 
-    /// A wake-up came for the shard whose event id is `event_id`.
-    pub(crate) fn announced(&self, event_id: usize) {
-        if let Some(index) = self.shards.iter().position(|(id, _)| *id == event_id) {
-            self.pending.borrow_mut()[index] = true;
+    /// Marks the shards whose rings `listener` (this subscriber's) announced since the last
+    /// time as pending, and that the wake-ups are collected.
+    pub(crate) fn collect_announcements(&self, listener: &BellListener) {
+        if self.tracks_announcements() {
+            let mut pending = self.pending.borrow_mut();
+            listener.collect(|event_id| {
+                if let Some(index) = self.shards.iter().position(|(id, _)| *id == event_id) {
+                    pending[index] = true;
+                }
+            });
         }
+        self.collected.set(true);
     }
 }
 

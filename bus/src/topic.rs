@@ -78,9 +78,8 @@ pub(crate) struct Limits {
 }
 
 impl Topic {
-    /// Name of the event service paired with a waking topic's service (one for all the
-    /// shards of a sharded topic).
-    pub fn wake_service_name(&self, run: &RunId) -> String {
+    /// Name of a waking topic's bell (one for all the shards of a sharded topic).
+    pub(crate) fn bell_name(&self, run: &RunId) -> String {
         match self {
             Topic::AgentToPlant(_) => format!("dmpc/{run}/agent-to-plant/answer/wake"),
             _ => format!("{}/wake", self.service_name(run)),

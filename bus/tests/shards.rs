@@ -37,7 +37,6 @@ fn every_shard_is_heard_whether_the_subscriber_waits_or_polls() {
     let sizing = FleetSizing {
         vessels: vessels.len(),
         max_degree: 1,
-        largest_vessel_id: id(140),
     };
     {
         let plant = Bus::new(&run, "plant").expect("bus");

@@ -7,7 +7,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use bus::{Bus, FleetSizing, Topic};
-use msgs::{RunId, VesselId};
+use msgs::RunId;
 
 mod common;
 
@@ -24,7 +24,6 @@ fn waits_shorter_than_a_microsecond_return() {
         let sizing = FleetSizing {
             vessels: 1,
             max_degree: 1,
-            largest_vessel_id: VesselId::FIRST,
         };
         let service = bus
             .create_service(&Topic::PlantTick, sizing)

@@ -96,7 +96,6 @@ fn sizing(scenario: &Scenario) -> FleetSizing {
     FleetSizing {
         vessels: scenario.vessels.len(),
         max_degree,
-        largest_vessel_id: vessel_ids(scenario).max().unwrap_or(VesselId::FIRST),
     }
 }
 
