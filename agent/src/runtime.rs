@@ -84,6 +84,8 @@ pub(crate) struct Agent {
     /// The tick a rejoining agent joined at: broadcasts sent before it are ignored.
     joined_at: u64,
     pub(crate) totals: AgentTotals,
+    /// The last answer's input rows, refilled by the next ([`Agent::answer`]).
+    answer_rows: Vec<Vec<f64>>,
 }
 
 /// How the agent process starts.
@@ -163,6 +165,7 @@ pub(crate) fn prepare(
         rejoining: start == Start::Rejoin,
         joined_at: 0,
         totals: AgentTotals::default(),
+        answer_rows: Vec::new(),
     };
     if start == Start::Fresh {
         agent.seed_initial_trajectories();
@@ -380,24 +383,42 @@ impl Agent {
         if !outcome.broadcast.is_empty() {
             self.broadcast(ports, tick, &outcome.broadcast)?;
         }
-        let inputs = outcome
-            .inputs
-            .iter()
-            .map(|u| u.as_slice().to_vec())
-            .collect();
-        ports.answers.send(&AgentToPlant::Done {
-            agent: self.setup.id,
-            tick,
-            inputs,
-            ancillary: outcome.ancillary.clone(),
-        })?;
+        self.answer(ports, tick, &outcome)?;
         ports
             .reports
             .send(&AgentReport::Step(self.report(tick, &outcome)))?;
         if let Some(diagnostics) = self.controller.diagnostics() {
             ports.reports.send(&AgentReport::Diagnostics(diagnostics))?;
         }
-        Ok(Some(outcome.hold_ticks))
+        let hold_ticks = outcome.hold_ticks;
+        self.controller.recycle(outcome);
+        Ok(Some(hold_ticks))
+    }
+
+    /// Answers the plant with the outcome's inputs, in rows kept from the last answer.
+    fn answer(
+        &mut self,
+        ports: &mut Ports,
+        tick: u64,
+        outcome: &StepOutcome,
+    ) -> Result<(), AgentError> {
+        let mut inputs = std::mem::take(&mut self.answer_rows);
+        inputs.resize_with(outcome.inputs.len(), Vec::new);
+        for (row, input) in inputs.iter_mut().zip(&outcome.inputs) {
+            row.clear();
+            row.extend_from_slice(input.as_slice());
+        }
+        let answer = AgentToPlant::Done {
+            agent: self.setup.id,
+            tick,
+            inputs,
+            ancillary: outcome.ancillary.clone(),
+        };
+        ports.answers.send(&answer)?;
+        if let AgentToPlant::Done { inputs, .. } = answer {
+            self.answer_rows = inputs;
+        }
+        Ok(())
     }
 
     fn compute(&mut self, tick: u64, state: &DVector<f64>) -> Result<StepOutcome, AgentError> {

@@ -217,7 +217,7 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
                 continue;
             }
             let state = self.vessels[index].state.clone();
-            let (broadcast, outcome) = self.compute(index, tick, &state)?;
+            let (broadcast, mut outcome) = self.compute(index, tick, &state)?;
             for &(receiver, slot) in &self.receivers[index] {
                 self.agents[receiver].links[slot].line.push(&broadcast);
             }
@@ -227,7 +227,9 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
                 .map(|u| u.as_slice().to_vec())
                 .collect();
             // The plant's own acceptance: the sequence with its ancillary plan (Chapter 6).
-            plant::lockstep::accept(&mut self.vessels[index], &inputs, outcome.ancillary);
+            plant::lockstep::accept(&mut self.vessels[index], &inputs, outcome.ancillary.take());
+            // As the agent process does: the next step refills this one's vectors.
+            self.agents[index].controller.recycle(outcome);
             answered.insert(self.agents[index].setup.id);
         }
         let time_s = tick as f64 * self.plant.sampling_period_s;

@@ -112,6 +112,13 @@ pub trait Controller: Send {
     fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError>;
     /// Short name for logs and result files.
     fn name(&self) -> &'static str;
+    /// Takes a step's outcome back once the runtime is done with it, so that the next step
+    /// can fill its vectors instead of allocating new ones (a fleet's agents step thousands of
+    /// times a second, and the allocator was about 6 % of a 100-agent fleet's samples). A
+    /// controller that does not reuse them drops them.
+    fn recycle(&mut self, outcome: StepOutcome) {
+        drop(outcome);
+    }
     /// Values per broadcast state (the state dimension unless the controller sends more).
     fn broadcast_dim(&self, state_dim: usize) -> usize {
         state_dim

@@ -73,6 +73,15 @@ pub struct RobustConsensus {
     paths: SolvePaths,
     work: Workspace,
     memory: Memory,
+    /// The vectors of the last outcome the runtime gave back ([`Controller::recycle`]).
+    spare: Spare,
+}
+
+/// See [`RobustConsensus::spare`].
+#[derive(Default)]
+struct Spare {
+    inputs: Vec<DVector<f64>>,
+    states: Vec<DVector<f64>>,
 }
 
 /// How many steps each way of solving (4.16) answered.
@@ -263,6 +272,7 @@ impl RobustConsensus {
             b: vec![0.0; layout.num_constraints()],
             work: Workspace::new(&model),
             memory: Memory::new(&model),
+            spare: Spare::default(),
             model,
             layout,
             solver,
@@ -479,8 +489,11 @@ impl Controller for RobustConsensus {
         linalg::check_finite_all("broadcast trajectory", &self.work.states)?;
         self.remember_plan(ctx.tick);
         Ok(StepOutcome {
-            inputs: self.work.inputs.clone(),
-            broadcast: self.work.states.clone(),
+            inputs: linalg::copied_into(std::mem::take(&mut self.spare.inputs), &self.work.inputs),
+            broadcast: linalg::copied_into(
+                std::mem::take(&mut self.spare.states),
+                &self.work.states,
+            ),
             status,
             cost,
             fallback,
@@ -493,6 +506,13 @@ impl Controller for RobustConsensus {
 
     fn name(&self) -> &'static str {
         "robust_consensus"
+    }
+
+    fn recycle(&mut self, outcome: StepOutcome) {
+        self.spare = Spare {
+            inputs: outcome.inputs,
+            states: outcome.broadcast,
+        };
     }
 }
 
