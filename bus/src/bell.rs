@@ -252,12 +252,27 @@ pub fn remove_stale_bells(prefix: &str) -> usize {
         if !(name.starts_with(prefix) && name.ends_with(BELL_SUFFIX)) {
             continue;
         }
-        let unheld = File::open(entry.path()).is_ok_and(|file| file.try_lock().is_ok());
-        if unheld && std::fs::remove_file(entry.path()).is_ok() {
+        if !held(&entry.path()) && std::fs::remove_file(entry.path()).is_ok() {
             removed += 1;
         }
     }
     removed
+}
+
+/// Whether the bell at `path` is held: its creator lives (it holds a lock on the file for as
+/// long as it does). One `flock`, where asking iceoryx2 whether a process lives reads every
+/// node's details file of the fleet. A bell that is gone is not held.
+pub fn held(path: &Path) -> bool {
+    let Ok(file) = File::open(path) else {
+        return false;
+    };
+    match file.try_lock() {
+        // The lock goes with `file`, at once.
+        Ok(()) => false,
+        Err(std::fs::TryLockError::WouldBlock) => true,
+        // A lock that cannot be asked about: assume the creator lives, as before the look.
+        Err(std::fs::TryLockError::Error(_)) => true,
+    }
 }
 
 #[derive(Debug, PartialEq, Eq)]
@@ -391,6 +406,8 @@ mod tests {
         // What a killed creator leaves: the file, its lock gone with its descriptors.
         let left = Bell::path(&prefix, "left");
         std::fs::copy(&held.path, &left).expect("copies");
+        assert!(super::held(&held.path));
+        assert!(!super::held(&left));
         assert_eq!(remove_stale_bells(&prefix), 1);
         assert!(held.path.exists());
         assert!(!left.exists());

@@ -132,6 +132,12 @@ impl ServiceHandle {
         &self.name
     }
 
+    /// Whether the process that created this waking topic's service (the coordinator) still
+    /// lives, from the lock it holds on the topic's bell; `None` for a topic without one.
+    pub fn creator_alive(&self) -> Option<bool> {
+        self.wake.as_ref().map(|wake| crate::bell::held(&wake.path))
+    }
+
     /// Subscribers currently connected, across all processes.
     pub fn subscriber_count(&self) -> usize {
         self.service.dynamic_config().number_of_subscribers()

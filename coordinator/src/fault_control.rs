@@ -18,6 +18,11 @@ use crate::progress::{self, FromLauncher, LiveFault};
 
 /// How often iceoryx2 is asked which processes of the run are dead.
 const REAP_PERIOD: Duration = Duration::from_millis(200);
+/// The same when `fleet` supervises the run: it tells of every process of the fleet that ends,
+/// and the look follows at once, so the periodic one only covers processes `fleet` did not
+/// start. Each look reads every node's details file: at the 200 ms period it was a third of the
+/// coordinator's samples in a 100-agent fleet (BENCHMARKS.md 3.10).
+const SUPERVISED_REAP_PERIOD: Duration = Duration::from_secs(2);
 
 /// A fault that was injected, as `summary.json` lists it.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,8 +58,11 @@ pub struct FaultControl {
     scripted: BTreeMap<u32, ScriptedFault>,
     launcher: Option<Receiver<FromLauncher>>,
     last_reap: Instant,
-    /// [`REAP_PERIOD`], longer in a large fleet ([`bus::node_watch_period`]).
+    /// [`REAP_PERIOD`] or [`SUPERVISED_REAP_PERIOD`], longer in a large fleet
+    /// ([`bus::node_watch_period`]).
     reap_period: Duration,
+    /// Why the collection ends, once a look found the plant dead.
+    abort: Abort,
     /// Agents whose process is gone and not restarted: no final report will come from them.
     pub dead: BTreeSet<VesselId>,
     pub faults: Vec<FaultRecord>,
@@ -72,7 +80,15 @@ impl FaultControl {
             scripted,
             launcher: with_launcher.then(read_launcher),
             last_reap: Instant::now(),
-            reap_period: bus::node_watch_period(REAP_PERIOD, scenario.vessels.len() + 2),
+            abort: None,
+            reap_period: bus::node_watch_period(
+                if with_launcher {
+                    SUPERVISED_REAP_PERIOD
+                } else {
+                    REAP_PERIOD
+                },
+                scenario.vessels.len() + 2,
+            ),
             dead: BTreeSet::new(),
             faults: Vec::new(),
             process_events: Vec::new(),
@@ -166,10 +182,10 @@ impl FaultControl {
         while let Some(message) = self.next_from_launcher() {
             self.on_launcher(bus, message, latest_tick, control)?;
         }
-        if self.last_reap.elapsed() < self.reap_period {
-            return Ok(None);
+        if self.last_reap.elapsed() >= self.reap_period {
+            self.reap(bus, latest_tick, control)?;
         }
-        self.reap(bus, latest_tick, control)
+        Ok(self.abort.take())
     }
 
     fn next_from_launcher(&mut self) -> Option<FromLauncher> {
@@ -219,6 +235,8 @@ impl FaultControl {
                     process,
                     what: status,
                 });
+                // A process killed without leaving cleanly leaves a dead node: find it now.
+                self.reap(bus, latest_tick, control)?;
             }
         }
         Ok(())
@@ -266,9 +284,10 @@ impl FaultControl {
 
     /// iceoryx2's dead-node detection: a dead agent is reported to the plant (which stops
     /// waiting for it); a dead plant ends the run.
-    fn reap(&mut self, bus: &Bus, tick: u64, control: &mut Publisher) -> Result<Abort, BusError> {
+    /// Asks iceoryx2 for the run's dead processes; a dead plant ends the collection at the next
+    /// [`FaultControl::poll`]'s return, whichever look found it.
+    fn reap(&mut self, bus: &Bus, tick: u64, control: &mut Publisher) -> Result<(), BusError> {
         self.last_reap = Instant::now();
-        let mut abort = None;
         for process in bus.reap_dead_processes()? {
             tracing::warn!(%process, "iceoryx2 reports the process dead");
             if let Some(agent) = agent_of(&process) {
@@ -276,7 +295,7 @@ impl FaultControl {
                 control.send(&RunControl::AgentDown { agent })?;
             } else if process == "plant" {
                 control.send(&RunControl::Abort)?;
-                abort = Some("the plant died (iceoryx2 reports its node dead)".to_string());
+                self.abort = Some("the plant died (iceoryx2 reports its node dead)".to_string());
             }
             self.process_events.push(ProcessEvent {
                 tick,
@@ -284,7 +303,7 @@ impl FaultControl {
                 what: "dead node".to_string(),
             });
         }
-        Ok(abort)
+        Ok(())
     }
 }
 

@@ -412,12 +412,23 @@ impl Fleet {
                 status.code().is_none() || (child.name != "coordinator" && !status.success());
             if !child.name.starts_with("agent-") {
                 if abnormal && !(coordinator_done && status.code().is_none()) {
-                    return Ok(Some(format!(
+                    let failure = format!(
                         "process {} (pid {}) {how}\n{}",
                         child.name,
                         child.pid,
                         children::log_tail(child, 20)
-                    )));
+                    );
+                    // A dead plant: the coordinator looks for its dead node at once, and tells
+                    // the agents the run is aborted (its periodic look is seconds apart when
+                    // `fleet` supervises).
+                    if child.name != "coordinator" {
+                        let message = FromLauncher::Exited {
+                            process: child.name.clone(),
+                            status: how,
+                        };
+                        self.tell_coordinator(&message).await;
+                    }
+                    return Ok(Some(failure));
                 }
                 continue;
             }

@@ -142,7 +142,7 @@ pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
         fleet,
         ports,
         dropped_invalid: 0,
-        watchdog: Watchdog::new(setup.vessels.len()),
+        watchdog: Watchdog::new(),
     };
     match plant.run() {
         Err(PlantError::CoordinatorDied) => {
@@ -255,7 +255,7 @@ impl Plant<'_> {
                 );
                 return Ok(());
             }
-            self.watchdog.check(self.bus)?;
+            self.watchdog.check(self.bus, &self.ports)?;
             self.bus.wait_for_message(&self.ports.answers, POLL)?;
         }
         Ok(())
@@ -306,7 +306,7 @@ impl Plant<'_> {
                 }
                 return Ok(answered);
             }
-            self.watchdog.check(self.bus)?;
+            self.watchdog.check(self.bus, &self.ports)?;
             let left = deadline.saturating_duration_since(Instant::now());
             self.bus
                 .wait_for_message(&self.ports.answers, left.min(POLL))?;
@@ -383,27 +383,33 @@ pub(crate) fn send_aborted(
     Ok(())
 }
 
-/// Notices a dead coordinator through iceoryx2's node states, at most every [`WATCH_PERIOD`]
-/// (longer in a large fleet: [`bus::node_watch_period`]).
+/// Notices a dead coordinator, at most every [`WATCH_PERIOD`], by the lock it holds on the tick
+/// topic's bell while it lives (`bus::ServiceHandle::creator_alive`). It asked iceoryx2's node
+/// states before, which read every node's details file: 9 % of the plant's samples in a
+/// 100-agent fleet (BENCHMARKS.md 3.10).
 pub(crate) struct Watchdog {
     last_check: Instant,
     period: Duration,
 }
 
 impl Watchdog {
-    pub(crate) fn new(vessels: usize) -> Self {
+    pub(crate) fn new() -> Self {
         Self {
             last_check: Instant::now(),
-            period: bus::node_watch_period(WATCH_PERIOD, vessels + 2),
+            period: WATCH_PERIOD,
         }
     }
 
-    pub(crate) fn check(&mut self, bus: &Bus) -> Result<(), PlantError> {
+    pub(crate) fn check(&mut self, bus: &Bus, ports: &Ports) -> Result<(), PlantError> {
         if self.last_check.elapsed() < self.period {
             return Ok(());
         }
         self.last_check = Instant::now();
-        if bus.process_alive("coordinator")? {
+        let alive = match ports.tick_service.creator_alive() {
+            Some(alive) => alive,
+            None => bus.process_alive("coordinator")?,
+        };
+        if alive {
             return Ok(());
         }
         // The dead coordinator's subscribers stay registered until someone removes them, and

@@ -74,7 +74,7 @@ fn run_ticks(
     mut fleet: Vec<Vessel>,
     ports: &mut Ports,
 ) -> Result<PlantOutcome, PlantError> {
-    let mut watchdog = Watchdog::new(setup.vessels.len());
+    let mut watchdog = Watchdog::new();
     let mut dropped_invalid = 0;
     wait_for_ready(bus, ports, setup, &mut dropped_invalid)?;
     let period = wall_period(setup);
@@ -112,7 +112,7 @@ fn run_ticks(
             answers: heard.answers.into_values().collect(),
         }))?;
         // After the tick's work, so that asking iceoryx2 never delays a tick.
-        watchdog.check(bus)?;
+        watchdog.check(bus, ports)?;
         if let Some(vessel) = fleet.iter().find(|v| v.dynamics.diverged(&v.state)) {
             ended = Some((tick + 1, false, format!("vessel {} diverged", vessel.id)));
             break;
