@@ -17,12 +17,11 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
-
-use bell::{Bell, Rang};
 use msgs::coordinator_to_all::RunControl;
 use msgs::{RunId, Validate};
 use serde::de::DeserializeOwned;
 
+use bell::{Bell, Rang};
 use ports::Wake;
 pub use ports::{Payload, Publisher, Received, ServiceHandle, Subscriber};
 pub use topic::{Shard, Topic};
@@ -429,6 +428,7 @@ impl Bus {
             Rang::Interrupted => self.wait(Duration::ZERO),
             Rang::Yes | Rang::TimedOut => {
                 subscriber.collect_announcements(listener);
+                subscriber.collected.set(true);
                 // A termination request that came during the wait is seen here at the latest
                 // (a signal that came just before it did not interrupt it).
                 if SignalHandler::termination_requested() {

@@ -64,7 +64,7 @@ impl ServiceHandle {
                 reason: format!("publisher: {e:?}"),
             })?;
         let notifier = match &self.wake {
-            Some(_) => Some((self.open_bell()?, self.event_id())),
+            Some(wake) => Some((self.open_bell(wake)?, self.event_id())),
             None => None,
         };
         Ok(Publisher {
@@ -91,9 +91,8 @@ impl ServiceHandle {
             })
     }
 
-    fn open_bell(&self) -> Result<Bell, BusError> {
-        let path = self.wake.as_ref().map(|wake| wake.path.clone());
-        Bell::open(path.unwrap_or_default()).map_err(|e| BusError::Service {
+    fn open_bell(&self, wake: &Wake) -> Result<Bell, BusError> {
+        Bell::open(wake.path.clone()).map_err(|e| BusError::Service {
             service: self.name.clone(),
             reason: format!("its bell: {e}"),
         })
@@ -101,7 +100,7 @@ impl ServiceHandle {
 
     fn listener(&self) -> Result<Option<BellListener>, BusError> {
         match &self.wake {
-            Some(_) => Ok(Some(self.open_bell()?.listener())),
+            Some(wake) => Ok(Some(self.open_bell(wake)?.listener())),
             None => Ok(None),
         }
     }
@@ -251,6 +250,8 @@ impl Subscriber {
         if self.collected.replace(false) {
             return Ok(None);
         }
+        // A look, not a wait: the rings seen here do not end the caller's next wait, as their
+        // shards are marked now.
         listener.wait(Duration::ZERO);
         self.collect_announcements(listener);
         self.receive_pending()
@@ -315,7 +316,7 @@ impl Subscriber {
     }
 
     /// Marks the shards whose rings `listener` (this subscriber's) announced since the last
-    /// time as pending, and that the wake-ups are collected.
+    /// time as pending.
     pub(crate) fn collect_announcements(&self, listener: &BellListener) {
         if self.tracks_announcements() {
             let mut pending = self.pending.borrow_mut();
@@ -325,7 +326,6 @@ impl Subscriber {
                 }
             });
         }
-        self.collected.set(true);
     }
 }
 

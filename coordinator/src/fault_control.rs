@@ -283,9 +283,8 @@ impl FaultControl {
     }
 
     /// iceoryx2's dead-node detection: a dead agent is reported to the plant (which stops
-    /// waiting for it); a dead plant ends the run.
-    /// Asks iceoryx2 for the run's dead processes; a dead plant ends the collection at the next
-    /// [`FaultControl::poll`]'s return, whichever look found it.
+    /// waiting for it); a dead plant ends the run, at the return of the next
+    /// [`FaultControl::poll`] whichever look found it.
     fn reap(&mut self, bus: &Bus, tick: u64, control: &mut Publisher) -> Result<(), BusError> {
         self.last_reap = Instant::now();
         for process in bus.reap_dead_processes()? {

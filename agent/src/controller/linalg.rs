@@ -140,7 +140,6 @@ pub(crate) fn cholesky_upper(
     Ok(cholesky.l().transpose())
 }
 
-/// Clamps every component to `[-bound, bound]`.
 /// `source` copied into `target`, reusing `target`'s vectors where their lengths match.
 pub(crate) fn copied_into(
     mut target: Vec<DVector<f64>>,
@@ -159,6 +158,7 @@ pub(crate) fn copied_into(
     target
 }
 
+/// Clamps every component to `[-bound, bound]`.
 pub(crate) fn saturate(vector: &mut DVector<f64>, bound: f64) {
     vector.apply(|v| *v = v.clamp(-bound, bound));
 }
