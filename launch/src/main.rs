@@ -1,5 +1,9 @@
 //! `fleet`: starts, watches and reproduces DMPC fleet runs.
 
+// clap's help text is these doc comments, `<scenario>` and the like its own notation for
+// arguments; rustdoc would read them as HTML.
+#![allow(rustdoc::invalid_html_tags)]
+
 mod bench_scale;
 mod children;
 mod live;

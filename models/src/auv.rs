@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 pub type AuvState = [f64; 6];
 pub type Vec3 = [f64; 3];
 
-/// Falcon AUV parameters (thesis Section 5.4.1, from [129]).
+/// Falcon AUV parameters (thesis Section 5.4.1, from \[129\]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AuvParams {
     /// Rigid-body mass `m` (kg) and yaw inertia `I_z` (kg m^2).

@@ -1,4 +1,4 @@
-//! The agent model of thesis Section 3.5 (after [83]): a unit mass on a hardening-then-softening
+//! The agent model of thesis Section 3.5 (after \[83\]): a unit mass on a hardening-then-softening
 //! spring `k' e^{-x1} x1` with viscous damping `h'`, discretised with forward Euler at `T`:
 //!
 //! ```text

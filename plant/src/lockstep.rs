@@ -2,7 +2,7 @@
 //!
 //! At tick `k` the plant publishes every vessel's state, waits until every agent that is up has
 //! answered `k` (or the wall-clock deadline passes: the agent is then late, goes down, and its
-//! vessel gets the next input of its last sequence, else zero; see [`crate::roster`]), logs the
+//! vessel gets the next input of its last sequence, else zero; see `roster`), logs the
 //! tick, and steps the dynamics. Scripted faults are applied between two ticks.
 
 use std::collections::BTreeSet;

@@ -1,8 +1,8 @@
 //! Baseline protocols of thesis Section 4.6, fed with the raw delayed neighbour states.
 //!
-//! - [`Predesigned`]: the protocol of [68], `u = K sum_j a_ij (x_i(t) - x_j^delayed)`, no
+//! - [`Predesigned`]: the protocol of \[68\], `u = K sum_j a_ij (x_i(t) - x_j^delayed)`, no
 //!   constraint handling;
-//! - [`Bounded`]: the saturated protocol of [169] (Example 1),
+//! - [`Bounded`]: the saturated protocol of \[169\] (Example 1),
 //!   `u = sat_{u_max}(K' sum_j a_ij (x_i(t) - x_j^delayed))` componentwise.
 //!
 //! `x_j^delayed` is `states[0]` of the neighbour's latest delivered broadcast as is: no shift, no
@@ -64,7 +64,7 @@ impl DelayedConsensusLaw {
     }
 }
 
-/// The unconstrained protocol of [68] on raw delayed neighbour states.
+/// The unconstrained protocol of \[68\] on raw delayed neighbour states.
 #[derive(Debug, Clone)]
 pub struct Predesigned {
     law: DelayedConsensusLaw,
@@ -92,7 +92,7 @@ impl Controller for Predesigned {
     }
 }
 
-/// The saturated protocol of [169] on raw delayed neighbour states.
+/// The saturated protocol of \[169\] on raw delayed neighbour states.
 #[derive(Debug, Clone)]
 pub struct Bounded {
     law: DelayedConsensusLaw,

@@ -9,8 +9,8 @@
 //! Implementations:
 //! - [`RobustConsensus`]: the robust DMPC consensus protocol of Section 4.4, problem (4.16),
 //!   solved as a second-order cone program with Clarabel;
-//! - [`Predesigned`]: the unconstrained protocol of [68] on raw delayed neighbour states;
-//! - [`Bounded`]: the saturated protocol of [169] (thesis Example 1) on the same information.
+//! - [`Predesigned`]: the unconstrained protocol of \[68\] on raw delayed neighbour states;
+//! - [`Bounded`]: the saturated protocol of \[169\] (thesis Example 1) on the same information.
 //!
 //! Sign convention (THESIS-NOTES note 5): `u = K sum_j a_ij (x_i - x_j) + c`, the `+` form, for
 //! which the printed gains satisfy Lemma 4.1.
@@ -179,7 +179,7 @@ pub struct RobustConsensusParams {
 pub struct BaselineParams {
     pub a: DMatrix<f64>,
     pub b: DMatrix<f64>,
-    /// Consensus gain (`K` for [68], `K'` for [169]), `+` sign convention.
+    /// Consensus gain (`K` for \[68\], `K'` for \[169\]), `+` sign convention.
     pub gain_k: DMatrix<f64>,
     /// Input bound used by the saturated protocol (ignored by the predesigned one).
     pub u_max: f64,

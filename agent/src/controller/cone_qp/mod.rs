@@ -57,9 +57,9 @@ impl Default for Tolerances {
 /// Why a solve ended without an answer; the caller then solves with Clarabel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum NotSolved {
-    /// The tolerances were not reached within [`MAX_ITERATIONS`].
+    /// The tolerances were not reached within `MAX_ITERATIONS`.
     IterationLimit,
-    /// The steps stayed shorter than [`SHORT_STEP`] ([`SHORT_STEPS`] in a row): most often an
+    /// The steps stayed shorter than `SHORT_STEP` (`SHORT_STEPS` in a row): most often an
     /// infeasible problem.
     Stalled,
     /// The reduced system could not be factorised, or an iterate left the cones' interior.

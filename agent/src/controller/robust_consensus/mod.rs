@@ -8,7 +8,7 @@
 //! optimum too: [`super::input_relaxation`]; else, when the terminal set is provably out of
 //! reach within the input bound, infeasible: [`super::terminal_reach`]; else the problem
 //! condensed to its inputs, over the terminal cone first by a search for its multiplier
-//! ([`super::terminal_multiplier`]), then with the cones that answer misses by a search for
+//! (`controller::terminal_multiplier`), then with the cones that answer misses by a search for
 //! their multipliers too and, when it fails, by a dense interior-point method:
 //! [`super::condensed_cones`]; else, when that does not reach its
 //! tolerances, Clarabel), and roll
@@ -138,30 +138,30 @@ pub struct SolveOptions {
     /// that the solver accepts data updates). Default: Clarabel's defaults, tolerances 1e-8.
     pub settings: DefaultSettings<f64>,
     /// Skip the solver when `c = 0` is feasible, which makes it the optimum
-    /// ([`super::law_feasible`]). Off only to check or benchmark the shortcut against the
+    /// (`controller::law_feasible`). Off only to check or benchmark the shortcut against the
     /// solver.
     pub law_shortcut: bool,
     /// When the law breaks only the input bound, try the cone-free relaxation before the
-    /// solver ([`super::input_relaxation`]); needs `law_shortcut`. Off only to check or
+    /// solver (`controller::input_relaxation`); needs `law_shortcut`. Off only to check or
     /// benchmark it against the solver.
     pub input_relaxation: bool,
     /// Before the solver, try to prove the terminal set out of reach within the input bound
-    /// ([`super::terminal_reach`]); needs `law_shortcut`. Off only to check or benchmark it.
+    /// (`controller::terminal_reach`); needs `law_shortcut`. Off only to check or benchmark it.
     pub terminal_reach: bool,
     /// Before Clarabel, solve the condensed problem with the dense interior-point method
-    /// ([`super::condensed_cones`]); needs `law_shortcut`. Off only to check or benchmark it.
+    /// (`controller::condensed_cones`); needs `law_shortcut`. Off only to check or benchmark it.
     pub condensed: bool,
     /// Solve the condensed problem over the bounds and the terminal cone first, adding the
-    /// cones its optimum misses ([`super::condensed_cones`]); else over every cone at once.
+    /// cones its optimum misses (`controller::condensed_cones`); else over every cone at once.
     /// Off only to check or benchmark it.
     pub cone_generation: bool,
     /// With `cone_generation`: the condensed problem over the bounds and the terminal cone by
-    /// the search for that cone's multiplier ([`super::terminal_multiplier`]) instead of the
+    /// the search for that cone's multiplier (`controller::terminal_multiplier`) instead of the
     /// interior-point method. Off only to check or benchmark it.
     pub terminal_multiplier: bool,
     /// With `terminal_multiplier`: when that search's answer misses tube cones, search for the
     /// multipliers of the terminal cone and those cones before the interior-point programs
-    /// ([`super::condensed_cones`]). Off only to check or benchmark it.
+    /// (`controller::condensed_cones`). Off only to check or benchmark it.
     pub cone_multipliers: bool,
 }
 

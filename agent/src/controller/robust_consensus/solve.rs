@@ -72,7 +72,7 @@ impl RobustConsensus {
         work.terminal_offset -= &work.terminal_centre;
     }
 
-    /// The condensed program ([`super::super::condensed_cones`]) this controller would hand its
+    /// The condensed program (`controller::condensed_cones`) this controller would hand its
     /// dense solver at `ctx`, in `shape`, with a solver of its own at the gap and feasibility
     /// tolerance `tolerance`; for benchmarks and solver comparisons. Changes nothing the
     /// controller remembers.
