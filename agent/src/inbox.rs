@@ -4,7 +4,7 @@
 
 use std::collections::VecDeque;
 
-use msgs::agent_to_agent::Trajectory;
+use msgs::agent_to_agent::TrajectoryStates;
 use msgs::coordinator_to_all::DelaySetup;
 use msgs::VesselId;
 use nalgebra::DVector;
@@ -28,14 +28,15 @@ pub struct Delivered {
     pub states: Vec<DVector<f64>>,
 }
 
-impl From<&Trajectory> for Delivered {
-    fn from(trajectory: &Trajectory) -> Self {
-        Self {
-            sent_tick: trajectory.sent_tick,
-            states: (0..trajectory.len())
-                .map(|k| DVector::from_column_slice(trajectory.state(k)))
-                .collect(),
-        }
+impl Delivered {
+    /// A new delivered broadcast holding `trajectory`'s states.
+    pub fn of(trajectory: &impl TrajectoryStates) -> Self {
+        let mut delivered = Self {
+            sent_tick: 0,
+            states: Vec::new(),
+        };
+        delivered.overwrite_with(trajectory);
+        delivered
     }
 }
 
@@ -43,17 +44,15 @@ impl Delivered {
     /// Overwrites `self` with `trajectory`, reusing the state vectors already there (a fleet's
     /// agents receive a few trajectories a tick each; allocating every state of each was a
     /// visible part of an agent's tick in 100-agent fleets).
-    fn overwrite_with(&mut self, trajectory: &Trajectory) {
-        self.sent_tick = trajectory.sent_tick;
-        let dim = trajectory.state_dim as usize;
-        self.states
-            .resize_with(trajectory.len(), || DVector::zeros(dim));
+    fn overwrite_with(&mut self, trajectory: &impl TrajectoryStates) {
+        self.sent_tick = trajectory.sent_tick();
+        let (count, dim) = trajectory.shape();
+        self.states.resize_with(count, || DVector::zeros(dim));
         for (k, state) in self.states.iter_mut().enumerate() {
-            if state.len() == dim {
-                state.copy_from_slice(trajectory.state(k));
-            } else {
-                *state = DVector::from_column_slice(trajectory.state(k));
+            if state.len() != dim {
+                *state = DVector::zeros(dim);
             }
+            trajectory.copy_state(k, state.as_mut_slice());
         }
     }
 }
@@ -101,17 +100,17 @@ impl DelayLine {
     }
 
     /// Accepts a broadcast sent at `trajectory.sent_tick`; it is delivered `tau` ticks later.
-    pub fn push(&mut self, trajectory: &Trajectory) {
+    pub fn push(&mut self, trajectory: &impl TrajectoryStates) {
         let tau = self.draw_delay();
         // FIFO: a message never overtakes an earlier one on the same link.
-        let delivery_tick = (trajectory.sent_tick + tau).max(self.last_delivery_tick);
+        let delivery_tick = (trajectory.sent_tick() + tau).max(self.last_delivery_tick);
         self.last_delivery_tick = delivery_tick;
         let message = match self.spare.pop() {
             Some(mut reused) => {
                 reused.overwrite_with(trajectory);
                 reused
             }
-            None => Delivered::from(trajectory),
+            None => Delivered::of(trajectory),
         };
         self.in_flight.push_back((delivery_tick, message));
     }
@@ -152,6 +151,7 @@ impl DelayLine {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use msgs::agent_to_agent::Trajectory;
 
     pub(crate) fn id(value: u64) -> VesselId {
         VesselId::new(value).expect("valid id")
@@ -182,9 +182,25 @@ pub(crate) mod tests {
                 state_dim: dim,
                 states,
             };
-            line.push(&trajectory);
+            // Every other message read in place, as the agent reads them off the bus.
+            let bytes = msgs::encode(&trajectory);
+            if tick % 2 == 0 {
+                line.push(&trajectory);
+            } else {
+                let view: msgs::agent_to_agent::TrajectoryView =
+                    msgs::decode(&bytes).expect("decodes in place");
+                line.push(&view);
+            }
             assert_eq!(line.deliver_up_to(tick as u64), 1);
-            assert_eq!(line.latest(), Some(&Delivered::from(&trajectory)));
+            let expected = Delivered {
+                sent_tick: tick as u64,
+                states: trajectory
+                    .states
+                    .chunks(dim as usize)
+                    .map(DVector::from_column_slice)
+                    .collect(),
+            };
+            assert_eq!(line.latest(), Some(&expected));
         }
     }
 

@@ -8,7 +8,7 @@
 use std::time::{Duration, Instant};
 
 use bus::{Bus, BusError, Subscriber};
-use msgs::agent_to_agent::Trajectory;
+use msgs::agent_to_agent::{Trajectory, TrajectoryView};
 use msgs::agent_to_coordinator::{AgentReport, AgentTotals, SolveStatus, StepReport};
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{AgentSetup, RunControl};
@@ -554,10 +554,11 @@ impl Agent {
 pub(crate) fn drain_valid(
     (subscriber, sender, state_dim): (&Subscriber, VesselId, u32),
     totals: &mut AgentTotals,
-    mut take: impl FnMut(&Trajectory),
+    mut take: impl FnMut(&TrajectoryView<'_>),
 ) -> Result<(), AgentError> {
-    while let Some(received) = subscriber.receive::<Trajectory>()? {
-        match received {
+    // Read in place: the states go straight from shared memory into the delay line's vectors.
+    while let Some(payload) = subscriber.receive_payload()? {
+        match payload.decode::<TrajectoryView>() {
             Ok(trajectory) if trajectory.sender == sender && trajectory.state_dim == state_dim => {
                 take(&trajectory);
             }

@@ -9,7 +9,7 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-use msgs::agent_to_agent::Trajectory;
+use msgs::agent_to_agent::TrajectoryStates;
 use msgs::coordinator_to_all::DelaySetup;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -52,14 +52,14 @@ impl WallLine {
     }
 
     /// Accepts a trajectory found in the queue at `received`.
-    pub fn push(&mut self, trajectory: &Trajectory, received: Instant) {
+    pub fn push(&mut self, trajectory: &impl TrajectoryStates, received: Instant) {
         let delay = self.period.mul_f64(self.draw_ticks());
         // FIFO: a message never overtakes an earlier one on the same link.
         let due = self
             .last_due
             .map_or(received + delay, |last| (received + delay).max(last));
         self.last_due = Some(due);
-        self.in_flight.push_back((due, Delivered::from(trajectory)));
+        self.in_flight.push_back((due, Delivered::of(trajectory)));
     }
 
     /// Hands every message due by `now` to `deliver`, oldest first; returns how many.

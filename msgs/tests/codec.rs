@@ -1,6 +1,6 @@
 //! Strictness of the wire: every malformed payload is an error, never a panic.
 
-use msgs::agent_to_agent::Trajectory;
+use msgs::agent_to_agent::{Trajectory, TrajectoryStates, TrajectoryView};
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::{decode, encode, DecodeError, VesselId, PROTOCOL_VERSION};
 
@@ -72,6 +72,62 @@ fn nan_infinity_and_wrong_length_are_rejected() {
             decode::<Trajectory>(&encode(&bad)),
             Err(DecodeError::Invalid(_))
         ));
+    }
+}
+
+/// Every state of `trajectory` as `reader` copies it out.
+fn copied_states(reader: &impl TrajectoryStates) -> Vec<Vec<f64>> {
+    let (count, dim) = reader.shape();
+    (0..count)
+        .map(|k| {
+            let mut state = vec![f64::NAN; dim];
+            reader.copy_state(k, &mut state);
+            state
+        })
+        .collect()
+}
+
+#[test]
+fn a_view_reads_what_the_owned_trajectory_holds() {
+    let owned = trajectory();
+    let bytes = encode(&owned);
+    let view: TrajectoryView = decode(&bytes).expect("decodes in place");
+    assert_eq!(
+        (view.sender, view.sent_tick, view.state_dim),
+        (owned.sender, owned.sent_tick, owned.state_dim)
+    );
+    assert_eq!(view.shape(), (2, 2));
+    assert_eq!(view.shape(), owned.shape());
+    assert_eq!(copied_states(&view), copied_states(&owned));
+    assert_eq!(copied_states(&view), vec![vec![1.0, 2.0], vec![3.0, 4.0]]);
+}
+
+#[test]
+fn a_view_rejects_what_the_owned_trajectory_rejects() {
+    let zero_dim = Trajectory {
+        state_dim: 0,
+        ..trajectory()
+    };
+    let mut bad: Vec<Vec<u8>> = [
+        vec![1.0, f64::NAN],
+        vec![f64::INFINITY, 0.0],
+        vec![1.0, 2.0, 3.0],
+        vec![],
+    ]
+    .into_iter()
+    .map(|states| {
+        encode(&Trajectory {
+            states,
+            ..trajectory()
+        })
+    })
+    .collect();
+    bad.push(encode(&zero_dim));
+    // A byte string that is not whole numbers: 7 bytes where 8 make one.
+    bad.push(encode(&(3u16, 7u64, 1u32, vec![0u8; 7])));
+    for bytes in bad {
+        assert!(decode::<TrajectoryView>(&bytes).is_err());
+        assert!(decode::<Trajectory>(&bytes).is_err());
     }
 }
 
@@ -176,6 +232,9 @@ proptest::proptest! {
     #[test]
     fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..512)) {
         let _ = decode::<Trajectory>(&bytes);
+        if let Ok(view) = decode::<TrajectoryView>(&bytes) {
+            let _ = copied_states(&view);
+        }
         let _ = decode::<AgentToPlant>(&bytes);
         let _ = decode::<msgs::plant_to_agent::PlantTick>(&bytes);
         if let Ok(view) = decode::<msgs::plant_to_agent::PlantTickView>(&bytes) {
