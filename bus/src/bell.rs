@@ -6,8 +6,8 @@
 //! is rung with an atomic increment and at most one `futex` wake for all its sleepers, and
 //! waited on with `futex` waits, whose timeouts are as precise as the kernel's timers.
 //!
-//! A bell lives in `/dev/shm`, named after its topic's event service under the process's
-//! prefix. Whoever creates the topic's service creates the bell and removes its file when
+//! A bell lives in `/dev/shm`, named after its topic (`Topic::bell_name`) under the
+//! process's prefix. Whoever creates the topic's service creates the bell and removes its file when
 //! dropped; processes already mapping it keep it until they unmap (Unix semantics). The
 //! creator holds a shared lock on the file for as long as it lives, which the kernel releases
 //! however it dies: [`remove_stale_bells`] removes the bells nobody holds (a killed
