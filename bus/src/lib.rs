@@ -440,9 +440,9 @@ impl Bus {
         }
     }
 
-    /// Like [`Self::wait_for_message`] until the instant `deadline` (a bell's wait ends when
-    /// the kernel's high-resolution timer says, so the deadline is kept to tens of
-    /// microseconds). Real-time clocks use it.
+    /// Like [`Self::wait_for_message`] until the instant `deadline`: a bell's timeout is a
+    /// high-resolution timer, so no margin of short sleeps is needed (docs/REALTIME.md
+    /// "Timers": the plant's ticks 0.25 ms late at the median). Real-time clocks use it.
     pub fn wait_for_message_until(
         &self,
         subscriber: &Subscriber,
