@@ -202,14 +202,22 @@ impl BellListener {
     /// `timeout` (a zero timeout only looks).
     pub fn wait(&self, timeout: Duration) -> Rang {
         let state = self.bell.state();
-        let deadline = Instant::now() + timeout;
+        // The clock is read only once a wait is needed, and then once per wake-up: a ring
+        // that is already there (most of the plant's waits) costs one atomic load.
+        let mut deadline = None;
         loop {
             let rings = state.rings.load(Ordering::Acquire);
             if rings != self.seen.get() {
                 self.seen.set(rings);
                 return Rang::Yes;
             }
-            let left = deadline.saturating_duration_since(Instant::now());
+            let left = match deadline {
+                None => {
+                    deadline = Some(Instant::now() + timeout);
+                    timeout
+                }
+                Some(deadline) => deadline.saturating_duration_since(Instant::now()),
+            };
             if left.is_zero() {
                 return Rang::TimedOut;
             }

@@ -241,27 +241,6 @@ impl Bus {
         Ok(dead)
     }
 
-    /// Whether this run's `process` has a living node (false once it is dead or gone).
-    pub fn process_alive(&self, process: &str) -> Result<bool, BusError> {
-        let wanted = format!("{}/{process}", self.run);
-        let mut alive = false;
-        Node::<ipc::Service>::list(self.node.config(), |state| {
-            if let NodeState::Alive(view) = &state {
-                if view
-                    .details()
-                    .as_ref()
-                    .is_some_and(|d| d.name().as_str() == wanted)
-                {
-                    alive = true;
-                    return CallbackProgression::Stop;
-                }
-            }
-            CallbackProgression::Continue
-        })
-        .map_err(|e| BusError::Node(format!("listing nodes: {e:?}")))?;
-        Ok(alive)
-    }
-
     /// Sleeps for `period`; fails with [`BusError::Terminated`] on SIGINT or SIGTERM, which
     /// iceoryx2 catches so that the process can drop its ports and leave nothing behind.
     pub fn wait(&self, period: Duration) -> Result<(), BusError> {

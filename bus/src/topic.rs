@@ -16,7 +16,7 @@ pub enum Topic {
     /// plant -> agents: the measured states, once per tick.
     PlantTick,
     /// agents -> plant: ready, and the answer (inputs) to each tick. One service per
-    /// [`Shard`] of the fleet, with one wake-up service for all of them.
+    /// [`Shard`] of the fleet, with one bell for all of them.
     AgentToPlant(Shard),
     /// one agent -> its neighbours: its predicted trajectory.
     Trajectory(VesselId),

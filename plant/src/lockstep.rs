@@ -405,11 +405,8 @@ impl Watchdog {
             return Ok(());
         }
         self.last_check = Instant::now();
-        let alive = match ports.tick_service.creator_alive() {
-            Some(alive) => alive,
-            None => bus.process_alive("coordinator")?,
-        };
-        if alive {
+        // The tick topic wakes, so it always has a bell (`bus::Topic`'s limits).
+        if ports.tick_service.creator_alive().unwrap_or(true) {
             return Ok(());
         }
         // The dead coordinator's subscribers stay registered until someone removes them, and
