@@ -146,15 +146,18 @@ impl Bell {
         unsafe { &*self.map.as_ptr().cast::<BellState>() }
     }
 
-    /// Rings the bell for event id `event_id`: every sleeper wakes, and the bell's collecting
-    /// listener will see `event_id` announced.
-    pub fn ring(&self, event_id: usize) -> Result<(), BellError> {
+    /// Rings the bell: every sleeper wakes, and with `announce`, the bell's collecting
+    /// listener will see that event id announced (a sharded topic's; the others announce
+    /// nothing, which spares every ring a write to the announcements).
+    pub fn ring(&self, announce: Option<usize>) -> Result<(), BellError> {
         let state = self.state();
-        let word = state
-            .announced
-            .get(event_id / u64::BITS as usize)
-            .ok_or(BellError::EventId(event_id))?;
-        word.fetch_or(1 << (event_id % u64::BITS as usize), Ordering::Release);
+        if let Some(event_id) = announce {
+            let word = state
+                .announced
+                .get(event_id / u64::BITS as usize)
+                .ok_or(BellError::EventId(event_id))?;
+            word.fetch_or(1 << (event_id % u64::BITS as usize), Ordering::Release);
+        }
         // SeqCst with the sleepers' count: a sleeper counted itself before its futex wait
         // looks at `rings`, so either it sees this ring or this ring sees it.
         state.rings.fetch_add(1, Ordering::SeqCst);
@@ -198,6 +201,12 @@ pub struct BellListener {
 }
 
 impl BellListener {
+    /// How often the bell has rang so far (wrapping). Everything sent before a ring counted
+    /// here is visible to the caller: a publisher rings after its send.
+    pub fn rings(&self) -> u32 {
+        self.bell.state().rings.load(Ordering::Acquire)
+    }
+
     /// Waits until the bell has rung since the last wait (at once if it has), at most
     /// `timeout` (a zero timeout only looks).
     pub fn wait(&self, timeout: Duration) -> Rang {
@@ -336,8 +345,8 @@ mod tests {
     fn a_ring_before_the_wait_ends_it_at_once_and_only_once() {
         let bell = test_bell("once");
         let listener = Bell::open(bell.path.clone()).expect("opens").listener();
-        bell.ring(0).expect("rings");
-        bell.ring(0).expect("rings");
+        bell.ring(Some(0)).expect("rings");
+        bell.ring(Some(0)).expect("rings");
         assert_eq!(listener.wait(Duration::from_secs(30)), Rang::Yes);
         assert_eq!(listener.wait(Duration::ZERO), Rang::TimedOut);
         assert_eq!(listener.wait(Duration::from_millis(1)), Rang::TimedOut);
@@ -346,7 +355,7 @@ mod tests {
     #[test]
     fn a_listener_sees_only_the_rings_after_it_was_made() {
         let bell = test_bell("later");
-        bell.ring(0).expect("rings");
+        bell.ring(Some(0)).expect("rings");
         let listener = Bell::open(bell.path.clone()).expect("opens").listener();
         assert_eq!(listener.wait(Duration::ZERO), Rang::TimedOut);
     }
@@ -363,7 +372,7 @@ mod tests {
         });
         // Ring until the sleeper is out: a ring before its listener existed is not its.
         while !sleeper.is_finished() {
-            bell.ring(0).expect("rings");
+            bell.ring(Some(0)).expect("rings");
             std::thread::sleep(Duration::from_millis(5));
         }
         let (rang, slept) = sleeper.join().expect("no panic");
@@ -380,7 +389,7 @@ mod tests {
         let listener = Bell::open(bell.path.clone()).expect("opens").listener();
         let last = ANNOUNCED_WORDS * 64 - 1;
         for id in [3, 64, 3, last] {
-            bell.ring(id).expect("rings");
+            bell.ring(Some(id)).expect("rings");
         }
         let mut seen = Vec::new();
         listener.collect(|id| seen.push(id));
@@ -388,7 +397,23 @@ mod tests {
         seen.clear();
         listener.collect(|id| seen.push(id));
         assert!(seen.is_empty());
-        assert!(matches!(bell.ring(last + 1), Err(BellError::EventId(_))));
+        assert!(matches!(
+            bell.ring(Some(last + 1)),
+            Err(BellError::EventId(_))
+        ));
+    }
+
+    #[test]
+    fn a_plain_ring_counts_and_announces_nothing() {
+        let bell = test_bell("plain");
+        let listener = Bell::open(bell.path.clone()).expect("opens").listener();
+        let before = listener.rings();
+        bell.ring(None).expect("rings");
+        assert_eq!(listener.rings(), before.wrapping_add(1));
+        let mut seen = Vec::new();
+        listener.collect(|id| seen.push(id));
+        assert!(seen.is_empty(), "announced {seen:?}");
+        assert_eq!(listener.wait(Duration::ZERO), Rang::Yes);
     }
 
     #[test]

@@ -180,7 +180,8 @@ pub fn node_watch_period(base: Duration, processes: usize) -> Duration {
     base.max(Duration::from_millis(processes as u64))
 }
 
-/// How often [`Bus::wait_for`] looks (a setup, `Collected`; topics without wake-ups). It was
+/// How often [`Bus::wait_for`] looks on a topic without a bell (a setup), and at most how
+/// long it sleeps on one with a bell (`Collected`), whose ring ends the sleep. It was
 /// 2 ms: at the end of a 1000-agent run, every agent waiting for `Collected` woke 500 times a
 /// second and starved the coordinator that was to send it (BENCHMARKS.md 3.2).
 const WAIT_FOR_POLL: Duration = Duration::from_millis(20);
@@ -247,7 +248,8 @@ impl Bus {
         self.node.wait(period).map_err(|_| BusError::Terminated)
     }
 
-    /// Polls `subscriber` until `accept` takes a message (returning `Some`) or `timeout` passes.
+    /// Receives from `subscriber` until `accept` takes a message (returning `Some`) or `timeout`
+    /// passes, waiting between looks ([`Bus::wait_for_message`]).
     /// Messages that do not decode are logged and skipped; `accept` sees the valid ones.
     pub fn wait_for<T: DeserializeOwned + Validate, R>(
         &self,
@@ -269,10 +271,13 @@ impl Bus {
                     }
                 }
             }
-            if start.elapsed() >= timeout {
+            let waited = start.elapsed();
+            if waited >= timeout {
                 return Ok(None);
             }
-            self.wait(WAIT_FOR_POLL)?;
+            // A waking topic's send ends this at once (the coordinator's `Collected`, which
+            // every process waits for at its end).
+            self.wait_for_message(subscriber, WAIT_FOR_POLL.min(timeout - waited))?;
         }
     }
 

@@ -64,7 +64,7 @@ impl ServiceHandle {
                 reason: format!("publisher: {e:?}"),
             })?;
         let notifier = match &self.wake {
-            Some(wake) => Some((self.open_bell(wake)?, self.event_id())),
+            Some(wake) => Some((self.open_bell(wake)?, self.shard.map(Shard::index))),
             None => None,
         };
         Ok(Publisher {
@@ -151,8 +151,8 @@ pub struct Publisher {
     buffer: Vec<u8>,
     /// The largest message that fits, on a topic whose shared memory does not grow.
     largest_message: Option<usize>,
-    /// Rings a waking topic's bell after each send, with this publisher's event id.
-    notifier: Option<(Bell, usize)>,
+    /// Rings a waking topic's bell after each send, announcing a sharded topic's shard.
+    notifier: Option<(Bell, Option<usize>)>,
 }
 
 impl Publisher {
@@ -185,8 +185,8 @@ impl Publisher {
             .map_err(|e| error(format!("{e:?}")))?;
         let sample = sample.write_from_slice(&self.buffer);
         sample.send().map_err(|e| error(format!("{e:?}")))?;
-        if let Some((bell, event_id)) = &self.notifier {
-            bell.ring(*event_id)
+        if let Some((bell, announce)) = &self.notifier {
+            bell.ring(*announce)
                 .map_err(|e| error(format!("ringing: {e}")))?;
         }
         Ok(())
@@ -217,6 +217,12 @@ pub struct Subscriber {
     next: Cell<usize>,
     /// A wait has collected the wake-ups since a receive last found every announced shard empty.
     pub(crate) collected: Cell<bool>,
+    /// On a waking topic of one service: the bell's ring count read just before a receive
+    /// found the queue empty. Until the bell rings again nothing new can be there (a publisher
+    /// rings after its send), so a receive returns at once without asking iceoryx2, whose
+    /// empty receive is two locks and a look at every connection, in memory other processes
+    /// write (BENCHMARKS.md 3.11). `None` until the first empty receive.
+    empty_at_rings: Cell<Option<u32>>,
 }
 
 /// One received payload: a decoded message, or the reason it was dropped.
@@ -234,6 +240,9 @@ impl Subscriber {
     /// caller's last wait may be seen only after its next wait (which that message's wake-up
     /// ends at once) or, if the caller only polls, by the receive after next.
     pub fn receive_payload(&self) -> Result<Option<Payload>, BusError> {
+        if let Some(listener) = self.listener.as_ref().filter(|_| self.shards.len() == 1) {
+            return self.receive_after_rings(listener);
+        }
         if let Some(payload) = self.receive_pending()? {
             return Ok(Some(payload));
         }
@@ -255,6 +264,22 @@ impl Subscriber {
         listener.wait(Duration::ZERO);
         self.collect_announcements(listener);
         self.receive_pending()
+    }
+
+    /// A receive on a waking topic of one service, which asks iceoryx2 only if the bell rang
+    /// since the queue was last found empty (see [`Subscriber::empty_at_rings`]). A publisher
+    /// killed between its send and its ring leaves that message unseen until the next ring.
+    fn receive_after_rings(&self, listener: &BellListener) -> Result<Option<Payload>, BusError> {
+        // Read before the receive: a message rung after this read is looked for next time.
+        let rings = listener.rings();
+        if self.empty_at_rings.get() == Some(rings) {
+            return Ok(None);
+        }
+        let received = self.receive_pending()?;
+        if received.is_none() {
+            self.empty_at_rings.set(Some(rings));
+        }
+        Ok(received)
     }
 
     /// The next message from a shard that may hold one (see [`Subscriber::pending`]).
@@ -304,6 +329,7 @@ impl Subscriber {
             pending: RefCell::new(vec![true; shards.len()]),
             next: Cell::new(0),
             collected: Cell::new(false),
+            empty_at_rings: Cell::new(None),
             shards,
             name,
             listener: first.listener()?,

@@ -66,8 +66,9 @@ pub(crate) struct Limits {
     pub buffer: usize,
     pub history: usize,
     pub safe_overflow: bool,
-    /// A paired event service wakes subscribers when a message is sent (see
-    /// [`crate::Bus::wait_for_message`]); for the topics someone waits on in the tick loop.
+    /// A bell rings when a message is sent: it wakes the subscribers that wait (see
+    /// [`crate::Bus::wait_for_message`]), and its ring count tells a receive whether anything
+    /// came since its queue was last found empty.
     pub wakes: bool,
     /// The publisher's shared memory may grow past the size it was made with. iceoryx2 then
     /// reserves, in every connection, room to track samples of up to 255 segments: 255 times
@@ -127,15 +128,18 @@ impl Topic {
                 wakes: false,
                 resizable: false,
             },
-            // History: a process that subscribes late still sees the decision.
+            // History: a process that subscribes late still sees the decision (delivered with
+            // the coordinator's next send, whose ring makes the subscriber look).
             // Depth: fault notices come in bursts between two reads of a busy process.
+            // Wakes: every process looks at control once a tick; the bell's ring count spares
+            // it the look when nothing was sent, and the end's wait for `Collected` wakes.
             Topic::Control => Limits {
                 publishers: 1,
                 subscribers: processes + spare,
                 buffer: 64,
                 history: 1,
                 safe_overflow: true,
-                wakes: false,
+                wakes: true,
                 resizable: false,
             },
             // Lockstep: the plant never runs more than one tick ahead of an agent that answers.
@@ -163,13 +167,15 @@ impl Topic {
             // Overflow drops the oldest: a stalled or dead neighbour must never block the sender
             // (iceoryx2 otherwise retries until delivered). No history: a restarted agent
             // assumes its neighbours from the plant's measurement instead (deterministically).
+            // Wakes: nobody waits on a trajectory, but the ring count spares each neighbour's
+            // drain its last, empty receive.
             Topic::Trajectory(_) => Limits {
                 publishers: 1 + spare,
                 subscribers: sizing.max_degree + spare,
                 buffer: 64,
                 history: 0,
                 safe_overflow: true,
-                wakes: false,
+                wakes: true,
                 resizable: false,
             },
             // Per connection (one per agent). The coordinator drains continuously; the depth
