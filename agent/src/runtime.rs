@@ -14,6 +14,7 @@ use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{AgentSetup, RunControl};
 use msgs::VesselId;
 use nalgebra::DVector;
+use smallvec::SmallVec;
 
 use crate::controller::{
     self, Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome,
@@ -86,7 +87,14 @@ pub(crate) struct Agent {
     pub(crate) totals: AgentTotals,
     /// The last answer's input rows, refilled by the next ([`Agent::answer`]).
     answer_rows: Vec<Vec<f64>>,
+    /// The last broadcast's numbers once published, refilled by the next ([`Agent::broadcast`]).
+    spare_broadcast: Vec<f64>,
+    /// The last tick's own state, refilled by the next ([`Agent::receive_tick`]).
+    pub(crate) spare_state: Option<DVector<f64>>,
 }
+
+/// Neighbours an agent's step sees without allocating their list (more spill to the heap).
+const INLINE_NEIGHBOURS: usize = 8;
 
 /// How the agent process starts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -166,6 +174,8 @@ pub(crate) fn prepare(
         joined_at: 0,
         totals: AgentTotals::default(),
         answer_rows: Vec::new(),
+        spare_broadcast: Vec::new(),
+        spare_state: None,
     };
     if start == Start::Fresh {
         agent.seed_initial_trajectories();
@@ -210,6 +220,7 @@ impl Agent {
                 Latest::Tick(tick) => {
                     ticking = true;
                     self.on_tick(ports, &tick)?;
+                    self.spare_state = tick.own_state;
                     last_tick = Instant::now();
                 }
                 Latest::Nothing => {}
@@ -433,7 +444,7 @@ impl Agent {
             .iter()
             .filter(|n| n.line.latest().is_some())
             .count();
-        let views: Vec<NeighbourInfo<'_>> = self
+        let views: SmallVec<[NeighbourInfo<'_>; INLINE_NEIGHBOURS]> = self
             .neighbours
             .iter()
             .filter_map(|n| {
@@ -497,7 +508,9 @@ impl Agent {
         tick: u64,
         states: &[DVector<f64>],
     ) -> Result<(), AgentError> {
-        let flat = states.iter().flat_map(|x| x.iter().copied()).collect();
+        let mut flat = std::mem::take(&mut self.spare_broadcast);
+        flat.clear();
+        flat.extend(states.iter().flat_map(|x| x.iter().copied()));
         let message = Trajectory {
             sender: self.setup.id,
             sent_tick: tick,
@@ -514,6 +527,7 @@ impl Agent {
     pub(crate) fn release_held(&mut self, ports: &mut Ports, tick: u64) -> Result<(), AgentError> {
         for message in self.outbox.due(tick) {
             ports.broadcast.send(&message)?;
+            self.spare_broadcast = message.states;
         }
         self.totals.dropped_by_fault = self.outbox.dropped;
         self.totals.delayed_by_fault = self.outbox.delayed;

@@ -57,7 +57,7 @@ impl Agent {
         Ok(None)
     }
 
-    fn take_from(&self, view: &PlantTickView<'_>) -> TickMessage {
+    fn take_from(&mut self, view: &PlantTickView<'_>) -> TickMessage {
         match view.phase {
             RunPhase::Finished => return TickMessage::Finished,
             RunPhase::Aborted => return TickMessage::Aborted,
@@ -76,9 +76,20 @@ impl Agent {
         } else {
             Vec::new()
         };
+        // Into the last tick's vector, if the loop gave it back (`Agent::spare_state`).
+        let own_state = view.states.state_of(self.setup.id).map(|state| {
+            let mut vector = match self.spare_state.take() {
+                Some(vector) if vector.len() == state.len() => vector,
+                _ => DVector::zeros(state.len()),
+            };
+            for (slot, value) in vector.iter_mut().zip(state) {
+                *slot = value;
+            }
+            vector
+        });
         TickMessage::Running(MeasuredTick {
             tick: view.tick,
-            own_state: state_of(self.setup.id),
+            own_state,
             neighbour_states,
         })
     }
