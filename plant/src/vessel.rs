@@ -50,10 +50,19 @@ impl Vessel {
     /// Replaces the input sequence, the next input being `inputs[index]` (real time: the
     /// answer arrived `index` ticks after its measurement; beyond the end the input is zero).
     pub fn accept_sequence_at(&mut self, inputs: &[Vec<f64>], index: usize) {
-        self.sequence = inputs
-            .iter()
-            .map(|u| DVector::from_column_slice(u))
-            .collect();
+        // Into the last sequence's vectors: a new vector per input per answer was half of the
+        // plant's allocations in a 100-agent fleet.
+        self.sequence.truncate(inputs.len());
+        for (slot, input) in self.sequence.iter_mut().zip(inputs) {
+            if slot.len() == input.len() {
+                slot.copy_from_slice(input);
+            } else {
+                *slot = DVector::from_column_slice(input);
+            }
+        }
+        let kept = self.sequence.len();
+        self.sequence
+            .extend(inputs[kept..].iter().map(|u| DVector::from_column_slice(u)));
         self.next_in_sequence = index;
         self.ancillary = None;
     }
@@ -207,6 +216,31 @@ mod tests {
             (DVector::from_element(1, 2.0), InputSource::Held)
         );
         assert_eq!(v.take_input(false).1, InputSource::Zero);
+    }
+
+    /// Each sequence refills the last one's vectors: what is left of a longer one, or a
+    /// vector of another length, must not show through.
+    #[test]
+    fn a_new_sequence_replaces_the_last_whatever_their_lengths() {
+        let mut v = vessel();
+        let inputs = |v: &mut Vessel| {
+            let mut taken = Vec::new();
+            while let (input, InputSource::Fresh | InputSource::Held) =
+                v.take_input(taken.is_empty())
+            {
+                taken.push(input.as_slice().to_vec());
+            }
+            taken
+        };
+        for sequence in [
+            vec![vec![1.0], vec![2.0], vec![3.0]],
+            vec![vec![4.0]],
+            vec![vec![5.0, 6.0], vec![7.0]],
+            vec![vec![8.0], vec![9.0], vec![10.0], vec![11.0]],
+        ] {
+            v.accept_sequence(&sequence);
+            assert_eq!(inputs(&mut v), sequence);
+        }
     }
 }
 
