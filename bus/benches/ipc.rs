@@ -7,9 +7,10 @@
 //! peer (this binary again, started with `--peer`) receives, decodes, encodes the decoded
 //! message and sends it back, and this process receives and decodes it. One direction is
 //! therefore encode + publish + receive + decode. Transports:
-//! - `bus, spin`: both sides poll `Subscriber::receive` in a loop (lowest latency, a core each);
-//! - `bus, wake`: both sides block in `Bus::wait_for_message` (the paired event service, as
-//!   the agents and the plant wait in the tick loop);
+//! - `bus, spin`: both sides poll `Subscriber::receive` in a loop (lowest latency, a core each;
+//!   a poll that finds the trajectory bell's ring count unchanged does not ask iceoryx2);
+//! - `bus, wake`: both sides block in `Bus::wait_for_message` (on the topics' bells, as the
+//!   agents and the plant wait in the tick loop);
 //! - `uds, block`: blocking `read` on a connected Unix stream socket (length-prefixed frames);
 //! - `uds, spin`: the same socket non-blocking, polled in a loop.
 //!
@@ -67,7 +68,8 @@ impl Transport {
         self.name().replace(", ", "-")
     }
 
-    /// Topics there and back: trajectory services (no wake-ups) or the tick-loop topics.
+    /// Topics there and back: trajectory services (whose bells nobody sleeps on) or the
+    /// tick-loop topics.
     fn topics(self) -> (Topic, Topic) {
         match self {
             Self::BusWake => (
