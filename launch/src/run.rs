@@ -22,6 +22,12 @@ const STOP_GRACE: Duration = Duration::from_secs(2);
 const EXIT_GRACE: Duration = Duration::from_secs(5);
 /// After the plant or the coordinator died, how long the others get to leave by themselves.
 const EXIT_AFTER_FAILURE: Duration = Duration::from_secs(2);
+/// How often the watch asks each child whether it ended. It woke for every progress line, one
+/// a tick: at 500 ticks a second, a hundred agents' `wait4`s were 1.8 % of the fleet's
+/// samples (BENCHMARKS.md 3.11). A death is noticed at most this much later.
+const CHILDREN_CHECK_PERIOD: Duration = Duration::from_millis(20);
+/// The watch's wake-up when nothing else comes.
+const WATCH_POLL: Duration = Duration::from_millis(50);
 
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
@@ -356,6 +362,7 @@ impl Fleet {
         listener: &tokio::net::UnixListener,
     ) -> anyhow::Result<()> {
         let mut coordinator_done: Option<tokio::time::Instant> = None;
+        let mut children_checked: Option<tokio::time::Instant> = None;
         let ctrl_c = tokio::signal::ctrl_c();
         tokio::pin!(ctrl_c);
         loop {
@@ -370,10 +377,14 @@ impl Fleet {
                     _ => {}
                 },
                 Ok((stream, _)) = listener.accept() => self.serve_request(stream).await,
-                _ = tokio::time::sleep(Duration::from_millis(50)) => {}
+                _ = tokio::time::sleep(WATCH_POLL) => {}
             }
             self.resume_due();
             self.memory.sample(&self.children);
+            if children_checked.is_some_and(|t| t.elapsed() < CHILDREN_CHECK_PERIOD) {
+                continue;
+            }
+            children_checked = Some(tokio::time::Instant::now());
             if let Some(failure) = self.check_children(coordinator_done.is_some()).await? {
                 // The others notice too (iceoryx2's dead-node detection) and leave; give the
                 // coordinator the moment it needs to write what it collected.
