@@ -126,7 +126,9 @@ fn events_json(collected: &Collected, steps: &[StepReport]) -> Value {
     events
 }
 
-fn events_jsonl(collected: &Collected) -> String {
+/// `steps`: the agents' step reports sorted by (tick, agent), not in the order they arrived in,
+/// which changes from run to run.
+fn events_jsonl(collected: &Collected, steps: &[StepReport]) -> String {
     let mut out = String::new();
     let mut push = |value: Value| {
         out.push_str(&value.to_string());
@@ -145,7 +147,7 @@ fn events_jsonl(collected: &Collected) -> String {
             );
         }
     }
-    for step in collected.steps.iter().filter(|s| s.fallback.is_some()) {
+    for step in steps.iter().filter(|s| s.fallback.is_some()) {
         let fallback = step.fallback.map(|f| f.as_str());
         push(
             json!({ "tick": step.tick, "kind": "fallback", "agent": step.agent.get(),
@@ -267,7 +269,7 @@ pub fn write_all(
         "disagreement.csv",
         &series_csv("disagreement", &disagreement, scenario.sampling_period_s),
     )?;
-    write(dir, "events.jsonl", &events_jsonl(collected))?;
+    write(dir, "events.jsonl", &events_jsonl(collected, &steps))?;
     if let Some(csv) = crate::metrics_platoon::tube_csv(scenario, &collected.records) {
         write(dir, "tube.csv", &csv)?;
     }
@@ -426,5 +428,52 @@ pub fn disagreement_series(
             .iter()
             .map(|&(tick, d)| (tick as f64 * period_s, d))
             .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use msgs::agent_to_coordinator::{FallbackKind, SolveStatus};
+    use msgs::VesselId;
+
+    fn fallback_step(tick: u64, agent: u64) -> StepReport {
+        StepReport {
+            agent: VesselId::new(agent).expect("valid id"),
+            tick,
+            triggered: true,
+            solve_time_us: 0,
+            status: SolveStatus::PrimalInfeasible,
+            cost: 0.0,
+            fallback: Some(FallbackKind::PredesignedSaturated),
+            hold_ticks: 1,
+            consistency_active: false,
+        }
+    }
+
+    /// The reports arrive in whichever order the agents answered; the file must not show it.
+    #[test]
+    fn the_fallback_events_do_not_depend_on_the_order_the_reports_arrived_in() {
+        let arrived = [(0, 11), (0, 70), (1, 3), (0, 28), (1, 2)];
+        let events = |order: &[(u64, u64)]| {
+            let collected = Collected {
+                steps: order.iter().map(|&(t, a)| fallback_step(t, a)).collect(),
+                ..Collected::default()
+            };
+            let mut steps = collected.steps.clone();
+            steps.sort_by_key(|s| (s.tick, s.agent));
+            events_jsonl(&collected, &steps)
+        };
+        let mut reversed = arrived;
+        reversed.reverse();
+        assert_eq!(events(&arrived), events(&reversed));
+        let agents: Vec<u64> = events(&arrived)
+            .lines()
+            .map(|line| {
+                let value: Value = serde_json::from_str(line).expect("json");
+                value["agent"].as_u64().expect("agent")
+            })
+            .collect();
+        assert_eq!(agents, [11, 28, 70, 2, 3]);
     }
 }
