@@ -217,12 +217,19 @@ pub struct Subscriber {
     next: Cell<usize>,
     /// A wait has collected the wake-ups since a receive last found every announced shard empty.
     pub(crate) collected: Cell<bool>,
-    /// On a waking topic of one service: the bell's ring count read just before a receive
-    /// found the queue empty. Until the bell rings again nothing new can be there (a publisher
+    /// On a waking topic of one service: the bell's ring count up to which every rung message
+    /// has been received (or was never going to be: sent before this subscriber connected, or
+    /// dropped on overflow). Until the bell rings again nothing new can be there (a publisher
     /// rings after its send), so a receive returns at once without asking iceoryx2, whose
     /// empty receive is two locks and a look at every connection, in memory other processes
-    /// write (BENCHMARKS.md 3.11). `None` until the first empty receive.
-    empty_at_rings: Cell<Option<u32>>,
+    /// write (BENCHMARKS.md 3.11). Set by a receive that finds the queue empty (to the count
+    /// read before it), and advanced by one per message received where every message is rung
+    /// once ([`Subscriber::counts_receipts`]). `None` until the first empty receive.
+    consumed_rings: Cell<Option<u32>>,
+    /// Whether each message received stands for one ring: on a topic without history. A
+    /// history sample reaches a late subscriber without a ring of its own, so on the control
+    /// topic only an empty receive says how far the rings are consumed.
+    counts_receipts: bool,
 }
 
 /// One received payload: a decoded message, or the reason it was dropped.
@@ -266,18 +273,25 @@ impl Subscriber {
         self.receive_pending()
     }
 
-    /// A receive on a waking topic of one service, which asks iceoryx2 only if the bell rang
-    /// since the queue was last found empty (see [`Subscriber::empty_at_rings`]). A publisher
-    /// killed between its send and its ring leaves that message unseen until the next ring.
+    /// A receive on a waking topic of one service, which asks iceoryx2 only if rings came that
+    /// were not yet consumed (see [`Subscriber::consumed_rings`]): a drain that received each
+    /// rung message ends without an empty receive. Messages of one publisher arrive in the
+    /// order they were sent, and so rung. A publisher killed between its send and its ring
+    /// leaves a message that can stand for the next ring: a message is then seen one ring late.
     fn receive_after_rings(&self, listener: &BellListener) -> Result<Option<Payload>, BusError> {
         // Read before the receive: a message rung after this read is looked for next time.
         let rings = listener.rings();
-        if self.empty_at_rings.get() == Some(rings) {
+        let consumed = self.consumed_rings.get();
+        if consumed == Some(rings) {
             return Ok(None);
         }
         let received = self.receive_pending()?;
-        if received.is_none() {
-            self.empty_at_rings.set(Some(rings));
+        match received {
+            None => self.consumed_rings.set(Some(rings)),
+            Some(_) if self.counts_receipts => {
+                self.consumed_rings.set(consumed.map(|c| c.wrapping_add(1)));
+            }
+            Some(_) => {}
         }
         Ok(received)
     }
@@ -329,7 +343,8 @@ impl Subscriber {
             pending: RefCell::new(vec![true; shards.len()]),
             next: Cell::new(0),
             collected: Cell::new(false),
-            empty_at_rings: Cell::new(None),
+            consumed_rings: Cell::new(None),
+            counts_receipts: first.service.static_config().history_size() == 0,
             shards,
             name,
             listener: first.listener()?,

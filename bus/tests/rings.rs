@@ -1,11 +1,13 @@
-//! On a waking topic of one service, a receive asks iceoryx2 only when the topic's bell rang
-//! since the queue was last found empty. No message may be missed for it: not one sent after
-//! an empty receive, not the history a late subscriber gets with the publisher's next send,
-//! and not a restarted publisher's.
+//! On a waking topic of one service, a receive asks iceoryx2 only when rings came that it has
+//! not consumed (`ring_counts.rs` has the topics without history, where each message received
+//! counts for one ring). On the control topic, which keeps a history, only an empty receive
+//! says how far the rings are consumed. No message may be missed for it: not one sent after an
+//! empty receive, not the history a late subscriber gets with the publisher's next send, and
+//! not a restarted publisher's.
 
 use std::time::Duration;
 
-use bus::{Bus, FleetSizing, Subscriber, Topic};
+use bus::{Bus, Subscriber, Topic};
 use msgs::coordinator_to_all::RunControl;
 use msgs::RunId;
 
@@ -30,10 +32,7 @@ fn applied(index: u32) -> RunControl {
 fn a_receive_that_skips_until_a_ring_misses_no_message() {
     let prefix = common::isolated_prefix("br");
     let run = RunId::new("ring-test").expect("run id");
-    let sizing = FleetSizing {
-        vessels: 2,
-        max_degree: 1,
-    };
+    let sizing = common::two_vessels();
     {
         let coordinator = Bus::new(&run, "coordinator").expect("bus");
         let control = coordinator

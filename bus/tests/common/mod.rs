@@ -1,6 +1,6 @@
 //! What the bus's test binaries share: a shared-memory prefix of their own, and its removal.
 
-use bus::PREFIX_ENV;
+use bus::{FleetSizing, PREFIX_ENV};
 
 /// Sets this process's iceoryx2 prefix to one no other process uses. Each test binary has only
 /// one test, so setting the variable cannot race another thread.
@@ -23,5 +23,14 @@ pub fn remove_prefix_files(prefix: &str) {
         if name.starts_with(prefix) && name.ends_with(".global_mgmt") {
             let _ = std::fs::remove_file(entry.path());
         }
+    }
+}
+
+/// A fleet of two vessels, one neighbour each: enough for one publisher and its subscriber.
+#[allow(dead_code)] // Not every test binary uses it.
+pub fn two_vessels() -> FleetSizing {
+    FleetSizing {
+        vessels: 2,
+        max_degree: 1,
     }
 }
