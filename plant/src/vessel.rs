@@ -50,8 +50,8 @@ impl Vessel {
     /// Replaces the input sequence, the next input being `inputs[index]` (real time: the
     /// answer arrived `index` ticks after its measurement; beyond the end the input is zero).
     pub fn accept_sequence_at(&mut self, inputs: &[Vec<f64>], index: usize) {
-        // Into the last sequence's vectors: a new vector per input per answer was half of the
-        // plant's allocations in a 100-agent fleet.
+        // Into the last sequence's vectors: a new vector per input per answer was about 40 %
+        // of the plant's allocations in a 100-agent fleet (BENCHMARKS.md 3.11).
         self.sequence.truncate(inputs.len());
         for (slot, input) in self.sequence.iter_mut().zip(inputs) {
             if slot.len() == input.len() {
