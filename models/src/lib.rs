@@ -3,5 +3,6 @@
 
 pub mod auv;
 pub mod oscillator;
+pub mod vectors;
 
 pub use oscillator::Oscillator;

@@ -1,5 +1,6 @@
 //! One vessel as the plant sees it: true state, model, and the input sequence to apply.
 
+use models::vectors::refill;
 use msgs::plant_to_coordinator::InputSource;
 use msgs::tube_platoon::{AncillaryPlan, SubstepSummary};
 use msgs::VesselId;
@@ -52,17 +53,7 @@ impl Vessel {
     pub fn accept_sequence_at(&mut self, inputs: &[Vec<f64>], index: usize) {
         // Into the last sequence's vectors: a new vector per input per answer was about 40 %
         // of the plant's allocations in a 100-agent fleet (BENCHMARKS.md 3.11).
-        self.sequence.truncate(inputs.len());
-        for (slot, input) in self.sequence.iter_mut().zip(inputs) {
-            if slot.len() == input.len() {
-                slot.copy_from_slice(input);
-            } else {
-                *slot = DVector::from_column_slice(input);
-            }
-        }
-        let kept = self.sequence.len();
-        self.sequence
-            .extend(inputs[kept..].iter().map(|u| DVector::from_column_slice(u)));
+        refill(&mut self.sequence, inputs.iter().map(Vec::as_slice));
         self.next_in_sequence = index;
         self.ancillary = None;
     }

@@ -140,24 +140,6 @@ pub(crate) fn cholesky_upper(
     Ok(cholesky.l().transpose())
 }
 
-/// `source` copied into `target`, reusing `target`'s vectors where their lengths match.
-pub(crate) fn copied_into(
-    mut target: Vec<DVector<f64>>,
-    source: &[DVector<f64>],
-) -> Vec<DVector<f64>> {
-    target.truncate(source.len());
-    for (kept, value) in target.iter_mut().zip(source) {
-        if kept.len() == value.len() {
-            kept.copy_from(value);
-        } else {
-            kept.clone_from(value);
-        }
-    }
-    let reused = target.len();
-    target.extend(source[reused..].iter().cloned());
-    target
-}
-
 /// Clamps every component to `[-bound, bound]`.
 pub(crate) fn saturate(vector: &mut DVector<f64>, bound: f64) {
     vector.apply(|v| *v = v.clamp(-bound, bound));
@@ -180,35 +162,4 @@ pub(crate) fn check_finite_all(
     vectors
         .iter()
         .try_for_each(|v| check_finite(what, v.as_slice()))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn vectors(rows: &[&[f64]]) -> Vec<DVector<f64>> {
-        rows.iter().map(|r| DVector::from_column_slice(r)).collect()
-    }
-
-    #[test]
-    fn copied_into_gives_the_source_whatever_the_target_held() {
-        let source = vectors(&[&[1.0, 2.0], &[3.0, 4.0], &[5.0, 6.0]]);
-        let targets = [
-            Vec::new(),
-            vectors(&[&[9.0, 9.0]]),
-            vectors(&[&[9.0], &[9.0, 9.0, 9.0], &[9.0, 9.0], &[9.0, 9.0]]),
-        ];
-        for target in targets {
-            assert_eq!(copied_into(target, &source), source);
-        }
-    }
-
-    #[test]
-    fn copied_into_keeps_the_targets_storage_where_the_lengths_match() {
-        let target = vectors(&[&[9.0, 9.0], &[9.0, 9.0]]);
-        let storage = target[1].as_ptr();
-        let copied = copied_into(target, &vectors(&[&[1.0, 2.0], &[3.0, 4.0]]));
-        assert_eq!(copied[1].as_ptr(), storage);
-        assert_eq!(copied[1].as_slice(), &[3.0, 4.0]);
-    }
 }

@@ -26,6 +26,7 @@ use std::time::Instant;
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver};
+use models::vectors::refill;
 use nalgebra::{DMatrix, DVector};
 
 use super::assumed::{
@@ -488,12 +489,16 @@ impl Controller for RobustConsensus {
         linalg::check_finite_all("planned inputs", &self.work.inputs)?;
         linalg::check_finite_all("broadcast trajectory", &self.work.states)?;
         self.remember_plan(ctx.tick);
+        let mut inputs = std::mem::take(&mut self.spare.inputs);
+        refill(&mut inputs, self.work.inputs.iter().map(|u| u.as_slice()));
+        let mut broadcast = std::mem::take(&mut self.spare.states);
+        refill(
+            &mut broadcast,
+            self.work.states.iter().map(|x| x.as_slice()),
+        );
         Ok(StepOutcome {
-            inputs: linalg::copied_into(std::mem::take(&mut self.spare.inputs), &self.work.inputs),
-            broadcast: linalg::copied_into(
-                std::mem::take(&mut self.spare.states),
-                &self.work.states,
-            ),
+            inputs,
+            broadcast,
             status,
             cost,
             fallback,
