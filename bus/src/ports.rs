@@ -36,9 +36,9 @@ pub(crate) struct Wake {
 }
 
 impl ServiceHandle {
-    /// The event id of this service's wake-ups: its shard's number, 0 if it is not sharded.
-    fn event_id(&self) -> usize {
-        self.shard.map_or(0, Shard::index)
+    /// The event id its rings announce: a sharded topic's shard number; none on the others.
+    fn event_id(&self) -> Option<usize> {
+        self.shard.map(Shard::index)
     }
 
     /// A publisher whose shared memory is sized for messages of up to `largest_message` bytes
@@ -64,7 +64,7 @@ impl ServiceHandle {
                 reason: format!("publisher: {e:?}"),
             })?;
         let notifier = match &self.wake {
-            Some(wake) => Some((self.open_bell(wake)?, self.shard.map(Shard::index))),
+            Some(wake) => Some((self.open_bell(wake)?, self.event_id())),
             None => None,
         };
         Ok(Publisher {
@@ -204,8 +204,9 @@ impl Publisher {
 /// Receives `msgs` messages, from one service or from every shard of a sharded topic.
 #[derive(Debug)]
 pub struct Subscriber {
-    /// One per shard (just one for a topic that is not sharded), with its wake-ups' event id.
-    shards: Vec<(usize, IpcSubscriber)>,
+    /// One per shard (just one for a topic that is not sharded), with the event id its rings
+    /// announce.
+    shards: Vec<(Option<usize>, IpcSubscriber)>,
     pub(crate) name: String,
     /// Woken by the publishers of a waking topic ([`Bus::wait_for_message`]).
     pub(crate) listener: Option<BellListener>,
@@ -362,7 +363,7 @@ impl Subscriber {
         if self.tracks_announcements() {
             let mut pending = self.pending.borrow_mut();
             listener.collect(|event_id| {
-                if let Some(index) = self.shards.iter().position(|(id, _)| *id == event_id) {
+                if let Some(index) = self.shards.iter().position(|(id, _)| *id == Some(event_id)) {
                     pending[index] = true;
                 }
             });
