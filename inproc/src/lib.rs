@@ -13,6 +13,7 @@
 //! that need a controller at a representative state of a run.
 
 use std::collections::BTreeMap;
+use std::time::Instant;
 
 use agent::controller::{
     self, Controller, ControllerError, ControllerParams, Fallback, NeighbourInfo, SolveStatus,
@@ -72,6 +73,40 @@ pub struct RunStats {
     pub fallbacks: BTreeMap<Fallback, u64>,
     /// Sum of the controllers' own step times, microseconds.
     pub solve_time_us: u64,
+    /// Sum of the steps' wall times on the runner's clock (around each `Controller::step`),
+    /// nanoseconds: the controllers' own clocks give whole microseconds, too coarse for steps
+    /// of a few.
+    pub step_time_ns: u64,
+}
+
+impl RunStats {
+    /// Mean wall time of a controller step, microseconds (0 before any step).
+    pub fn mean_step_us(&self) -> f64 {
+        if self.steps == 0 {
+            return 0.0;
+        }
+        self.step_time_ns as f64 / self.steps as f64 / 1e3
+    }
+}
+
+/// Memory written before each agent's turn, to push the last turn's data out of the caches as
+/// the other processes of a fleet do between two turns of an agent process. For measuring
+/// what cold caches cost a step (BENCHMARKS.md 3.12), not for results.
+#[derive(Debug)]
+struct CacheCooler {
+    memory: Vec<u8>,
+}
+
+impl CacheCooler {
+    /// A cache line's size on x86-64 and most arm64 cores: one write per line is enough.
+    const LINE_BYTES: usize = 64;
+
+    fn cool(&mut self) {
+        for line in self.memory.chunks_mut(Self::LINE_BYTES) {
+            line[0] = line[0].wrapping_add(1);
+        }
+        std::hint::black_box(&self.memory);
+    }
 }
 
 /// The whole fleet in one process. `C` is the controller type: `dyn Controller` for a
@@ -84,6 +119,7 @@ pub struct InProcessFleet<C: ?Sized = dyn Controller> {
     receivers: Vec<Vec<(usize, usize)>>,
     tick: u64,
     stats: RunStats,
+    cooler: Option<CacheCooler>,
 }
 
 impl std::fmt::Debug for InProcessFleet<dyn Controller> {
@@ -163,6 +199,7 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
             receivers,
             tick: 0,
             stats: RunStats::default(),
+            cooler: None,
         })
     }
 
@@ -199,6 +236,15 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         &mut self.agents[index].controller
     }
 
+    /// Writes `bytes` of memory before each agent's turn from now on (none: 0), so that each
+    /// turn starts with caches about as cold as an agent process finds them. The trajectories
+    /// stay the same; only the timing changes.
+    pub fn cool_caches_between_agents(&mut self, bytes: usize) {
+        self.cooler = (bytes > 0).then(|| CacheCooler {
+            memory: vec![0; bytes],
+        });
+    }
+
     /// Runs the rest of the scenario; returns every tick's record.
     pub fn run(&mut self) -> Result<Vec<TickRecord>, InProcessError> {
         let remaining = self.plant.duration_ticks.saturating_sub(self.tick);
@@ -211,6 +257,9 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         let tick = self.tick;
         let mut answered = std::collections::BTreeSet::new();
         for index in 0..self.agents.len() {
+            if let Some(cooler) = &mut self.cooler {
+                cooler.cool();
+            }
             self.deliver(index, tick);
             if !self.agents[index].schedule.is_due(tick) {
                 answered.insert(self.agents[index].setup.id);
@@ -272,15 +321,20 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         state: &DVector<f64>,
     ) -> Result<(Trajectory, StepOutcome), InProcessError> {
         let agent = &mut self.agents[index];
-        let outcome = with_context(agent, tick, state, |controller, ctx| controller.step(ctx))
-            .map_err(|source| InProcessError::Controller {
-                agent: agent.setup.id,
-                source,
-            })?;
+        let (outcome, step_time) = with_context(agent, tick, state, |controller, ctx| {
+            let started = Instant::now();
+            (controller.step(ctx), started.elapsed())
+        });
+        let step_time_ns = u64::try_from(step_time.as_nanos()).unwrap_or(u64::MAX);
+        let outcome = outcome.map_err(|source| InProcessError::Controller {
+            agent: agent.setup.id,
+            source,
+        })?;
         agent.schedule.computed(tick, 1);
         let stats = &mut self.stats;
         stats.steps += 1;
         stats.solve_time_us += outcome.solve_time_us;
+        stats.step_time_ns += step_time_ns;
         *stats.statuses.entry(outcome.status).or_default() += 1;
         if let Some(fallback) = outcome.fallback {
             *stats.fallbacks.entry(fallback).or_default() += 1;

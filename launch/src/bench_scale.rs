@@ -29,6 +29,9 @@ pub struct ScaleOptions {
     pub runtime_only: bool,
     /// Skip the runtime run.
     pub in_process_only: bool,
+    /// Memory the in-process runner writes before each agent's turn, KiB (0: none; see
+    /// [`inproc::InProcessFleet::cool_caches_between_agents`]).
+    pub cool_caches_kib: usize,
 }
 
 /// One fleet size's measurements.
@@ -41,6 +44,10 @@ struct Row {
     /// Whole `fleet run`, start-up and shutdown included.
     runtime_total_s: f64,
     in_process_ticks_per_s: Option<f64>,
+    /// Mean wall time of an in-process controller step, microseconds.
+    in_process_step_us: Option<f64>,
+    /// Memory written before each in-process agent turn, KiB.
+    in_process_cooling_kib: usize,
     /// Controller steps that fell back (runtime, from the summary; in-process).
     runtime_fallbacks: Option<u64>,
     in_process_fallbacks: Option<u64>,
@@ -79,16 +86,22 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
         .with_context(|| format!("writing {}", path.display()))?;
     let scenario = scenario::load(&path)?;
 
-    let (in_process_ticks_per_s, in_process_fallbacks) = if options.runtime_only {
-        (None, None)
+    let in_process = if options.runtime_only {
+        None
     } else {
         eprintln!("{vessels} vessels in-process ...");
         let mut fleet = inproc::InProcessFleet::from_scenario(&scenario)?;
+        fleet.cool_caches_between_agents(options.cool_caches_kib * 1024);
         let started = Instant::now();
         fleet.run()?;
         let rate = options.ticks as f64 / started.elapsed().as_secs_f64();
-        (Some(rate), Some(fleet.stats().fallbacks.values().sum()))
+        let stats = fleet.stats();
+        Some((rate, stats.mean_step_us(), stats.fallbacks.values().sum()))
     };
+    let in_process_ticks_per_s = in_process.map(|(rate, _, _)| rate);
+    let in_process_step_us = in_process.map(|(_, step_us, _)| step_us);
+    let in_process_fallbacks = in_process.map(|(_, _, fallbacks)| fallbacks);
+    let in_process_cooling_kib = options.cool_caches_kib;
 
     if options.in_process_only {
         return Ok(Row {
@@ -98,6 +111,8 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
             runtime_ticks_per_s: None,
             runtime_total_s: 0.0,
             in_process_ticks_per_s,
+            in_process_step_us,
+            in_process_cooling_kib,
             runtime_fallbacks: None,
             in_process_fallbacks,
         });
@@ -129,6 +144,8 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
         runtime_ticks_per_s,
         runtime_total_s,
         in_process_ticks_per_s,
+        in_process_step_us,
+        in_process_cooling_kib,
         runtime_fallbacks,
         in_process_fallbacks,
     })
@@ -172,24 +189,37 @@ fn whole_run(row: &Row) -> String {
 fn table(rows: &[Row]) -> String {
     let mut out = String::from(
         "| vessels | ticks | runtime ticks/s | runtime ms/tick | in-process ticks/s | \
-         in-process ms/tick | overhead (runtime / in-process) | fallbacks (runtime / in-process) \
-         | whole fleet run [s] |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+         in-process ms/tick | in-process us/step | overhead (runtime / in-process) | fallbacks (runtime / in-process) \
+         | whole fleet run [s] |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for row in rows {
         let per_tick = |rate: Option<f64>| rate.map(|r| 1e3 / r);
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {} | {} / {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} |",
             row.vessels,
             row.ticks,
             number(row.runtime_ticks_per_s, 1),
             number(per_tick(row.runtime_ticks_per_s), 2),
             number(row.in_process_ticks_per_s, 1),
             number(per_tick(row.in_process_ticks_per_s), 2),
+            number(row.in_process_step_us, 2),
             number(row.overhead(), 2),
             count(row.runtime_fallbacks),
             count(row.in_process_fallbacks),
             whole_run(row),
+        );
+    }
+    if let Some(kib) = rows
+        .iter()
+        .map(|r| r.in_process_cooling_kib)
+        .find(|&kib| kib > 0)
+    {
+        let _ = writeln!(
+            out,
+            "\nIn-process, {kib} KiB of memory were written before each agent's turn (caches \
+             cooled as in a fleet of processes): its ticks/s count that writing too, its us/step \
+             do not."
         );
     }
     out

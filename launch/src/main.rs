@@ -89,6 +89,11 @@ enum Command {
         /// Only the in-process runner, not the runtime.
         #[arg(long)]
         in_process_only: bool,
+        /// Write this many KiB of memory before each agent's turn in the in-process runner,
+        /// to see what a step costs with caches as cold as an agent process finds them (its
+        /// rate then counts the writing too; its step times do not).
+        #[arg(long, default_value_t = 0, requires = "in_process_only")]
+        cool_caches_kib: usize,
     },
     /// List the running fleets, or one run's processes with their pids and states.
     Ps { run: Option<String> },
@@ -201,6 +206,7 @@ fn main() -> ExitCode {
             out,
             runtime_only,
             in_process_only,
+            cool_caches_kib,
         } => {
             let options = bench_scale::ScaleOptions {
                 out: out.unwrap_or_else(|| PathBuf::from("runs").join(format!("bench-{name}"))),
@@ -209,6 +215,7 @@ fn main() -> ExitCode {
                 seed,
                 runtime_only,
                 in_process_only,
+                cool_caches_kib,
             };
             runtime.block_on(bench_scale::bench(&name, &options))
         }

@@ -62,3 +62,18 @@ fn in_process_refuses_scripted_faults() {
     let error = inproc::InProcessFleet::from_scenario(&scenario).expect_err("faults refused");
     assert!(error.to_string().contains("2 faults"), "{error}");
 }
+
+/// Cooling the caches between agents' turns (`fleet bench scale --cool-caches-kib`) changes the
+/// timing only: the records are the uncooled run's, and the steps are timed.
+#[test]
+fn cooled_caches_leave_the_records_unchanged() {
+    let loaded = scenario::load(&scenario("ch4-ex1-proposed")).expect("scenario loads");
+    let mut warm = InProcessFleet::from_scenario(&loaded).expect("fleet builds");
+    let warm_records = warm.run().expect("in-process run");
+    let mut cooled = InProcessFleet::from_scenario(&loaded).expect("fleet builds");
+    cooled.cool_caches_between_agents(256 * 1024);
+    let cooled_records = cooled.run().expect("cooled in-process run");
+    assert_eq!(rows(&warm_records), rows(&cooled_records));
+    assert_eq!(warm.stats().steps, cooled.stats().steps);
+    assert!(cooled.stats().step_time_ns > 0 && cooled.stats().mean_step_us() > 0.0);
+}
