@@ -95,15 +95,15 @@ impl RunStats {
 #[derive(Debug)]
 struct CacheCooler {
     memory: Vec<u8>,
+    /// Bytes from one write to the next: a cache line (64 on x86-64 and most arm64 cores)
+    /// pushes out the caches; a page (4096) mostly the TLB's entries, touching few lines.
+    stride: usize,
 }
 
 impl CacheCooler {
-    /// A cache line's size on x86-64 and most arm64 cores: one write per line is enough.
-    const LINE_BYTES: usize = 64;
-
     fn cool(&mut self) {
-        for line in self.memory.chunks_mut(Self::LINE_BYTES) {
-            line[0] = line[0].wrapping_add(1);
+        for chunk in self.memory.chunks_mut(self.stride) {
+            chunk[0] = chunk[0].wrapping_add(1);
         }
         std::hint::black_box(&self.memory);
     }
@@ -236,12 +236,14 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         &mut self.agents[index].controller
     }
 
-    /// Writes `bytes` of memory before each agent's turn from now on (none: 0), so that each
-    /// turn starts with caches about as cold as an agent process finds them. The trajectories
-    /// stay the same; only the timing changes.
-    pub fn cool_caches_between_agents(&mut self, bytes: usize) {
+    /// Writes one byte every `stride` bytes (at least 1) of `bytes` of memory before each
+    /// agent's turn from now on (none: `bytes` 0), so that each turn starts with caches (a
+    /// stride of a cache line, 64) or TLB entries (a page, 4096) about as cold as an agent
+    /// process finds them. The trajectories stay the same; only the timing changes.
+    pub fn cool_caches_between_agents(&mut self, bytes: usize, stride: usize) {
         self.cooler = (bytes > 0).then(|| CacheCooler {
             memory: vec![0; bytes],
+            stride: stride.max(1),
         });
     }
 

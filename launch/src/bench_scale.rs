@@ -32,6 +32,8 @@ pub struct ScaleOptions {
     /// Memory the in-process runner writes before each agent's turn, KiB (0: none; see
     /// [`inproc::InProcessFleet::cool_caches_between_agents`]).
     pub cool_caches_kib: usize,
+    /// Bytes between two of those writes.
+    pub cool_caches_stride: usize,
 }
 
 /// One fleet size's measurements.
@@ -46,8 +48,9 @@ struct Row {
     in_process_ticks_per_s: Option<f64>,
     /// Mean wall time of an in-process controller step, microseconds.
     in_process_step_us: Option<f64>,
-    /// Memory written before each in-process agent turn, KiB.
+    /// Memory written before each in-process agent turn, KiB, and the bytes between writes.
     in_process_cooling_kib: usize,
+    in_process_cooling_stride: usize,
     /// Controller steps that fell back (runtime, from the summary; in-process).
     runtime_fallbacks: Option<u64>,
     in_process_fallbacks: Option<u64>,
@@ -91,7 +94,8 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
     } else {
         eprintln!("{vessels} vessels in-process ...");
         let mut fleet = inproc::InProcessFleet::from_scenario(&scenario)?;
-        fleet.cool_caches_between_agents(options.cool_caches_kib * 1024);
+        fleet
+            .cool_caches_between_agents(options.cool_caches_kib * 1024, options.cool_caches_stride);
         let started = Instant::now();
         fleet.run()?;
         let rate = options.ticks as f64 / started.elapsed().as_secs_f64();
@@ -101,7 +105,8 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
     let in_process_ticks_per_s = in_process.map(|(rate, _, _)| rate);
     let in_process_step_us = in_process.map(|(_, step_us, _)| step_us);
     let in_process_fallbacks = in_process.map(|(_, _, fallbacks)| fallbacks);
-    let in_process_cooling_kib = options.cool_caches_kib;
+    let (in_process_cooling_kib, in_process_cooling_stride) =
+        (options.cool_caches_kib, options.cool_caches_stride);
 
     if options.in_process_only {
         return Ok(Row {
@@ -113,6 +118,7 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
             in_process_ticks_per_s,
             in_process_step_us,
             in_process_cooling_kib,
+            in_process_cooling_stride,
             runtime_fallbacks: None,
             in_process_fallbacks,
         });
@@ -146,6 +152,7 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
         in_process_ticks_per_s,
         in_process_step_us,
         in_process_cooling_kib,
+        in_process_cooling_stride,
         runtime_fallbacks,
         in_process_fallbacks,
     })
@@ -210,16 +217,13 @@ fn table(rows: &[Row]) -> String {
             whole_run(row),
         );
     }
-    if let Some(kib) = rows
-        .iter()
-        .map(|r| r.in_process_cooling_kib)
-        .find(|&kib| kib > 0)
-    {
+    if let Some(row) = rows.iter().find(|r| r.in_process_cooling_kib > 0) {
         let _ = writeln!(
             out,
-            "\nIn-process, {kib} KiB of memory were written before each agent's turn (caches \
-             cooled as in a fleet of processes): its ticks/s count that writing too, its us/step \
-             do not."
+            "\nIn-process, {} KiB of memory were written before each agent's turn, a byte every \
+             {} (caches cooled as in a fleet of processes): its ticks/s count that writing too, \
+             its us/step do not.",
+            row.in_process_cooling_kib, row.in_process_cooling_stride
         );
     }
     out

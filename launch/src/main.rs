@@ -94,6 +94,10 @@ enum Command {
         /// rate then counts the writing too; its step times do not).
         #[arg(long, default_value_t = 0, requires = "in_process_only")]
         cool_caches_kib: usize,
+        /// Bytes between two of those writes: 64 (a cache line) cools the caches, 4096 (a
+        /// page) mostly the TLB.
+        #[arg(long, default_value_t = 64, requires = "cool_caches_kib")]
+        cool_caches_stride: usize,
     },
     /// List the running fleets, or one run's processes with their pids and states.
     Ps { run: Option<String> },
@@ -207,6 +211,7 @@ fn main() -> ExitCode {
             runtime_only,
             in_process_only,
             cool_caches_kib,
+            cool_caches_stride,
         } => {
             let options = bench_scale::ScaleOptions {
                 out: out.unwrap_or_else(|| PathBuf::from("runs").join(format!("bench-{name}"))),
@@ -216,6 +221,7 @@ fn main() -> ExitCode {
                 runtime_only,
                 in_process_only,
                 cool_caches_kib,
+                cool_caches_stride,
             };
             runtime.block_on(bench_scale::bench(&name, &options))
         }

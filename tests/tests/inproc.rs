@@ -71,7 +71,7 @@ fn cooled_caches_leave_the_records_unchanged() {
     let mut warm = InProcessFleet::from_scenario(&loaded).expect("fleet builds");
     let warm_records = warm.run().expect("in-process run");
     let mut cooled = InProcessFleet::from_scenario(&loaded).expect("fleet builds");
-    cooled.cool_caches_between_agents(256 * 1024);
+    cooled.cool_caches_between_agents(256 * 1024, 64);
     let cooled_records = cooled.run().expect("cooled in-process run");
     assert_eq!(rows(&warm_records), rows(&cooled_records));
     assert_eq!(warm.stats().steps, cooled.stats().steps);
