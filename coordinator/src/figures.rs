@@ -129,8 +129,43 @@ pub fn plot_series_log(
         x_label,
         y_label,
         lines,
+        log_x: false,
     };
+    render_log_chart(path, &chart)
+}
+
+fn render_log_chart(path: &Path, chart: &LogChart<'_>) -> Result<(), FigureError> {
     render(path, (WIDTH, SINGLE_HEIGHT), |root| chart.draw(root))
+}
+
+/// As [`plot_series_log`], with the x axis on a log scale too (whole decades), e.g. a rate
+/// against fleet size from 5 to 1000. Points with `x <= 0` cannot be placed and are dropped.
+pub fn plot_series_log_log(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<(), FigureError> {
+    let lines: Vec<Series> = series
+        .iter()
+        .map(|s| {
+            let mut clipped = clip_for_log(s);
+            clipped.points.retain(|&(x, _)| x > 0.0);
+            clipped
+        })
+        .collect();
+    if lines.iter().all(|s| s.points.is_empty()) {
+        return Err(FigureError::NoData("no series has a point with x > 0"));
+    }
+    let chart = LogChart {
+        title,
+        x_label,
+        y_label,
+        lines,
+        log_x: true,
+    };
+    render_log_chart(path, &chart)
 }
 
 /// Registers the embedded font with plotters exactly once per process.

@@ -248,7 +248,7 @@ fn write_outputs(out: &Path, rows: &[Row]) -> anyhow::Result<()> {
         }),
     ];
     if lines.iter().any(|s| s.points.len() >= 2) {
-        figures::plot_series_log(
+        figures::plot_series_log_log(
             &out.join("scaling.png"),
             "Lockstep consensus fleets, Example 1 dynamics: ticks per second",
             "vessels",

@@ -18,7 +18,7 @@ use super::{Series, FONT_FAMILY};
 pub(super) type DrawResult = Result<(), Box<dyn Error + Send + Sync>>;
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
-type Chart<'a, 'b, Y> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, Y>>;
+type Chart<'a, 'b, Y, X = RangedCoordf64> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<X, Y>>;
 
 /// Tableau-10: distinct, colour-blind-tolerant, prints well in greyscale.
 const PALETTE: [RGBColor; 10] = [
@@ -95,28 +95,43 @@ impl LinearPanel {
     }
 }
 
-/// The single log-scale plot of [`super::plot_series_log`].
+/// The single log-scale plot of [`super::plot_series_log`] and
+/// [`super::plot_series_log_log`].
 #[derive(Debug)]
 pub(super) struct LogChart<'t> {
     pub title: &'t str,
     pub x_label: &'t str,
     pub y_label: &'t str,
-    /// Already clipped to positive values.
+    /// Already clipped to positive values (and to positive x for a log x axis).
     pub lines: Vec<Series>,
+    /// The x axis on a log scale too, whole decades.
+    pub log_x: bool,
 }
 
 impl LogChart<'_> {
     pub(super) fn draw(&self, area: &Area<'_>) -> DrawResult {
         let points = || self.lines.iter().flat_map(|s| s.points.iter());
-        let x = time_range(span(points().map(|p| p.0)));
-        let x_tol = zero_tolerance(&x);
         let y = decade_range(span(points().map(|p| p.1)));
-        let mut chart = ChartBuilder::on(area)
+        let mut builder = ChartBuilder::on(area);
+        builder
             .caption(self.title, title_font())
             .margin(20)
             .x_label_area_size(60)
-            .y_label_area_size(95)
-            .build_cartesian_2d(x, y.log_scale())?;
+            .y_label_area_size(95);
+        if self.log_x {
+            let x = decade_range(span(points().map(|p| p.0)));
+            let mut chart = builder.build_cartesian_2d(x.log_scale(), y.log_scale())?;
+            let mut mesh = chart.configure_mesh();
+            style_mesh(&mut mesh, self.x_label, self.y_label);
+            mesh.x_label_formatter(&|v| format!("{v}"))
+                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .draw()?;
+            draw_lines(&mut chart, &self.lines)?;
+            return draw_legend(&mut chart);
+        }
+        let x = time_range(span(points().map(|p| p.0)));
+        let x_tol = zero_tolerance(&x);
+        let mut chart = builder.build_cartesian_2d(x, y.log_scale())?;
         let mut mesh = chart.configure_mesh();
         style_mesh(&mut mesh, self.x_label, self.y_label);
         let x_format = |v: &f64| format_snapping_zero(*v, x_tol);
@@ -214,9 +229,10 @@ fn style_mesh<X, Y>(
 /// position so a series keeps its colour even if an earlier one is empty.
 /// A one-point series gets a dot, since a line through one point is
 /// invisible.
-fn draw_lines<Y>(chart: &mut Chart<'_, '_, Y>, lines: &[Series]) -> DrawResult
+fn draw_lines<Y, X>(chart: &mut Chart<'_, '_, Y, X>, lines: &[Series]) -> DrawResult
 where
     Y: Ranged<ValueType = f64>,
+    X: Ranged<ValueType = f64>,
 {
     for (i, line) in lines.iter().enumerate() {
         if line.points.is_empty() {
@@ -253,9 +269,10 @@ where
 }
 
 /// Legend box in the upper-right corner, translucent so lines stay visible.
-fn draw_legend<'a, 'b: 'a, Y>(chart: &mut Chart<'a, 'b, Y>) -> DrawResult
+fn draw_legend<'a, 'b: 'a, Y, X>(chart: &mut Chart<'a, 'b, Y, X>) -> DrawResult
 where
     Y: Ranged<ValueType = f64>,
+    X: Ranged<ValueType = f64>,
 {
     chart
         .configure_series_labels()

@@ -110,6 +110,37 @@ fn log_series_figure_renders_with_clipped_values() {
 }
 
 #[test]
+fn log_log_plot_places_positive_x_and_drops_the_rest() {
+    let dir = TempDir::new("loglog");
+    let path = dir.0.join("scaling.png");
+    let rate = |label: &str, scale: f64| Series {
+        label: label.into(),
+        points: [5.0, 20.0, 50.0, 100.0, 200.0, 1000.0]
+            .iter()
+            .map(|&vessels| (vessels, scale / vessels))
+            .collect(),
+    };
+    let mut runtime = rate("runtime", 3e4);
+    runtime.points.push((0.0, 1.0)); // not on a log x axis: dropped, must not fail
+    plot_series_log_log(
+        &path,
+        "ticks/s",
+        "vessels",
+        "ticks/s",
+        &[runtime, rate("in-process", 2e5)],
+    )
+    .unwrap();
+    assert_png(&path, 20_000);
+
+    let only_nonpositive = [Series {
+        label: "none placeable".into(),
+        points: vec![(0.0, 1.0), (-3.0, 2.0)],
+    }];
+    let result = plot_series_log_log(&path, "t", "x", "y", &only_nonpositive);
+    assert!(matches!(result, Err(FigureError::NoData(_))));
+}
+
+#[test]
 fn empty_inputs_are_errors_not_panics() {
     let dir = TempDir::new("empty");
     let path = dir.0.join("empty.png");
