@@ -120,22 +120,14 @@ pub fn plot_series_log(
     y_label: &str,
     series: &[Series],
 ) -> Result<(), FigureError> {
-    let lines: Vec<Series> = series.iter().map(clip_for_log).collect();
-    if lines.iter().all(|s| s.points.is_empty()) {
-        return Err(FigureError::NoData("every series is empty"));
-    }
     let chart = LogChart {
         title,
         x_label,
         y_label,
-        lines,
+        lines: series.iter().map(clip_for_log).collect(),
         log_x: false,
     };
-    render_log_chart(path, &chart)
-}
-
-fn render_log_chart(path: &Path, chart: &LogChart<'_>) -> Result<(), FigureError> {
-    render(path, (WIDTH, SINGLE_HEIGHT), |root| chart.draw(root))
+    render_log_chart(path, &chart, "every series is empty")
 }
 
 /// As [`plot_series_log`], with the x axis on a log scale too (whole decades), e.g. a rate
@@ -147,25 +139,31 @@ pub fn plot_series_log_log(
     y_label: &str,
     series: &[Series],
 ) -> Result<(), FigureError> {
-    let lines: Vec<Series> = series
-        .iter()
-        .map(|s| {
-            let mut clipped = clip_for_log(s);
-            clipped.points.retain(|&(x, _)| x > 0.0);
-            clipped
-        })
-        .collect();
-    if lines.iter().all(|s| s.points.is_empty()) {
-        return Err(FigureError::NoData("no series has a point with x > 0"));
-    }
+    let positive_x = |s: &Series| {
+        let mut clipped = clip_for_log(s);
+        clipped.points.retain(|&(x, _)| x > 0.0);
+        clipped
+    };
     let chart = LogChart {
         title,
         x_label,
         y_label,
-        lines,
+        lines: series.iter().map(positive_x).collect(),
         log_x: true,
     };
-    render_log_chart(path, &chart)
+    render_log_chart(path, &chart, "no series has a point with x > 0")
+}
+
+/// Draws `chart`, or says `nothing_to_draw` when none of its lines has a point.
+fn render_log_chart(
+    path: &Path,
+    chart: &LogChart<'_>,
+    nothing_to_draw: &'static str,
+) -> Result<(), FigureError> {
+    if chart.lines.iter().all(|s| s.points.is_empty()) {
+        return Err(FigureError::NoData(nothing_to_draw));
+    }
+    render(path, (WIDTH, SINGLE_HEIGHT), |root| chart.draw(root))
 }
 
 /// Registers the embedded font with plotters exactly once per process.
