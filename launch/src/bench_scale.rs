@@ -63,7 +63,16 @@ impl Row {
     }
 }
 
+/// The most memory `--cool-caches-kib` may ask for: 1 GiB, far past any cache and TLB reach.
+const MAX_COOLING_KIB: usize = 1 << 20;
+
 pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
+    if options.cool_caches_kib > MAX_COOLING_KIB {
+        bail!(
+            "--cool-caches-kib {} is more than {MAX_COOLING_KIB} (1 GiB)",
+            options.cool_caches_kib
+        );
+    }
     std::fs::create_dir_all(&options.out)
         .with_context(|| format!("creating {}", options.out.display()))?;
     let mut rows = Vec::new();
