@@ -15,7 +15,8 @@
 //! - `uds, spin`: the same socket non-blocking, polled in a loop.
 //!
 //! A `codec only` row times encode + decode alone in this process, the serialisation part of
-//! each one-way figure.
+//! each one-way figure. The last column is how many times faster than the spinning socket each
+//! row is.
 //!
 //! Payloads: a Chapter 4 Example 1 broadcast (N + 1 + E = 14 states of 5) and one 10 times as
 //! long (140 states). Shared memory lives under a prefix unique to this run, removed at the end.
@@ -399,9 +400,7 @@ fn main() {
     std::fs::create_dir_all(&scratch).expect("scratch folder");
 
     println!("one-way latency, {round_trips} round trips each (half a round trip per sample)\n");
-    println!(
-        "| payload | bytes | transport | median [us] | p99 [us] | median / uds-block median |"
-    );
+    println!("| payload | bytes | transport | median [us] | p99 [us] | uds-spin median / median |");
     println!("|---|---:|---|---:|---:|---:|");
     for (label, states) in PAYLOADS {
         let bytes = msgs::encoded_len(&trajectory(states));
@@ -409,9 +408,12 @@ fn main() {
             .into_iter()
             .map(|t| (t, run_one(t, states, round_trips, &scratch)))
             .collect();
+        // The reference is the spinning socket: a woken or blocking median on a virtual
+        // machine is either a couple of microseconds or some thirty, from run to run, as the
+        // sleeping side's CPU did or did not halt (BENCHMARKS.md 2.4), for either transport.
         let uds = results
             .iter()
-            .find(|(t, _)| *t == Transport::UdsBlock)
+            .find(|(t, _)| *t == Transport::UdsSpin)
             .map(|(_, l)| l.median_us)
             .unwrap_or(f64::NAN);
         let codec = codec_only(&trajectory(states), round_trips);
@@ -419,7 +421,7 @@ fn main() {
             "| {label} | {bytes} | codec only (encode + decode, no transport) | {:.2} | {:.2} | {:.2} |",
             codec.median_us,
             codec.p99_us,
-            codec.median_us / uds
+            uds / codec.median_us
         );
         for (transport, latency) in &results {
             println!(
@@ -427,7 +429,7 @@ fn main() {
                 transport.name(),
                 latency.median_us,
                 latency.p99_us,
-                latency.median_us / uds
+                uds / latency.median_us
             );
         }
     }
