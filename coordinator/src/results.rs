@@ -126,8 +126,7 @@ fn events_json(collected: &Collected, steps: &[StepReport]) -> Value {
     events
 }
 
-/// `steps`: the agents' step reports sorted by (tick, agent), not in the order they arrived in,
-/// which changes from run to run.
+/// `steps`: the agents' step reports as [`steps_in_order`] gives them.
 fn events_jsonl(collected: &Collected, steps: &[StepReport]) -> String {
     let mut out = String::new();
     let mut push = |value: Value| {
@@ -237,6 +236,13 @@ fn messages_json(collected: &Collected) -> Value {
     json!({ "trajectories_sent": sent, "trajectories_delivered": delivered, "dropped_invalid": dropped })
 }
 
+/// The agents' step reports by (tick, agent): the order they arrived in changes from run to run.
+fn steps_in_order(collected: &Collected) -> Vec<StepReport> {
+    let mut steps = collected.steps.clone();
+    steps.sort_by_key(|s| (s.tick, s.agent));
+    steps
+}
+
 /// Writes the whole results directory. Returns the summary it wrote.
 pub fn write_all(
     dir: &Path,
@@ -249,8 +255,7 @@ pub fn write_all(
     })?;
     let rows = trajectory_records(&collected.records);
     let disagreement = metrics::disagreement_series(&rows, &graph(scenario));
-    let mut steps = collected.steps.clone();
-    steps.sort_by_key(|s| (s.tick, s.agent));
+    let steps = steps_in_order(collected);
 
     write(dir, "scenario.toml", &scenario.resolved_toml)?;
     write(
@@ -460,9 +465,7 @@ mod tests {
                 steps: order.iter().map(|&(t, a)| fallback_step(t, a)).collect(),
                 ..Collected::default()
             };
-            let mut steps = collected.steps.clone();
-            steps.sort_by_key(|s| (s.tick, s.agent));
-            events_jsonl(&collected, &steps)
+            events_jsonl(&collected, &steps_in_order(&collected))
         };
         let mut reversed = arrived;
         reversed.reverse();
