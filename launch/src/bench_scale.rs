@@ -98,40 +98,34 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
         .with_context(|| format!("writing {}", path.display()))?;
     let scenario = scenario::load(&path)?;
 
-    let in_process = if options.runtime_only {
-        None
-    } else {
+    let mut row = Row {
+        vessels,
+        ticks: options.ticks,
+        runtime_completed: false,
+        runtime_ticks_per_s: None,
+        runtime_total_s: 0.0,
+        in_process_ticks_per_s: None,
+        in_process_step_us: None,
+        in_process_cooling_kib: options.cool_caches_kib,
+        in_process_cooling_stride: options.cool_caches_stride,
+        runtime_fallbacks: None,
+        in_process_fallbacks: None,
+    };
+    if !options.runtime_only {
         eprintln!("{vessels} vessels in-process ...");
         let mut fleet = inproc::InProcessFleet::from_scenario(&scenario)?;
         fleet
             .cool_caches_between_agents(options.cool_caches_kib * 1024, options.cool_caches_stride);
         let started = Instant::now();
         fleet.run()?;
-        let rate = options.ticks as f64 / started.elapsed().as_secs_f64();
-        let stats = fleet.stats();
-        Some((rate, stats.mean_step_us(), stats.fallbacks.values().sum()))
-    };
-    let in_process_ticks_per_s = in_process.map(|(rate, _, _)| rate);
-    let in_process_step_us = in_process.map(|(_, step_us, _)| step_us);
-    let in_process_fallbacks = in_process.map(|(_, _, fallbacks)| fallbacks);
-    let (in_process_cooling_kib, in_process_cooling_stride) =
-        (options.cool_caches_kib, options.cool_caches_stride);
-
-    if options.in_process_only {
-        return Ok(Row {
-            vessels,
-            ticks: options.ticks,
-            runtime_completed: false,
-            runtime_ticks_per_s: None,
-            runtime_total_s: 0.0,
-            in_process_ticks_per_s,
-            in_process_step_us,
-            in_process_cooling_kib,
-            in_process_cooling_stride,
-            runtime_fallbacks: None,
-            in_process_fallbacks,
-        });
+        row.in_process_ticks_per_s = Some(options.ticks as f64 / started.elapsed().as_secs_f64());
+        row.in_process_step_us = Some(fleet.stats().mean_step_us());
+        row.in_process_fallbacks = Some(fleet.stats().fallbacks.values().sum());
     }
+    if options.in_process_only {
+        return Ok(row);
+    }
+
     eprintln!("{vessels} vessels over the runtime ...");
     let run_out = options.out.join(format!("run-{vessels}"));
     let _ = std::fs::remove_dir_all(&run_out);
@@ -144,27 +138,16 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
         ..RunOptions::default()
     };
     let result = run_fleet(&run_options, &scenario).await?;
-    let runtime_total_s = started.elapsed().as_secs_f64();
-    let runtime_ticks_per_s = tick_loop_us(&run_out.join("logs").join("plant.log"))
+    row.runtime_total_s = started.elapsed().as_secs_f64();
+    row.runtime_completed = result.completed;
+    row.runtime_ticks_per_s = tick_loop_us(&run_out.join("logs").join("plant.log"))
         .map(|(ticks, us)| ticks as f64 / (us as f64 * 1e-6));
-    let runtime_fallbacks = result.summary.as_ref().and_then(|s| {
+    row.runtime_fallbacks = result.summary.as_ref().and_then(|s| {
         s["agents"]
             .as_array()
             .map(|agents| agents.iter().filter_map(|a| a["fallbacks"].as_u64()).sum())
     });
-    Ok(Row {
-        vessels,
-        ticks: options.ticks,
-        runtime_completed: result.completed,
-        runtime_ticks_per_s,
-        runtime_total_s,
-        in_process_ticks_per_s,
-        in_process_step_us,
-        in_process_cooling_kib,
-        in_process_cooling_stride,
-        runtime_fallbacks,
-        in_process_fallbacks,
-    })
+    Ok(row)
 }
 
 /// `(ticks, loop_us)` from the plant's `tick loop finished` line.
