@@ -120,22 +120,27 @@ impl LogChart<'_> {
             .y_label_area_size(95);
         if self.log_x {
             let x = decade_range(span(points().map(|p| p.0)));
-            let mut chart = builder.build_cartesian_2d(x.log_scale(), y.log_scale())?;
-            let mut mesh = chart.configure_mesh();
-            style_mesh(&mut mesh, self.x_label, self.y_label);
-            mesh.x_label_formatter(&|v| format!("{v}"))
-                .y_label_formatter(&|v| format!("{v:.0e}"))
-                .draw()?;
-            draw_lines(&mut chart, &self.lines)?;
-            return draw_legend(&mut chart);
+            let chart = builder.build_cartesian_2d(x.log_scale(), y.log_scale())?;
+            return self.finish(chart, &|v| format!("{v}"));
         }
         let x = time_range(span(points().map(|p| p.0)));
         let x_tol = zero_tolerance(&x);
-        let mut chart = builder.build_cartesian_2d(x, y.log_scale())?;
+        let chart = builder.build_cartesian_2d(x, y.log_scale())?;
+        self.finish(chart, &|v| format_snapping_zero(*v, x_tol))
+    }
+
+    /// Mesh (y ticks as powers of 10), lines and legend, whatever the x axis.
+    fn finish<'a, 'b: 'a, X>(
+        &self,
+        mut chart: Chart<'a, 'b, LogCoord<f64>, X>,
+        x_format: &dyn Fn(&f64) -> String,
+    ) -> DrawResult
+    where
+        X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    {
         let mut mesh = chart.configure_mesh();
         style_mesh(&mut mesh, self.x_label, self.y_label);
-        let x_format = |v: &f64| format_snapping_zero(*v, x_tol);
-        mesh.x_label_formatter(&x_format)
+        mesh.x_label_formatter(x_format)
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()?;
         draw_lines(&mut chart, &self.lines)?;
