@@ -137,10 +137,13 @@ pub fn metrics(
     }))
 }
 
-/// `V = sum_i V_i,2` per tick (ticks where every agent reported).
+/// `V = sum_i V_i,2` per tick (ticks where every agent reported), summed in agent order: the
+/// reports arrive in whichever order the agents answered, and a float sum depends on its order.
 pub fn lyapunov_sums(diagnostics: &[StepDiagnostics]) -> Vec<(u64, f64)> {
+    let mut in_order: Vec<&StepDiagnostics> = diagnostics.iter().collect();
+    in_order.sort_by_key(|d| (d.tick, d.agent));
     let mut by_tick: BTreeMap<u64, (usize, f64)> = BTreeMap::new();
-    for d in diagnostics {
+    for d in in_order {
         let e = by_tick.entry(d.tick).or_default();
         e.0 += 1;
         e.1 += d.lyapunov;
@@ -259,4 +262,38 @@ pub fn write_files(
         tracing::warn!(%error, "figure not drawn");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use msgs::VesselId;
+
+    fn report(agent: u64, tick: u64, lyapunov: f64) -> StepDiagnostics {
+        StepDiagnostics {
+            agent: VesselId::new(agent).expect("valid id"),
+            tick,
+            lyapunov,
+            disturbance_estimate: vec![0.0; 3],
+            lyapunov_rate_applied: 0.0,
+            lyapunov_rate_auxiliary: 0.0,
+            iterations: 0,
+            diverged: false,
+        }
+    }
+
+    /// Three values whose float sum depends on the order they are added in.
+    #[test]
+    fn the_lyapunov_sum_does_not_depend_on_the_order_the_reports_arrived_in() {
+        let values = [(1, 0.1), (2, 1e16), (3, -1e16)];
+        let forward: Vec<_> = values.iter().map(|&(a, v)| report(a, 0, v)).collect();
+        let backward: Vec<_> = forward.iter().rev().cloned().collect();
+        assert_ne!(
+            (0.1 + 1e16) - 1e16,
+            0.1 + (1e16 - 1e16),
+            "the values must expose the order"
+        );
+        assert_eq!(lyapunov_sums(&forward), lyapunov_sums(&backward));
+        assert_eq!(lyapunov_sums(&forward), vec![(0, (0.1 + 1e16) - 1e16)]);
+    }
 }
