@@ -10,17 +10,17 @@
 
 use std::path::Path;
 
-use agent::controller::{self, Controller, StepContext};
+use agent::controller::{Controller, StepContext};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use nalgebra::DVector;
 
 /// Agent 1 of `scenarios/ch3-st-dmpc.toml`, as the coordinator serves it.
 fn controller() -> Box<dyn Controller> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch3-st-dmpc.toml");
-    let scenario = scenario::load(&path).expect("the ch3 scenario loads");
+    let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the ch3 scenario loads");
     let run = msgs::RunId::new("bench").expect("valid run id");
     let setups = coordinator::serve::agent_setups(&scenario, &run).expect("setups");
-    controller::build(&agent::controller_params(&setups[0])).expect("builds")
+    agent::build_controller(&setups[0], &kinds::REGISTRY).expect("builds")
 }
 
 fn step(controller: &mut dyn Controller, tick: u64, state: [f64; 2]) -> u64 {

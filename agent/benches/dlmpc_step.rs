@@ -7,20 +7,20 @@
 
 use std::path::Path;
 
-use agent::controller::{self, Controller, NeighbourInfo, StepContext};
+use agent::controller::{Controller, NeighbourInfo, StepContext};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use msgs::coordinator_to_all::AgentSetup;
 use nalgebra::DVector;
 
 fn setups() -> Vec<AgentSetup> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch5-test2-dlmpc-eso.toml");
-    let scenario = scenario::load(&path).expect("the ch5 scenario loads");
+    let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the ch5 scenario loads");
     let run = msgs::RunId::new("bench").expect("valid run id");
     coordinator::serve::agent_setups(&scenario, &run).expect("setups")
 }
 
 fn build(setup: &AgentSetup) -> Box<dyn Controller> {
-    controller::build(&agent::controller_params(setup)).expect("builds")
+    agent::build_controller(setup, &kinds::REGISTRY).expect("builds")
 }
 
 fn bench(c: &mut Criterion) {

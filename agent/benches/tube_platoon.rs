@@ -13,34 +13,37 @@
 use std::path::Path;
 
 use agent::controller::{
-    self, Controller, ControllerError, ControllerParams, NeighbourInfo, StepContext, TubePlatoon,
+    Controller, ControllerError, ControllerParams, NeighbourInfo, StepContext, TubePlatoon,
 };
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use nalgebra::DVector;
 
 fn controllers() -> Vec<Box<dyn Controller>> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch6-platoon.toml");
-    let scenario = scenario::load(&path).expect("the ch6 scenario loads");
+    let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the ch6 scenario loads");
     let run = msgs::RunId::new("bench").expect("valid run id");
     coordinator::serve::agent_setups(&scenario, &run)
         .expect("setups")
         .iter()
-        .map(|setup| controller::build(&agent::controller_params(setup)).expect("builds"))
+        .map(|setup| agent::build_controller(setup, &kinds::REGISTRY).expect("builds"))
         .collect()
 }
 
 /// The seven-vessel platoon as concrete controllers, run in-process for `ticks` ticks.
 fn platoon_at(ticks: u64) -> inproc::InProcessFleet<TubePlatoon> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch6-platoon.toml");
-    let scenario = scenario::load(&path).expect("the ch6 scenario loads");
-    let mut fleet = inproc::InProcessFleet::with_controllers(&scenario, |params| match params {
-        ControllerParams::TubePlatoon(p) => Ok(Box::new(TubePlatoon::new(p)?)),
-        _ => Err(ControllerError::InvalidParameter {
-            name: "controller",
-            reason: "expected tube_platoon".into(),
-        }),
-    })
-    .expect("the platoon builds");
+    let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the ch6 scenario loads");
+    let mut fleet =
+        inproc::InProcessFleet::with_controllers(&scenario, &kinds::REGISTRY, |setup| {
+            match agent::controller_params(setup) {
+                Some(ControllerParams::TubePlatoon(p)) => Ok(Box::new(TubePlatoon::new(&p)?)),
+                _ => Err(ControllerError::InvalidParameter {
+                    name: "controller",
+                    reason: "expected tube_platoon".into(),
+                }),
+            }
+        })
+        .expect("the platoon builds");
     for _ in 0..ticks {
         fleet.step().expect("tick");
     }

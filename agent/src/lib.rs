@@ -17,4 +17,4 @@ mod setup;
 mod tick;
 pub mod wall_inbox;
 
-pub use setup::controller_params;
+pub use setup::{build_controller, controller_params};

@@ -49,8 +49,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
         agent::runtime::Start::Fresh
     };
     match setup.clock.clock.mode {
-        ClockModeSetup::Lockstep => agent::runtime::run(&bus, setup, start)?,
-        ClockModeSetup::Realtime => agent::realtime::run(&bus, setup, start)?,
+        ClockModeSetup::Lockstep => agent::runtime::run(&bus, setup, start, &kinds::REGISTRY)?,
+        ClockModeSetup::Realtime => agent::realtime::run(&bus, setup, start, &kinds::REGISTRY)?,
     };
     Ok(())
 }

@@ -56,8 +56,13 @@ struct Realtime {
 }
 
 /// Runs the agent in real time until the plant says the run is over.
-pub fn run(bus: &Bus, setup: AgentSetup, start: Start) -> Result<AgentTotals, AgentError> {
-    let (mut agent, mut ports) = prepare(bus, setup, start)?;
+pub fn run(
+    bus: &Bus,
+    setup: AgentSetup,
+    start: Start,
+    kinds: &kind::Registry,
+) -> Result<AgentTotals, AgentError> {
+    let (mut agent, mut ports) = prepare(bus, setup, start, kinds)?;
     let period =
         Duration::from_secs_f64(agent.setup.sampling_period_s / agent.setup.clock.clock.time_scale);
     let silence_limit = Duration::from_millis(3 * agent.setup.tick_deadline_ms + 10_000);

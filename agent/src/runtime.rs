@@ -16,9 +16,9 @@ use msgs::VesselId;
 use nalgebra::DVector;
 use smallvec::SmallVec;
 
-use crate::controller::{
-    self, Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome,
-};
+use kind::Registry;
+
+use crate::controller::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
 use crate::inbox::Delivered;
 use crate::outbox::Outbox;
 use crate::ports::open_ports;
@@ -118,8 +118,13 @@ pub fn age_out_ticks(broadcast_len: usize) -> u64 {
 }
 
 /// Runs the agent until the plant says the run is over.
-pub fn run(bus: &Bus, setup: AgentSetup, start: Start) -> Result<AgentTotals, AgentError> {
-    let (mut agent, mut ports) = prepare(bus, setup, start)?;
+pub fn run(
+    bus: &Bus,
+    setup: AgentSetup,
+    start: Start,
+    kinds: &Registry,
+) -> Result<AgentTotals, AgentError> {
+    let (mut agent, mut ports) = prepare(bus, setup, start, kinds)?;
     agent.tick_loop(bus, &mut ports)?;
     finish(bus, &mut ports, agent)
 }
@@ -156,8 +161,9 @@ pub(crate) fn prepare(
     bus: &Bus,
     setup: AgentSetup,
     start: Start,
+    kinds: &Registry,
 ) -> Result<(Agent, Ports), AgentError> {
-    let controller = controller::build(&crate::controller_params(&setup))?;
+    let controller = crate::build_controller(&setup, kinds)?;
     let plan_len = controller
         .initial_broadcast(&DVector::from_column_slice(&setup.initial_state))
         .len();

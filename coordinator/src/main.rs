@@ -51,7 +51,7 @@ fn run(args: &Args) -> anyhow::Result<ExitCode> {
         clock_mode: args.clock,
         time_scale: args.time_scale,
     };
-    let scenario = scenario::load_with(&args.scenario, &overrides)?;
+    let scenario = scenario::load_with(&args.scenario, &overrides, &kinds::REGISTRY)?;
     tracing::info!(summary = scenario.summary_line(), "scenario loaded");
     match bus::cleanup_dead_nodes() {
         Ok(0) => {}

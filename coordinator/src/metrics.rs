@@ -9,23 +9,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use serde::{Deserialize, Serialize};
 
-/// One row of the plant log: the state at tick `tick`, the input applied over
-/// `[tick, tick+1)`, and the disturbance that entered over that interval.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrajectoryRecord {
-    /// Discrete time index of the sample.
-    pub tick: u64,
-    /// Wall-clock-free simulation time of the sample in seconds.
-    pub time_s: f64,
-    /// Vessel identifier (matches the keys of [`Graph::neighbours`]).
-    pub vessel: u16,
-    /// Plant state x_i(tick).
-    pub state: Vec<f64>,
-    /// Input u_i applied over `[tick, tick+1)`.
-    pub input: Vec<f64>,
-    /// Disturbance w_i that entered over `[tick, tick+1)`.
-    pub disturbance: Vec<f64>,
-}
+pub use kind::run::TrajectoryRecord;
 
 /// Communication graph of the fleet.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

@@ -252,7 +252,7 @@ mod tests {
     fn scenario() -> Scenario {
         let path =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch6-platoon.toml");
-        scenario::load(&path).expect("loads")
+        scenario::load(&path, &kinds::REGISTRY).expect("loads")
     }
 
     fn row(id: u16, state: [f64; 2], nominal: [f64; 2], dev_x: f64, u_max: f64) -> VesselRow {

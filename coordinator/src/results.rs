@@ -25,6 +25,12 @@ pub enum ResultsError {
         path: String,
         source: std::io::Error,
     },
+    #[error("the {kind} controller's results: {source}")]
+    Kind {
+        kind: &'static str,
+        #[source]
+        source: kind::KindError,
+    },
 }
 
 /// Relative levels `D(t) / D(0)` at which the summary reports the settling tick.
@@ -291,6 +297,14 @@ pub fn write_all(
         &mut metrics,
     ) {
         all.extend(extra);
+    }
+    if let Some(all) = metrics.as_object_mut() {
+        all.extend(crate::results_kind::write(
+            dir,
+            scenario,
+            collected,
+            (&rows, &steps),
+        )?);
     }
     let mut state_violations = 0;
     if let ControllerSpec::MinMax(spec) = &scenario.controller {

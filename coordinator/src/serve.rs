@@ -5,11 +5,11 @@ use std::time::Duration;
 
 use msgs::clock::{AgentClockSetup, ClockModeSetup, ClockSetup};
 use msgs::coordinator_to_all::{
-    AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, MinMaxSetup, ModelSetup,
+    AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, KindSetup, MinMaxSetup, ModelSetup,
     NeighbourSetup, PlantSetup, PlantVessel, TriggerCost,
 };
 use msgs::faults::{FaultKind, ScriptedFault};
-use msgs::{IdError, Matrix, RunId, VesselId};
+use msgs::{IdError, KindName, Matrix, RunId, VesselId};
 use scenario::{
     ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, FaultSpec, MinMaxSpec, ModelSpec,
     Scenario,
@@ -21,7 +21,7 @@ pub fn startup_timeout(scenario: &Scenario) -> Duration {
 }
 
 pub fn plant_setup(scenario: &Scenario, run: &RunId) -> Result<PlantSetup, IdError> {
-    let model = model_setup(&scenario.model);
+    let model = model_setup(&scenario.model)?;
     let vessels = scenario
         .vessels
         .iter()
@@ -100,18 +100,12 @@ pub fn agent_setups(scenario: &Scenario, run: &RunId) -> Result<Vec<AgentSetup>,
         .collect()
 }
 
-/// Whether agents talk to each other: a decentralised controller (Chapter 3's DeMPC) has no
-/// neighbours at all, though the scenario's graph stays for the metrics.
-fn communicates(scenario: &Scenario) -> bool {
-    !matches!(&scenario.controller, ControllerSpec::MinMax(spec) if !spec.coupled)
-}
-
 fn agent_setup(
     scenario: &Scenario,
     run: &RunId,
     vessel: &scenario::Vessel,
 ) -> Result<AgentSetup, IdError> {
-    let heard: &[(u16, f64)] = if communicates(scenario) {
+    let heard: &[(u16, f64)] = if scenario.controller.communicates() {
         &vessel.neighbours
     } else {
         &[]
@@ -155,6 +149,8 @@ fn agent_setup(
         input_dim: scenario.input_dim as u32,
         initial_state: vessel.initial_state.as_slice().to_vec(),
         neighbours,
+        input_bound_inf: scenario.input_bound_inf,
+        broadcast_extension,
         controller: controller_setup(scenario, broadcast_extension, vessel.id)?,
         clock: agent_clock_setup(scenario, vessel.id),
     })
@@ -211,6 +207,17 @@ fn controller_setup(
         ControllerSpec::Dlmpc(spec) => ControllerSetup::Dlmpc(Box::new(
             crate::serve_ch5::dlmpc_setup(scenario, spec, broadcast_extension)?,
         )),
+        ControllerSpec::Plugin(plugged) => {
+            ControllerSetup::Plugin(kind_setup(plugged.kind.name(), &plugged.params)?)
+        }
+    })
+}
+
+/// A plug-in kind's section on the wire.
+fn kind_setup(name: &str, params: &[u8]) -> Result<KindSetup, IdError> {
+    Ok(KindSetup {
+        kind: KindName::new(name)?,
+        params: params.to_vec(),
     })
 }
 
@@ -276,8 +283,17 @@ fn agent_clock_setup(scenario: &Scenario, vessel: u16) -> AgentClockSetup {
     }
 }
 
-fn model_setup(model: &ModelSpec) -> ModelSetup {
-    match model {
+fn model_setup(model: &ModelSpec) -> Result<ModelSetup, IdError> {
+    Ok(match model {
+        ModelSpec::Plugin {
+            model,
+            state_dim,
+            input_dim,
+        } => ModelSetup::Plugin {
+            model: kind_setup(model.kind.name(), &model.params)?,
+            state_dim: *state_dim as u32,
+            input_dim: *input_dim as u32,
+        },
         ModelSpec::LinearDiscrete { a, b } => ModelSetup::LinearDiscrete {
             a: Matrix::from_nalgebra(a),
             b: Matrix::from_nalgebra(b),
@@ -306,7 +322,7 @@ fn model_setup(model: &ModelSpec) -> ModelSetup {
             params: crate::serve_ch5::auv_params(params),
             substeps: *substeps,
         },
-    }
+    })
 }
 
 fn disturbance_setup(spec: &DisturbanceSpec) -> DisturbanceSetup {

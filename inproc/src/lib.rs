@@ -16,11 +16,11 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use agent::controller::{
-    self, Controller, ControllerError, ControllerParams, Fallback, NeighbourInfo, SolveStatus,
-    StepContext, StepOutcome,
+    Controller, ControllerError, Fallback, NeighbourInfo, SolveStatus, StepContext, StepOutcome,
 };
 use agent::inbox::{link_rng, DelayLine, Delivered};
 use agent::schedule::Schedule;
+use kind::Registry;
 use msgs::agent_to_agent::Trajectory;
 use msgs::coordinator_to_all::{AgentSetup, PlantSetup};
 use msgs::plant_to_coordinator::TickRecord;
@@ -132,17 +132,21 @@ impl std::fmt::Debug for InProcessFleet<dyn Controller> {
 }
 
 impl InProcessFleet<dyn Controller> {
-    /// The scenario's fleet with the scenario's controllers.
-    pub fn from_scenario(scenario: &Scenario) -> Result<Self, InProcessError> {
-        Self::with_controllers(scenario, controller::build)
+    /// The scenario's fleet with the scenario's controllers (`kinds`: the registry of this
+    /// build, for plug-in kinds).
+    pub fn from_scenario(scenario: &Scenario, kinds: &Registry) -> Result<Self, InProcessError> {
+        Self::with_controllers(scenario, kinds, |setup| {
+            agent::build_controller(setup, kinds)
+        })
     }
 }
 
 impl<C: Controller + ?Sized> InProcessFleet<C> {
-    /// The scenario's fleet with controllers made by `build` from each agent's parameters.
+    /// The scenario's fleet with controllers made by `build` from each agent's setup.
     pub fn with_controllers(
         scenario: &Scenario,
-        mut build: impl FnMut(&ControllerParams) -> Result<Box<C>, ControllerError>,
+        kinds: &Registry,
+        mut build: impl FnMut(&AgentSetup) -> Result<Box<C>, ControllerError>,
     ) -> Result<Self, InProcessError> {
         if !scenario.faults.is_empty() {
             return Err(InProcessError::Faults(scenario.faults.len()));
@@ -152,16 +156,15 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         let setup_error = |e: msgs::IdError| InProcessError::Setup(e.to_string());
         let plant = coordinator::serve::plant_setup(scenario, &run).map_err(setup_error)?;
         let agent_setups = coordinator::serve::agent_setups(scenario, &run).map_err(setup_error)?;
-        let vessels = plant::lockstep::build_fleet(&plant);
+        let vessels = plant::lockstep::build_fleet(&plant, kinds)
+            .map_err(|e| InProcessError::Setup(e.to_string()))?;
         let ids: Vec<VesselId> = agent_setups.iter().map(|s| s.id).collect();
         let mut agents = Vec::with_capacity(agent_setups.len());
         let mut receivers = vec![Vec::new(); agent_setups.len()];
         for (index, setup) in agent_setups.into_iter().enumerate() {
-            let controller = build(&agent::controller_params(&setup)).map_err(|source| {
-                InProcessError::Controller {
-                    agent: setup.id,
-                    source,
-                }
+            let controller = build(&setup).map_err(|source| InProcessError::Controller {
+                agent: setup.id,
+                source,
             })?;
             let mut links = Vec::with_capacity(setup.neighbours.len());
             for (slot, spec) in setup.neighbours.iter().enumerate() {

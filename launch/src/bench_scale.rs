@@ -96,7 +96,7 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
     let path = options.out.join(format!("scale-{vessels}.toml"));
     std::fs::write(&path, scale_scenario(vessels, options.ticks, options.seed))
         .with_context(|| format!("writing {}", path.display()))?;
-    let scenario = scenario::load(&path)?;
+    let scenario = scenario::load(&path, &kinds::REGISTRY)?;
 
     let mut row = Row {
         vessels,
@@ -113,7 +113,7 @@ async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> 
     };
     if !options.runtime_only {
         eprintln!("{vessels} vessels in-process ...");
-        let mut fleet = inproc::InProcessFleet::from_scenario(&scenario)?;
+        let mut fleet = inproc::InProcessFleet::from_scenario(&scenario, &kinds::REGISTRY)?;
         fleet
             .cool_caches_between_agents(options.cool_caches_kib * 1024, options.cool_caches_stride);
         let started = Instant::now();

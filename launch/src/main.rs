@@ -236,7 +236,7 @@ fn main() -> ExitCode {
 }
 
 fn validate(path: &std::path::Path) -> anyhow::Result<ExitCode> {
-    match scenario::load(path) {
+    match scenario::load(path, &kinds::REGISTRY) {
         Ok(scenario) => {
             println!("ok: {}", scenario.summary_line());
             Ok(ExitCode::SUCCESS)

@@ -45,7 +45,7 @@ pub async fn run_experiment(
     name: &str,
 ) -> anyhow::Result<(Value, PathBuf)> {
     let path = scenarios.join(format!("{name}.toml"));
-    let scenario = scenario::load(&path)?;
+    let scenario = scenario::load(&path, &kinds::REGISTRY)?;
     eprintln!("running {name} ...");
     let options = RunOptions {
         scenario: path,

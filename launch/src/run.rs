@@ -78,13 +78,14 @@ fn run_id(name: &str) -> anyhow::Result<RunId> {
 }
 
 pub async fn run_and_report(options: &RunOptions) -> anyhow::Result<ExitCode> {
-    let scenario = match scenario::load_with(&options.scenario, &options.overrides()) {
-        Ok(scenario) => scenario,
-        Err(error) => {
-            eprintln!("error: {error}");
-            return Ok(ExitCode::from(2));
-        }
-    };
+    let scenario =
+        match scenario::load_with(&options.scenario, &options.overrides(), &kinds::REGISTRY) {
+            Ok(scenario) => scenario,
+            Err(error) => {
+                eprintln!("error: {error}");
+                return Ok(ExitCode::from(2));
+            }
+        };
     let result = run_fleet(options, &scenario).await?;
     if let Some(summary) = &result.summary {
         println!("{}", table::summary_table(summary));

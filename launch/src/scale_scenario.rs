@@ -147,8 +147,13 @@ mod tests {
     fn generated_scenarios_validate_and_repeat() {
         let text = scale_scenario(50, 10, 7);
         assert_eq!(text, scale_scenario(50, 10, 7));
-        let scenario = scenario::load_str(&text, std::path::Path::new("scale-50.toml"), None)
-            .expect("a valid scenario");
+        let scenario = scenario::load_str(
+            &text,
+            std::path::Path::new("scale-50.toml"),
+            None,
+            &kinds::REGISTRY,
+        )
+        .expect("a valid scenario");
         assert_eq!(scenario.vessels.len(), 50);
     }
 }

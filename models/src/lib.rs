@@ -1,8 +1,12 @@
-//! Vessel models shared by the plant (which integrates them as the truth) and the agents
-//! (which predict with them). Pure functions, no allocation in the step functions.
+//! Vessel models: the [`VesselModel`] trait the plant steps as the truth, the one integrator
+//! ([`integrate`]), and the thesis's models shared by the plant and the agents (which predict
+//! with them). Pure functions, no allocation in the thesis models' step functions.
 
 pub mod auv;
+pub mod integrate;
+mod model;
 pub mod oscillator;
 pub mod vectors;
 
+pub use model::{Quantity, VesselModel, DIVERGENCE_BOUND};
 pub use oscillator::Oscillator;

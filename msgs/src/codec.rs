@@ -7,7 +7,9 @@ use serde::{Deserialize, Serialize};
 /// `consistency_active`) and Chapter 6 (surge model, tube platoon controller, ancillary plans).
 /// 6: the tick's vessel ids and state ends travel as byte strings too, so agents read the
 /// tick in place (`plant_to_agent::PlantTickView`).
-pub const PROTOCOL_VERSION: u16 = 6;
+/// 7: plug-in kinds (`KindSetup`: a controller's or a model's section as the kind's own
+/// bytes), and the agent's setup carries the input bound and the broadcast extension.
+pub const PROTOCOL_VERSION: u16 = 7;
 
 /// Upper bound on any decoded allocation, so a hostile length prefix cannot exhaust memory.
 const MAX_MESSAGE_BYTES: usize = 64 * 1024 * 1024;
@@ -101,6 +103,25 @@ pub fn decode<'a, T: Deserialize<'a> + Validate>(bytes: &'a [u8]) -> Result<T, D
     }
     message.validate()?;
     Ok(message)
+}
+
+/// Encodes a kind's parameter section for [`crate::coordinator_to_all::KindSetup`]: the same
+/// codec as the messages, without a version of its own (the message around it has one).
+pub fn encode_section<T: Serialize>(section: &T) -> Vec<u8> {
+    // As in `encode_into`: plain data into a Vec cannot fail.
+    bincode::serde::encode_to_vec(section, config())
+        .expect("a parameter section always encodes into a Vec")
+}
+
+/// Decodes a kind's parameter section strictly: the whole of `bytes`, nothing left over. The
+/// kind checks the values (its `build` refuses what it cannot run).
+pub fn decode_section<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+    let (section, used): (T, usize) = bincode::serde::decode_from_slice(bytes, config())
+        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    if used != bytes.len() {
+        return Err(DecodeError::TrailingBytes(bytes.len() - used));
+    }
+    Ok(section)
 }
 
 /// Checks that every value is finite; `field` names the message field in the error.

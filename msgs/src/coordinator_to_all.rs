@@ -8,7 +8,7 @@ use crate::clock::{AgentClockSetup, ClockSetup};
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::dlmpc::DlmpcSetup;
 use crate::faults::{LinkFault, ScriptedFault};
-use crate::ids::{RunId, VesselId};
+use crate::ids::{KindName, RunId, VesselId};
 use crate::matrix::{check_vector, Matrix};
 use crate::tube_platoon::{SurgeParams, TubePlatoonSetup};
 
@@ -68,6 +68,20 @@ pub enum ModelSetup {
     Surge { params: SurgeParams, substeps: u32 },
     /// The 3-DOF AUV of thesis (5.1)-(5.3), RK4 at `substeps` sub-steps per tick, input held.
     Auv3Dof { params: AuvParams, substeps: u32 },
+    /// A model kind from the registry; its disturbance is additive on the state.
+    Plugin {
+        model: KindSetup,
+        state_dim: u32,
+        input_dim: u32,
+    },
+}
+
+/// A plug-in kind's section: its name, and its parameters as the kind's own bytes
+/// ([`crate::encode_section`]), which only the kind decodes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KindSetup {
+    pub kind: KindName,
+    pub params: Vec<u8>,
 }
 
 /// State, input and disturbance dimensions of [`ModelSetup::Oscillator`].
@@ -81,6 +95,11 @@ impl ModelSetup {
             Self::Auv3Dof { .. } => (6, 3),
             Self::Surge { .. } => (2, 1),
             Self::Oscillator { .. } => (OSCILLATOR_DIMS.0, OSCILLATOR_DIMS.1),
+            Self::Plugin {
+                state_dim,
+                input_dim,
+                ..
+            } => (*state_dim as usize, *input_dim as usize),
         }
     }
 
@@ -91,7 +110,8 @@ impl ModelSetup {
             Self::LinearDiscrete { .. }
             | Self::LinearContinuous { .. }
             | Self::Surge { .. }
-            | Self::Auv3Dof { .. } => self.dims().0,
+            | Self::Auv3Dof { .. }
+            | Self::Plugin { .. } => self.dims().0,
             Self::Oscillator { .. } => OSCILLATOR_DIMS.2,
         }
     }
@@ -101,6 +121,17 @@ impl ModelSetup {
             Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. } => (a, b),
             Self::Surge { params, .. } => return params.check("model.surge"),
             Self::Auv3Dof { params, .. } => return crate::auv::check(params),
+            Self::Plugin {
+                state_dim,
+                input_dim,
+                ..
+            } => {
+                return if *state_dim == 0 || *input_dim == 0 {
+                    Err(ValidationError::new("model.dims", "empty"))
+                } else {
+                    Ok(())
+                };
+            }
             Self::Oscillator {
                 mass,
                 stiffness,
@@ -238,6 +269,8 @@ pub enum ControllerSetup {
     TubePlatoon(Box<TubePlatoonSetup>),
     /// Self-triggered min-max DMPC (thesis Chapter 3); one field per `MinMaxParams` field.
     MinMax(Box<MinMaxSetup>),
+    /// A controller kind from the registry.
+    Plugin(KindSetup),
 }
 
 /// Which cost the Chapter 3 scheduler (3.6) compares across triggering intervals.
@@ -348,6 +381,11 @@ pub struct AgentSetup {
     pub input_dim: u32,
     pub initial_state: Vec<f64>,
     pub neighbours: Vec<NeighbourSetup>,
+    /// The fleet's bound on `||u||_inf`.
+    pub input_bound_inf: f64,
+    /// The largest delay on this agent's outgoing links, in ticks: how many states beyond its
+    /// horizon a broadcast carries so that receivers can shift it by its age.
+    pub broadcast_extension: u32,
     pub controller: ControllerSetup,
     /// The run's clock and this agent's own timer (docs/REALTIME.md).
     pub clock: AgentClockSetup,
@@ -398,6 +436,7 @@ impl AgentSetup {
             check_vector("neighbours.initial_state", &neighbour.initial_state, n)?;
             check_finite("neighbours.weight", [neighbour.weight])?;
         }
+        check_finite("input_bound_inf", [self.input_bound_inf])?;
         self.controller.check(n, self.input_dim as usize)
     }
 }
@@ -436,6 +475,8 @@ impl ControllerSetup {
                 u_max,
             } => (a, b, gain_k, u_max),
             Self::Dlmpc(setup) => return setup.check(n, m),
+            // Only the kind reads its bytes; it refuses what it cannot run.
+            Self::Plugin(_) => return Ok(()),
         };
         a.check("controller.a", Some((n, n)))?;
         b.check("controller.b", Some((n, m)))?;

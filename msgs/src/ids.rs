@@ -11,6 +11,8 @@ pub enum IdError {
     BadRunId(String),
     #[error("vessel id must be between 1 and 65535, got {0}")]
     BadVesselId(u64),
+    #[error("kind name {0:?} must be 1-40 characters of a-z, 0-9 and '_', starting with a letter")]
+    BadKindName(String),
 }
 
 /// Names one fleet run. It is part of every service name and of the shared-memory prefix, so it
@@ -114,5 +116,41 @@ mod tests {
         assert!(VesselId::new(0).is_err());
         assert!(VesselId::new(70_000).is_err());
         assert_eq!(VesselId::new(7).map(VesselId::get), Ok(7));
+    }
+}
+
+/// Names a controller kind or a vessel model kind (the `kind` of a scenario's `[controller]` or
+/// `[model]` section), as the registry lists it.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+pub struct KindName(String);
+
+impl KindName {
+    pub const MAX_LEN: usize = 40;
+
+    pub fn new(value: impl Into<String>) -> Result<Self, IdError> {
+        let value = value.into();
+        let valid_char = |c: char| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_';
+        let starts_with_letter = value.starts_with(|c: char| c.is_ascii_lowercase());
+        if !starts_with_letter || value.len() > Self::MAX_LEN || !value.chars().all(valid_char) {
+            return Err(IdError::BadKindName(value));
+        }
+        Ok(Self(value))
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl fmt::Display for KindName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl<'de> Deserialize<'de> for KindName {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let raw = String::deserialize(deserializer)?;
+        Self::new(raw).map_err(serde::de::Error::custom)
     }
 }

@@ -24,8 +24,8 @@ pub mod plant_to_coordinator;
 pub mod tube_platoon;
 
 pub use codec::{
-    decode, encode, encode_into, encoded_len, DecodeError, Validate, ValidationError,
-    PROTOCOL_VERSION,
+    decode, decode_section, encode, encode_into, encode_section, encoded_len, DecodeError,
+    Validate, ValidationError, PROTOCOL_VERSION,
 };
-pub use ids::{IdError, RunId, VesselId};
+pub use ids::{IdError, KindName, RunId, VesselId};
 pub use matrix::{Matrix, StateVec};

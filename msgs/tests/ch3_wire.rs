@@ -89,6 +89,8 @@ fn agent(controller: MinMaxSetup) -> Setup {
         input_dim: 1,
         initial_state: vec![-2.0, 0.5],
         neighbours: vec![],
+        input_bound_inf: 4.0,
+        broadcast_extension: 3,
         controller: ControllerSetup::MinMax(Box::new(controller)),
         clock: AgentClockSetup {
             clock: ClockSetup::LOCKSTEP,

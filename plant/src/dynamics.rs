@@ -3,11 +3,28 @@
 //! Chapter 3 oscillator is discrete and stepped with the shared `models::Oscillator`, the same
 //! function the agents predict with.
 
-use models::Oscillator;
+use std::sync::Arc;
+
+use models::{Oscillator, VesselModel};
 use msgs::auv::AuvParams;
 use msgs::coordinator_to_all::ModelSetup;
 use msgs::tube_platoon::SurgeParams;
 use nalgebra::{DMatrix, DVector};
+
+/// A model setup the plant cannot step.
+#[derive(Debug, thiserror::Error)]
+pub enum DynamicsError {
+    #[error("model kind `{0}` is not in this build's registry")]
+    UnknownKind(String),
+    #[error(transparent)]
+    Build(#[from] kind::ModelBuildError),
+    #[error("the {kind} model has dimensions {built:?}, the setup says {setup:?}")]
+    Dimensions {
+        kind: String,
+        built: (usize, usize),
+        setup: (usize, usize),
+    },
+}
 
 #[derive(Debug, Clone)]
 pub enum Dynamics {
@@ -36,11 +53,40 @@ pub enum Dynamics {
         params: AuvParams,
         substeps: u32,
     },
+    /// A model kind from the registry.
+    Model(Arc<dyn VesselModel>),
 }
 
 impl Dynamics {
-    pub fn from_setup(model: &ModelSetup) -> Self {
-        match model {
+    /// The dynamics of a vessel's model, stepped at `sampling_period_s`; a plug-in model is
+    /// built by its kind from `kinds`.
+    pub fn from_setup(
+        model: &ModelSetup,
+        sampling_period_s: f64,
+        kinds: &kind::Registry,
+    ) -> Result<Self, DynamicsError> {
+        Ok(match model {
+            ModelSetup::Plugin {
+                model,
+                state_dim,
+                input_dim,
+            } => {
+                let name = model.kind.as_str();
+                let kind = kinds
+                    .model(name)
+                    .ok_or_else(|| DynamicsError::UnknownKind(name.to_string()))?;
+                let built = kind.build(&model.params, sampling_period_s)?;
+                let dims = (built.states().len(), built.inputs().len());
+                let setup = (*state_dim as usize, *input_dim as usize);
+                if dims != setup {
+                    return Err(DynamicsError::Dimensions {
+                        kind: name.to_string(),
+                        built: dims,
+                        setup,
+                    });
+                }
+                Self::Model(Arc::from(built))
+            }
             ModelSetup::LinearDiscrete { a, b } => Self::LinearDiscrete {
                 a: a.to_nalgebra(),
                 b: b.to_nalgebra(),
@@ -67,7 +113,7 @@ impl Dynamics {
                 params: *params,
                 substeps: (*substeps).max(1),
             },
-        }
+        })
     }
 
     /// The state one sampling period `dt` later, with input `u` and disturbance `w` held.
@@ -82,13 +128,9 @@ impl Dynamics {
             Self::LinearDiscrete { a, b } => a * x + b * u + w,
             Self::LinearContinuous { a, b, substeps } => {
                 let forcing = b * u + w;
-                let h = dt / f64::from(*substeps);
-                let mut state = x.clone();
-                for _ in 0..*substeps {
-                    state = rk4_step(|s| a * s + &forcing, &state, h);
-                }
-                state
+                models::integrate::rk4(|s| a * s + &forcing, x, dt, *substeps)
             }
+            Self::Model(model) => model.step(x, u, w, dt),
             Self::Oscillator {
                 mass,
                 stiffness,
@@ -134,27 +176,12 @@ impl Dynamics {
     pub fn diverged(&self, state: &DVector<f64>) -> bool {
         match self {
             Self::Auv3Dof { .. } => crate::models::auv::diverged(state),
+            Self::Model(model) => model.diverged(state),
             _ => state
                 .iter()
-                .any(|x| !x.is_finite() || x.abs() > DIVERGENCE_BOUND),
+                .any(|x| !x.is_finite() || x.abs() > models::DIVERGENCE_BOUND),
         }
     }
-}
-
-/// A linear model's state beyond this magnitude (or non-finite) ends the run as diverged.
-const DIVERGENCE_BOUND: f64 = 1e9;
-
-/// One classic Runge-Kutta step of `dx/dt = f(x)` over `h`.
-pub fn rk4_step(
-    f: impl Fn(&DVector<f64>) -> DVector<f64>,
-    x: &DVector<f64>,
-    h: f64,
-) -> DVector<f64> {
-    let k1 = f(x);
-    let k2 = f(&(x + &k1 * (h / 2.0)));
-    let k3 = f(&(x + &k2 * (h / 2.0)));
-    let k4 = f(&(x + &k3 * h));
-    x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
 }
 
 #[cfg(test)]
@@ -178,11 +205,12 @@ mod tests {
 
     #[test]
     fn oscillator_steps_the_shared_model_with_d_equal_w_v() {
-        let dynamics = Dynamics::from_setup(&ModelSetup::Oscillator {
+        let setup = ModelSetup::Oscillator {
             mass: 1.0,
             stiffness: 0.33,
             damping: 1.1,
-        });
+        };
+        let dynamics = Dynamics::from_setup(&setup, 0.3, &kinds::REGISTRY).expect("built in");
         let (x, u, d) = ([1.5, 0.7], -0.4, [0.15, 0.1]);
         let next = dynamics.step(
             &DVector::from_column_slice(&x),

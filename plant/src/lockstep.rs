@@ -21,7 +21,7 @@ use msgs::VesselId;
 use nalgebra::DVector;
 
 use crate::disturbance::Disturbance;
-use crate::dynamics::Dynamics;
+use crate::dynamics::{Dynamics, DynamicsError};
 use crate::roster::Roster;
 use crate::vessel::Vessel;
 
@@ -52,6 +52,12 @@ pub enum PlantError {
     AgentsNotReady { missing: Vec<u16>, waited_ms: u64 },
     #[error("the coordinator died (iceoryx2 reports its node dead): the run is aborted")]
     CoordinatorDied,
+    #[error("vessel {vessel}: {source}")]
+    Model {
+        vessel: VesselId,
+        #[source]
+        source: DynamicsError,
+    },
 }
 
 /// How the plant's run ended.
@@ -112,7 +118,7 @@ pub(crate) fn open_ports(bus: &Bus, fleet: &[Vessel]) -> Result<Ports, PlantErro
 }
 
 /// The plant's vessels as the setup describes them (also used by in-process runners).
-pub fn build_fleet(setup: &PlantSetup) -> Vec<Vessel> {
+pub fn build_fleet(setup: &PlantSetup, kinds: &kind::Registry) -> Result<Vec<Vessel>, PlantError> {
     setup
         .vessels
         .iter()
@@ -125,15 +131,25 @@ pub fn build_fleet(setup: &PlantSetup) -> Vec<Vessel> {
                 v.model.disturbance_dim(),
             );
             let state = DVector::from_column_slice(&v.initial_state);
-            Vessel::new(v.id, state, Dynamics::from_setup(&v.model), disturbance, m)
+            let dynamics = Dynamics::from_setup(&v.model, setup.sampling_period_s, kinds).map_err(
+                |source| PlantError::Model {
+                    vessel: v.id,
+                    source,
+                },
+            )?;
+            Ok(Vessel::new(v.id, state, dynamics, disturbance, m))
         })
         .collect()
 }
 
 /// Runs the whole lockstep protocol: setup, wait for agents, every tick, the end message. If
 /// the coordinator dies the agents are told (`RunPhase::Aborted`) and the plant fails.
-pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
-    let fleet = build_fleet(setup);
+pub fn run(
+    bus: &Bus,
+    setup: &PlantSetup,
+    kinds: &kind::Registry,
+) -> Result<PlantOutcome, PlantError> {
+    let fleet = build_fleet(setup, kinds)?;
     let ports = open_ports(bus, &fleet)?;
     let mut plant = Plant {
         bus,

@@ -33,8 +33,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let bus = bus::Bus::new(&args.run, "plant")?;
     let setup = plant::lockstep::receive_setup(&bus)?;
     let outcome = match setup.clock.mode {
-        ClockModeSetup::Lockstep => plant::lockstep::run(&bus, &setup)?,
-        ClockModeSetup::Realtime => plant::realtime::run(&bus, &setup)?,
+        ClockModeSetup::Lockstep => plant::lockstep::run(&bus, &setup, &kinds::REGISTRY)?,
+        ClockModeSetup::Realtime => plant::realtime::run(&bus, &setup, &kinds::REGISTRY)?,
     };
     tracing::info!(?outcome, "plant finished");
     // A run that stopped early (a diverged vessel) is a result the coordinator reports, not a

@@ -42,8 +42,12 @@ struct Heard {
 
 /// Runs the whole real-time protocol: setup, wait for agents, every tick on its instant. If the
 /// coordinator dies the agents are told (`RunPhase::Aborted`) and the plant fails.
-pub fn run(bus: &Bus, setup: &PlantSetup) -> Result<PlantOutcome, PlantError> {
-    let fleet = build_fleet(setup);
+pub fn run(
+    bus: &Bus,
+    setup: &PlantSetup,
+    kinds: &kind::Registry,
+) -> Result<PlantOutcome, PlantError> {
+    let fleet = build_fleet(setup, kinds)?;
     let mut ports = open_ports(bus, &fleet)?;
     match run_ticks(bus, setup, fleet, &mut ports) {
         Err(PlantError::CoordinatorDied) => {
@@ -249,7 +253,7 @@ mod tests {
     /// must fit in it (one answer per vessel at most, with the largest numbers).
     #[test]
     fn a_timing_message_is_smaller_than_the_largest_record() {
-        let fleet = build_fleet(&setup(50));
+        let fleet = build_fleet(&setup(50), &kinds::REGISTRY).expect("built-in models");
         let timing = PlantToCoordinator::Timing(TickTiming {
             tick: u64::MAX,
             lateness_us: u64::MAX,
@@ -270,7 +274,7 @@ mod tests {
     #[test]
     fn a_late_answer_applies_from_its_age_and_runs_out_to_zero() {
         use msgs::plant_to_coordinator::InputSource;
-        let mut fleet = build_fleet(&setup(1));
+        let mut fleet = build_fleet(&setup(1), &kinds::REGISTRY).expect("built-in models");
         let vessel = &mut fleet[0];
         // Computed on tick 3's measurement, arrived during tick 4: inputs[1] applies at 4.
         assert!(accept_at(vessel, &[vec![1.0], vec![2.0]], None, 1));

@@ -40,44 +40,17 @@ impl ScenarioError {
     }
 }
 
-/// A problem with one field of a (possibly merged) document, before we know
-/// which file to attribute it to.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub(crate) struct FieldError {
-    pub field: String,
-    pub reason: String,
-}
+pub(crate) use kind::section::{join_path, FieldError};
 
-impl FieldError {
-    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+impl ScenarioError {
+    /// Attributes a field error to `file`, appending `note` (the "after merging base ..."
+    /// hint) so users know the value may come from a base file.
+    pub(crate) fn in_file(error: FieldError, file: PathBuf, note: &str) -> Self {
         Self {
-            field: field.into(),
-            reason: reason.into(),
-        }
-    }
-
-    /// Attributes the error to `file`, appending `note` (the "after merging
-    /// base ..." hint) so users know the value may come from a base file.
-    pub fn in_file(self, file: PathBuf, note: &str) -> ScenarioError {
-        ScenarioError {
             file,
-            field: self.field,
-            reason: format!("{}{note}", self.reason),
+            field: error.field,
+            reason: format!("{}{note}", error.reason),
         }
-    }
-}
-
-/// Joins a field path prefix and a relative path (`"vessel[1]"` + `"id"`,
-/// `"model.a"` + `"[0]"`), so nested decoders can report absolute paths.
-pub(crate) fn join_path(prefix: &str, rest: &str) -> String {
-    if prefix.is_empty() {
-        rest.to_string()
-    } else if rest.is_empty() {
-        prefix.to_string()
-    } else if rest.starts_with('[') {
-        format!("{prefix}{rest}")
-    } else {
-        format!("{prefix}.{rest}")
     }
 }
 
@@ -89,13 +62,5 @@ mod tests {
     fn display_is_file_field_reason() {
         let e = ScenarioError::new("a.toml", "controller.horizon", "must be >= 1");
         assert_eq!(e.to_string(), "a.toml: controller.horizon: must be >= 1");
-    }
-
-    #[test]
-    fn join_path_handles_empty_and_index_parts() {
-        assert_eq!(join_path("", "seed"), "seed");
-        assert_eq!(join_path("model", ""), "model");
-        assert_eq!(join_path("model.a", "[1]"), "model.a[1]");
-        assert_eq!(join_path("vessel[0]", "id"), "vessel[0].id");
     }
 }

@@ -25,6 +25,7 @@ use std::path::Path;
 
 pub use error::ScenarioError;
 pub use faults::{Fault, FaultSpec, MAX_EXTRA_DELAY_TICKS, MAX_FAULTS};
+pub use kind::Registry;
 pub use platoon::{
     AncillarySpec, NominalStartSpec, PlatoonWeightsSpec, SurgeSpec, TubePlatoonSpec,
 };
@@ -34,16 +35,21 @@ pub use types::{
 };
 pub use types_ch5::{AuvModelSpec, DlmpcModeSpec, DlmpcSpec, SineReferenceSpec};
 
-/// Loads and validates a scenario file (resolving its `base` chain).
-pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-    load_with_seed(path, None)
+/// Loads and validates a scenario file (resolving its `base` chain); `kinds` lists the
+/// controller and model kinds from plug-in crates (the `kinds` crate's registry).
+pub fn load(path: &Path, kinds: &Registry) -> Result<Scenario, ScenarioError> {
+    load_with_seed(path, None, kinds)
 }
 
 /// Like [`load`], with the CLI `--seed` override: when `seed` is given it
 /// replaces the file's `seed` (and is what `resolved_toml` records).
-pub fn load_with_seed(path: &Path, seed: Option<u64>) -> Result<Scenario, ScenarioError> {
+pub fn load_with_seed(
+    path: &Path,
+    seed: Option<u64>,
+    kinds: &Registry,
+) -> Result<Scenario, ScenarioError> {
     let text = source::read(path)?;
-    load_str(&text, path, seed)
+    load_str(&text, path, seed, kinds)
 }
 
 /// What the command line may change in a scenario; applied to the merged document before
@@ -58,20 +64,29 @@ pub struct Overrides {
 }
 
 /// Like [`load`], with the command line's overrides.
-pub fn load_with(path: &Path, overrides: &Overrides) -> Result<Scenario, ScenarioError> {
+pub fn load_with(
+    path: &Path,
+    overrides: &Overrides,
+    kinds: &Registry,
+) -> Result<Scenario, ScenarioError> {
     let text = source::read(path)?;
-    load_str_with(&text, path, overrides)
+    load_str_with(&text, path, overrides, kinds)
 }
 
 /// Loads a scenario from text, as if it were the content of `origin`: errors
 /// name `origin`, and a `base` is resolved relative to its directory. Useful
 /// to re-load a stored `resolved_toml` or for in-memory tests.
-pub fn load_str(text: &str, origin: &Path, seed: Option<u64>) -> Result<Scenario, ScenarioError> {
+pub fn load_str(
+    text: &str,
+    origin: &Path,
+    seed: Option<u64>,
+    kinds: &Registry,
+) -> Result<Scenario, ScenarioError> {
     let overrides = Overrides {
         seed,
         ..Overrides::default()
     };
-    load_str_with(text, origin, &overrides)
+    load_str_with(text, origin, &overrides, kinds)
 }
 
 /// [`load_str`] with every command-line override.
@@ -79,6 +94,7 @@ pub fn load_str_with(
     text: &str,
     origin: &Path,
     overrides: &Overrides,
+    kinds: &Registry,
 ) -> Result<Scenario, ScenarioError> {
     let mut merged = source::resolve(text, origin, overrides.seed)?;
     source::apply_clock(
@@ -94,5 +110,6 @@ pub fn load_str_with(
             format!("cannot re-serialise the merged document: {e}"),
         )
     })?;
-    validate::build(merged.table, resolved_toml).map_err(|e| e.in_file(origin.to_path_buf(), &note))
+    validate::build(merged.table, resolved_toml, kinds)
+        .map_err(|e| ScenarioError::in_file(e, origin.to_path_buf(), &note))
 }

@@ -11,9 +11,8 @@
 //! [`Value`], `kind` is split off, and the rest is decoded into the variant's
 //! own struct with the path prefix re-attached.
 
-use serde::de::DeserializeOwned;
+use kind::{DynControllerKind, DynModelKind, Registry};
 use serde::Deserialize;
-use serde_path_to_error::Segment;
 use toml::{Table, Value};
 
 use crate::error::{join_path, FieldError};
@@ -133,6 +132,8 @@ pub(crate) enum RawModel {
     Auv3Dof(crate::raw_ch5::RawAuv),
     Surge(crate::raw_platoon::RawSurgeModel),
     Oscillator(RawOscillator),
+    /// A model kind from the registry, with the rest of its section.
+    Plugin(&'static dyn DynModelKind, Value),
 }
 
 /// Thesis Section 3.5's agent model; discrete with T = `sampling_period_s`.
@@ -214,6 +215,8 @@ pub(crate) enum RawController {
     TubePlatoon(crate::raw_platoon::RawPlatoon),
     NominalPlatoon(crate::raw_platoon::RawPlatoon),
     MinMax(RawMinMax),
+    /// A controller kind from the registry, with the rest of its section.
+    Plugin(&'static dyn DynControllerKind, Value),
 }
 
 /// Thesis Chapter 3's self-triggered min-max DMPC (`kind = "min_max"`).
@@ -267,15 +270,19 @@ impl RawModel {
         "auv_3dof",
     ];
 
-    pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
-        let (kind, body) = split_kind(value, path, Self::KINDS)?;
+    pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
+        let known = || known_kinds(Self::KINDS, kinds.model_names());
+        let (kind, body) = split_kind(value, path, &known())?;
+        if let Some(plugin) = kinds.model(&kind) {
+            return Ok(Self::Plugin(plugin, body));
+        }
         match kind.as_str() {
             "linear_discrete" => decode(body, path).map(Self::LinearDiscrete),
             "linear_continuous" => decode(body, path).map(Self::LinearContinuous),
             "oscillator" => decode(body, path).map(Self::Oscillator),
             "surge" => decode(body, path).map(Self::Surge),
             "auv_3dof" => decode(body, path).map(Self::Auv3Dof),
-            other => Err(unknown_kind(path, other, Self::KINDS)),
+            other => Err(unknown_kind(path, other, &known())),
         }
     }
 }
@@ -322,8 +329,12 @@ impl RawController {
         "dlmpc",
     ];
 
-    pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
-        let (kind, body) = split_kind(value, path, Self::KINDS)?;
+    pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
+        let known = || known_kinds(Self::KINDS, kinds.controller_names());
+        let (kind, body) = split_kind(value, path, &known())?;
+        if let Some(plugin) = kinds.controller(&kind) {
+            return Ok(Self::Plugin(plugin, body));
+        }
         match kind.as_str() {
             "robust_consensus" => decode(body, path).map(Self::RobustConsensus),
             "predesigned" => decode(body, path).map(Self::Predesigned),
@@ -332,12 +343,20 @@ impl RawController {
             "tube_platoon" => decode(body, path).map(Self::TubePlatoon),
             "nominal_platoon" => decode(body, path).map(Self::NominalPlatoon),
             "dlmpc" => decode(body, path).map(|raw| Self::Dlmpc(Box::new(raw))),
-            other => Err(unknown_kind(path, other, Self::KINDS)),
+            other => Err(unknown_kind(path, other, &known())),
         }
     }
 }
 
 // ---- decoding helpers ----------------------------------------------------
+
+/// The built-in kinds, then the registry's.
+fn known_kinds(
+    built_in: &'static [&'static str],
+    plugins: impl Iterator<Item = &'static str>,
+) -> Vec<&'static str> {
+    built_in.iter().copied().chain(plugins).collect()
+}
 
 /// Separates the `kind` key from a tagged table so the remaining keys can be
 /// checked by the variant struct's `deny_unknown_fields`.
@@ -375,49 +394,7 @@ fn quoted(kinds: &[&str]) -> String {
         .join(", ")
 }
 
-/// Deserializes `value` into `T`, turning serde's error into a field path
-/// (relative to `prefix`) and a reason.
-///
-/// serde reports "missing field `x`" at the enclosing struct, so the name is
-/// moved into the path; for unknown fields serde_path_to_error already ends
-/// the path with the offending key. Both then get a short reason (the list
-/// of expected names, if any, in parentheses).
-pub(crate) fn decode<T: DeserializeOwned>(value: Value, prefix: &str) -> Result<T, FieldError> {
-    serde_path_to_error::deserialize(value).map_err(|err| {
-        let field = join_path(prefix, &path_string(err.path()));
-        let message = err.inner().message();
-        let expected = message
-            .split_once(", ")
-            .map(|(_, r)| format!(" ({r})"))
-            .unwrap_or_default();
-        if let Some(name) = backticked_after(message, "missing field `") {
-            return FieldError::new(join_path(&field, name), format!("missing field{expected}"));
-        }
-        if backticked_after(message, "unknown field `").is_some() {
-            return FieldError::new(field, format!("unknown field{expected}"));
-        }
-        FieldError::new(field, message)
-    })
-}
-
-/// The name between `marker` and the next backtick.
-fn backticked_after<'a>(message: &'a str, marker: &str) -> Option<&'a str> {
-    let rest = message.strip_prefix(marker)?;
-    rest.split('`').next()
-}
-
-/// Formats a serde path as `a.b[2].c` (0-based indices).
-fn path_string(path: &serde_path_to_error::Path) -> String {
-    let mut out = String::new();
-    for segment in path.iter() {
-        match segment {
-            Segment::Seq { index } => out.push_str(&format!("[{index}]")),
-            Segment::Map { key } | Segment::Enum { variant: key } => out = join_path(&out, key),
-            Segment::Unknown => out = join_path(&out, "?"),
-        }
-    }
-    out
-}
+pub(crate) use kind::section::decode;
 
 /// Rejects NaN and infinite floats anywhere in the document. TOML allows
 /// `nan`/`inf` literals, but no parameter of a scenario is meaningful as one,
@@ -458,6 +435,7 @@ mod tests {
         let err = RawModel::decode(
             value("kind = 'linear_discrete'\na = [[1.0]]\nb = [[1.0]]\nc = 1\n"),
             "model",
+            &kinds::REGISTRY,
         )
         .unwrap_err();
         assert_eq!(err.field, "model.c");
@@ -469,6 +447,7 @@ mod tests {
         let err = RawModel::decode(
             value("kind = 'linear_discrete'\na = [[1.0]]\nb = [[1.0]]\nsubsteps = 3\n"),
             "model",
+            &kinds::REGISTRY,
         )
         .unwrap_err();
         assert_eq!(err.field, "model.substeps");
@@ -500,6 +479,7 @@ mod tests {
         let err = RawController::decode(
             value("kind = 'predesigned'\ngain_k = [[1.0, 'x']]\n"),
             "controller",
+            &kinds::REGISTRY,
         )
         .unwrap_err();
         assert_eq!(err.field, "controller.gain_k[0][1]");

@@ -147,6 +147,12 @@ pub enum ModelSpec {
         params: crate::types_ch5::AuvModelSpec,
         substeps: u32,
     },
+    /// A model kind from the registry (`kind::ModelKind`); disturbances are additive.
+    Plugin {
+        model: kind::Plugged<dyn kind::DynModelKind>,
+        state_dim: usize,
+        input_dim: usize,
+    },
 }
 
 impl ModelSpec {
@@ -156,12 +162,20 @@ impl ModelSpec {
             Self::LinearDiscrete { a, b }
             | Self::LinearContinuous { a, b, .. }
             | Self::Surge { a, b, .. } => Some((a, b)),
-            Self::Oscillator { .. } | Self::Auv3Dof { .. } => None,
+            Self::Oscillator { .. } | Self::Auv3Dof { .. } | Self::Plugin { .. } => None,
         }
     }
 
     /// `(n, m)`: state and input dimensions.
     pub fn dims(&self) -> (usize, usize) {
+        if let Self::Plugin {
+            state_dim,
+            input_dim,
+            ..
+        } = self
+        {
+            return (*state_dim, *input_dim);
+        }
         match self.linear() {
             Some((a, b)) => (a.nrows(), b.ncols()),
             None if matches!(self, Self::Auv3Dof { .. }) => (6, 3),
@@ -186,6 +200,7 @@ impl ModelSpec {
             Self::Oscillator { .. } => "oscillator",
             Self::Surge { .. } => "surge",
             Self::Auv3Dof { .. } => "auv_3dof",
+            Self::Plugin { model, .. } => model.kind.name(),
         }
     }
 }
@@ -279,6 +294,8 @@ pub enum ControllerSpec {
     TubePlatoon(crate::platoon::TubePlatoonSpec),
     /// Chapter 5: DLMPC / auxiliary law for AUV formation tracking.
     Dlmpc(Box<crate::types_ch5::DlmpcSpec>),
+    /// A controller kind from the registry (`kind::ControllerKind`).
+    Plugin(kind::Plugged<dyn kind::DynControllerKind>),
 }
 
 impl ControllerSpec {
@@ -287,7 +304,7 @@ impl ControllerSpec {
         match self {
             Self::RobustConsensus(spec) => Some(&spec.gain_k),
             Self::Predesigned { gain_k } | Self::Bounded { gain_k } => Some(gain_k),
-            Self::MinMax(_) | Self::TubePlatoon(_) | Self::Dlmpc(_) => None,
+            Self::MinMax(_) | Self::TubePlatoon(_) | Self::Dlmpc(_) | Self::Plugin(_) => None,
         }
     }
 
@@ -301,6 +318,7 @@ impl ControllerSpec {
             Self::TubePlatoon(spec) if spec.ancillary.is_some() => "tube_platoon",
             Self::TubePlatoon(_) => "nominal_platoon",
             Self::Dlmpc(_) => "dlmpc",
+            Self::Plugin(plugged) => plugged.kind.name(),
         }
     }
 
@@ -314,12 +332,26 @@ impl ControllerSpec {
             Self::TubePlatoon(_) => false,
             // Formation tracking: every AUV hears the virtual leader, whatever the graph.
             Self::Dlmpc(_) => false,
+            Self::Plugin(plugged) => plugged
+                .kind
+                .needs_connected_undirected_graph(&plugged.params),
         }
     }
 
     /// Whether the controller needs a linear model (`A`, `B`); min-max needs the oscillator.
+    /// A plug-in kind checks its model itself (`kind::ControllerKind::validate`).
     pub fn requires_linear_model(&self) -> bool {
-        !matches!(self, Self::MinMax(_) | Self::Dlmpc(_))
+        !matches!(self, Self::MinMax(_) | Self::Dlmpc(_) | Self::Plugin(_))
+    }
+
+    /// Whether agents exchange trajectories: a decentralised controller (Chapter 3's DeMPC)
+    /// has no neighbours at all, though the scenario's graph stays for the metrics.
+    pub fn communicates(&self) -> bool {
+        match self {
+            Self::MinMax(spec) => spec.coupled,
+            Self::Plugin(plugged) => plugged.kind.communicates(&plugged.params),
+            _ => true,
+        }
     }
 }
 
@@ -407,6 +439,12 @@ impl Scenario {
                     "decentralised"
                 }
             ),
+            ControllerSpec::Plugin(plugged) => {
+                let details = plugged.kind.describe(&plugged.params);
+                format!("{} {details}", plugged.kind.name())
+                    .trim_end()
+                    .to_string()
+            }
             other => other.kind_name().to_string(),
         };
         format!(
@@ -431,6 +469,20 @@ impl Scenario {
             .and_then(|i| self.links.get(i))
     }
 
+    /// The fleet as a kind sees it (`kind::Fleet`): validation and results take it.
+    pub fn fleet(&self) -> kind::Fleet {
+        fleet_view(
+            &self.model,
+            (
+                self.sampling_period_s,
+                self.duration_ticks,
+                self.input_bound_inf,
+            ),
+            &self.vessels,
+            &self.links,
+        )
+    }
+
     /// The largest delay over all links (τ_max of the whole fleet); 1 if
     /// there are no links (a single vessel).
     pub fn max_delay_ticks(&self) -> u32 {
@@ -439,5 +491,40 @@ impl Scenario {
             .map(|l| l.delay.max_ticks())
             .max()
             .unwrap_or(1)
+    }
+}
+
+/// [`Scenario::fleet`] from its parts (validation has them before the scenario exists).
+/// `timing`: `(sampling_period_s, duration_ticks, input_bound_inf)`.
+pub(crate) fn fleet_view(
+    model: &ModelSpec,
+    (sampling_period_s, duration_ticks, input_bound_inf): (f64, u64, f64),
+    vessels: &[Vessel],
+    links: &[Link],
+) -> kind::Fleet {
+    let (state_dim, input_dim) = model.dims();
+    kind::Fleet {
+        model: model.kind_name().to_string(),
+        state_dim,
+        input_dim,
+        sampling_period_s,
+        duration_ticks,
+        input_bound_inf,
+        vessels: vessels
+            .iter()
+            .map(|v| kind::FleetVessel {
+                id: v.id,
+                initial_state: v.initial_state.as_slice().to_vec(),
+                neighbours: v.neighbours.clone(),
+            })
+            .collect(),
+        links: links
+            .iter()
+            .map(|l| kind::FleetLink {
+                from: l.from,
+                to: l.to,
+                max_delay_ticks: l.delay.max_ticks(),
+            })
+            .collect(),
     }
 }

@@ -52,7 +52,7 @@ fn every_bad_file_fails_with_the_expected_message() {
     let mut failures = Vec::new();
     for path in &files {
         let expect = expectation(path);
-        match scenario::load(path) {
+        match scenario::load(path, &kinds::REGISTRY) {
             Ok(s) => failures.push(format!(
                 "{}: loaded successfully ({})",
                 path.display(),
@@ -86,13 +86,15 @@ fn every_bad_file_fails_with_the_expected_message() {
 #[test]
 fn errors_name_the_right_file() {
     let dir = corpus_dir();
-    let err = scenario::load(&dir.join("base-syntax-error.toml")).expect_err("bad");
+    let err =
+        scenario::load(&dir.join("base-syntax-error.toml"), &kinds::REGISTRY).expect_err("bad");
     assert!(err.file.ends_with("bases/broken.toml"), "{err}");
     assert_eq!(err.field, "(syntax)");
-    let err = scenario::load(&dir.join("error-after-merge.toml")).expect_err("bad");
+    let err =
+        scenario::load(&dir.join("error-after-merge.toml"), &kinds::REGISTRY).expect_err("bad");
     assert!(err.file.ends_with("error-after-merge.toml"), "{err}");
     assert!(err.reason.contains("bases/ring3.toml"), "{err}");
-    let err = scenario::load(&dir.join("cycle-a.toml")).expect_err("bad");
+    let err = scenario::load(&dir.join("cycle-a.toml"), &kinds::REGISTRY).expect_err("bad");
     assert!(
         err.reason.contains("cycle-a.toml -> ") && err.reason.contains("cycle-b.toml"),
         "{err}"

@@ -6,7 +6,7 @@ use scenario::{ControllerSpec, DisturbanceSpec, DlmpcModeSpec, ModelSpec};
 
 fn load(name: &str) -> scenario::Scenario {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../scenarios/{name}.toml"));
-    scenario::load(&path).expect("ships valid")
+    scenario::load(&path, &kinds::REGISTRY).expect("ships valid")
 }
 
 #[test]

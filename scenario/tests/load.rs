@@ -23,7 +23,7 @@ fn scratch(name: &str) -> PathBuf {
 
 #[test]
 fn ring3_fixture_loads() {
-    let s = scenario::load(&fixture("ring3.toml")).expect("fixture is valid");
+    let s = scenario::load(&fixture("ring3.toml"), &kinds::REGISTRY).expect("fixture is valid");
     assert_eq!(s.name, "ring3");
     assert_eq!(s.seed, 7);
     assert_eq!((s.state_dim, s.input_dim), (2, 1));
@@ -50,16 +50,21 @@ fn ring3_fixture_loads() {
 
 #[test]
 fn resolved_toml_reloads_to_the_same_scenario() {
-    let s = scenario::load(&fixture("ring3-child.toml")).expect("valid");
+    let s = scenario::load(&fixture("ring3-child.toml"), &kinds::REGISTRY).expect("valid");
     assert!(!s.resolved_toml.contains("base"), "{}", s.resolved_toml);
-    let again =
-        scenario::load_str(&s.resolved_toml, Path::new("resolved.toml"), None).expect("valid");
+    let again = scenario::load_str(
+        &s.resolved_toml,
+        Path::new("resolved.toml"),
+        None,
+        &kinds::REGISTRY,
+    )
+    .expect("valid");
     assert_eq!(s, again);
 }
 
 #[test]
 fn child_overrides_base_deeply_and_replaces_arrays() {
-    let s = scenario::load(&fixture("ring3-child.toml")).expect("valid");
+    let s = scenario::load(&fixture("ring3-child.toml"), &kinds::REGISTRY).expect("valid");
     assert_eq!(s.name, "ring3-child");
     assert_eq!(s.seed, 11);
     assert_eq!(s.duration_ticks, 40);
@@ -78,17 +83,26 @@ fn child_overrides_base_deeply_and_replaces_arrays() {
 
 #[test]
 fn seed_override() {
-    let s = scenario::load_with_seed(&fixture("ring3.toml"), Some(1234)).expect("valid");
+    let s = scenario::load_with_seed(&fixture("ring3.toml"), Some(1234), &kinds::REGISTRY)
+        .expect("valid");
     assert_eq!(s.seed, 1234);
-    let reloaded = scenario::load_str(&s.resolved_toml, Path::new("r.toml"), None).expect("valid");
+    let reloaded = scenario::load_str(
+        &s.resolved_toml,
+        Path::new("r.toml"),
+        None,
+        &kinds::REGISTRY,
+    )
+    .expect("valid");
     assert_eq!(reloaded.seed, 1234);
-    let s = scenario::load_with_seed(&fixture("ring3.toml"), None).expect("valid");
+    let s =
+        scenario::load_with_seed(&fixture("ring3.toml"), None, &kinds::REGISTRY).expect("valid");
     assert_eq!(s.seed, 7);
 }
 
 #[test]
 fn missing_file_is_a_file_error() {
-    let err = scenario::load(Path::new("/nonexistent/x.toml")).expect_err("missing");
+    let err =
+        scenario::load(Path::new("/nonexistent/x.toml"), &kinds::REGISTRY).expect_err("missing");
     assert_eq!(err.field, "(file)");
     assert_eq!(err.file, PathBuf::from("/nonexistent/x.toml"));
 }
@@ -97,7 +111,7 @@ fn missing_file_is_a_file_error() {
 fn self_referencing_base_is_a_cycle() {
     let dir = scratch("self-cycle");
     std::fs::write(dir.join("a.toml"), "base = \"a.toml\"\n").expect("write");
-    let err = scenario::load(&dir.join("a.toml")).expect_err("cycle");
+    let err = scenario::load(&dir.join("a.toml"), &kinds::REGISTRY).expect_err("cycle");
     assert_eq!(err.field, "base");
     assert!(err.reason.contains("cycle"), "{err}");
 }
@@ -112,9 +126,9 @@ fn base_chain_of_eight_is_allowed_nine_is_not() {
         std::fs::write(dir.join(format!("b{level}.toml")), text).expect("write");
     }
     // b0 -> b1 -> ... -> b8: eight bases.
-    scenario::load(&dir.join("b0.toml")).expect("eight bases are allowed");
+    scenario::load(&dir.join("b0.toml"), &kinds::REGISTRY).expect("eight bases are allowed");
     std::fs::write(dir.join("top.toml"), "base = \"b0.toml\"\n").expect("write");
-    let err = scenario::load(&dir.join("top.toml")).expect_err("nine bases");
+    let err = scenario::load(&dir.join("top.toml"), &kinds::REGISTRY).expect_err("nine bases");
     assert_eq!(err.field, "base");
     assert!(err.reason.contains("deeper than 8"), "{err}");
 }
@@ -123,7 +137,7 @@ fn chapter_3(name: &str) -> scenario::Scenario {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../scenarios")
         .join(format!("{name}.toml"));
-    scenario::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"))
+    scenario::load(&path, &kinds::REGISTRY).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
 #[test]

@@ -42,8 +42,9 @@ fn in_process_run_gives_the_fleet_runs_trajectories() {
         let csv = std::fs::read_to_string(out.join("trajectories.csv")).expect("csv");
         let fleet_rows: Vec<&str> = csv.lines().skip(1).collect();
 
-        let loaded = scenario::load(&scenario(name)).expect("scenario loads");
-        let mut fleet = InProcessFleet::from_scenario(&loaded).expect("fleet builds");
+        let loaded = scenario::load(&scenario(name), &kinds::REGISTRY).expect("scenario loads");
+        let mut fleet =
+            InProcessFleet::from_scenario(&loaded, &kinds::REGISTRY).expect("fleet builds");
         let records = fleet.run().expect("in-process run");
         let local_rows = rows(&records);
         assert_eq!(fleet_rows.len(), local_rows.len(), "{name}: row count");
@@ -57,9 +58,13 @@ fn in_process_run_gives_the_fleet_runs_trajectories() {
 
 #[test]
 fn in_process_refuses_scripted_faults() {
-    let scenario =
-        scenario::load(&fleet_tests::scenario("ch4-ex1-kill-restart")).expect("valid scenario");
-    let error = inproc::InProcessFleet::from_scenario(&scenario).expect_err("faults refused");
+    let scenario = scenario::load(
+        &fleet_tests::scenario("ch4-ex1-kill-restart"),
+        &kinds::REGISTRY,
+    )
+    .expect("valid scenario");
+    let error = inproc::InProcessFleet::from_scenario(&scenario, &kinds::REGISTRY)
+        .expect_err("faults refused");
     assert!(error.to_string().contains("2 faults"), "{error}");
 }
 
@@ -67,10 +72,12 @@ fn in_process_refuses_scripted_faults() {
 /// timing only: the records are the uncooled run's, and the steps are timed.
 #[test]
 fn cooled_caches_leave_the_records_unchanged() {
-    let loaded = scenario::load(&scenario("ch4-ex1-proposed")).expect("scenario loads");
-    let mut warm = InProcessFleet::from_scenario(&loaded).expect("fleet builds");
+    let loaded =
+        scenario::load(&scenario("ch4-ex1-proposed"), &kinds::REGISTRY).expect("scenario loads");
+    let mut warm = InProcessFleet::from_scenario(&loaded, &kinds::REGISTRY).expect("fleet builds");
     let warm_records = warm.run().expect("in-process run");
-    let mut cooled = InProcessFleet::from_scenario(&loaded).expect("fleet builds");
+    let mut cooled =
+        InProcessFleet::from_scenario(&loaded, &kinds::REGISTRY).expect("fleet builds");
     cooled.cool_caches_between_agents(256 * 1024, 64);
     let cooled_records = cooled.run().expect("cooled in-process run");
     assert_eq!(rows(&warm_records), rows(&cooled_records));

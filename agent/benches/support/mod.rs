@@ -30,16 +30,18 @@ pub fn example_1_fleet() -> InProcessFleet<RobustConsensus> {
 /// [`example_1_fleet`] with other solve options in the controllers.
 pub fn example_1_fleet_with(options: &SolveOptions) -> InProcessFleet<RobustConsensus> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch4-ex1-proposed.toml");
-    let scenario = scenario::load(&path).expect("the Example 1 scenario loads");
-    InProcessFleet::with_controllers(&scenario, |params| match params {
-        ControllerParams::RobustConsensus(p) => {
-            let controller = RobustConsensus::with_options(p, options.clone())?;
-            Ok(Box::new(controller))
+    let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the Example 1 scenario loads");
+    InProcessFleet::with_controllers(&scenario, &kinds::REGISTRY, |setup| {
+        match agent::controller_params(setup) {
+            Some(ControllerParams::RobustConsensus(p)) => {
+                let controller = RobustConsensus::with_options(&p, options.clone())?;
+                Ok(Box::new(controller))
+            }
+            _ => Err(ControllerError::InvalidParameter {
+                name: "controller",
+                reason: "expected robust_consensus".into(),
+            }),
         }
-        _ => Err(ControllerError::InvalidParameter {
-            name: "controller",
-            reason: "expected robust_consensus".into(),
-        }),
     })
     .expect("the fleet builds")
 }

@@ -1,10 +1,4 @@
-//! Per-agent consensus controllers (thesis Chapter 4).
-//!
-//! The agent runtime calls [`Controller::step`] once per tick at which the agent computes. It
-//! hands over the measured state and the latest *delivered* broadcast of every neighbour (the
-//! runtime's inbox already applied the communication delay); the controller returns the inputs
-//! to apply and the predicted trajectory to broadcast. Pure library code: no IPC, no clocks
-//! other than the step-time measurement.
+//! The thesis's controllers, behind the plug-in API's [`Controller`] trait (crate `kind`).
 //!
 //! Implementations:
 //! - [`RobustConsensus`]: the robust DMPC consensus protocol of Section 4.4, problem (4.16),
@@ -15,7 +9,8 @@
 //! Sign convention (THESIS-NOTES note 5): `u = K sum_j a_ij (x_i - x_j) + c`, the `+` form, for
 //! which the printed gains satisfy Lemma 4.1.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
+use numerics::status;
 
 mod assumed;
 mod baselines;
@@ -32,7 +27,6 @@ mod minmax;
 mod polytopic;
 mod qp_layout;
 mod robust_consensus;
-mod status;
 mod terminal_multiplier;
 mod terminal_reach;
 mod tube;
@@ -50,91 +44,9 @@ pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
 pub use robust_consensus::{PlanMemory, RobustConsensus, SolveOptions, SolvePaths};
 pub use tube::{TubePlatoon, TubePlatoonParams};
 
-/// What an agent knows about one neighbour at the current tick.
-#[derive(Debug, Clone, Copy)]
-pub struct NeighbourInfo<'a> {
-    /// Neighbour agent id.
-    pub id: u16,
-    /// Edge weight `a_ij`.
-    pub weight: f64,
-    /// Tick at which the neighbour computed and sent `states`.
-    pub sent_tick: u64,
-    /// The neighbour's broadcast predicted trajectory: `states[k] = x_j(k | sent_tick)`.
-    pub states: &'a [DVector<f64>],
-}
-
-/// Everything a controller needs for one step.
-#[derive(Debug, Clone, Copy)]
-pub struct StepContext<'a> {
-    /// Current tick `t`.
-    pub tick: u64,
-    /// Measured state `x_i(t)`.
-    pub state: &'a DVector<f64>,
-    /// Latest delivered broadcast of every neighbour (delay already applied by the inbox).
-    pub neighbours: &'a [NeighbourInfo<'a>],
-}
-
-/// Outcomes and fallbacks are the ones the agent reports on the wire: one definition serves both.
-/// `SolveStatus::Skipped` is the runtime's (no computation at this tick); a controller never
-/// returns it.
-pub use msgs::agent_to_coordinator::{FallbackKind as Fallback, SolveStatus};
-
-/// Result of one controller step.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StepOutcome {
-    /// Inputs to apply from this tick on; `inputs[0]` is applied now.
-    pub inputs: Vec<DVector<f64>>,
-    /// Trajectory to broadcast, `broadcast[0] = x_i(t)`.
-    pub broadcast: Vec<DVector<f64>>,
-    pub status: SolveStatus,
-    /// Cost (4.15) of the returned plan, `sum_k c(k)' P c(k)` (0 for the baselines).
-    pub cost: f64,
-    /// `Some` when the solver gave no usable solution.
-    pub fallback: Option<Fallback>,
-    /// Wall-clock time of the whole step, microseconds.
-    pub solve_time_us: u64,
-    /// Chapter 6: the ancillary plan the plant applies over this tick's interval.
-    pub ancillary: Option<msgs::tube_platoon::AncillaryPlan>,
-    /// Ticks the plan covers before the agent computes again: 1 for periodic controllers, the
-    /// chosen triggering interval `H*` for self-triggered ones (Algorithm 1 step 14).
-    pub hold_ticks: u64,
-    /// Whether a consistency constraint (Chapter 3, (3.4d)) was active in the applied plan.
-    pub consistency_active: bool,
-}
-
-/// A per-agent controller called by the agent runtime.
-pub trait Controller: Send {
-    /// Trajectory neighbours assume for an agent before its first broadcast (thesis Algorithm 2:
-    /// `{x(0), A x(0), ..., A^{N-1} x(0)}`, and beyond), given that agent's initial state. The
-    /// runtime seeds each neighbour's slot with it at tick 0 (Assumption 4.3: `tau(0) = 0`).
-    fn initial_broadcast(&self, initial_state: &DVector<f64>) -> Vec<DVector<f64>>;
-    /// One control step at `ctx.tick`.
-    fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError>;
-    /// Short name for logs and result files.
-    fn name(&self) -> &'static str;
-    /// Takes a step's outcome back once the runtime is done with it, so that the next step
-    /// can fill its vectors instead of allocating new ones (a fleet's agents step thousands of
-    /// times a second, and the allocator was about 6 % of a 100-agent fleet's samples). A
-    /// controller that does not reuse them drops them.
-    fn recycle(&mut self, outcome: StepOutcome) {
-        drop(outcome);
-    }
-    /// Values per broadcast state (the state dimension unless the controller sends more).
-    fn broadcast_dim(&self, state_dim: usize) -> usize {
-        state_dim
-    }
-    /// What the controller alone knows about its last step (Chapter 5: Lyapunov value, ESO
-    /// estimate), sent to the coordinator after the step report. None by default.
-    fn diagnostics(&self) -> Option<msgs::agent_to_coordinator::StepDiagnostics> {
-        None
-    }
-    /// Whether a neighbour whose broadcast has aged out (see `runtime::age_out_ticks`) may be
-    /// left out of the problem. A platoon follower cannot drop its predecessor: it keeps the
-    /// extension of the last broadcast instead.
-    fn drops_aged_neighbours(&self) -> bool {
-        true
-    }
-}
+pub use kind::controller::{
+    Controller, ControllerError, Fallback, NeighbourInfo, SolveStatus, StepContext, StepOutcome,
+};
 
 /// Which controller to build, with its parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -183,35 +95,6 @@ pub struct BaselineParams {
     pub gain_k: DMatrix<f64>,
     /// Input bound used by the saturated protocol (ignored by the predesigned one).
     pub u_max: f64,
-}
-
-/// Programming or data errors. A solver status other than `Solved` is not an error.
-#[derive(Debug, thiserror::Error)]
-pub enum ControllerError {
-    #[error("dimension mismatch in {what}: expected {expected:?}, found {found:?}")]
-    DimensionMismatch {
-        what: &'static str,
-        expected: (usize, usize),
-        found: (usize, usize),
-    },
-    #[error("invalid parameter {name}: {reason}")]
-    InvalidParameter { name: &'static str, reason: String },
-    #[error("non-finite values in {what}")]
-    NonFinite { what: &'static str },
-    #[error("neighbour {id}: empty broadcast")]
-    EmptyBroadcast { id: u16 },
-    #[error(
-        "neighbour {id}: broadcast sent at tick {sent_tick}, after the current tick {now_tick}"
-    )]
-    BroadcastFromFuture {
-        id: u16,
-        sent_tick: u64,
-        now_tick: u64,
-    },
-    #[error("the neighbour weights sum to {0}, consensus needs a positive sum")]
-    NonPositiveWeightSum(f64),
-    #[error("solver setup failed: {0}")]
-    SolverSetup(String),
 }
 
 /// Builds the controller described by `spec`.

@@ -14,18 +14,35 @@ pub(crate) struct Dims {
     pub m: usize,
 }
 
-/// Decodes and validates `[controller]`; `links` is needed for the delay
-/// bound of the robust controller, the fleet size and input bound for the platoon's
-/// per-vessel tables.
-pub(crate) fn build(
-    value: toml::Value,
-    dims: Dims,
-    links: &[Link],
-    vessels: &[Vessel],
-    input_bound: f64,
-) -> Result<ControllerSpec, FieldError> {
+/// What `[controller]` is validated against.
+pub(crate) struct Fleet<'a> {
+    pub dims: Dims,
+    /// The delay bound of the robust controller.
+    pub links: &'a [Link],
+    /// The fleet size and the platoon's per-vessel tables.
+    pub vessels: &'a [Vessel],
+    pub input_bound: f64,
+    /// All of it as a plug-in kind sees it.
+    pub view: &'a kind::Fleet,
+    pub kinds: &'a kind::Registry,
+}
+
+/// Decodes and validates `[controller]`.
+pub(crate) fn build(value: toml::Value, fleet: Fleet<'_>) -> Result<ControllerSpec, FieldError> {
+    let Fleet {
+        dims,
+        links,
+        vessels,
+        input_bound,
+        view,
+        kinds,
+    } = fleet;
     let fleet_size = vessels.len();
-    Ok(match RawController::decode(value, "controller")? {
+    Ok(match RawController::decode(value, "controller", kinds)? {
+        RawController::Plugin(plugin, body) => ControllerSpec::Plugin(kind::Plugged {
+            kind: plugin,
+            params: plugin.section(body, view)?,
+        }),
         RawController::RobustConsensus(raw) => {
             ControllerSpec::RobustConsensus(robust(raw, dims, links)?)
         }
@@ -56,6 +73,17 @@ pub(crate) fn check_model(
     controller: &ControllerSpec,
     model: &ModelSpec,
 ) -> Result<(), FieldError> {
+    if let (ModelSpec::Plugin { .. }, false) =
+        (model, matches!(controller, ControllerSpec::Plugin(_)))
+    {
+        let reason = format!(
+            "`{}` cannot control a `{}` model (a model kind from the registry is for the \
+             controller kinds that name it)",
+            controller.kind_name(),
+            model.kind_name()
+        );
+        return Err(FieldError::new("controller.kind", reason));
+    }
     let linear = model.linear().is_some();
     if controller.requires_linear_model() == linear {
         return Ok(());

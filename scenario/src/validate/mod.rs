@@ -25,13 +25,17 @@ use crate::types::{ControllerSpec, DisturbanceSpec, ModelSpec, Scenario};
 
 /// Validates a merged document. `resolved_toml` is its serialised form,
 /// stored verbatim in the result.
-pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, FieldError> {
+pub(crate) fn build(
+    table: Table,
+    resolved_toml: String,
+    kinds: &kind::Registry,
+) -> Result<Scenario, FieldError> {
     reject_non_finite(&table)?;
     let raw: RawScenario = decode(toml::Value::Table(table), "")?;
     let sampling_period_s = positive(raw.sampling_period_s, "sampling_period_s")?;
     check_duration(raw.duration_ticks)?;
     let clock = clock::build(&raw.clock, &raw.vessel, sampling_period_s)?;
-    let model = model(raw.model)?;
+    let model = model(raw.model, kinds, sampling_period_s)?;
     let (state_dim, input_dim) = model.dims();
     let input_bound_inf = positive(raw.input_bound.inf_norm, "input_bound.inf_norm")?;
     let fleet = fleet::build(raw.vessel, state_dim, fleet::disturbance_dim(&model))?;
@@ -40,12 +44,22 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
         n: state_dim,
         m: input_dim,
     };
+    let fleet_view = crate::types::fleet_view(
+        &model,
+        (sampling_period_s, raw.duration_ticks, input_bound_inf),
+        &fleet.vessels,
+        &links,
+    );
     let controller = controller::build(
         raw.controller,
-        dims,
-        &links,
-        &fleet.vessels,
-        input_bound_inf,
+        controller::Fleet {
+            dims,
+            links: &links,
+            vessels: &fleet.vessels,
+            input_bound: input_bound_inf,
+            view: &fleet_view,
+            kinds,
+        },
     )?;
     check_chapter5_pairing(&model, &controller, &fleet.vessels)?;
     controller::check_model(&controller, &model)?;
@@ -85,23 +99,7 @@ pub(crate) fn build(table: Table, resolved_toml: String) -> Result<Scenario, Fie
     })
 }
 
-/// Requires a finite, strictly positive number (periods, bounds, weights).
-pub(crate) fn positive(x: f64, field: &str) -> Result<f64, FieldError> {
-    if x.is_finite() && x > 0.0 {
-        Ok(x)
-    } else {
-        Err(FieldError::new(field, format!("is {x}, must be > 0")))
-    }
-}
-
-/// Requires a finite number >= 0 (physical coefficients that may vanish).
-pub(crate) fn non_negative(x: f64, field: &str) -> Result<f64, FieldError> {
-    if x.is_finite() && x >= 0.0 {
-        Ok(x)
-    } else {
-        Err(FieldError::new(field, format!("is {x}, must be >= 0")))
-    }
-}
+pub(crate) use kind::section::{in_range, non_negative, positive};
 
 /// The AUV model, its ocean current and the DLMPC controller only make sense together.
 fn check_chapter5_pairing(
@@ -136,31 +134,29 @@ fn check_chapter5_pairing(
     Ok(())
 }
 
-/// Requires `lo <= x <= hi` for integer settings.
-pub(crate) fn in_range<T: PartialOrd + std::fmt::Display>(
-    x: T,
-    lo: T,
-    hi: T,
-    field: &str,
-) -> Result<T, FieldError> {
-    if lo <= x && x <= hi {
-        Ok(x)
-    } else {
-        Err(FieldError::new(
-            field,
-            format!("is {x}, must be in {lo}..={hi}"),
-        ))
-    }
-}
-
 fn check_duration(ticks: u64) -> Result<(), FieldError> {
     in_range(ticks, 1, MAX_DURATION_TICKS, "duration_ticks").map(|_| ())
 }
 
 /// A must be square (n x n), B must have n rows; m = columns of B >= 1 is
 /// guaranteed by the non-empty-row rule of [`matrix::matrix`].
-fn model(value: toml::Value) -> Result<ModelSpec, FieldError> {
-    let model = match RawModel::decode(value, "model")? {
+fn model(
+    value: toml::Value,
+    kinds: &kind::Registry,
+    sampling_period_s: f64,
+) -> Result<ModelSpec, FieldError> {
+    let model = match RawModel::decode(value, "model", kinds)? {
+        RawModel::Plugin(plugin, body) => {
+            let (params, (state_dim, input_dim)) = plugin.section(body, sampling_period_s)?;
+            ModelSpec::Plugin {
+                model: kind::Plugged {
+                    kind: plugin,
+                    params,
+                },
+                state_dim,
+                input_dim,
+            }
+        }
         RawModel::LinearDiscrete(raw) => {
             let (a, b) = model_matrices(&raw.a, &raw.b)?;
             ModelSpec::LinearDiscrete { a, b }

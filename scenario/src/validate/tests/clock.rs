@@ -111,7 +111,7 @@ fn command_line_overrides_the_clock_and_records_it() {
         clock_mode: Some(ClockMode::Realtime),
         time_scale: Some(4.0),
     };
-    let s = load_str_with(VALID, Path::new("t.toml"), &overrides).expect("valid");
+    let s = load_str_with(VALID, Path::new("t.toml"), &overrides, &kinds::REGISTRY).expect("valid");
     assert_eq!(
         (s.clock.mode, s.clock.time_scale),
         (ClockMode::Realtime, 4.0)
@@ -123,7 +123,13 @@ fn command_line_overrides_the_clock_and_records_it() {
         clock_mode: Some(ClockMode::Lockstep),
         ..Overrides::default()
     };
-    let s = load_str_with(&s.resolved_toml, Path::new("t.toml"), &back).expect("valid");
+    let s = load_str_with(
+        &s.resolved_toml,
+        Path::new("t.toml"),
+        &back,
+        &kinds::REGISTRY,
+    )
+    .expect("valid");
     assert_eq!(
         (s.clock.mode, s.clock.time_scale),
         (ClockMode::Lockstep, 4.0)
@@ -132,6 +138,7 @@ fn command_line_overrides_the_clock_and_records_it() {
         time_scale: Some(-1.0),
         ..Overrides::default()
     };
-    let err = load_str_with(VALID, Path::new("t.toml"), &bad).expect_err("refused");
+    let err =
+        load_str_with(VALID, Path::new("t.toml"), &bad, &kinds::REGISTRY).expect_err("refused");
     assert_eq!(err.field, "clock.time_scale");
 }

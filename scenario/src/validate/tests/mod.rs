@@ -68,7 +68,7 @@ cost_weight_p = [[1.0]]
 "#;
 
 pub(super) fn load(text: &str) -> Result<crate::Scenario, ScenarioError> {
-    load_str(text, Path::new("test.toml"), None)
+    load_str(text, Path::new("test.toml"), None, &kinds::REGISTRY)
 }
 
 /// VALID with `from` replaced by `to` (exactly once, so typos in tests fail loudly).
@@ -138,7 +138,7 @@ fn resolved_toml_round_trips() {
 
 #[test]
 fn seed_override_replaces_seed_and_is_recorded() {
-    let s = load_str(VALID, Path::new("t.toml"), Some(99)).expect("valid");
+    let s = load_str(VALID, Path::new("t.toml"), Some(99), &kinds::REGISTRY).expect("valid");
     assert_eq!(s.seed, 99);
     assert!(s.resolved_toml.contains("seed = 99"), "{}", s.resolved_toml);
 }

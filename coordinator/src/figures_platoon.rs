@@ -6,8 +6,8 @@ use std::path::Path;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
-use super::panel::{line_colour, title_font, DrawResult};
-use super::{render, FigureError, WIDTH};
+use crate::figures::panel::{line_colour, title_font, DrawResult};
+use crate::figures::{render, FigureError, WIDTH};
 
 /// One vessel's per-tick series (all the same length, in tick order).
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -2,7 +2,7 @@
 
 use clarabel::solver::SolverStatus;
 
-use super::SolveStatus;
+use msgs::agent_to_coordinator::SolveStatus;
 
 /// Exhaustive on purpose (no wildcard): a new Clarabel status must be classified here.
 pub fn from_clarabel(status: SolverStatus) -> SolveStatus {

@@ -15,7 +15,7 @@ use super::{Series, FONT_FAMILY};
 
 /// What chart drawing returns: plotters' errors are generic over the
 /// backend, so they are boxed here and given a path by the caller.
-pub(super) type DrawResult = Result<(), Box<dyn Error + Send + Sync>>;
+pub type DrawResult = Result<(), Box<dyn Error + Send + Sync>>;
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 type Chart<'a, 'b, Y, X = RangedCoordf64> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<X, Y>>;
@@ -37,13 +37,13 @@ const PALETTE: [RGBColor; 10] = [
 const GRID: RGBColor = RGBColor(215, 215, 215);
 /// Minor grid lines: barely there, so the plot does not look hatched.
 const FINE_GRID: RGBColor = RGBColor(244, 244, 244);
-pub(super) const LINE_WIDTH: u32 = 2;
+pub const LINE_WIDTH: u32 = 2;
 /// Legend sample length in pixels.
 const LEGEND_SAMPLE: i32 = 24;
 
 /// One stacked panel of a states or inputs figure.
 #[derive(Debug)]
-pub(super) struct LinearPanel {
+pub struct LinearPanel {
     pub y_label: String,
     /// Only the bottom panel names the time axis, to save vertical space.
     pub x_label: Option<String>,
@@ -55,7 +55,7 @@ pub(super) struct LinearPanel {
 }
 
 impl LinearPanel {
-    pub(super) fn draw(&self, area: &Area<'_>) -> DrawResult {
+    pub fn draw(&self, area: &Area<'_>) -> DrawResult {
         let x = time_range(self.x_span);
         let y = value_range(self.y_span());
         let (x_tol, y_tol) = (zero_tolerance(&x), zero_tolerance(&y));
@@ -98,7 +98,7 @@ impl LinearPanel {
 /// The single log-scale plot of [`super::plot_series_log`] and
 /// [`super::plot_series_log_log`].
 #[derive(Debug)]
-pub(super) struct LogChart<'t> {
+pub struct LogChart<'t> {
     pub title: &'t str,
     pub x_label: &'t str,
     pub y_label: &'t str,
@@ -109,7 +109,7 @@ pub(super) struct LogChart<'t> {
 }
 
 impl LogChart<'_> {
-    pub(super) fn draw(&self, area: &Area<'_>) -> DrawResult {
+    pub fn draw(&self, area: &Area<'_>) -> DrawResult {
         let points = || self.lines.iter().flat_map(|s| s.points.iter());
         let y = decade_range(span(points().map(|p| p.1)));
         let mut builder = ChartBuilder::on(area);
@@ -162,12 +162,12 @@ fn format_snapping_zero(v: f64, tolerance: f64) -> String {
 }
 
 /// Colour of the `i`-th line, the same in every panel and in the legend.
-pub(super) fn line_colour(i: usize) -> RGBColor {
+pub fn line_colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
 /// Smallest and largest finite value, or `None` if there is none.
-pub(super) fn span(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+pub fn span(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     values
         .filter(|v| v.is_finite())
         .fold(None, |acc, v| match acc {
@@ -291,6 +291,6 @@ where
 }
 
 /// Bold title text.
-pub(super) fn title_font() -> TextStyle<'static> {
+pub fn title_font() -> TextStyle<'static> {
     (FONT_FAMILY, 30).into_font().style(FontStyle::Bold).into()
 }

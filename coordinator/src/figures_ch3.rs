@@ -6,8 +6,8 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::panel::{self, LinearPanel};
-use super::{render, render_stacked, FigureError, Series, FONT_FAMILY, WIDTH};
+use crate::figures::panel::{self, LinearPanel};
+use crate::figures::{render, render_stacked, FigureError, Series, FONT_FAMILY, WIDTH};
 
 /// Height of one agent's row in the raster.
 const ROW_HEIGHT: u32 = 60;
@@ -64,7 +64,7 @@ pub fn plot_triggers(
     let ids: Vec<u16> = triggers.keys().copied().collect();
     render(path, (WIDTH, height), |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(title, super::panel::title_font())
+            .caption(title, crate::figures::panel::title_font())
             .margin(20)
             .x_label_area_size(55)
             .y_label_area_size(95)

@@ -1,0 +1,124 @@
+//! The controller a kind builds for each agent, and what it sees and returns each step.
+//!
+//! The agent runtime calls [`Controller::step`] once per tick at which the agent computes. It
+//! hands over the measured state and the latest *delivered* broadcast of every neighbour (the
+//! runtime's inbox already applied the communication delay); the controller returns the inputs
+//! to apply and the predicted trajectory to broadcast. Pure library code: no IPC, no clocks
+//! other than the step-time measurement.
+
+use nalgebra::DVector;
+
+/// What an agent knows about one neighbour at the current tick.
+#[derive(Debug, Clone, Copy)]
+pub struct NeighbourInfo<'a> {
+    /// Neighbour agent id.
+    pub id: u16,
+    /// Edge weight `a_ij`.
+    pub weight: f64,
+    /// Tick at which the neighbour computed and sent `states`.
+    pub sent_tick: u64,
+    /// The neighbour's broadcast predicted trajectory: `states[k] = x_j(k | sent_tick)`.
+    pub states: &'a [DVector<f64>],
+}
+
+/// Everything a controller needs for one step.
+#[derive(Debug, Clone, Copy)]
+pub struct StepContext<'a> {
+    /// Current tick `t`.
+    pub tick: u64,
+    /// Measured state `x_i(t)`.
+    pub state: &'a DVector<f64>,
+    /// Latest delivered broadcast of every neighbour (delay already applied by the inbox).
+    pub neighbours: &'a [NeighbourInfo<'a>],
+}
+
+/// Outcomes and fallbacks are the ones the agent reports on the wire: one definition serves both.
+/// `SolveStatus::Skipped` is the runtime's (no computation at this tick); a controller never
+/// returns it.
+pub use msgs::agent_to_coordinator::{FallbackKind as Fallback, SolveStatus};
+
+/// Result of one controller step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepOutcome {
+    /// Inputs to apply from this tick on; `inputs[0]` is applied now.
+    pub inputs: Vec<DVector<f64>>,
+    /// Trajectory to broadcast, `broadcast[0] = x_i(t)`.
+    pub broadcast: Vec<DVector<f64>>,
+    pub status: SolveStatus,
+    /// Cost (4.15) of the returned plan, `sum_k c(k)' P c(k)` (0 for the baselines).
+    pub cost: f64,
+    /// `Some` when the solver gave no usable solution.
+    pub fallback: Option<Fallback>,
+    /// Wall-clock time of the whole step, microseconds.
+    pub solve_time_us: u64,
+    /// Chapter 6: the ancillary plan the plant applies over this tick's interval.
+    pub ancillary: Option<msgs::tube_platoon::AncillaryPlan>,
+    /// Ticks the plan covers before the agent computes again: 1 for periodic controllers, the
+    /// chosen triggering interval `H*` for self-triggered ones (Algorithm 1 step 14).
+    pub hold_ticks: u64,
+    /// Whether a consistency constraint (Chapter 3, (3.4d)) was active in the applied plan.
+    pub consistency_active: bool,
+}
+
+/// A per-agent controller called by the agent runtime.
+pub trait Controller: Send {
+    /// Trajectory neighbours assume for an agent before its first broadcast (thesis Algorithm 2:
+    /// `{x(0), A x(0), ..., A^{N-1} x(0)}`, and beyond), given that agent's initial state. The
+    /// runtime seeds each neighbour's slot with it at tick 0 (Assumption 4.3: `tau(0) = 0`).
+    fn initial_broadcast(&self, initial_state: &DVector<f64>) -> Vec<DVector<f64>>;
+    /// One control step at `ctx.tick`.
+    fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError>;
+    /// Short name for logs and result files.
+    fn name(&self) -> &'static str;
+    /// Takes a step's outcome back once the runtime is done with it, so that the next step
+    /// can fill its vectors instead of allocating new ones (a fleet's agents step thousands of
+    /// times a second, and the allocator was about 6 % of a 100-agent fleet's samples). A
+    /// controller that does not reuse them drops them.
+    fn recycle(&mut self, outcome: StepOutcome) {
+        drop(outcome);
+    }
+    /// Values per broadcast state (the state dimension unless the controller sends more).
+    fn broadcast_dim(&self, state_dim: usize) -> usize {
+        state_dim
+    }
+    /// What the controller alone knows about its last step (Chapter 5: Lyapunov value, ESO
+    /// estimate), sent to the coordinator after the step report. None by default.
+    fn diagnostics(&self) -> Option<msgs::agent_to_coordinator::StepDiagnostics> {
+        None
+    }
+    /// Whether a neighbour whose broadcast has aged out (see `runtime::age_out_ticks`) may be
+    /// left out of the problem. A platoon follower cannot drop its predecessor: it keeps the
+    /// extension of the last broadcast instead.
+    fn drops_aged_neighbours(&self) -> bool {
+        true
+    }
+}
+
+/// Programming or data errors. A solver status other than `Solved` is not an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    #[error("dimension mismatch in {what}: expected {expected:?}, found {found:?}")]
+    DimensionMismatch {
+        what: &'static str,
+        expected: (usize, usize),
+        found: (usize, usize),
+    },
+    #[error("invalid parameter {name}: {reason}")]
+    InvalidParameter { name: &'static str, reason: String },
+    #[error("non-finite values in {what}")]
+    NonFinite { what: &'static str },
+    #[error("neighbour {id}: empty broadcast")]
+    EmptyBroadcast { id: u16 },
+    #[error(
+        "neighbour {id}: broadcast sent at tick {sent_tick}, after the current tick {now_tick}"
+    )]
+    BroadcastFromFuture {
+        id: u16,
+        sent_tick: u64,
+        now_tick: u64,
+    },
+    #[error("the neighbour weights sum to {0}, consensus needs a positive sum")]
+    NonPositiveWeightSum(f64),
+    #[error("solver setup failed: {0}")]
+    SolverSetup(String),
+}

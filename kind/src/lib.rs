@@ -1,0 +1,28 @@
+//! The plug-in API of the fleet runtime: what a controller kind and a vessel model kind give
+//! it, so that a new controller or model is one crate and one line in the registry (`kinds`).
+//!
+//! - [`ControllerKind`]: a `[controller]` section (one serde struct, [`Section`]), its
+//!   validation against the [`Fleet`], the per-agent [`Controller`], its metrics and result
+//!   files over a finished run ([`RunView`]);
+//! - [`ModelKind`]: a `[model]` section and the [`models::VesselModel`] it builds, which the
+//!   plant steps as the truth;
+//! - [`Registry`]: the kinds a build knows, looked up by name.
+//!
+//! The generic crates (scenario, coordinator, agent, plant) see only the erased forms
+//! ([`DynControllerKind`], [`DynModelKind`]): a section crosses the wire as the kind's own
+//! bytes behind its name. `docs/EXTENDING.md` walks through writing a kind.
+
+pub mod controller;
+pub mod fleet;
+mod registry;
+pub mod run;
+pub mod section;
+
+pub use controller::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
+pub use fleet::{Fleet, FleetLink, FleetVessel};
+pub use registry::{
+    ControllerKind, ControllerPlugin, DynControllerKind, DynModelKind, KindError, ModelBuildError,
+    ModelKind, ModelPlugin, Plugged, Registry,
+};
+pub use run::{RunView, TrajectoryRecord};
+pub use section::{FieldError, Section};
