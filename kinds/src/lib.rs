@@ -1,11 +1,11 @@
 //! The registry: every plug-in controller kind and vessel model kind this build runs, and the
 //! one place that names them. A new kind is a crate (see `docs/EXTENDING.md`) and a line here.
 
-use kind::Registry;
+use kind::{ControllerPlugin, ModelPlugin, Registry};
 
 /// The kinds of this build, as the scenario, the coordinator, the plant and the agents look
 /// them up.
 pub static REGISTRY: Registry = Registry {
-    controllers: &[],
-    models: &[],
+    controllers: &[&ControllerPlugin::<formation::FormationKind>::NEW],
+    models: &[&ModelPlugin::<formation::DoubleIntegratorKind>::NEW],
 };
