@@ -1,0 +1,131 @@
+//! What a controller sees at a tick, and the step itself: one core that the lockstep agent,
+//! the real-time agent and the in-process runner (`inproc`) all call, so that they cannot drift
+//! apart.
+
+use nalgebra::DVector;
+use smallvec::SmallVec;
+
+use crate::controller::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
+use crate::inbox::Delivered;
+
+/// Neighbours a step sees without allocating their list (more spill to the heap).
+const INLINE_NEIGHBOURS: usize = 8;
+
+/// One incoming link as the step core reads it: the neighbour, its weight `a_ij`, and its
+/// latest delivered broadcast, if any.
+#[derive(Debug, Clone, Copy)]
+pub struct Heard<'a> {
+    pub id: u16,
+    pub weight: f64,
+    pub latest: Option<&'a Delivered>,
+}
+
+/// A neighbour's broadcast older than this many ticks is left out of the problem (if the
+/// controller allows): past its own length it holds nothing but the extension rule, and with a
+/// dead or frozen neighbour it never gets fresher. The bound is the broadcast's length.
+pub fn age_out_ticks(broadcast_len: usize) -> u64 {
+    broadcast_len.max(1) as u64
+}
+
+/// The neighbours a controller sees at `tick`, and how many known ones were aged out.
+#[derive(Debug)]
+pub struct Views<'a> {
+    pub neighbours: SmallVec<[NeighbourInfo<'a>; INLINE_NEIGHBOURS]>,
+    pub aged_out: usize,
+}
+
+/// Every neighbour heard from, except those whose last broadcast is older than `age_out`
+/// ticks (`None`: none is dropped); never all of them: with every neighbour dead or frozen,
+/// their old plans (extended by the algorithm's rule) are still better than none.
+pub fn neighbour_views<'a>(heard: &[Heard<'a>], tick: u64, age_out: Option<u64>) -> Views<'a> {
+    let fresh =
+        |sent_tick: u64| age_out.is_none_or(|bound| tick.saturating_sub(sent_tick) <= bound);
+    let view = |link: &Heard<'a>, delivered: &'a Delivered| NeighbourInfo {
+        id: link.id,
+        weight: link.weight,
+        sent_tick: delivered.sent_tick,
+        states: &delivered.states,
+    };
+    let known = heard.iter().filter(|link| link.latest.is_some()).count();
+    let neighbours: SmallVec<[NeighbourInfo<'a>; INLINE_NEIGHBOURS]> = heard
+        .iter()
+        .filter_map(|link| {
+            let delivered = link.latest.filter(|d| fresh(d.sent_tick))?;
+            Some(view(link, delivered))
+        })
+        .collect();
+    let neighbours = if neighbours.is_empty() && known > 0 {
+        heard
+            .iter()
+            .filter_map(|link| Some(view(link, link.latest?)))
+            .collect()
+    } else {
+        neighbours
+    };
+    Views {
+        aged_out: known - neighbours.len(),
+        neighbours,
+    }
+}
+
+/// The age-out bound `controller` asks for (`None` if it keeps aged neighbours).
+pub fn age_out_for(controller: &(impl Controller + ?Sized), age_out_ticks: u64) -> Option<u64> {
+    controller.drops_aged_neighbours().then_some(age_out_ticks)
+}
+
+/// One controller step at `tick` from `state`, with the neighbours [`neighbour_views`] gives.
+pub fn step(
+    controller: &mut (impl Controller + ?Sized),
+    tick: u64,
+    state: &DVector<f64>,
+    views: &Views<'_>,
+) -> Result<StepOutcome, ControllerError> {
+    controller.step(&StepContext {
+        tick,
+        state,
+        neighbours: &views.neighbours,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn delivered(sent_tick: u64) -> Delivered {
+        Delivered {
+            sent_tick,
+            states: vec![DVector::zeros(2)],
+        }
+    }
+
+    #[test]
+    fn stale_neighbours_are_cut_but_never_all_of_them() {
+        let (old, new) = (delivered(2), delivered(9));
+        let heard = [
+            Heard {
+                id: 1,
+                weight: 0.5,
+                latest: Some(&old),
+            },
+            Heard {
+                id: 2,
+                weight: 0.5,
+                latest: Some(&new),
+            },
+            Heard {
+                id: 3,
+                weight: 1.0,
+                latest: None,
+            },
+        ];
+        let views = neighbour_views(&heard, 10, Some(3));
+        let ids: Vec<u16> = views.neighbours.iter().map(|n| n.id).collect();
+        assert_eq!((ids, views.aged_out), (vec![2], 1));
+        // Both stale: both kept.
+        let views = neighbour_views(&heard, 20, Some(3));
+        assert_eq!((views.neighbours.len(), views.aged_out), (2, 0));
+        // A controller that keeps aged neighbours sees every one heard from.
+        let views = neighbour_views(&heard, 20, None);
+        assert_eq!(views.neighbours.len(), 2);
+    }
+}
