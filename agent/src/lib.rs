@@ -2,8 +2,10 @@
 //!
 //! [`controller`] holds the thesis's controllers (pure numerics, no IPC); [`inbox`] delays the
 //! neighbours' broadcasts by each link's delay model; [`schedule`] decides at which ticks the
-//! agent computes; [`runtime`] ties them to the bus in lockstep, [`realtime`] on the agent's own timer
-//! ([`own_clock`]) with wall-clock delays ([`wall_inbox`]).
+//! agent computes; [`step_core`] is what a controller sees at a tick and the step itself, which
+//! the lockstep and real-time loops and the in-process runner share; [`runtime`] ties them to
+//! the bus in lockstep, [`realtime`] on the agent's own timer ([`own_clock`]) with wall-clock
+//! delays ([`wall_inbox`]).
 
 pub mod controller;
 pub mod inbox;
@@ -14,6 +16,7 @@ pub mod realtime;
 pub mod runtime;
 pub mod schedule;
 mod setup;
+pub mod step_core;
 mod tick;
 pub mod wall_inbox;
 

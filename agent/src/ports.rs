@@ -7,8 +7,7 @@ use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, Setup};
 use msgs::VesselId;
 
-use crate::controller::NeighbourInfo;
-use crate::inbox::{link_rng, DelayLine, Delivered};
+use crate::inbox::{link_rng, DelayLine};
 use crate::runtime::{AgentError, OPEN_TIMEOUT, REPORT_BYTES, SETUP_TIMEOUT};
 
 pub(crate) struct Neighbour {
@@ -127,15 +126,4 @@ pub(crate) fn open_ports(
         },
     };
     Ok((ports, neighbours))
-}
-
-impl Neighbour {
-    pub(crate) fn view<'a>(&self, delivered: &'a Delivered) -> NeighbourInfo<'a> {
-        NeighbourInfo {
-            id: self.id.get(),
-            weight: self.weight,
-            sent_tick: delivered.sent_tick,
-            states: &delivered.states,
-        }
-    }
 }

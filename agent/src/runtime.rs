@@ -18,13 +18,14 @@ use smallvec::SmallVec;
 
 use kind::Registry;
 
-use crate::controller::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
+use crate::controller::{Controller, ControllerError, StepOutcome};
 use crate::inbox::Delivered;
 use crate::outbox::Outbox;
 use crate::ports::open_ports;
 pub use crate::ports::receive_setup;
 pub(crate) use crate::ports::{Neighbour, Ports};
 use crate::schedule::Schedule;
+use crate::step_core::{self, Heard};
 use crate::tick::{MeasuredTick, TickMessage};
 
 pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
@@ -93,7 +94,7 @@ pub(crate) struct Agent {
     pub(crate) spare_state: Option<DVector<f64>>,
 }
 
-/// Neighbours an agent's step sees without allocating their list (more spill to the heap).
+/// Links an agent reads without allocating their list (more spill to the heap).
 const INLINE_NEIGHBOURS: usize = 8;
 
 /// How the agent process starts.
@@ -110,12 +111,7 @@ pub enum Start {
     Rejoin,
 }
 
-/// A neighbour's broadcast older than this many ticks is left out of the problem (if the
-/// controller allows): past its own length it holds nothing but the extension rule, and with a
-/// dead or frozen neighbour it never gets fresher. The bound is the broadcast's length.
-pub fn age_out_ticks(broadcast_len: usize) -> u64 {
-    broadcast_len.max(1) as u64
-}
+pub use crate::step_core::age_out_ticks;
 
 /// Runs the agent until the plant says the run is over.
 pub fn run(
@@ -439,43 +435,19 @@ impl Agent {
     }
 
     fn compute(&mut self, tick: u64, state: &DVector<f64>) -> Result<StepOutcome, AgentError> {
-        let age_out = self
-            .controller
-            .drops_aged_neighbours()
-            .then_some(self.age_out_ticks);
-        let fresh =
-            |sent_tick: u64| age_out.is_none_or(|bound| tick.saturating_sub(sent_tick) <= bound);
-        let known = self
+        let age_out = step_core::age_out_for(self.controller.as_ref(), self.age_out_ticks);
+        let heard: SmallVec<[Heard<'_>; INLINE_NEIGHBOURS]> = self
             .neighbours
             .iter()
-            .filter(|n| n.line.latest().is_some())
-            .count();
-        let views: SmallVec<[NeighbourInfo<'_>; INLINE_NEIGHBOURS]> = self
-            .neighbours
-            .iter()
-            .filter_map(|n| {
-                n.line
-                    .latest()
-                    .filter(|d| fresh(d.sent_tick))
-                    .map(|d| n.view(d))
+            .map(|n| Heard {
+                id: n.id.get(),
+                weight: n.weight,
+                latest: n.line.latest(),
             })
             .collect();
-        // Never age out the last ones: with every neighbour dead or frozen, their old plans
-        // (extended by the algorithm's rule) are still better than none.
-        let views = if views.is_empty() && known > 0 {
-            self.neighbours
-                .iter()
-                .filter_map(|n| n.line.latest().map(|d| n.view(d)))
-                .collect()
-        } else {
-            views
-        };
-        self.totals.aged_out += (known - views.len()) as u64;
-        let outcome = self.controller.step(&StepContext {
-            tick,
-            state,
-            neighbours: &views,
-        })?;
+        let views = step_core::neighbour_views(&heard, tick, age_out);
+        self.totals.aged_out += views.aged_out as u64;
+        let outcome = step_core::step(self.controller.as_mut(), tick, state, &views)?;
         if let Some(fallback) = outcome.fallback {
             tracing::warn!(tick, status = ?outcome.status, ?fallback, "solver gave no usable solution; fallback applied");
         }

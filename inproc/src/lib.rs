@@ -16,10 +16,11 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use agent::controller::{
-    Controller, ControllerError, Fallback, NeighbourInfo, SolveStatus, StepContext, StepOutcome,
+    Controller, ControllerError, Fallback, SolveStatus, StepContext, StepOutcome,
 };
 use agent::inbox::{link_rng, DelayLine, Delivered};
 use agent::schedule::Schedule;
+use agent::step_core::{self, Heard};
 use kind::Registry;
 use msgs::agent_to_agent::Trajectory;
 use msgs::coordinator_to_all::{AgentSetup, PlantSetup};
@@ -59,6 +60,8 @@ struct Link {
 /// One agent: its controller, schedule and delay lines, as in the agent process.
 struct LocalAgent<C: ?Sized> {
     setup: AgentSetup,
+    /// As the agent process's ([`agent::runtime::age_out_ticks`]).
+    age_out_ticks: u64,
     controller: Box<C>,
     schedule: Schedule,
     links: Vec<Link>,
@@ -188,8 +191,12 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
                     line,
                 });
             }
+            let plan_len = controller
+                .initial_broadcast(&DVector::from_column_slice(&setup.initial_state))
+                .len();
             agents.push(LocalAgent {
                 setup,
+                age_out_ticks: step_core::age_out_ticks(plan_len),
                 controller,
                 schedule: Schedule::new(),
                 links,
@@ -361,31 +368,31 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
     }
 }
 
-/// Calls `f` with the agent's controller and its step context at `tick`.
+/// Hands `f` the agent's controller and what it sees at `tick` (the agent process's step core:
+/// stale neighbours are cut as there).
 fn with_context<C: Controller + ?Sized, R>(
     agent: &mut LocalAgent<C>,
     tick: u64,
     state: &DVector<f64>,
     f: impl FnOnce(&mut C, &StepContext<'_>) -> R,
 ) -> R {
-    let views: Vec<NeighbourInfo<'_>> = agent
+    let age_out = step_core::age_out_for(agent.controller.as_ref(), agent.age_out_ticks);
+    let heard: Vec<Heard<'_>> = agent
         .links
         .iter()
-        .filter_map(|link| {
-            link.line.latest().map(|d| NeighbourInfo {
-                id: link.from.get(),
-                weight: link.weight,
-                sent_tick: d.sent_tick,
-                states: &d.states,
-            })
+        .map(|link| Heard {
+            id: link.from.get(),
+            weight: link.weight,
+            latest: link.line.latest(),
         })
         .collect();
+    let views = step_core::neighbour_views(&heard, tick, age_out);
     f(
         &mut agent.controller,
         &StepContext {
             tick,
             state,
-            neighbours: &views,
+            neighbours: &views.neighbours,
         },
     )
 }
