@@ -10,17 +10,13 @@
 //! which the printed gains satisfy Lemma 4.1.
 
 use nalgebra::DMatrix;
-use numerics::status;
+use numerics::{box_qp, cholesky, cone_qp, status};
 
 mod assumed;
 mod baselines;
-mod box_qp;
-mod cholesky;
 mod condensed_cones;
-mod cone_qp;
 mod dlmpc;
 mod input_relaxation;
-mod kernels;
 mod law_feasible;
 mod linalg;
 mod minmax;

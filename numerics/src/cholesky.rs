@@ -12,7 +12,7 @@ use nalgebra::DMatrix;
 /// of `L`'s diagonal, which the solves multiply by: a division on each step of a triangular
 /// solve's dependency chain costs more than the rest of the step at this size.
 #[derive(Debug, Clone)]
-pub(crate) struct Cholesky {
+pub struct Cholesky {
     /// Column-major, `dim x dim`, in the first `dim^2` entries.
     storage: Vec<f64>,
     dim: usize,
@@ -87,7 +87,7 @@ impl Cholesky {
         }
         for j in (0..n).rev() {
             let column = &l[j * n + j + 1..j * n + n];
-            let dot = super::kernels::dot(column, &x[j + 1..n]);
+            let dot = crate::kernels::dot(column, &x[j + 1..n]);
             x[j] = (x[j] - dot) * self.inverse_diagonal[j];
         }
     }

@@ -9,11 +9,11 @@
 //! then `W_bar^-1 = J W_bar J` and `W_bar^2 = 2 w w' - J`, which is what lets the reduced
 //! system be formed from one vector per cone.
 
-use super::super::kernels::dot;
+use crate::kernels::dot;
 
 /// One block of the cone `K`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Cone {
+pub enum Cone {
     /// `dim` nonnegative entries.
     Nonnegative { dim: usize },
     /// One second-order cone of dimension `dim` (at least 2).

@@ -20,11 +20,11 @@ mod rows;
 
 use nalgebra::{DMatrix, DVector};
 
-use super::cholesky::Cholesky;
-use super::kernels;
+use crate::cholesky::Cholesky;
+use crate::kernels;
 use rows::ConstraintRows;
 
-pub(crate) use cones::Cone;
+pub use cones::Cone;
 
 /// Iterations before giving up (the Chapter 4 programs take 5-12).
 const MAX_ITERATIONS: usize = 40;
@@ -38,7 +38,7 @@ const SHORT_STEPS: usize = 3;
 
 /// Stopping tolerances; the defaults are Clarabel's.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Tolerances {
+pub struct Tolerances {
     pub gap_abs: f64,
     pub gap_rel: f64,
     pub feasibility: f64,
@@ -161,7 +161,7 @@ impl Scaling {
 
 /// One problem's fixed data (`P`, `G`, the cones) and the solver's buffers.
 #[derive(Debug, Clone)]
-pub(crate) struct ConeQp {
+pub struct ConeQp {
     p: DMatrix<f64>,
     /// `G` by rows without its zeros.
     g: ConstraintRows,

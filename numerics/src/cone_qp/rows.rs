@@ -5,7 +5,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::super::kernels;
+use crate::kernels;
 
 /// `G` as one dense span per row.
 #[derive(Debug, Clone)]

@@ -4,13 +4,13 @@
 //! the free variables with the others at their bounds, steps as far as the box allows, and
 //! frees the bound with the most negative multiplier at a stationary point. It ends in finitely
 //! many iterations at the exact minimiser (up to rounding), and it can start from the active
-//! set and point of a previous solve, which is what the terminal multiplier's search does
-//! ([`super::terminal_multiplier`]). It is written here because no permissively licensed crate
-//! offers a dense one (`quadprog` is GPL-2.0).
+//! set and point of a previous solve (a search over a sequence of related problems). It is
+//! written here because no permissively licensed crate offers a dense one (`quadprog` is
+//! GPL-2.0).
 
 use nalgebra::{DMatrix, DVector};
 
-use super::cholesky::Cholesky;
+use crate::cholesky::Cholesky;
 
 /// Bounded iterations (each frees or fixes one variable): beyond them the solve fails.
 const ITERATIONS_PER_VARIABLE: usize = 4;
@@ -25,7 +25,7 @@ enum Bound {
 
 /// The problem's data, its iterate and its buffers.
 #[derive(Debug, Clone)]
-pub(crate) struct BoxQp {
+pub struct BoxQp {
     /// `H`; only read, so the caller may rewrite it between solves.
     pub hessian: DMatrix<f64>,
     /// `g`.
