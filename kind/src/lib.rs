@@ -3,7 +3,8 @@
 //!
 //! - [`ControllerKind`]: a `[controller]` section (one serde struct, [`Section`]), its
 //!   validation against the [`Fleet`], the per-agent [`Controller`], its metrics and result
-//!   files over a finished run ([`RunView`]);
+//!   files over a finished run ([`RunView`]), its `fleet reproduce` experiments
+//!   ([`Experiment`]);
 //! - [`ModelKind`]: a `[model]` section and the [`models::VesselModel`] it builds, which the
 //!   plant steps as the truth;
 //! - [`Registry`]: the kinds a build knows, looked up by name.
@@ -13,12 +14,14 @@
 //! bytes behind its name. `docs/EXTENDING.md` walks through writing a kind.
 
 pub mod controller;
+mod experiment;
 pub mod fleet;
 mod registry;
 pub mod run;
 pub mod section;
 
 pub use controller::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
+pub use experiment::{Experiment, ExperimentRun};
 pub use fleet::{Fleet, FleetLink, FleetVessel};
 pub use registry::{
     ControllerKind, ControllerPlugin, DynControllerKind, DynModelKind, KindError, ModelBuildError,

@@ -13,6 +13,7 @@ use msgs::coordinator_to_all::AgentSetup;
 use serde_json::{Map, Value};
 
 use crate::controller::{Controller, ControllerError};
+use crate::experiment::Experiment;
 use crate::fleet::Fleet;
 use crate::run::RunView;
 use crate::section::{decode, FieldError, Section};
@@ -60,6 +61,10 @@ pub trait ControllerKind: Send + Sync + 'static {
         _dir: &Path,
     ) -> Result<(), KindError> {
         Ok(())
+    }
+    /// Its `fleet reproduce` experiments.
+    fn experiments() -> &'static [Experiment] {
+        &[]
     }
 }
 
@@ -121,6 +126,7 @@ pub trait DynControllerKind: Send + Sync {
     ) -> Result<Box<dyn Controller>, ControllerError>;
     fn metrics(&self, params: &[u8], run: &RunView<'_>) -> Result<Map<String, Value>, KindError>;
     fn write_results(&self, params: &[u8], run: &RunView<'_>, dir: &Path) -> Result<(), KindError>;
+    fn experiments(&self) -> &'static [Experiment];
 }
 
 /// [`ModelKind`] as the runtime sees it.
@@ -235,6 +241,10 @@ impl<K: ControllerKind> DynControllerKind for ControllerPlugin<K> {
     fn write_results(&self, params: &[u8], run: &RunView<'_>, dir: &Path) -> Result<(), KindError> {
         K::write_results(&Self::params(params)?, run, dir)
     }
+
+    fn experiments(&self) -> &'static [Experiment] {
+        K::experiments()
+    }
 }
 
 impl<K: ModelKind> DynModelKind for ModelPlugin<K> {
@@ -283,6 +293,16 @@ impl Registry {
 
     pub fn model(&self, name: &str) -> Option<&'static dyn DynModelKind> {
         self.models.iter().copied().find(|k| k.name() == name)
+    }
+
+    /// The experiment `name` of any controller kind.
+    pub fn experiment(&self, name: &str) -> Option<&'static Experiment> {
+        self.experiments().find(|e| e.name == name)
+    }
+
+    /// Every controller kind's experiments.
+    pub fn experiments(&self) -> impl Iterator<Item = &'static Experiment> + '_ {
+        self.controllers.iter().flat_map(|k| k.experiments())
     }
 
     pub fn controller_names(&self) -> impl Iterator<Item = &'static str> + '_ {

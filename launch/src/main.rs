@@ -58,7 +58,7 @@ enum Command {
     Validate { scenario: PathBuf },
     /// Run a named thesis experiment and write REPORT.md beside the printed results.
     Reproduce {
-        /// Experiment name: ch4, table-3.1, table-5.1, fig-6.
+        /// Experiment name: ch4, table-3.1, table-5.1, fig-6, or a plug-in kind's (formation-delays).
         name: String,
         /// Output folder (default: runs/reproduce-<name>).
         #[arg(long)]

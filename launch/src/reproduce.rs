@@ -19,8 +19,48 @@ pub async fn reproduce(
         "table-3.1" => crate::reproduce_ch3::run(&out, scenarios).await,
         "table-5.1" => crate::reproduce_ch5::run(&out, scenarios).await,
         "fig-6" => crate::reproduce_ch6::run(&out, scenarios).await,
-        other => bail!("unknown experiment {other:?}; known: ch4, table-3.1, table-5.1, fig-6"),
+        other => match kinds::REGISTRY.experiment(other) {
+            Some(experiment) => run_kind_experiment(experiment, &out).await,
+            None => {
+                let known: Vec<&str> = ["ch4", "table-3.1", "table-5.1", "fig-6"]
+                    .into_iter()
+                    .chain(kinds::REGISTRY.experiments().map(|e| e.name))
+                    .collect();
+                bail!("unknown experiment {other:?}; known: {}", known.join(", "))
+            }
+        },
     }
+}
+
+/// A registry kind's experiment: its scenarios in order, then its report.
+async fn run_kind_experiment(
+    experiment: &kind::Experiment,
+    out: &Path,
+) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut results = Vec::new();
+    for path in experiment.scenarios {
+        let path = Path::new(path);
+        let stem = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .context("a scenario file name")?
+            .to_string();
+        let (summary, dir) = run_scenario_file(out, path, &stem).await?;
+        results.push((stem, summary, dir));
+    }
+    let runs: Vec<kind::ExperimentRun<'_>> = results
+        .iter()
+        .map(|(scenario, summary, dir)| kind::ExperimentRun {
+            scenario,
+            summary,
+            dir,
+        })
+        .collect();
+    let report = (experiment.report)(&runs, out)
+        .with_context(|| format!("the {} report", experiment.name))?;
+    let summaries: Vec<&Value> = results.iter().map(|(_, summary, _)| summary).collect();
+    finish(out, &report, &summaries)
 }
 
 /// `(x, y)` pairs from columns `x` and `y` (0-based) of a results CSV with one header line;
@@ -44,7 +84,16 @@ pub async fn run_experiment(
     scenarios: &Path,
     name: &str,
 ) -> anyhow::Result<(Value, PathBuf)> {
-    let path = scenarios.join(format!("{name}.toml"));
+    run_scenario_file(out, &scenarios.join(format!("{name}.toml")), name).await
+}
+
+/// Runs the scenario file `path` into `out/<name>`; returns its summary and results folder.
+async fn run_scenario_file(
+    out: &Path,
+    path: &Path,
+    name: &str,
+) -> anyhow::Result<(Value, PathBuf)> {
+    let path = path.to_path_buf();
     let scenario = scenario::load(&path, &kinds::REGISTRY)?;
     eprintln!("running {name} ...");
     let options = RunOptions {

@@ -17,6 +17,7 @@
 //! but the plug-in API (`kind`) and the wire's types.
 
 pub mod controller;
+pub mod experiment;
 pub mod metrics;
 pub mod model;
 pub mod params;
@@ -64,5 +65,9 @@ impl ControllerKind for FormationKind {
         dir: &Path,
     ) -> Result<(), KindError> {
         metrics::write_results(params, run, dir)
+    }
+
+    fn experiments() -> &'static [kind::Experiment] {
+        &[experiment::DELAYS]
     }
 }

@@ -66,3 +66,31 @@ fn a_broken_section_is_refused_with_the_file_and_the_field() {
         "{stderr}"
     );
 }
+
+#[test]
+fn the_delays_experiment_reports_its_three_runs() {
+    let prefix = unique_prefix("formation-exp");
+    let scratch = Scratch::new("formation-exp");
+    let out = scratch.path.join("reproduce");
+    let output = fleet(&prefix)
+        .args(["reproduce", "formation-delays", "--out"])
+        .arg(&out)
+        .output()
+        .expect("fleet runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert_no_leftovers(&prefix);
+    let report = std::fs::read_to_string(out.join("REPORT.md")).expect("REPORT.md");
+    for run in [
+        "formation-4-no-delay",
+        "formation-4",
+        "formation-4-long-delay",
+    ] {
+        assert!(report.contains(&format!("| {run} |")), "{report}");
+        assert!(out.join(run).join("summary.json").is_file(), "{run}");
+    }
+    assert!(out.join("formation-delays.png").is_file());
+}

@@ -1,0 +1,32 @@
+//! A kind's `fleet reproduce` experiments: scenarios run one after another as fleets of real
+//! processes, then a report over their results.
+
+use std::path::Path;
+
+use serde_json::Value;
+
+use crate::registry::KindError;
+
+/// One completed run of an experiment.
+#[derive(Debug, Clone, Copy)]
+pub struct ExperimentRun<'a> {
+    /// The scenario file's stem (`formation-4`).
+    pub scenario: &'a str,
+    /// Its `summary.json`.
+    pub summary: &'a Value,
+    /// Its results folder.
+    pub dir: &'a Path,
+}
+
+/// `fleet reproduce <name>`: `fleet` runs `scenarios` in order into `out/<stem>`, then calls
+/// `report`, which may draw figures into `out` and returns the text of `out/REPORT.md`.
+#[derive(Debug, Clone, Copy)]
+pub struct Experiment {
+    pub name: &'static str,
+    /// One line for `fleet reproduce`'s list.
+    pub about: &'static str,
+    /// Absolute paths (the kind's crate folder, `concat!(env!("CARGO_MANIFEST_DIR"), ...)`), so
+    /// that the experiment runs from any working directory of the checkout's build.
+    pub scenarios: &'static [&'static str],
+    pub report: fn(&[ExperimentRun<'_>], &Path) -> Result<String, KindError>,
+}
