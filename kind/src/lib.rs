@@ -13,6 +13,7 @@
 //! ([`DynControllerKind`], [`DynModelKind`]): a section crosses the wire as the kind's own
 //! bytes behind its name. `docs/EXTENDING.md` walks through writing a kind.
 
+pub mod checks;
 pub mod controller;
 mod experiment;
 pub mod fleet;

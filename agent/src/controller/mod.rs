@@ -1,43 +1,21 @@
-//! The thesis's controllers, behind the plug-in API's [`Controller`] trait (crate `kind`).
-//!
-//! Implementations:
-//! - [`RobustConsensus`]: the robust DMPC consensus protocol of Section 4.4, problem (4.16),
-//!   solved as a second-order cone program with Clarabel;
-//! - [`Predesigned`]: the unconstrained protocol of \[68\] on raw delayed neighbour states;
-//! - [`Bounded`]: the saturated protocol of \[169\] (thesis Example 1) on the same information.
-//!
-//! Sign convention (THESIS-NOTES note 5): `u = K sum_j a_ij (x_i - x_j) + c`, the `+` form, for
-//! which the printed gains satisfy Lemma 4.1.
+//! The built-in thesis controllers, behind the plug-in API's [`Controller`] trait (crate
+//! `kind`): Chapters 3, 5 and 6 here, Chapter 4's from its crate (`controllers/consensus`),
+//! until each moves behind `kind::ControllerKind`.
 
-use nalgebra::DMatrix;
-use numerics::{box_qp, cholesky, cone_qp, status};
+use kind::checks as linalg;
+use numerics::status;
 
-mod assumed;
-mod baselines;
-mod condensed_cones;
 mod dlmpc;
-mod input_relaxation;
-mod law_feasible;
-mod linalg;
 mod minmax;
-mod polytopic;
-mod qp_layout;
-mod robust_consensus;
-mod terminal_multiplier;
-mod terminal_reach;
 mod tube;
 
-#[cfg(test)]
-mod tests;
-
-pub use assumed::{assumed_trajectory, assumed_trajectory_into};
-pub use baselines::{Bounded, Predesigned};
-pub use condensed_cones::{CondensedProgram, CondensedShape};
-pub use cone_qp::NotSolved as DenseNotSolved;
+pub use consensus::{
+    assumed_trajectory, assumed_trajectory_into, BaselineParams, Bounded, CondensedProgram,
+    CondensedShape, ConicProgram, DenseNotSolved, IntervalQp, PlanMemory, PolytopicError,
+    Predesigned, RobustConsensus, RobustConsensusParams, SolveOptions, SolvePaths,
+};
 pub use dlmpc::{Dlmpc, DlmpcParams};
 pub use minmax::{MinMaxParams, TriggerCost};
-pub use polytopic::{ConicProgram, IntervalQp, PolytopicError};
-pub use robust_consensus::{PlanMemory, RobustConsensus, SolveOptions, SolvePaths};
 pub use tube::{TubePlatoon, TubePlatoonParams};
 
 pub use kind::controller::{
@@ -54,43 +32,6 @@ pub enum ControllerParams {
     /// Self-triggered min-max DMPC (Chapter 3).
     MinMax(MinMaxParams),
     Dlmpc(Box<DlmpcParams>),
-}
-
-/// Parameters of the robust DMPC consensus controller (Section 4.4).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RobustConsensusParams {
-    pub a: DMatrix<f64>,
-    pub b: DMatrix<f64>,
-    /// Predesigned consensus gain `K` (m x n), `+` sign convention.
-    pub gain_k: DMatrix<f64>,
-    /// Prediction horizon `N`.
-    pub horizon: usize,
-    /// Radius of the estimation error set `Delta` (tube (4.16e)).
-    pub eta: f64,
-    /// `epsilon^2` of the terminal set (4.14).
-    pub epsilon_squared: f64,
-    /// `S` of the terminal set (4.14), positive definite.
-    pub terminal_weight_s: DMatrix<f64>,
-    /// `P_i` of the cost (4.15), positive definite.
-    pub cost_weight_p: DMatrix<f64>,
-    /// Input bound: `||u||_inf <= u_max`.
-    pub u_max: f64,
-    /// `M` in (4.14).
-    pub fleet_size: usize,
-    /// Extra predicted states broadcast beyond `x(N)` (= largest delay on this agent's outgoing
-    /// links), so a neighbour can shift by the delay without running out.
-    pub broadcast_extension: usize,
-}
-
-/// Parameters of the baseline protocols.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BaselineParams {
-    pub a: DMatrix<f64>,
-    pub b: DMatrix<f64>,
-    /// Consensus gain (`K` for \[68\], `K'` for \[169\]), `+` sign convention.
-    pub gain_k: DMatrix<f64>,
-    /// Input bound used by the saturated protocol (ignored by the predesigned one).
-    pub u_max: f64,
 }
 
 /// Builds the controller described by `spec`.

@@ -3,12 +3,12 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::super::{
-    build, ControllerError, ControllerParams, NeighbourInfo, StepContext, StepOutcome,
+    build, ConsensusParams, ControllerError, NeighbourInfo, StepContext, StepOutcome,
 };
 use super::examples::example_1;
 
 /// Agent 1 of Example 1 at tick 0, neighbours seeded with their initial broadcasts.
-fn first_step(params: &ControllerParams, weight: f64) -> Result<StepOutcome, ControllerError> {
+fn first_step(params: &ConsensusParams, weight: f64) -> Result<StepOutcome, ControllerError> {
     let example = example_1();
     let mut controller = build(params)?;
     let seeds: Vec<Vec<DVector<f64>>> = example.neighbours[0]

@@ -2,7 +2,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::super::{BaselineParams, ControllerParams, RobustConsensusParams};
+use super::super::{BaselineParams, ConsensusParams, RobustConsensusParams};
 
 /// One of the thesis examples: model, fleet and controller parameters.
 #[derive(Debug, Clone)]
@@ -31,8 +31,8 @@ impl Example {
     }
 
     /// Robust DMPC parameters with the broadcast extended by `extension` states.
-    pub fn robust(&self, extension: usize) -> ControllerParams {
-        ControllerParams::RobustConsensus(RobustConsensusParams {
+    pub fn robust(&self, extension: usize) -> ConsensusParams {
+        ConsensusParams::RobustConsensus(RobustConsensusParams {
             a: self.a.clone(),
             b: self.b.clone(),
             gain_k: self.gain_k.clone(),
@@ -47,12 +47,12 @@ impl Example {
         })
     }
 
-    pub fn predesigned(&self) -> ControllerParams {
-        ControllerParams::Predesigned(self.baseline(&self.gain_k))
+    pub fn predesigned(&self) -> ConsensusParams {
+        ConsensusParams::Predesigned(self.baseline(&self.gain_k))
     }
 
-    pub fn bounded(&self) -> ControllerParams {
-        ControllerParams::Bounded(self.baseline(&self.bounded_gain))
+    pub fn bounded(&self) -> ConsensusParams {
+        ConsensusParams::Bounded(self.baseline(&self.bounded_gain))
     }
 
     fn baseline(&self, gain: &DMatrix<f64>) -> BaselineParams {

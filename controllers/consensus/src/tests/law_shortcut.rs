@@ -12,7 +12,7 @@ use std::sync::{Arc, Mutex};
 use nalgebra::DVector;
 
 use super::super::{
-    Controller, ControllerError, ControllerParams, RobustConsensus, SolveOptions, StepContext,
+    ConsensusParams, Controller, ControllerError, RobustConsensus, SolveOptions, StepContext,
     StepOutcome,
 };
 use super::examples::{example_1, example_2, Example};
@@ -122,7 +122,7 @@ impl Controller for Paired {
 }
 
 fn compare(name: &str, example: &Example, delays: Delays) -> Differences {
-    let ControllerParams::RobustConsensus(params) = example.robust(example.tau_max as usize) else {
+    let ConsensusParams::RobustConsensus(params) = example.robust(example.tau_max as usize) else {
         unreachable!("Example::robust builds robust consensus parameters")
     };
     let differences = Arc::new(Mutex::new(Differences::default()));

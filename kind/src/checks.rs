@@ -1,18 +1,19 @@
-//! Small dense helpers and parameter/data validation shared by the controllers.
+//! Checks and small dense helpers that controllers share: parameter shapes, finite values,
+//! neighbour broadcasts, saturation.
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{ControllerError, NeighbourInfo};
+use crate::controller::{ControllerError, NeighbourInfo};
 
 /// State and input dimensions of the agent model `x+ = A x + B u`, `u = K (...)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct Dims {
+pub struct Dims {
     pub n: usize,
     pub m: usize,
 }
 
 /// Checks that `A` is n x n, `B` is n x m and `K` is m x n, all finite.
-pub(crate) fn validate_system(
+pub fn validate_system(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     gain_k: &DMatrix<f64>,
@@ -36,7 +37,7 @@ pub(crate) fn validate_system(
     Ok(dims)
 }
 
-pub(crate) fn check_shape(
+pub fn check_shape(
     what: &'static str,
     matrix: &DMatrix<f64>,
     rows: usize,
@@ -53,7 +54,7 @@ pub(crate) fn check_shape(
     }
 }
 
-pub(crate) fn check_vector(
+pub fn check_vector(
     what: &'static str,
     vector: &DVector<f64>,
     len: usize,
@@ -68,7 +69,7 @@ pub(crate) fn check_vector(
     check_finite(what, vector.as_slice())
 }
 
-pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<(), ControllerError> {
+pub fn check_finite(what: &'static str, values: &[f64]) -> Result<(), ControllerError> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
@@ -76,7 +77,7 @@ pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<(), Con
     }
 }
 
-pub(crate) fn check_positive(name: &'static str, value: f64) -> Result<(), ControllerError> {
+pub fn check_positive(name: &'static str, value: f64) -> Result<(), ControllerError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
@@ -89,7 +90,7 @@ pub(crate) fn check_positive(name: &'static str, value: f64) -> Result<(), Contr
 
 /// Checks every neighbour's weight and broadcast (dimension, finiteness) and returns
 /// `w = sum_j a_ij`, which must be positive for a consensus protocol to make sense.
-pub(crate) fn validate_neighbours(
+pub fn validate_neighbours(
     neighbours: &[NeighbourInfo<'_>],
     n: usize,
 ) -> Result<f64, ControllerError> {
@@ -116,7 +117,7 @@ pub(crate) fn validate_neighbours(
 }
 
 /// `L^T` with `S = L L^T`, or an error naming `name` if `S` is not symmetric positive definite.
-pub(crate) fn cholesky_upper(
+pub fn cholesky_upper(
     name: &'static str,
     s: &DMatrix<f64>,
 ) -> Result<DMatrix<f64>, ControllerError> {
@@ -141,12 +142,12 @@ pub(crate) fn cholesky_upper(
 }
 
 /// Clamps every component to `[-bound, bound]`.
-pub(crate) fn saturate(vector: &mut DVector<f64>, bound: f64) {
+pub fn saturate(vector: &mut DVector<f64>, bound: f64) {
     vector.apply(|v| *v = v.clamp(-bound, bound));
 }
 
 /// `v' P v` without allocating.
-pub(crate) fn quadratic_form(p: &DMatrix<f64>, v: &DVector<f64>) -> f64 {
+pub fn quadratic_form(p: &DMatrix<f64>, v: &DVector<f64>) -> f64 {
     let mut total = 0.0;
     for (j, vj) in v.iter().enumerate() {
         total += vj * p.column(j).dot(v);
@@ -155,7 +156,7 @@ pub(crate) fn quadratic_form(p: &DMatrix<f64>, v: &DVector<f64>) -> f64 {
 }
 
 /// [`check_finite`] over a sequence of vectors.
-pub(crate) fn check_finite_all(
+pub fn check_finite_all(
     what: &'static str,
     vectors: &[DVector<f64>],
 ) -> Result<(), ControllerError> {

@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::super::{
-    build, Controller, ControllerParams, Fallback, NeighbourInfo, SolveStatus, StepContext,
+    build, ConsensusParams, Controller, Fallback, NeighbourInfo, SolveStatus, StepContext,
 };
 use super::examples::Example;
 
@@ -167,7 +167,7 @@ fn build_links(
 /// Runs `ticks` steps of the whole fleet with every agent using `params`.
 pub(crate) fn simulate(
     example: &Example,
-    params: &ControllerParams,
+    params: &ConsensusParams,
     delays: Delays,
     ticks: u64,
 ) -> RunSummary {
