@@ -6,8 +6,8 @@ use models::Oscillator;
 use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, MinMaxSetup};
 
 use crate::controller::{
-    self, BaselineParams, Controller, ControllerError, ControllerParams, DlmpcParams, MinMaxParams,
-    RobustConsensusParams, TubePlatoonParams,
+    self, Controller, ControllerError, ControllerParams, DlmpcParams, MinMaxParams,
+    TubePlatoonParams,
 };
 
 /// The controller of `setup`, built once for the agent's whole run.
@@ -35,42 +35,6 @@ pub fn build_controller(
 pub fn controller_params(setup: &AgentSetup) -> Option<ControllerParams> {
     Some(match &setup.controller {
         ControllerSetup::Plugin(_) => return None,
-        ControllerSetup::RobustConsensus {
-            a,
-            b,
-            gain_k,
-            horizon,
-            eta,
-            epsilon_squared,
-            terminal_weight_s,
-            cost_weight_p,
-            u_max,
-            broadcast_extension,
-        } => ControllerParams::RobustConsensus(RobustConsensusParams {
-            a: a.to_nalgebra(),
-            b: b.to_nalgebra(),
-            gain_k: gain_k.to_nalgebra(),
-            horizon: *horizon as usize,
-            eta: *eta,
-            epsilon_squared: *epsilon_squared,
-            terminal_weight_s: terminal_weight_s.to_nalgebra(),
-            cost_weight_p: cost_weight_p.to_nalgebra(),
-            u_max: *u_max,
-            fleet_size: setup.fleet_size as usize,
-            broadcast_extension: *broadcast_extension as usize,
-        }),
-        ControllerSetup::Predesigned {
-            a,
-            b,
-            gain_k,
-            u_max,
-        } => ControllerParams::Predesigned(baseline(a, b, gain_k, *u_max)),
-        ControllerSetup::Bounded {
-            a,
-            b,
-            gain_k,
-            u_max,
-        } => ControllerParams::Bounded(baseline(a, b, gain_k, *u_max)),
         ControllerSetup::Dlmpc(dlmpc) => ControllerParams::Dlmpc(Box::new(DlmpcParams {
             setup: (**dlmpc).clone(),
             agent: setup.id.get(),
@@ -83,7 +47,7 @@ pub fn controller_params(setup: &AgentSetup) -> Option<ControllerParams> {
             }))
         }
         ControllerSetup::MinMax(min_max) => {
-            ControllerParams::MinMax(min_max_params(min_max, setup.sampling_period_s))
+            ControllerParams::MinMax(Box::new(min_max_params(min_max, setup.sampling_period_s)))
         }
     })
 }
@@ -115,20 +79,6 @@ fn min_max_params(setup: &MinMaxSetup, sampling_period_s: f64) -> MinMaxParams {
         coupled: setup.coupled,
         max_scp_iterations: setup.max_scp_iterations as usize,
         trigger_cost: setup.trigger_cost,
-    }
-}
-
-fn baseline(
-    a: &msgs::Matrix,
-    b: &msgs::Matrix,
-    gain_k: &msgs::Matrix,
-    u_max: f64,
-) -> BaselineParams {
-    BaselineParams {
-        a: a.to_nalgebra(),
-        b: b.to_nalgebra(),
-        gain_k: gain_k.to_nalgebra(),
-        u_max,
     }
 }
 

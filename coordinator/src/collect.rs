@@ -26,6 +26,8 @@ pub enum CollectError {
     Bus(#[from] BusError),
     #[error(transparent)]
     Id(#[from] IdError),
+    #[error(transparent)]
+    Setup(#[from] crate::serve::SetupError),
     #[error("the control port was already released")]
     ControlGone,
 }

@@ -20,26 +20,28 @@ pub fn startup_timeout(scenario: &Scenario) -> Duration {
     Duration::from_millis(30_000 + 250 * scenario.vessels.len() as u64)
 }
 
-pub fn plant_setup(scenario: &Scenario, run: &RunId) -> Result<PlantSetup, IdError> {
-    let model = model_setup(&scenario.model)?;
+/// Why a scenario's setups could not be made (validation rules all of these out).
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    #[error(transparent)]
+    Id(#[from] IdError),
+    #[error("vessel {0} has no [vessel.surge] table (the surge model needs one per vessel)")]
+    MissingSurge(u16),
+}
+
+pub fn plant_setup(scenario: &Scenario, run: &RunId) -> Result<PlantSetup, SetupError> {
     let vessels = scenario
         .vessels
         .iter()
         .map(|v| {
-            let model = match &scenario.model {
-                ModelSpec::Surge { substeps, .. } => {
-                    crate::serve_platoon::surge_model(v, *substeps).unwrap_or(model.clone())
-                }
-                _ => model.clone(),
-            };
             Ok(PlantVessel {
                 id: VesselId::new(u64::from(v.id))?,
-                model,
+                model: vessel_model(scenario, v)?,
                 initial_state: v.initial_state.as_slice().to_vec(),
                 disturbance: disturbance_setup(&v.disturbance),
             })
         })
-        .collect::<Result<_, IdError>>()?;
+        .collect::<Result<_, SetupError>>()?;
     Ok(PlantSetup {
         run: run.clone(),
         seed: scenario.seed,
@@ -92,7 +94,7 @@ pub fn fault_kind(spec: &FaultSpec) -> FaultKind {
     }
 }
 
-pub fn agent_setups(scenario: &Scenario, run: &RunId) -> Result<Vec<AgentSetup>, IdError> {
+pub fn agent_setups(scenario: &Scenario, run: &RunId) -> Result<Vec<AgentSetup>, SetupError> {
     scenario
         .vessels
         .iter()
@@ -104,7 +106,7 @@ fn agent_setup(
     scenario: &Scenario,
     run: &RunId,
     vessel: &scenario::Vessel,
-) -> Result<AgentSetup, IdError> {
+) -> Result<AgentSetup, SetupError> {
     let heard: &[(u16, f64)] = if scenario.controller.communicates() {
         &vessel.neighbours
     } else {
@@ -148,6 +150,7 @@ fn agent_setup(
         state_dim: scenario.state_dim as u32,
         input_dim: scenario.input_dim as u32,
         initial_state: vessel.initial_state.as_slice().to_vec(),
+        model: vessel_model(scenario, vessel)?,
         neighbours,
         input_bound_inf: scenario.input_bound_inf,
         broadcast_extension,
@@ -161,43 +164,7 @@ fn controller_setup(
     broadcast_extension: u32,
     vessel: u16,
 ) -> Result<ControllerSetup, IdError> {
-    let u_max = scenario.input_bound_inf;
-    // Validation pairs the linear controllers with a linear model (`check_model`); an
-    // oscillator here would send empty matrices, which the agent's setup check refuses.
-    let empty = || Matrix {
-        rows: 0,
-        cols: 0,
-        data: vec![],
-    };
-    let (a, b) = scenario.model.linear().map_or_else(
-        || (empty(), empty()),
-        |(a, b)| (Matrix::from_nalgebra(a), Matrix::from_nalgebra(b)),
-    );
     Ok(match &scenario.controller {
-        ControllerSpec::RobustConsensus(spec) => ControllerSetup::RobustConsensus {
-            a,
-            b,
-            gain_k: Matrix::from_nalgebra(&spec.gain_k),
-            horizon: spec.horizon as u32,
-            eta: spec.eta,
-            epsilon_squared: spec.epsilon_squared,
-            terminal_weight_s: Matrix::from_nalgebra(&spec.terminal_weight_s),
-            cost_weight_p: Matrix::from_nalgebra(&spec.cost_weight_p),
-            u_max,
-            broadcast_extension,
-        },
-        ControllerSpec::Predesigned { gain_k } => ControllerSetup::Predesigned {
-            a,
-            b,
-            gain_k: Matrix::from_nalgebra(gain_k),
-            u_max,
-        },
-        ControllerSpec::Bounded { gain_k } => ControllerSetup::Bounded {
-            a,
-            b,
-            gain_k: Matrix::from_nalgebra(gain_k),
-            u_max,
-        },
         ControllerSpec::TubePlatoon(spec) => {
             crate::serve_platoon::controller(scenario, spec, vessel)
         }
@@ -283,8 +250,9 @@ fn agent_clock_setup(scenario: &Scenario, vessel: u16) -> AgentClockSetup {
     }
 }
 
-fn model_setup(model: &ModelSpec) -> Result<ModelSetup, IdError> {
-    Ok(match model {
+/// The model of `vessel`, as the plant steps it and the agent reads it.
+fn vessel_model(scenario: &Scenario, vessel: &scenario::Vessel) -> Result<ModelSetup, SetupError> {
+    Ok(match &scenario.model {
         ModelSpec::Plugin {
             model,
             state_dim,
@@ -293,15 +261,6 @@ fn model_setup(model: &ModelSpec) -> Result<ModelSetup, IdError> {
             model: kind_setup(model.kind.name(), &model.params)?,
             state_dim: *state_dim as u32,
             input_dim: *input_dim as u32,
-        },
-        ModelSpec::LinearDiscrete { a, b } => ModelSetup::LinearDiscrete {
-            a: Matrix::from_nalgebra(a),
-            b: Matrix::from_nalgebra(b),
-        },
-        ModelSpec::LinearContinuous { a, b, substeps } => ModelSetup::LinearContinuous {
-            a: Matrix::from_nalgebra(a),
-            b: Matrix::from_nalgebra(b),
-            substeps: *substeps,
         },
         ModelSpec::Oscillator {
             mass,
@@ -312,12 +271,8 @@ fn model_setup(model: &ModelSpec) -> Result<ModelSetup, IdError> {
             stiffness: *stiffness,
             damping: *damping,
         },
-        // Per vessel: see `plant_setup`; this is the double integrator's structure only.
-        ModelSpec::Surge { a, b, substeps } => ModelSetup::LinearContinuous {
-            a: Matrix::from_nalgebra(a),
-            b: Matrix::from_nalgebra(b),
-            substeps: *substeps,
-        },
+        ModelSpec::Surge { substeps, .. } => crate::serve_platoon::surge_model(vessel, *substeps)
+            .ok_or(SetupError::MissingSurge(vessel.id))?,
         ModelSpec::Auv3Dof { params, substeps } => ModelSetup::Auv3Dof {
             params: crate::serve_ch5::auv_params(params),
             substeps: *substeps,

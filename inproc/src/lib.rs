@@ -156,7 +156,7 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         }
         let run = RunId::new("in-process".to_string())
             .map_err(|e| InProcessError::Setup(e.to_string()))?;
-        let setup_error = |e: msgs::IdError| InProcessError::Setup(e.to_string());
+        let setup_error = |e: coordinator::serve::SetupError| InProcessError::Setup(e.to_string());
         let plant = coordinator::serve::plant_setup(scenario, &run).map_err(setup_error)?;
         let agent_setups = coordinator::serve::agent_setups(scenario, &run).map_err(setup_error)?;
         let vessels = plant::lockstep::build_fleet(&plant, kinds)

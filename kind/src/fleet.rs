@@ -26,6 +26,9 @@ pub struct FleetLink {
 pub struct Fleet {
     /// The model's `kind` (`[model] kind = ...`).
     pub model: String,
+    /// A registry model's section bytes (empty for a built-in model): a controller kind that
+    /// predicts with the model decodes them with the model kind's own `Params`.
+    pub model_params: Vec<u8>,
     pub state_dim: usize,
     pub input_dim: usize,
     /// `T`, seconds, > 0.

@@ -17,6 +17,7 @@ pub mod checks;
 pub mod controller;
 mod experiment;
 pub mod fleet;
+pub mod matrix;
 mod registry;
 pub mod run;
 pub mod section;
@@ -30,3 +31,6 @@ pub use registry::{
 };
 pub use run::{RunView, TrajectoryRecord};
 pub use section::{FieldError, Section};
+
+/// A section's bytes as they cross the wire (the messages' codec, strict: nothing left over).
+pub use msgs::{decode_section as decode_params, encode_section as encode_params};

@@ -6,6 +6,15 @@ use kind::{ControllerPlugin, ModelPlugin, Registry};
 /// The kinds of this build, as the scenario, the coordinator, the plant and the agents look
 /// them up.
 pub static REGISTRY: Registry = Registry {
-    controllers: &[&ControllerPlugin::<formation::FormationKind>::NEW],
-    models: &[&ModelPlugin::<formation::DoubleIntegratorKind>::NEW],
+    controllers: &[
+        &ControllerPlugin::<consensus::kinds::RobustConsensusKind>::NEW,
+        &ControllerPlugin::<consensus::kinds::PredesignedKind>::NEW,
+        &ControllerPlugin::<consensus::kinds::BoundedKind>::NEW,
+        &ControllerPlugin::<formation::FormationKind>::NEW,
+    ],
+    models: &[
+        &ModelPlugin::<linear::LinearDiscreteKind>::NEW,
+        &ModelPlugin::<linear::LinearContinuousKind>::NEW,
+        &ModelPlugin::<formation::DoubleIntegratorKind>::NEW,
+    ],
 };

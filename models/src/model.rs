@@ -1,20 +1,35 @@
 //! The vessel-model trait: what the plant integrates as the truth and what a model kind gives
 //! the runtime (names, units, dimensions, one step of the dynamics).
 
+use std::borrow::Cow;
+
 use nalgebra::DVector;
 
 /// A named component of a state, an input or a disturbance, with its unit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Quantity {
-    /// Short name for column headers and axis labels (`x`, `v_y`, `psi`).
-    pub name: &'static str,
+    /// Short name for column headers and axis labels (`x`, `v_y`, `psi`, `x3`).
+    pub name: Cow<'static, str>,
     /// SI unit (`m`, `m/s`, `rad`, `N`; `1` for a dimensionless value).
-    pub unit: &'static str,
+    pub unit: Cow<'static, str>,
 }
 
 impl Quantity {
     pub const fn new(name: &'static str, unit: &'static str) -> Self {
-        Self { name, unit }
+        Self {
+            name: Cow::Borrowed(name),
+            unit: Cow::Borrowed(unit),
+        }
+    }
+
+    /// `prefix1`, `prefix2`, ...: the components of a model that has no names for them.
+    pub fn numbered(prefix: &str, count: usize, unit: &'static str) -> Vec<Self> {
+        (1..=count)
+            .map(|i| Self {
+                name: Cow::Owned(format!("{prefix}{i}")),
+                unit: Cow::Borrowed(unit),
+            })
+            .collect()
     }
 }
 

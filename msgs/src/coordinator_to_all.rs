@@ -52,10 +52,6 @@ impl Validate for RunControl {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum ModelSetup {
-    /// `x+ = A x + B u + w`, stepped exactly.
-    LinearDiscrete { a: Matrix, b: Matrix },
-    /// `dx/dt = A x + B u + w`, integrated with RK4 at `substeps` sub-steps per tick, input held.
-    LinearContinuous { a: Matrix, b: Matrix, substeps: u32 },
     /// The nonlinear oscillator of thesis Section 3.5 (`models::Oscillator`), discrete with
     /// `T` = the sampling period; its disturbance is `d = [w, v]` (dimension 2).
     Oscillator {
@@ -91,7 +87,6 @@ impl ModelSetup {
     /// (state dimension, input dimension)
     pub fn dims(&self) -> (usize, usize) {
         match self {
-            Self::LinearDiscrete { b, .. } | Self::LinearContinuous { b, .. } => b.shape(),
             Self::Auv3Dof { .. } => (6, 3),
             Self::Surge { .. } => (2, 1),
             Self::Oscillator { .. } => (OSCILLATOR_DIMS.0, OSCILLATOR_DIMS.1),
@@ -107,30 +102,25 @@ impl ModelSetup {
     /// `w`), 2 for the oscillator (`d = [w, v]`).
     pub fn disturbance_dim(&self) -> usize {
         match self {
-            Self::LinearDiscrete { .. }
-            | Self::LinearContinuous { .. }
-            | Self::Surge { .. }
-            | Self::Auv3Dof { .. }
-            | Self::Plugin { .. } => self.dims().0,
+            Self::Surge { .. } | Self::Auv3Dof { .. } | Self::Plugin { .. } => self.dims().0,
             Self::Oscillator { .. } => OSCILLATOR_DIMS.2,
         }
     }
 
     fn check(&self) -> Result<(), ValidationError> {
-        let (a, b) = match self {
-            Self::LinearDiscrete { a, b } | Self::LinearContinuous { a, b, .. } => (a, b),
-            Self::Surge { params, .. } => return params.check("model.surge"),
-            Self::Auv3Dof { params, .. } => return crate::auv::check(params),
+        match self {
+            Self::Surge { params, .. } => params.check("model.surge"),
+            Self::Auv3Dof { params, .. } => crate::auv::check(params),
             Self::Plugin {
                 state_dim,
                 input_dim,
                 ..
             } => {
-                return if *state_dim == 0 || *input_dim == 0 {
+                if *state_dim == 0 || *input_dim == 0 {
                     Err(ValidationError::new("model.dims", "empty"))
                 } else {
                     Ok(())
-                };
+                }
             }
             Self::Oscillator {
                 mass,
@@ -138,19 +128,13 @@ impl ModelSetup {
                 damping,
             } => {
                 check_finite("model.oscillator", [*mass, *stiffness, *damping])?;
-                return if *mass > 0.0 {
+                if *mass > 0.0 {
                     Ok(())
                 } else {
                     Err(ValidationError::new("model.mass", "must be > 0"))
-                };
+                }
             }
-        };
-        let (n, m) = b.shape();
-        if n == 0 || m == 0 {
-            return Err(ValidationError::new("model.b", "empty"));
         }
-        a.check("model.a", Some((n, n)))?;
-        b.check("model.b", None)
     }
 }
 
@@ -237,32 +221,6 @@ pub struct NeighbourSetup {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum ControllerSetup {
-    RobustConsensus {
-        a: Matrix,
-        b: Matrix,
-        gain_k: Matrix,
-        horizon: u32,
-        eta: f64,
-        epsilon_squared: f64,
-        terminal_weight_s: Matrix,
-        cost_weight_p: Matrix,
-        u_max: f64,
-        /// Extra predicted states broadcast beyond the horizon: the largest delay on the
-        /// agent's outgoing links, so receivers can shift by the delay without running out.
-        broadcast_extension: u32,
-    },
-    Predesigned {
-        a: Matrix,
-        b: Matrix,
-        gain_k: Matrix,
-        u_max: f64,
-    },
-    Bounded {
-        a: Matrix,
-        b: Matrix,
-        gain_k: Matrix,
-        u_max: f64,
-    },
     /// Chapter 5: DLMPC / auxiliary law for AUV formation tracking.
     Dlmpc(Box<DlmpcSetup>),
     /// Chapter 6: tube-based DMPC platooning (or its nominal baseline).
@@ -380,6 +338,9 @@ pub struct AgentSetup {
     pub state_dim: u32,
     pub input_dim: u32,
     pub initial_state: Vec<f64>,
+    /// The vessel's model, as the plant steps it: a controller kind that predicts with the
+    /// fleet's model reads it here.
+    pub model: ModelSetup,
     pub neighbours: Vec<NeighbourSetup>,
     /// The fleet's bound on `||u||_inf`.
     pub input_bound_inf: f64,
@@ -432,6 +393,7 @@ impl AgentSetup {
         let n = self.state_dim as usize;
         check_vector("initial_state", &self.initial_state, n)?;
         self.clock.check()?;
+        self.model.check()?;
         for neighbour in &self.neighbours {
             check_vector("neighbours.initial_state", &neighbour.initial_state, n)?;
             check_finite("neighbours.weight", [neighbour.weight])?;
@@ -443,44 +405,12 @@ impl AgentSetup {
 
 impl ControllerSetup {
     fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
-        let (a, b, gain_k, u_max) = match self {
-            Self::MinMax(setup) => return setup.check(n, m),
-            Self::TubePlatoon(setup) => return setup.check(),
-            Self::RobustConsensus {
-                a,
-                b,
-                gain_k,
-                u_max,
-                terminal_weight_s,
-                cost_weight_p,
-                eta,
-                epsilon_squared,
-                ..
-            } => {
-                terminal_weight_s.check("controller.terminal_weight_s", Some((n, n)))?;
-                cost_weight_p.check("controller.cost_weight_p", Some((m, m)))?;
-                check_finite("controller.eta", [*eta, *epsilon_squared])?;
-                (a, b, gain_k, u_max)
-            }
-            Self::Predesigned {
-                a,
-                b,
-                gain_k,
-                u_max,
-            }
-            | Self::Bounded {
-                a,
-                b,
-                gain_k,
-                u_max,
-            } => (a, b, gain_k, u_max),
-            Self::Dlmpc(setup) => return setup.check(n, m),
+        match self {
+            Self::MinMax(setup) => setup.check(n, m),
+            Self::TubePlatoon(setup) => setup.check(),
+            Self::Dlmpc(setup) => setup.check(n, m),
             // Only the kind reads its bytes; it refuses what it cannot run.
-            Self::Plugin(_) => return Ok(()),
-        };
-        a.check("controller.a", Some((n, n)))?;
-        b.check("controller.b", Some((n, m)))?;
-        gain_k.check("controller.gain_k", Some((m, n)))?;
-        check_finite("controller.u_max", [*u_max])
+            Self::Plugin(_) => Ok(()),
+        }
     }
 }

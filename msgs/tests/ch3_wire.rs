@@ -88,6 +88,11 @@ fn agent(controller: MinMaxSetup) -> Setup {
         state_dim: 2,
         input_dim: 1,
         initial_state: vec![-2.0, 0.5],
+        model: ModelSetup::Oscillator {
+            mass: 1.0,
+            stiffness: 0.33,
+            damping: 1.1,
+        },
         neighbours: vec![],
         input_bound_inf: 4.0,
         broadcast_extension: 3,

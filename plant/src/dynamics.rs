@@ -9,7 +9,7 @@ use models::{Oscillator, VesselModel};
 use msgs::auv::AuvParams;
 use msgs::coordinator_to_all::ModelSetup;
 use msgs::tube_platoon::SurgeParams;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 /// A model setup the plant cannot step.
 #[derive(Debug, thiserror::Error)]
@@ -28,15 +28,6 @@ pub enum DynamicsError {
 
 #[derive(Debug, Clone)]
 pub enum Dynamics {
-    LinearDiscrete {
-        a: DMatrix<f64>,
-        b: DMatrix<f64>,
-    },
-    LinearContinuous {
-        a: DMatrix<f64>,
-        b: DMatrix<f64>,
-        substeps: u32,
-    },
     /// `x+ = f(x, u, d)` with `d = [w, v]` (thesis Section 3.5); `T` is the `dt` of [`Self::step`].
     Oscillator {
         mass: f64,
@@ -44,15 +35,9 @@ pub enum Dynamics {
         damping: f64,
     },
     /// Thesis (6.2); see [`crate::models::surge`].
-    Surge {
-        params: SurgeParams,
-        substeps: u32,
-    },
+    Surge { params: SurgeParams, substeps: u32 },
     /// The Chapter 5 AUV, see [`crate::models::auv`].
-    Auv3Dof {
-        params: AuvParams,
-        substeps: u32,
-    },
+    Auv3Dof { params: AuvParams, substeps: u32 },
     /// A model kind from the registry.
     Model(Arc<dyn VesselModel>),
 }
@@ -87,15 +72,6 @@ impl Dynamics {
                 }
                 Self::Model(Arc::from(built))
             }
-            ModelSetup::LinearDiscrete { a, b } => Self::LinearDiscrete {
-                a: a.to_nalgebra(),
-                b: b.to_nalgebra(),
-            },
-            ModelSetup::LinearContinuous { a, b, substeps } => Self::LinearContinuous {
-                a: a.to_nalgebra(),
-                b: b.to_nalgebra(),
-                substeps: (*substeps).max(1),
-            },
             ModelSetup::Oscillator {
                 mass,
                 stiffness,
@@ -125,11 +101,6 @@ impl Dynamics {
         dt: f64,
     ) -> DVector<f64> {
         match self {
-            Self::LinearDiscrete { a, b } => a * x + b * u + w,
-            Self::LinearContinuous { a, b, substeps } => {
-                let forcing = b * u + w;
-                models::integrate::rk4(|s| a * s + &forcing, x, dt, *substeps)
-            }
             Self::Model(model) => model.step(x, u, w, dt),
             Self::Oscillator {
                 mass,
@@ -189,21 +160,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn discrete_model_is_stepped_exactly() {
-        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.15, 0.0]);
-        let b = DMatrix::from_row_slice(2, 1, &[0.5, 0.5]);
-        let model = Dynamics::LinearDiscrete { a, b };
-        let next = model.step(
-            &DVector::from_vec(vec![1.0, 2.0]),
-            &DVector::from_vec(vec![0.2]),
-            &DVector::zeros(2),
-            1.0,
-        );
-        // x+ = A x + B u: [2 + 0.1, -1.15 + 0.1]
-        assert!((next - DVector::from_vec(vec![2.1, -1.05])).amax() < 1e-15);
-    }
-
-    #[test]
     fn oscillator_steps_the_shared_model_with_d_equal_w_v() {
         let setup = ModelSetup::Oscillator {
             mass: 1.0,
@@ -225,22 +181,5 @@ mod tests {
         assert!((next[1] - (0.7 - 0.3 * force)).abs() < 1e-12, "{}", next[1]);
         let expected = Oscillator::thesis().step(x, u, d);
         assert_eq!(next.as_slice(), &expected);
-    }
-
-    #[test]
-    fn rk4_matches_the_exponential() {
-        // dx/dt = -x: x(1) = e^-1; RK4 with 10 sub-steps is accurate to ~1e-7.
-        let model = Dynamics::LinearContinuous {
-            a: DMatrix::from_element(1, 1, -1.0),
-            b: DMatrix::from_element(1, 1, 0.0),
-            substeps: 10,
-        };
-        let next = model.step(
-            &DVector::from_element(1, 1.0),
-            &DVector::zeros(1),
-            &DVector::zeros(1),
-            1.0,
-        );
-        assert!((next[0] - (-1.0f64).exp()).abs() < 1e-6, "{}", next[0]);
     }
 }

@@ -203,19 +203,22 @@ fn collect_until(
 mod tests {
     use super::*;
     use msgs::clock::{ClockModeSetup, ClockSetup};
-    use msgs::coordinator_to_all::{DisturbanceSetup, ModelSetup, PlantVessel};
-    use msgs::{Matrix, RunId};
+    use msgs::coordinator_to_all::{DisturbanceSetup, KindSetup, ModelSetup, PlantVessel};
+    use msgs::{KindName, RunId};
 
     fn setup(vessels: u64) -> PlantSetup {
-        let identity = Matrix {
-            rows: 2,
-            cols: 2,
-            data: vec![1.0, 0.0, 0.0, 1.0],
+        // x+ = x + [0; 1] u.
+        let model = linear::LinearDiscreteParams {
+            a: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+            b: vec![vec![0.0], vec![1.0]],
         };
-        let b = Matrix {
-            rows: 2,
-            cols: 1,
-            data: vec![0.0, 1.0],
+        let model = ModelSetup::Plugin {
+            model: KindSetup {
+                kind: KindName::new("linear_discrete").expect("valid"),
+                params: kind::encode_params(&model),
+            },
+            state_dim: 2,
+            input_dim: 1,
         };
         PlantSetup {
             run: RunId::new("rt").expect("valid"),
@@ -228,10 +231,7 @@ mod tests {
             vessels: (1..=vessels)
                 .map(|id| PlantVessel {
                     id: VesselId::new(id).expect("valid"),
-                    model: ModelSetup::LinearDiscrete {
-                        a: identity.clone(),
-                        b: b.clone(),
-                    },
+                    model: model.clone(),
                     initial_state: vec![0.0, 0.0],
                     disturbance: DisturbanceSetup::None,
                 })

@@ -178,11 +178,12 @@ mod tests {
     use msgs::coordinator_to_all::DisturbanceSetup;
     use nalgebra::DMatrix;
 
+    pub(super) fn linear_dynamics(a: DMatrix<f64>, b: DMatrix<f64>) -> Dynamics {
+        Dynamics::Model(std::sync::Arc::new(linear::Linear::new(a, b, None)))
+    }
+
     fn vessel() -> Vessel {
-        let dynamics = Dynamics::LinearDiscrete {
-            a: DMatrix::identity(1, 1),
-            b: DMatrix::identity(1, 1),
-        };
+        let dynamics = linear_dynamics(DMatrix::identity(1, 1), DMatrix::identity(1, 1));
         let disturbance = Disturbance::new(DisturbanceSetup::None, 0, 1, 1);
         Vessel::new(
             VesselId::new(1).expect("valid"),
@@ -281,10 +282,7 @@ mod plan_tests {
         let linear = Vessel::new(
             v.id,
             DVector::zeros(2),
-            Dynamics::LinearDiscrete {
-                a: DMatrix::identity(2, 2),
-                b: DMatrix::zeros(2, 1),
-            },
+            super::tests::linear_dynamics(DMatrix::identity(2, 2), DMatrix::zeros(2, 1)),
             Disturbance::new(DisturbanceSetup::None, 0, 1, 2),
             1,
         );

@@ -127,8 +127,6 @@ pub(crate) struct RawVessel {
 
 #[derive(Debug)]
 pub(crate) enum RawModel {
-    LinearDiscrete(RawLinearDiscrete),
-    LinearContinuous(RawLinearContinuous),
     Auv3Dof(crate::raw_ch5::RawAuv),
     Surge(crate::raw_platoon::RawSurgeModel),
     Oscillator(RawOscillator),
@@ -143,21 +141,6 @@ pub(crate) struct RawOscillator {
     pub mass: f64,
     pub stiffness: f64,
     pub damping: f64,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct RawLinearDiscrete {
-    pub a: RawMatrix,
-    pub b: RawMatrix,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct RawLinearContinuous {
-    pub a: RawMatrix,
-    pub b: RawMatrix,
-    pub substeps: Option<u32>,
 }
 
 #[derive(Debug)]
@@ -208,9 +191,6 @@ struct RawUniformDelay {
 
 #[derive(Debug)]
 pub(crate) enum RawController {
-    RobustConsensus(RawRobustConsensus),
-    Predesigned(RawGainOnly),
-    Bounded(RawGainOnly),
     Dlmpc(Box<crate::raw_ch5::RawDlmpc>),
     TubePlatoon(crate::raw_platoon::RawPlatoon),
     NominalPlatoon(crate::raw_platoon::RawPlatoon),
@@ -244,31 +224,8 @@ pub(crate) struct RawMinMax {
     pub trigger_cost: crate::types::TriggerCost,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct RawRobustConsensus {
-    pub horizon: usize,
-    pub gain_k: RawMatrix,
-    pub eta: f64,
-    pub epsilon_squared: f64,
-    pub terminal_weight_s: RawMatrix,
-    pub cost_weight_p: RawMatrix,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct RawGainOnly {
-    pub gain_k: RawMatrix,
-}
-
 impl RawModel {
-    const KINDS: &'static [&'static str] = &[
-        "linear_discrete",
-        "linear_continuous",
-        "surge",
-        "oscillator",
-        "auv_3dof",
-    ];
+    const KINDS: &'static [&'static str] = &["surge", "oscillator", "auv_3dof"];
 
     pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
         let known = || known_kinds(Self::KINDS, kinds.model_names());
@@ -277,8 +234,6 @@ impl RawModel {
             return Ok(Self::Plugin(plugin, body));
         }
         match kind.as_str() {
-            "linear_discrete" => decode(body, path).map(Self::LinearDiscrete),
-            "linear_continuous" => decode(body, path).map(Self::LinearContinuous),
             "oscillator" => decode(body, path).map(Self::Oscillator),
             "surge" => decode(body, path).map(Self::Surge),
             "auv_3dof" => decode(body, path).map(Self::Auv3Dof),
@@ -319,15 +274,7 @@ impl RawDelay {
 }
 
 impl RawController {
-    const KINDS: &'static [&'static str] = &[
-        "robust_consensus",
-        "predesigned",
-        "bounded",
-        "min_max",
-        "tube_platoon",
-        "nominal_platoon",
-        "dlmpc",
-    ];
+    const KINDS: &'static [&'static str] = &["min_max", "tube_platoon", "nominal_platoon", "dlmpc"];
 
     pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
         let known = || known_kinds(Self::KINDS, kinds.controller_names());
@@ -336,9 +283,6 @@ impl RawController {
             return Ok(Self::Plugin(plugin, body));
         }
         match kind.as_str() {
-            "robust_consensus" => decode(body, path).map(Self::RobustConsensus),
-            "predesigned" => decode(body, path).map(Self::Predesigned),
-            "bounded" => decode(body, path).map(Self::Bounded),
             "min_max" => decode(body, path).map(Self::MinMax),
             "tube_platoon" => decode(body, path).map(Self::TubePlatoon),
             "nominal_platoon" => decode(body, path).map(Self::NominalPlatoon),
@@ -433,7 +377,7 @@ mod tests {
     #[test]
     fn unknown_field_inside_tagged_variant_is_rejected() {
         let err = RawModel::decode(
-            value("kind = 'linear_discrete'\na = [[1.0]]\nb = [[1.0]]\nc = 1\n"),
+            value("kind = 'oscillator'\nmass = 1.0\nstiffness = 0.3\ndamping = 1.1\nc = 1\n"),
             "model",
             &kinds::REGISTRY,
         )
@@ -445,7 +389,9 @@ mod tests {
     #[test]
     fn field_of_other_variant_is_rejected() {
         let err = RawModel::decode(
-            value("kind = 'linear_discrete'\na = [[1.0]]\nb = [[1.0]]\nsubsteps = 3\n"),
+            value(
+                "kind = 'oscillator'\nmass = 1.0\nstiffness = 0.3\ndamping = 1.1\nsubsteps = 3\n",
+            ),
             "model",
             &kinds::REGISTRY,
         )
@@ -477,12 +423,12 @@ mod tests {
     #[test]
     fn wrong_type_in_variant_names_the_element() {
         let err = RawController::decode(
-            value("kind = 'predesigned'\ngain_k = [[1.0, 'x']]\n"),
+            value("kind = 'min_max'\nstate_weight_q = [[1.0, 'x']]\n"),
             "controller",
             &kinds::REGISTRY,
         )
         .unwrap_err();
-        assert_eq!(err.field, "controller.gain_k[0][1]");
+        assert_eq!(err.field, "controller.state_weight_q[0][1]");
         assert!(err.reason.contains("invalid type"), "{err:?}");
     }
 
@@ -496,8 +442,8 @@ mod tests {
         }
         let err = decode::<Outer>(value("[clock]\nclock = 1\n"), "").unwrap_err();
         assert_eq!(err.field, "clock.clock");
-        let err = decode::<RawGainOnly>(value(""), "controller").unwrap_err();
-        assert_eq!(err.field, "controller.gain_k");
+        let err = decode::<RawUniformDisturbance>(value(""), "vessel[0].disturbance").unwrap_err();
+        assert_eq!(err.field, "vessel[0].disturbance.bound");
     }
 
     #[test]
@@ -515,9 +461,8 @@ mod tests {
 
     #[test]
     fn integers_are_accepted_where_floats_are_expected() {
-        let m: RawLinearDiscrete =
-            decode(value("a = [[1, 0.5]]\nb = [[2]]\n"), "model").expect("decodes");
-        assert_eq!(m.a, vec![vec![1.0, 0.5]]);
+        let raw: RawUniformDisturbance = decode(value("bound = [1, 0.5]\n"), "d").expect("decodes");
+        assert_eq!(raw.bound, vec![1.0, 0.5]);
     }
 
     #[test]

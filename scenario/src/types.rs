@@ -118,15 +118,6 @@ impl std::str::FromStr for ClockMode {
 /// The (identical) vessel dynamics.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ModelSpec {
-    /// x(k+1) = A x(k) + B u(k).
-    LinearDiscrete { a: DMatrix<f64>, b: DMatrix<f64> },
-    /// dx/dt = A x + B u, integrated with `substeps` RK4 steps per sampling
-    /// period (input held constant over the period).
-    LinearContinuous {
-        a: DMatrix<f64>,
-        b: DMatrix<f64>,
-        substeps: u32,
-    },
     /// The nonlinear oscillator of thesis Section 3.5 (`models::Oscillator`), discrete with
     /// T = the sampling period; disturbance `d = [w, v]` (external force, damping uncertainty).
     /// `mass > 0`, `stiffness >= 0`, `damping >= 0`.
@@ -159,9 +150,7 @@ impl ModelSpec {
     /// `(A, B)` of a linear model; `None` for the oscillator.
     pub fn linear(&self) -> Option<(&DMatrix<f64>, &DMatrix<f64>)> {
         match self {
-            Self::LinearDiscrete { a, b }
-            | Self::LinearContinuous { a, b, .. }
-            | Self::Surge { a, b, .. } => Some((a, b)),
+            Self::Surge { a, b, .. } => Some((a, b)),
             Self::Oscillator { .. } | Self::Auv3Dof { .. } | Self::Plugin { .. } => None,
         }
     }
@@ -195,8 +184,6 @@ impl ModelSpec {
     /// The `kind` name used in scenario files.
     pub fn kind_name(&self) -> &'static str {
         match self {
-            Self::LinearDiscrete { .. } => "linear_discrete",
-            Self::LinearContinuous { .. } => "linear_continuous",
             Self::Oscillator { .. } => "oscillator",
             Self::Surge { .. } => "surge",
             Self::Auv3Dof { .. } => "auv_3dof",
@@ -282,12 +269,6 @@ impl Default for DelaySpec {
 /// Which controller every agent runs.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ControllerSpec {
-    /// The thesis' robust distributed MPC for consensus.
-    RobustConsensus(RobustConsensusSpec),
-    /// Linear consensus protocol with a pre-designed gain (no optimisation).
-    Predesigned { gain_k: DMatrix<f64> },
-    /// Pre-designed gain with the input saturated to the input bound.
-    Bounded { gain_k: DMatrix<f64> },
     /// The thesis' self-triggered min-max DMPC (ch. 3), on the oscillator model.
     MinMax(MinMaxSpec),
     /// Thesis ch. 6: tube-based platoon DMPC, or its nominal baseline.
@@ -299,21 +280,9 @@ pub enum ControllerSpec {
 }
 
 impl ControllerSpec {
-    /// The consensus feedback gain K (m×n) of the ch. 4 controllers; `None` for min-max.
-    pub fn gain_k(&self) -> Option<&DMatrix<f64>> {
-        match self {
-            Self::RobustConsensus(spec) => Some(&spec.gain_k),
-            Self::Predesigned { gain_k } | Self::Bounded { gain_k } => Some(gain_k),
-            Self::MinMax(_) | Self::TubePlatoon(_) | Self::Dlmpc(_) | Self::Plugin(_) => None,
-        }
-    }
-
     /// The `kind` name used in scenario files.
     pub fn kind_name(&self) -> &'static str {
         match self {
-            Self::RobustConsensus(_) => "robust_consensus",
-            Self::Predesigned { .. } => "predesigned",
-            Self::Bounded { .. } => "bounded",
             Self::MinMax(_) => "min_max",
             Self::TubePlatoon(spec) if spec.ancillary.is_some() => "tube_platoon",
             Self::TubePlatoon(_) => "nominal_platoon",
@@ -327,7 +296,6 @@ impl ControllerSpec {
     /// min-max DMPC stabilises each agent to the origin and runs on a digraph.
     pub fn requires_connected_undirected_graph(&self) -> bool {
         match self {
-            Self::RobustConsensus(_) | Self::Predesigned { .. } | Self::Bounded { .. } => true,
             Self::MinMax(_) => false,
             Self::TubePlatoon(_) => false,
             // Formation tracking: every AUV hears the virtual leader, whatever the graph.
@@ -336,12 +304,6 @@ impl ControllerSpec {
                 .kind
                 .needs_connected_undirected_graph(&plugged.params),
         }
-    }
-
-    /// Whether the controller needs a linear model (`A`, `B`); min-max needs the oscillator.
-    /// A plug-in kind checks its model itself (`kind::ControllerKind::validate`).
-    pub fn requires_linear_model(&self) -> bool {
-        !matches!(self, Self::MinMax(_) | Self::Dlmpc(_) | Self::Plugin(_))
     }
 
     /// Whether agents exchange trajectories: a decentralised controller (Chapter 3's DeMPC)
@@ -404,23 +366,6 @@ pub struct MinMaxSpec {
     pub max_scp_iterations: usize,
 }
 
-/// Parameters of the robust consensus DMPC (thesis ch. 4).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RobustConsensusSpec {
-    /// Prediction horizon N, in `1..=500`, and > every link's τ_max.
-    pub horizon: usize,
-    /// Consensus gain K (m×n).
-    pub gain_k: DMatrix<f64>,
-    /// η > 0.
-    pub eta: f64,
-    /// ε² > 0.
-    pub epsilon_squared: f64,
-    /// Terminal weight S (n×n), symmetric positive definite.
-    pub terminal_weight_s: DMatrix<f64>,
-    /// Stage cost weight P (m×m), symmetric positive definite.
-    pub cost_weight_p: DMatrix<f64>,
-}
-
 impl Scenario {
     /// One line for logs and `fleet validate`, e.g.
     /// `ch4-ex1-proposed: 5 vessels, n=5, m=2, 80 ticks of 1 s, robust_consensus N=10`.
@@ -428,7 +373,6 @@ impl Scenario {
         let count = self.vessels.len();
         let plural = if count == 1 { "" } else { "s" };
         let controller = match &self.controller {
-            ControllerSpec::RobustConsensus(spec) => format!("robust_consensus N={}", spec.horizon),
             ControllerSpec::MinMax(spec) => format!(
                 "min_max N={} H_bar={} {}",
                 spec.horizon,
@@ -503,8 +447,13 @@ pub(crate) fn fleet_view(
     links: &[Link],
 ) -> kind::Fleet {
     let (state_dim, input_dim) = model.dims();
+    let model_params = match model {
+        ModelSpec::Plugin { model, .. } => model.params.clone(),
+        _ => Vec::new(),
+    };
     kind::Fleet {
         model: model.kind_name().to_string(),
+        model_params,
         state_dim,
         input_dim,
         sampling_period_s,

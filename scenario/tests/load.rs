@@ -21,13 +21,26 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// The `robust_consensus` section of `s`, as its kind reads it.
+fn robust_consensus(s: &scenario::Scenario) -> consensus::kinds::RobustConsensusSection {
+    let ControllerSpec::Plugin(plugged) = &s.controller else {
+        panic!("a registry kind: {:?}", s.controller)
+    };
+    assert_eq!(plugged.kind.name(), "robust_consensus");
+    kind::decode_params(&plugged.params).expect("its own bytes")
+}
+
 #[test]
 fn ring3_fixture_loads() {
     let s = scenario::load(&fixture("ring3.toml"), &kinds::REGISTRY).expect("fixture is valid");
     assert_eq!(s.name, "ring3");
     assert_eq!(s.seed, 7);
     assert_eq!((s.state_dim, s.input_dim), (2, 1));
-    assert!(matches!(&s.model, ModelSpec::LinearDiscrete { a, .. } if a[(1, 0)] == -1.15));
+    let ModelSpec::Plugin { model, .. } = &s.model else {
+        panic!("a registry model: {:?}", s.model)
+    };
+    let (a, _) = linear::matrices(model.kind.name(), &model.params).expect("a linear model");
+    assert_eq!(a[(1, 0)], -1.15);
     assert_eq!(s.vessels.len(), 3);
     assert_eq!(s.links.len(), 6);
     assert_eq!(
@@ -39,9 +52,8 @@ fn ring3_fixture_loads() {
         s.vessel(1).map(|v| v.disturbance.clone()),
         Some(DisturbanceSpec::None)
     );
-    assert!(
-        matches!(&s.controller, ControllerSpec::RobustConsensus(c) if c.horizon == 10 && c.eta == 0.3)
-    );
+    let c = robust_consensus(&s);
+    assert!(c.horizon == 10 && c.eta == 0.3, "{c:?}");
     assert_eq!(
         s.summary_line(),
         "ring3: 3 vessels, n=2, m=1, 80 ticks of 1 s, robust_consensus N=10"
@@ -74,9 +86,7 @@ fn child_overrides_base_deeply_and_replaces_arrays() {
         2,
         "vessel array replaced, not concatenated"
     );
-    let ControllerSpec::RobustConsensus(c) = &s.controller else {
-        panic!("kind inherited")
-    };
+    let c = robust_consensus(&s);
     assert_eq!(c.horizon, 5);
     assert_eq!(c.epsilon_squared, 60.0, "other controller keys inherited");
 }

@@ -8,8 +8,7 @@ pub mod cpu_time;
 use std::path::Path;
 
 use agent::controller::{
-    CondensedProgram, CondensedShape, ConicProgram, ControllerError, ControllerParams, IntervalQp,
-    RobustConsensus, SolveOptions,
+    CondensedProgram, CondensedShape, ConicProgram, IntervalQp, RobustConsensus, SolveOptions,
 };
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
@@ -32,16 +31,11 @@ pub fn example_1_fleet_with(options: &SolveOptions) -> InProcessFleet<RobustCons
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch4-ex1-proposed.toml");
     let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the Example 1 scenario loads");
     InProcessFleet::with_controllers(&scenario, &kinds::REGISTRY, |setup| {
-        match agent::controller_params(setup) {
-            Some(ControllerParams::RobustConsensus(p)) => {
-                let controller = RobustConsensus::with_options(&p, options.clone())?;
-                Ok(Box::new(controller))
-            }
-            _ => Err(ControllerError::InvalidParameter {
-                name: "controller",
-                reason: "expected robust_consensus".into(),
-            }),
-        }
+        let params = consensus::kinds::robust_consensus_params_of(setup)?;
+        Ok(Box::new(RobustConsensus::with_options(
+            &params,
+            options.clone(),
+        )?))
     })
     .expect("the fleet builds")
 }

@@ -1,6 +1,7 @@
-//! The built-in thesis controllers, behind the plug-in API's [`Controller`] trait (crate
-//! `kind`): Chapters 3, 5 and 6 here, Chapter 4's from its crate (`controllers/consensus`),
-//! until each moves behind `kind::ControllerKind`.
+//! The built-in thesis controllers of Chapters 3, 5 and 6, behind the plug-in API's
+//! [`Controller`] trait (crate `kind`), until each moves into a crate of its own behind
+//! `kind::ControllerKind` as Chapter 4's has (`controllers/consensus`, re-exported here for the
+//! benches).
 
 use kind::checks as linalg;
 use numerics::status;
@@ -25,21 +26,15 @@ pub use kind::controller::{
 /// Which controller to build, with its parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ControllerParams {
-    RobustConsensus(RobustConsensusParams),
-    Predesigned(BaselineParams),
-    Bounded(BaselineParams),
     TubePlatoon(Box<TubePlatoonParams>),
     /// Self-triggered min-max DMPC (Chapter 3).
-    MinMax(MinMaxParams),
+    MinMax(Box<MinMaxParams>),
     Dlmpc(Box<DlmpcParams>),
 }
 
 /// Builds the controller described by `spec`.
 pub fn build(spec: &ControllerParams) -> Result<Box<dyn Controller>, ControllerError> {
     Ok(match spec {
-        ControllerParams::RobustConsensus(p) => Box::new(RobustConsensus::new(p)?),
-        ControllerParams::Predesigned(p) => Box::new(Predesigned::new(p)?),
-        ControllerParams::Bounded(p) => Box::new(Bounded::new(p)?),
         ControllerParams::TubePlatoon(p) => Box::new(TubePlatoon::new(p)?),
         ControllerParams::MinMax(p) => Box::new(minmax::MinMax::new(p)?),
         ControllerParams::Dlmpc(p) => Box::new(Dlmpc::new(p)?),

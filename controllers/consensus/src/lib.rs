@@ -9,8 +9,9 @@
 //! Sign convention (THESIS-NOTES note 5): `u = K sum_j a_ij (x_i - x_j) + c`, the `+` form, for
 //! which the printed gains satisfy Lemma 4.1.
 //!
-//! The controllers live here; their scenario section, setups, metrics and `fleet reproduce ch4`
-//! still go through the runtime's built-in paths until they move behind `kind::ControllerKind`.
+//! The three controller kinds ([`kinds`]) read their `[controller]` section and predict with the
+//! fleet's linear model (crate `linear`). The disagreement `D(t)` is still computed by the
+//! coordinator for every run, and `fleet reproduce ch4` still lives in `launch`.
 
 use kind::checks as linalg;
 use nalgebra::DMatrix;
@@ -20,6 +21,7 @@ mod assumed;
 mod baselines;
 mod condensed_cones;
 mod input_relaxation;
+pub mod kinds;
 mod law_feasible;
 mod polytopic;
 mod qp_layout;

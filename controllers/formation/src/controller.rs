@@ -274,7 +274,9 @@ mod tests {
     use super::*;
     use crate::params::Offset;
     use msgs::clock::{AgentClockSetup, ClockSetup};
-    use msgs::coordinator_to_all::{ControllerSetup, DelaySetup, KindSetup, NeighbourSetup};
+    use msgs::coordinator_to_all::{
+        ControllerSetup, DelaySetup, KindSetup, ModelSetup, NeighbourSetup,
+    };
     use msgs::{KindName, RunId, VesselId};
 
     fn params() -> FormationParams {
@@ -308,6 +310,14 @@ mod tests {
             state_dim: 4,
             input_dim: 2,
             initial_state: vec![0.0; 4],
+            model: ModelSetup::Plugin {
+                model: KindSetup {
+                    kind: KindName::new("double_integrator").expect("name"),
+                    params: vec![],
+                },
+                state_dim: 4,
+                input_dim: 2,
+            },
             neighbours: vec![NeighbourSetup {
                 id: VesselId::new(neighbour).expect("id"),
                 weight: 1.0,

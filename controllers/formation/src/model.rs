@@ -10,17 +10,17 @@ use serde::{Deserialize, Serialize};
 /// The most axes a vehicle moves in.
 pub const MAX_AXES: usize = 3;
 
-const POSITIONS: [Quantity; MAX_AXES] = [
+static POSITIONS: [Quantity; MAX_AXES] = [
     Quantity::new("x", "m"),
     Quantity::new("y", "m"),
     Quantity::new("z", "m"),
 ];
-const VELOCITIES: [Quantity; MAX_AXES] = [
+static VELOCITIES: [Quantity; MAX_AXES] = [
     Quantity::new("v_x", "m/s"),
     Quantity::new("v_y", "m/s"),
     Quantity::new("v_z", "m/s"),
 ];
-const ACCELERATIONS: [Quantity; MAX_AXES] = [
+static ACCELERATIONS: [Quantity; MAX_AXES] = [
     Quantity::new("a_x", "m/s^2"),
     Quantity::new("a_y", "m/s^2"),
     Quantity::new("a_z", "m/s^2"),
@@ -63,7 +63,7 @@ impl DoubleIntegrator {
         let states = POSITIONS[..axes]
             .iter()
             .chain(&VELOCITIES[..axes])
-            .copied()
+            .cloned()
             .collect();
         Ok(Self { axes, states })
     }
@@ -120,7 +120,7 @@ mod tests {
         for (got, want) in next.iter().zip(expected) {
             assert!((got - want).abs() < 1e-15, "{got} vs {want}");
         }
-        let names: Vec<&str> = model.states().iter().map(|q| q.name).collect();
+        let names: Vec<&str> = model.states().iter().map(|q| q.name.as_ref()).collect();
         assert_eq!(names, ["x", "y", "v_x", "v_y"]);
         assert_eq!(model.inputs()[1].unit, "m/s^2");
     }

@@ -54,7 +54,6 @@ pub(crate) fn build(
         raw.controller,
         controller::Fleet {
             dims,
-            links: &links,
             vessels: &fleet.vessels,
             input_bound: input_bound_inf,
             view: &fleet_view,
@@ -138,8 +137,7 @@ fn check_duration(ticks: u64) -> Result<(), FieldError> {
     in_range(ticks, 1, MAX_DURATION_TICKS, "duration_ticks").map(|_| ())
 }
 
-/// A must be square (n x n), B must have n rows; m = columns of B >= 1 is
-/// guaranteed by the non-empty-row rule of [`matrix::matrix`].
+/// The `[model]` section: a registry model kind's, or a built-in model's.
 fn model(
     value: toml::Value,
     kinds: &kind::Registry,
@@ -157,19 +155,9 @@ fn model(
                 input_dim,
             }
         }
-        RawModel::LinearDiscrete(raw) => {
-            let (a, b) = model_matrices(&raw.a, &raw.b)?;
-            ModelSpec::LinearDiscrete { a, b }
-        }
         RawModel::Auv3Dof(raw) => {
             let (params, substeps) = dlmpc::auv_model(&raw, DEFAULT_SUBSTEPS)?;
             ModelSpec::Auv3Dof { params, substeps }
-        }
-        RawModel::LinearContinuous(raw) => {
-            let (a, b) = model_matrices(&raw.a, &raw.b)?;
-            let substeps = raw.substeps.unwrap_or(DEFAULT_SUBSTEPS);
-            let substeps = in_range(substeps, MIN_SUBSTEPS, MAX_SUBSTEPS, "model.substeps")?;
-            ModelSpec::LinearContinuous { a, b, substeps }
         }
         RawModel::Oscillator(raw) => ModelSpec::Oscillator {
             mass: positive(raw.mass, "model.mass")?,
@@ -187,24 +175,4 @@ fn model(
         }
     };
     Ok(model)
-}
-
-type Matrices = (nalgebra::DMatrix<f64>, nalgebra::DMatrix<f64>);
-
-fn model_matrices(a: &[Vec<f64>], b: &[Vec<f64>]) -> Result<Matrices, FieldError> {
-    let a = matrix::matrix(a, "model.a")?;
-    let n = a.nrows();
-    if a.ncols() != n {
-        let reason = format!("must be square, but is {}x{}", n, a.ncols());
-        return Err(FieldError::new("model.a", reason));
-    }
-    let b = matrix::matrix(b, "model.b")?;
-    if b.nrows() != n {
-        let reason = format!(
-            "has {} rows, expected n = {n} (the size of model.a)",
-            b.nrows()
-        );
-        return Err(FieldError::new("model.b", reason));
-    }
-    Ok((a, b))
 }

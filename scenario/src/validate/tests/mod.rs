@@ -7,7 +7,7 @@ mod clock;
 mod document;
 mod fleet_and_controller;
 
-use crate::{load_str, ControllerSpec, DelaySpec, DisturbanceSpec, ModelSpec, ScenarioError};
+use crate::{load_str, DelaySpec, DisturbanceSpec, ScenarioError};
 
 pub(super) const VALID: &str = r#"
 name = "ring3"
@@ -122,7 +122,7 @@ fn valid_document_loads() {
         s.vessel(2).map(|v| &v.disturbance),
         Some(DisturbanceSpec::Sine { .. })
     ));
-    assert!(matches!(s.controller, ControllerSpec::RobustConsensus(ref c) if c.horizon == 10));
+    assert_eq!(s.controller.kind_name(), "robust_consensus");
     assert_eq!(
         s.summary_line(),
         "ring3: 3 vessels, n=2, m=1, 80 ticks of 1 s, robust_consensus N=10"
@@ -169,12 +169,9 @@ fn defaults_apply_when_optional_parts_are_omitted() {
 }
 
 #[test]
-fn continuous_model_defaults_substeps() {
+fn a_continuous_model_loads_without_substeps() {
     let s = load(&edited("linear_discrete", "linear_continuous")).expect("valid");
-    assert!(matches!(
-        s.model,
-        ModelSpec::LinearContinuous { substeps: 10, .. }
-    ));
+    assert_eq!(s.model.kind_name(), "linear_continuous");
 }
 
 #[test]
