@@ -1,7 +1,6 @@
 //! The built-in thesis controllers of Chapters 3, 5 and 6, behind the plug-in API's
 //! [`Controller`] trait (crate `kind`), until each moves into a crate of its own behind
-//! `kind::ControllerKind` as Chapter 4's has (`controllers/consensus`, re-exported here for the
-//! benches).
+//! `kind::ControllerKind` as Chapter 4's has (`controllers/consensus`).
 
 use kind::checks as linalg;
 use numerics::status;
@@ -10,11 +9,6 @@ mod dlmpc;
 mod minmax;
 mod tube;
 
-pub use consensus::{
-    assumed_trajectory, assumed_trajectory_into, BaselineParams, Bounded, CondensedProgram,
-    CondensedShape, ConicProgram, DenseNotSolved, IntervalQp, PlanMemory, PolytopicError,
-    Predesigned, RobustConsensus, RobustConsensusParams, SolveOptions, SolvePaths,
-};
 pub use dlmpc::{Dlmpc, DlmpcParams};
 pub use minmax::{MinMaxParams, TriggerCost};
 pub use tube::{TubePlatoon, TubePlatoonParams};

@@ -3,7 +3,7 @@
 //! Representative state: thesis Example 1 (five agents, delays in [1, 3]) run in-process to
 //! tick 10, agent 1.
 //!
-//! `cargo bench -p agent --bench solvers`
+//! `cargo bench -p consensus --bench solvers`
 
 //! Every case is measured twice: wall time (group `ch4_wall`) and the thread's CPU time (group
 //! `ch4_cpu`), because the machine's two cores are shared.
@@ -12,8 +12,8 @@ mod support;
 
 use std::hint::black_box;
 
-use agent::controller::{CondensedShape, Controller, SolveOptions};
 use clarabel::solver::DefaultSettings;
+use consensus::{CondensedShape, Controller, SolveOptions};
 use criterion::measurement::{Measurement, WallTime};
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use support::cpu_time::ThreadCpuTime;

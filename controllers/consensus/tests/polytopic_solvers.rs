@@ -56,15 +56,12 @@ fn clarabel_and_osqp_agree_on_the_polytopic_step() {
 /// Clarabel's polytopic solve (`polytopic_value`) and Clarabel's conic solve, to the relative
 /// 1e-5 that the 1e-6 tolerances give (the variables differ, so only values compare).
 fn dense_reaches_the_optimal_values(
-    fleet: &mut inproc::InProcessFleet<agent::controller::RobustConsensus>,
+    fleet: &mut inproc::InProcessFleet<consensus::RobustConsensus>,
     agent: usize,
-    (conic, polytopic): (
-        &agent::controller::ConicProgram,
-        &agent::controller::IntervalQp,
-    ),
+    (conic, polytopic): (&consensus::ConicProgram, &consensus::IntervalQp),
     polytopic_value: f64,
 ) {
-    use agent::controller::CondensedShape;
+    use consensus::CondensedShape;
     let conic_value = {
         let x = support::clarabel_solve(&mut support::clarabel(conic)).expect("clarabel solved");
         // The two programs share their objective; only the constraints differ.

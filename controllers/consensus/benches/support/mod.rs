@@ -7,11 +7,11 @@ pub mod cpu_time;
 
 use std::path::Path;
 
-use agent::controller::{
-    CondensedProgram, CondensedShape, ConicProgram, IntervalQp, RobustConsensus, SolveOptions,
-};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
+use consensus::{
+    CondensedProgram, CondensedShape, ConicProgram, IntervalQp, RobustConsensus, SolveOptions,
+};
 use inproc::InProcessFleet;
 
 /// Residual tolerance both solvers are held to (issue 7: "equal accuracy, e.g. 1e-6").
