@@ -28,7 +28,7 @@ pub fn example_1_fleet() -> InProcessFleet<RobustConsensus> {
 
 /// [`example_1_fleet`] with other solve options in the controllers.
 pub fn example_1_fleet_with(options: &SolveOptions) -> InProcessFleet<RobustConsensus> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch4-ex1-proposed.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/ch4-ex1-proposed.toml");
     let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the Example 1 scenario loads");
     InProcessFleet::with_controllers(&scenario, &kinds::REGISTRY, |setup| {
         let params = consensus::kinds::robust_consensus_params_of(setup)?;
