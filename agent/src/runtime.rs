@@ -14,7 +14,6 @@ use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{AgentSetup, RunControl};
 use msgs::VesselId;
 use nalgebra::DVector;
-use smallvec::SmallVec;
 
 use kind::Registry;
 
@@ -25,7 +24,7 @@ use crate::ports::open_ports;
 pub use crate::ports::receive_setup;
 pub(crate) use crate::ports::{Neighbour, Ports};
 use crate::schedule::Schedule;
-use crate::step_core::{self, Heard};
+use crate::step_core::{self, age_out_ticks, Heard};
 use crate::tick::{MeasuredTick, TickMessage};
 
 pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
@@ -36,7 +35,7 @@ pub(crate) const SETUP_TIMEOUT: Duration = Duration::from_secs(600);
 /// plant is gone) and at the silence limit; a tick wakes the agent at once (the tick topic has a
 /// paired event service), and each tick the agent reads control first anyway. A wake-up without
 /// a tick costs the fleet's cores: at 10 ms, a thousand agents waiting out ticks of 150-250 ms
-/// woke about 100 000 times a second between them (BENCHMARKS.md 3.5).
+/// woke about 100 000 times a second between them (HISTORY.md 3.5).
 const POLL: Duration = Duration::from_millis(200);
 /// Longest wait before the first tick, while the rest of the fleet starts. The first tick
 /// wakes the agent at once; this only paces the `Ready` repeats and the control checks. It was
@@ -94,9 +93,6 @@ pub(crate) struct Agent {
     pub(crate) spare_state: Option<DVector<f64>>,
 }
 
-/// Links an agent reads without allocating their list (more spill to the heap).
-const INLINE_NEIGHBOURS: usize = 8;
-
 /// How the agent process starts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Start {
@@ -110,8 +106,6 @@ pub enum Start {
     /// is a race, and a lockstep run must not depend on it.
     Rejoin,
 }
-
-pub use crate::step_core::age_out_ticks;
 
 /// Runs the agent until the plant says the run is over.
 pub fn run(
@@ -436,16 +430,12 @@ impl Agent {
 
     fn compute(&mut self, tick: u64, state: &DVector<f64>) -> Result<StepOutcome, AgentError> {
         let age_out = step_core::age_out_for(self.controller.as_ref(), self.age_out_ticks);
-        let heard: SmallVec<[Heard<'_>; INLINE_NEIGHBOURS]> = self
-            .neighbours
-            .iter()
-            .map(|n| Heard {
-                id: n.id.get(),
-                weight: n.weight,
-                latest: n.line.latest(),
-            })
-            .collect();
-        let views = step_core::neighbour_views(&heard, tick, age_out);
+        let heard = self.neighbours.iter().map(|n| Heard {
+            id: n.id.get(),
+            weight: n.weight,
+            latest: n.line.latest(),
+        });
+        let views = step_core::neighbour_views(heard, tick, age_out);
         self.totals.aged_out += views.aged_out as u64;
         let outcome = step_core::step(self.controller.as_mut(), tick, state, &views)?;
         if let Some(fallback) = outcome.fallback {

@@ -34,21 +34,26 @@ pub struct Views<'a> {
     pub aged_out: usize,
 }
 
-/// Every neighbour heard from, except those whose last broadcast is older than `age_out`
+/// `heard` yields every incoming link (it is walked up to three times, so it is a cheap clone
+/// of an iterator over the agent's links, not a collected list). Every neighbour heard from, except those whose last broadcast is older than `age_out`
 /// ticks (`None`: none is dropped); never all of them: with every neighbour dead or frozen,
 /// their old plans (extended by the algorithm's rule) are still better than none.
-pub fn neighbour_views<'a>(heard: &[Heard<'a>], tick: u64, age_out: Option<u64>) -> Views<'a> {
+pub fn neighbour_views<'a>(
+    heard: impl Iterator<Item = Heard<'a>> + Clone,
+    tick: u64,
+    age_out: Option<u64>,
+) -> Views<'a> {
     let fresh =
         |sent_tick: u64| age_out.is_none_or(|bound| tick.saturating_sub(sent_tick) <= bound);
-    let view = |link: &Heard<'a>, delivered: &'a Delivered| NeighbourInfo {
+    let view = |link: Heard<'a>, delivered: &'a Delivered| NeighbourInfo {
         id: link.id,
         weight: link.weight,
         sent_tick: delivered.sent_tick,
         states: &delivered.states,
     };
-    let known = heard.iter().filter(|link| link.latest.is_some()).count();
+    let known = heard.clone().filter(|link| link.latest.is_some()).count();
     let neighbours: SmallVec<[NeighbourInfo<'a>; INLINE_NEIGHBOURS]> = heard
-        .iter()
+        .clone()
         .filter_map(|link| {
             let delivered = link.latest.filter(|d| fresh(d.sent_tick))?;
             Some(view(link, delivered))
@@ -56,7 +61,6 @@ pub fn neighbour_views<'a>(heard: &[Heard<'a>], tick: u64, age_out: Option<u64>)
         .collect();
     let neighbours = if neighbours.is_empty() && known > 0 {
         heard
-            .iter()
             .filter_map(|link| Some(view(link, link.latest?)))
             .collect()
     } else {
@@ -118,14 +122,14 @@ mod tests {
                 latest: None,
             },
         ];
-        let views = neighbour_views(&heard, 10, Some(3));
+        let views = neighbour_views(heard.iter().copied(), 10, Some(3));
         let ids: Vec<u16> = views.neighbours.iter().map(|n| n.id).collect();
         assert_eq!((ids, views.aged_out), (vec![2], 1));
         // Both stale: both kept.
-        let views = neighbour_views(&heard, 20, Some(3));
+        let views = neighbour_views(heard.iter().copied(), 20, Some(3));
         assert_eq!((views.neighbours.len(), views.aged_out), (2, 0));
         // A controller that keeps aged neighbours sees every one heard from.
-        let views = neighbour_views(&heard, 20, None);
+        let views = neighbour_views(heard.iter().copied(), 20, None);
         assert_eq!(views.neighbours.len(), 2);
     }
 }

@@ -60,7 +60,7 @@ struct Link {
 /// One agent: its controller, schedule and delay lines, as in the agent process.
 struct LocalAgent<C: ?Sized> {
     setup: AgentSetup,
-    /// As the agent process's ([`agent::runtime::age_out_ticks`]).
+    /// As the agent process's ([`agent::step_core::age_out_ticks`]).
     age_out_ticks: u64,
     controller: Box<C>,
     schedule: Schedule,
@@ -377,16 +377,12 @@ fn with_context<C: Controller + ?Sized, R>(
     f: impl FnOnce(&mut C, &StepContext<'_>) -> R,
 ) -> R {
     let age_out = step_core::age_out_for(agent.controller.as_ref(), agent.age_out_ticks);
-    let heard: Vec<Heard<'_>> = agent
-        .links
-        .iter()
-        .map(|link| Heard {
-            id: link.from.get(),
-            weight: link.weight,
-            latest: link.line.latest(),
-        })
-        .collect();
-    let views = step_core::neighbour_views(&heard, tick, age_out);
+    let heard = agent.links.iter().map(|link| Heard {
+        id: link.from.get(),
+        weight: link.weight,
+        latest: link.line.latest(),
+    });
+    let views = step_core::neighbour_views(heard, tick, age_out);
     f(
         &mut agent.controller,
         &StepContext {

@@ -86,7 +86,7 @@ pub trait Controller: Send {
     fn diagnostics(&self) -> Option<msgs::agent_to_coordinator::StepDiagnostics> {
         None
     }
-    /// Whether a neighbour whose broadcast has aged out (see `runtime::age_out_ticks`) may be
+    /// Whether a neighbour whose broadcast has aged out (see `agent::step_core::age_out_ticks`) may be
     /// left out of the problem. A platoon follower cannot drop its predecessor: it keeps the
     /// extension of the last broadcast instead.
     fn drops_aged_neighbours(&self) -> bool {

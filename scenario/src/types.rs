@@ -126,13 +126,9 @@ pub enum ModelSpec {
         stiffness: f64,
         damping: f64,
     },
-    /// Thesis (6.2), the parameters per vessel ([`Vessel::surge`]); `a` and `b` are only the
-    /// double integrator's structure (`n = 2`, `m = 1`), for the dimensions.
-    Surge {
-        a: DMatrix<f64>,
-        b: DMatrix<f64>,
-        substeps: u32,
-    },
+    /// Thesis (6.2), the parameters per vessel ([`Vessel::surge`]): state `[x, mu]`, input the
+    /// surge force (`n = 2`, `m = 1`), RK4 at `substeps` per period.
+    Surge { substeps: u32 },
     /// The Chapter 5 AUV (nonlinear, n = 6, m = 3), RK4 at `substeps` per period.
     Auv3Dof {
         params: crate::types_ch5::AuvModelSpec,
@@ -147,28 +143,16 @@ pub enum ModelSpec {
 }
 
 impl ModelSpec {
-    /// `(A, B)` of a linear model; `None` for the oscillator.
-    pub fn linear(&self) -> Option<(&DMatrix<f64>, &DMatrix<f64>)> {
-        match self {
-            Self::Surge { a, b, .. } => Some((a, b)),
-            Self::Oscillator { .. } | Self::Auv3Dof { .. } | Self::Plugin { .. } => None,
-        }
-    }
-
     /// `(n, m)`: state and input dimensions.
     pub fn dims(&self) -> (usize, usize) {
-        if let Self::Plugin {
-            state_dim,
-            input_dim,
-            ..
-        } = self
-        {
-            return (*state_dim, *input_dim);
-        }
-        match self.linear() {
-            Some((a, b)) => (a.nrows(), b.ncols()),
-            None if matches!(self, Self::Auv3Dof { .. }) => (6, 3),
-            None => (2, 1),
+        match self {
+            Self::Plugin {
+                state_dim,
+                input_dim,
+                ..
+            } => (*state_dim, *input_dim),
+            Self::Auv3Dof { .. } => (6, 3),
+            Self::Oscillator { .. } | Self::Surge { .. } => (2, 1),
         }
     }
 

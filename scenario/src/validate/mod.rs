@@ -167,11 +167,7 @@ fn model(
         RawModel::Surge(raw) => {
             let substeps = raw.substeps.unwrap_or(DEFAULT_SUBSTEPS);
             let substeps = in_range(substeps, MIN_SUBSTEPS, MAX_SUBSTEPS, "model.substeps")?;
-            ModelSpec::Surge {
-                a: nalgebra::DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]),
-                b: nalgebra::DMatrix::from_row_slice(2, 1, &[0.0, 1.0]),
-                substeps,
-            }
+            ModelSpec::Surge { substeps }
         }
     };
     Ok(model)
