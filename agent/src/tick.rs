@@ -2,7 +2,7 @@
 //!
 //! The tick carries every vessel's state, and every agent receives it. Decoding it whole cost
 //! each agent an allocation and a pass per vessel: at 1000 vessels, a sixth of the fleet's CPU
-//! (BENCHMARKS.md 3.6). The agent reads it in place instead, from shared memory
+//! (HISTORY.md 3.6). The agent reads it in place instead, from shared memory
 //! ([`PlantTickView`], validated whole), and copies out only its own state and, when it rejoins
 //! a run, its neighbours'.
 

@@ -410,7 +410,7 @@ fn main() {
             .collect();
         // The reference is the spinning socket: a woken or blocking median on a virtual
         // machine is either a couple of microseconds or some thirty, from run to run, as the
-        // sleeping side's CPU did or did not halt (BENCHMARKS.md 2.4), for either transport.
+        // sleeping side's CPU did or did not halt (HISTORY.md 2.4), for either transport.
         let uds = results
             .iter()
             .find(|(t, _)| *t == Transport::UdsSpin)

@@ -2,7 +2,7 @@
 //!
 //! iceoryx2's event service sends one Unix datagram per listener: the plant's tick wake-up
 //! was a hundred `sendto`s a tick in a 100-agent fleet, each waking its agent on its own, and
-//! every agent's wait was a socket receive with `fcntl`s around it (BENCHMARKS.md 3.9). A bell
+//! every agent's wait was a socket receive with `fcntl`s around it (HISTORY.md 3.9). A bell
 //! is rung with an atomic increment and at most one `futex` wake for all its sleepers, and
 //! waited on with `futex` waits, whose timeouts are as precise as the kernel's timers.
 //!

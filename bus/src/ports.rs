@@ -223,7 +223,7 @@ pub struct Subscriber {
     /// dropped on overflow). Until the bell rings again nothing new can be there (a publisher
     /// rings after its send), so a receive returns at once without asking iceoryx2, whose
     /// empty receive is two locks and a look at every connection, in memory other processes
-    /// write (BENCHMARKS.md 3.11). Set by a receive that finds the queue empty (to the count
+    /// write (HISTORY.md 3.11). Set by a receive that finds the queue empty (to the count
     /// read before it), and advanced by one per message received where every message is rung
     /// once ([`Subscriber::counts_receipts`]). `None` until the first empty receive.
     consumed_rings: Cell<Option<u32>>,

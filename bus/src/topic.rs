@@ -33,7 +33,7 @@ pub(crate) const SHARD_VESSELS: u16 = 64;
 /// of their own. One subscriber over every agent of a large fleet made each receive scan a
 /// thousand connections: iceoryx2's receive looks at the connections in order from the first
 /// until one has data, so draining a tick's answers cost the plant (and the reports the
-/// coordinator) about half a million looks (BENCHMARKS.md 3.8). The plant and the
+/// coordinator) about half a million looks (HISTORY.md 3.8). The plant and the
 /// coordinator subscribe to every shard ([`crate::Subscriber::over`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Shard(u16);

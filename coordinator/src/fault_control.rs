@@ -21,7 +21,7 @@ const REAP_PERIOD: Duration = Duration::from_millis(200);
 /// The same when `fleet` supervises the run: it tells of every process of the fleet that ends,
 /// and the look follows at once, so the periodic one only covers processes `fleet` did not
 /// start. Each look reads every node's details file: at the 200 ms period it was a third of the
-/// coordinator's samples in a 100-agent fleet (BENCHMARKS.md 3.10).
+/// coordinator's samples in a 100-agent fleet (HISTORY.md 3.10).
 const SUPERVISED_REAP_PERIOD: Duration = Duration::from_secs(2);
 
 /// A fault that was injected, as `summary.json` lists it.

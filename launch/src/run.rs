@@ -24,7 +24,7 @@ const EXIT_GRACE: Duration = Duration::from_secs(5);
 const EXIT_AFTER_FAILURE: Duration = Duration::from_secs(2);
 /// How often the watch asks each child whether it ended. It woke for every progress line, one
 /// a tick: at 500 ticks a second, a hundred agents' `wait4`s were 1.8 % of the fleet's
-/// samples (BENCHMARKS.md 3.11). A death is noticed at most this much later.
+/// samples (HISTORY.md 3.11). A death is noticed at most this much later.
 const CHILDREN_CHECK_PERIOD: Duration = Duration::from_millis(20);
 /// The watch's wake-up when nothing else comes.
 const WATCH_POLL: Duration = Duration::from_millis(50);

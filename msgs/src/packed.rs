@@ -5,7 +5,7 @@
 //! `#[serde(with = "crate::packed::f64s")]` (or `u32s`, `u16s`); the length is checked to be a
 //! multiple of one number's, the numbers themselves by each message's `Validate` (NaN and
 //! infinity are errors there). A borrowed message can keep the byte string and read it with
-//! [`numbers`] (the plant's tick: BENCHMARKS.md 3.6).
+//! [`numbers`] (the plant's tick: HISTORY.md 3.6).
 
 /// A number that travels as its little-endian bytes.
 pub(crate) trait LeNumber: bytemuck::Pod {

@@ -10,7 +10,7 @@ use crate::packed::{number_at, numbers, LeNumber};
 /// `values[ends[i - 1]..ends[i]]` (from 0 for the first). All three travel as byte strings, so
 /// that an agent can read the one or few states it needs in place ([`MeasuredStatesView`])
 /// instead of decoding every vessel's: at 1000 vessels the decoding of the whole tick was a
-/// sixth of the fleet's CPU (BENCHMARKS.md 3.6).
+/// sixth of the fleet's CPU (HISTORY.md 3.6).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct MeasuredStates {
     #[serde(with = "crate::packed::u16s")]

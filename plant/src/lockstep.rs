@@ -402,7 +402,7 @@ pub(crate) fn send_aborted(
 /// Notices a dead coordinator, at most every [`WATCH_PERIOD`], by the lock it holds on the tick
 /// topic's bell while it lives (`bus::ServiceHandle::creator_alive`). It asked iceoryx2's node
 /// states before, which read every node's details file: 9 % of the plant's samples in a
-/// 100-agent fleet (BENCHMARKS.md 3.10).
+/// 100-agent fleet (HISTORY.md 3.10).
 pub(crate) struct Watchdog {
     last_check: Instant,
     period: Duration,

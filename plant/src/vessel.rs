@@ -52,7 +52,7 @@ impl Vessel {
     /// answer arrived `index` ticks after its measurement; beyond the end the input is zero).
     pub fn accept_sequence_at(&mut self, inputs: &[Vec<f64>], index: usize) {
         // Into the last sequence's vectors: a new vector per input per answer was about 40 %
-        // of the plant's allocations in a 100-agent fleet (BENCHMARKS.md 3.11).
+        // of the plant's allocations in a 100-agent fleet (HISTORY.md 3.11).
         refill(&mut self.sequence, inputs.iter().map(Vec::as_slice));
         self.next_in_sequence = index;
         self.ancillary = None;

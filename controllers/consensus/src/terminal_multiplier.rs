@@ -1,6 +1,6 @@
 //! The condensed (4.16) with the terminal cone as its only cone, by a search for the cone's
 //! multiplier. Of the 100-agent fleet's condensed steps, about four in five have the terminal
-//! cone alone active at the optimum (BENCHMARKS.md, 1.6); for them this replaces an
+//! cone alone active at the optimum (HISTORY.md, 1.6); for them this replaces an
 //! interior-point method by a few box QPs.
 //!
 //! `min d' M d  s.t.  lower <= d <= upper,  ||e + T d|| <= r` (`T = L^T S_N`). For a multiplier

@@ -11,7 +11,7 @@
 //! Why it exists next to Clarabel: the Chapter 4 step condensed to its 20 inputs is a problem of
 //! this size. Clarabel's sparse machinery (a 240-row KKT system for the sparse form, iterative
 //! refinement) costs 55-60 us per iteration on the step, and the condensed form's dense `G`
-//! fills its sparse factor; an iteration here costs 15-20 us (BENCHMARKS.md, 1.5). It does not
+//! fills its sparse factor; an iteration here costs 15-20 us (HISTORY.md, 1.5). It does not
 //! detect infeasibility: a problem it does not solve to its tolerances, within its iterations
 //! and without stalling, is reported as not solved, and the caller goes to Clarabel.
 

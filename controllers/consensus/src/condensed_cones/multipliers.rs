@@ -1,7 +1,7 @@
 //! The condensed (4.16) over the bounds and a few of its cones, by a search for the cones'
 //! multipliers: what [`super::super::terminal_multiplier`] does for the terminal cone alone,
 //! for the steps whose optimum touches tube cones as well (about one in seven of the 100-agent
-//! fleet's condensed steps, BENCHMARKS.md 1.8). Its answer satisfies the KKT conditions of the
+//! fleet's condensed steps, HISTORY.md 1.8). Its answer satisfies the KKT conditions of the
 //! program over the bounds and those cones; when it ends without one, the caller solves the
 //! interior-point programs instead.
 //!

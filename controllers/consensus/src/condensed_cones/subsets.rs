@@ -1,6 +1,6 @@
 //! The condensed (4.16) solved over some of its cones first. In the 100-agent fleet's
 //! condensed steps the terminal cone alone is active at the optimum in about four of five
-//! (BENCHMARKS.md, 1.6), and a program of the bounds and one cone takes half the time per
+//! (HISTORY.md, 1.6), and a program of the bounds and one cone takes half the time per
 //! interior-point iteration of one with all ten, in as many iterations.
 //!
 //! Leaving cones out relaxes the program, so an optimum of the relaxed program that lies in the
