@@ -70,6 +70,15 @@ pub struct Collected {
     pub timings: Vec<msgs::clock::TickTiming>,
 }
 
+impl Collected {
+    /// Ticks the plant ran: its own count, or the ticks it logged when it never said.
+    pub fn ticks_run(&self) -> u64 {
+        self.plant_end
+            .as_ref()
+            .map_or(self.records.len() as u64, |end| end.ticks)
+    }
+}
+
 struct Ports {
     _services: Vec<ServiceHandle>,
     control: Option<(ServiceHandle, Publisher)>,

@@ -2,5 +2,4 @@
 
 pub use ::figures::*;
 
-pub use crate::figures_ch3::{plot_stacked_series, plot_triggers};
 pub use crate::figures_platoon as platoon;

@@ -1,21 +1,18 @@
 //! The coordinator: the only reader of the scenario file. It creates the run's services, serves
 //! every process its part of the scenario ([`serve`]), collects what the plant and the agents
 //! report ([`collect`]), and writes the results directory ([`results`], [`metrics`],
-//! [`metrics_ch3`], [`figures`]). [`progress`] is its stdout protocol with `fleet`.
+//! [`figures`]). [`progress`] is its stdout protocol with `fleet`.
 
 pub mod collect;
 pub mod fault_control;
 pub mod figures;
-mod figures_ch3;
 mod figures_ch5;
 pub mod figures_platoon;
 pub mod metrics;
-pub mod metrics_ch3;
 pub mod metrics_ch5;
 pub mod metrics_platoon;
 pub mod progress;
 pub mod results;
-pub mod results_ch3;
 pub mod results_clock;
 mod results_kind;
 pub mod serve;

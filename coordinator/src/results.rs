@@ -10,13 +10,12 @@ use std::path::Path;
 
 use msgs::agent_to_coordinator::StepReport;
 use msgs::plant_to_coordinator::TickRecord;
-use scenario::{ControllerSpec, Scenario};
+use scenario::Scenario;
 use serde_json::{json, Value};
 
 use crate::collect::Collected;
 use crate::figures;
 use crate::metrics::{self, Graph, TrajectoryRecord};
-use crate::results_ch3;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ResultsError {
@@ -73,7 +72,7 @@ pub fn graph(scenario: &Scenario) -> Graph {
     }
 }
 
-/// `d` is the disturbance dimension (n, or 2 for the oscillator's `[w, v]`).
+/// `d` is the disturbance dimension (the state dimension unless the model has its own).
 fn trajectories_csv(rows: &[TrajectoryRecord], n: usize, m: usize, d: usize) -> String {
     let mut out = String::from("tick,time_s,vessel");
     (1..=n).for_each(|i| write!(out, ",x{i}").unwrap_or(()));
@@ -298,21 +297,9 @@ pub fn write_all(
     ) {
         all.extend(extra);
     }
+    let kind = crate::results_kind::write(dir, scenario, collected, (&rows, &steps))?;
     if let Some(all) = metrics.as_object_mut() {
-        all.extend(crate::results_kind::write(
-            dir,
-            scenario,
-            collected,
-            (&rows, &steps),
-        )?);
-    }
-    let mut state_violations = 0;
-    if let ControllerSpec::MinMax(spec) = &scenario.controller {
-        let ch3 = results_ch3::write_all(dir, scenario, spec, &rows, &steps, collected)?;
-        state_violations = ch3.position_violations;
-        if let (Some(all), Value::Object(extra)) = (metrics.as_object_mut(), ch3.metrics) {
-            all.extend(extra);
-        }
+        all.extend(kind.metrics);
     }
     let trigger_times: Vec<u64> = steps
         .iter()
@@ -324,7 +311,7 @@ pub fn write_all(
     let summary = json!({
         "scenario": scenario.name,
         "seed": scenario.seed,
-        "ticks": collected.plant_end.as_ref().map_or(collected.records.len() as u64, |e| e.ticks),
+        "ticks": collected.ticks_run(),
         "completed": completed,
         "end_reason": collected.abort_reason.clone().or_else(|| collected.plant_end.as_ref().map(|e| e.reason.clone())),
         "agents": agents_json(collected),
@@ -333,9 +320,8 @@ pub fn write_all(
         "solve_time_per_trigger_us": metrics::solve_time_stats(&trigger_times),
         "constraints": {
             "max_input_ratio": metrics::max_input_ratio(&rows, scenario.input_bound_inf),
-            // Only Chapter 3 has a state constraint (|x_1| <= position_max, from tick 1 on);
-            // chapter 4 has none: nothing to violate.
-            "state_violations": state_violations,
+            // The kind's own state constraint, if it has one.
+            "state_violations": kind.state_violations,
         },
         "messages": messages_json(collected),
         "events": events_json(collected, &steps),

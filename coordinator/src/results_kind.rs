@@ -1,5 +1,5 @@
-//! A plug-in controller kind's part of the results: its metrics and its own files and figures,
-//! computed over the run as [`kind::RunView`] shows it.
+//! A plug-in controller kind's part of the results: its metrics, its state constraint and its
+//! own files and figures, computed over the run as [`kind::RunView`] shows it.
 
 use std::path::Path;
 
@@ -11,15 +11,25 @@ use crate::collect::Collected;
 use crate::metrics::TrajectoryRecord;
 use crate::results::ResultsError;
 
-/// Writes the kind's files into `dir` and returns its metrics; nothing for a built-in kind.
+/// What the kind adds to `summary.json`.
+#[derive(Debug, Default)]
+pub struct KindResults {
+    /// Entries for `metrics`.
+    pub metrics: Map<String, Value>,
+    /// `constraints.state_violations`.
+    pub state_violations: usize,
+}
+
+/// Writes the kind's files into `dir` and returns what it adds to the summary; nothing for a
+/// built-in kind.
 pub fn write(
     dir: &Path,
     scenario: &Scenario,
     collected: &Collected,
     (rows, steps): (&[TrajectoryRecord], &[StepReport]),
-) -> Result<Map<String, Value>, ResultsError> {
+) -> Result<KindResults, ResultsError> {
     let ControllerSpec::Plugin(plugged) = &scenario.controller else {
-        return Ok(Map::new());
+        return Ok(KindResults::default());
     };
     let fleet = scenario.fleet();
     let mut diagnostics = collected.diagnostics.clone();
@@ -30,14 +40,21 @@ pub fn write(
         trajectories: rows,
         steps,
         diagnostics: &diagnostics,
+        ticks: collected.ticks_run(),
+        trajectories_sent: collected
+            .agents
+            .values()
+            .map(|end| end.totals.trajectories_sent)
+            .sum(),
     };
     let failed = |source: kind::KindError| ResultsError::Kind {
         kind: plugged.kind.name(),
         source,
     };
-    plugged
-        .kind
-        .write_results(&plugged.params, &run, dir)
-        .map_err(failed)?;
-    plugged.kind.metrics(&plugged.params, &run).map_err(failed)
+    let (kind, params) = (plugged.kind, &plugged.params);
+    kind.write_results(params, &run, dir).map_err(failed)?;
+    Ok(KindResults {
+        metrics: kind.metrics(params, &run).map_err(failed)?,
+        state_violations: kind.state_violations(params, &run).map_err(failed)?,
+    })
 }

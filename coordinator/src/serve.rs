@@ -5,14 +5,13 @@ use std::time::Duration;
 
 use msgs::clock::{AgentClockSetup, ClockModeSetup, ClockSetup};
 use msgs::coordinator_to_all::{
-    AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, KindSetup, MinMaxSetup, ModelSetup,
-    NeighbourSetup, PlantSetup, PlantVessel, TriggerCost,
+    AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, KindSetup, ModelSetup,
+    NeighbourSetup, PlantSetup, PlantVessel,
 };
 use msgs::faults::{FaultKind, ScriptedFault};
-use msgs::{IdError, KindName, Matrix, RunId, VesselId};
+use msgs::{IdError, KindName, RunId, VesselId};
 use scenario::{
-    ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, FaultSpec, MinMaxSpec, ModelSpec,
-    Scenario,
+    ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, FaultSpec, ModelSpec, Scenario,
 };
 
 /// How long the plant waits for every agent to be ready: process start-up grows with the fleet.
@@ -168,9 +167,6 @@ fn controller_setup(
         ControllerSpec::TubePlatoon(spec) => {
             crate::serve_platoon::controller(scenario, spec, vessel)
         }
-        ControllerSpec::MinMax(spec) => {
-            ControllerSetup::MinMax(Box::new(min_max_setup(scenario, spec, broadcast_extension)))
-        }
         ControllerSpec::Dlmpc(spec) => ControllerSetup::Dlmpc(Box::new(
             crate::serve_ch5::dlmpc_setup(scenario, spec, broadcast_extension)?,
         )),
@@ -186,48 +182,6 @@ fn kind_setup(name: &str, params: &[u8]) -> Result<KindSetup, IdError> {
         kind: KindName::new(name)?,
         params: params.to_vec(),
     })
-}
-
-/// `max_delay_ticks` is the largest delay on the agent's outgoing links (`broadcast_extension`):
-/// the zero tail of (3.2) is `H* + tau_bar` long so every receiver can shift by its delay.
-fn min_max_setup(scenario: &Scenario, spec: &MinMaxSpec, max_delay_ticks: u32) -> MinMaxSetup {
-    // Validation pairs min-max with the oscillator model (`check_model`); NaN here would be
-    // refused by the agent's setup check, never used.
-    let (mass, stiffness, damping) = match scenario.model {
-        ModelSpec::Oscillator {
-            mass,
-            stiffness,
-            damping,
-        } => (mass, stiffness, damping),
-        _ => (f64::NAN, f64::NAN, f64::NAN),
-    };
-    let m = Matrix::from_nalgebra;
-    MinMaxSetup {
-        mass,
-        stiffness,
-        damping,
-        horizon: spec.horizon as u32,
-        max_interval: spec.max_interval as u32,
-        state_weight_q: m(&spec.state_weight_q),
-        coupling_weight_q: m(&spec.coupling_weight_q),
-        input_weight_r: m(&spec.input_weight_r),
-        terminal_weight_p: m(&spec.terminal_weight_p),
-        terminal_level: spec.terminal_level,
-        terminal_gain: m(&spec.terminal_gain),
-        h_bar: spec.h_bar,
-        consistency_bound: spec.consistency_bound,
-        u_max: scenario.input_bound_inf,
-        position_max: spec.position_max,
-        w_bound: spec.w_bound,
-        v_bound: spec.v_bound,
-        max_delay_ticks,
-        coupled: spec.coupled,
-        max_scp_iterations: spec.max_scp_iterations as u32,
-        trigger_cost: match spec.trigger_cost {
-            scenario::TriggerCost::WorstCase => TriggerCost::WorstCase,
-            scenario::TriggerCost::Nominal => TriggerCost::Nominal,
-        },
-    }
 }
 
 fn clock_setup(scenario: &Scenario) -> ClockSetup {
@@ -253,23 +207,11 @@ fn agent_clock_setup(scenario: &Scenario, vessel: u16) -> AgentClockSetup {
 /// The model of `vessel`, as the plant steps it and the agent reads it.
 fn vessel_model(scenario: &Scenario, vessel: &scenario::Vessel) -> Result<ModelSetup, SetupError> {
     Ok(match &scenario.model {
-        ModelSpec::Plugin {
-            model,
-            state_dim,
-            input_dim,
-        } => ModelSetup::Plugin {
+        ModelSpec::Plugin { model, shape } => ModelSetup::Plugin {
             model: kind_setup(model.kind.name(), &model.params)?,
-            state_dim: *state_dim as u32,
-            input_dim: *input_dim as u32,
-        },
-        ModelSpec::Oscillator {
-            mass,
-            stiffness,
-            damping,
-        } => ModelSetup::Oscillator {
-            mass: *mass,
-            stiffness: *stiffness,
-            damping: *damping,
+            state_dim: shape.state_dim as u32,
+            input_dim: shape.input_dim as u32,
+            disturbance_dim: shape.disturbance_dim() as u32,
         },
         ModelSpec::Surge { substeps, .. } => crate::serve_platoon::surge_model(vessel, *substeps)
             .ok_or(SetupError::MissingSurge(vessel.id))?,

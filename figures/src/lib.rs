@@ -9,6 +9,7 @@
 
 mod legend;
 pub mod panel;
+mod stacked;
 #[cfg(test)]
 mod tests;
 
@@ -24,6 +25,7 @@ pub use kind::TrajectoryRecord;
 use legend::{LegendEntry, LegendStrip};
 use panel::LogChart;
 pub use panel::{DrawResult, LinearPanel};
+pub use stacked::{plot_stacked_series, plot_triggers};
 
 /// Figure width in pixels, shared by all figures so they line up in a report.
 pub const WIDTH: u32 = 1000;

@@ -30,3 +30,17 @@ pub struct Experiment {
     pub scenarios: &'static [&'static str],
     pub report: fn(&[ExperimentRun<'_>], &Path) -> Result<String, KindError>,
 }
+
+/// `(x, y)` pairs from columns `x` and `y` (0-based) of a results CSV with one header line
+/// (`mu_psi.csv`, `formation.csv`); rows that do not parse are skipped.
+pub fn read_columns(path: &Path, x: usize, y: usize) -> Result<Vec<(f64, f64)>, KindError> {
+    let text = std::fs::read_to_string(path).map_err(|e| KindError::io(path, e))?;
+    Ok(text
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let fields: Vec<&str> = line.split(',').collect();
+            Some((fields.get(x)?.parse().ok()?, fields.get(y)?.parse().ok()?))
+        })
+        .collect())
+}

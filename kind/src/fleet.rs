@@ -1,6 +1,21 @@
 //! The fleet a kind's section is validated against, and that its results are computed over:
 //! dimensions, timing, the input bound, the vessels with their neighbours, the links' delays.
 
+use crate::section::FieldError;
+
+/// `controller.kind`: the controller kind `controller` needs one of `models`, the fleet has
+/// `model`.
+pub fn model_mismatch(controller: &str, models: &[&str], model: &str) -> FieldError {
+    let needs: Vec<String> = models.iter().map(|m| format!("`{m}`")).collect();
+    FieldError::new(
+        "controller.kind",
+        format!(
+            "`{controller}` needs model.kind = {}, but the model is `{model}`",
+            needs.join(" or ")
+        ),
+    )
+}
+
 /// One vessel of the fleet.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FleetVessel {
@@ -50,6 +65,15 @@ impl Fleet {
             .map(|l| l.max_delay_ticks)
             .max()
             .unwrap_or(1)
+    }
+
+    /// Requires the fleet's model to be one of `models`, which the controller kind `controller`
+    /// predicts with: otherwise an error on `controller.kind` that names both.
+    pub fn require_model(&self, controller: &str, models: &[&str]) -> Result<(), FieldError> {
+        if models.contains(&self.model.as_str()) {
+            return Ok(());
+        }
+        Err(model_mismatch(controller, models, &self.model))
     }
 
     /// The vessel `id`, if it is in the fleet.

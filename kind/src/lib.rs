@@ -15,7 +15,7 @@
 
 pub mod checks;
 pub mod controller;
-mod experiment;
+pub mod experiment;
 pub mod fleet;
 pub mod matrix;
 mod registry;
@@ -25,6 +25,7 @@ pub mod section;
 pub use controller::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
 pub use experiment::{Experiment, ExperimentRun};
 pub use fleet::{Fleet, FleetLink, FleetVessel};
+pub use models::ModelShape;
 pub use registry::{
     ControllerKind, ControllerPlugin, DynControllerKind, DynModelKind, KindError, ModelBuildError,
     ModelKind, ModelPlugin, Plugged, Registry,

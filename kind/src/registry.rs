@@ -8,7 +8,7 @@
 use std::marker::PhantomData;
 use std::path::Path;
 
-use models::VesselModel;
+use models::{ModelShape, VesselModel};
 use msgs::coordinator_to_all::AgentSetup;
 use serde_json::{Map, Value};
 
@@ -51,6 +51,11 @@ pub trait ControllerKind: Send + Sync + 'static {
     /// the scenario and the seed, never on timing: two runs must give the same object.
     fn metrics(_params: &Self::Params, _run: &RunView<'_>) -> Map<String, Value> {
         Map::new()
+    }
+    /// Rows of the plant log that break the kind's state constraint (`summary.json`'s
+    /// `constraints.state_violations`); 0 for a kind without one.
+    fn state_violations(_params: &Self::Params, _run: &RunView<'_>) -> usize {
+        0
     }
     /// Writes the kind's own result files into `dir` and figures into `dir/figures` (which
     /// exists). A figure that cannot be drawn is the kind's to log; a file it cannot write
@@ -125,6 +130,7 @@ pub trait DynControllerKind: Send + Sync {
         agent: &AgentSetup,
     ) -> Result<Box<dyn Controller>, ControllerError>;
     fn metrics(&self, params: &[u8], run: &RunView<'_>) -> Result<Map<String, Value>, KindError>;
+    fn state_violations(&self, params: &[u8], run: &RunView<'_>) -> Result<usize, KindError>;
     fn write_results(&self, params: &[u8], run: &RunView<'_>, dir: &Path) -> Result<(), KindError>;
     fn experiments(&self) -> &'static [Experiment];
 }
@@ -133,12 +139,12 @@ pub trait DynControllerKind: Send + Sync {
 pub trait DynModelKind: Send + Sync {
     fn name(&self) -> &'static str;
     /// Decodes `[model]` without its `kind` (errors under `model.`), validates it and returns
-    /// its wire bytes with the model's `(state, input)` dimensions.
+    /// its wire bytes with the model's shape.
     fn section(
         &self,
         body: toml::Value,
         sampling_period_s: f64,
-    ) -> Result<(Vec<u8>, (usize, usize)), FieldError>;
+    ) -> Result<(Vec<u8>, ModelShape), FieldError>;
     /// The model of a section's bytes.
     fn build(
         &self,
@@ -238,6 +244,10 @@ impl<K: ControllerKind> DynControllerKind for ControllerPlugin<K> {
         Ok(K::metrics(&Self::params(params)?, run))
     }
 
+    fn state_violations(&self, params: &[u8], run: &RunView<'_>) -> Result<usize, KindError> {
+        Ok(K::state_violations(&Self::params(params)?, run))
+    }
+
     fn write_results(&self, params: &[u8], run: &RunView<'_>, dir: &Path) -> Result<(), KindError> {
         K::write_results(&Self::params(params)?, run, dir)
     }
@@ -256,11 +266,13 @@ impl<K: ModelKind> DynModelKind for ModelPlugin<K> {
         &self,
         body: toml::Value,
         sampling_period_s: f64,
-    ) -> Result<(Vec<u8>, (usize, usize)), FieldError> {
+    ) -> Result<(Vec<u8>, ModelShape), FieldError> {
         let params: K::Params = decode(body, "model")?;
         let model = K::build(&params, sampling_period_s)?;
-        let dims = (model.states().len(), model.inputs().len());
-        Ok((msgs::encode_section(&params), dims))
+        Ok((
+            msgs::encode_section(&params),
+            ModelShape::of(model.as_ref()),
+        ))
     }
 
     fn build(

@@ -33,4 +33,8 @@ pub struct RunView<'a> {
     pub steps: &'a [StepReport],
     /// What controllers said of their steps beyond the report, by `(tick, agent)`.
     pub diagnostics: &'a [StepDiagnostics],
+    /// Ticks the plant ran (`T_sim = ticks T`).
+    pub ticks: u64,
+    /// Trajectories the agents broadcast, all of them together.
+    pub trajectories_sent: u64,
 }

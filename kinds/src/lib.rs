@@ -11,10 +11,12 @@ pub static REGISTRY: Registry = Registry {
         &ControllerPlugin::<consensus::kinds::PredesignedKind>::NEW,
         &ControllerPlugin::<consensus::kinds::BoundedKind>::NEW,
         &ControllerPlugin::<formation::FormationKind>::NEW,
+        &ControllerPlugin::<minmax::MinMaxKind>::NEW,
     ],
     models: &[
         &ModelPlugin::<linear::LinearDiscreteKind>::NEW,
         &ModelPlugin::<linear::LinearContinuousKind>::NEW,
         &ModelPlugin::<formation::DoubleIntegratorKind>::NEW,
+        &ModelPlugin::<minmax::OscillatorKind>::NEW,
     ],
 };

@@ -15,14 +15,12 @@ pub async fn reproduce(
 ) -> anyhow::Result<ExitCode> {
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("reproduce-{name}")));
     match name {
-        "ch4" => crate::reproduce_ch4::run(&out, scenarios).await,
-        "table-3.1" => crate::reproduce_ch3::run(&out, scenarios).await,
         "table-5.1" => crate::reproduce_ch5::run(&out, scenarios).await,
         "fig-6" => crate::reproduce_ch6::run(&out, scenarios).await,
         other => match kinds::REGISTRY.experiment(other) {
             Some(experiment) => run_kind_experiment(experiment, &out).await,
             None => {
-                let known: Vec<&str> = ["ch4", "table-3.1", "table-5.1", "fig-6"]
+                let known: Vec<&str> = ["table-5.1", "fig-6"]
                     .into_iter()
                     .chain(kinds::REGISTRY.experiments().map(|e| e.name))
                     .collect();
@@ -61,21 +59,6 @@ async fn run_kind_experiment(
         .with_context(|| format!("the {} report", experiment.name))?;
     let summaries: Vec<&Value> = results.iter().map(|(_, summary, _)| summary).collect();
     finish(out, &report, &summaries)
-}
-
-/// `(x, y)` pairs from columns `x` and `y` (0-based) of a results CSV with one header line;
-/// rows that do not parse are skipped.
-pub fn read_series(path: &Path, x: usize, y: usize) -> anyhow::Result<Vec<(f64, f64)>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(text
-        .lines()
-        .skip(1)
-        .filter_map(|line| {
-            let fields: Vec<&str> = line.split(',').collect();
-            Some((fields.get(x)?.parse().ok()?, fields.get(y)?.parse().ok()?))
-        })
-        .collect())
 }
 
 /// Runs `scenarios/<name>.toml` into `out/<name>`; returns its summary and results folder.

@@ -5,8 +5,6 @@
 pub mod auv;
 pub mod integrate;
 mod model;
-pub mod oscillator;
 pub mod vectors;
 
-pub use model::{Quantity, VesselModel, DIVERGENCE_BOUND};
-pub use oscillator::Oscillator;
+pub use model::{ModelShape, Quantity, VesselModel, DIVERGENCE_BOUND};

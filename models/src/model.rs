@@ -38,12 +38,18 @@ impl Quantity {
 pub const DIVERGENCE_BOUND: f64 = 1e9;
 
 /// One vessel's dynamics, as the plant steps them. The disturbance is additive on the state
-/// derivative (continuous models) or on the next state (discrete ones), of the state's length.
+/// derivative (continuous models) or on the next state (discrete ones), of the state's length,
+/// unless the model names its own components ([`VesselModel::disturbances`]).
 pub trait VesselModel: Send + Sync + std::fmt::Debug {
     /// The state's components, in order.
     fn states(&self) -> &[Quantity];
     /// The input's components, in order.
     fn inputs(&self) -> &[Quantity];
+    /// The disturbance's components when they are not an additive `w` of the state's length
+    /// (the Chapter 3 oscillator's `d = [w, v]`: a force and a damping uncertainty).
+    fn disturbances(&self) -> Option<&[Quantity]> {
+        None
+    }
     /// The state one sampling period `dt` later, from `x` with input `u` and disturbance `w`
     /// held over the period. Shapes are the model's own (the plant checked them).
     fn step(&self, x: &DVector<f64>, u: &DVector<f64>, w: &DVector<f64>, dt: f64) -> DVector<f64>;
@@ -51,5 +57,32 @@ pub trait VesselModel: Send + Sync + std::fmt::Debug {
     fn diverged(&self, x: &DVector<f64>) -> bool {
         x.iter()
             .any(|v| !v.is_finite() || v.abs() > DIVERGENCE_BOUND)
+    }
+}
+
+/// What the runtime knows of a model without stepping it: its dimensions, and its
+/// disturbance's names when they are its own.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ModelShape {
+    pub state_dim: usize,
+    pub input_dim: usize,
+    /// `Some(names)` when the disturbance is not an additive `w` of the state's length.
+    pub disturbance: Option<Vec<String>>,
+}
+
+impl ModelShape {
+    pub fn of(model: &dyn VesselModel) -> Self {
+        Self {
+            state_dim: model.states().len(),
+            input_dim: model.inputs().len(),
+            disturbance: model
+                .disturbances()
+                .map(|d| d.iter().map(|q| q.name.to_string()).collect()),
+        }
+    }
+
+    /// Length of every disturbance vector.
+    pub fn disturbance_dim(&self) -> usize {
+        self.disturbance.as_ref().map_or(self.state_dim, Vec::len)
     }
 }

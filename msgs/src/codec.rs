@@ -3,13 +3,14 @@
 use serde::{Deserialize, Serialize};
 
 /// Bumped whenever a message layout changes; travels first in every message.
-/// 2: Chapter 3 (oscillator model, min-max controller, `StepReport::hold_ticks` and
-/// `consistency_active`) and Chapter 6 (surge model, tube platoon controller, ancillary plans).
+/// 2: self-triggered controllers (`StepReport::hold_ticks` and `consistency_active`) and
+/// Chapter 6 (surge model, tube platoon controller, ancillary plans).
 /// 6: the tick's vessel ids and state ends travel as byte strings too, so agents read the
 /// tick in place (`plant_to_agent::PlantTickView`).
 /// 7: plug-in kinds (`KindSetup`: a controller's or a model's section as the kind's own
 /// bytes), and the agent's setup carries the input bound and the broadcast extension.
-pub const PROTOCOL_VERSION: u16 = 7;
+/// 8: a plug-in model's setup carries its disturbance dimension; Chapter 3 is a plug-in.
+pub const PROTOCOL_VERSION: u16 = 8;
 
 /// Upper bound on any decoded allocation, so a hostile length prefix cannot exhaust memory.
 const MAX_MESSAGE_BYTES: usize = 64 * 1024 * 1024;

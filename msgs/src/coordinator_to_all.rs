@@ -9,7 +9,7 @@ use crate::codec::{check_finite, Validate, ValidationError};
 use crate::dlmpc::DlmpcSetup;
 use crate::faults::{LinkFault, ScriptedFault};
 use crate::ids::{KindName, RunId, VesselId};
-use crate::matrix::{check_vector, Matrix};
+use crate::matrix::check_vector;
 use crate::tube_platoon::{SurgeParams, TubePlatoonSetup};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,23 +52,18 @@ impl Validate for RunControl {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum ModelSetup {
-    /// The nonlinear oscillator of thesis Section 3.5 (`models::Oscillator`), discrete with
-    /// `T` = the sampling period; its disturbance is `d = [w, v]` (dimension 2).
-    Oscillator {
-        mass: f64,
-        stiffness: f64,
-        damping: f64,
-    },
     /// Thesis (6.2): state `[x, mu]`, input the surge force, disturbance `[w_x (m/s), w (N)]`;
     /// RK4 at `substeps` sub-steps per tick.
     Surge { params: SurgeParams, substeps: u32 },
     /// The 3-DOF AUV of thesis (5.1)-(5.3), RK4 at `substeps` sub-steps per tick, input held.
     Auv3Dof { params: AuvParams, substeps: u32 },
-    /// A model kind from the registry; its disturbance is additive on the state.
+    /// A model kind from the registry, with its dimensions (the disturbance's is the state's
+    /// unless the model names its own components).
     Plugin {
         model: KindSetup,
         state_dim: u32,
         input_dim: u32,
+        disturbance_dim: u32,
     },
 }
 
@@ -80,16 +75,12 @@ pub struct KindSetup {
     pub params: Vec<u8>,
 }
 
-/// State, input and disturbance dimensions of [`ModelSetup::Oscillator`].
-const OSCILLATOR_DIMS: (usize, usize, usize) = (2, 1, 2);
-
 impl ModelSetup {
     /// (state dimension, input dimension)
     pub fn dims(&self) -> (usize, usize) {
         match self {
             Self::Auv3Dof { .. } => (6, 3),
             Self::Surge { .. } => (2, 1),
-            Self::Oscillator { .. } => (OSCILLATOR_DIMS.0, OSCILLATOR_DIMS.1),
             Self::Plugin {
                 state_dim,
                 input_dim,
@@ -98,12 +89,13 @@ impl ModelSetup {
         }
     }
 
-    /// Length of the disturbance vector: the state dimension for the linear models (additive
-    /// `w`), 2 for the oscillator (`d = [w, v]`).
+    /// Length of the disturbance vector.
     pub fn disturbance_dim(&self) -> usize {
         match self {
-            Self::Surge { .. } | Self::Auv3Dof { .. } | Self::Plugin { .. } => self.dims().0,
-            Self::Oscillator { .. } => OSCILLATOR_DIMS.2,
+            Self::Surge { .. } | Self::Auv3Dof { .. } => self.dims().0,
+            Self::Plugin {
+                disturbance_dim, ..
+            } => *disturbance_dim as usize,
         }
     }
 
@@ -114,24 +106,13 @@ impl ModelSetup {
             Self::Plugin {
                 state_dim,
                 input_dim,
+                disturbance_dim,
                 ..
             } => {
-                if *state_dim == 0 || *input_dim == 0 {
+                if *state_dim == 0 || *input_dim == 0 || *disturbance_dim == 0 {
                     Err(ValidationError::new("model.dims", "empty"))
                 } else {
                     Ok(())
-                }
-            }
-            Self::Oscillator {
-                mass,
-                stiffness,
-                damping,
-            } => {
-                check_finite("model.oscillator", [*mass, *stiffness, *damping])?;
-                if *mass > 0.0 {
-                    Ok(())
-                } else {
-                    Err(ValidationError::new("model.mass", "must be > 0"))
                 }
             }
         }
@@ -225,101 +206,8 @@ pub enum ControllerSetup {
     Dlmpc(Box<DlmpcSetup>),
     /// Chapter 6: tube-based DMPC platooning (or its nominal baseline).
     TubePlatoon(Box<TubePlatoonSetup>),
-    /// Self-triggered min-max DMPC (thesis Chapter 3); one field per `MinMaxParams` field.
-    MinMax(Box<MinMaxSetup>),
     /// A controller kind from the registry.
     Plugin(KindSetup),
-}
-
-/// Which cost the Chapter 3 scheduler (3.6) compares across triggering intervals.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum TriggerCost {
-    /// `V^H`, the min-max optimal value, as printed.
-    WorstCase,
-    /// The nominal-scenario cost of each candidate's plan (an exploration, not the thesis).
-    Nominal,
-}
-
-/// The Chapter 3 controller's parameters on the wire (see `agent::controller::MinMaxParams`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MinMaxSetup {
-    /// Prediction model: the oscillator's nominal `m`, `k'`, `h'`; `T` = the sampling period.
-    pub mass: f64,
-    pub stiffness: f64,
-    pub damping: f64,
-    /// `N`
-    pub horizon: u32,
-    /// `H_bar`
-    pub max_interval: u32,
-    /// `Q_i` (2 x 2)
-    pub state_weight_q: Matrix,
-    /// `Q_ij` (2 x 2)
-    pub coupling_weight_q: Matrix,
-    /// `R_i` (1 x 1)
-    pub input_weight_r: Matrix,
-    /// `P_i` (2 x 2)
-    pub terminal_weight_p: Matrix,
-    /// `rho_i` of `Omega_i = { ||x||_P <= rho_i }`
-    pub terminal_level: f64,
-    /// `kappa_i(x) = K x` (1 x 2)
-    pub terminal_gain: Matrix,
-    pub h_bar: f64,
-    /// `Delta_i` of (3.4d)
-    pub consistency_bound: f64,
-    pub u_max: f64,
-    pub position_max: f64,
-    pub w_bound: f64,
-    pub v_bound: f64,
-    /// Largest delay on the agent's outgoing links (`tau_bar`), ticks.
-    pub max_delay_ticks: u32,
-    /// `false`: decentralised, nothing broadcast, no coupling term.
-    pub coupled: bool,
-    pub max_scp_iterations: u32,
-    pub trigger_cost: TriggerCost,
-}
-
-impl MinMaxSetup {
-    fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
-        let (sn, sm, _) = OSCILLATOR_DIMS;
-        if (n, m) != (sn, sm) {
-            return Err(ValidationError::new(
-                "controller.min_max",
-                format!("needs the oscillator's dimensions n = {sn}, m = {sm}, got {n}, {m}"),
-            ));
-        }
-        self.state_weight_q
-            .check("controller.state_weight_q", Some((n, n)))?;
-        self.coupling_weight_q
-            .check("controller.coupling_weight_q", Some((n, n)))?;
-        self.input_weight_r
-            .check("controller.input_weight_r", Some((m, m)))?;
-        self.terminal_weight_p
-            .check("controller.terminal_weight_p", Some((n, n)))?;
-        self.terminal_gain
-            .check("controller.terminal_gain", Some((m, n)))?;
-        check_finite(
-            "controller.min_max",
-            [
-                self.mass,
-                self.stiffness,
-                self.damping,
-                self.terminal_level,
-                self.h_bar,
-                self.consistency_bound,
-                self.u_max,
-                self.position_max,
-                self.w_bound,
-                self.v_bound,
-            ],
-        )?;
-        if self.horizon == 0 || self.max_interval == 0 || self.max_interval > self.horizon {
-            return Err(ValidationError::new(
-                "controller.max_interval",
-                "needs 1 <= max_interval <= horizon",
-            ));
-        }
-        Ok(())
-    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -406,7 +294,6 @@ impl AgentSetup {
 impl ControllerSetup {
     fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
         match self {
-            Self::MinMax(setup) => setup.check(n, m),
             Self::TubePlatoon(setup) => setup.check(),
             Self::Dlmpc(setup) => setup.check(n, m),
             // Only the kind reads its bytes; it refuses what it cannot run.

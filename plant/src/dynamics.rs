@@ -1,11 +1,10 @@
 //! Vessel dynamics. Continuous models are integrated with classic RK4 at a sub-step of the
-//! sampling period, the input and disturbance held over the period (zero-order hold). The
-//! Chapter 3 oscillator is discrete and stepped with the shared `models::Oscillator`, the same
-//! function the agents predict with.
+//! sampling period, the input and disturbance held over the period (zero-order hold). A
+//! registry model steps itself, with the same function its controller kind predicts with.
 
 use std::sync::Arc;
 
-use models::{Oscillator, VesselModel};
+use models::{ModelShape, VesselModel};
 use msgs::auv::AuvParams;
 use msgs::coordinator_to_all::ModelSetup;
 use msgs::tube_platoon::SurgeParams;
@@ -18,22 +17,18 @@ pub enum DynamicsError {
     UnknownKind(String),
     #[error(transparent)]
     Build(#[from] kind::ModelBuildError),
-    #[error("the {kind} model has dimensions {built:?}, the setup says {setup:?}")]
+    #[error(
+        "the {kind} model has (state, input, disturbance) dimensions {built:?}, the setup says {setup:?}"
+    )]
     Dimensions {
         kind: String,
-        built: (usize, usize),
-        setup: (usize, usize),
+        built: (usize, usize, usize),
+        setup: (usize, usize, usize),
     },
 }
 
 #[derive(Debug, Clone)]
 pub enum Dynamics {
-    /// `x+ = f(x, u, d)` with `d = [w, v]` (thesis Section 3.5); `T` is the `dt` of [`Self::step`].
-    Oscillator {
-        mass: f64,
-        stiffness: f64,
-        damping: f64,
-    },
     /// Thesis (6.2); see [`crate::models::surge`].
     Surge { params: SurgeParams, substeps: u32 },
     /// The Chapter 5 AUV, see [`crate::models::auv`].
@@ -55,14 +50,20 @@ impl Dynamics {
                 model,
                 state_dim,
                 input_dim,
+                disturbance_dim,
             } => {
                 let name = model.kind.as_str();
                 let kind = kinds
                     .model(name)
                     .ok_or_else(|| DynamicsError::UnknownKind(name.to_string()))?;
                 let built = kind.build(&model.params, sampling_period_s)?;
-                let dims = (built.states().len(), built.inputs().len());
-                let setup = (*state_dim as usize, *input_dim as usize);
+                let shape = ModelShape::of(built.as_ref());
+                let dims = (shape.state_dim, shape.input_dim, shape.disturbance_dim());
+                let setup = (
+                    *state_dim as usize,
+                    *input_dim as usize,
+                    *disturbance_dim as usize,
+                );
                 if dims != setup {
                     return Err(DynamicsError::Dimensions {
                         kind: name.to_string(),
@@ -72,15 +73,6 @@ impl Dynamics {
                 }
                 Self::Model(Arc::from(built))
             }
-            ModelSetup::Oscillator {
-                mass,
-                stiffness,
-                damping,
-            } => Self::Oscillator {
-                mass: *mass,
-                stiffness: *stiffness,
-                damping: *damping,
-            },
             ModelSetup::Surge { params, substeps } => Self::Surge {
                 params: *params,
                 substeps: (*substeps).max(1),
@@ -102,23 +94,6 @@ impl Dynamics {
     ) -> DVector<f64> {
         match self {
             Self::Model(model) => model.step(x, u, w, dt),
-            Self::Oscillator {
-                mass,
-                stiffness,
-                damping,
-            } => {
-                let model = Oscillator {
-                    mass: *mass,
-                    stiffness: *stiffness,
-                    damping: *damping,
-                    sampling_period_s: dt,
-                };
-                // Shapes come from the validated setup (n = 2, m = 1, d = [w, v]); a short
-                // vector reads as zero rather than panicking.
-                let at = |v: &DVector<f64>, i: usize| v.get(i).copied().unwrap_or(0.0);
-                let next = model.step([at(x, 0), at(x, 1)], at(u, 0), [at(w, 0), at(w, 1)]);
-                DVector::from_column_slice(&next)
-            }
             Self::Surge { params, substeps } => {
                 let forcing = crate::models::surge::Forcing {
                     u_bar: u[0],
@@ -152,34 +127,5 @@ impl Dynamics {
                 .iter()
                 .any(|x| !x.is_finite() || x.abs() > models::DIVERGENCE_BOUND),
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn oscillator_steps_the_shared_model_with_d_equal_w_v() {
-        let setup = ModelSetup::Oscillator {
-            mass: 1.0,
-            stiffness: 0.33,
-            damping: 1.1,
-        };
-        let dynamics = Dynamics::from_setup(&setup, 0.3, &kinds::REGISTRY).expect("built in");
-        let (x, u, d) = ([1.5, 0.7], -0.4, [0.15, 0.1]);
-        let next = dynamics.step(
-            &DVector::from_column_slice(&x),
-            &DVector::from_element(1, u),
-            &DVector::from_column_slice(&d),
-            0.3,
-        );
-        // By hand: x1+ = 1.5 + 0.3 * 0.7; x2+ = 0.7 - 0.3 (0.33 e^-1.5 1.5 + 1.1 * 0.7 + 0.4
-        // + 0.1 * 0.7 - 0.15).
-        let force = 0.33 * (-1.5f64).exp() * 1.5 + 0.77 + 0.4 + 0.07 - 0.15;
-        assert!((next[0] - 1.71).abs() < 1e-12, "{}", next[0]);
-        assert!((next[1] - (0.7 - 0.3 * force)).abs() < 1e-12, "{}", next[1]);
-        let expected = Oscillator::thesis().step(x, u, d);
-        assert_eq!(next.as_slice(), &expected);
     }
 }

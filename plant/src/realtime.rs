@@ -219,6 +219,7 @@ mod tests {
             },
             state_dim: 2,
             input_dim: 1,
+            disturbance_dim: 2,
         };
         PlantSetup {
             run: RunId::new("rt").expect("valid"),

@@ -31,7 +31,7 @@ pub use platoon::{
 };
 pub use types::{
     AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link,
-    MinMaxSpec, ModelSpec, Scenario, TriggerCost, Vessel,
+    ModelSpec, Scenario, Vessel,
 };
 pub use types_ch5::{AuvModelSpec, DlmpcModeSpec, DlmpcSpec, SineReferenceSpec};
 

@@ -17,9 +17,6 @@ use toml::{Table, Value};
 
 use crate::error::{join_path, FieldError};
 
-/// A matrix as written in the file: an array of rows.
-pub(crate) type RawMatrix = Vec<Vec<f64>>;
-
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawScenario {
@@ -129,18 +126,8 @@ pub(crate) struct RawVessel {
 pub(crate) enum RawModel {
     Auv3Dof(crate::raw_ch5::RawAuv),
     Surge(crate::raw_platoon::RawSurgeModel),
-    Oscillator(RawOscillator),
     /// A model kind from the registry, with the rest of its section.
     Plugin(&'static dyn DynModelKind, Value),
-}
-
-/// Thesis Section 3.5's agent model; discrete with T = `sampling_period_s`.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct RawOscillator {
-    pub mass: f64,
-    pub stiffness: f64,
-    pub damping: f64,
 }
 
 #[derive(Debug)]
@@ -194,38 +181,12 @@ pub(crate) enum RawController {
     Dlmpc(Box<crate::raw_ch5::RawDlmpc>),
     TubePlatoon(crate::raw_platoon::RawPlatoon),
     NominalPlatoon(crate::raw_platoon::RawPlatoon),
-    MinMax(RawMinMax),
     /// A controller kind from the registry, with the rest of its section.
     Plugin(&'static dyn DynControllerKind, Value),
 }
 
-/// Thesis Chapter 3's self-triggered min-max DMPC (`kind = "min_max"`).
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct RawMinMax {
-    pub horizon: usize,
-    pub max_interval: usize,
-    pub state_weight_q: RawMatrix,
-    pub coupling_weight_q: RawMatrix,
-    pub input_weight_r: RawMatrix,
-    pub terminal_weight_p: RawMatrix,
-    /// `rho^2`: the thesis prints `Omega = { ||x||_P <= sqrt(6.0) }`.
-    pub terminal_level_squared: f64,
-    pub terminal_gain: RawMatrix,
-    pub h_bar: f64,
-    pub consistency_bound: f64,
-    pub position_max: f64,
-    pub w_bound: f64,
-    pub v_bound: f64,
-    pub coupled: bool,
-    pub max_scp_iterations: usize,
-    /// `worst_case` (default, as printed) or `nominal`.
-    #[serde(default)]
-    pub trigger_cost: crate::types::TriggerCost,
-}
-
 impl RawModel {
-    const KINDS: &'static [&'static str] = &["surge", "oscillator", "auv_3dof"];
+    const KINDS: &'static [&'static str] = &["surge", "auv_3dof"];
 
     pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
         let known = || known_kinds(Self::KINDS, kinds.model_names());
@@ -234,7 +195,6 @@ impl RawModel {
             return Ok(Self::Plugin(plugin, body));
         }
         match kind.as_str() {
-            "oscillator" => decode(body, path).map(Self::Oscillator),
             "surge" => decode(body, path).map(Self::Surge),
             "auv_3dof" => decode(body, path).map(Self::Auv3Dof),
             other => Err(unknown_kind(path, other, &known())),
@@ -274,7 +234,7 @@ impl RawDelay {
 }
 
 impl RawController {
-    const KINDS: &'static [&'static str] = &["min_max", "tube_platoon", "nominal_platoon", "dlmpc"];
+    const KINDS: &'static [&'static str] = &["tube_platoon", "nominal_platoon", "dlmpc"];
 
     pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
         let known = || known_kinds(Self::KINDS, kinds.controller_names());
@@ -283,7 +243,6 @@ impl RawController {
             return Ok(Self::Plugin(plugin, body));
         }
         match kind.as_str() {
-            "min_max" => decode(body, path).map(Self::MinMax),
             "tube_platoon" => decode(body, path).map(Self::TubePlatoon),
             "nominal_platoon" => decode(body, path).map(Self::NominalPlatoon),
             "dlmpc" => decode(body, path).map(|raw| Self::Dlmpc(Box::new(raw))),
@@ -377,7 +336,7 @@ mod tests {
     #[test]
     fn unknown_field_inside_tagged_variant_is_rejected() {
         let err = RawModel::decode(
-            value("kind = 'oscillator'\nmass = 1.0\nstiffness = 0.3\ndamping = 1.1\nc = 1\n"),
+            value("kind = 'auv_3dof'\nmass = 1.0\nc = 1\n"),
             "model",
             &kinds::REGISTRY,
         )
@@ -389,14 +348,12 @@ mod tests {
     #[test]
     fn field_of_other_variant_is_rejected() {
         let err = RawModel::decode(
-            value(
-                "kind = 'oscillator'\nmass = 1.0\nstiffness = 0.3\ndamping = 1.1\nsubsteps = 3\n",
-            ),
+            value("kind = 'auv_3dof'\nmass = 1.0\nstiffness = 3.0\n"),
             "model",
             &kinds::REGISTRY,
         )
         .unwrap_err();
-        assert_eq!(err.field, "model.substeps");
+        assert_eq!(err.field, "model.stiffness");
     }
 
     #[test]
@@ -423,12 +380,12 @@ mod tests {
     #[test]
     fn wrong_type_in_variant_names_the_element() {
         let err = RawController::decode(
-            value("kind = 'min_max'\nstate_weight_q = [[1.0, 'x']]\n"),
+            value("kind = 'dlmpc'\nweight_input = [1.0, 'x']\n"),
             "controller",
             &kinds::REGISTRY,
         )
         .unwrap_err();
-        assert_eq!(err.field, "controller.state_weight_q[0][1]");
+        assert_eq!(err.field, "controller.weight_input[1]");
         assert!(err.reason.contains("invalid type"), "{err:?}");
     }
 

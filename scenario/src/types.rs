@@ -4,7 +4,7 @@
 //! plant, agents) can rely on the documented invariants instead of
 //! re-checking shapes and ranges.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 /// A fully validated scenario.
 #[derive(Debug, Clone, PartialEq)]
@@ -19,9 +19,9 @@ pub struct Scenario {
     pub duration_ticks: u64,
     pub clock: ClockConfig,
     pub model: ModelSpec,
-    /// State dimension n (rows of A; 2 for the oscillator).
+    /// State dimension n (the model's).
     pub state_dim: usize,
-    /// Input dimension m (columns of B; 1 for the oscillator).
+    /// Input dimension m (the model's).
     pub input_dim: usize,
     /// Bound on ‖u‖∞ for every vessel, > 0.
     pub input_bound_inf: f64,
@@ -118,14 +118,6 @@ impl std::str::FromStr for ClockMode {
 /// The (identical) vessel dynamics.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ModelSpec {
-    /// The nonlinear oscillator of thesis Section 3.5 (`models::Oscillator`), discrete with
-    /// T = the sampling period; disturbance `d = [w, v]` (external force, damping uncertainty).
-    /// `mass > 0`, `stiffness >= 0`, `damping >= 0`.
-    Oscillator {
-        mass: f64,
-        stiffness: f64,
-        damping: f64,
-    },
     /// Thesis (6.2), the parameters per vessel ([`Vessel::surge`]): state `[x, mu]`, input the
     /// surge force (`n = 2`, `m = 1`), RK4 at `substeps` per period.
     Surge { substeps: u32 },
@@ -134,11 +126,10 @@ pub enum ModelSpec {
         params: crate::types_ch5::AuvModelSpec,
         substeps: u32,
     },
-    /// A model kind from the registry (`kind::ModelKind`); disturbances are additive.
+    /// A model kind from the registry (`kind::ModelKind`), with its shape.
     Plugin {
         model: kind::Plugged<dyn kind::DynModelKind>,
-        state_dim: usize,
-        input_dim: usize,
+        shape: kind::ModelShape,
     },
 }
 
@@ -146,21 +137,17 @@ impl ModelSpec {
     /// `(n, m)`: state and input dimensions.
     pub fn dims(&self) -> (usize, usize) {
         match self {
-            Self::Plugin {
-                state_dim,
-                input_dim,
-                ..
-            } => (*state_dim, *input_dim),
+            Self::Plugin { shape, .. } => (shape.state_dim, shape.input_dim),
             Self::Auv3Dof { .. } => (6, 3),
-            Self::Oscillator { .. } | Self::Surge { .. } => (2, 1),
+            Self::Surge { .. } => (2, 1),
         }
     }
 
-    /// Length of every vessel's disturbance vector: n for the linear models (additive on the
-    /// state), 2 for the oscillator (`d = [w, v]`).
+    /// Length of every vessel's disturbance vector: n (additive on the state) unless the model
+    /// names its own components.
     pub fn disturbance_dim(&self) -> usize {
         match self {
-            Self::Oscillator { .. } => 2,
+            Self::Plugin { shape, .. } => shape.disturbance_dim(),
             _ => self.dims().0,
         }
     }
@@ -168,7 +155,6 @@ impl ModelSpec {
     /// The `kind` name used in scenario files.
     pub fn kind_name(&self) -> &'static str {
         match self {
-            Self::Oscillator { .. } => "oscillator",
             Self::Surge { .. } => "surge",
             Self::Auv3Dof { .. } => "auv_3dof",
             Self::Plugin { model, .. } => model.kind.name(),
@@ -190,8 +176,8 @@ pub struct Vessel {
     pub surge: Option<crate::platoon::SurgeSpec>,
 }
 
-/// Disturbance of one vessel: additive w(k) on the state of a linear model
-/// (vectors of length n), or `d = [w, v]` of the oscillator (length 2).
+/// Disturbance of one vessel: vectors of the model's disturbance length (additive w(k) on the
+/// state, length n, unless the model names its own components).
 #[derive(Debug, Clone, PartialEq)]
 pub enum DisturbanceSpec {
     None,
@@ -253,8 +239,6 @@ impl Default for DelaySpec {
 /// Which controller every agent runs.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ControllerSpec {
-    /// The thesis' self-triggered min-max DMPC (ch. 3), on the oscillator model.
-    MinMax(MinMaxSpec),
     /// Thesis ch. 6: tube-based platoon DMPC, or its nominal baseline.
     TubePlatoon(crate::platoon::TubePlatoonSpec),
     /// Chapter 5: DLMPC / auxiliary law for AUV formation tracking.
@@ -267,7 +251,6 @@ impl ControllerSpec {
     /// The `kind` name used in scenario files.
     pub fn kind_name(&self) -> &'static str {
         match self {
-            Self::MinMax(_) => "min_max",
             Self::TubePlatoon(spec) if spec.ancillary.is_some() => "tube_platoon",
             Self::TubePlatoon(_) => "nominal_platoon",
             Self::Dlmpc(_) => "dlmpc",
@@ -276,11 +259,9 @@ impl ControllerSpec {
     }
 
     /// Whether the controller is a consensus protocol, whose convergence
-    /// analysis needs an undirected, connected communication graph. The
-    /// min-max DMPC stabilises each agent to the origin and runs on a digraph.
+    /// analysis needs an undirected, connected communication graph.
     pub fn requires_connected_undirected_graph(&self) -> bool {
         match self {
-            Self::MinMax(_) => false,
             Self::TubePlatoon(_) => false,
             // Formation tracking: every AUV hears the virtual leader, whatever the graph.
             Self::Dlmpc(_) => false,
@@ -290,64 +271,14 @@ impl ControllerSpec {
         }
     }
 
-    /// Whether agents exchange trajectories: a decentralised controller (Chapter 3's DeMPC)
-    /// has no neighbours at all, though the scenario's graph stays for the metrics.
+    /// Whether agents exchange trajectories: a decentralised controller has no neighbours at
+    /// all, though the scenario's graph stays for the metrics.
     pub fn communicates(&self) -> bool {
         match self {
-            Self::MinMax(spec) => spec.coupled,
             Self::Plugin(plugged) => plugged.kind.communicates(&plugged.params),
             _ => true,
         }
     }
-}
-
-/// Which cost the Chapter 3 scheduler (3.6) compares across triggering intervals.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TriggerCost {
-    /// `V^H <= V^1` on the min-max optimal values, as printed.
-    #[default]
-    WorstCase,
-    /// The same test on each candidate plan's nominal-scenario cost: an exploration of why
-    /// our `T_bar` differs from the thesis's (docs/ch3.md), not the printed scheduler.
-    Nominal,
-}
-
-/// Parameters of the self-triggered min-max DMPC (thesis ch. 3, Section 3.5), validated.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MinMaxSpec {
-    /// What the scheduler (3.6) compares across triggering intervals.
-    pub trigger_cost: TriggerCost,
-    /// Prediction horizon N, in `1..=MAX_HORIZON`.
-    pub horizon: usize,
-    /// Largest triggering interval H_bar, in `1..=N` (1: periodic).
-    pub max_interval: usize,
-    /// Q_i (2×2), symmetric positive definite.
-    pub state_weight_q: DMatrix<f64>,
-    /// Q_ij (2×2), symmetric positive definite.
-    pub coupling_weight_q: DMatrix<f64>,
-    /// R_i (1×1), > 0.
-    pub input_weight_r: DMatrix<f64>,
-    /// P_i (2×2), symmetric positive definite.
-    pub terminal_weight_p: DMatrix<f64>,
-    /// rho_i > 0 (the file gives rho²).
-    pub terminal_level: f64,
-    /// kappa_i (1×2).
-    pub terminal_gain: DMatrix<f64>,
-    /// h_bar > 1.
-    pub h_bar: f64,
-    /// Delta_i > 0.
-    pub consistency_bound: f64,
-    /// |x_1| bound, > 0.
-    pub position_max: f64,
-    /// |w| bound, > 0.
-    pub w_bound: f64,
-    /// |v| bound, > 0.
-    pub v_bound: f64,
-    /// false: decentralised (no coupling term, no communication).
-    pub coupled: bool,
-    /// In `1..=MAX_SCP_ITERATIONS`.
-    pub max_scp_iterations: usize,
 }
 
 impl Scenario {
@@ -357,16 +288,6 @@ impl Scenario {
         let count = self.vessels.len();
         let plural = if count == 1 { "" } else { "s" };
         let controller = match &self.controller {
-            ControllerSpec::MinMax(spec) => format!(
-                "min_max N={} H_bar={} {}",
-                spec.horizon,
-                spec.max_interval,
-                if spec.coupled {
-                    "distributed"
-                } else {
-                    "decentralised"
-                }
-            ),
             ControllerSpec::Plugin(plugged) => {
                 let details = plugged.kind.describe(&plugged.params);
                 format!("{} {details}", plugged.kind.name())

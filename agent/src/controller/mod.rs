@@ -1,16 +1,14 @@
-//! The built-in thesis controllers of Chapters 3, 5 and 6, behind the plug-in API's
-//! [`Controller`] trait (crate `kind`), until each moves into a crate of its own behind
-//! `kind::ControllerKind` as Chapter 4's has (`controllers/consensus`).
+//! The built-in thesis controllers that have not moved into kind crates yet, behind the plug-in
+//! API's [`Controller`] trait (crate `kind`), until each moves into a crate of its own behind
+//! `kind::ControllerKind`.
 
 use kind::checks as linalg;
 use numerics::status;
 
 mod dlmpc;
-mod minmax;
 mod tube;
 
 pub use dlmpc::{Dlmpc, DlmpcParams};
-pub use minmax::{MinMaxParams, TriggerCost};
 pub use tube::{TubePlatoon, TubePlatoonParams};
 
 pub use kind::controller::{
@@ -21,8 +19,6 @@ pub use kind::controller::{
 #[derive(Debug, Clone, PartialEq)]
 pub enum ControllerParams {
     TubePlatoon(Box<TubePlatoonParams>),
-    /// Self-triggered min-max DMPC (Chapter 3).
-    MinMax(Box<MinMaxParams>),
     Dlmpc(Box<DlmpcParams>),
 }
 
@@ -30,7 +26,6 @@ pub enum ControllerParams {
 pub fn build(spec: &ControllerParams) -> Result<Box<dyn Controller>, ControllerError> {
     Ok(match spec {
         ControllerParams::TubePlatoon(p) => Box::new(TubePlatoon::new(p)?),
-        ControllerParams::MinMax(p) => Box::new(minmax::MinMax::new(p)?),
         ControllerParams::Dlmpc(p) => Box::new(Dlmpc::new(p)?),
     })
 }

@@ -5,7 +5,7 @@
 
 use kind::matrix::{matrix, shaped, symmetric_positive_definite, Rows};
 use kind::section::positive;
-use kind::{Controller, ControllerError, ControllerKind, FieldError, Fleet};
+use kind::{Controller, ControllerError, ControllerKind, FieldError, Fleet, ModelKind};
 use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, ModelSetup};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -56,11 +56,11 @@ fn linear_model(kind: &str, fleet: &Fleet) -> Result<(), FieldError> {
     if linear::matrices(&fleet.model, &fleet.model_params).is_some() {
         return Ok(());
     }
-    let reason = format!(
-        "`{kind}` needs model.kind = `linear_discrete` or `linear_continuous`, but the model is `{}`",
-        fleet.model
-    );
-    Err(FieldError::new("controller.kind", reason))
+    let linear = [
+        linear::LinearDiscreteKind::NAME,
+        linear::LinearContinuousKind::NAME,
+    ];
+    Err(kind::fleet::model_mismatch(kind, &linear, &fleet.model))
 }
 
 /// 1 <= N <= MAX_HORIZON, and tau_max < N (thesis Assumption 4.3: a neighbour's assumed
@@ -205,6 +205,10 @@ impl ControllerKind for RobustConsensusKind {
 
     fn needs_connected_undirected_graph(_: &Self::Params) -> bool {
         true
+    }
+
+    fn experiments() -> &'static [kind::Experiment] {
+        &[crate::experiment::CH4]
     }
 }
 

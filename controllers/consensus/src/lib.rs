@@ -20,6 +20,7 @@ use numerics::{box_qp, cholesky, cone_qp, status};
 mod assumed;
 mod baselines;
 mod condensed_cones;
+pub mod experiment;
 mod input_relaxation;
 pub mod kinds;
 mod law_feasible;

@@ -317,6 +317,7 @@ mod tests {
                 },
                 state_dim: 4,
                 input_dim: 2,
+                disturbance_dim: 4,
             },
             neighbours: vec![NeighbourSetup {
                 id: VesselId::new(neighbour).expect("id"),

@@ -36,16 +36,7 @@ fn cell(value: Option<f64>) -> String {
 
 /// `(time, formation error)` of one run's `formation.csv`.
 fn error_series(dir: &Path) -> Result<Vec<(f64, f64)>, KindError> {
-    let path = dir.join("formation.csv");
-    let text = std::fs::read_to_string(&path).map_err(|e| KindError::io(&path, e))?;
-    Ok(text
-        .lines()
-        .skip(1)
-        .filter_map(|line| {
-            let mut fields = line.split(',').skip(1);
-            Some((fields.next()?.parse().ok()?, fields.next()?.parse().ok()?))
-        })
-        .collect())
+    kind::experiment::read_columns(&dir.join("formation.csv"), 1, 2)
 }
 
 fn report(runs: &[ExperimentRun<'_>], out: &Path) -> Result<String, KindError> {

@@ -62,16 +62,7 @@ impl FormationParams {
 
 /// Every check of the section, in document order.
 pub fn validate(params: &FormationParams, fleet: &Fleet) -> Result<(), FieldError> {
-    if fleet.model != DoubleIntegratorKind::NAME {
-        return Err(FieldError::new(
-            "controller.kind",
-            format!(
-                "`formation` needs model.kind = `{}`, but the model is `{}`",
-                DoubleIntegratorKind::NAME,
-                fleet.model
-            ),
-        ));
-    }
+    fleet.require_model("formation", &[DoubleIntegratorKind::NAME])?;
     let axes = fleet.input_dim;
     in_range(params.horizon, 1, MAX_HORIZON, "controller.horizon")?;
     weight(

@@ -4,16 +4,8 @@ use crate::error::FieldError;
 use crate::raw::RawController;
 use crate::types::{ControllerSpec, ModelSpec, Vessel};
 
-/// Dimensions the controller must agree with.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Dims {
-    pub n: usize,
-    pub m: usize,
-}
-
 /// What `[controller]` is validated against.
 pub(crate) struct Fleet<'a> {
-    pub dims: Dims,
     /// The fleet size and the platoon's per-vessel tables.
     pub vessels: &'a [Vessel],
     pub input_bound: f64,
@@ -25,7 +17,6 @@ pub(crate) struct Fleet<'a> {
 /// Decodes and validates `[controller]`.
 pub(crate) fn build(value: toml::Value, fleet: Fleet<'_>) -> Result<ControllerSpec, FieldError> {
     let Fleet {
-        dims,
         vessels,
         input_bound,
         view,
@@ -37,7 +28,6 @@ pub(crate) fn build(value: toml::Value, fleet: Fleet<'_>) -> Result<ControllerSp
             kind: plugin,
             params: plugin.section(body, view)?,
         }),
-        RawController::MinMax(raw) => ControllerSpec::MinMax(super::min_max::build(raw, dims)?),
         RawController::TubePlatoon(raw) => ControllerSpec::TubePlatoon(super::platoon::controller(
             raw,
             true,
@@ -60,7 +50,6 @@ pub(crate) fn check_model(
     model: &ModelSpec,
 ) -> Result<(), FieldError> {
     let needs = match controller {
-        ControllerSpec::MinMax(_) => "oscillator",
         ControllerSpec::TubePlatoon(_) => "surge",
         ControllerSpec::Dlmpc(_) => "auv_3dof",
         ControllerSpec::Plugin(_) => return Ok(()),
@@ -68,10 +57,9 @@ pub(crate) fn check_model(
     if model.kind_name() == needs {
         return Ok(());
     }
-    let reason = format!(
-        "`{}` needs model.kind = `{needs}`, but the model is `{}`",
+    Err(kind::fleet::model_mismatch(
         controller.kind_name(),
-        model.kind_name()
-    );
-    Err(FieldError::new("controller.kind", reason))
+        &[needs],
+        model.kind_name(),
+    ))
 }

@@ -15,11 +15,22 @@ pub(crate) struct DisturbanceDim {
     pub what: String,
 }
 
-/// The model's disturbance dimension: n for the linear models, `d = [w, v]` for the oscillator.
+/// The model's disturbance dimension: n, unless the model names its own components.
 pub(crate) fn disturbance_dim(model: &ModelSpec) -> DisturbanceDim {
     let len = model.disturbance_dim();
     let what = match model {
-        ModelSpec::Oscillator { .. } => format!("{len} (the oscillator's d = [w, v])"),
+        ModelSpec::Plugin {
+            model,
+            shape:
+                kind::ModelShape {
+                    disturbance: Some(names),
+                    ..
+                },
+        } => format!(
+            "{len} (the {}'s d = [{}])",
+            model.kind.name(),
+            names.join(", ")
+        ),
         _ => format!("n = {len} (the state dimension)"),
     };
     DisturbanceDim { len, what }

@@ -4,8 +4,6 @@ use nalgebra::DVector;
 
 use crate::error::FieldError;
 
-pub(crate) use kind::matrix::{shaped, symmetric_positive_definite};
-
 /// Converts a vector field, requiring length `n` (the state dimension).
 pub(crate) fn vector(values: &[f64], n: usize, field: &str) -> Result<DVector<f64>, FieldError> {
     vector_of(values, n, &format!("n = {n} (the state dimension)"), field)

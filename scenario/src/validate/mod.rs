@@ -10,7 +10,6 @@ mod dlmpc;
 mod fleet;
 mod links;
 mod matrix;
-mod min_max;
 mod platoon;
 
 #[cfg(test)]
@@ -40,10 +39,6 @@ pub(crate) fn build(
     let input_bound_inf = positive(raw.input_bound.inf_norm, "input_bound.inf_norm")?;
     let fleet = fleet::build(raw.vessel, state_dim, fleet::disturbance_dim(&model))?;
     let links = links::build(raw.communication, &fleet)?;
-    let dims = controller::Dims {
-        n: state_dim,
-        m: input_dim,
-    };
     let fleet_view = crate::types::fleet_view(
         &model,
         (sampling_period_s, raw.duration_ticks, input_bound_inf),
@@ -53,7 +48,6 @@ pub(crate) fn build(
     let controller = controller::build(
         raw.controller,
         controller::Fleet {
-            dims,
             vessels: &fleet.vessels,
             input_bound: input_bound_inf,
             view: &fleet_view,
@@ -98,7 +92,7 @@ pub(crate) fn build(
     })
 }
 
-pub(crate) use kind::section::{in_range, non_negative, positive};
+pub(crate) use kind::section::{in_range, positive};
 
 /// The AUV model, its ocean current and the DLMPC controller only make sense together.
 fn check_chapter5_pairing(
@@ -145,25 +139,19 @@ fn model(
 ) -> Result<ModelSpec, FieldError> {
     let model = match RawModel::decode(value, "model", kinds)? {
         RawModel::Plugin(plugin, body) => {
-            let (params, (state_dim, input_dim)) = plugin.section(body, sampling_period_s)?;
+            let (params, shape) = plugin.section(body, sampling_period_s)?;
             ModelSpec::Plugin {
                 model: kind::Plugged {
                     kind: plugin,
                     params,
                 },
-                state_dim,
-                input_dim,
+                shape,
             }
         }
         RawModel::Auv3Dof(raw) => {
             let (params, substeps) = dlmpc::auv_model(&raw, DEFAULT_SUBSTEPS)?;
             ModelSpec::Auv3Dof { params, substeps }
         }
-        RawModel::Oscillator(raw) => ModelSpec::Oscillator {
-            mass: positive(raw.mass, "model.mass")?,
-            stiffness: non_negative(raw.stiffness, "model.stiffness")?,
-            damping: non_negative(raw.damping, "model.damping")?,
-        },
         RawModel::Surge(raw) => {
             let substeps = raw.substeps.unwrap_or(DEFAULT_SUBSTEPS);
             let substeps = in_range(substeps, MIN_SUBSTEPS, MAX_SUBSTEPS, "model.substeps")?;

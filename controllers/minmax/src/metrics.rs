@@ -13,7 +13,7 @@ use msgs::agent_to_coordinator::StepReport;
 use nalgebra::DMatrix;
 use serde_json::{json, Value};
 
-use crate::metrics::{Graph, TrajectoryRecord};
+use kind::{Fleet, TrajectoryRecord};
 
 /// The weights of the stage cost that the index `J` uses (`Q_i`, `Q_ij`, `R_i`).
 #[derive(Debug, Clone, PartialEq)]
@@ -54,15 +54,15 @@ fn difference(a: &[f64], b: &[f64]) -> Vec<f64> {
     a.iter().zip(b).map(|(x, y)| x - y).collect()
 }
 
-/// `mu`, `psi` and the input term per logged tick, ticks ascending. `M` is the fleet size of
-/// the graph (every agent, also one without neighbours). A neighbour missing from a tick's log
+/// `mu`, `psi` and the input term per logged tick, ticks ascending. `M` is the fleet size
+/// (every agent, also one without neighbours). A neighbour missing from a tick's log
 /// contributes nothing to that tick.
 pub fn mu_psi_series(
     records: &[TrajectoryRecord],
-    graph: &Graph,
+    fleet: &Fleet,
     weights: &CostWeights,
 ) -> Vec<MuPsi> {
-    let fleet_size = graph.vessel_count().max(1) as f64;
+    let fleet_size = fleet.vessels.len().max(1) as f64;
     let mut by_tick: BTreeMap<u64, BTreeMap<u16, &TrajectoryRecord>> = BTreeMap::new();
     for record in records {
         by_tick
@@ -77,7 +77,9 @@ pub fn mu_psi_series(
             for (id, row) in &rows {
                 mu += weighted_square(&row.state, &weights.state_q);
                 input += weighted_square(&row.input, &weights.input_r);
-                let neighbours = graph.neighbours.get(id).map_or(&[][..], Vec::as_slice);
+                let neighbours = fleet
+                    .vessel(*id)
+                    .map_or(&[][..], |v| v.neighbours.as_slice());
                 for (j, _) in neighbours {
                     if let Some(other) = rows.get(j) {
                         let gap = difference(&row.state, &other.state);
@@ -211,9 +213,22 @@ mod tests {
     }
 
     /// 1 <- 2 (N_1 = {2}), agent 2 has no neighbours: a digraph edge counts one way only.
-    fn digraph() -> Graph {
-        Graph {
-            neighbours: BTreeMap::from([(1, vec![(2, 1.0)]), (2, vec![])]),
+    fn digraph() -> Fleet {
+        let vessel = |id, neighbours| kind::FleetVessel {
+            id,
+            initial_state: vec![0.0, 0.0],
+            neighbours,
+        };
+        Fleet {
+            model: "oscillator".into(),
+            model_params: Vec::new(),
+            state_dim: 2,
+            input_dim: 1,
+            sampling_period_s: 0.3,
+            duration_ticks: 2,
+            input_bound_inf: 4.0,
+            vessels: vec![vessel(1, vec![(2, 1.0)]), vessel(2, vec![])],
+            links: Vec::new(),
         }
     }
 

@@ -4,34 +4,48 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
-use std::process::ExitCode;
 
-use anyhow::Context;
-use coordinator::figures::{self, Series};
+use figures::Series;
+use kind::experiment::read_columns;
+use kind::{Experiment, ExperimentRun, KindError};
 use serde_json::Value;
+
+/// The experiment, for [`crate::kinds::RobustConsensusKind`]'s `experiments`.
+pub const CH4: Experiment = Experiment {
+    name: "ch4",
+    about: "thesis Chapter 4, Examples 1 and 2: the robust protocol beside the predesigned and bounded ones (Figure 4.8)",
+    scenarios: &[
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/ch4-ex1-proposed.toml"),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/ch4-ex1-predesigned.toml"),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/ch4-ex1-bounded.toml"),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/ch4-ex2-proposed.toml"),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/ch4-ex2-predesigned.toml"),
+    ],
+    report,
+};
 
 /// `D(T) / D(0)` at or below which a run counts as having reached consensus: three orders of
 /// magnitude below where it started, far below the delay-induced tube radius (eta) the thesis's
 /// robust agreement (4.9) allows, and far above numerical noise.
 pub const CONSENSUS_RATIO: f64 = 1e-3;
 
-struct Experiment {
+struct Row {
     scenario: &'static str,
     thesis: &'static str,
 }
 
-const EXPERIMENTS: [Experiment; 5] = [
-    Experiment {
+const ROWS: [Row; 5] = [
+    Row {
         scenario: "ch4-ex1-proposed",
         thesis: "reaches consensus (Fig. 4.5); ‖u‖∞ ≤ 0.3 (Fig. 4.7); D(t) falls faster than the bounded protocol's (Fig. 4.8)",
     },
-    Experiment {
+    Row {
         scenario: "ch4-ex1-predesigned",
         thesis: "violates ‖u‖∞ ≤ 0.3 (Fig. 4.6); text of Fig. 4.4: no consensus under delays; text of Fig. 4.8: converges fastest",
     },
-    Experiment { scenario: "ch4-ex1-bounded", thesis: "satisfies ‖u‖∞ ≤ 0.3; D(t) falls slower than the proposed protocol's (Fig. 4.8)" },
-    Experiment { scenario: "ch4-ex2-proposed", thesis: "reaches consensus (Fig. 4.10); ‖u‖∞ ≤ 0.1 (Fig. 4.12)" },
-    Experiment { scenario: "ch4-ex2-predesigned", thesis: "no consensus (Fig. 4.9); violates ‖u‖∞ ≤ 0.1 (Fig. 4.11)" },
+    Row { scenario: "ch4-ex1-bounded", thesis: "satisfies ‖u‖∞ ≤ 0.3; D(t) falls slower than the proposed protocol's (Fig. 4.8)" },
+    Row { scenario: "ch4-ex2-proposed", thesis: "reaches consensus (Fig. 4.10); ‖u‖∞ ≤ 0.1 (Fig. 4.12)" },
+    Row { scenario: "ch4-ex2-predesigned", thesis: "no consensus (Fig. 4.9); violates ‖u‖∞ ≤ 0.1 (Fig. 4.11)" },
 ];
 
 struct Outcome {
@@ -41,30 +55,25 @@ struct Outcome {
     disagreement: Vec<(f64, f64)>,
 }
 
-pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+fn report(runs: &[ExperimentRun<'_>], out: &Path) -> Result<String, KindError> {
     let mut outcomes = Vec::new();
-    for experiment in &EXPERIMENTS {
-        let (summary, results) =
-            crate::reproduce::run_experiment(out, scenarios, experiment.scenario).await?;
-        let disagreement = read_disagreement(&results.join("disagreement.csv"))?;
+    for run in runs {
+        let Some(row) = ROWS.iter().find(|r| r.scenario == run.scenario) else {
+            continue;
+        };
         outcomes.push(Outcome {
-            name: experiment.scenario,
-            thesis: experiment.thesis,
-            summary,
-            disagreement,
+            name: row.scenario,
+            thesis: row.thesis,
+            summary: run.summary.clone(),
+            disagreement: read_columns(&run.dir.join("disagreement.csv"), 1, 2)?,
         });
     }
-    draw_figure_4_8(out, &outcomes)?;
-    let summaries: Vec<&Value> = outcomes.iter().map(|o| &o.summary).collect();
-    crate::reproduce::finish(out, &report(&outcomes), &summaries)
+    draw_figure_4_8(out, &outcomes);
+    Ok(report_text(&outcomes))
 }
 
-fn read_disagreement(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
-    crate::reproduce::read_series(path, 1, 2)
-}
-
-fn draw_figure_4_8(out: &Path, outcomes: &[Outcome]) -> anyhow::Result<()> {
+/// A figure that cannot be drawn is logged.
+fn draw_figure_4_8(out: &Path, outcomes: &[Outcome]) {
     for (example, file) in [
         ("ch4-ex1", "figure-4.8-ex1.png"),
         ("ch4-ex2", "figure-4.8-ex2.png"),
@@ -81,15 +90,16 @@ fn draw_figure_4_8(out: &Path, outcomes: &[Outcome]) -> anyhow::Result<()> {
                 points: o.disagreement.clone(),
             })
             .collect();
-        figures::plot_series_log(
+        if let Err(error) = figures::plot_series_log(
             &out.join(file),
             &format!("{example}: disagreement D(t) (thesis Fig. 4.8)"),
             "time [s]",
             "D(t)",
             &series,
-        )?;
+        ) {
+            tracing::warn!(%error, "{file} not drawn");
+        }
     }
-    Ok(())
 }
 
 fn consensus(summary: &Value) -> bool {
@@ -98,7 +108,7 @@ fn consensus(summary: &Value) -> bool {
         .is_some_and(|r| r <= CONSENSUS_RATIO)
 }
 
-fn report(outcomes: &[Outcome]) -> String {
+fn report_text(outcomes: &[Outcome]) -> String {
     let mut md = String::from("# Chapter 4 reproduced: robust DMPC consensus under delays\n\n");
     let _ = writeln!(
         md,

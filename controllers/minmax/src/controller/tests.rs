@@ -1,13 +1,13 @@
 //! The Chapter 3 controller in an in-process closed loop of the thesis's five agents (Section
-//! 3.5): the plant is the same `models::Oscillator` with the actual signals of note 1, each
+//! 3.5): the plant is the same `crate::model::Oscillator` with the actual signals of note 1, each
 //! agent computes only at its own triggering instants, and a broadcast sent at `t` is usable
 //! from `t + 1` (note 12: one step means no delay).
 
-use models::Oscillator;
+use crate::model::Oscillator;
 use nalgebra::{DMatrix, DVector};
 
 use super::{MinMax, MinMaxParams, TriggerCost};
-use crate::controller::{Controller, NeighbourInfo, StepContext};
+use kind::controller::{Controller, NeighbourInfo, StepContext};
 
 const TICKS: u64 = 50;
 

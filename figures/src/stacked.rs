@@ -1,13 +1,13 @@
-//! Chapter 3 figures: each agent's triggering instants (the bottom rows of thesis Figures 3.2,
-//! 3.4 and 3.6) and stacked named series such as `mu(t)` and `psi(t)` (Figure 3.8).
+//! Stacked named series on one time axis (`mu(t)` over `psi(t)`), and a raster of each agent's
+//! event instants (when a self-triggered agent computed).
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::figures::panel::{self, LinearPanel};
-use crate::figures::{render, render_stacked, FigureError, Series, FONT_FAMILY, WIDTH};
+use crate::panel::{self, LinearPanel};
+use crate::{render, render_stacked, FigureError, Series, FONT_FAMILY, WIDTH};
 
 /// Height of one agent's row in the raster.
 const ROW_HEIGHT: u32 = 60;
@@ -64,7 +64,7 @@ pub fn plot_triggers(
     let ids: Vec<u16> = triggers.keys().copied().collect();
     render(path, (WIDTH, height), |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(title, crate::figures::panel::title_font())
+            .caption(title, panel::title_font())
             .margin(20)
             .x_label_area_size(55)
             .y_label_area_size(95)
@@ -114,7 +114,7 @@ mod tests {
 
     fn scratch(name: &str) -> std::path::PathBuf {
         let dir =
-            std::env::temp_dir().join(format!("coordinator-ch3-{}-{name}", std::process::id()));
+            std::env::temp_dir().join(format!("figures-stacked-{}-{name}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("temp dir");
         dir
     }

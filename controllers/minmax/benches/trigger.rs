@@ -6,17 +6,17 @@
 //! - `near_origin`: `x = [0.05, -0.005]` after an earlier trigger, where no `H > 1` beats
 //!   `V^1` and the trigger runs all `1 + (H_bar - 1)` SCPs: the worst case.
 //!
-//! Run: `cargo bench -p agent --bench ch3_trigger`.
+//! Run: `cargo bench -p minmax --bench trigger`.
 
 use std::path::Path;
 
-use agent::controller::{Controller, StepContext};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use kind::{Controller, StepContext};
 use nalgebra::DVector;
 
 /// Agent 1 of `scenarios/ch3-st-dmpc.toml`, as the coordinator serves it.
 fn controller() -> Box<dyn Controller> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch3-st-dmpc.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/ch3-st-dmpc.toml");
     let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the ch3 scenario loads");
     let run = msgs::RunId::new("bench").expect("valid run id");
     let setups = coordinator::serve::agent_setups(&scenario, &run).expect("setups");

@@ -1,7 +1,7 @@
 //! Parameters of the self-triggered min-max DMPC of thesis Chapter 3.
 
-use models::Oscillator;
-pub use msgs::coordinator_to_all::TriggerCost;
+use crate::model::Oscillator;
+pub use crate::params::TriggerCost;
 use nalgebra::DMatrix;
 
 /// Everything problem (3.4) and the scheduler (3.6) need, per agent.

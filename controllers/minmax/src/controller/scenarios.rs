@@ -14,7 +14,7 @@
 use super::linearised::{row_excess, SLACK};
 use super::plan::{Plan, Stage, SCENARIOS};
 use super::program::{Linearisation, Program, ScenarioRows};
-use crate::controller::{ControllerError, SolveStatus};
+use kind::controller::{ControllerError, SolveStatus};
 
 /// A scenario whose rows come within this of binding at a solution is kept for the next
 /// subproblem's first solve: the next linearisation is near this one.

@@ -3,13 +3,40 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
-use std::process::ExitCode;
 
-use anyhow::Context;
-use coordinator::figures::{self, Series};
+use figures::Series;
+use kind::experiment::read_columns;
+use kind::{Experiment, ExperimentRun, KindError};
 use serde_json::Value;
 
-use crate::reproduce::{finish, read_series, run_experiment};
+/// The experiment, for [`crate::MinMaxKind`]'s `experiments`.
+pub const TABLE_3_1: Experiment = Experiment {
+    name: "table-3.1",
+    about: "thesis Table 3.1: P-DMPC, ST-DMPC, ST-DMPC-D, P-DeMPC, ST-DeMPC (Figures 3.2-3.8)",
+    scenarios: &[
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/ch3-p-dmpc.toml"
+        ),
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/ch3-st-dmpc.toml"
+        ),
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/ch3-st-dmpc-d.toml"
+        ),
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/ch3-p-dempc.toml"
+        ),
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/ch3-st-dempc.toml"
+        ),
+    ],
+    report,
+};
 
 /// The periodic sampling time, s (T of Section 3.5).
 const PERIOD_S: f64 = 0.3;
@@ -18,7 +45,7 @@ pub const MIN_SAMPLING_RATIO: f64 = 1.8;
 /// Self-triggered `J_bar` at most this much above P-DMPC's (thesis: +1.8 % and +0.3 %).
 pub const MAX_J_INCREASE: f64 = 0.05;
 
-struct Experiment {
+struct Row {
     scenario: &'static str,
     method: &'static str,
     /// Table 3.1: average sampling time, s.
@@ -27,32 +54,32 @@ struct Experiment {
     thesis_j_bar: f64,
 }
 
-const EXPERIMENTS: [Experiment; 5] = [
-    Experiment {
+const ROWS: [Row; 5] = [
+    Row {
         scenario: "ch3-p-dmpc",
         method: "P-DMPC",
         thesis_t_bar: 0.3000,
         thesis_j_bar: 51.3016,
     },
-    Experiment {
+    Row {
         scenario: "ch3-st-dmpc",
         method: "ST-DMPC",
         thesis_t_bar: 0.6303,
         thesis_j_bar: 52.2235,
     },
-    Experiment {
+    Row {
         scenario: "ch3-st-dmpc-d",
         method: "ST-DMPC-D",
         thesis_t_bar: 0.6105,
         thesis_j_bar: 51.4515,
     },
-    Experiment {
+    Row {
         scenario: "ch3-p-dempc",
         method: "P-DeMPC",
         thesis_t_bar: 0.3000,
         thesis_j_bar: 58.3909,
     },
-    Experiment {
+    Row {
         scenario: "ch3-st-dempc",
         method: "ST-DeMPC",
         thesis_t_bar: 0.5878,
@@ -61,7 +88,7 @@ const EXPERIMENTS: [Experiment; 5] = [
 ];
 
 struct Outcome {
-    experiment: &'static Experiment,
+    experiment: &'static Row,
     summary: Value,
     mu: Vec<(f64, f64)>,
     psi: Vec<(f64, f64)>,
@@ -81,26 +108,27 @@ impl Outcome {
     }
 }
 
-pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+fn report(runs: &[ExperimentRun<'_>], out: &Path) -> Result<String, KindError> {
     let mut outcomes = Vec::new();
-    for experiment in &EXPERIMENTS {
-        let (summary, results) = run_experiment(out, scenarios, experiment.scenario).await?;
-        let mu_psi = results.join("mu_psi.csv");
+    for run in runs {
+        let Some(experiment) = ROWS.iter().find(|r| r.scenario == run.scenario) else {
+            continue;
+        };
+        let mu_psi = run.dir.join("mu_psi.csv");
         outcomes.push(Outcome {
             experiment,
-            summary,
-            mu: read_series(&mu_psi, 1, 2)?,
-            psi: read_series(&mu_psi, 1, 3)?,
+            summary: run.summary.clone(),
+            mu: read_columns(&mu_psi, 1, 2)?,
+            psi: read_columns(&mu_psi, 1, 3)?,
         });
     }
-    draw_figure_3_8(out, &outcomes)?;
-    let summaries: Vec<&Value> = outcomes.iter().map(|o| &o.summary).collect();
-    finish(out, &report(&outcomes), &summaries)
+    draw_figure_3_8(out, &outcomes);
+    Ok(report_text(&outcomes))
 }
 
-/// Figure 3.8: `mu(t)` (top) and `psi(t)` (bottom) of the five runs.
-fn draw_figure_3_8(out: &Path, outcomes: &[Outcome]) -> anyhow::Result<()> {
+/// Figure 3.8: `mu(t)` (top) and `psi(t)` (bottom) of the five runs; a figure that cannot be
+/// drawn is logged.
+fn draw_figure_3_8(out: &Path, outcomes: &[Outcome]) {
     let lines = |pick: fn(&Outcome) -> &Vec<(f64, f64)>| -> Vec<Series> {
         outcomes
             .iter()
@@ -110,12 +138,13 @@ fn draw_figure_3_8(out: &Path, outcomes: &[Outcome]) -> anyhow::Result<()> {
             })
             .collect()
     };
-    figures::plot_stacked_series(
+    if let Err(error) = figures::plot_stacked_series(
         &out.join("figure-3.8.png"),
         "Table 3.1 runs: mu(t) and psi(t) (thesis Fig. 3.8)",
         &[("mu", lines(|o| &o.mu)), ("psi", lines(|o| &o.psi))],
-    )?;
-    Ok(())
+    ) {
+        tracing::warn!(%error, "figure 3.8 not drawn");
+    }
 }
 
 fn percent(ours: f64, reference: f64) -> String {
@@ -223,7 +252,7 @@ fn checks(outcomes: &[Outcome]) -> String {
     md
 }
 
-fn report(outcomes: &[Outcome]) -> String {
+fn report_text(outcomes: &[Outcome]) -> String {
     let mut md = String::from(
         "# Table 3.1 reproduced: self-triggered min-max DMPC (thesis Section 3.5)\n\n",
     );

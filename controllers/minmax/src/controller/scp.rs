@@ -13,7 +13,7 @@
 use super::plan::{Context, Evaluation, Plan, Stage};
 use super::program::{Linearisation, TrustRegion};
 use super::scenarios::ScenarioPrograms;
-use crate::controller::{ControllerError, SolveStatus};
+use kind::controller::{ControllerError, SolveStatus};
 
 /// Exact-penalty weight on constraint violation in the merit.
 const PENALTY: f64 = 1e3;

@@ -7,7 +7,14 @@
 //! ```
 //!
 //! `w` is an external force and `v` a parametric uncertainty on the damping; the disturbance
-//! vector is ordered `d = [w, v]` as in the thesis (`d_i = [w_i, v_i]`).
+//! vector is ordered `d = [w, v]` as in the thesis (`d_i = [w_i, v_i]`). Model kind
+//! `oscillator`: the plant steps it as the truth and the min-max agents predict with it.
+
+use kind::section::{non_negative, positive};
+use kind::{FieldError, ModelKind};
+use models::{Quantity, VesselModel};
+use nalgebra::DVector;
+use serde::{Deserialize, Serialize};
 
 /// State dimension.
 pub const STATE_DIM: usize = 2;
@@ -67,6 +74,78 @@ impl Oscillator {
             ],
         ];
         (dfdx, [0.0, gain])
+    }
+}
+
+static STATES: [Quantity; STATE_DIM] = [Quantity::new("x1", "m"), Quantity::new("x2", "m/s")];
+static INPUTS: [Quantity; INPUT_DIM] = [Quantity::new("u", "N")];
+static DISTURBANCES: [Quantity; DISTURBANCE_DIM] =
+    [Quantity::new("w", "N"), Quantity::new("v", "N s/m")];
+
+/// `[model] kind = "oscillator"`: `mass > 0`, `stiffness >= 0`, `damping >= 0`; `T` is the
+/// scenario's sampling period.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OscillatorParams {
+    /// `m`, kg.
+    pub mass: f64,
+    /// `k'`, N/m.
+    pub stiffness: f64,
+    /// `h'`, N s/m.
+    pub damping: f64,
+}
+
+impl OscillatorParams {
+    /// The discrete model at `sampling_period_s`, its parameters checked.
+    pub fn model(&self, sampling_period_s: f64) -> Result<Oscillator, FieldError> {
+        Ok(Oscillator {
+            mass: positive(self.mass, "model.mass")?,
+            stiffness: non_negative(self.stiffness, "model.stiffness")?,
+            damping: non_negative(self.damping, "model.damping")?,
+            sampling_period_s,
+        })
+    }
+}
+
+/// The model kind.
+#[derive(Debug)]
+pub struct OscillatorKind;
+
+impl ModelKind for OscillatorKind {
+    const NAME: &'static str = "oscillator";
+    type Params = OscillatorParams;
+
+    fn build(
+        params: &Self::Params,
+        sampling_period_s: f64,
+    ) -> Result<Box<dyn VesselModel>, FieldError> {
+        Ok(Box::new(params.model(sampling_period_s)?))
+    }
+}
+
+impl VesselModel for Oscillator {
+    fn states(&self) -> &[Quantity] {
+        &STATES
+    }
+
+    fn inputs(&self) -> &[Quantity] {
+        &INPUTS
+    }
+
+    fn disturbances(&self) -> Option<&[Quantity]> {
+        Some(&DISTURBANCES)
+    }
+
+    /// Discrete: `dt` is the period the model is stepped at (the plant passes `T`).
+    fn step(&self, x: &DVector<f64>, u: &DVector<f64>, w: &DVector<f64>, dt: f64) -> DVector<f64> {
+        let model = Self {
+            sampling_period_s: dt,
+            ..*self
+        };
+        // The plant checked the shapes; a short vector still reads as zero, not a panic.
+        let at = |v: &DVector<f64>, i: usize| v.get(i).copied().unwrap_or(0.0);
+        let next = model.step([at(x, 0), at(x, 1)], at(u, 0), [at(w, 0), at(w, 1)]);
+        DVector::from_column_slice(&next)
     }
 }
 

@@ -23,7 +23,8 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SupportedConeT}
 use super::cost_square::{cost_constant, neighbour_mean, upper_factor, StageCostSquare};
 use super::linearised::{LinearPolicy, LinearStep};
 use super::plan::{scenario_disturbance, Context, Evaluation, Plan, Stage, State};
-use crate::controller::{status, ControllerError, SolveStatus};
+use kind::controller::{ControllerError, SolveStatus};
+use numerics::status;
 
 /// Consistency bound written when the constraint is off (`t_0`): far outside any state the
 /// position and terminal constraints allow, so the cone never binds.

@@ -8,7 +8,7 @@
 //! out in every scenario; the sequential convex programme only proposes plans, this module
 //! decides whether they are better.
 
-use models::Oscillator;
+use crate::model::Oscillator;
 
 /// Disturbance scenarios: the nominal first (its trajectory is the one broadcast), then the
 /// vertices of `D_i`.

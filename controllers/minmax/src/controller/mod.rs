@@ -36,7 +36,7 @@ use program::{Linearisation, TrustRegion};
 use scenarios::ScenarioPrograms;
 use scp::{optimise, ScpWork};
 
-use super::{
+use kind::controller::{
     Controller, ControllerError, Fallback, NeighbourInfo, SolveStatus, StepContext, StepOutcome,
 };
 
