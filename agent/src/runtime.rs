@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 
 use bus::{Bus, BusError, Subscriber};
 use msgs::agent_to_agent::{Trajectory, TrajectoryView};
-use msgs::agent_to_coordinator::{AgentReport, AgentTotals, SolveStatus, StepReport};
+use msgs::agent_to_coordinator::{
+    AgentReport, AgentTotals, SolveStatus, StepDiagnostics, StepReport,
+};
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::{AgentSetup, RunControl};
 use msgs::VesselId;
@@ -394,7 +396,12 @@ impl Agent {
         ports
             .reports
             .send(&AgentReport::Step(self.report(tick, &outcome)))?;
-        if let Some(diagnostics) = self.controller.diagnostics() {
+        if let Some(payload) = self.controller.diagnostics() {
+            let diagnostics = StepDiagnostics {
+                agent: self.setup.id,
+                tick,
+                payload,
+            };
             ports.reports.send(&AgentReport::Diagnostics(diagnostics))?;
         }
         let hold_ticks = outcome.hold_ticks;

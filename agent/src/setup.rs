@@ -4,9 +4,7 @@
 use kind::Registry;
 use msgs::coordinator_to_all::{AgentSetup, ControllerSetup};
 
-use crate::controller::{
-    self, Controller, ControllerError, ControllerParams, DlmpcParams, TubePlatoonParams,
-};
+use crate::controller::{self, Controller, ControllerError, ControllerParams, TubePlatoonParams};
 
 /// The controller of `setup`, built once for the agent's whole run.
 pub fn build_controller(
@@ -33,11 +31,6 @@ pub fn build_controller(
 pub fn controller_params(setup: &AgentSetup) -> Option<ControllerParams> {
     Some(match &setup.controller {
         ControllerSetup::Plugin(_) => return None,
-        ControllerSetup::Dlmpc(dlmpc) => ControllerParams::Dlmpc(Box::new(DlmpcParams {
-            setup: (**dlmpc).clone(),
-            agent: setup.id.get(),
-            sampling_period_s: setup.sampling_period_s,
-        })),
         ControllerSetup::TubePlatoon(platoon) => {
             ControllerParams::TubePlatoon(Box::new(TubePlatoonParams {
                 setup: (**platoon).clone(),

@@ -52,7 +52,7 @@ pub struct AgentEnd {
 pub struct Collected {
     pub records: Vec<TickRecord>,
     pub steps: Vec<StepReport>,
-    /// Chapter 5: what only the agents know (Lyapunov values, ESO estimates).
+    /// What only the controllers know of their steps (their kind's own bytes).
     pub diagnostics: Vec<StepDiagnostics>,
     pub agents: BTreeMap<VesselId, AgentEnd>,
     pub plant_end: Option<PlantEnd>,

@@ -6,15 +6,12 @@
 pub mod collect;
 pub mod fault_control;
 pub mod figures;
-mod figures_ch5;
 pub mod figures_platoon;
 pub mod metrics;
-pub mod metrics_ch5;
 pub mod metrics_platoon;
 pub mod progress;
 pub mod results;
 pub mod results_clock;
 mod results_kind;
 pub mod serve;
-pub mod serve_ch5;
 pub mod serve_platoon;

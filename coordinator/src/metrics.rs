@@ -138,37 +138,7 @@ fn nan_propagating_max(acc: f64, x: f64) -> f64 {
     }
 }
 
-/// Summary of per-solve latencies in microseconds.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
-pub struct SolveTimeStats {
-    /// Nearest-rank 50th percentile.
-    pub median: u64,
-    /// Nearest-rank 99th percentile.
-    pub p99: u64,
-    /// Largest sample.
-    pub max: u64,
-}
-
-/// Median, p99 and max of solve times, using nearest-rank percentiles so that
-/// every reported value is a latency that was actually observed. Empty input
-/// gives all zeros.
-pub fn solve_time_stats(samples_us: &[u64]) -> SolveTimeStats {
-    let mut sorted = samples_us.to_vec();
-    sorted.sort_unstable();
-    SolveTimeStats {
-        median: nearest_rank(&sorted, 50),
-        p99: nearest_rank(&sorted, 99),
-        max: sorted.last().copied().unwrap_or(0),
-    }
-}
-
-/// Nearest-rank percentile of sorted data: the value at 1-based rank
-/// `ceil(p/100 * n)`, clamped to at least 1; 0 for empty data.
-fn nearest_rank(sorted: &[u64], percent: usize) -> u64 {
-    let n = sorted.len();
-    let rank = (percent * n).div_ceil(100).max(1);
-    sorted.get(rank - 1).copied().unwrap_or(0)
-}
+pub use kind::run::{solve_time_stats, SolveTimeStats};
 
 #[cfg(test)]
 mod tests {

@@ -284,19 +284,7 @@ pub fn write_all(
         write(dir, "tube.csv", &csv)?;
     }
 
-    crate::metrics_ch5::write_files(dir, scenario, collected, &rows).map_err(|source| {
-        ResultsError::Io {
-            path: dir.display().to_string(),
-            source,
-        }
-    })?;
     let mut metrics = metrics_json(scenario, &rows, &disagreement);
-    if let (Some(Value::Object(extra)), Value::Object(all)) = (
-        crate::metrics_ch5::metrics(scenario, collected, &rows),
-        &mut metrics,
-    ) {
-        all.extend(extra);
-    }
     let kind = crate::results_kind::write(dir, scenario, collected, (&rows, &steps))?;
     if let Some(all) = metrics.as_object_mut() {
         all.extend(kind.metrics);

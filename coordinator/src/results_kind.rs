@@ -46,6 +46,11 @@ pub fn write(
             .values()
             .map(|end| end.totals.trajectories_sent)
             .sum(),
+        plant_stopped: collected
+            .plant_end
+            .as_ref()
+            .filter(|end| !end.completed)
+            .map(|end| end.reason.as_str()),
     };
     let failed = |source: kind::KindError| ResultsError::Kind {
         kind: plugged.kind.name(),

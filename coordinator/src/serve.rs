@@ -37,7 +37,7 @@ pub fn plant_setup(scenario: &Scenario, run: &RunId) -> Result<PlantSetup, Setup
                 id: VesselId::new(u64::from(v.id))?,
                 model: vessel_model(scenario, v)?,
                 initial_state: v.initial_state.as_slice().to_vec(),
-                disturbance: disturbance_setup(&v.disturbance),
+                disturbance: disturbance_setup(&v.disturbance)?,
             })
         })
         .collect::<Result<_, SetupError>>()?;
@@ -153,23 +153,16 @@ fn agent_setup(
         neighbours,
         input_bound_inf: scenario.input_bound_inf,
         broadcast_extension,
-        controller: controller_setup(scenario, broadcast_extension, vessel.id)?,
+        controller: controller_setup(scenario, vessel.id)?,
         clock: agent_clock_setup(scenario, vessel.id),
     })
 }
 
-fn controller_setup(
-    scenario: &Scenario,
-    broadcast_extension: u32,
-    vessel: u16,
-) -> Result<ControllerSetup, IdError> {
+fn controller_setup(scenario: &Scenario, vessel: u16) -> Result<ControllerSetup, IdError> {
     Ok(match &scenario.controller {
         ControllerSpec::TubePlatoon(spec) => {
             crate::serve_platoon::controller(scenario, spec, vessel)
         }
-        ControllerSpec::Dlmpc(spec) => ControllerSetup::Dlmpc(Box::new(
-            crate::serve_ch5::dlmpc_setup(scenario, spec, broadcast_extension)?,
-        )),
         ControllerSpec::Plugin(plugged) => {
             ControllerSetup::Plugin(kind_setup(plugged.kind.name(), &plugged.params)?)
         }
@@ -215,18 +208,16 @@ fn vessel_model(scenario: &Scenario, vessel: &scenario::Vessel) -> Result<ModelS
         },
         ModelSpec::Surge { substeps, .. } => crate::serve_platoon::surge_model(vessel, *substeps)
             .ok_or(SetupError::MissingSurge(vessel.id))?,
-        ModelSpec::Auv3Dof { params, substeps } => ModelSetup::Auv3Dof {
-            params: crate::serve_ch5::auv_params(params),
-            substeps: *substeps,
-        },
     })
 }
 
-fn disturbance_setup(spec: &DisturbanceSpec) -> DisturbanceSetup {
+fn disturbance_setup(spec: &DisturbanceSpec) -> Result<DisturbanceSetup, IdError> {
     let to_vec = |v: &nalgebra::DVector<f64>| v.as_slice().to_vec();
-    match spec {
+    Ok(match spec {
         DisturbanceSpec::None => DisturbanceSetup::None,
-        DisturbanceSpec::OceanCurrent531 => DisturbanceSetup::OceanCurrent531,
+        DisturbanceSpec::Model(name) => DisturbanceSetup::Model {
+            name: KindName::new(name.as_str())?,
+        },
         DisturbanceSpec::Sine {
             amplitude,
             angular_frequency,
@@ -239,7 +230,7 @@ fn disturbance_setup(spec: &DisturbanceSpec) -> DisturbanceSetup {
         DisturbanceSpec::Uniform { bound } => DisturbanceSetup::Uniform {
             bound: to_vec(bound),
         },
-    }
+    })
 }
 
 fn delay_setup(spec: &DelaySpec) -> DelaySetup {

@@ -81,9 +81,11 @@ pub trait Controller: Send {
     fn broadcast_dim(&self, state_dim: usize) -> usize {
         state_dim
     }
-    /// What the controller alone knows about its last step (Chapter 5: Lyapunov value, ESO
-    /// estimate), sent to the coordinator after the step report. None by default.
-    fn diagnostics(&self) -> Option<msgs::agent_to_coordinator::StepDiagnostics> {
+    /// What the controller alone knows about its last step (a Lyapunov value, an observer's
+    /// estimate), as its kind's own bytes (`kind::encode_params`); the runtime sends them to the
+    /// coordinator after the step report, and the kind's metrics read them back
+    /// (`RunView::diagnostics`). None by default.
+    fn diagnostics(&self) -> Option<Vec<u8>> {
         None
     }
     /// Whether a neighbour whose broadcast has aged out (see `agent::step_core::age_out_ticks`) may be
@@ -92,6 +94,27 @@ pub trait Controller: Send {
     fn drops_aged_neighbours(&self) -> bool {
         true
     }
+}
+
+/// The fleet's model section as the agent's setup carries it, decoded as the model kind `model`
+/// reads it (`P`, its `Params`): for a controller kind that predicts with the model it ships.
+pub fn model_section<P: crate::Section>(
+    agent: &msgs::coordinator_to_all::AgentSetup,
+    model: &str,
+) -> Result<P, ControllerError> {
+    let wrong = |found: &str| {
+        ControllerError::invalid(
+            "model.kind",
+            format!("needs the `{model}` model, not `{found}`"),
+        )
+    };
+    let msgs::coordinator_to_all::ModelSetup::Plugin { model: setup, .. } = &agent.model else {
+        return Err(wrong("a built-in model"));
+    };
+    if setup.kind.as_str() != model {
+        return Err(wrong(setup.kind.as_str()));
+    }
+    msgs::decode_section(&setup.params).map_err(|e| ControllerError::invalid("model", e))
 }
 
 /// Programming or data errors. A solver status other than `Solved` is not an error.
@@ -121,4 +144,14 @@ pub enum ControllerError {
     NonPositiveWeightSum(f64),
     #[error("solver setup failed: {0}")]
     SolverSetup(String),
+}
+
+impl ControllerError {
+    /// [`ControllerError::InvalidParameter`] with any displayable reason.
+    pub fn invalid(name: &'static str, reason: impl std::fmt::Display) -> Self {
+        Self::InvalidParameter {
+            name,
+            reason: reason.to_string(),
+        }
+    }
 }

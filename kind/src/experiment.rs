@@ -29,6 +29,14 @@ pub struct Experiment {
     /// that the experiment runs from any working directory of the checkout's build.
     pub scenarios: &'static [&'static str],
     pub report: fn(&[ExperimentRun<'_>], &Path) -> Result<String, KindError>,
+    /// Whether a run's `summary.json` counts as a result; `fleet reproduce` fails when one does
+    /// not ([`completed`] for most experiments).
+    pub accepts: fn(&Value) -> bool,
+}
+
+/// A run that completed every tick.
+pub fn completed(summary: &Value) -> bool {
+    summary["completed"] == true
 }
 
 /// `(x, y)` pairs from columns `x` and `y` (0-based) of a results CSV with one header line

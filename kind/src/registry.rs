@@ -80,6 +80,11 @@ pub trait ModelKind: Send + Sync + 'static {
     /// The rest of `[model]`.
     type Params: Section;
 
+    /// Disturbances the model evaluates itself, by the name a vessel's `disturbance.kind` gives
+    /// them (they depend on the state, so only its integrator can): none by default.
+    fn own_disturbances() -> &'static [&'static str] {
+        &[]
+    }
     /// Validates the section (errors name `model.<field>`) and builds the model, stepped at the
     /// sampling period `sampling_period_s`.
     fn build(
@@ -138,6 +143,7 @@ pub trait DynControllerKind: Send + Sync {
 /// [`ModelKind`] as the runtime sees it.
 pub trait DynModelKind: Send + Sync {
     fn name(&self) -> &'static str;
+    fn own_disturbances(&self) -> &'static [&'static str];
     /// Decodes `[model]` without its `kind` (errors under `model.`), validates it and returns
     /// its wire bytes with the model's shape.
     fn section(
@@ -262,6 +268,10 @@ impl<K: ModelKind> DynModelKind for ModelPlugin<K> {
         K::NAME
     }
 
+    fn own_disturbances(&self) -> &'static [&'static str] {
+        K::own_disturbances()
+    }
+
     fn section(
         &self,
         body: toml::Value,
@@ -323,6 +333,14 @@ impl Registry {
 
     pub fn model_names(&self) -> impl Iterator<Item = &'static str> + '_ {
         self.models.iter().map(|k| k.name())
+    }
+
+    /// The model kind that evaluates the disturbance `name` itself, if any does.
+    pub fn disturbance_owner(&self, name: &str) -> Option<&'static dyn DynModelKind> {
+        self.models
+            .iter()
+            .copied()
+            .find(|k| k.own_disturbances().contains(&name))
     }
 }
 

@@ -12,11 +12,13 @@ pub static REGISTRY: Registry = Registry {
         &ControllerPlugin::<consensus::kinds::BoundedKind>::NEW,
         &ControllerPlugin::<formation::FormationKind>::NEW,
         &ControllerPlugin::<minmax::MinMaxKind>::NEW,
+        &ControllerPlugin::<dlmpc::DlmpcKind>::NEW,
     ],
     models: &[
         &ModelPlugin::<linear::LinearDiscreteKind>::NEW,
         &ModelPlugin::<linear::LinearContinuousKind>::NEW,
         &ModelPlugin::<formation::DoubleIntegratorKind>::NEW,
         &ModelPlugin::<minmax::OscillatorKind>::NEW,
+        &ModelPlugin::<dlmpc::AuvKind>::NEW,
     ],
 };

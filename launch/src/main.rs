@@ -9,7 +9,6 @@ mod children;
 mod live;
 mod memory;
 mod reproduce;
-mod reproduce_ch5;
 mod reproduce_ch6;
 mod run;
 mod scale_scenario;
@@ -56,7 +55,7 @@ enum Command {
     Validate { scenario: PathBuf },
     /// Run a named thesis experiment and write REPORT.md beside the printed results.
     Reproduce {
-        /// Experiment name: table-5.1, fig-6, or a plug-in kind's (ch4, table-3.1, formation-delays).
+        /// Experiment name: fig-6, or a plug-in kind's (ch4, table-3.1, table-5.1, formation-delays).
         name: String,
         /// Output folder (default: runs/reproduce-<name>).
         #[arg(long)]

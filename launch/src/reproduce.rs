@@ -15,12 +15,11 @@ pub async fn reproduce(
 ) -> anyhow::Result<ExitCode> {
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("reproduce-{name}")));
     match name {
-        "table-5.1" => crate::reproduce_ch5::run(&out, scenarios).await,
         "fig-6" => crate::reproduce_ch6::run(&out, scenarios).await,
         other => match kinds::REGISTRY.experiment(other) {
             Some(experiment) => run_kind_experiment(experiment, &out).await,
             None => {
-                let known: Vec<&str> = ["table-5.1", "fig-6"]
+                let known: Vec<&str> = ["fig-6"]
                     .into_iter()
                     .chain(kinds::REGISTRY.experiments().map(|e| e.name))
                     .collect();
@@ -57,8 +56,15 @@ async fn run_kind_experiment(
         .collect();
     let report = (experiment.report)(&runs, out)
         .with_context(|| format!("the {} report", experiment.name))?;
-    let summaries: Vec<&Value> = results.iter().map(|(_, summary, _)| summary).collect();
-    finish(out, &report, &summaries)
+    let accepted = results
+        .iter()
+        .all(|(_, summary, _)| (experiment.accepts)(summary));
+    write_report(out, &report)?;
+    Ok(if accepted {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 /// Runs `scenarios/<name>.toml` into `out/<name>`; returns its summary and results folder.
@@ -91,15 +97,10 @@ async fn run_scenario_file(
     Ok((summary, result.out))
 }
 
-/// Writes `REPORT.md`, prints it, and succeeds only if every run completed.
-pub fn finish(out: &Path, report: &str, summaries: &[&Value]) -> anyhow::Result<ExitCode> {
+/// Writes `REPORT.md` and prints it.
+fn write_report(out: &Path, report: &str) -> anyhow::Result<()> {
     std::fs::write(out.join("REPORT.md"), report).context("writing REPORT.md")?;
     println!("{report}");
     println!("report: {}", out.join("REPORT.md").display());
-    let all_completed = summaries.iter().all(|s| s["completed"] == true);
-    Ok(if all_completed {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    Ok(())
 }

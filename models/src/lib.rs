@@ -2,9 +2,8 @@
 //! ([`integrate`]), and the thesis's models shared by the plant and the agents (which predict
 //! with them). Pure functions, no allocation in the thesis models' step functions.
 
-pub mod auv;
 pub mod integrate;
 mod model;
 pub mod vectors;
 
-pub use model::{ModelShape, Quantity, VesselModel, DIVERGENCE_BOUND};
+pub use model::{ModelDisturbance, ModelShape, Quantity, VesselModel, DIVERGENCE_BOUND};

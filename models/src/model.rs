@@ -33,6 +33,15 @@ impl Quantity {
     }
 }
 
+/// The disturbance over one period, as the plant hands it to [`VesselModel::advance`].
+#[derive(Debug, Clone, Copy)]
+pub enum ModelDisturbance<'a> {
+    /// Sampled by the plant at the period's start and held.
+    Held(&'a DVector<f64>),
+    /// One of the model's own disturbances, by name.
+    Own(&'a str),
+}
+
 /// A state beyond this magnitude (or non-finite) ends a run as diverged, unless the model says
 /// otherwise.
 pub const DIVERGENCE_BOUND: f64 = 1e9;
@@ -53,6 +62,25 @@ pub trait VesselModel: Send + Sync + std::fmt::Debug {
     /// The state one sampling period `dt` later, from `x` with input `u` and disturbance `w`
     /// held over the period. Shapes are the model's own (the plant checked them).
     fn step(&self, x: &DVector<f64>, u: &DVector<f64>, w: &DVector<f64>, dt: f64) -> DVector<f64>;
+    /// How the plant moves the vessel over `[time_s, time_s + dt)`: the next state, and the
+    /// disturbance to log when it is not the held one. A held disturbance goes through
+    /// [`VesselModel::step`]; a model with disturbances of its own
+    /// ([`crate::ModelDisturbance::Own`], named by its model kind) evaluates them inside its
+    /// integrator.
+    fn advance(
+        &self,
+        x: &DVector<f64>,
+        u: &DVector<f64>,
+        disturbance: crate::ModelDisturbance<'_>,
+        (time_s, dt): (f64, f64),
+    ) -> (DVector<f64>, Option<DVector<f64>>) {
+        let _ = time_s;
+        match disturbance {
+            crate::ModelDisturbance::Held(w) => (self.step(x, u, w, dt), None),
+            // Validation gives own disturbances only to the model that names them.
+            crate::ModelDisturbance::Own(_) => (x.clone(), None),
+        }
+    }
     /// Whether a state has left the region where a run still means anything.
     fn diverged(&self, x: &DVector<f64>) -> bool {
         x.iter()

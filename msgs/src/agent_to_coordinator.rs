@@ -107,25 +107,13 @@ pub struct AgentTotals {
     pub ticks_skipped: u64,
 }
 
-/// What only the agent knows about its step (Chapter 5): the value of its Lyapunov function
-/// `V_i,2 = 1/2 eta~' K_p eta~ + 1/2 s' M* s` (the ESO part `V_i,3` needs the true current,
-/// which the agent cannot know), its estimate of the current, and whether it could still
-/// produce a finite input from what it measured.
+/// What only the controller knows about its step (a Lyapunov value, an observer's estimate), as
+/// its kind's own bytes: only the kind decodes them, in its metrics.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepDiagnostics {
     pub agent: VesselId,
     pub tick: u64,
-    pub lyapunov: f64,
-    /// `w_hat(t_k)`, earth frame (zeros without the ESO).
-    pub disturbance_estimate: Vec<f64>,
-    /// `V_dot` of (5.25e) under the applied input and under the auxiliary law.
-    pub lyapunov_rate_applied: f64,
-    pub lyapunov_rate_auxiliary: f64,
-    /// SCP iterations used (0 for the auxiliary law alone).
-    pub iterations: u32,
-    /// The measurement or the controller's numbers were no longer finite: the agent applied a
-    /// zero input and the run is diverged.
-    pub diverged: bool,
+    pub payload: Vec<u8>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -145,15 +133,6 @@ impl Validate for AgentReport {
             // A cost may legitimately be +inf only if a controller says so; we do not allow NaN.
             AgentReport::Step(step) if step.cost.is_nan() => {
                 Err(ValidationError::new("cost", "NaN"))
-            }
-            AgentReport::Diagnostics(d) => {
-                let mut all = vec![
-                    d.lyapunov,
-                    d.lyapunov_rate_applied,
-                    d.lyapunov_rate_auxiliary,
-                ];
-                all.extend(&d.disturbance_estimate);
-                crate::codec::check_finite("diagnostics", &all)
             }
             _ => Ok(()),
         }

@@ -3,10 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::auv::AuvParams;
 use crate::clock::{AgentClockSetup, ClockSetup};
 use crate::codec::{check_finite, Validate, ValidationError};
-use crate::dlmpc::DlmpcSetup;
 use crate::faults::{LinkFault, ScriptedFault};
 use crate::ids::{KindName, RunId, VesselId};
 use crate::matrix::check_vector;
@@ -55,8 +53,6 @@ pub enum ModelSetup {
     /// Thesis (6.2): state `[x, mu]`, input the surge force, disturbance `[w_x (m/s), w (N)]`;
     /// RK4 at `substeps` sub-steps per tick.
     Surge { params: SurgeParams, substeps: u32 },
-    /// The 3-DOF AUV of thesis (5.1)-(5.3), RK4 at `substeps` sub-steps per tick, input held.
-    Auv3Dof { params: AuvParams, substeps: u32 },
     /// A model kind from the registry, with its dimensions (the disturbance's is the state's
     /// unless the model names its own components).
     Plugin {
@@ -79,7 +75,6 @@ impl ModelSetup {
     /// (state dimension, input dimension)
     pub fn dims(&self) -> (usize, usize) {
         match self {
-            Self::Auv3Dof { .. } => (6, 3),
             Self::Surge { .. } => (2, 1),
             Self::Plugin {
                 state_dim,
@@ -92,7 +87,7 @@ impl ModelSetup {
     /// Length of the disturbance vector.
     pub fn disturbance_dim(&self) -> usize {
         match self {
-            Self::Surge { .. } | Self::Auv3Dof { .. } => self.dims().0,
+            Self::Surge { .. } => self.dims().0,
             Self::Plugin {
                 disturbance_dim, ..
             } => *disturbance_dim as usize,
@@ -102,7 +97,6 @@ impl ModelSetup {
     fn check(&self) -> Result<(), ValidationError> {
         match self {
             Self::Surge { params, .. } => params.check("model.surge"),
-            Self::Auv3Dof { params, .. } => crate::auv::check(params),
             Self::Plugin {
                 state_dim,
                 input_dim,
@@ -132,15 +126,17 @@ pub enum DisturbanceSetup {
     Uniform {
         bound: Vec<f64>,
     },
-    /// The state-dependent ocean current of thesis (5.31) (AUV models only), an earth-frame
-    /// acceleration evaluated inside every integration stage.
-    OceanCurrent531,
+    /// A disturbance the vessel's model computes itself inside its integrator, by the name the
+    /// model kind gives it (one that depends on the state, like the Chapter 5 ocean current).
+    Model {
+        name: KindName,
+    },
 }
 
 impl DisturbanceSetup {
     fn check(&self, n: usize) -> Result<(), ValidationError> {
         match self {
-            Self::None | Self::OceanCurrent531 => Ok(()),
+            Self::None | Self::Model { .. } => Ok(()),
             Self::Sine {
                 amplitude,
                 angular_frequency,
@@ -202,8 +198,6 @@ pub struct NeighbourSetup {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum ControllerSetup {
-    /// Chapter 5: DLMPC / auxiliary law for AUV formation tracking.
-    Dlmpc(Box<DlmpcSetup>),
     /// Chapter 6: tube-based DMPC platooning (or its nominal baseline).
     TubePlatoon(Box<TubePlatoonSetup>),
     /// A controller kind from the registry.
@@ -287,15 +281,14 @@ impl AgentSetup {
             check_finite("neighbours.weight", [neighbour.weight])?;
         }
         check_finite("input_bound_inf", [self.input_bound_inf])?;
-        self.controller.check(n, self.input_dim as usize)
+        self.controller.check()
     }
 }
 
 impl ControllerSetup {
-    fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
+    fn check(&self) -> Result<(), ValidationError> {
         match self {
             Self::TubePlatoon(setup) => setup.check(),
-            Self::Dlmpc(setup) => setup.check(n, m),
             // Only the kind reads its bytes; it refuses what it cannot run.
             Self::Plugin(_) => Ok(()),
         }

@@ -30,8 +30,8 @@ impl Disturbance {
     /// `None` for the random kind, which is drawn once per tick and held.
     pub fn at_time(&self, t: f64) -> Option<DVector<f64>> {
         match &self.setup {
-            // The ocean current (5.31) depends on the state: the AUV integrator evaluates it.
-            DisturbanceSetup::Uniform { .. } | DisturbanceSetup::OceanCurrent531 => None,
+            // A model's own disturbance depends on the state: its integrator evaluates it.
+            DisturbanceSetup::Uniform { .. } | DisturbanceSetup::Model { .. } => None,
             DisturbanceSetup::None => Some(DVector::zeros(self.dim)),
             DisturbanceSetup::Sine { .. } => {
                 let mut copy = self.clone();
@@ -40,16 +40,19 @@ impl Disturbance {
         }
     }
 
-    /// Whether this is the state-dependent current of thesis (5.31) (see `Vessel::advance`).
-    pub fn is_ocean_current(&self) -> bool {
-        matches!(self.setup, DisturbanceSetup::OceanCurrent531)
+    /// The name of the model's own disturbance, when this is one (see `Vessel::advance`).
+    pub fn own(&self) -> Option<&str> {
+        match &self.setup {
+            DisturbanceSetup::Model { name } => Some(name.as_str()),
+            _ => None,
+        }
     }
 
     /// The disturbance over the tick starting at `time_s`.
     pub fn sample(&mut self, time_s: f64) -> DVector<f64> {
         match &self.setup {
-            // The current depends on the state; `Vessel::advance` evaluates it.
-            DisturbanceSetup::None | DisturbanceSetup::OceanCurrent531 => DVector::zeros(self.dim),
+            // A model's own disturbance depends on the state; `Vessel::advance` evaluates it.
+            DisturbanceSetup::None | DisturbanceSetup::Model { .. } => DVector::zeros(self.dim),
             DisturbanceSetup::Sine {
                 amplitude,
                 angular_frequency,

@@ -5,8 +5,7 @@
 use std::sync::Arc;
 
 use models::{ModelShape, VesselModel};
-use msgs::auv::AuvParams;
-use msgs::coordinator_to_all::ModelSetup;
+use msgs::coordinator_to_all::{DisturbanceSetup, ModelSetup};
 use msgs::tube_platoon::SurgeParams;
 use nalgebra::DVector;
 
@@ -17,6 +16,8 @@ pub enum DynamicsError {
     UnknownKind(String),
     #[error(transparent)]
     Build(#[from] kind::ModelBuildError),
+    #[error("disturbance `{disturbance}` is not one the vessel's model evaluates itself")]
+    NotOwnDisturbance { disturbance: String },
     #[error(
         "the {kind} model has (state, input, disturbance) dimensions {built:?}, the setup says {setup:?}"
     )]
@@ -31,10 +32,32 @@ pub enum DynamicsError {
 pub enum Dynamics {
     /// Thesis (6.2); see [`crate::models::surge`].
     Surge { params: SurgeParams, substeps: u32 },
-    /// The Chapter 5 AUV, see [`crate::models::auv`].
-    Auv3Dof { params: AuvParams, substeps: u32 },
     /// A model kind from the registry.
     Model(Arc<dyn VesselModel>),
+}
+
+/// A disturbance the model is to evaluate itself must be one its kind names.
+pub fn check_disturbance(
+    model: &ModelSetup,
+    disturbance: &DisturbanceSetup,
+    kinds: &kind::Registry,
+) -> Result<(), DynamicsError> {
+    let DisturbanceSetup::Model { name } = disturbance else {
+        return Ok(());
+    };
+    let owned = match model {
+        ModelSetup::Plugin { model, .. } => kinds
+            .model(model.kind.as_str())
+            .is_some_and(|k| k.own_disturbances().contains(&name.as_str())),
+        _ => false,
+    };
+    if owned {
+        Ok(())
+    } else {
+        Err(DynamicsError::NotOwnDisturbance {
+            disturbance: name.as_str().to_string(),
+        })
+    }
 }
 
 impl Dynamics {
@@ -77,10 +100,6 @@ impl Dynamics {
                 params: *params,
                 substeps: (*substeps).max(1),
             },
-            ModelSetup::Auv3Dof { params, substeps } => Self::Auv3Dof {
-                params: *params,
-                substeps: (*substeps).max(1),
-            },
         })
     }
 
@@ -110,18 +129,12 @@ impl Dynamics {
                 );
                 DVector::from_column_slice(&q)
             }
-            Self::Auv3Dof { params, substeps } => {
-                // An additive disturbance is not meaningful for the AUV; the ocean current is
-                // handled by `Vessel::advance`. A zero `w` here is the nominal model.
-                crate::models::auv::step(params, *substeps, x, u, 0.0, dt, false).0
-            }
         }
     }
 
     /// Whether a state has left the region where a run still means anything.
     pub fn diverged(&self, state: &DVector<f64>) -> bool {
         match self {
-            Self::Auv3Dof { .. } => crate::models::auv::diverged(state),
             Self::Model(model) => model.diverged(state),
             _ => state
                 .iter()

@@ -21,7 +21,7 @@ use msgs::VesselId;
 use nalgebra::DVector;
 
 use crate::disturbance::Disturbance;
-use crate::dynamics::{Dynamics, DynamicsError};
+use crate::dynamics::{check_disturbance, Dynamics, DynamicsError};
 use crate::roster::Roster;
 use crate::vessel::Vessel;
 
@@ -131,12 +131,13 @@ pub fn build_fleet(setup: &PlantSetup, kinds: &kind::Registry) -> Result<Vec<Ves
                 v.model.disturbance_dim(),
             );
             let state = DVector::from_column_slice(&v.initial_state);
-            let dynamics = Dynamics::from_setup(&v.model, setup.sampling_period_s, kinds).map_err(
-                |source| PlantError::Model {
-                    vessel: v.id,
-                    source,
-                },
-            )?;
+            let failed = |source| PlantError::Model {
+                vessel: v.id,
+                source,
+            };
+            check_disturbance(&v.model, &v.disturbance, kinds).map_err(failed)?;
+            let dynamics =
+                Dynamics::from_setup(&v.model, setup.sampling_period_s, kinds).map_err(failed)?;
             Ok(Vessel::new(v.id, state, dynamics, disturbance, m))
         })
         .collect()

@@ -1,6 +1,7 @@
 //! One vessel as the plant sees it: true state, model, and the input sequence to apply.
 
 use models::vectors::refill;
+use models::ModelDisturbance;
 use msgs::plant_to_coordinator::InputSource;
 use msgs::tube_platoon::{AncillaryPlan, SubstepSummary};
 use msgs::VesselId;
@@ -69,9 +70,9 @@ impl Vessel {
     /// - Chapter 6 surge model: with a fresh plan, the ancillary law is evaluated at every RK4
     ///   stage and the disturbance continuously when it is a function of time (the plan is used
     ///   once);
-    /// - Chapter 5 AUV: the ocean current (5.31) depends on the state, so it is evaluated inside
-    ///   the integrator, not sampled once per tick;
-    /// - otherwise the disturbance is sampled once and held over the tick.
+    /// - a registry model moves itself ([`models::VesselModel::advance`]): with a disturbance of
+    ///   its own (one that depends on the state) evaluated inside its integrator, or with the
+    ///   disturbance sampled once and held over the tick.
     pub fn advance(
         &mut self,
         input: &DVector<f64>,
@@ -80,19 +81,24 @@ impl Vessel {
     ) -> (DVector<f64>, Option<SubstepSummary>) {
         let plan = self.ancillary.take().filter(|_| fresh);
         match &self.dynamics {
-            Dynamics::Auv3Dof { params, substeps } => {
-                let with_current = self.disturbance.is_ocean_current();
-                let (next, disturbance) = crate::models::auv::step(
-                    params,
-                    *substeps,
-                    &self.state,
-                    input,
-                    time_s,
-                    dt,
-                    with_current,
-                );
+            Dynamics::Model(model) => {
+                let period = (time_s, dt);
+                let (next, logged) = match self.disturbance.own() {
+                    Some(name) => {
+                        let own = ModelDisturbance::Own(name);
+                        let (next, logged) = model.advance(&self.state, input, own, period);
+                        let zeros = || DVector::zeros(self.disturbance.dim());
+                        (next, logged.unwrap_or_else(zeros))
+                    }
+                    None => {
+                        let held = self.disturbance.sample(time_s);
+                        let w = ModelDisturbance::Held(&held);
+                        let (next, logged) = model.advance(&self.state, input, w, period);
+                        (next, logged.unwrap_or(held))
+                    }
+                };
                 self.state = next;
-                (disturbance, None)
+                (logged, None)
             }
             Dynamics::Surge { params, substeps } => {
                 let held_disturbance = self.disturbance.sample(time_s);
@@ -118,11 +124,6 @@ impl Vessel {
                 );
                 self.state = DVector::from_column_slice(&next);
                 (held_disturbance, summary)
-            }
-            _ => {
-                let disturbance = self.disturbance.sample(time_s);
-                self.state = self.dynamics.step(&self.state, input, &disturbance, dt);
-                (disturbance, None)
             }
         }
     }

@@ -14,11 +14,9 @@ mod faults;
 pub mod limits;
 mod platoon;
 mod raw;
-mod raw_ch5;
 mod raw_platoon;
 mod source;
 mod types;
-mod types_ch5;
 mod validate;
 
 use std::path::Path;
@@ -33,7 +31,6 @@ pub use types::{
     AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link,
     ModelSpec, Scenario, Vessel,
 };
-pub use types_ch5::{AuvModelSpec, DlmpcModeSpec, DlmpcSpec, SineReferenceSpec};
 
 /// Loads and validates a scenario file (resolving its `base` chain); `kinds` lists the
 /// controller and model kinds from plug-in crates (the `kinds` crate's registry).

@@ -124,7 +124,6 @@ pub(crate) struct RawVessel {
 
 #[derive(Debug)]
 pub(crate) enum RawModel {
-    Auv3Dof(crate::raw_ch5::RawAuv),
     Surge(crate::raw_platoon::RawSurgeModel),
     /// A model kind from the registry, with the rest of its section.
     Plugin(&'static dyn DynModelKind, Value),
@@ -135,7 +134,8 @@ pub(crate) enum RawDisturbance {
     None,
     Sine(RawSine),
     Uniform(RawUniformDisturbance),
-    OceanCurrent531,
+    /// A disturbance a registry model evaluates itself (`kind::ModelKind::own_disturbances`).
+    Model(String),
 }
 
 #[derive(Debug, Deserialize)]
@@ -178,7 +178,6 @@ struct RawUniformDelay {
 
 #[derive(Debug)]
 pub(crate) enum RawController {
-    Dlmpc(Box<crate::raw_ch5::RawDlmpc>),
     TubePlatoon(crate::raw_platoon::RawPlatoon),
     NominalPlatoon(crate::raw_platoon::RawPlatoon),
     /// A controller kind from the registry, with the rest of its section.
@@ -186,7 +185,7 @@ pub(crate) enum RawController {
 }
 
 impl RawModel {
-    const KINDS: &'static [&'static str] = &["surge", "auv_3dof"];
+    const KINDS: &'static [&'static str] = &["surge"];
 
     pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
         let known = || known_kinds(Self::KINDS, kinds.model_names());
@@ -196,23 +195,30 @@ impl RawModel {
         }
         match kind.as_str() {
             "surge" => decode(body, path).map(Self::Surge),
-            "auv_3dof" => decode(body, path).map(Self::Auv3Dof),
             other => Err(unknown_kind(path, other, &known())),
         }
     }
 }
 
 impl RawDisturbance {
-    const KINDS: &'static [&'static str] = &["none", "sine", "uniform", "ocean_current_5_31"];
+    const KINDS: &'static [&'static str] = &["none", "sine", "uniform"];
 
-    pub fn decode(value: Value, path: &str) -> Result<Self, FieldError> {
-        let (kind, body) = split_kind(value, path, Self::KINDS)?;
+    /// The generic kinds, or one that a registry model evaluates itself.
+    pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
+        let own = kinds
+            .models
+            .iter()
+            .flat_map(|m| m.own_disturbances().iter().copied());
+        let known = || known_kinds(Self::KINDS, own.clone());
+        let (kind, body) = split_kind(value, path, &known())?;
         match kind.as_str() {
             "none" => decode::<RawNone>(body, path).map(|_| Self::None),
             "sine" => decode(body, path).map(Self::Sine),
             "uniform" => decode(body, path).map(Self::Uniform),
-            "ocean_current_5_31" => decode::<RawNone>(body, path).map(|_| Self::OceanCurrent531),
-            other => Err(unknown_kind(path, other, Self::KINDS)),
+            other if kinds.disturbance_owner(other).is_some() => {
+                decode::<RawNone>(body, path).map(|_| Self::Model(other.to_string()))
+            }
+            other => Err(unknown_kind(path, other, &known())),
         }
     }
 }
@@ -234,7 +240,7 @@ impl RawDelay {
 }
 
 impl RawController {
-    const KINDS: &'static [&'static str] = &["tube_platoon", "nominal_platoon", "dlmpc"];
+    const KINDS: &'static [&'static str] = &["tube_platoon", "nominal_platoon"];
 
     pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
         let known = || known_kinds(Self::KINDS, kinds.controller_names());
@@ -245,7 +251,6 @@ impl RawController {
         match kind.as_str() {
             "tube_platoon" => decode(body, path).map(Self::TubePlatoon),
             "nominal_platoon" => decode(body, path).map(Self::NominalPlatoon),
-            "dlmpc" => decode(body, path).map(|raw| Self::Dlmpc(Box::new(raw))),
             other => Err(unknown_kind(path, other, &known())),
         }
     }
@@ -336,7 +341,7 @@ mod tests {
     #[test]
     fn unknown_field_inside_tagged_variant_is_rejected() {
         let err = RawModel::decode(
-            value("kind = 'auv_3dof'\nmass = 1.0\nc = 1\n"),
+            value("kind = 'surge'\nsubsteps = 3\nc = 1\n"),
             "model",
             &kinds::REGISTRY,
         )
@@ -348,12 +353,12 @@ mod tests {
     #[test]
     fn field_of_other_variant_is_rejected() {
         let err = RawModel::decode(
-            value("kind = 'auv_3dof'\nmass = 1.0\nstiffness = 3.0\n"),
+            value("kind = 'surge'\nmass = 3.0\n"),
             "model",
             &kinds::REGISTRY,
         )
         .unwrap_err();
-        assert_eq!(err.field, "model.stiffness");
+        assert_eq!(err.field, "model.mass");
     }
 
     #[test]
@@ -361,6 +366,7 @@ mod tests {
         let err = RawDisturbance::decode(
             value("kind = 'none'\nbound = [1.0]\n"),
             "vessel[0].disturbance",
+            &kinds::REGISTRY,
         )
         .unwrap_err();
         assert_eq!(err.field, "vessel[0].disturbance.bound");
@@ -380,12 +386,12 @@ mod tests {
     #[test]
     fn wrong_type_in_variant_names_the_element() {
         let err = RawController::decode(
-            value("kind = 'dlmpc'\nweight_input = [1.0, 'x']\n"),
+            value("kind = 'tube_platoon'\nreference_speed = [[1.0, 'x']]\n"),
             "controller",
             &kinds::REGISTRY,
         )
         .unwrap_err();
-        assert_eq!(err.field, "controller.weight_input[1]");
+        assert_eq!(err.field, "controller.reference_speed[0][1]");
         assert!(err.reason.contains("invalid type"), "{err:?}");
     }
 

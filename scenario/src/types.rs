@@ -121,11 +121,6 @@ pub enum ModelSpec {
     /// Thesis (6.2), the parameters per vessel ([`Vessel::surge`]): state `[x, mu]`, input the
     /// surge force (`n = 2`, `m = 1`), RK4 at `substeps` per period.
     Surge { substeps: u32 },
-    /// The Chapter 5 AUV (nonlinear, n = 6, m = 3), RK4 at `substeps` per period.
-    Auv3Dof {
-        params: crate::types_ch5::AuvModelSpec,
-        substeps: u32,
-    },
     /// A model kind from the registry (`kind::ModelKind`), with its shape.
     Plugin {
         model: kind::Plugged<dyn kind::DynModelKind>,
@@ -138,7 +133,6 @@ impl ModelSpec {
     pub fn dims(&self) -> (usize, usize) {
         match self {
             Self::Plugin { shape, .. } => (shape.state_dim, shape.input_dim),
-            Self::Auv3Dof { .. } => (6, 3),
             Self::Surge { .. } => (2, 1),
         }
     }
@@ -156,7 +150,6 @@ impl ModelSpec {
     pub fn kind_name(&self) -> &'static str {
         match self {
             Self::Surge { .. } => "surge",
-            Self::Auv3Dof { .. } => "auv_3dof",
             Self::Plugin { model, .. } => model.kind.name(),
         }
     }
@@ -192,8 +185,9 @@ pub enum DisturbanceSpec {
     Uniform {
         bound: DVector<f64>,
     },
-    /// The state-dependent ocean current of thesis (5.31) (AUV model only).
-    OceanCurrent531,
+    /// A disturbance the model evaluates itself, by the name its kind gives it (one that
+    /// depends on the state, like Chapter 5's ocean current).
+    Model(String),
 }
 
 /// The communication link carrying vessel `from`'s data to vessel `to`
@@ -241,8 +235,6 @@ impl Default for DelaySpec {
 pub enum ControllerSpec {
     /// Thesis ch. 6: tube-based platoon DMPC, or its nominal baseline.
     TubePlatoon(crate::platoon::TubePlatoonSpec),
-    /// Chapter 5: DLMPC / auxiliary law for AUV formation tracking.
-    Dlmpc(Box<crate::types_ch5::DlmpcSpec>),
     /// A controller kind from the registry (`kind::ControllerKind`).
     Plugin(kind::Plugged<dyn kind::DynControllerKind>),
 }
@@ -253,7 +245,6 @@ impl ControllerSpec {
         match self {
             Self::TubePlatoon(spec) if spec.ancillary.is_some() => "tube_platoon",
             Self::TubePlatoon(_) => "nominal_platoon",
-            Self::Dlmpc(_) => "dlmpc",
             Self::Plugin(plugged) => plugged.kind.name(),
         }
     }
@@ -263,8 +254,6 @@ impl ControllerSpec {
     pub fn requires_connected_undirected_graph(&self) -> bool {
         match self {
             Self::TubePlatoon(_) => false,
-            // Formation tracking: every AUV hears the virtual leader, whatever the graph.
-            Self::Dlmpc(_) => false,
             Self::Plugin(plugged) => plugged
                 .kind
                 .needs_connected_undirected_graph(&plugged.params),

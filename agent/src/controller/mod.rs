@@ -5,10 +5,8 @@
 use kind::checks as linalg;
 use numerics::status;
 
-mod dlmpc;
 mod tube;
 
-pub use dlmpc::{Dlmpc, DlmpcParams};
 pub use tube::{TubePlatoon, TubePlatoonParams};
 
 pub use kind::controller::{
@@ -19,13 +17,11 @@ pub use kind::controller::{
 #[derive(Debug, Clone, PartialEq)]
 pub enum ControllerParams {
     TubePlatoon(Box<TubePlatoonParams>),
-    Dlmpc(Box<DlmpcParams>),
 }
 
 /// Builds the controller described by `spec`.
 pub fn build(spec: &ControllerParams) -> Result<Box<dyn Controller>, ControllerError> {
     Ok(match spec {
         ControllerParams::TubePlatoon(p) => Box::new(TubePlatoon::new(p)?),
-        ControllerParams::Dlmpc(p) => Box::new(Dlmpc::new(p)?),
     })
 }

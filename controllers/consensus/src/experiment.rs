@@ -22,6 +22,7 @@ pub const CH4: Experiment = Experiment {
         concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/ch4-ex2-predesigned.toml"),
     ],
     report,
+    accepts: kind::experiment::completed,
 };
 
 /// `D(T) / D(0)` at or below which a run counts as having reached consensus: three orders of

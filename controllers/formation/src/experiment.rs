@@ -24,6 +24,7 @@ pub const DELAYS: Experiment = Experiment {
         ),
     ],
     report,
+    accepts: kind::experiment::completed,
 };
 
 fn number(summary: &Value, group: &str, key: &str) -> Option<f64> {

@@ -36,6 +36,7 @@ pub const TABLE_3_1: Experiment = Experiment {
         ),
     ],
     report,
+    accepts: kind::experiment::completed,
 };
 
 /// The periodic sampling time, s (T of Section 3.5).

@@ -25,7 +25,7 @@ use std::path::Path;
 use kind::{
     Controller, ControllerError, ControllerKind, FieldError, Fleet, KindError, ModelKind, RunView,
 };
-use msgs::coordinator_to_all::{AgentSetup, ModelSetup};
+use msgs::coordinator_to_all::AgentSetup;
 use serde_json::{Map, Value};
 
 pub use controller::{MinMax, MinMaxParams};
@@ -89,13 +89,6 @@ impl ControllerKind for MinMaxKind {
     }
 }
 
-fn invalid(name: &'static str, reason: impl ToString) -> ControllerError {
-    ControllerError::InvalidParameter {
-        name,
-        reason: reason.to_string(),
-    }
-}
-
 /// One agent's problem (3.4): the section with the fleet's oscillator at the agent's sampling
 /// period, the fleet's input bound and the agent's longest outgoing delay `tau_bar` (the zero
 /// tail of (3.2) is `H* + tau_bar` long, so every receiver can shift by its delay).
@@ -103,27 +96,15 @@ pub fn problem(
     section: &MinMaxSection,
     agent: &AgentSetup,
 ) -> Result<MinMaxParams, ControllerError> {
-    let ModelSetup::Plugin { model, .. } = &agent.model else {
-        return Err(invalid(
-            "model.kind",
-            "min_max predicts with the oscillator",
-        ));
-    };
-    if model.kind.as_str() != OscillatorKind::NAME {
-        return Err(invalid(
-            "model.kind",
-            format!("min_max predicts with the oscillator, not `{}`", model.kind),
-        ));
-    }
     let oscillator: OscillatorParams =
-        kind::decode_params(&model.params).map_err(|e| invalid("model", e))?;
+        kind::controller::model_section(agent, OscillatorKind::NAME)?;
     let model = oscillator
         .model(agent.sampling_period_s)
-        .map_err(|e| invalid("model", e))?;
+        .map_err(|e| ControllerError::invalid("model", e))?;
     let (n, m) = (agent.state_dim as usize, agent.input_dim as usize);
     let weights = section
         .weights(n, m)
-        .map_err(|e| invalid("controller", e))?;
+        .map_err(|e| ControllerError::invalid("controller", e))?;
     Ok(MinMaxParams {
         model,
         horizon: section.horizon,

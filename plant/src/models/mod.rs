@@ -1,4 +1,3 @@
 //! Chapter-specific vessel models, one file each.
 
-pub mod auv;
 pub mod surge;

@@ -37,9 +37,6 @@ pub(crate) fn build(value: toml::Value, fleet: Fleet<'_>) -> Result<ControllerSp
         RawController::NominalPlatoon(raw) => ControllerSpec::TubePlatoon(
             super::platoon::controller(raw, false, fleet_size, input_bound)?,
         ),
-        RawController::Dlmpc(raw) => {
-            ControllerSpec::Dlmpc(Box::new(super::dlmpc::dlmpc(*raw, vessels)?))
-        }
     })
 }
 
@@ -51,7 +48,6 @@ pub(crate) fn check_model(
 ) -> Result<(), FieldError> {
     let needs = match controller {
         ControllerSpec::TubePlatoon(_) => "surge",
-        ControllerSpec::Dlmpc(_) => "auv_3dof",
         ControllerSpec::Plugin(_) => return Ok(()),
     };
     if model.kind_name() == needs {

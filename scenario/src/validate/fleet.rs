@@ -8,15 +8,22 @@ use crate::raw::{RawDisturbance, RawVessel};
 use crate::types::{DisturbanceSpec, ModelSpec, Vessel};
 use crate::validate::matrix::{non_negative_vector_of, vector, vector_of};
 
-/// Length of the disturbance vectors, and how an error names it.
+/// Length of the disturbance vectors, how an error names it, and the model's own disturbances.
 #[derive(Debug, Clone)]
-pub(crate) struct DisturbanceDim {
+pub(crate) struct DisturbanceDim<'a> {
     pub len: usize,
     pub what: String,
+    /// The model's `kind`.
+    pub model: &'static str,
+    pub kinds: &'a kind::Registry,
 }
 
 /// The model's disturbance dimension: n, unless the model names its own components.
-pub(crate) fn disturbance_dim(model: &ModelSpec) -> DisturbanceDim {
+pub(crate) fn disturbance_dim<'a>(
+    model: &ModelSpec,
+    kinds: &'a kind::Registry,
+) -> DisturbanceDim<'a> {
+    let model_name = model.kind_name();
     let len = model.disturbance_dim();
     let what = match model {
         ModelSpec::Plugin {
@@ -33,7 +40,12 @@ pub(crate) fn disturbance_dim(model: &ModelSpec) -> DisturbanceDim {
         ),
         _ => format!("n = {len} (the state dimension)"),
     };
-    DisturbanceDim { len, what }
+    DisturbanceDim {
+        len,
+        what,
+        model: model_name,
+        kinds,
+    }
 }
 
 /// The validated fleet plus where each vessel was in the file, because error
@@ -65,7 +77,11 @@ impl Fleet {
 }
 
 /// Validates all vessels against the state dimension `n` and the disturbance dimension `d`.
-pub(crate) fn build(raw: Vec<RawVessel>, n: usize, d: DisturbanceDim) -> Result<Fleet, FieldError> {
+pub(crate) fn build(
+    raw: Vec<RawVessel>,
+    n: usize,
+    d: DisturbanceDim<'_>,
+) -> Result<Fleet, FieldError> {
     check_count(raw.len())?;
     let file_index = index_ids(&raw)?;
     let mut vessels = raw
@@ -117,7 +133,7 @@ fn index_ids(raw: &[RawVessel]) -> Result<BTreeMap<u16, usize>, FieldError> {
 fn build_vessel(
     raw: RawVessel,
     path: &str,
-    (n, d): (usize, &DisturbanceDim),
+    (n, d): (usize, &DisturbanceDim<'_>),
     ids: &BTreeMap<u16, usize>,
 ) -> Result<Vessel, FieldError> {
     let initial_state = vector(&raw.initial_state, n, &format!("{path}.initial_state"))?;
@@ -199,16 +215,34 @@ fn weights(raw: Option<Vec<f64>>, count: usize, field: &str) -> Result<Vec<f64>,
     Ok(weights)
 }
 
+/// A disturbance the fleet's model evaluates itself; another model's is refused naming it.
+fn own_disturbance(
+    name: String,
+    d: &DisturbanceDim<'_>,
+    path: &str,
+) -> Result<DisturbanceSpec, FieldError> {
+    match d.kinds.disturbance_owner(&name) {
+        Some(owner) if owner.name() == d.model => Ok(DisturbanceSpec::Model(name)),
+        owner => {
+            let owner = owner.map_or("another", |o| o.name());
+            Err(FieldError::new(
+                format!("{path}.kind"),
+                format!("{name} needs the {owner} model, the model is `{}`", d.model),
+            ))
+        }
+    }
+}
+
 fn disturbance(
     value: toml::Value,
-    d: &DisturbanceDim,
+    d: &DisturbanceDim<'_>,
     path: &str,
 ) -> Result<DisturbanceSpec, FieldError> {
     let field = |name: &str| format!("{path}.{name}");
     let (len, what) = (d.len, d.what.as_str());
-    Ok(match RawDisturbance::decode(value, path)? {
+    Ok(match RawDisturbance::decode(value, path, d.kinds)? {
         RawDisturbance::None => DisturbanceSpec::None,
-        RawDisturbance::OceanCurrent531 => DisturbanceSpec::OceanCurrent531,
+        RawDisturbance::Model(name) => own_disturbance(name, d, path)?,
         RawDisturbance::Sine(sine) => DisturbanceSpec::Sine {
             amplitude: non_negative_vector_of(&sine.amplitude, len, what, &field("amplitude"))?,
             angular_frequency: vector_of(

@@ -6,7 +6,6 @@
 
 mod clock;
 mod controller;
-mod dlmpc;
 mod fleet;
 mod links;
 mod matrix;
@@ -20,7 +19,7 @@ use toml::Table;
 use crate::error::FieldError;
 use crate::limits::{DEFAULT_SUBSTEPS, MAX_DURATION_TICKS, MAX_SUBSTEPS, MIN_SUBSTEPS};
 use crate::raw::{decode, reject_non_finite, RawModel, RawScenario};
-use crate::types::{ControllerSpec, DisturbanceSpec, ModelSpec, Scenario};
+use crate::types::{ControllerSpec, ModelSpec, Scenario};
 
 /// Validates a merged document. `resolved_toml` is its serialised form,
 /// stored verbatim in the result.
@@ -37,7 +36,7 @@ pub(crate) fn build(
     let model = model(raw.model, kinds, sampling_period_s)?;
     let (state_dim, input_dim) = model.dims();
     let input_bound_inf = positive(raw.input_bound.inf_norm, "input_bound.inf_norm")?;
-    let fleet = fleet::build(raw.vessel, state_dim, fleet::disturbance_dim(&model))?;
+    let fleet = fleet::build(raw.vessel, state_dim, fleet::disturbance_dim(&model, kinds))?;
     let links = links::build(raw.communication, &fleet)?;
     let fleet_view = crate::types::fleet_view(
         &model,
@@ -54,7 +53,6 @@ pub(crate) fn build(
             kinds,
         },
     )?;
-    check_chapter5_pairing(&model, &controller, &fleet.vessels)?;
     controller::check_model(&controller, &model)?;
     if let ControllerSpec::TubePlatoon(_) = &controller {
         platoon::check_fleet(&model, &fleet.vessels, |id| fleet.path(id))?;
@@ -94,39 +92,6 @@ pub(crate) fn build(
 
 pub(crate) use kind::section::{in_range, positive};
 
-/// The AUV model, its ocean current and the DLMPC controller only make sense together.
-fn check_chapter5_pairing(
-    model: &ModelSpec,
-    controller: &ControllerSpec,
-    vessels: &[crate::types::Vessel],
-) -> Result<(), FieldError> {
-    let auv = matches!(model, ModelSpec::Auv3Dof { .. });
-    let dlmpc = matches!(controller, ControllerSpec::Dlmpc(_));
-    if auv != dlmpc {
-        return Err(FieldError::new(
-            "controller.kind",
-            format!(
-                "`{}` cannot control a `{}` model (the DLMPC and the AUV model go together)",
-                controller.kind_name(),
-                model.kind_name()
-            ),
-        ));
-    }
-    if let Some(v) = vessels
-        .iter()
-        .find(|v| !auv && v.disturbance == DisturbanceSpec::OceanCurrent531)
-    {
-        return Err(FieldError::new(
-            "vessel.disturbance.kind",
-            format!(
-                "vessel {}: ocean_current_5_31 needs the auv_3dof model",
-                v.id
-            ),
-        ));
-    }
-    Ok(())
-}
-
 fn check_duration(ticks: u64) -> Result<(), FieldError> {
     in_range(ticks, 1, MAX_DURATION_TICKS, "duration_ticks").map(|_| ())
 }
@@ -147,10 +112,6 @@ fn model(
                 },
                 shape,
             }
-        }
-        RawModel::Auv3Dof(raw) => {
-            let (params, substeps) = dlmpc::auv_model(&raw, DEFAULT_SUBSTEPS)?;
-            ModelSpec::Auv3Dof { params, substeps }
         }
         RawModel::Surge(raw) => {
             let substeps = raw.substeps.unwrap_or(DEFAULT_SUBSTEPS);

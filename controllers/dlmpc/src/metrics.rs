@@ -6,27 +6,17 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use msgs::agent_to_coordinator::StepDiagnostics;
-use msgs::auv::wrap_angle;
-use msgs::dlmpc::{reference_at, SineReference};
-use scenario::{ControllerSpec, DlmpcSpec, Scenario};
-use serde_json::{json, Value};
+use figures::Series;
+use kind::{KindError, RunView, TrajectoryRecord};
+use serde_json::{json, Map, Value};
 
-use crate::collect::Collected;
-use crate::figures::{self, Series};
-use crate::metrics::TrajectoryRecord;
-
-fn reference(spec: &DlmpcSpec) -> SineReference {
-    SineReference {
-        speed: spec.reference.speed,
-        amplitude: spec.reference.amplitude,
-        omega: spec.reference.omega,
-        phase: spec.reference.phase,
-    }
-}
+use crate::auv::wrap_angle;
+use crate::diagnostics::{decode_all, Reported};
+use crate::params::DlmpcSection;
+use crate::setup::reference_at;
 
 /// Mean over the run and the AUVs of the squared tracking error per axis (note 7).
-pub fn mse(spec: &DlmpcSpec, rows: &[TrajectoryRecord]) -> [f64; 3] {
+pub fn mse(spec: &DlmpcSection, rows: &[TrajectoryRecord]) -> [f64; 3] {
     let errors = tracking_errors(spec, rows);
     let count = errors.len() as f64;
     std::array::from_fn(|axis| {
@@ -40,9 +30,9 @@ pub fn mse(spec: &DlmpcSpec, rows: &[TrajectoryRecord]) -> [f64; 3] {
 
 /// The tracking errors `(x - x_ir, y - y_ir, wrap_angle(psi - psi_r))` as records, for the
 /// stacked figure (thesis Figure 5.9).
-fn tracking_errors(spec: &DlmpcSpec, rows: &[TrajectoryRecord]) -> Vec<TrajectoryRecord> {
-    let offsets: BTreeMap<u16, [f64; 2]> = spec.formation.iter().copied().collect();
-    let leader = reference(spec);
+fn tracking_errors(spec: &DlmpcSection, rows: &[TrajectoryRecord]) -> Vec<TrajectoryRecord> {
+    let offsets: BTreeMap<u16, [f64; 2]> = spec.offsets().into_iter().collect();
+    let leader = spec.reference;
     rows.iter()
         .filter(|r| r.state.len() >= 3)
         .filter_map(|r| {
@@ -82,15 +72,10 @@ fn pair_distances(rows: &[TrajectoryRecord]) -> Vec<(u64, (u16, u16), f64)> {
     out
 }
 
-/// The Chapter 5 entries of `summary.json`'s `metrics`, or `None` for other chapters.
-pub fn metrics(
-    scenario: &Scenario,
-    collected: &Collected,
-    rows: &[TrajectoryRecord],
-) -> Option<Value> {
-    let ControllerSpec::Dlmpc(spec) = &scenario.controller else {
-        return None;
-    };
+/// The Chapter 5 entries of `summary.json`'s `metrics`.
+pub fn metrics(spec: &DlmpcSection, run: &RunView<'_>) -> Map<String, Value> {
+    let rows = run.trajectories;
+    let (diagnostics, _) = decode_all(run.diagnostics);
     let [mse_x, mse_y, mse_psi] = mse(spec, rows);
     let distances = pair_distances(rows);
     let two_r = 2.0 * spec.safety_radius;
@@ -106,20 +91,18 @@ pub fn metrics(
         let entry = by_pair.entry(format!("{i}-{j}")).or_insert(f64::INFINITY);
         *entry = entry.min(*d);
     }
-    let plant_diverged = collected
-        .plant_end
-        .as_ref()
-        .is_some_and(|e| !e.completed && e.reason.contains("diverged"));
-    let agent_diverged = collected.diagnostics.iter().any(|d| d.diverged);
-    let violations = collected
-        .diagnostics
+    let plant_diverged = run.plant_stopped.is_some_and(|r| r.contains("diverged"));
+    let agent_diverged = diagnostics.iter().any(|d| d.values.diverged);
+    let violations = diagnostics
         .iter()
+        .map(|d| &d.values)
         .filter(|d| {
             d.lyapunov_rate_applied
                 > d.lyapunov_rate_auxiliary + 1e-6 * d.lyapunov_rate_auxiliary.abs().max(1.0)
         })
         .count();
-    Some(json!({
+    let sums = lyapunov_sums(&diagnostics);
+    let metrics = json!({
         "mse_x": mse_x,
         "mse_y": mse_y,
         "mse_psi": mse_psi,
@@ -132,21 +115,25 @@ pub fn metrics(
         "diverged_in_plant": plant_diverged,
         "diverged_in_agent": agent_diverged,
         "stability_constraint_violations": violations,
-        "lyapunov_sum_first": lyapunov_sums(&collected.diagnostics).first().map(|p| p.1),
-        "lyapunov_sum_last": lyapunov_sums(&collected.diagnostics).last().map(|p| p.1),
-    }))
+        "lyapunov_sum_first": sums.first().map(|p| p.1),
+        "lyapunov_sum_last": sums.last().map(|p| p.1),
+    });
+    match metrics {
+        Value::Object(map) => map,
+        _ => Map::new(),
+    }
 }
 
 /// `V = sum_i V_i,2` per tick (ticks where every agent reported), summed in agent order: the
 /// reports arrive in whichever order the agents answered, and a float sum depends on its order.
-pub fn lyapunov_sums(diagnostics: &[StepDiagnostics]) -> Vec<(u64, f64)> {
-    let mut in_order: Vec<&StepDiagnostics> = diagnostics.iter().collect();
+pub fn lyapunov_sums(diagnostics: &[Reported]) -> Vec<(u64, f64)> {
+    let mut in_order: Vec<&Reported> = diagnostics.iter().collect();
     in_order.sort_by_key(|d| (d.tick, d.agent));
     let mut by_tick: BTreeMap<u64, (usize, f64)> = BTreeMap::new();
     for d in in_order {
         let e = by_tick.entry(d.tick).or_default();
         e.0 += 1;
-        e.1 += d.lyapunov;
+        e.1 += d.values.lyapunov;
     }
     let agents = diagnostics
         .iter()
@@ -161,19 +148,11 @@ pub fn lyapunov_sums(diagnostics: &[StepDiagnostics]) -> Vec<(u64, f64)> {
 }
 
 /// `lyapunov.csv` and `observer.csv` (true current from the plant log, estimate from the
-/// agent, error), plus the figures. Nothing for other chapters.
-pub fn write_files(
-    dir: &Path,
-    scenario: &Scenario,
-    collected: &Collected,
-    rows: &[TrajectoryRecord],
-) -> std::io::Result<()> {
-    if !matches!(scenario.controller, ControllerSpec::Dlmpc(_)) {
-        return Ok(());
-    }
-    let dt = scenario.sampling_period_s;
-    let mut diagnostics = collected.diagnostics.clone();
-    diagnostics.sort_by_key(|d| (d.tick, d.agent));
+/// agent, error), plus the figures.
+pub fn write_files(spec: &DlmpcSection, run: &RunView<'_>, dir: &Path) -> Result<(), KindError> {
+    let rows = run.trajectories;
+    let dt = run.fleet.sampling_period_s;
+    let (diagnostics, _) = decode_all(run.diagnostics);
     let truth: BTreeMap<(u64, u16), &Vec<f64>> = rows
         .iter()
         .map(|r| ((r.tick, r.vessel), &r.disturbance))
@@ -185,13 +164,18 @@ pub fn write_files(
         String::from("tick,time_s,vessel,w_x,w_y,w_psi,w_hat_x,w_hat_y,w_hat_psi,error_norm\n");
     let mut error_series: BTreeMap<u16, Vec<(f64, f64)>> = BTreeMap::new();
     let mut v_series: BTreeMap<u16, Vec<(f64, f64)>> = BTreeMap::new();
-    for d in &diagnostics {
-        let t = d.tick as f64 * dt;
-        let id = d.agent.get();
+    for Reported {
+        agent,
+        tick,
+        values,
+    } in &diagnostics
+    {
+        let (d, id) = (values, *agent);
+        let t = *tick as f64 * dt;
         let _ = writeln!(
             lyapunov,
             "{},{t},{id},{},{},{},{},{}",
-            d.tick,
+            tick,
             d.lyapunov,
             d.lyapunov_rate_applied,
             d.lyapunov_rate_auxiliary,
@@ -199,20 +183,22 @@ pub fn write_files(
             d.diverged
         );
         v_series.entry(id).or_default().push((t, d.lyapunov));
-        if let Some(w) = truth.get(&(d.tick, id)).filter(|w| w.len() == 3) {
+        if let Some(w) = truth.get(&(*tick, id)).filter(|w| w.len() == 3) {
             let e = &d.disturbance_estimate;
             let norm = (0..3).map(|i| (w[i] - e[i]).powi(2)).sum::<f64>().sqrt();
             let _ = writeln!(
                 observer,
                 "{},{t},{id},{},{},{},{},{},{},{norm}",
-                d.tick, w[0], w[1], w[2], e[0], e[1], e[2]
+                tick, w[0], w[1], w[2], e[0], e[1], e[2]
             );
             error_series.entry(id).or_default().push((t, norm));
         }
     }
-    std::fs::write(dir.join("lyapunov.csv"), lyapunov)?;
-    std::fs::write(dir.join("observer.csv"), observer)?;
-    let name = &scenario.name;
+    for (file, text) in [("lyapunov.csv", lyapunov), ("observer.csv", observer)] {
+        let path = dir.join(file);
+        std::fs::write(&path, text).map_err(|e| KindError::io(&path, e))?;
+    }
+    let name = run.name;
     let series = |m: BTreeMap<u16, Vec<(f64, f64)>>| -> Vec<Series> {
         m.into_iter()
             .map(|(id, points)| Series {
@@ -222,11 +208,7 @@ pub fn write_files(
             .collect()
     };
     let figures_dir = dir.join("figures");
-    let errors = if let ControllerSpec::Dlmpc(spec) = &scenario.controller {
-        tracking_errors(spec, rows)
-    } else {
-        Vec::new()
-    };
+    let errors = tracking_errors(spec, rows);
     let results = [
         figures::plot_states(
             &figures_dir.join("tracking_errors.png"),
@@ -247,15 +229,11 @@ pub fn write_files(
             "error [m/s^2]",
             &series(error_series),
         ),
-        crate::figures_ch5::plot_xy(
+        crate::xy::plot_xy(
             &figures_dir.join("xy.png"),
             &format!("{name}: X-Y trajectories (circles: safety radius)"),
             rows,
-            if let ControllerSpec::Dlmpc(spec) = &scenario.controller {
-                spec.safety_radius
-            } else {
-                0.0
-            },
+            spec.safety_radius,
         ),
     ];
     for error in results.into_iter().filter_map(Result::err) {
@@ -267,18 +245,20 @@ pub fn write_files(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use msgs::VesselId;
+    use crate::diagnostics::DlmpcDiagnostics;
 
-    fn report(agent: u64, tick: u64, lyapunov: f64) -> StepDiagnostics {
-        StepDiagnostics {
-            agent: VesselId::new(agent).expect("valid id"),
+    fn report(agent: u16, tick: u64, lyapunov: f64) -> Reported {
+        Reported {
+            agent,
             tick,
-            lyapunov,
-            disturbance_estimate: vec![0.0; 3],
-            lyapunov_rate_applied: 0.0,
-            lyapunov_rate_auxiliary: 0.0,
-            iterations: 0,
-            diverged: false,
+            values: DlmpcDiagnostics {
+                lyapunov,
+                disturbance_estimate: vec![0.0; 3],
+                lyapunov_rate_applied: 0.0,
+                lyapunov_rate_auxiliary: 0.0,
+                iterations: 0,
+                diverged: false,
+            },
         }
     }
 

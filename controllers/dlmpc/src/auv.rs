@@ -1,8 +1,7 @@
 //! The 3-DOF AUV model of thesis Chapter 5, (5.1)-(5.3), and the ocean current (5.31).
 //!
-//! The plant integrates it as the true vessel and the agent's DLMPC predicts with it (the
-//! nominal model, `w = 0`); its parameters travel in the setups (`msgs::auv` re-exports them and
-//! validates them on the wire).
+//! The plant integrates it as the true vessel ([`crate::model`]) and the agent's DLMPC predicts
+//! with it (the nominal model, `w = 0`).
 //!
 //! State `x = (x, y, psi, u, v, r)`, input `tau = (X, Y, N)` in the body frame. The current
 //! `w` is an earth-frame acceleration entering as `tau_w = M R(psi)^T w`, so

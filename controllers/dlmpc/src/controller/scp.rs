@@ -16,14 +16,14 @@
 //! stability row keep their sparsity; each iteration only writes `P`, `q`, `A`'s stability row
 //! and `b`. (Chordal decomposition exists only with clarabel's `sdp` feature, not enabled here.)
 
+use crate::auv::{no_current, wrap_angle, AuvParams, AuvState, Vec3};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SupportedConeT,
 };
-use msgs::auv::{no_current, wrap_angle, AuvParams, AuvState, Vec3};
 use nalgebra::{DMatrix, DVector, Matrix6, SMatrix};
 
-use super::super::SolveStatus;
+use kind::controller::SolveStatus;
 
 /// Trust-region radius in units of `tau_max`: the first step may move an input by 20 %.
 const INITIAL_RADIUS: f64 = 0.2;
@@ -384,7 +384,7 @@ impl Scp {
         update(self.solver.update_A(&self.a_values))?;
         update(self.solver.update_b(&self.b))?;
         self.solver.solve();
-        let status = super::super::status::from_clarabel(self.solver.solution.status);
+        let status = numerics::status::from_clarabel(self.solver.solution.status);
         if !status.is_usable() {
             return Err(status);
         }

@@ -9,9 +9,9 @@
 //! stability constraint (5.25e) `V_dot(tau) <= V_dot(tau_a)` is `g' tau <= g' tau_a` with
 //! `g = R^T s`.
 
-use msgs::auv::{AuvParams, AuvState, Vec3};
+use crate::auv::{AuvParams, AuvState, Vec3};
 
-use super::reference::RefPoint;
+use crate::setup::RefPoint;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gains {
@@ -120,10 +120,10 @@ pub fn auxiliary_law(
 
 #[cfg(test)]
 mod tests {
-    use super::super::reference::reference_at;
     use super::*;
-    use msgs::auv::no_current;
-    use msgs::dlmpc::SineReference;
+    use crate::auv::no_current;
+    use crate::setup::reference_at;
+    use crate::setup::SineReference;
 
     const REF: SineReference = SineReference {
         speed: 0.5,

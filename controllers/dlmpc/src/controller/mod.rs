@@ -1,9 +1,10 @@
 //! Thesis Chapter 5: distributed Lyapunov-based MPC (DLMPC) for AUV formation tracking.
 //!
-//! Per step at `t_k = k delta`: the ESO (5.14) takes the measurement ([`eso`]); the auxiliary
-//! backstepping law (5.18) is computed from the virtual leader (5.30) ([`reference`],
-//! [`backstepping`]); then either that law is applied (saturated to `tau_max`), or problem
-//! (5.25) is solved by sequential convex programming ([`scp`]) against the neighbours'
+//! Per step at `t_k = k delta`: the ESO (5.14) takes the measurement (`eso.rs`); the auxiliary
+//! backstepping law (5.18) is computed from the virtual leader (5.30)
+//! ([`crate::setup::reference_at`], `backstepping.rs`); then either that law is applied
+//! (saturated to `tau_max`), or problem (5.25) is solved by sequential convex programming
+//! (`scp.rs`) against the neighbours'
 //! assumed trajectories (their broadcasts, shifted by their age, Section 5.3.2.2). The
 //! broadcast is the predicted state trajectory, the last input held beyond the horizon.
 //!
@@ -14,7 +15,6 @@
 
 mod backstepping;
 mod eso;
-mod reference;
 mod scp;
 
 #[cfg(test)]
@@ -23,16 +23,17 @@ mod tests;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use msgs::agent_to_coordinator::StepDiagnostics;
-use msgs::auv::{AuvState, Vec3};
-use msgs::dlmpc::{DlmpcMode, DlmpcSetup};
-use msgs::VesselId;
+use crate::auv::{AuvState, Vec3};
+use crate::diagnostics::DlmpcDiagnostics;
+use crate::setup::{DlmpcMode, DlmpcSetup};
 use nalgebra::DVector;
 
-use super::{Controller, ControllerError, Fallback, SolveStatus, StepContext, StepOutcome};
+use crate::setup::reference_at;
 use backstepping::{auxiliary_law, Gains};
 use eso::Observer;
-use reference::reference_at;
+use kind::controller::{
+    Controller, ControllerError, Fallback, SolveStatus, StepContext, StepOutcome,
+};
 use scp::{NeighbourPath, Scp, ScpConfig, StepData};
 
 /// Parameters of one agent's DLMPC.
@@ -51,7 +52,7 @@ pub struct Dlmpc {
     observer: Observer,
     scp: Scp,
     previous_plan: Option<Vec<Vec3>>,
-    diagnostics: Option<StepDiagnostics>,
+    diagnostics: Option<DlmpcDiagnostics>,
 }
 
 impl Dlmpc {
@@ -186,11 +187,9 @@ impl Dlmpc {
         plan
     }
 
-    fn diverged_outcome(&mut self, tick: u64, started: Instant) -> StepOutcome {
+    fn diverged_outcome(&mut self, started: Instant) -> StepOutcome {
         let zero = DVector::zeros(3);
-        self.diagnostics = Some(StepDiagnostics {
-            agent: self.agent_id(),
-            tick,
+        self.diagnostics = Some(DlmpcDiagnostics {
             lyapunov: 0.0,
             disturbance_estimate: vec![0.0; 3],
             lyapunov_rate_applied: 0.0,
@@ -211,12 +210,6 @@ impl Dlmpc {
         }
     }
 
-    fn agent_id(&self) -> VesselId {
-        // The id came from a validated setup; 1 is never reached.
-        VesselId::new(u64::from(self.params.agent))
-            .unwrap_or_else(|_| VesselId::new(1).expect("1 is a valid id"))
-    }
-
     fn extension(&self) -> usize {
         self.params.setup.broadcast_extension as usize
     }
@@ -233,6 +226,13 @@ impl std::fmt::Debug for Dlmpc {
 
 fn finite(values: impl IntoIterator<Item = f64>) -> bool {
     values.into_iter().all(f64::is_finite)
+}
+
+impl Dlmpc {
+    /// What the last step reported beyond its outcome.
+    pub fn last_diagnostics(&self) -> Option<&DlmpcDiagnostics> {
+        self.diagnostics.as_ref()
+    }
 }
 
 impl Controller for Dlmpc {
@@ -258,7 +258,7 @@ impl Controller for Dlmpc {
         }
         let x: AuvState = std::array::from_fn(|i| ctx.state[i]);
         if !finite(x) {
-            return Ok(self.diverged_outcome(ctx.tick, started));
+            return Ok(self.diverged_outcome(started));
         }
         let setup = self.params.setup.clone();
         let t = ctx.tick as f64 * self.params.sampling_period_s;
@@ -307,16 +307,14 @@ impl Controller for Dlmpc {
             && finite([law.lyapunov, law.rate(&plan[0]), law.rate(&auxiliary), cost])
             && finite(estimate);
         if !plan_finite {
-            return Ok(self.diverged_outcome(ctx.tick, started));
+            return Ok(self.diverged_outcome(started));
         }
         self.observer.applied(&x, &plan[0]);
         let broadcast = self.scp.rollout(&x, &plan, self.extension());
         if !finite(broadcast.iter().flatten().copied()) {
-            return Ok(self.diverged_outcome(ctx.tick, started));
+            return Ok(self.diverged_outcome(started));
         }
-        self.diagnostics = Some(StepDiagnostics {
-            agent: self.agent_id(),
-            tick: ctx.tick,
+        self.diagnostics = Some(DlmpcDiagnostics {
             lyapunov: law.lyapunov,
             disturbance_estimate: estimate.to_vec(),
             lyapunov_rate_applied: law.rate(&plan[0]),
@@ -348,7 +346,7 @@ impl Controller for Dlmpc {
         }
     }
 
-    fn diagnostics(&self) -> Option<StepDiagnostics> {
-        self.diagnostics.clone()
+    fn diagnostics(&self) -> Option<Vec<u8>> {
+        self.diagnostics.as_ref().map(kind::encode_params)
     }
 }

@@ -1,39 +1,21 @@
-//! The agent's part of a Chapter 5 scenario: DLMPC formation tracking of AUVs (problem (5.25)),
-//! the auxiliary backstepping law (5.18) and the ESO (5.14).
+//! One agent's problem in a Chapter 5 scenario: DLMPC formation tracking of AUVs (problem
+//! (5.25)), the auxiliary backstepping law (5.18) and the ESO (5.14); and the virtual leader
+//! (5.30) every agent and the metrics compute from time.
 
-use serde::{Deserialize, Serialize};
+use msgs::VesselId;
 
 use crate::auv::{AuvParams, Vec3};
-
-use crate::codec::{check_finite, ValidationError};
-use crate::ids::VesselId;
-
-/// What computes the input.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum DlmpcMode {
-    /// Problem (5.25) by sequential convex programming.
-    Mpc,
-    /// The auxiliary law (5.18) alone.
-    Auxiliary,
-}
-
-/// The virtual leader (5.30): `x_r = speed t`, `y_r = amplitude sin(omega t + phase)`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct SineReference {
-    pub speed: f64,
-    pub amplitude: f64,
-    pub omega: f64,
-    pub phase: f64,
-}
+pub use crate::params::{DlmpcMode, SineReference};
 
 /// `p_i - p_r -> d_ir` for one vessel.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FormationOffset {
     pub vessel: VesselId,
     pub offset: [f64; 2],
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// Built by [`crate::problem`] from the section, the fleet's model and the agent's setup.
+#[derive(Debug, Clone, PartialEq)]
 pub struct DlmpcSetup {
     pub model: AuvParams,
     /// RK4 sub-steps of the predictions per sampling period.
@@ -67,45 +49,6 @@ pub struct DlmpcSetup {
     pub scp_max_iterations: u32,
     /// Extra predicted states broadcast beyond the horizon (largest outgoing link delay).
     pub broadcast_extension: u32,
-}
-
-impl DlmpcSetup {
-    pub(crate) fn check(&self, n: usize, m: usize) -> Result<(), ValidationError> {
-        if (n, m) != (6, 3) {
-            return Err(ValidationError::new(
-                "controller",
-                "DLMPC needs n = 6, m = 3",
-            ));
-        }
-        crate::auv::check(&self.model)?;
-        let r = &self.reference;
-        let mut all = vec![
-            self.tau_max,
-            r.speed,
-            r.amplitude,
-            r.omega,
-            r.phase,
-            self.collision_gamma,
-            self.collision_smoothness,
-            self.safety_radius,
-        ];
-        all.extend(self.weight_formation);
-        all.extend(self.weight_tracking);
-        all.extend(self.weight_input);
-        all.extend(self.gain_kp);
-        all.extend(self.gain_kd);
-        all.extend(self.gain_lambda);
-        all.extend(self.observer_gains);
-        all.extend(self.formation.iter().flat_map(|f| f.offset));
-        check_finite("controller.dlmpc", &all)?;
-        if self.horizon == 0 || self.tau_max <= 0.0 {
-            return Err(ValidationError::new(
-                "controller",
-                "horizon and tau_max must be positive",
-            ));
-        }
-        Ok(())
-    }
 }
 
 // ---- the virtual leader (5.30) and its augmentation (Section 5.2.2) ----

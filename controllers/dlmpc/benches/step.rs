@@ -3,17 +3,18 @@
 //! AUV 1's first step from its initial state, the other AUVs' initial broadcasts as neighbour
 //! trajectories (the controller is rebuilt outside the timed part for every sample).
 //!
-//! `cargo bench -p agent --bench dlmpc_step`
+//! `cargo bench -p dlmpc --bench step`
 
 use std::path::Path;
 
-use agent::controller::{Controller, NeighbourInfo, StepContext};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use kind::{Controller, NeighbourInfo, StepContext};
 use msgs::coordinator_to_all::AgentSetup;
 use nalgebra::DVector;
 
 fn setups() -> Vec<AgentSetup> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch5-test2-dlmpc-eso.toml");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/ch5-test2-dlmpc-eso.toml");
     let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the ch5 scenario loads");
     let run = msgs::RunId::new("bench").expect("valid run id");
     coordinator::serve::agent_setups(&scenario, &run).expect("setups")

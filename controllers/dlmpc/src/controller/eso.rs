@@ -9,7 +9,7 @@
 //! through `e1` and `phi`) interpolated linearly between `x(t_{k-1})` and `x(t_k)`. So the
 //! estimate used at `t_k` has seen `x(t_k)`.
 
-use msgs::auv::{AuvParams, AuvState, Vec3};
+use crate::auv::{AuvParams, AuvState, Vec3};
 
 use super::backstepping::rotate;
 

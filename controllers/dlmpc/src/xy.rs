@@ -6,8 +6,8 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::figures::FigureError;
-use crate::metrics::TrajectoryRecord;
+use figures::FigureError;
+use kind::TrajectoryRecord;
 
 pub fn plot_xy(
     path: &Path,
@@ -34,12 +34,12 @@ pub fn plot_xy(
         y1 = y1.max(y);
     }
     let pad = 2.0 * safety_radius + 0.2;
-    crate::figures::ensure_font()?;
+    figures::ensure_font()?;
     let root = BitMapBackend::new(path, (1200, 700)).into_drawing_area();
     let draw = || -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         root.fill(&WHITE)?;
         let mut chart = ChartBuilder::on(&root)
-            .caption(title, (crate::figures::FONT_FAMILY, 22))
+            .caption(title, (figures::FONT_FAMILY, 22))
             .margin(15)
             .x_label_area_size(40)
             .y_label_area_size(50)
@@ -48,7 +48,7 @@ pub fn plot_xy(
             .configure_mesh()
             .x_desc("x [m]")
             .y_desc("y [m]")
-            .label_style((crate::figures::FONT_FAMILY, 14))
+            .label_style((figures::FONT_FAMILY, 14))
             .draw()?;
         for (i, (id, points)) in paths.iter().enumerate() {
             let colour = Palette99::pick(i).to_rgba();
@@ -73,7 +73,7 @@ pub fn plot_xy(
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
-            .label_font((crate::figures::FONT_FAMILY, 14))
+            .label_font((figures::FONT_FAMILY, 14))
             .draw()?;
         root.present()?;
         Ok(())

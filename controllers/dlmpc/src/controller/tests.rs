@@ -2,13 +2,13 @@
 //! controller, neighbours' broadcasts of the previous tick, the true model with the current
 //! (5.31). The end-to-end tests run the same scenarios as real processes.
 
-use msgs::auv::{ocean_current_5_31, AuvParams};
-use msgs::dlmpc::{DlmpcMode, DlmpcSetup, FormationOffset, SineReference};
+use crate::auv::{ocean_current_5_31, AuvParams};
+use crate::setup::{DlmpcMode, DlmpcSetup, FormationOffset, SineReference};
 use msgs::VesselId;
 use nalgebra::DVector;
 
-use super::super::{Controller, NeighbourInfo, StepContext};
 use super::{Dlmpc, DlmpcParams};
+use kind::controller::{Controller, NeighbourInfo, StepContext};
 
 pub(crate) fn thesis_setup(mode: DlmpcMode, use_observer: bool, collision: bool) -> DlmpcSetup {
     let offset = |id: u64, offset| FormationOffset {
@@ -120,7 +120,7 @@ pub(crate) fn simulate(
                 })
                 .expect("step");
             run.fallbacks += usize::from(outcome.fallback.is_some());
-            let d = controller.diagnostics().expect("diagnostics");
+            let d = controller.last_diagnostics().expect("diagnostics");
             if d.lyapunov_rate_applied
                 > d.lyapunov_rate_auxiliary + 1e-6 * d.lyapunov_rate_auxiliary.abs().max(1.0)
             {
@@ -156,10 +156,10 @@ pub(crate) fn mse(setup: &DlmpcSetup, run: &Run) -> [f64; 3] {
     for (k, xs) in run.states.iter().enumerate() {
         let t = k as f64 * 0.1;
         for (i, x) in xs.iter().enumerate() {
-            let p = super::reference::reference_at(&setup.reference, t, setup.formation[i].offset);
+            let p = crate::setup::reference_at(&setup.reference, t, setup.formation[i].offset);
             sums[0] += (x[0] - p.eta[0]).powi(2);
             sums[1] += (x[1] - p.eta[1]).powi(2);
-            let e = msgs::auv::wrap_angle(x[2] - p.eta[2]);
+            let e = crate::auv::wrap_angle(x[2] - p.eta[2]);
             sums[2] += e * e;
             count += 1.0;
         }
@@ -257,5 +257,5 @@ fn non_finite_measurement_gives_zero_input_and_diverged() {
         .expect("a result, not an error");
     assert!(outcome.inputs.iter().flatten().all(|u| *u == 0.0));
     assert!(outcome.broadcast.iter().flatten().all(|x| x.is_finite()));
-    assert!(controller.diagnostics().expect("diagnostics").diverged);
+    assert!(controller.last_diagnostics().expect("diagnostics").diverged);
 }

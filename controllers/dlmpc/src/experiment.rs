@@ -5,12 +5,44 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
-use std::process::ExitCode;
 
-use anyhow::Context;
-use coordinator::figures::{self, Series};
-use coordinator::metrics::solve_time_stats;
+use figures::Series;
+use kind::run::solve_time_stats;
+use kind::{Experiment, ExperimentRun, KindError};
 use serde_json::Value;
+
+macro_rules! scenario {
+    ($name:literal) => {
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/",
+            $name,
+            ".toml"
+        )
+    };
+}
+
+/// The experiment, for [`crate::DlmpcKind`]'s `experiments`.
+pub const TABLE_5_1_EXPERIMENT: Experiment = Experiment {
+    name: "table-5.1",
+    about: "thesis Section 5.4: the collision test and Table 5.1 (DLMPC and the auxiliary law, with and without the ESO)",
+    scenarios: &[
+        scenario!("ch5-test1-no-ca"),
+        scenario!("ch5-test1-ca"),
+        scenario!("ch5-test1-ca-dist"),
+        scenario!("ch5-test2-aux-noeso"),
+        scenario!("ch5-test2-dlmpc-noeso"),
+        scenario!("ch5-test2-aux-eso"),
+        scenario!("ch5-test2-dlmpc-eso"),
+    ],
+    report,
+    accepts,
+};
+
+/// A diverged run is a result; only a run that did not finish cleanly is a failure.
+fn accepts(summary: &Value) -> bool {
+    summary["completed"] == true || summary["metrics"]["diverged"] == true
+}
 
 /// Thesis Table 5.1: (scenario, method, printed x, y, psi).
 const TABLE_5_1: [(&str, &str, &str, &str, &str); 4] = [
@@ -67,42 +99,30 @@ struct Outcome {
     solve_times_us: Vec<u64>,
 }
 
-pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+fn report(runs: &[ExperimentRun<'_>], out: &Path) -> Result<String, KindError> {
     let mut outcomes = BTreeMap::new();
     let names = TEST_1
         .iter()
         .map(|t| t.0)
         .chain(TABLE_5_1.iter().map(|t| t.0));
     for name in names {
-        let (summary, run_out) = crate::reproduce::run_experiment(out, scenarios, name).await?;
+        let Some(run) = runs.iter().find(|r| r.scenario == name) else {
+            continue;
+        };
         let outcome = Outcome {
             name: name.to_string(),
-            lyapunov: lyapunov_sum(&run_out.join("lyapunov.csv"))?,
-            solve_times_us: solve_times(&run_out.join("agents.csv"))?,
-            summary,
+            lyapunov: lyapunov_sum(&run.dir.join("lyapunov.csv"))?,
+            solve_times_us: solve_times(&run.dir.join("agents.csv"))?,
+            summary: run.summary.clone(),
         };
         outcomes.insert(name, outcome);
     }
-    draw_figure_5_12(out, &outcomes)?;
-    let report = report(&outcomes);
-    std::fs::write(out.join("REPORT.md"), &report).context("writing REPORT.md")?;
-    println!("{report}");
-    println!("report: {}", out.join("REPORT.md").display());
-    // A diverged run is a result; only a run that did not finish cleanly is a failure.
-    let clean = outcomes
-        .values()
-        .all(|o| o.summary["completed"] == true || o.summary["metrics"]["diverged"] == true);
-    Ok(if clean {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    draw_figure_5_12(out, &outcomes);
+    Ok(report_text(&outcomes))
 }
 
-fn csv_rows(path: &Path) -> anyhow::Result<Vec<Vec<String>>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+fn csv_rows(path: &Path) -> Result<Vec<Vec<String>>, KindError> {
+    let text = std::fs::read_to_string(path).map_err(|e| KindError::io(path, e))?;
     Ok(text
         .lines()
         .skip(1)
@@ -111,7 +131,7 @@ fn csv_rows(path: &Path) -> anyhow::Result<Vec<Vec<String>>> {
 }
 
 /// `(t, sum_i V_i,2)` from `lyapunov.csv` (columns tick, time_s, vessel, lyapunov, ...).
-fn lyapunov_sum(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
+fn lyapunov_sum(path: &Path) -> Result<Vec<(f64, f64)>, KindError> {
     let mut by_time: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
     for row in csv_rows(path)? {
         let (Some(tick), Some(t), Some(v)) = (
@@ -128,7 +148,7 @@ fn lyapunov_sum(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
 }
 
 /// Every computed step's solve time from `agents.csv` (tick, agent, triggered, solve_time_us, ...).
-fn solve_times(path: &Path) -> anyhow::Result<Vec<u64>> {
+fn solve_times(path: &Path) -> Result<Vec<u64>, KindError> {
     Ok(csv_rows(path)?
         .iter()
         .filter(|r| r.get(2).is_some_and(|t| t == "true"))
@@ -136,7 +156,8 @@ fn solve_times(path: &Path) -> anyhow::Result<Vec<u64>> {
         .collect())
 }
 
-fn draw_figure_5_12(out: &Path, outcomes: &BTreeMap<&str, Outcome>) -> anyhow::Result<()> {
+/// A figure that cannot be drawn is logged.
+fn draw_figure_5_12(out: &Path, outcomes: &BTreeMap<&str, Outcome>) {
     let series: Vec<Series> = ["ch5-test2-dlmpc-eso", "ch5-test2-aux-eso"]
         .iter()
         .filter_map(|name| outcomes.get(name))
@@ -145,14 +166,15 @@ fn draw_figure_5_12(out: &Path, outcomes: &BTreeMap<&str, Outcome>) -> anyhow::R
             points: o.lyapunov.clone(),
         })
         .collect();
-    figures::plot_series_log(
+    if let Err(error) = figures::plot_series_log(
         &out.join("figure-5.12.png"),
         "Fig. 5.12: sum_i V_i,2, DLMPC vs auxiliary law (both with ESO)",
         "time [s]",
         "V",
         &series,
-    )?;
-    Ok(())
+    ) {
+        tracing::warn!(%error, "figure 5.12 not drawn");
+    }
 }
 
 fn num(v: &Value) -> String {
@@ -181,7 +203,7 @@ fn settling(series: &[(f64, f64)], fraction: f64) -> Option<f64> {
     first
 }
 
-fn report(outcomes: &BTreeMap<&str, Outcome>) -> String {
+fn report_text(outcomes: &BTreeMap<&str, Outcome>) -> String {
     let mut md = String::from(
         "# Chapter 5 reproduced: DLMPC formation tracking of three Falcon AUVs (Table 5.1)\n\n\
          Each run is a fleet of separate processes (`fleet run`): a plant integrating (5.1)-(5.3) \

@@ -1,0 +1,54 @@
+//! The Chapter 5 scenarios load with the values the thesis prints (and note 6's d_3r).
+
+use std::path::Path;
+
+use dlmpc::{AuvSection, DlmpcMode, DlmpcSection};
+use scenario::{ControllerSpec, DisturbanceSpec, ModelSpec};
+
+fn load(name: &str) -> scenario::Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml"));
+    scenario::load(&path, &kinds::REGISTRY).expect("ships valid")
+}
+
+/// The `dlmpc` section of `s`, as its kind reads it.
+fn dlmpc(s: &scenario::Scenario) -> DlmpcSection {
+    let ControllerSpec::Plugin(plugged) = &s.controller else {
+        panic!("a registry kind: {:?}", s.controller)
+    };
+    assert_eq!(plugged.kind.name(), "dlmpc");
+    kind::decode_params(&plugged.params).expect("its own bytes")
+}
+
+#[test]
+fn table_5_1_scenarios_carry_the_printed_parameters() {
+    let s = load("ch5-test2-aux-noeso");
+    assert_eq!((s.state_dim, s.input_dim, s.duration_ticks), (6, 3, 150));
+    assert_eq!(s.input_bound_inf, 1000.0);
+    let ModelSpec::Plugin { model, .. } = &s.model else {
+        panic!("auv model expected")
+    };
+    assert_eq!(model.kind.name(), "auv_3dof");
+    let auv: AuvSection = kind::decode_params(&model.params).expect("its own bytes");
+    let (params, substeps) = auv.params().expect("valid");
+    assert_eq!((params.mass, params.inertia_z, substeps), (116.0, 13.1, 10));
+    let spec = dlmpc(&s);
+    assert_eq!(spec.mode, DlmpcMode::Auxiliary);
+    assert!(!spec.use_observer);
+    assert_eq!(spec.horizon, 6);
+    assert_eq!(spec.offsets()[2], (3, [-1.0, 0.0]));
+    assert_eq!(
+        spec.vectors().expect("valid").observer_gains,
+        [5.0, 6.0, 8.0]
+    );
+    assert!(s
+        .vessels
+        .iter()
+        .all(|v| v.disturbance == DisturbanceSpec::Model("ocean_current_5_31".into())));
+    let t1 = load("ch5-test1-no-ca");
+    assert!(t1
+        .vessels
+        .iter()
+        .all(|v| v.disturbance == DisturbanceSpec::None));
+    let spec = dlmpc(&t1);
+    assert!(!spec.collision_avoidance && spec.mode == DlmpcMode::Mpc);
+}
