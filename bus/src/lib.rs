@@ -14,7 +14,7 @@ mod topic;
 
 use std::time::{Duration, Instant};
 
-use iceoryx2::node::NodeView;
+use iceoryx2::node::{NodeView, NodeWaitFailure};
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use msgs::coordinator_to_all::RunControl;
@@ -244,8 +244,20 @@ impl Bus {
 
     /// Sleeps for `period`; fails with [`BusError::Terminated`] on SIGINT or SIGTERM, which
     /// iceoryx2 catches so that the process can drop its ports and leave nothing behind.
+    ///
+    /// Any other signal (iceoryx2 catches SIGCONT, SIGTSTP, SIGUSR1 and more, so each one cuts
+    /// a sleep short) returns early with `Ok`: every caller waits in a loop that looks again,
+    /// and a `fleet resume` after a stall, or a burst of SIGCONTs, must not end the run.
     pub fn wait(&self, period: Duration) -> Result<(), BusError> {
-        self.node.wait(period).map_err(|_| BusError::Terminated)
+        match self.node.wait(period) {
+            Ok(()) => Ok(()),
+            Err(NodeWaitFailure::TerminationRequest) => Err(BusError::Terminated),
+            // The signal that cut the sleep is still the last one caught: was it SIGINT/SIGTERM?
+            Err(NodeWaitFailure::Interrupt) if SignalHandler::termination_requested() => {
+                Err(BusError::Terminated)
+            }
+            Err(NodeWaitFailure::Interrupt) => Ok(()),
+        }
     }
 
     /// Receives from `subscriber` until `accept` takes a message (returning `Some`) or `timeout`

@@ -41,6 +41,9 @@ pub const LINE_WIDTH: u32 = 2;
 /// Legend sample length in pixels.
 const LEGEND_SAMPLE: i32 = 24;
 
+/// A bound is drawn when it is at most this many times the data's largest magnitude.
+const BOUND_SHOWN_UP_TO: f64 = 1e3;
+
 /// One stacked panel of a states or inputs figure.
 #[derive(Debug)]
 pub struct LinearPanel {
@@ -80,17 +83,28 @@ impl LinearPanel {
             .y_label_formatter(&y_format)
             .draw()?;
         draw_lines(&mut chart, &self.lines)?;
-        match self.bound {
+        match self.shown_bound() {
             Some(bound) => draw_bounds(&mut chart, x, bound),
             None => Ok(()),
         }
     }
 
-    /// Span of every plotted value, including the bound lines so they are
+    /// The bound, if it is drawn: one far beyond the data (a thousand times its largest
+    /// magnitude) would squash the lines flat, and a huge one overflows the axis arithmetic.
+    fn shown_bound(&self) -> Option<f64> {
+        let values = self.lines.iter().flat_map(|s| s.points.iter().map(|p| p.1));
+        let largest = values
+            .filter(|v| v.is_finite())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        self.bound
+            .filter(|b| b.is_finite() && (largest == 0.0 || *b <= BOUND_SHOWN_UP_TO * largest))
+    }
+
+    /// Span of every plotted value, including the drawn bound lines so they are
     /// always inside the panel.
     fn y_span(&self) -> Option<(f64, f64)> {
         let values = self.lines.iter().flat_map(|s| s.points.iter().map(|p| p.1));
-        let bounds = self.bound.into_iter().flat_map(|b| [b, -b]);
+        let bounds = self.shown_bound().into_iter().flat_map(|b| [b, -b]);
         span(values.chain(bounds))
     }
 }

@@ -76,6 +76,18 @@ fn states_figure_renders() {
     assert_png(&path, 20_000);
 }
 
+/// An absurd bound is left off the figure instead of stretching (or overflowing) its axis: a
+/// bound of 1e308 once hung the coordinator here.
+#[test]
+fn inputs_figure_renders_with_a_bound_far_beyond_the_data() {
+    let dir = TempDir::new("inputs-huge-bound");
+    for bound in [1e9, 1e308, f64::MAX] {
+        let path = dir.0.join(format!("inputs-{bound:e}.png"));
+        plot_inputs(&path, "Control inputs", &synthetic_records(), bound).unwrap();
+        assert_png(&path, 20_000);
+    }
+}
+
 #[test]
 fn inputs_figure_renders() {
     let dir = TempDir::new("inputs");

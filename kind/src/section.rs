@@ -130,6 +130,44 @@ pub fn in_range<T: PartialOrd + std::fmt::Display>(
     }
 }
 
+/// A number as an error message gives it: plainly, or in exponent form when that is shorter
+/// (`1e308`, not its 309 digits).
+pub fn number(x: f64) -> String {
+    let plain = format!("{x}");
+    let short = format!("{x:e}");
+    if short.len() < plain.len() {
+        short
+    } else {
+        plain
+    }
+}
+
+/// Requires `lo <= x <= hi` of a real number; the reason gives the range and `unit`.
+pub fn real_in_range(
+    x: f64,
+    (lo, hi): (f64, f64),
+    unit: &str,
+    field: &str,
+) -> Result<f64, FieldError> {
+    if (lo..=hi).contains(&x) {
+        return Ok(x);
+    }
+    let unit = if unit.is_empty() {
+        String::new()
+    } else {
+        format!(" {unit}")
+    };
+    Err(FieldError::new(
+        field,
+        format!(
+            "is {}, must be in [{}, {}]{unit}",
+            number(x),
+            number(lo),
+            number(hi)
+        ),
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

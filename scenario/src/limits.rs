@@ -4,6 +4,16 @@
 //! numbers instead of duplicating them. Most exist to turn typos ("horizon =
 //! 10000") into clear errors rather than hour-long runs or huge allocations.
 
+/// Range of `sampling_period_s`, seconds: a microsecond to an hour.
+pub const MIN_SAMPLING_PERIOD_S: f64 = 1e-6;
+pub const MAX_SAMPLING_PERIOD_S: f64 = 3600.0;
+/// Largest `input_bound.inf_norm`: beyond it no figure or solver is meaningful.
+pub const MAX_INPUT_BOUND: f64 = 1e9;
+/// Range of `clock.time_scale` (simulated seconds per wall second).
+pub const MIN_TIME_SCALE: f64 = 1e-3;
+pub const MAX_TIME_SCALE: f64 = 1e6;
+/// Longest scenario `name`: it becomes part of the run id and of the results folder.
+pub const MAX_NAME_LEN: usize = 64;
 /// Upper bound on `duration_ticks`.
 pub const MAX_DURATION_TICKS: u64 = 10_000_000;
 /// Lower bound on `clock.tick_deadline_ms`.

@@ -142,3 +142,23 @@ fn base_chain_of_eight_is_allowed_nine_is_not() {
     assert_eq!(err.field, "base");
     assert!(err.reason.contains("deeper than 8"), "{err}");
 }
+
+#[test]
+fn a_time_scale_from_the_command_line_is_held_to_the_same_range() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch4-ex1-realtime.toml");
+    for scale in [1e-300, 0.0, 1e7] {
+        let overrides = scenario::Overrides {
+            time_scale: Some(scale),
+            ..scenario::Overrides::default()
+        };
+        let err = scenario::load_with(&path, &overrides, &kinds::REGISTRY)
+            .expect_err("outside the range");
+        assert_eq!(err.field, "clock.time_scale", "{scale}: {err}");
+    }
+    let overrides = scenario::Overrides {
+        time_scale: Some(100.0),
+        ..scenario::Overrides::default()
+    };
+    let s = scenario::load_with(&path, &overrides, &kinds::REGISTRY).expect("in range");
+    assert_eq!(s.clock.time_scale, 100.0);
+}

@@ -1,5 +1,6 @@
 //! Live commands on a running fleet, from another `fleet` process: `ps` lists the run and its
-//! processes with their states, `stall`/`resume` freeze and thaw one agent, `kill` takes one
+//! processes with their states, `stall`/`resume` freeze and thaw one agent and the coordinator
+//! (whose run goes on), `kill` takes one
 //! down and `restart` brings it back, `delay`/`drop` disturb its links, and a second fleet run
 //! beside it is not affected. Cost: one endless 5-agent fleet for a few seconds, and two runs
 //! of 100 ticks of Example 1 (about a second each).
@@ -126,6 +127,20 @@ fn live_faults_act_on_a_running_fleet_and_a_fleet_beside_it_is_not_affected() {
     act("resume", "agent-2");
     std::thread::sleep(Duration::from_millis(200));
     assert_ne!(state_of(&ps(&tmp), "agent-2"), "stopped");
+
+    // Stalling the coordinator and resuming it (SIGSTOP, then SIGCONT, which cuts its sleep
+    // short) must not end the run as if it had been asked to stop.
+    act("stall", "coordinator");
+    std::thread::sleep(Duration::from_millis(300));
+    act("resume", "coordinator");
+    std::thread::sleep(Duration::from_millis(300));
+    let table = ps(&tmp);
+    let state = state_of(&table, "coordinator");
+    assert!(state == "running" || state == "sleeping", "{table}");
+    assert!(
+        guard.wait_for(Duration::ZERO).is_none(),
+        "resuming the coordinator ended the fleet"
+    );
 
     // An unknown process is refused with the names that exist.
     let mut c = fleet_in(&prefix, &tmp);

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use crate::error::FieldError;
 use crate::limits::{
     DEFAULT_TICK_DEADLINE_MS, MAX_DRIFT_PPM, MAX_OFFSET_PERIODS, MAX_TICK_DEADLINE_MS,
-    MIN_REALTIME_PERIOD_MS, MIN_TICK_DEADLINE_MS,
+    MAX_TIME_SCALE, MIN_REALTIME_PERIOD_MS, MIN_TICK_DEADLINE_MS, MIN_TIME_SCALE,
 };
 use crate::raw::{RawAgentClock, RawClock, RawClockMode, RawVessel};
 use crate::types::{AgentClock, ClockConfig, ClockMode};
@@ -31,6 +31,12 @@ pub(super) fn build(
         RawClockMode::Realtime => ClockMode::Realtime,
     };
     let time_scale = positive(raw.time_scale.unwrap_or(1.0), "clock.time_scale")?;
+    kind::section::real_in_range(
+        time_scale,
+        (MIN_TIME_SCALE, MAX_TIME_SCALE),
+        "(simulated seconds per wall second)",
+        "clock.time_scale",
+    )?;
     let period_ms = sampling_period_s * 1000.0 / time_scale;
     if period_ms < MIN_REALTIME_PERIOD_MS {
         return Err(FieldError::new(

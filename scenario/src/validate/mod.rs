@@ -17,7 +17,10 @@ mod tests;
 use toml::Table;
 
 use crate::error::FieldError;
-use crate::limits::{DEFAULT_SUBSTEPS, MAX_DURATION_TICKS, MAX_SUBSTEPS, MIN_SUBSTEPS};
+use crate::limits::{
+    DEFAULT_SUBSTEPS, MAX_DURATION_TICKS, MAX_INPUT_BOUND, MAX_NAME_LEN, MAX_SAMPLING_PERIOD_S,
+    MAX_SUBSTEPS, MIN_SAMPLING_PERIOD_S, MIN_SUBSTEPS,
+};
 use crate::raw::{decode, reject_non_finite, RawModel, RawScenario};
 use crate::types::{ControllerSpec, ModelSpec, Scenario};
 
@@ -31,11 +34,16 @@ pub(crate) fn build(
     reject_non_finite(&table)?;
     let raw: RawScenario = decode(toml::Value::Table(table), "")?;
     let sampling_period_s = positive(raw.sampling_period_s, "sampling_period_s")?;
+    let period_range = (MIN_SAMPLING_PERIOD_S, MAX_SAMPLING_PERIOD_S);
+    real_in_range(sampling_period_s, period_range, "s", "sampling_period_s")?;
+    check_name(&raw.name)?;
     check_duration(raw.duration_ticks)?;
     let clock = clock::build(&raw.clock, &raw.vessel, sampling_period_s)?;
     let model = model(raw.model, kinds, sampling_period_s)?;
     let (state_dim, input_dim) = model.dims();
     let input_bound_inf = positive(raw.input_bound.inf_norm, "input_bound.inf_norm")?;
+    let bound_range = (f64::MIN_POSITIVE, MAX_INPUT_BOUND);
+    real_in_range(input_bound_inf, bound_range, "", "input_bound.inf_norm")?;
     let fleet = fleet::build(raw.vessel, state_dim, fleet::disturbance_dim(&model, kinds))?;
     let links = links::build(raw.communication, &fleet)?;
     let fleet_view = crate::types::fleet_view(
@@ -90,7 +98,24 @@ pub(crate) fn build(
     })
 }
 
-pub(crate) use kind::section::{in_range, positive};
+pub(crate) use kind::section::{in_range, positive, real_in_range};
+
+/// A name starts with an ASCII letter or digit and holds only those, `-`, `_` and `.`: it
+/// becomes the run id (which `fleet` commands take as an argument) and the results folder.
+fn check_name(name: &str) -> Result<(), FieldError> {
+    let allowed = |c: char| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.');
+    let starts_well = name.starts_with(|c: char| c.is_ascii_alphanumeric());
+    if starts_well && name.len() <= MAX_NAME_LEN && name.chars().all(allowed) {
+        return Ok(());
+    }
+    Err(FieldError::new(
+        "name",
+        format!(
+            "is {name:?}: a name is 1 to {MAX_NAME_LEN} ASCII letters, digits, `-`, `_` or `.`, \
+             starting with a letter or digit"
+        ),
+    ))
+}
 
 fn check_duration(ticks: u64) -> Result<(), FieldError> {
     in_range(ticks, 1, MAX_DURATION_TICKS, "duration_ticks").map(|_| ())
