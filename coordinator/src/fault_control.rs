@@ -108,7 +108,8 @@ impl FaultControl {
             return control.send(&RunControl::FaultApplied { index });
         };
         if let Some((link_fault, for_ticks)) = fault.kind.link_fault() {
-            self.start_link_fault(fault.agent, link_fault, (tick, tick + for_ticks), control)?;
+            let until = tick.saturating_add(for_ticks);
+            self.start_link_fault(fault.agent, link_fault, (tick, until), control)?;
             self.record(&fault, true);
             return control.send(&RunControl::FaultApplied { index });
         }
@@ -255,7 +256,8 @@ impl FaultControl {
             _ => None,
         };
         if let Some((link_fault, for_ticks)) = link {
-            self.start_link_fault(agent, link_fault, (tick, tick + for_ticks), control)?;
+            let until = tick.saturating_add(for_ticks);
+            self.start_link_fault(agent, link_fault, (tick, until), control)?;
         }
         match fault {
             LiveFault::Restart => {

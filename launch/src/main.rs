@@ -110,10 +110,11 @@ enum Command {
     Delay {
         run: String,
         process: String,
-        /// Extra delay on every outgoing link, in ticks.
+        /// Extra delay on every outgoing link, in ticks (1 to 1000, as a scenario's delays).
+        #[arg(value_parser = clap::value_parser!(u32).range(1..=i64::from(scenario::limits::MAX_DELAY_TICKS)))]
         extra_ticks: u32,
-        /// How long, in ticks.
-        #[arg(long = "for", default_value_t = 20)]
+        /// How long, in ticks (1 to 10 000 000, as a scenario's duration).
+        #[arg(long = "for", default_value_t = 20, value_parser = fault_ticks())]
         for_ticks: u64,
     },
     /// Drop a fraction of an agent's outgoing messages, for a number of ticks.
@@ -121,11 +122,29 @@ enum Command {
         run: String,
         process: String,
         /// Share of messages lost, in [0, 1].
+        #[arg(value_parser = fraction)]
         fraction: f64,
-        /// How long, in ticks.
-        #[arg(long = "for", default_value_t = 20)]
+        /// How long, in ticks (1 to 10 000 000, as a scenario's duration).
+        #[arg(long = "for", default_value_t = 20, value_parser = fault_ticks())]
         for_ticks: u64,
     },
+}
+
+/// A live link fault lasts 1 to `MAX_DURATION_TICKS` ticks: its end tick cannot overflow.
+fn fault_ticks() -> clap::builder::RangedU64ValueParser<u64> {
+    clap::value_parser!(u64).range(1..=scenario::limits::MAX_DURATION_TICKS)
+}
+
+/// A share of messages, a finite number in [0, 1].
+fn fraction(text: &str) -> Result<f64, String> {
+    let value: f64 = text
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number"))?;
+    if value.is_finite() && (0.0..=1.0).contains(&value) {
+        Ok(value)
+    } else {
+        Err(format!("{value} is not a share in [0, 1]"))
+    }
 }
 
 fn main() -> ExitCode {
@@ -242,5 +261,38 @@ fn validate(path: &std::path::Path) -> anyhow::Result<ExitCode> {
             eprintln!("error: {error}");
             Ok(ExitCode::from(2))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::Cli;
+
+    fn parses(args: &[&str]) -> bool {
+        Cli::try_parse_from(["fleet"].iter().chain(args)).is_ok()
+    }
+
+    /// Live fault arguments are held to a scenario's ranges: an end tick that overflows, a
+    /// delay beyond 1000 ticks or a share that is not in [0, 1] is refused before it is sent.
+    #[test]
+    fn absurd_live_fault_arguments_are_refused() {
+        assert!(parses(&["delay", "run", "2", "3", "--for", "5"]));
+        assert!(!parses(&[
+            "delay",
+            "run",
+            "2",
+            "3",
+            "--for",
+            "18446744073709551615"
+        ]));
+        assert!(!parses(&["delay", "run", "2", "4294967295"]));
+        assert!(!parses(&["delay", "run", "2", "0"]));
+        assert!(parses(&["drop", "run", "2", "0.5"]));
+        for share in ["NaN", "inf", "-0.1", "1.5", "half"] {
+            assert!(!parses(&["drop", "run", "2", share]), "{share}");
+        }
+        assert!(!parses(&["drop", "run", "2", "0.5", "--for", "0"]));
     }
 }
