@@ -1,13 +1,12 @@
 //! The agent: one OS process per vessel.
 //!
-//! [`controller`] holds the thesis's controllers (pure numerics, no IPC); [`inbox`] delays the
+//! The controllers are the kinds' (crate `kind`, listed by `kinds`); [`inbox`] delays the
 //! neighbours' broadcasts by each link's delay model; [`schedule`] decides at which ticks the
 //! agent computes; [`step_core`] is what a controller sees at a tick and the step itself, which
 //! the lockstep and real-time loops and the in-process runner share; [`runtime`] ties them to
 //! the bus in lockstep, [`realtime`] on the agent's own timer ([`own_clock`]) with wall-clock
 //! delays ([`wall_inbox`]).
 
-pub mod controller;
 pub mod inbox;
 pub mod outbox;
 pub mod own_clock;
@@ -20,4 +19,4 @@ pub mod step_core;
 mod tick;
 pub mod wall_inbox;
 
-pub use setup::{build_controller, controller_params};
+pub use setup::build_controller;

@@ -3,8 +3,8 @@
 
 use bus::{Bus, BusError, Publisher, ServiceHandle, Shard, Subscriber, Topic};
 use msgs::agent_to_agent::Trajectory;
-use msgs::agent_to_plant::AgentToPlant;
-use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, Setup};
+use msgs::agent_to_plant::{AgentToPlant, AncillaryPlan};
+use msgs::coordinator_to_all::{AgentSetup, Setup};
 use msgs::VesselId;
 
 use crate::inbox::{link_rng, DelayLine};
@@ -59,14 +59,12 @@ pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentErro
 }
 
 /// `plan_len`: states in a broadcast (and, at most, inputs in a sequence), to size the ports.
-/// The largest ancillary plan this agent can send (to size its answer port).
-fn largest_ancillary(setup: &AgentSetup) -> Option<msgs::tube_platoon::AncillaryPlan> {
-    let ControllerSetup::TubePlatoon(platoon) = &setup.controller else {
-        return None;
-    };
+/// The largest ancillary plan this agent can send, with `points` nominal states (to size its
+/// answer port).
+fn largest_ancillary(setup: &AgentSetup, points: Option<usize>) -> Option<AncillaryPlan> {
     let n = setup.state_dim as usize;
-    Some(msgs::tube_platoon::AncillaryPlan {
-        nominal_states: vec![vec![0.0; n]; platoon.plan_points as usize],
+    points.map(|points| AncillaryPlan {
+        nominal_states: vec![vec![0.0; n]; points],
         gain: vec![vec![0.0; n]; setup.input_dim as usize],
     })
 }
@@ -74,7 +72,7 @@ fn largest_ancillary(setup: &AgentSetup) -> Option<msgs::tube_platoon::Ancillary
 pub(crate) fn open_ports(
     bus: &Bus,
     setup: &AgentSetup,
-    (plan_len, broadcast_dim): (usize, usize),
+    (plan_len, broadcast_dim, ancillary_points): (usize, usize, Option<usize>),
 ) -> Result<(Ports, Vec<Neighbour>), AgentError> {
     let open = |topic: Topic| bus.open_service(&topic, OPEN_TIMEOUT);
     let tick_service = open(Topic::PlantTick)?;
@@ -105,7 +103,7 @@ pub(crate) fn open_ports(
             agent: setup.id,
             tick: u64::MAX,
             inputs: vec![vec![0.0; setup.input_dim as usize]; plan_len],
-            ancillary: largest_ancillary(setup),
+            ancillary: largest_ancillary(setup, ancillary_points),
         }))?,
         reports: report_service.publisher(REPORT_BYTES)?,
         broadcast: own_trajectory.publisher(msgs::encoded_len(&Trajectory {

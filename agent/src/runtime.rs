@@ -19,7 +19,6 @@ use nalgebra::DVector;
 
 use kind::Registry;
 
-use crate::controller::{Controller, ControllerError, StepOutcome};
 use crate::inbox::Delivered;
 use crate::outbox::Outbox;
 use crate::ports::open_ports;
@@ -28,6 +27,7 @@ pub(crate) use crate::ports::{Neighbour, Ports};
 use crate::schedule::Schedule;
 use crate::step_core::{self, age_out_ticks, Heard};
 use crate::tick::{MeasuredTick, TickMessage};
+use kind::{Controller, ControllerError, StepOutcome};
 
 pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups (the
@@ -160,7 +160,8 @@ pub(crate) fn prepare(
         .initial_broadcast(&DVector::from_column_slice(&setup.initial_state))
         .len();
     let broadcast_dim = controller.broadcast_dim(setup.state_dim as usize);
-    let (mut ports, neighbours) = open_ports(bus, &setup, (plan_len, broadcast_dim))?;
+    let sizes = (plan_len, broadcast_dim, controller.ancillary_points());
+    let (mut ports, neighbours) = open_ports(bus, &setup, sizes)?;
     let mut agent = Agent {
         outbox: Outbox::new(setup.seed, setup.id),
         setup,

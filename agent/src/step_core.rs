@@ -5,8 +5,8 @@
 use nalgebra::DVector;
 use smallvec::SmallVec;
 
-use crate::controller::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
 use crate::inbox::Delivered;
+use kind::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
 
 /// Neighbours a step sees without allocating their list (more spill to the heap).
 const INLINE_NEIGHBOURS: usize = 8;

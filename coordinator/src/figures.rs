@@ -1,5 +1,3 @@
-//! The figures of a run: the generic ones from the `figures` crate, and the chapters' own.
+//! The figures of a run: the generic ones from the `figures` crate (a kind draws its own).
 
 pub use ::figures::*;
-
-pub use crate::figures_platoon as platoon;

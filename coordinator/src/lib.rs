@@ -6,12 +6,9 @@
 pub mod collect;
 pub mod fault_control;
 pub mod figures;
-pub mod figures_platoon;
 pub mod metrics;
-pub mod metrics_platoon;
 pub mod progress;
 pub mod results;
 pub mod results_clock;
 mod results_kind;
 pub mod serve;
-pub mod serve_platoon;

@@ -117,9 +117,22 @@ pub fn first_tick_staying_below(series: &[(u64, f64)], level: f64) -> Option<u64
 pub fn max_abs_input(records: &[TrajectoryRecord]) -> f64 {
     records
         .iter()
-        .flat_map(|rec| rec.input.iter())
-        .map(|u| u.abs())
+        .map(applied_max_abs_input)
         .fold(0.0, nan_propagating_max)
+}
+
+/// The largest `|u|` the plant applied over a row's tick: the logged input, or when an
+/// ancillary law ran, the largest it applied at any stage (the row's input is then the nominal
+/// `u_bar`, and the bound is about what reached the vessel).
+fn applied_max_abs_input(record: &TrajectoryRecord) -> f64 {
+    match &record.substeps {
+        Some(summary) => summary.max_abs_input,
+        None => record
+            .input
+            .iter()
+            .map(|u| u.abs())
+            .fold(0.0, nan_propagating_max),
+    }
 }
 
 /// Largest `||u||_inf / u_max` over all rows: above 1 means the input bound
@@ -152,6 +165,7 @@ mod tests {
             state,
             input,
             disturbance: vec![],
+            substeps: None,
         }
     }
 

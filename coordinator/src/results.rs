@@ -55,6 +55,7 @@ pub fn trajectory_records(records: &[TickRecord]) -> Vec<TrajectoryRecord> {
                 state: row.state.clone(),
                 input: row.input.clone(),
                 disturbance: row.disturbance.clone(),
+                substeps: row.substeps.clone(),
             })
         })
         .collect();
@@ -280,9 +281,6 @@ pub fn write_all(
         &series_csv("disagreement", &disagreement, scenario.sampling_period_s),
     )?;
     write(dir, "events.jsonl", &events_jsonl(collected, &steps))?;
-    if let Some(csv) = crate::metrics_platoon::tube_csv(scenario, &collected.records) {
-        write(dir, "tube.csv", &csv)?;
-    }
 
     let mut metrics = metrics_json(scenario, &rows, &disagreement);
     let kind = crate::results_kind::write(dir, scenario, collected, (&rows, &steps))?;
@@ -317,27 +315,12 @@ pub fn write_all(
         "metrics": metrics,
     });
     let mut summary = summary;
-    if let Some(platoon) = crate::metrics_platoon::platoon_metrics(scenario, &collected.records) {
-        // The rows' inputs are the nominal u_bar; what the plant applied (u_bar plus the
-        // ancillary law, at every RK4 stage) is what the bound is about.
-        let applied = platoon.max_abs_input_n;
-        summary["constraints"]["max_input_ratio"] = json!(applied / scenario.input_bound_inf);
-        summary["metrics"]["max_abs_input"] = json!(applied);
-        // Chapter 6 metrics sit beside the generic ones, in the same deterministic object.
-        if let (Some(object), Ok(Value::Object(extra))) = (
-            summary.get_mut("metrics").and_then(Value::as_object_mut),
-            serde_json::to_value(&platoon),
-        ) {
-            object.extend(extra);
-        }
-    }
     if let Some(clock) = crate::results_clock::write_all(dir, scenario, collected)? {
         summary["clock"] = clock;
     }
     let pretty = serde_json::to_string_pretty(&summary).unwrap_or_default();
     write(dir, "summary.json", &(pretty + "\n"))?;
     draw_figures(dir, scenario, &rows, &disagreement);
-    draw_platoon_figures(dir, scenario, collected);
     Ok(summary)
 }
 
@@ -372,37 +355,6 @@ fn draw_figures(
                 disagreement,
                 scenario.sampling_period_s,
             )],
-        ),
-    ];
-    for error in results.into_iter().filter_map(Result::err) {
-        tracing::warn!(%error, "figure not drawn");
-    }
-}
-
-/// Chapter 6: Figures 6.2-6.4 of the run (positions with the tube, errors, inputs).
-fn draw_platoon_figures(dir: &Path, scenario: &Scenario, collected: &Collected) {
-    use figures::platoon;
-    let Some(series) = crate::metrics_platoon::figure_series(scenario, &collected.records) else {
-        return;
-    };
-    let figures_dir = dir.join("figures");
-    let name = &scenario.name;
-    let results = [
-        platoon::plot_positions(
-            &figures_dir.join("fig6_2_positions.png"),
-            &format!("{name}: actual (solid) and nominal (dashed) positions, tube shaded"),
-            &series,
-        ),
-        platoon::plot_errors(
-            &figures_dir.join("fig6_3_errors.png"),
-            &format!("{name}: nominal errors z_bar and tube errors e"),
-            &series,
-        ),
-        platoon::plot_inputs(
-            &figures_dir.join("fig6_4_inputs.png"),
-            &format!("{name}: applied inputs (tick averages), bound dashed"),
-            &series,
-            scenario.input_bound_inf,
         ),
     ];
     for error in results.into_iter().filter_map(Result::err) {

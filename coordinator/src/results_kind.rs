@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use msgs::agent_to_coordinator::StepReport;
-use scenario::{ControllerSpec, Scenario};
+use scenario::Scenario;
 use serde_json::{Map, Value};
 
 use crate::collect::Collected;
@@ -20,17 +20,14 @@ pub struct KindResults {
     pub state_violations: usize,
 }
 
-/// Writes the kind's files into `dir` and returns what it adds to the summary; nothing for a
-/// built-in kind.
+/// Writes the kind's files into `dir` and returns what it adds to the summary.
 pub fn write(
     dir: &Path,
     scenario: &Scenario,
     collected: &Collected,
     (rows, steps): (&[TrajectoryRecord], &[StepReport]),
 ) -> Result<KindResults, ResultsError> {
-    let ControllerSpec::Plugin(plugged) = &scenario.controller else {
-        return Ok(KindResults::default());
-    };
+    let plugged = &scenario.controller;
     let fleet = scenario.fleet();
     let mut diagnostics = collected.diagnostics.clone();
     diagnostics.sort_by_key(|d| (d.tick, d.agent));

@@ -5,14 +5,12 @@ use std::time::Duration;
 
 use msgs::clock::{AgentClockSetup, ClockModeSetup, ClockSetup};
 use msgs::coordinator_to_all::{
-    AgentSetup, ControllerSetup, DelaySetup, DisturbanceSetup, KindSetup, ModelSetup,
-    NeighbourSetup, PlantSetup, PlantVessel,
+    AgentSetup, DelaySetup, DisturbanceSetup, KindSetup, ModelSetup, NeighbourSetup, PlantSetup,
+    PlantVessel,
 };
 use msgs::faults::{FaultKind, ScriptedFault};
 use msgs::{IdError, KindName, RunId, VesselId};
-use scenario::{
-    ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, FaultSpec, ModelSpec, Scenario,
-};
+use scenario::{ClockMode, DelaySpec, DisturbanceSpec, FaultSpec, ModelSpec, Scenario};
 
 /// How long the plant waits for every agent to be ready: process start-up grows with the fleet.
 pub fn startup_timeout(scenario: &Scenario) -> Duration {
@@ -24,8 +22,6 @@ pub fn startup_timeout(scenario: &Scenario) -> Duration {
 pub enum SetupError {
     #[error(transparent)]
     Id(#[from] IdError),
-    #[error("vessel {0} has no [vessel.surge] table (the surge model needs one per vessel)")]
-    MissingSurge(u16),
 }
 
 pub fn plant_setup(scenario: &Scenario, run: &RunId) -> Result<PlantSetup, SetupError> {
@@ -121,11 +117,16 @@ fn agent_setup(
             let delay = scenario
                 .link(neighbour, vessel.id)
                 .map_or(DelaySetup::Fixed { ticks: 1 }, |l| delay_setup(&l.delay));
+            let model_vessel = scenario
+                .vessel(neighbour)
+                .map(|v| v.model_vessel.clone())
+                .unwrap_or_default();
             Ok(NeighbourSetup {
                 id: VesselId::new(u64::from(neighbour))?,
                 weight,
                 initial_state,
                 delay,
+                model_vessel,
             })
         })
         .collect::<Result<_, IdError>>()?;
@@ -140,6 +141,7 @@ fn agent_setup(
     Ok(AgentSetup {
         run: run.clone(),
         id: VesselId::new(u64::from(vessel.id))?,
+        fleet_index: fleet_index(scenario, vessel.id),
         seed: scenario.seed,
         sampling_period_s: scenario.sampling_period_s,
         duration_ticks: scenario.duration_ticks,
@@ -153,20 +155,17 @@ fn agent_setup(
         neighbours,
         input_bound_inf: scenario.input_bound_inf,
         broadcast_extension,
-        controller: controller_setup(scenario, vessel.id)?,
+        controller: kind_setup(scenario.controller.kind.name(), &scenario.controller.params)?,
         clock: agent_clock_setup(scenario, vessel.id),
     })
 }
 
-fn controller_setup(scenario: &Scenario, vessel: u16) -> Result<ControllerSetup, IdError> {
-    Ok(match &scenario.controller {
-        ControllerSpec::TubePlatoon(spec) => {
-            crate::serve_platoon::controller(scenario, spec, vessel)
-        }
-        ControllerSpec::Plugin(plugged) => {
-            ControllerSetup::Plugin(kind_setup(plugged.kind.name(), &plugged.params)?)
-        }
-    })
+/// The vessel's place in the fleet's id order (the scenario's vessels are sorted by id).
+fn fleet_index(scenario: &Scenario, vessel: u16) -> u32 {
+    scenario
+        .vessels
+        .binary_search_by_key(&vessel, |v| v.id)
+        .map_or(0, |i| i as u32)
 }
 
 /// A plug-in kind's section on the wire.
@@ -198,16 +197,14 @@ fn agent_clock_setup(scenario: &Scenario, vessel: u16) -> AgentClockSetup {
 }
 
 /// The model of `vessel`, as the plant steps it and the agent reads it.
-fn vessel_model(scenario: &Scenario, vessel: &scenario::Vessel) -> Result<ModelSetup, SetupError> {
-    Ok(match &scenario.model {
-        ModelSpec::Plugin { model, shape } => ModelSetup::Plugin {
-            model: kind_setup(model.kind.name(), &model.params)?,
-            state_dim: shape.state_dim as u32,
-            input_dim: shape.input_dim as u32,
-            disturbance_dim: shape.disturbance_dim() as u32,
-        },
-        ModelSpec::Surge { substeps, .. } => crate::serve_platoon::surge_model(vessel, *substeps)
-            .ok_or(SetupError::MissingSurge(vessel.id))?,
+fn vessel_model(scenario: &Scenario, vessel: &scenario::Vessel) -> Result<ModelSetup, IdError> {
+    let ModelSpec { model, shape } = &scenario.model;
+    Ok(ModelSetup {
+        model: kind_setup(model.kind.name(), &model.params)?,
+        vessel: vessel.model_vessel.clone(),
+        state_dim: shape.state_dim as u32,
+        input_dim: shape.input_dim as u32,
+        disturbance_dim: shape.disturbance_dim() as u32,
     })
 }
 

@@ -55,6 +55,7 @@ fn synthetic_records() -> Vec<TrajectoryRecord> {
                     0.8 * offset * decay * (2.0 * t).sin(),
                 ],
                 disturbance: vec![0.0, 0.0],
+                substeps: None,
             });
         }
     }
@@ -194,6 +195,7 @@ fn degenerate_data_still_renders() {
         state: vec![1.0],
         input: vec![0.0],
         disturbance: vec![],
+        substeps: None,
     }];
     plot_states(&states, "single sample", &one).unwrap();
     plot_inputs(&inputs, "single sample", &one, 0.0).unwrap();
@@ -234,6 +236,7 @@ fn many_vessels_and_states_grow_the_figure_and_wrap_the_legend() {
                     .collect(),
                 input: vec![],
                 disturbance: vec![],
+                substeps: None,
             })
         })
         .collect();

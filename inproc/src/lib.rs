@@ -1,7 +1,7 @@
 //! The in-process runner: a whole fleet in one process, one thread, no IPC.
 //!
 //! It runs what the processes run, taken from the same libraries: the coordinator's setups
-//! ([`coordinator::serve`]), each agent's controller ([`agent::controller`]), delay lines and
+//! ([`coordinator::serve`]), each agent's controller ([`agent::build_controller`]), delay lines and
 //! schedule ([`agent::inbox`], [`agent::schedule`]), and the plant's vessels and lockstep step
 //! ([`plant::lockstep::apply_and_step`]). Only the transport is gone: a broadcast is pushed
 //! straight into its receivers' delay lines and an answer straight into the vessel. The delay
@@ -15,13 +15,12 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use agent::controller::{
-    Controller, ControllerError, Fallback, SolveStatus, StepContext, StepOutcome,
-};
 use agent::inbox::{link_rng, DelayLine, Delivered};
 use agent::schedule::Schedule;
 use agent::step_core::{self, Heard};
+use kind::controller::{Fallback, SolveStatus};
 use kind::Registry;
+use kind::{Controller, ControllerError, StepContext, StepOutcome};
 use msgs::agent_to_agent::Trajectory;
 use msgs::coordinator_to_all::{AgentSetup, PlantSetup};
 use msgs::plant_to_coordinator::TickRecord;

@@ -51,8 +51,9 @@ pub struct StepOutcome {
     pub fallback: Option<Fallback>,
     /// Wall-clock time of the whole step, microseconds.
     pub solve_time_us: u64,
-    /// Chapter 6: the ancillary plan the plant applies over this tick's interval.
-    pub ancillary: Option<msgs::tube_platoon::AncillaryPlan>,
+    /// Tube MPC: the ancillary law the plant applies over this tick's interval, around the
+    /// nominal `inputs[0]` (`models::ancillary`).
+    pub ancillary: Option<msgs::agent_to_plant::AncillaryPlan>,
     /// Ticks the plan covers before the agent computes again: 1 for periodic controllers, the
     /// chosen triggering interval `H*` for self-triggered ones (Algorithm 1 step 14).
     pub hold_ticks: u64,
@@ -88,6 +89,11 @@ pub trait Controller: Send {
     fn diagnostics(&self) -> Option<Vec<u8>> {
         None
     }
+    /// Most nominal points of the ancillary plans the controller sends (to size the agent's
+    /// answer port); `None` when it sends none.
+    fn ancillary_points(&self) -> Option<usize> {
+        None
+    }
     /// Whether a neighbour whose broadcast has aged out (see `agent::step_core::age_out_ticks`) may be
     /// left out of the problem. A platoon follower cannot drop its predecessor: it keeps the
     /// extension of the last broadcast instead.
@@ -102,19 +108,20 @@ pub fn model_section<P: crate::Section>(
     agent: &msgs::coordinator_to_all::AgentSetup,
     model: &str,
 ) -> Result<P, ControllerError> {
-    let wrong = |found: &str| {
-        ControllerError::invalid(
-            "model.kind",
-            format!("needs the `{model}` model, not `{found}`"),
-        )
-    };
-    let msgs::coordinator_to_all::ModelSetup::Plugin { model: setup, .. } = &agent.model else {
-        return Err(wrong("a built-in model"));
-    };
+    let setup = &agent.model.model;
     if setup.kind.as_str() != model {
-        return Err(wrong(setup.kind.as_str()));
+        return Err(ControllerError::invalid(
+            "model.kind",
+            format!("needs the `{model}` model, not `{}`", setup.kind),
+        ));
     }
     msgs::decode_section(&setup.params).map_err(|e| ControllerError::invalid("model", e))
+}
+
+/// A vessel's own table of the model's parameters (`ModelKind::Vessel`, `V`) from its bytes:
+/// the agent's own ([`msgs::coordinator_to_all::ModelSetup::vessel`]) or a neighbour's.
+pub fn vessel_table<V: crate::Section>(bytes: &[u8]) -> Result<V, ControllerError> {
+    msgs::decode_section(bytes).map_err(|e| ControllerError::invalid("vessel", e))
 }
 
 /// Programming or data errors. A solver status other than `Solved` is not an error.

@@ -21,10 +21,22 @@ pub fn model_mismatch(controller: &str, models: &[&str], model: &str) -> FieldEr
 pub struct FleetVessel {
     /// In `1..=65535`, unique.
     pub id: u16,
+    /// Its place in the scenario's `[[vessel]]` list, which error messages name.
+    pub file_index: usize,
     /// Length `state_dim`.
     pub initial_state: Vec<f64>,
     /// `(neighbour id, weight a_ij > 0)`, in file order.
     pub neighbours: Vec<(u16, f64)>,
+    /// The vessel's own table of the model's parameters, the model kind's bytes (empty when
+    /// the kind has none, `ModelKind::VESSEL_KEY`).
+    pub model_vessel: Vec<u8>,
+}
+
+impl FleetVessel {
+    /// The path of one of the vessel's fields in the scenario (`vessel[2].neighbours`).
+    pub fn field(&self, name: &str) -> String {
+        format!("vessel[{}].{name}", self.file_index)
+    }
 }
 
 /// One directed link `from -> to` (`from` is a neighbour of `to`).
@@ -41,8 +53,8 @@ pub struct FleetLink {
 pub struct Fleet {
     /// The model's `kind` (`[model] kind = ...`).
     pub model: String,
-    /// A registry model's section bytes (empty for a built-in model): a controller kind that
-    /// predicts with the model decodes them with the model kind's own `Params`.
+    /// The model's section bytes: a controller kind that predicts with the model decodes them
+    /// with the model kind's own `Params`.
     pub model_params: Vec<u8>,
     pub state_dim: usize,
     pub input_dim: usize,

@@ -28,7 +28,7 @@ pub use fleet::{Fleet, FleetLink, FleetVessel};
 pub use models::ModelShape;
 pub use registry::{
     ControllerKind, ControllerPlugin, DynControllerKind, DynModelKind, KindError, ModelBuildError,
-    ModelKind, ModelPlugin, Plugged, Registry,
+    ModelKind, ModelPlugin, NoVesselTable, Plugged, Registry,
 };
 pub use run::{RunView, TrajectoryRecord};
 pub use section::{FieldError, Section};

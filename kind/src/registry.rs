@@ -73,25 +73,43 @@ pub trait ControllerKind: Send + Sync + 'static {
     }
 }
 
-/// A vessel model kind: its `[model]` section and the model it builds.
+/// A vessel model kind: its `[model]` section, the table each vessel may have of its own, and
+/// the model it builds.
 pub trait ModelKind: Send + Sync + 'static {
     /// The `kind = "..."` of `[model]` that selects it.
     const NAME: &'static str;
+    /// The key of each vessel's own table of the model's parameters (`surge` for
+    /// `[[vessel]] surge = { ... }`), when the fleet's vessels differ; `None` when one `[model]`
+    /// section describes them all.
+    const VESSEL_KEY: Option<&'static str> = None;
     /// The rest of `[model]`.
     type Params: Section;
+    /// A vessel's own table ([`NoVesselTable`] without [`ModelKind::VESSEL_KEY`]).
+    type Vessel: Section;
 
     /// Disturbances the model evaluates itself, by the name a vessel's `disturbance.kind` gives
     /// them (they depend on the state, so only its integrator can): none by default.
     fn own_disturbances() -> &'static [&'static str] {
         &[]
     }
-    /// Validates the section (errors name `model.<field>`) and builds the model, stepped at the
-    /// sampling period `sampling_period_s`.
+    /// Checks a vessel's own table; errors name its fields relative to it (`added_mass`).
+    fn check_vessel(_vessel: &Self::Vessel) -> Result<(), FieldError> {
+        Ok(())
+    }
+    /// Validates the section (errors name `model.<field>`) and builds the model of one vessel
+    /// (its own table when the kind has one), stepped at the sampling period
+    /// `sampling_period_s`.
     fn build(
         params: &Self::Params,
+        vessel: Option<&Self::Vessel>,
         sampling_period_s: f64,
     ) -> Result<Box<dyn VesselModel>, FieldError>;
 }
+
+/// The [`ModelKind::Vessel`] of a kind whose vessels have no table of their own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoVesselTable {}
 
 /// Why a kind could not do its part of a run's results.
 #[derive(Debug, thiserror::Error)]
@@ -144,17 +162,25 @@ pub trait DynControllerKind: Send + Sync {
 pub trait DynModelKind: Send + Sync {
     fn name(&self) -> &'static str;
     fn own_disturbances(&self) -> &'static [&'static str];
-    /// Decodes `[model]` without its `kind` (errors under `model.`), validates it and returns
-    /// its wire bytes with the model's shape.
-    fn section(
+    /// [`ModelKind::VESSEL_KEY`].
+    fn vessel_key(&self) -> Option<&'static str>;
+    /// Decodes `[model]` without its `kind` (errors under `model.`) and returns its wire bytes.
+    fn section(&self, body: toml::Value) -> Result<Vec<u8>, FieldError>;
+    /// Validates one vessel's model: decodes its own table (found under `path`, the vessel's
+    /// `vessel_key` entry; required when the kind has a key), builds the model and returns
+    /// the table's bytes (empty without a key) with the model's shape.
+    fn vessel(
         &self,
-        body: toml::Value,
+        params: &[u8],
+        table: Option<toml::Value>,
+        path: &str,
         sampling_period_s: f64,
     ) -> Result<(Vec<u8>, ModelShape), FieldError>;
-    /// The model of a section's bytes.
+    /// The model of a section's bytes and a vessel's.
     fn build(
         &self,
         params: &[u8],
+        vessel: &[u8],
         sampling_period_s: f64,
     ) -> Result<Box<dyn VesselModel>, ModelBuildError>;
 }
@@ -263,6 +289,24 @@ impl<K: ControllerKind> DynControllerKind for ControllerPlugin<K> {
     }
 }
 
+impl<K: ModelKind> ModelPlugin<K> {
+    /// A vessel's table from its bytes: none without a key.
+    fn vessel_params(bytes: &[u8]) -> Result<Option<K::Vessel>, ModelBuildError> {
+        if K::VESSEL_KEY.is_none() {
+            return Ok(None);
+        }
+        Self::params_of(bytes).map(Some)
+    }
+
+    /// A section's bytes, as the kind's `T`.
+    fn params_of<T: Section>(bytes: &[u8]) -> Result<T, ModelBuildError> {
+        msgs::decode_section(bytes).map_err(|source| ModelBuildError::Params {
+            kind: K::NAME,
+            source,
+        })
+    }
+}
+
 impl<K: ModelKind> DynModelKind for ModelPlugin<K> {
     fn name(&self) -> &'static str {
         K::NAME
@@ -272,32 +316,61 @@ impl<K: ModelKind> DynModelKind for ModelPlugin<K> {
         K::own_disturbances()
     }
 
-    fn section(
+    fn vessel_key(&self) -> Option<&'static str> {
+        K::VESSEL_KEY
+    }
+
+    fn section(&self, body: toml::Value) -> Result<Vec<u8>, FieldError> {
+        let params: K::Params = decode(body, "model")?;
+        Ok(msgs::encode_section(&params))
+    }
+
+    fn vessel(
         &self,
-        body: toml::Value,
+        params: &[u8],
+        table: Option<toml::Value>,
+        path: &str,
         sampling_period_s: f64,
     ) -> Result<(Vec<u8>, ModelShape), FieldError> {
-        let params: K::Params = decode(body, "model")?;
-        let model = K::build(&params, sampling_period_s)?;
-        Ok((
-            msgs::encode_section(&params),
-            ModelShape::of(model.as_ref()),
-        ))
+        let params: K::Params =
+            Self::params_of(params).map_err(|e| FieldError::new("model", e.to_string()))?;
+        let vessel: Option<K::Vessel> = match (K::VESSEL_KEY, table) {
+            (None, _) => None,
+            (Some(key), None) => {
+                return Err(FieldError::new(
+                    path,
+                    format!(
+                        "missing table: the `{}` model needs each vessel's `{key}` parameters",
+                        K::NAME
+                    ),
+                ))
+            }
+            (Some(_), Some(table)) => {
+                let vessel = decode(table, path)?;
+                K::check_vessel(&vessel).map_err(|e| {
+                    FieldError::new(crate::section::join_path(path, &e.field), e.reason)
+                })?;
+                Some(vessel)
+            }
+        };
+        let model = K::build(&params, vessel.as_ref(), sampling_period_s)?;
+        let bytes = vessel.map_or_else(Vec::new, |v| msgs::encode_section(&v));
+        Ok((bytes, ModelShape::of(model.as_ref())))
     }
 
     fn build(
         &self,
         params: &[u8],
+        vessel: &[u8],
         sampling_period_s: f64,
     ) -> Result<Box<dyn VesselModel>, ModelBuildError> {
-        let params: K::Params =
-            msgs::decode_section(params).map_err(|source| ModelBuildError::Params {
+        let params: K::Params = Self::params_of(params)?;
+        let vessel = Self::vessel_params(vessel)?;
+        K::build(&params, vessel.as_ref(), sampling_period_s).map_err(|source| {
+            ModelBuildError::Invalid {
                 kind: K::NAME,
                 source,
-            })?;
-        K::build(&params, sampling_period_s).map_err(|source| ModelBuildError::Invalid {
-            kind: K::NAME,
-            source,
+            }
         })
     }
 }
@@ -394,4 +467,22 @@ macro_rules! plugged_by_name {
 }
 
 plugged_by_name!(dyn DynControllerKind);
+
+impl Plugged<dyn DynControllerKind> {
+    /// The `kind` name used in scenario files.
+    pub fn kind_name(&self) -> &'static str {
+        self.kind.name()
+    }
+
+    /// Whether the kind's analysis needs an undirected, connected communication graph.
+    pub fn requires_connected_undirected_graph(&self) -> bool {
+        self.kind.needs_connected_undirected_graph(&self.params)
+    }
+
+    /// Whether agents exchange trajectories: a decentralised controller has no neighbours at
+    /// all, though the scenario's graph stays for the metrics.
+    pub fn communicates(&self) -> bool {
+        self.kind.communicates(&self.params)
+    }
+}
 plugged_by_name!(dyn DynModelKind);

@@ -21,6 +21,9 @@ pub struct TrajectoryRecord {
     pub input: Vec<f64>,
     /// Disturbance w_i that entered over `[tick, tick+1)`.
     pub disturbance: Vec<f64>,
+    /// What an ancillary law applied over `[tick, tick+1)`, when the plant evaluated one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub substeps: Option<msgs::plant_to_coordinator::SubstepSummary>,
 }
 
 /// A finished run, sorted: trajectories by `(tick, vessel)`, steps by `(tick, agent)`.

@@ -13,6 +13,8 @@ pub static REGISTRY: Registry = Registry {
         &ControllerPlugin::<formation::FormationKind>::NEW,
         &ControllerPlugin::<minmax::MinMaxKind>::NEW,
         &ControllerPlugin::<dlmpc::DlmpcKind>::NEW,
+        &ControllerPlugin::<platoon::TubePlatoonKind>::NEW,
+        &ControllerPlugin::<platoon::NominalPlatoonKind>::NEW,
     ],
     models: &[
         &ModelPlugin::<linear::LinearDiscreteKind>::NEW,
@@ -20,5 +22,6 @@ pub static REGISTRY: Registry = Registry {
         &ModelPlugin::<formation::DoubleIntegratorKind>::NEW,
         &ModelPlugin::<minmax::OscillatorKind>::NEW,
         &ModelPlugin::<dlmpc::AuvKind>::NEW,
+        &ModelPlugin::<platoon::SurgeKind>::NEW,
     ],
 };

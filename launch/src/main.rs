@@ -9,7 +9,6 @@ mod children;
 mod live;
 mod memory;
 mod reproduce;
-mod reproduce_ch6;
 mod run;
 mod scale_scenario;
 mod supervise;
@@ -55,14 +54,12 @@ enum Command {
     Validate { scenario: PathBuf },
     /// Run a named thesis experiment and write REPORT.md beside the printed results.
     Reproduce {
-        /// Experiment name: fig-6, or a plug-in kind's (ch4, table-3.1, table-5.1, formation-delays).
+        /// Experiment name, a controller kind's (ch4, fig-6, table-3.1, table-5.1,
+        /// formation-delays).
         name: String,
         /// Output folder (default: runs/reproduce-<name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Folder of the scenario files.
-        #[arg(long, default_value = "scenarios")]
-        scenarios: PathBuf,
     },
     /// Run a named benchmark: scale (consensus fleets over the runtime and in-process).
     Bench {
@@ -213,11 +210,7 @@ fn main() -> ExitCode {
                 for_ticks,
             },
         ),
-        Command::Reproduce {
-            name,
-            out,
-            scenarios,
-        } => runtime.block_on(reproduce::reproduce(&name, out, &scenarios)),
+        Command::Reproduce { name, out } => runtime.block_on(reproduce::reproduce(&name, out)),
         Command::Bench {
             name,
             sizes,

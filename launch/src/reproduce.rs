@@ -8,24 +8,14 @@ use serde_json::Value;
 
 use crate::run::{run_fleet, RunOptions};
 
-pub async fn reproduce(
-    name: &str,
-    out: Option<PathBuf>,
-    scenarios: &Path,
-) -> anyhow::Result<ExitCode> {
+pub async fn reproduce(name: &str, out: Option<PathBuf>) -> anyhow::Result<ExitCode> {
     let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("reproduce-{name}")));
-    match name {
-        "fig-6" => crate::reproduce_ch6::run(&out, scenarios).await,
-        other => match kinds::REGISTRY.experiment(other) {
-            Some(experiment) => run_kind_experiment(experiment, &out).await,
-            None => {
-                let known: Vec<&str> = ["fig-6"]
-                    .into_iter()
-                    .chain(kinds::REGISTRY.experiments().map(|e| e.name))
-                    .collect();
-                bail!("unknown experiment {other:?}; known: {}", known.join(", "))
-            }
-        },
+    match kinds::REGISTRY.experiment(name) {
+        Some(experiment) => run_kind_experiment(experiment, &out).await,
+        None => {
+            let known: Vec<&str> = kinds::REGISTRY.experiments().map(|e| e.name).collect();
+            bail!("unknown experiment {name:?}; known: {}", known.join(", "))
+        }
     }
 }
 
@@ -65,15 +55,6 @@ async fn run_kind_experiment(
     } else {
         ExitCode::FAILURE
     })
-}
-
-/// Runs `scenarios/<name>.toml` into `out/<name>`; returns its summary and results folder.
-pub async fn run_experiment(
-    out: &Path,
-    scenarios: &Path,
-    name: &str,
-) -> anyhow::Result<(Value, PathBuf)> {
-    run_scenario_file(out, &scenarios.join(format!("{name}.toml")), name).await
 }
 
 /// Runs the scenario file `path` into `out/<name>`; returns its summary and results folder.

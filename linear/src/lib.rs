@@ -62,8 +62,13 @@ pub struct LinearDiscreteKind;
 impl ModelKind for LinearDiscreteKind {
     const NAME: &'static str = "linear_discrete";
     type Params = LinearDiscreteParams;
+    type Vessel = kind::NoVesselTable;
 
-    fn build(params: &Self::Params, _: f64) -> Result<Box<dyn VesselModel>, FieldError> {
+    fn build(
+        params: &Self::Params,
+        _: Option<&Self::Vessel>,
+        _: f64,
+    ) -> Result<Box<dyn VesselModel>, FieldError> {
         let (a, b) = checked(&params.a, &params.b)?;
         Ok(Box::new(Linear::new(a, b, None)))
     }
@@ -76,8 +81,13 @@ pub struct LinearContinuousKind;
 impl ModelKind for LinearContinuousKind {
     const NAME: &'static str = "linear_continuous";
     type Params = LinearContinuousParams;
+    type Vessel = kind::NoVesselTable;
 
-    fn build(params: &Self::Params, _: f64) -> Result<Box<dyn VesselModel>, FieldError> {
+    fn build(
+        params: &Self::Params,
+        _: Option<&Self::Vessel>,
+        _: f64,
+    ) -> Result<Box<dyn VesselModel>, FieldError> {
         let (a, b) = checked(&params.a, &params.b)?;
         let substeps = params.substeps.unwrap_or(DEFAULT_SUBSTEPS);
         let substeps = in_range(substeps, MIN_SUBSTEPS, MAX_SUBSTEPS, "model.substeps")?;
@@ -197,12 +207,12 @@ mod tests {
             DVector::zeros(2),
         );
         let step = |substeps| {
-            let model = LinearContinuousKind::build(&params(substeps), 1.0).expect("valid");
+            let model = LinearContinuousKind::build(&params(substeps), None, 1.0).expect("valid");
             model.step(&x, &u, &w, 1.0)
         };
         assert_eq!(step(None), step(Some(DEFAULT_SUBSTEPS)));
         assert_ne!(step(None), step(Some(1)));
-        let error = LinearContinuousKind::build(&params(Some(0)), 1.0).unwrap_err();
+        let error = LinearContinuousKind::build(&params(Some(0)), None, 1.0).unwrap_err();
         assert_eq!(error.field, "model.substeps");
     }
 
@@ -212,7 +222,7 @@ mod tests {
             a: vec![vec![1.0, 0.0, 0.0], vec![0.0, 1.0, 0.0]],
             b: vec![vec![1.0], vec![1.0]],
         };
-        let error = LinearDiscreteKind::build(&params, 1.0).unwrap_err();
+        let error = LinearDiscreteKind::build(&params, None, 1.0).unwrap_err();
         assert_eq!(error.field, "model.a");
         assert_eq!(error.reason, "must be square, but is 2x3");
         let bytes = msgs_roundtrip(&params);

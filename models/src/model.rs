@@ -34,12 +34,51 @@ impl Quantity {
 }
 
 /// The disturbance over one period, as the plant hands it to [`VesselModel::advance`].
-#[derive(Debug, Clone, Copy)]
+#[derive(Clone, Copy)]
 pub enum ModelDisturbance<'a> {
-    /// Sampled by the plant at the period's start and held.
+    /// Drawn at the period's start and held (a random disturbance, one draw a tick).
     Held(&'a DVector<f64>),
+    /// A function of time (a sine): `sample` is its value at the period's start, which a model
+    /// that holds its disturbance uses; `at(t)` its value at any time of the period, for a
+    /// model that evaluates it at its integrator's stages.
+    OfTime {
+        sample: &'a DVector<f64>,
+        at: &'a dyn Fn(f64) -> DVector<f64>,
+    },
     /// One of the model's own disturbances, by name.
     Own(&'a str),
+}
+
+impl ModelDisturbance<'_> {
+    /// The value held over the period (`None` for a model's own disturbance).
+    pub fn sample(&self) -> Option<&DVector<f64>> {
+        match self {
+            Self::Held(w) | Self::OfTime { sample: w, .. } => Some(w),
+            Self::Own(_) => None,
+        }
+    }
+}
+
+impl std::fmt::Debug for ModelDisturbance<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Held(w) => f.debug_tuple("Held").field(w).finish(),
+            Self::OfTime { sample, .. } => {
+                f.debug_struct("OfTime").field("sample", sample).finish()
+            }
+            Self::Own(name) => f.debug_tuple("Own").field(name).finish(),
+        }
+    }
+}
+
+/// A vessel one period later, as [`VesselModel::advance`] leaves it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Advanced {
+    pub next: DVector<f64>,
+    /// The disturbance to log when it is not the held one (a model's own).
+    pub disturbance: Option<DVector<f64>>,
+    /// What an ancillary law applied over the period, when the model evaluated one.
+    pub substeps: Option<msgs::plant_to_coordinator::SubstepSummary>,
 }
 
 /// A state beyond this magnitude (or non-finite) ends a run as diverged, unless the model says
@@ -62,24 +101,35 @@ pub trait VesselModel: Send + Sync + std::fmt::Debug {
     /// The state one sampling period `dt` later, from `x` with input `u` and disturbance `w`
     /// held over the period. Shapes are the model's own (the plant checked them).
     fn step(&self, x: &DVector<f64>, u: &DVector<f64>, w: &DVector<f64>, dt: f64) -> DVector<f64>;
-    /// How the plant moves the vessel over `[time_s, time_s + dt)`: the next state, and the
-    /// disturbance to log when it is not the held one. A held disturbance goes through
-    /// [`VesselModel::step`]; a model with disturbances of its own
-    /// ([`crate::ModelDisturbance::Own`], named by its model kind) evaluates them inside its
-    /// integrator.
+    /// How the plant moves the vessel over `[time_s, time_s + dt)`. By default the input and
+    /// the disturbance are held through [`VesselModel::step`] (an ancillary law applies its
+    /// nominal input only, and records nothing). A model with disturbances of its own
+    /// ([`ModelDisturbance::Own`], named by its model kind) evaluates them inside its
+    /// integrator; one that takes ancillary laws ([`VesselModel::takes_ancillary_laws`])
+    /// evaluates the law at its integrator's stages and returns what it applied.
     fn advance(
         &self,
         x: &DVector<f64>,
-        u: &DVector<f64>,
-        disturbance: crate::ModelDisturbance<'_>,
+        input: crate::PeriodInput<'_>,
+        disturbance: ModelDisturbance<'_>,
         (time_s, dt): (f64, f64),
-    ) -> (DVector<f64>, Option<DVector<f64>>) {
+    ) -> Advanced {
         let _ = time_s;
-        match disturbance {
-            crate::ModelDisturbance::Held(w) => (self.step(x, u, w, dt), None),
+        let next = match disturbance.sample() {
+            Some(w) => self.step(x, input.nominal(), w, dt),
             // Validation gives own disturbances only to the model that names them.
-            crate::ModelDisturbance::Own(_) => (x.clone(), None),
+            None => x.clone(),
+        };
+        Advanced {
+            next,
+            disturbance: None,
+            substeps: None,
         }
+    }
+    /// Whether [`VesselModel::advance`] evaluates an ancillary law at its integrator's stages
+    /// (tube MPC); the plant refuses plans for a model that does not.
+    fn takes_ancillary_laws(&self) -> bool {
+        false
     }
     /// Whether a state has left the region where a run still means anything.
     fn diverged(&self, x: &DVector<f64>) -> bool {

@@ -10,7 +10,10 @@ use serde::{Deserialize, Serialize};
 /// 7: plug-in kinds (`KindSetup`: a controller's or a model's section as the kind's own
 /// bytes), and the agent's setup carries the input bound and the broadcast extension.
 /// 8: a plug-in model's setup carries its disturbance dimension; Chapter 3 is a plug-in.
-pub const PROTOCOL_VERSION: u16 = 8;
+/// 9: Chapter 6 is a plug-in: a model setup carries the vessel's own parameters, an agent's
+/// its place in the fleet and its neighbours' parameters; the ancillary plan and its summary
+/// are generic (a mean input per component).
+pub const PROTOCOL_VERSION: u16 = 9;
 
 /// Upper bound on any decoded allocation, so a hostile length prefix cannot exhaust memory.
 const MAX_MESSAGE_BYTES: usize = 64 * 1024 * 1024;

@@ -8,7 +8,6 @@ use crate::codec::{check_finite, Validate, ValidationError};
 use crate::faults::{LinkFault, ScriptedFault};
 use crate::ids::{KindName, RunId, VesselId};
 use crate::matrix::check_vector;
-use crate::tube_platoon::{SurgeParams, TubePlatoonSetup};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Setup {
@@ -48,19 +47,18 @@ impl Validate for RunControl {
     }
 }
 
+/// A vessel's model: a model kind from the registry, with its dimensions (the disturbance's
+/// is the state's unless the model names its own components).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum ModelSetup {
-    /// Thesis (6.2): state `[x, mu]`, input the surge force, disturbance `[w_x (m/s), w (N)]`;
-    /// RK4 at `substeps` sub-steps per tick.
-    Surge { params: SurgeParams, substeps: u32 },
-    /// A model kind from the registry, with its dimensions (the disturbance's is the state's
-    /// unless the model names its own components).
-    Plugin {
-        model: KindSetup,
-        state_dim: u32,
-        input_dim: u32,
-        disturbance_dim: u32,
-    },
+pub struct ModelSetup {
+    /// The fleet's `[model]` section.
+    pub model: KindSetup,
+    /// The vessel's own parameters of the model (the kind's per-vessel table, its bytes);
+    /// empty when the model is the same for every vessel.
+    pub vessel: Vec<u8>,
+    pub state_dim: u32,
+    pub input_dim: u32,
+    pub disturbance_dim: u32,
 }
 
 /// A plug-in kind's section: its name, and its parameters as the kind's own bytes
@@ -74,41 +72,19 @@ pub struct KindSetup {
 impl ModelSetup {
     /// (state dimension, input dimension)
     pub fn dims(&self) -> (usize, usize) {
-        match self {
-            Self::Surge { .. } => (2, 1),
-            Self::Plugin {
-                state_dim,
-                input_dim,
-                ..
-            } => (*state_dim as usize, *input_dim as usize),
-        }
+        (self.state_dim as usize, self.input_dim as usize)
     }
 
     /// Length of the disturbance vector.
     pub fn disturbance_dim(&self) -> usize {
-        match self {
-            Self::Surge { .. } => self.dims().0,
-            Self::Plugin {
-                disturbance_dim, ..
-            } => *disturbance_dim as usize,
-        }
+        self.disturbance_dim as usize
     }
 
     fn check(&self) -> Result<(), ValidationError> {
-        match self {
-            Self::Surge { params, .. } => params.check("model.surge"),
-            Self::Plugin {
-                state_dim,
-                input_dim,
-                disturbance_dim,
-                ..
-            } => {
-                if *state_dim == 0 || *input_dim == 0 || *disturbance_dim == 0 {
-                    Err(ValidationError::new("model.dims", "empty"))
-                } else {
-                    Ok(())
-                }
-            }
+        if self.state_dim == 0 || self.input_dim == 0 || self.disturbance_dim == 0 {
+            Err(ValidationError::new("model.dims", "empty"))
+        } else {
+            Ok(())
         }
     }
 }
@@ -194,20 +170,17 @@ pub struct NeighbourSetup {
     pub initial_state: Vec<f64>,
     /// Delay model of the link from this neighbour to the agent.
     pub delay: DelaySetup,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum ControllerSetup {
-    /// Chapter 6: tube-based DMPC platooning (or its nominal baseline).
-    TubePlatoon(Box<TubePlatoonSetup>),
-    /// A controller kind from the registry.
-    Plugin(KindSetup),
+    /// The neighbour's own parameters of the fleet's model ([`ModelSetup::vessel`]): a
+    /// controller that predicts its neighbours with the model reads them here.
+    pub model_vessel: Vec<u8>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AgentSetup {
     pub run: RunId,
     pub id: VesselId,
+    /// The vessel's place in the fleet's id order (0 for the smallest id).
+    pub fleet_index: u32,
     pub seed: u64,
     pub sampling_period_s: f64,
     pub duration_ticks: u64,
@@ -229,7 +202,9 @@ pub struct AgentSetup {
     /// The largest delay on this agent's outgoing links, in ticks: how many states beyond its
     /// horizon a broadcast carries so that receivers can shift it by its age.
     pub broadcast_extension: u32,
-    pub controller: ControllerSetup,
+    /// The `[controller]` section: a controller kind of the registry and its bytes, which
+    /// only the kind reads (it refuses what it cannot run).
+    pub controller: KindSetup,
     /// The run's clock and this agent's own timer (docs/REALTIME.md).
     pub clock: AgentClockSetup,
 }
@@ -280,17 +255,6 @@ impl AgentSetup {
             check_vector("neighbours.initial_state", &neighbour.initial_state, n)?;
             check_finite("neighbours.weight", [neighbour.weight])?;
         }
-        check_finite("input_bound_inf", [self.input_bound_inf])?;
-        self.controller.check()
-    }
-}
-
-impl ControllerSetup {
-    fn check(&self) -> Result<(), ValidationError> {
-        match self {
-            Self::TubePlatoon(setup) => setup.check(),
-            // Only the kind reads its bytes; it refuses what it cannot run.
-            Self::Plugin(_) => Ok(()),
-        }
+        check_finite("input_bound_inf", [self.input_bound_inf])
     }
 }

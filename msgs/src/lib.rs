@@ -19,7 +19,6 @@ pub mod coordinator_to_all;
 pub mod faults;
 pub mod plant_to_agent;
 pub mod plant_to_coordinator;
-pub mod tube_platoon;
 
 pub use codec::{
     decode, decode_section, encode, encode_into, encode_section, encoded_len, DecodeError,

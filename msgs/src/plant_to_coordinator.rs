@@ -5,7 +5,6 @@ use serde::{Deserialize, Serialize};
 use crate::clock::TickTiming;
 use crate::codec::{check_finite, Validate, ValidationError};
 use crate::ids::VesselId;
-use crate::tube_platoon::SubstepSummary;
 
 /// Where the input the plant applied at a tick came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -28,7 +27,7 @@ pub struct VesselRow {
     /// Disturbance that entered over the tick.
     pub disturbance: Vec<f64>,
     pub input_source: InputSource,
-    /// Chapter 6: what the plant saw of the ancillary plan over the tick's sub-steps.
+    /// Tube MPC: what the plant saw of the ancillary plan over the tick's sub-steps.
     pub substeps: Option<SubstepSummary>,
 }
 
@@ -87,5 +86,35 @@ impl Validate for PlantToCoordinator {
             }
         }
         Ok(())
+    }
+}
+
+/// What the plant saw of an ancillary plan over one tick, at every RK4 stage evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SubstepSummary {
+    /// `q_bar(t_k)` and `q_bar(t_k + T)` of the plan.
+    pub nominal_start: Vec<f64>,
+    pub nominal_end: Vec<f64>,
+    /// Largest `|u|` applied (every component, every stage evaluation).
+    pub max_abs_input: f64,
+    /// Largest `|u - u_bar|` (the ancillary part).
+    pub max_abs_feedback: f64,
+    /// The applied input averaged over the tick (RK4's quadrature weights), per component.
+    pub mean_input: Vec<f64>,
+    /// Largest `|q - q_bar|` per state component, at the sub-step grid points.
+    pub max_abs_deviation: Vec<f64>,
+}
+
+impl SubstepSummary {
+    pub(crate) fn check(&self) -> Result<(), ValidationError> {
+        for v in [
+            &self.nominal_start,
+            &self.nominal_end,
+            &self.max_abs_deviation,
+            &self.mean_input,
+        ] {
+            check_finite("rows.substeps", v)?;
+        }
+        check_finite("rows.substeps", [self.max_abs_input, self.max_abs_feedback])
     }
 }

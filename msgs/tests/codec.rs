@@ -168,7 +168,7 @@ fn input_sequences_must_be_rectangular_and_finite() {
 
 #[test]
 fn ancillary_plans_are_checked_on_decode() {
-    use msgs::tube_platoon::AncillaryPlan;
+    use msgs::agent_to_plant::AncillaryPlan;
     let agent = VesselId::new(1).expect("valid id");
     let plan = AncillaryPlan {
         nominal_states: vec![vec![0.0, 1.0], vec![0.1, 1.0]],

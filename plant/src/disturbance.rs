@@ -40,6 +40,12 @@ impl Disturbance {
         }
     }
 
+    /// Whether the signal is a function of time that a model may evaluate at any instant of a
+    /// tick (a sine), rather than one draw held over the tick.
+    pub fn is_function_of_time(&self) -> bool {
+        matches!(self.setup, DisturbanceSetup::Sine { .. })
+    }
+
     /// The name of the model's own disturbance, when this is one (see `Vessel::advance`).
     pub fn own(&self) -> Option<&str> {
         match &self.setup {

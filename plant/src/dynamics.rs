@@ -1,13 +1,10 @@
-//! Vessel dynamics. Continuous models are integrated with classic RK4 at a sub-step of the
-//! sampling period, the input and disturbance held over the period (zero-order hold). A
-//! registry model steps itself, with the same function its controller kind predicts with.
+//! Vessel dynamics: a registry model kind's model, which steps itself with the same function
+//! its controller kind predicts with (`models::VesselModel`).
 
 use std::sync::Arc;
 
 use models::{ModelShape, VesselModel};
 use msgs::coordinator_to_all::{DisturbanceSetup, ModelSetup};
-use msgs::tube_platoon::SurgeParams;
-use nalgebra::DVector;
 
 /// A model setup the plant cannot step.
 #[derive(Debug, thiserror::Error)]
@@ -28,13 +25,8 @@ pub enum DynamicsError {
     },
 }
 
-#[derive(Debug, Clone)]
-pub enum Dynamics {
-    /// Thesis (6.2); see [`crate::models::surge`].
-    Surge { params: SurgeParams, substeps: u32 },
-    /// A model kind from the registry.
-    Model(Arc<dyn VesselModel>),
-}
+/// A vessel's dynamics: a model kind's model, shared by the vessels that have the same.
+pub type Dynamics = Arc<dyn VesselModel>;
 
 /// A disturbance the model is to evaluate itself must be one its kind names.
 pub fn check_disturbance(
@@ -45,12 +37,9 @@ pub fn check_disturbance(
     let DisturbanceSetup::Model { name } = disturbance else {
         return Ok(());
     };
-    let owned = match model {
-        ModelSetup::Plugin { model, .. } => kinds
-            .model(model.kind.as_str())
-            .is_some_and(|k| k.own_disturbances().contains(&name.as_str())),
-        _ => false,
-    };
+    let owned = kinds
+        .model(model.model.kind.as_str())
+        .is_some_and(|k| k.own_disturbances().contains(&name.as_str()));
     if owned {
         Ok(())
     } else {
@@ -60,85 +49,31 @@ pub fn check_disturbance(
     }
 }
 
-impl Dynamics {
-    /// The dynamics of a vessel's model, stepped at `sampling_period_s`; a plug-in model is
-    /// built by its kind from `kinds`.
-    pub fn from_setup(
-        model: &ModelSetup,
-        sampling_period_s: f64,
-        kinds: &kind::Registry,
-    ) -> Result<Self, DynamicsError> {
-        Ok(match model {
-            ModelSetup::Plugin {
-                model,
-                state_dim,
-                input_dim,
-                disturbance_dim,
-            } => {
-                let name = model.kind.as_str();
-                let kind = kinds
-                    .model(name)
-                    .ok_or_else(|| DynamicsError::UnknownKind(name.to_string()))?;
-                let built = kind.build(&model.params, sampling_period_s)?;
-                let shape = ModelShape::of(built.as_ref());
-                let dims = (shape.state_dim, shape.input_dim, shape.disturbance_dim());
-                let setup = (
-                    *state_dim as usize,
-                    *input_dim as usize,
-                    *disturbance_dim as usize,
-                );
-                if dims != setup {
-                    return Err(DynamicsError::Dimensions {
-                        kind: name.to_string(),
-                        built: dims,
-                        setup,
-                    });
-                }
-                Self::Model(Arc::from(built))
-            }
-            ModelSetup::Surge { params, substeps } => Self::Surge {
-                params: *params,
-                substeps: (*substeps).max(1),
-            },
-        })
+/// The dynamics of a vessel's model, stepped at `sampling_period_s`, built by its kind from
+/// `kinds`.
+pub fn from_setup(
+    setup: &ModelSetup,
+    sampling_period_s: f64,
+    kinds: &kind::Registry,
+) -> Result<Dynamics, DynamicsError> {
+    let name = setup.model.kind.as_str();
+    let kind = kinds
+        .model(name)
+        .ok_or_else(|| DynamicsError::UnknownKind(name.to_string()))?;
+    let built = kind.build(&setup.model.params, &setup.vessel, sampling_period_s)?;
+    let shape = ModelShape::of(built.as_ref());
+    let dims = (shape.state_dim, shape.input_dim, shape.disturbance_dim());
+    let expected = (
+        setup.state_dim as usize,
+        setup.input_dim as usize,
+        setup.disturbance_dim as usize,
+    );
+    if dims != expected {
+        return Err(DynamicsError::Dimensions {
+            kind: name.to_string(),
+            built: dims,
+            setup: expected,
+        });
     }
-
-    /// The state one sampling period `dt` later, with input `u` and disturbance `w` held.
-    pub fn step(
-        &self,
-        x: &DVector<f64>,
-        u: &DVector<f64>,
-        w: &DVector<f64>,
-        dt: f64,
-    ) -> DVector<f64> {
-        match self {
-            Self::Model(model) => model.step(x, u, w, dt),
-            Self::Surge { params, substeps } => {
-                let forcing = crate::models::surge::Forcing {
-                    u_bar: u[0],
-                    plan: None,
-                };
-                let held = |_: f64| [w[0], w[1]];
-                let (q, _) = crate::models::surge::advance(
-                    params,
-                    *substeps,
-                    [x[0], x[1]],
-                    (0.0, dt),
-                    forcing,
-                    &held,
-                );
-                DVector::from_column_slice(&q)
-            }
-        }
-    }
-
-    /// Whether a state has left the region where a run still means anything.
-    pub fn diverged(&self, state: &DVector<f64>) -> bool {
-        match self {
-            Self::Model(model) => model.diverged(state),
-            _ => state
-                .iter()
-                .any(|x| !x.is_finite() || x.abs() > models::DIVERGENCE_BOUND),
-        }
-    }
+    Ok(Arc::from(built))
 }

@@ -2,13 +2,12 @@
 //!
 //! [`dynamics`] steps each vessel (discrete models exactly, continuous ones with RK4 sub-steps),
 //! [`disturbance`] produces the scenario's disturbance signals from seeded per-vessel streams,
-//! [`models`] holds the built-in surge model, [`vessel`] holds each vessel's state and the input sequence its agent sent last, and
+//! [`vessel`] holds each vessel's state and the input sequence its agent sent last, and
 //! [`lockstep`] runs the tick protocol over the bus, [`realtime`] the wall-clock one.
 
 pub mod disturbance;
 pub mod dynamics;
 pub mod lockstep;
-pub mod models;
 pub mod realtime;
 mod roster;
 pub mod vessel;

@@ -10,18 +10,18 @@ use std::time::{Duration, Instant};
 
 use bus::{Bus, BusError, Publisher, ServiceHandle, Shard, Subscriber, Topic};
 use msgs::agent_to_plant::AgentToPlant;
+use msgs::agent_to_plant::AncillaryPlan;
 use msgs::coordinator_to_all::{PlantSetup, RunControl, Setup};
 use msgs::faults::{FaultKind, ScriptedFault};
 use msgs::plant_to_agent::{MeasuredStates, PlantTick, RunPhase};
 use msgs::plant_to_coordinator::{
     InputSource, PlantEvent, PlantToCoordinator, TickRecord, VesselRow,
 };
-use msgs::tube_platoon::AncillaryPlan;
 use msgs::VesselId;
 use nalgebra::DVector;
 
 use crate::disturbance::Disturbance;
-use crate::dynamics::{check_disturbance, Dynamics, DynamicsError};
+use crate::dynamics::{check_disturbance, DynamicsError};
 use crate::roster::Roster;
 use crate::vessel::Vessel;
 
@@ -136,8 +136,8 @@ pub fn build_fleet(setup: &PlantSetup, kinds: &kind::Registry) -> Result<Vec<Ves
                 source,
             };
             check_disturbance(&v.model, &v.disturbance, kinds).map_err(failed)?;
-            let dynamics =
-                Dynamics::from_setup(&v.model, setup.sampling_period_s, kinds).map_err(failed)?;
+            let dynamics = crate::dynamics::from_setup(&v.model, setup.sampling_period_s, kinds)
+                .map_err(failed)?;
             Ok(Vessel::new(v.id, state, dynamics, disturbance, m))
         })
         .collect()
@@ -560,7 +560,7 @@ pub(crate) fn wait_for_ready(
 }
 
 /// Takes a sequence whose inputs have the vessel's input dimension, with its ancillary plan
-/// (Chapter 6) if it fits the vessel; refuses anything else. Also used in-process.
+/// (tube MPC) if it fits the vessel; refuses anything else. Also used in-process.
 pub fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>], ancillary: Option<AncillaryPlan>) -> bool {
     accept_at(vessel, inputs, ancillary, 0)
 }

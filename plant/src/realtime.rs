@@ -212,11 +212,12 @@ mod tests {
             a: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
             b: vec![vec![0.0], vec![1.0]],
         };
-        let model = ModelSetup::Plugin {
+        let model = ModelSetup {
             model: KindSetup {
                 kind: KindName::new("linear_discrete").expect("valid"),
                 params: kind::encode_params(&model),
             },
+            vessel: Vec::new(),
             state_dim: 2,
             input_dim: 1,
             disturbance_dim: 2,

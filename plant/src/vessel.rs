@@ -1,9 +1,9 @@
 //! One vessel as the plant sees it: true state, model, and the input sequence to apply.
 
 use models::vectors::refill;
-use models::ModelDisturbance;
-use msgs::plant_to_coordinator::InputSource;
-use msgs::tube_platoon::{AncillaryPlan, SubstepSummary};
+use models::{ModelDisturbance, PeriodInput};
+use msgs::agent_to_plant::AncillaryPlan;
+use msgs::plant_to_coordinator::{InputSource, SubstepSummary};
 use msgs::VesselId;
 use nalgebra::DVector;
 
@@ -20,7 +20,7 @@ pub struct Vessel {
     /// The agent's last sequence and the index of the next input to apply from it.
     sequence: Vec<DVector<f64>>,
     next_in_sequence: usize,
-    /// Chapter 6: the ancillary plan for the interval of the tick it came with.
+    /// Tube MPC: the ancillary plan for the interval of the tick it came with.
     ancillary: Option<AncillaryPlan>,
 }
 
@@ -65,14 +65,11 @@ impl Vessel {
     }
 
     /// Moves the vessel over `[time_s, time_s + dt)` with `input`; returns the disturbance to
-    /// log and, for the surge model, the sub-step summary.
-    ///
-    /// - Chapter 6 surge model: with a fresh plan, the ancillary law is evaluated at every RK4
-    ///   stage and the disturbance continuously when it is a function of time (the plan is used
-    ///   once);
-    /// - a registry model moves itself ([`models::VesselModel::advance`]): with a disturbance of
-    ///   its own (one that depends on the state) evaluated inside its integrator, or with the
-    ///   disturbance sampled once and held over the tick.
+    /// log and, when the model evaluated an ancillary law, what it applied. The model moves
+    /// itself ([`models::VesselModel::advance`]): with a fresh plan, the ancillary law around
+    /// `input` (the plan is used once); with a disturbance of its own (one that depends on the
+    /// state) evaluated inside its integrator, or a function of time it may evaluate at its
+    /// stages, or one sampled at the tick's start and held.
     pub fn advance(
         &mut self,
         input: &DVector<f64>,
@@ -80,52 +77,35 @@ impl Vessel {
         fresh: bool,
     ) -> (DVector<f64>, Option<SubstepSummary>) {
         let plan = self.ancillary.take().filter(|_| fresh);
-        match &self.dynamics {
-            Dynamics::Model(model) => {
-                let period = (time_s, dt);
-                let (next, logged) = match self.disturbance.own() {
-                    Some(name) => {
-                        let own = ModelDisturbance::Own(name);
-                        let (next, logged) = model.advance(&self.state, input, own, period);
-                        let zeros = || DVector::zeros(self.disturbance.dim());
-                        (next, logged.unwrap_or_else(zeros))
-                    }
-                    None => {
-                        let held = self.disturbance.sample(time_s);
-                        let w = ModelDisturbance::Held(&held);
-                        let (next, logged) = model.advance(&self.state, input, w, period);
-                        (next, logged.unwrap_or(held))
-                    }
-                };
-                self.state = next;
-                (logged, None)
+        let input = match &plan {
+            Some(plan) => PeriodInput::Ancillary { u_bar: input, plan },
+            None => PeriodInput::Held(input),
+        };
+        let period = (time_s, dt);
+        let (advanced, held) = match self.disturbance.own() {
+            Some(name) => {
+                let own = ModelDisturbance::Own(name);
+                let held = DVector::zeros(self.disturbance.dim());
+                (self.dynamics.advance(&self.state, input, own, period), held)
             }
-            Dynamics::Surge { params, substeps } => {
-                let held_disturbance = self.disturbance.sample(time_s);
-                let disturbance = |t: f64| {
-                    let w = self
-                        .disturbance
-                        .at_time(t)
-                        .unwrap_or_else(|| held_disturbance.clone());
-                    [w[0], w[1]]
+            None => {
+                let held = self.disturbance.sample(time_s);
+                let signal = &self.disturbance;
+                let at = |t: f64| signal.at_time(t).unwrap_or_else(|| held.clone());
+                let w = if signal.is_function_of_time() {
+                    ModelDisturbance::OfTime {
+                        sample: &held,
+                        at: &at,
+                    }
+                } else {
+                    ModelDisturbance::Held(&held)
                 };
-                let forcing = crate::models::surge::Forcing {
-                    u_bar: input[0],
-                    plan: plan.as_ref(),
-                };
-                let state = [self.state[0], self.state[1]];
-                let (next, summary) = crate::models::surge::advance(
-                    params,
-                    *substeps,
-                    state,
-                    (time_s, dt),
-                    forcing,
-                    &disturbance,
-                );
-                self.state = DVector::from_column_slice(&next);
-                (held_disturbance, summary)
+                let advanced = self.dynamics.advance(&self.state, input, w, period);
+                (advanced, held)
             }
-        }
+        };
+        self.state = advanced.next;
+        (advanced.disturbance.unwrap_or(held), advanced.substeps)
     }
 
     /// The input for this tick: the next element of the last sequence (fresh if the sequence
@@ -149,11 +129,11 @@ impl Vessel {
         self.input_dim
     }
 
-    /// Whether an ancillary plan matches this vessel: the surge model, `n`-long states, an
-    /// `m x n` gain.
+    /// Whether an ancillary plan matches this vessel: a model that takes ancillary laws,
+    /// `n`-long states, an `m x n` gain.
     pub fn fits(&self, plan: &AncillaryPlan) -> bool {
         let n = self.state.len();
-        matches!(self.dynamics, crate::dynamics::Dynamics::Surge { .. })
+        self.dynamics.takes_ancillary_laws()
             && plan.nominal_states.iter().all(|s| s.len() == n)
             && plan.gain.len() == self.input_dim
             && plan.gain.iter().all(|row| row.len() == n)
@@ -162,14 +142,16 @@ impl Vessel {
     /// A summary as large as this vessel's can be (to size the log publisher).
     pub fn largest_substep_summary(&self) -> Option<SubstepSummary> {
         let n = self.state.len();
-        matches!(self.dynamics, crate::dynamics::Dynamics::Surge { .. }).then(|| SubstepSummary {
-            nominal_start: vec![0.0; n],
-            nominal_end: vec![0.0; n],
-            max_abs_input: 0.0,
-            max_abs_feedback: 0.0,
-            mean_input: 0.0,
-            max_abs_deviation: vec![0.0; n],
-        })
+        self.dynamics
+            .takes_ancillary_laws()
+            .then(|| SubstepSummary {
+                nominal_start: vec![0.0; n],
+                nominal_end: vec![0.0; n],
+                max_abs_input: 0.0,
+                max_abs_feedback: 0.0,
+                mean_input: vec![0.0; self.input_dim],
+                max_abs_deviation: vec![0.0; n],
+            })
     }
 }
 
@@ -180,7 +162,7 @@ mod tests {
     use nalgebra::DMatrix;
 
     pub(super) fn linear_dynamics(a: DMatrix<f64>, b: DMatrix<f64>) -> Dynamics {
-        Dynamics::Model(std::sync::Arc::new(linear::Linear::new(a, b, None)))
+        std::sync::Arc::new(linear::Linear::new(a, b, None))
     }
 
     fn vessel() -> Vessel {
@@ -240,37 +222,72 @@ mod tests {
 #[cfg(test)]
 mod plan_tests {
     use super::*;
+    use models::{Advanced, Quantity, VesselModel};
     use msgs::coordinator_to_all::DisturbanceSetup;
-    use msgs::tube_platoon::SurgeParams;
     use nalgebra::DMatrix;
 
-    fn surge_vessel() -> Vessel {
-        let dynamics = Dynamics::Surge {
-            params: SurgeParams {
-                mass_x: 17.0,
-                linear_drag: -0.72,
-                quadratic_drag: -2.05,
-            },
-            substeps: 10,
-        };
+    /// A unit mass pushed by its input, `x' = v`, `v' = u`, that takes ancillary laws.
+    #[derive(Debug)]
+    struct Cart;
+
+    static STATES: [Quantity; 2] = [Quantity::new("x", "m"), Quantity::new("v", "m/s")];
+    static INPUTS: [Quantity; 1] = [Quantity::new("u", "N")];
+
+    impl VesselModel for Cart {
+        fn states(&self) -> &[Quantity] {
+            &STATES
+        }
+        fn inputs(&self) -> &[Quantity] {
+            &INPUTS
+        }
+        fn step(
+            &self,
+            x: &DVector<f64>,
+            _: &DVector<f64>,
+            _: &DVector<f64>,
+            _: f64,
+        ) -> DVector<f64> {
+            x.clone()
+        }
+        fn advance(
+            &self,
+            x: &DVector<f64>,
+            input: PeriodInput<'_>,
+            _: ModelDisturbance<'_>,
+            period: (f64, f64),
+        ) -> Advanced {
+            let f = |_: f64, x: &[f64], u: &[f64]| vec![x[1], u[0]];
+            let (next, substeps) =
+                models::ancillary::rk4_with_input(&f, input, x.as_slice(), period, 10);
+            Advanced {
+                next: DVector::from_vec(next),
+                disturbance: None,
+                substeps,
+            }
+        }
+        fn takes_ancillary_laws(&self) -> bool {
+            true
+        }
+    }
+
+    fn cart_vessel() -> Vessel {
         let disturbance = Disturbance::new(DisturbanceSetup::None, 0, 1, 2);
         let id = VesselId::new(1).expect("valid");
-        Vessel::new(
-            id,
-            DVector::from_vec(vec![0.0, 1.0]),
-            dynamics,
-            disturbance,
-            1,
-        )
+        let state = DVector::from_vec(vec![0.0, 1.0]);
+        Vessel::new(id, state, std::sync::Arc::new(Cart), disturbance, 1)
+    }
+
+    fn plan() -> AncillaryPlan {
+        AncillaryPlan {
+            nominal_states: vec![vec![0.0, 1.0], vec![0.1, 1.0]],
+            gain: vec![vec![13.0, 23.0]],
+        }
     }
 
     #[test]
     fn plans_must_fit_the_vessel() {
-        let v = surge_vessel();
-        let good = AncillaryPlan {
-            nominal_states: vec![vec![0.0, 1.0], vec![0.1, 1.0]],
-            gain: vec![vec![13.0, 23.0]],
-        };
+        let v = cart_vessel();
+        let good = plan();
         assert!(v.fits(&good));
         let mut wide = good.clone();
         wide.nominal_states = vec![vec![0.0, 1.0, 0.0], vec![0.1, 1.0, 0.0]];
@@ -279,7 +296,7 @@ mod plan_tests {
         let mut two_inputs = good.clone();
         two_inputs.gain.push(vec![0.0, 0.0]);
         assert!(!v.fits(&two_inputs));
-        // A linear vessel takes no plan at all.
+        // A model that takes no ancillary laws gets no plan at all.
         let linear = Vessel::new(
             v.id,
             DVector::zeros(2),
@@ -292,13 +309,9 @@ mod plan_tests {
 
     #[test]
     fn a_plan_is_used_once_and_only_for_its_own_tick() {
-        let mut v = surge_vessel();
-        let plan = AncillaryPlan {
-            nominal_states: vec![vec![0.0, 1.0], vec![0.1, 1.0]],
-            gain: vec![vec![13.0, 23.0]],
-        };
-        v.accept_sequence(&[vec![2.77], vec![2.77]]);
-        v.accept_ancillary(Some(plan));
+        let mut v = cart_vessel();
+        v.accept_sequence(&[vec![0.0], vec![0.0]]);
+        v.accept_ancillary(Some(plan()));
         let (u, source) = v.take_input(true);
         let (_, summary) = v.advance(&u, (0.0, 0.1), source == InputSource::Fresh);
         assert!(summary.is_some(), "the fresh tick uses the plan");

@@ -12,9 +12,7 @@
 mod error;
 mod faults;
 pub mod limits;
-mod platoon;
 mod raw;
-mod raw_platoon;
 mod source;
 mod types;
 mod validate;
@@ -24,9 +22,6 @@ use std::path::Path;
 pub use error::ScenarioError;
 pub use faults::{Fault, FaultSpec, MAX_EXTRA_DELAY_TICKS, MAX_FAULTS};
 pub use kind::Registry;
-pub use platoon::{
-    AncillarySpec, NominalStartSpec, PlatoonWeightsSpec, SurgeSpec, TubePlatoonSpec,
-};
 pub use types::{
     AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link,
     ModelSpec, Scenario, Vessel,

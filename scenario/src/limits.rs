@@ -22,12 +22,6 @@ pub const MIN_TICK_DEADLINE_MS: u64 = 1;
 pub const MAX_TICK_DEADLINE_MS: u64 = 600_000;
 /// Default of `clock.tick_deadline_ms`.
 pub const DEFAULT_TICK_DEADLINE_MS: u64 = 5000;
-/// Lower bound on the RK4 sub-steps of a `linear_continuous` model.
-pub const MIN_SUBSTEPS: u32 = 1;
-/// Upper bound on the RK4 sub-steps of a `linear_continuous` model.
-pub const MAX_SUBSTEPS: u32 = 10_000;
-/// Default RK4 sub-steps when `substeps` is omitted.
-pub const DEFAULT_SUBSTEPS: u32 = 10;
 /// Largest fleet (one process per vessel, so this is already generous).
 pub const MAX_VESSELS: usize = 4096;
 /// Largest MPC prediction horizon N.

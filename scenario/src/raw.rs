@@ -114,20 +114,11 @@ pub(crate) struct RawVessel {
     pub neighbours: Vec<u16>,
     pub weights: Option<Vec<f64>>,
     pub disturbance: Option<Value>,
-    /// Chapter 6: the vessel's surge parameters (model `kind = "surge"`).
-    pub surge: Option<crate::raw_platoon::RawSurge>,
     /// Real time: this agent's own timer, field by field over `[clock]`'s.
     pub clock: Option<RawAgentClock>,
 }
 
 // ---- tagged tables -------------------------------------------------------
-
-#[derive(Debug)]
-pub(crate) enum RawModel {
-    Surge(crate::raw_platoon::RawSurgeModel),
-    /// A model kind from the registry, with the rest of its section.
-    Plugin(&'static dyn DynModelKind, Value),
-}
 
 #[derive(Debug)]
 pub(crate) enum RawDisturbance {
@@ -176,27 +167,29 @@ struct RawUniformDelay {
     max_ticks: u32,
 }
 
-#[derive(Debug)]
-pub(crate) enum RawController {
-    TubePlatoon(crate::raw_platoon::RawPlatoon),
-    NominalPlatoon(crate::raw_platoon::RawPlatoon),
-    /// A controller kind from the registry, with the rest of its section.
-    Plugin(&'static dyn DynControllerKind, Value),
+/// `[model]`: a model kind of the registry, with the rest of its section.
+pub(crate) fn model_kind(
+    value: Value,
+    kinds: &Registry,
+) -> Result<(&'static dyn DynModelKind, Value), FieldError> {
+    let known: Vec<&str> = kinds.model_names().collect();
+    let (kind, body) = split_kind(value, "model", &known)?;
+    match kinds.model(&kind) {
+        Some(plugin) => Ok((plugin, body)),
+        None => Err(unknown_kind("model", &kind, &known)),
+    }
 }
 
-impl RawModel {
-    const KINDS: &'static [&'static str] = &["surge"];
-
-    pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
-        let known = || known_kinds(Self::KINDS, kinds.model_names());
-        let (kind, body) = split_kind(value, path, &known())?;
-        if let Some(plugin) = kinds.model(&kind) {
-            return Ok(Self::Plugin(plugin, body));
-        }
-        match kind.as_str() {
-            "surge" => decode(body, path).map(Self::Surge),
-            other => Err(unknown_kind(path, other, &known())),
-        }
+/// `[controller]`: a controller kind of the registry, with the rest of its section.
+pub(crate) fn controller_kind(
+    value: Value,
+    kinds: &Registry,
+) -> Result<(&'static dyn DynControllerKind, Value), FieldError> {
+    let known: Vec<&str> = kinds.controller_names().collect();
+    let (kind, body) = split_kind(value, "controller", &known)?;
+    match kinds.controller(&kind) {
+        Some(plugin) => Ok((plugin, body)),
+        None => Err(unknown_kind("controller", &kind, &known)),
     }
 }
 
@@ -209,7 +202,7 @@ impl RawDisturbance {
             .models
             .iter()
             .flat_map(|m| m.own_disturbances().iter().copied());
-        let known = || known_kinds(Self::KINDS, own.clone());
+        let known = || -> Vec<&str> { Self::KINDS.iter().copied().chain(own.clone()).collect() };
         let (kind, body) = split_kind(value, path, &known())?;
         match kind.as_str() {
             "none" => decode::<RawNone>(body, path).map(|_| Self::None),
@@ -239,32 +232,7 @@ impl RawDelay {
     }
 }
 
-impl RawController {
-    const KINDS: &'static [&'static str] = &["tube_platoon", "nominal_platoon"];
-
-    pub fn decode(value: Value, path: &str, kinds: &Registry) -> Result<Self, FieldError> {
-        let known = || known_kinds(Self::KINDS, kinds.controller_names());
-        let (kind, body) = split_kind(value, path, &known())?;
-        if let Some(plugin) = kinds.controller(&kind) {
-            return Ok(Self::Plugin(plugin, body));
-        }
-        match kind.as_str() {
-            "tube_platoon" => decode(body, path).map(Self::TubePlatoon),
-            "nominal_platoon" => decode(body, path).map(Self::NominalPlatoon),
-            other => Err(unknown_kind(path, other, &known())),
-        }
-    }
-}
-
 // ---- decoding helpers ----------------------------------------------------
-
-/// The built-in kinds, then the registry's.
-fn known_kinds(
-    built_in: &'static [&'static str],
-    plugins: impl Iterator<Item = &'static str>,
-) -> Vec<&'static str> {
-    built_in.iter().copied().chain(plugins).collect()
-}
 
 /// Separates the `kind` key from a tagged table so the remaining keys can be
 /// checked by the variant struct's `deny_unknown_fields`.
@@ -338,26 +306,22 @@ mod tests {
         Value::Table(text.parse::<Table>().expect("test TOML parses"))
     }
 
+    /// A registry model's section, decoded as its kind does.
+    fn model_section(text: &str) -> Result<Vec<u8>, FieldError> {
+        let (kind, body) = model_kind(value(text), &kinds::REGISTRY)?;
+        kind.section(body)
+    }
+
     #[test]
     fn unknown_field_inside_tagged_variant_is_rejected() {
-        let err = RawModel::decode(
-            value("kind = 'surge'\nsubsteps = 3\nc = 1\n"),
-            "model",
-            &kinds::REGISTRY,
-        )
-        .unwrap_err();
+        let err = model_section("kind = 'surge'\nsubsteps = 3\nc = 1\n").unwrap_err();
         assert_eq!(err.field, "model.c");
         assert!(err.reason.starts_with("unknown field"), "{err:?}");
     }
 
     #[test]
     fn field_of_other_variant_is_rejected() {
-        let err = RawModel::decode(
-            value("kind = 'surge'\nmass = 3.0\n"),
-            "model",
-            &kinds::REGISTRY,
-        )
-        .unwrap_err();
+        let err = model_section("kind = 'surge'\nmass = 3.0\n").unwrap_err();
         assert_eq!(err.field, "model.mass");
     }
 
@@ -385,13 +349,9 @@ mod tests {
 
     #[test]
     fn wrong_type_in_variant_names_the_element() {
-        let err = RawController::decode(
-            value("kind = 'tube_platoon'\nreference_speed = [[1.0, 'x']]\n"),
-            "controller",
-            &kinds::REGISTRY,
-        )
-        .unwrap_err();
-        assert_eq!(err.field, "controller.reference_speed[0][1]");
+        let err =
+            model_section("kind = 'linear_discrete'\na = [[1.0, 'x']]\nb = [[1.0]]\n").unwrap_err();
+        assert_eq!(err.field, "model.a[0][1]");
         assert!(err.reason.contains("invalid type"), "{err:?}");
     }
 

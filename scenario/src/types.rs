@@ -115,43 +115,29 @@ impl std::str::FromStr for ClockMode {
     }
 }
 
-/// The (identical) vessel dynamics.
+/// The vessels' dynamics: a model kind from the registry (`kind::ModelKind`), its section,
+/// and the shape every vessel's model has.
 #[derive(Debug, Clone, PartialEq)]
-pub enum ModelSpec {
-    /// Thesis (6.2), the parameters per vessel ([`Vessel::surge`]): state `[x, mu]`, input the
-    /// surge force (`n = 2`, `m = 1`), RK4 at `substeps` per period.
-    Surge { substeps: u32 },
-    /// A model kind from the registry (`kind::ModelKind`), with its shape.
-    Plugin {
-        model: kind::Plugged<dyn kind::DynModelKind>,
-        shape: kind::ModelShape,
-    },
+pub struct ModelSpec {
+    pub model: kind::Plugged<dyn kind::DynModelKind>,
+    pub shape: kind::ModelShape,
 }
 
 impl ModelSpec {
     /// `(n, m)`: state and input dimensions.
     pub fn dims(&self) -> (usize, usize) {
-        match self {
-            Self::Plugin { shape, .. } => (shape.state_dim, shape.input_dim),
-            Self::Surge { .. } => (2, 1),
-        }
+        (self.shape.state_dim, self.shape.input_dim)
     }
 
     /// Length of every vessel's disturbance vector: n (additive on the state) unless the model
     /// names its own components.
     pub fn disturbance_dim(&self) -> usize {
-        match self {
-            Self::Plugin { shape, .. } => shape.disturbance_dim(),
-            _ => self.dims().0,
-        }
+        self.shape.disturbance_dim()
     }
 
     /// The `kind` name used in scenario files.
     pub fn kind_name(&self) -> &'static str {
-        match self {
-            Self::Surge { .. } => "surge",
-            Self::Plugin { model, .. } => model.kind.name(),
-        }
+        self.model.kind.name()
     }
 }
 
@@ -165,8 +151,11 @@ pub struct Vessel {
     /// `(neighbour id, weight a_ij)`, in file order; weights are > 0.
     pub neighbours: Vec<(u16, f64)>,
     pub disturbance: DisturbanceSpec,
-    /// Chapter 6: surge parameters (present on every vessel when the model is `surge`).
-    pub surge: Option<crate::platoon::SurgeSpec>,
+    /// The vessel's own table of the model's parameters, the model kind's bytes (empty when
+    /// the kind has none, `kind::ModelKind::VESSEL_KEY`).
+    pub model_vessel: Vec<u8>,
+    /// Its place in the file's `[[vessel]]` list (error messages name it).
+    pub file_index: usize,
 }
 
 /// Disturbance of one vessel: vectors of the model's disturbance length (additive w(k) on the
@@ -230,45 +219,9 @@ impl Default for DelaySpec {
     }
 }
 
-/// Which controller every agent runs.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ControllerSpec {
-    /// Thesis ch. 6: tube-based platoon DMPC, or its nominal baseline.
-    TubePlatoon(crate::platoon::TubePlatoonSpec),
-    /// A controller kind from the registry (`kind::ControllerKind`).
-    Plugin(kind::Plugged<dyn kind::DynControllerKind>),
-}
-
-impl ControllerSpec {
-    /// The `kind` name used in scenario files.
-    pub fn kind_name(&self) -> &'static str {
-        match self {
-            Self::TubePlatoon(spec) if spec.ancillary.is_some() => "tube_platoon",
-            Self::TubePlatoon(_) => "nominal_platoon",
-            Self::Plugin(plugged) => plugged.kind.name(),
-        }
-    }
-
-    /// Whether the controller is a consensus protocol, whose convergence
-    /// analysis needs an undirected, connected communication graph.
-    pub fn requires_connected_undirected_graph(&self) -> bool {
-        match self {
-            Self::TubePlatoon(_) => false,
-            Self::Plugin(plugged) => plugged
-                .kind
-                .needs_connected_undirected_graph(&plugged.params),
-        }
-    }
-
-    /// Whether agents exchange trajectories: a decentralised controller has no neighbours at
-    /// all, though the scenario's graph stays for the metrics.
-    pub fn communicates(&self) -> bool {
-        match self {
-            Self::Plugin(plugged) => plugged.kind.communicates(&plugged.params),
-            _ => true,
-        }
-    }
-}
+/// Which controller every agent runs: a controller kind from the registry
+/// (`kind::ControllerKind`) and its section.
+pub type ControllerSpec = kind::Plugged<dyn kind::DynControllerKind>;
 
 impl Scenario {
     /// One line for logs and `fleet validate`, e.g.
@@ -276,15 +229,11 @@ impl Scenario {
     pub fn summary_line(&self) -> String {
         let count = self.vessels.len();
         let plural = if count == 1 { "" } else { "s" };
-        let controller = match &self.controller {
-            ControllerSpec::Plugin(plugged) => {
-                let details = plugged.kind.describe(&plugged.params);
-                format!("{} {details}", plugged.kind.name())
-                    .trim_end()
-                    .to_string()
-            }
-            other => other.kind_name().to_string(),
-        };
+        let plugged = &self.controller;
+        let details = plugged.kind.describe(&plugged.params);
+        let controller = format!("{} {details}", plugged.kind.name())
+            .trim_end()
+            .to_string();
         format!(
             "{}: {count} vessel{plural}, n={}, m={}, {} ticks of {} s, {controller}",
             self.name, self.state_dim, self.input_dim, self.duration_ticks, self.sampling_period_s
@@ -341,13 +290,9 @@ pub(crate) fn fleet_view(
     links: &[Link],
 ) -> kind::Fleet {
     let (state_dim, input_dim) = model.dims();
-    let model_params = match model {
-        ModelSpec::Plugin { model, .. } => model.params.clone(),
-        _ => Vec::new(),
-    };
     kind::Fleet {
         model: model.kind_name().to_string(),
-        model_params,
+        model_params: model.model.params.clone(),
         state_dim,
         input_dim,
         sampling_period_s,
@@ -357,8 +302,10 @@ pub(crate) fn fleet_view(
             .iter()
             .map(|v| kind::FleetVessel {
                 id: v.id,
+                file_index: v.file_index,
                 initial_state: v.initial_state.as_slice().to_vec(),
                 neighbours: v.neighbours.clone(),
+                model_vessel: v.model_vessel.clone(),
             })
             .collect(),
         links: links

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use scenario::{ControllerSpec, DelaySpec, DisturbanceSpec, ModelSpec};
+use scenario::{DelaySpec, DisturbanceSpec};
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -23,9 +23,7 @@ fn scratch(name: &str) -> PathBuf {
 
 /// The `robust_consensus` section of `s`, as its kind reads it.
 fn robust_consensus(s: &scenario::Scenario) -> consensus::kinds::RobustConsensusSection {
-    let ControllerSpec::Plugin(plugged) = &s.controller else {
-        panic!("a registry kind: {:?}", s.controller)
-    };
+    let plugged = &s.controller;
     assert_eq!(plugged.kind.name(), "robust_consensus");
     kind::decode_params(&plugged.params).expect("its own bytes")
 }
@@ -36,9 +34,7 @@ fn ring3_fixture_loads() {
     assert_eq!(s.name, "ring3");
     assert_eq!(s.seed, 7);
     assert_eq!((s.state_dim, s.input_dim), (2, 1));
-    let ModelSpec::Plugin { model, .. } = &s.model else {
-        panic!("a registry model: {:?}", s.model)
-    };
+    let model = &s.model.model;
     let (a, _) = linear::matrices(model.kind.name(), &model.params).expect("a linear model");
     assert_eq!(a[(1, 0)], -1.15);
     assert_eq!(s.vessels.len(), 3);

@@ -6,7 +6,7 @@
 use kind::matrix::{matrix, shaped, symmetric_positive_definite, Rows};
 use kind::section::positive;
 use kind::{Controller, ControllerError, ControllerKind, FieldError, Fleet, ModelKind};
-use msgs::coordinator_to_all::{AgentSetup, ControllerSetup, ModelSetup};
+use msgs::coordinator_to_all::AgentSetup;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -90,13 +90,12 @@ fn check_horizon(horizon: usize, fleet: &Fleet) -> Result<(), FieldError> {
 
 /// `(A, B)` of the agent's vessel model.
 fn agent_model(agent: &AgentSetup) -> Result<(DMatrix<f64>, DMatrix<f64>), ControllerError> {
-    let matrices = match &agent.model {
-        ModelSetup::Plugin { model, .. } => linear::matrices(model.kind.as_str(), &model.params),
-        _ => None,
-    };
-    matrices.ok_or_else(|| ControllerError::InvalidParameter {
-        name: "model",
-        reason: "the Chapter 4 controllers need a linear model".into(),
+    let model = &agent.model.model;
+    linear::matrices(model.kind.as_str(), &model.params).ok_or_else(|| {
+        ControllerError::InvalidParameter {
+            name: "model",
+            reason: "the Chapter 4 controllers need a linear model".into(),
+        }
     })
 }
 
@@ -136,9 +135,7 @@ pub fn robust_consensus_params_of(
         name: "controller",
         reason,
     };
-    let ControllerSetup::Plugin(setup) = &agent.controller else {
-        return Err(invalid("not a registry kind's section".into()));
-    };
+    let setup = &agent.controller;
     if setup.kind.as_str() != RobustConsensusKind::NAME {
         return Err(invalid(format!("`{}`, not `robust_consensus`", setup.kind)));
     }

@@ -8,7 +8,7 @@
 
 use kind::section::{in_range, positive};
 use kind::{FieldError, ModelKind};
-use models::{ModelDisturbance, Quantity, VesselModel};
+use models::{Advanced, ModelDisturbance, PeriodInput, Quantity, VesselModel};
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
@@ -94,6 +94,7 @@ pub struct AuvKind;
 impl ModelKind for AuvKind {
     const NAME: &'static str = "auv_3dof";
     type Params = AuvSection;
+    type Vessel = kind::NoVesselTable;
 
     fn own_disturbances() -> &'static [&'static str] {
         &[OCEAN_CURRENT]
@@ -101,6 +102,7 @@ impl ModelKind for AuvKind {
 
     fn build(
         params: &Self::Params,
+        _: Option<&Self::Vessel>,
         _sampling_period_s: f64,
     ) -> Result<Box<dyn VesselModel>, FieldError> {
         let (params, substeps) = params.params()?;
@@ -134,13 +136,18 @@ impl VesselModel for AuvModel {
     fn advance(
         &self,
         x: &DVector<f64>,
-        u: &DVector<f64>,
+        input: PeriodInput<'_>,
         disturbance: ModelDisturbance<'_>,
         (time_s, dt): (f64, f64),
-    ) -> (DVector<f64>, Option<DVector<f64>>) {
+    ) -> Advanced {
         let with_current = matches!(disturbance, ModelDisturbance::Own(OCEAN_CURRENT));
+        let u = input.nominal();
         let (next, current) = step(&self.params, self.substeps, x, u, time_s, dt, with_current);
-        (next, Some(current))
+        Advanced {
+            next,
+            disturbance: Some(current),
+            substeps: None,
+        }
     }
 
     fn diverged(&self, x: &DVector<f64>) -> bool {

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use dlmpc::{AuvSection, DlmpcMode, DlmpcSection};
-use scenario::{ControllerSpec, DisturbanceSpec, ModelSpec};
+use scenario::DisturbanceSpec;
 
 fn load(name: &str) -> scenario::Scenario {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml"));
@@ -12,9 +12,7 @@ fn load(name: &str) -> scenario::Scenario {
 
 /// The `dlmpc` section of `s`, as its kind reads it.
 fn dlmpc(s: &scenario::Scenario) -> DlmpcSection {
-    let ControllerSpec::Plugin(plugged) = &s.controller else {
-        panic!("a registry kind: {:?}", s.controller)
-    };
+    let plugged = &s.controller;
     assert_eq!(plugged.kind.name(), "dlmpc");
     kind::decode_params(&plugged.params).expect("its own bytes")
 }
@@ -24,9 +22,7 @@ fn table_5_1_scenarios_carry_the_printed_parameters() {
     let s = load("ch5-test2-aux-noeso");
     assert_eq!((s.state_dim, s.input_dim, s.duration_ticks), (6, 3, 150));
     assert_eq!(s.input_bound_inf, 1000.0);
-    let ModelSpec::Plugin { model, .. } = &s.model else {
-        panic!("auv model expected")
-    };
+    let model = &s.model.model;
     assert_eq!(model.kind.name(), "auv_3dof");
     let auv: AuvSection = kind::decode_params(&model.params).expect("its own bytes");
     let (params, substeps) = auv.params().expect("valid");

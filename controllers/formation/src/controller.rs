@@ -274,9 +274,7 @@ mod tests {
     use super::*;
     use crate::params::Offset;
     use msgs::clock::{AgentClockSetup, ClockSetup};
-    use msgs::coordinator_to_all::{
-        ControllerSetup, DelaySetup, KindSetup, ModelSetup, NeighbourSetup,
-    };
+    use msgs::coordinator_to_all::{DelaySetup, KindSetup, ModelSetup, NeighbourSetup};
     use msgs::{KindName, RunId, VesselId};
 
     fn params() -> FormationParams {
@@ -301,6 +299,7 @@ mod tests {
         AgentSetup {
             run: RunId::new("formation").expect("run id"),
             id: VesselId::new(id).expect("id"),
+            fleet_index: 0,
             seed: 1,
             sampling_period_s: 0.5,
             duration_ticks: 100,
@@ -310,11 +309,12 @@ mod tests {
             state_dim: 4,
             input_dim: 2,
             initial_state: vec![0.0; 4],
-            model: ModelSetup::Plugin {
+            model: ModelSetup {
                 model: KindSetup {
                     kind: KindName::new("double_integrator").expect("name"),
                     params: vec![],
                 },
+                vessel: Vec::new(),
                 state_dim: 4,
                 input_dim: 2,
                 disturbance_dim: 4,
@@ -324,13 +324,14 @@ mod tests {
                 weight: 1.0,
                 initial_state: vec![0.0; 4],
                 delay: DelaySetup::Fixed { ticks: 2 },
+                model_vessel: Vec::new(),
             }],
             input_bound_inf: 1.0,
             broadcast_extension: 2,
-            controller: ControllerSetup::Plugin(KindSetup {
+            controller: KindSetup {
                 kind: KindName::new("formation").expect("name"),
                 params: vec![],
-            }),
+            },
             clock: AgentClockSetup {
                 clock: ClockSetup::LOCKSTEP,
                 offset_ms: 0.0,

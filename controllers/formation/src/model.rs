@@ -41,9 +41,11 @@ pub struct DoubleIntegratorKind;
 impl ModelKind for DoubleIntegratorKind {
     const NAME: &'static str = "double_integrator";
     type Params = DoubleIntegratorParams;
+    type Vessel = kind::NoVesselTable;
 
     fn build(
         params: &Self::Params,
+        _: Option<&Self::Vessel>,
         _sampling_period_s: f64,
     ) -> Result<Box<dyn VesselModel>, FieldError> {
         Ok(Box::new(DoubleIntegrator::new(params.axes)?))

@@ -201,6 +201,7 @@ mod tests {
             state: state.to_vec(),
             input: vec![u],
             disturbance: vec![0.0, 0.0],
+            substeps: None,
         }
     }
 
@@ -216,6 +217,8 @@ mod tests {
     fn digraph() -> Fleet {
         let vessel = |id, neighbours| kind::FleetVessel {
             id,
+            file_index: 0,
+            model_vessel: Vec::new(),
             initial_state: vec![0.0, 0.0],
             neighbours,
         };

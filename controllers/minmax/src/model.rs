@@ -114,9 +114,11 @@ pub struct OscillatorKind;
 impl ModelKind for OscillatorKind {
     const NAME: &'static str = "oscillator";
     type Params = OscillatorParams;
+    type Vessel = kind::NoVesselTable;
 
     fn build(
         params: &Self::Params,
+        _: Option<&Self::Vessel>,
         sampling_period_s: f64,
     ) -> Result<Box<dyn VesselModel>, FieldError> {
         Ok(Box::new(params.model(sampling_period_s)?))

@@ -4,13 +4,11 @@
 use std::path::Path;
 
 use minmax::{MinMaxSection, OscillatorParams};
-use scenario::{ControllerSpec, DelaySpec, DisturbanceSpec, ModelSpec};
+use scenario::{DelaySpec, DisturbanceSpec};
 
 /// The `min_max` section of `s`, as its kind reads it.
 fn min_max(s: &scenario::Scenario) -> MinMaxSection {
-    let ControllerSpec::Plugin(plugged) = &s.controller else {
-        panic!("a registry kind: {:?}", s.controller)
-    };
+    let plugged = &s.controller;
     assert_eq!(plugged.kind.name(), "min_max");
     kind::decode_params(&plugged.params).expect("its own bytes")
 }
@@ -25,9 +23,7 @@ fn chapter_3(name: &str) -> scenario::Scenario {
 #[test]
 fn chapter_3_scenarios_load_with_the_printed_values() {
     let s = chapter_3("ch3-st-dmpc-d");
-    let ModelSpec::Plugin { model, .. } = &s.model else {
-        panic!("the oscillator is a registry model: {:?}", s.model)
-    };
+    let model = &s.model.model;
     assert_eq!(model.kind.name(), "oscillator");
     let oscillator: OscillatorParams = kind::decode_params(&model.params).expect("its own bytes");
     assert_eq!(

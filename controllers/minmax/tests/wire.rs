@@ -8,8 +8,7 @@ use minmax::{MinMaxKind, MinMaxSection, OscillatorKind, OscillatorParams, Trigge
 use msgs::agent_to_coordinator::{AgentReport, SolveStatus, StepReport};
 use msgs::clock::{AgentClockSetup, ClockSetup};
 use msgs::coordinator_to_all::{
-    AgentSetup, ControllerSetup, DisturbanceSetup, KindSetup, ModelSetup, PlantSetup, PlantVessel,
-    Setup,
+    AgentSetup, DisturbanceSetup, KindSetup, ModelSetup, PlantSetup, PlantVessel, Setup,
 };
 use msgs::{decode, encode, KindName, RunId, VesselId};
 
@@ -24,11 +23,12 @@ fn thesis_oscillator() -> OscillatorParams {
 }
 
 fn oscillator_setup(disturbance_dim: u32) -> ModelSetup {
-    ModelSetup::Plugin {
+    ModelSetup {
         model: KindSetup {
             kind: KindName::new(OscillatorKind::NAME).expect("valid name"),
             params: kind::encode_params(&thesis_oscillator()),
         },
+        vessel: Vec::new(),
         state_dim: 2,
         input_dim: 1,
         disturbance_dim,
@@ -85,6 +85,7 @@ fn agent(section: &MinMaxSection) -> AgentSetup {
     AgentSetup {
         run: RunId::new("ch3").expect("valid run id"),
         id: VesselId::new(3).expect("valid id"),
+        fleet_index: 2,
         seed: 1,
         sampling_period_s: 0.3,
         duration_ticks: 50,
@@ -98,10 +99,10 @@ fn agent(section: &MinMaxSection) -> AgentSetup {
         neighbours: vec![],
         input_bound_inf: 4.0,
         broadcast_extension: 3,
-        controller: ControllerSetup::Plugin(KindSetup {
+        controller: KindSetup {
             kind: KindName::new(MinMaxKind::NAME).expect("valid name"),
             params: kind::encode_params(section),
-        }),
+        },
         clock: AgentClockSetup {
             clock: ClockSetup::LOCKSTEP,
             offset_ms: 0.0,
@@ -122,6 +123,8 @@ fn fleet() -> Fleet {
         input_bound_inf: 4.0,
         vessels: vec![FleetVessel {
             id: 1,
+            file_index: 0,
+            model_vessel: Vec::new(),
             initial_state: vec![0.0, 0.0],
             neighbours: vec![],
         }],
@@ -134,7 +137,8 @@ fn the_oscillator_section_gives_its_shape_and_refuses_a_bad_mass() {
     let kind = ModelPlugin::<OscillatorKind>::NEW;
     let body: toml::Value =
         toml::from_str("mass = 1.0\nstiffness = 0.33\ndamping = 1.1\n").expect("TOML parses");
-    let (bytes, shape) = kind.section(body, 0.3).expect("valid section");
+    let bytes = kind.section(body).expect("valid section");
+    let (_, shape) = kind.vessel(&bytes, None, "model", 0.3).expect("a model");
     assert_eq!((shape.state_dim, shape.input_dim), (2, 1));
     assert_eq!(
         shape.disturbance,
@@ -144,11 +148,17 @@ fn the_oscillator_section_gives_its_shape_and_refuses_a_bad_mass() {
     assert_eq!(decoded, thesis_oscillator());
     let zero: toml::Value =
         toml::from_str("mass = 0.0\nstiffness = 0.33\ndamping = 1.1\n").expect("TOML parses");
-    let error = kind.section(zero, 0.3).expect_err("mass must be > 0");
+    let zero = kind.section(zero).expect("decodes");
+    let error = kind
+        .vessel(&zero, None, "model", 0.3)
+        .expect_err("mass must be > 0");
     assert_eq!(error.field, "model.mass");
     let mut longer = bytes.clone();
     longer.push(0);
-    assert!(kind.build(&longer, 0.3).is_err(), "trailing bytes refused");
+    assert!(
+        kind.build(&longer, &[], 0.3).is_err(),
+        "trailing bytes refused"
+    );
 }
 
 #[test]

@@ -25,20 +25,9 @@ pub(crate) fn disturbance_dim<'a>(
 ) -> DisturbanceDim<'a> {
     let model_name = model.kind_name();
     let len = model.disturbance_dim();
-    let what = match model {
-        ModelSpec::Plugin {
-            model,
-            shape:
-                kind::ModelShape {
-                    disturbance: Some(names),
-                    ..
-                },
-        } => format!(
-            "{len} (the {}'s d = [{}])",
-            model.kind.name(),
-            names.join(", ")
-        ),
-        _ => format!("n = {len} (the state dimension)"),
+    let what = match &model.shape.disturbance {
+        Some(names) => format!("{len} (the {model_name}'s d = [{}])", names.join(", ")),
+        None => format!("n = {len} (the state dimension)"),
     };
     DisturbanceDim {
         len,
@@ -76,19 +65,28 @@ impl Fleet {
     }
 }
 
-/// Validates all vessels against the state dimension `n` and the disturbance dimension `d`.
+/// Validates all vessels against the state dimension `n` and the disturbance dimension `d`;
+/// `model_vessels` are their own tables of the model's parameters, by file index (empty when
+/// the model has none).
 pub(crate) fn build(
     raw: Vec<RawVessel>,
-    n: usize,
-    d: DisturbanceDim<'_>,
+    mut model_vessels: Vec<Vec<u8>>,
+    (n, d): (usize, DisturbanceDim<'_>),
 ) -> Result<Fleet, FieldError> {
     check_count(raw.len())?;
     let file_index = index_ids(&raw)?;
+    model_vessels.resize(raw.len(), Vec::new());
     let mut vessels = raw
         .into_iter()
+        .zip(model_vessels)
         .enumerate()
-        .map(|(i, v)| build_vessel(v, &format!("vessel[{i}]"), (n, &d), &file_index))
-        .collect::<Result<Vec<_>, _>>()?;
+        .map(|(i, (v, model_vessel))| {
+            let mut vessel = build_vessel(v, &format!("vessel[{i}]"), (n, &d), &file_index)?;
+            vessel.model_vessel = model_vessel;
+            vessel.file_index = i;
+            Ok(vessel)
+        })
+        .collect::<Result<Vec<_>, FieldError>>()?;
     vessels.sort_by_key(|v| v.id);
     Ok(Fleet {
         vessels,
@@ -96,7 +94,7 @@ pub(crate) fn build(
     })
 }
 
-fn check_count(count: usize) -> Result<(), FieldError> {
+pub(crate) fn check_count(count: usize) -> Result<(), FieldError> {
     if count == 0 {
         return Err(FieldError::new(
             "vessel",
@@ -147,17 +145,13 @@ fn build_vessel(
         None => DisturbanceSpec::None,
         Some(value) => disturbance(value, d, &format!("{path}.disturbance"))?,
     };
-    let surge = raw
-        .surge
-        .as_ref()
-        .map(|s| super::platoon::surge(s, &format!("{path}.surge")))
-        .transpose()?;
     Ok(Vessel {
         id: raw.id,
         initial_state,
         neighbours: raw.neighbours.into_iter().zip(weights).collect(),
         disturbance,
-        surge,
+        model_vessel: Vec::new(),
+        file_index: 0,
     })
 }
 

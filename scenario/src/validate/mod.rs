@@ -9,7 +9,6 @@ mod controller;
 mod fleet;
 mod links;
 mod matrix;
-mod platoon;
 
 #[cfg(test)]
 mod tests;
@@ -18,11 +17,10 @@ use toml::Table;
 
 use crate::error::FieldError;
 use crate::limits::{
-    DEFAULT_SUBSTEPS, MAX_DURATION_TICKS, MAX_INPUT_BOUND, MAX_NAME_LEN, MAX_SAMPLING_PERIOD_S,
-    MAX_SUBSTEPS, MIN_SAMPLING_PERIOD_S, MIN_SUBSTEPS,
+    MAX_DURATION_TICKS, MAX_INPUT_BOUND, MAX_NAME_LEN, MAX_SAMPLING_PERIOD_S, MIN_SAMPLING_PERIOD_S,
 };
-use crate::raw::{decode, reject_non_finite, RawModel, RawScenario};
-use crate::types::{ControllerSpec, ModelSpec, Scenario};
+use crate::raw::{decode, model_kind, reject_non_finite, RawScenario};
+use crate::types::{ModelSpec, Scenario};
 
 /// Validates a merged document. `resolved_toml` is its serialised form,
 /// stored verbatim in the result.
@@ -32,6 +30,8 @@ pub(crate) fn build(
     kinds: &kind::Registry,
 ) -> Result<Scenario, FieldError> {
     reject_non_finite(&table)?;
+    let mut table = table;
+    let vessel_tables = take_vessel_tables(&mut table, kinds);
     let raw: RawScenario = decode(toml::Value::Table(table), "")?;
     let sampling_period_s = positive(raw.sampling_period_s, "sampling_period_s")?;
     let period_range = (MIN_SAMPLING_PERIOD_S, MAX_SAMPLING_PERIOD_S);
@@ -39,12 +39,14 @@ pub(crate) fn build(
     check_name(&raw.name)?;
     check_duration(raw.duration_ticks)?;
     let clock = clock::build(&raw.clock, &raw.vessel, sampling_period_s)?;
-    let model = model(raw.model, kinds, sampling_period_s)?;
+    fleet::check_count(raw.vessel.len())?;
+    let (model, model_vessels) = model(raw.model, vessel_tables, kinds, sampling_period_s)?;
     let (state_dim, input_dim) = model.dims();
     let input_bound_inf = positive(raw.input_bound.inf_norm, "input_bound.inf_norm")?;
     let bound_range = (f64::MIN_POSITIVE, MAX_INPUT_BOUND);
     real_in_range(input_bound_inf, bound_range, "", "input_bound.inf_norm")?;
-    let fleet = fleet::build(raw.vessel, state_dim, fleet::disturbance_dim(&model, kinds))?;
+    let dims = (state_dim, fleet::disturbance_dim(&model, kinds));
+    let fleet = fleet::build(raw.vessel, model_vessels, dims)?;
     let links = links::build(raw.communication, &fleet)?;
     let fleet_view = crate::types::fleet_view(
         &model,
@@ -52,24 +54,7 @@ pub(crate) fn build(
         &fleet.vessels,
         &links,
     );
-    let controller = controller::build(
-        raw.controller,
-        controller::Fleet {
-            vessels: &fleet.vessels,
-            input_bound: input_bound_inf,
-            view: &fleet_view,
-            kinds,
-        },
-    )?;
-    controller::check_model(&controller, &model)?;
-    if let ControllerSpec::TubePlatoon(_) = &controller {
-        platoon::check_fleet(&model, &fleet.vessels, |id| fleet.path(id))?;
-    } else if let ModelSpec::Surge { .. } = &model {
-        return Err(FieldError::new(
-            "model.kind",
-            "the surge model is only for the platoon controllers (tube_platoon, nominal_platoon)",
-        ));
-    }
+    let controller = controller::build(raw.controller, &fleet_view, kinds)?;
     if controller.requires_connected_undirected_graph() {
         links::check_undirected(&fleet)?;
         links::check_connected(&fleet)?;
@@ -121,28 +106,61 @@ fn check_duration(ticks: u64) -> Result<(), FieldError> {
     in_range(ticks, 1, MAX_DURATION_TICKS, "duration_ticks").map(|_| ())
 }
 
-/// The `[model]` section: a registry model kind's, or a built-in model's.
+/// Each vessel's own table of the model's parameters, by file index, taken out of its
+/// `[[vessel]]` table before that is decoded (its key is the model kind's, not the format's):
+/// empty when the model has no such key or is not a registry kind (its error comes later).
+fn take_vessel_tables(table: &mut Table, kinds: &kind::Registry) -> Vec<Option<toml::Value>> {
+    let model = table
+        .get("model")
+        .and_then(|m| m.get("kind"))
+        .and_then(toml::Value::as_str)
+        .and_then(|name| kinds.model(name));
+    let Some(key) = model.and_then(|m| m.vessel_key()) else {
+        return Vec::new();
+    };
+    let Some(toml::Value::Array(vessels)) = table.get_mut("vessel") else {
+        return Vec::new();
+    };
+    vessels
+        .iter_mut()
+        .map(|v| v.as_table_mut().and_then(|t| t.remove(key)))
+        .collect()
+}
+
+/// The `[model]` section and every vessel's own part of it (the model kind's bytes, by file
+/// index; empty when the kind has no vessel tables). Every vessel's model must have one shape.
 fn model(
     value: toml::Value,
+    vessel_tables: Vec<Option<toml::Value>>,
     kinds: &kind::Registry,
     sampling_period_s: f64,
-) -> Result<ModelSpec, FieldError> {
-    let model = match RawModel::decode(value, "model", kinds)? {
-        RawModel::Plugin(plugin, body) => {
-            let (params, shape) = plugin.section(body, sampling_period_s)?;
-            ModelSpec::Plugin {
-                model: kind::Plugged {
-                    kind: plugin,
-                    params,
-                },
-                shape,
-            }
-        }
-        RawModel::Surge(raw) => {
-            let substeps = raw.substeps.unwrap_or(DEFAULT_SUBSTEPS);
-            let substeps = in_range(substeps, MIN_SUBSTEPS, MAX_SUBSTEPS, "model.substeps")?;
-            ModelSpec::Surge { substeps }
-        }
+) -> Result<(ModelSpec, Vec<Vec<u8>>), FieldError> {
+    let (plugin, body) = model_kind(value, kinds)?;
+    let params = plugin.section(body)?;
+    let Some(key) = plugin.vessel_key() else {
+        let (_, shape) = plugin.vessel(&params, None, "model", sampling_period_s)?;
+        let model = kind::Plugged {
+            kind: plugin,
+            params,
+        };
+        return Ok((ModelSpec { model, shape }, Vec::new()));
     };
-    Ok(model)
+    let mut shape = None;
+    let mut bytes = Vec::with_capacity(vessel_tables.len());
+    for (i, table) in vessel_tables.into_iter().enumerate() {
+        let path = format!("vessel[{i}].{key}");
+        let (vessel, vessel_shape) = plugin.vessel(&params, table, &path, sampling_period_s)?;
+        if shape.as_ref().is_some_and(|s| *s != vessel_shape) {
+            let reason = "gives a model of another shape than vessel[0]'s";
+            return Err(FieldError::new(path, reason));
+        }
+        shape = Some(vessel_shape);
+        bytes.push(vessel);
+    }
+    let shape = shape.ok_or_else(|| FieldError::new("vessel", "the fleet is empty"))?;
+    let model = kind::Plugged {
+        kind: plugin,
+        params,
+    };
+    Ok((ModelSpec { model, shape }, bytes))
 }

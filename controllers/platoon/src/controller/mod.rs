@@ -20,10 +20,13 @@ mod tests;
 
 use std::time::Instant;
 
-use msgs::tube_platoon::{AncillaryPlan, NominalStart, TubePlatoonSetup};
+use msgs::agent_to_plant::AncillaryPlan;
+
+use crate::params::NominalStart;
+use crate::setup::TubePlatoonSetup;
 use nalgebra::DVector;
 
-use super::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
+use kind::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
 use nominal::{add, sub, Member, Pair, Reference};
 use scp::{Plan, Scp, Situation};
 
@@ -56,7 +59,7 @@ impl std::fmt::Debug for TubePlatoon {
     }
 }
 
-fn member(m: &msgs::tube_platoon::PlatoonMember) -> Member {
+fn member(m: &crate::setup::PlatoonMember) -> Member {
     Member {
         index: m.index,
         surge: m.surge,
@@ -256,7 +259,7 @@ impl Controller for TubePlatoon {
 
     fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError> {
         let started = Instant::now();
-        super::linalg::check_vector("measured state", ctx.state, 2)?;
+        kind::checks::check_vector("measured state", ctx.state, 2)?;
         let t = ctx.tick as f64 * self.reference.period_s;
         let measured = [ctx.state[0], ctx.state[1]];
         let z0 = self.nominal_start(ctx.tick, t, measured);
@@ -328,5 +331,9 @@ impl Controller for TubePlatoon {
 
     fn broadcast_dim(&self, _state_dim: usize) -> usize {
         BROADCAST_DIM
+    }
+
+    fn ancillary_points(&self) -> Option<usize> {
+        Some(self.setup.plan_points as usize)
     }
 }

@@ -5,7 +5,8 @@
 //! kinks of the reference's acceleration do not enter) with RK4 at `substeps` sub-steps per
 //! sampling period, the input held; the SCP linearises this discrete map.
 
-use msgs::tube_platoon::{SpeedProfile, SurgeParams};
+use crate::profile::SpeedProfile;
+use crate::surge::SurgeParams;
 
 /// `[position, velocity]`.
 pub(crate) type Pair = [f64; 2];

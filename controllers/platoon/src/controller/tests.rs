@@ -4,15 +4,16 @@
 
 use std::f64::consts::PI;
 
-use msgs::tube_platoon::{
-    AncillaryGains, NominalStart, PlatoonMember, PlatoonWeights, SpeedProfile, SurgeParams,
-    TubePlatoonSetup,
-};
+use crate::params::{AncillaryGains, NominalStart, PlatoonWeights};
+use crate::profile::SpeedProfile;
+use crate::setup::{PlatoonMember, TubePlatoonSetup};
+use crate::surge::SurgeParams;
 use nalgebra::DVector;
 
 use super::nominal::{Member, Reference};
 use super::{TubePlatoon, TubePlatoonParams};
-use crate::controller::{Controller, NeighbourInfo, SolveStatus, StepContext};
+use kind::controller::SolveStatus;
+use kind::{Controller, NeighbourInfo, StepContext};
 
 const MASS: [f64; 7] = [17.0, 20.0, 15.0, 15.6, 16.3, 14.3, 17.6];
 const LINEAR: [f64; 7] = [-0.72, -0.8, -1.3, -1.7, -1.35, -1.0, -1.2];
@@ -339,7 +340,7 @@ fn an_infeasible_first_step_falls_back_to_the_terminal_law() {
     assert!(!outcome.status.is_usable(), "{:?}", outcome.status);
     assert_eq!(
         outcome.fallback,
-        Some(crate::controller::Fallback::PredesignedSaturated)
+        Some(kind::controller::Fallback::PredesignedSaturated)
     );
     assert_eq!(outcome.inputs.len(), 5);
     assert!(outcome.inputs.iter().all(|u| u[0].abs() <= BOUND[1]));

@@ -4,60 +4,69 @@
 //! its statements and the numbers it does print (the tightened input bounds).
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
-use std::process::ExitCode;
+use std::path::Path;
 
-use anyhow::Context;
-use coordinator::metrics::solve_time_stats;
+use kind::run::solve_time_stats;
+use kind::{Experiment, ExperimentRun, KindError};
 use serde_json::Value;
 
-const SCENARIOS: [&str; 4] = [
-    "ch6-platoon",
-    "ch6-platoon-nominal",
-    "ch6-platoon-nominal-measured",
-    "ch6-platoon-20",
-];
+macro_rules! scenario {
+    ($name:literal) => {
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/",
+            $name,
+            ".toml"
+        )
+    };
+}
+
+/// The experiment, for [`crate::TubePlatoonKind`]'s `experiments`.
+pub const FIG_6_EXPERIMENT: Experiment = Experiment {
+    name: "fig-6",
+    about: "thesis Section 6.5: the tube platoon and its nominal baselines (Figures 6.2-6.4), and 20 vessels",
+    scenarios: &[
+        scenario!("ch6-platoon"),
+        scenario!("ch6-platoon-nominal"),
+        scenario!("ch6-platoon-nominal-measured"),
+        scenario!("ch6-platoon-20"),
+    ],
+    report,
+    accepts: kind::experiment::completed,
+};
+
 /// Tightened nominal bounds of Section 6.5, ASV 0..6.
 const THESIS_TIGHTENED_N: [f64; 7] = [20.67, 22.16, 21.32, 22.93, 26.24, 26.02, 21.38];
 const ACTUATOR_BOUND_N: f64 = 40.0;
 
-struct Outcome {
-    name: &'static str,
-    out: PathBuf,
-    summary: Value,
+struct Outcome<'a> {
+    name: &'a str,
+    summary: &'a Value,
     /// Solve time of every computed step of every agent, microseconds.
     solve_times_us: Vec<u64>,
 }
 
-pub async fn run(out: &Path, scenarios: &Path) -> anyhow::Result<ExitCode> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let mut outcomes = Vec::new();
-    for name in SCENARIOS {
-        let (summary, run_out) = crate::reproduce::run_experiment(out, scenarios, name).await?;
-        let solve_times_us = read_solve_times(&run_out.join("agents.csv"))?;
-        outcomes.push(Outcome {
-            name,
-            out: run_out,
-            summary,
-            solve_times_us,
-        });
-    }
-    let per_vessel = read_per_vessel(&outcomes[0].out.join("tube.csv"))?;
-    let report = report(&outcomes, &per_vessel);
-    std::fs::write(out.join("REPORT.md"), &report).context("writing REPORT.md")?;
-    println!("{report}");
-    println!("report: {}", out.join("REPORT.md").display());
-    let all_completed = outcomes.iter().all(|o| o.summary["completed"] == true);
-    Ok(if all_completed {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+fn report(runs: &[ExperimentRun<'_>], _out: &Path) -> Result<String, KindError> {
+    let outcomes = runs
+        .iter()
+        .map(|run| {
+            Ok(Outcome {
+                name: run.scenario,
+                summary: run.summary,
+                solve_times_us: read_solve_times(&run.dir.join("agents.csv"))?,
+            })
+        })
+        .collect::<Result<Vec<_>, KindError>>()?;
+    let per_vessel = match runs.first() {
+        Some(run) => read_per_vessel(&run.dir.join("tube.csv"))?,
+        None => Vec::new(),
+    };
+    Ok(table(&outcomes, &per_vessel))
 }
 
-fn csv_rows(path: &Path) -> anyhow::Result<(Vec<String>, Vec<Vec<String>>)> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+/// A results CSV's header and rows.
+fn csv_rows(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), KindError> {
+    let text = std::fs::read_to_string(path).map_err(|e| KindError::io(path, e))?;
     let mut lines = text.lines();
     let header = lines
         .next()
@@ -71,18 +80,19 @@ fn csv_rows(path: &Path) -> anyhow::Result<(Vec<String>, Vec<Vec<String>>)> {
     Ok((header, rows))
 }
 
-fn column(header: &[String], name: &str) -> anyhow::Result<usize> {
-    header
-        .iter()
-        .position(|h| h == name)
-        .with_context(|| format!("no column {name}"))
+fn column(path: &Path, header: &[String], name: &str) -> Result<usize, KindError> {
+    header.iter().position(|h| h == name).ok_or_else(|| {
+        let missing =
+            std::io::Error::new(std::io::ErrorKind::InvalidData, format!("no column {name}"));
+        KindError::io(path, missing)
+    })
 }
 
-fn read_solve_times(path: &Path) -> anyhow::Result<Vec<u64>> {
+fn read_solve_times(path: &Path) -> Result<Vec<u64>, KindError> {
     let (header, rows) = csv_rows(path)?;
     let (triggered, time) = (
-        column(&header, "triggered")?,
-        column(&header, "solve_time_us")?,
+        column(path, &header, "triggered")?,
+        column(path, &header, "solve_time_us")?,
     );
     Ok(rows
         .iter()
@@ -92,8 +102,8 @@ fn read_solve_times(path: &Path) -> anyhow::Result<Vec<u64>> {
 }
 
 /// Per vessel of the robust 7-vessel run: largest ancillary input, largest applied input,
-/// largest position and velocity tube errors.
-fn read_per_vessel(path: &Path) -> anyhow::Result<Vec<[f64; 4]>> {
+/// largest position and velocity tube errors (rows that do not parse are skipped).
+fn read_per_vessel(path: &Path) -> Result<Vec<[f64; 4]>, KindError> {
     let (header, rows) = csv_rows(path)?;
     let names = [
         "max_abs_ancillary",
@@ -103,18 +113,24 @@ fn read_per_vessel(path: &Path) -> anyhow::Result<Vec<[f64; 4]>> {
     ];
     let columns = names
         .iter()
-        .map(|n| column(&header, n))
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    let vessel = column(&header, "vessel")?;
+        .map(|n| column(path, &header, n))
+        .collect::<Result<Vec<_>, KindError>>()?;
+    let vessel = column(path, &header, "vessel")?;
     let mut out: Vec<[f64; 4]> = Vec::new();
     for row in &rows {
-        let id: usize = row[vessel].parse().context("vessel id")?;
+        let Some(id) = row.get(vessel).and_then(|v| v.parse::<usize>().ok()) else {
+            continue;
+        };
+        if id == 0 {
+            continue;
+        }
         if out.len() < id {
             out.resize(id, [0.0; 4]);
         }
         for (k, &c) in columns.iter().enumerate() {
-            let value: f64 = row[c].parse().context("number")?;
-            out[id - 1][k] = out[id - 1][k].max(value);
+            if let Some(value) = row.get(c).and_then(|v| v.parse::<f64>().ok()) {
+                out[id - 1][k] = out[id - 1][k].max(value);
+            }
         }
     }
     Ok(out)
@@ -133,7 +149,7 @@ fn metric(summary: &Value, name: &str) -> f64 {
     summary["metrics"][name].as_f64().unwrap_or(f64::NAN)
 }
 
-fn report(outcomes: &[Outcome], per_vessel: &[[f64; 4]]) -> String {
+fn table(outcomes: &[Outcome<'_>], per_vessel: &[[f64; 4]]) -> String {
     let mut md = String::from(
         "# Chapter 6 reproduced: tube-based DMPC platooning of heterogeneous surface vessels\n\n",
     );
@@ -199,7 +215,7 @@ fn report(outcomes: &[Outcome], per_vessel: &[[f64; 4]]) -> String {
     for (key, label, thesis) in rows {
         let values: Vec<String> = outcomes
             .iter()
-            .map(|o| number(metric(&o.summary, key)))
+            .map(|o| number(metric(o.summary, key)))
             .collect();
         let _ = writeln!(md, "| {label} | {} | {thesis} |", values.join(" | "));
     }

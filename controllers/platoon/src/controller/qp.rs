@@ -21,14 +21,14 @@
 //! rows it left out it is the optimum of the whole subproblem; otherwise the program with every
 //! row ([`Rows::All`]) decides. A relaxation that is infeasible makes the whole one infeasible.
 
+use crate::params::PlatoonWeights;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, SupportedConeT, SupportedConeT::*,
 };
-use msgs::tube_platoon::PlatoonWeights;
 
 use super::nominal::{Linearisation, Pair};
-use crate::controller::ControllerError;
+use kind::ControllerError;
 
 /// Which rows a program has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -366,9 +366,9 @@ impl Program {
         self.fill(data);
         let err =
             |e: clarabel::solver::DataUpdateError| ControllerError::SolverSetup(e.to_string());
-        super::super::linalg::check_finite("platoon program data", &self.b)?;
-        super::super::linalg::check_finite("platoon program data", &self.q)?;
-        super::super::linalg::check_finite("platoon program data", &self.nzval)?;
+        kind::checks::check_finite("platoon program data", &self.b)?;
+        kind::checks::check_finite("platoon program data", &self.q)?;
+        kind::checks::check_finite("platoon program data", &self.nzval)?;
         self.solver.update_A(&self.nzval).map_err(err)?;
         self.solver.update_b(&self.b).map_err(err)?;
         self.solver.update_q(&self.q).map_err(err)?;

@@ -4,11 +4,13 @@
 //! (6.16). The rolled-out plan must satisfy (6.11d), (6.11e), (6.11j) and (6.11k) for the
 //! nonlinear model; otherwise, or when a subproblem fails, the candidate is applied.
 
-use msgs::tube_platoon::{PlatoonWeights, TubePlatoonSetup};
+use crate::params::PlatoonWeights;
+use crate::setup::TubePlatoonSetup;
 
 use super::nominal::{add, norm, sub, Linearisation, Member, Pair, Reference};
 use super::qp::{Layout, MemberData, ProblemData, Subproblem};
-use crate::controller::{ControllerError, Fallback, SolveStatus};
+use kind::controller::{Fallback, SolveStatus};
+use kind::ControllerError;
 
 /// Slack allowed when checking the rolled-out plan against the constraints: the subproblem
 /// meets them for the linearised map; the rollout differs by the (tiny, once converged)
@@ -268,7 +270,7 @@ impl Scp {
             assumed_bound: self.assumed_bound,
             terminal_level: self.terminal_level,
         };
-        let status = crate::controller::status::from_clarabel(self.problem.solve(&data)?);
+        let status = numerics::status::from_clarabel(self.problem.solve(&data)?);
         if !status.is_usable() {
             return Ok(Err(status));
         }

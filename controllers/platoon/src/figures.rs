@@ -6,8 +6,9 @@ use std::path::Path;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
-use crate::figures::panel::{line_colour, title_font, DrawResult};
-use crate::figures::{render, FigureError, WIDTH};
+use ::figures::panel::{line_colour, title_font, DrawResult};
+use ::figures::{render, FigureError, WIDTH};
+use kind::RunView;
 
 /// One vessel's per-tick series (all the same length, in tick order).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -27,6 +28,34 @@ pub struct VesselSeries {
 }
 
 type Pick = fn(&VesselSeries) -> &Vec<f64>;
+
+/// Figures 6.2-6.4 of the run (positions with the tube, errors, inputs) into `dir/figures`.
+/// Figures are a convenience: a failure to draw one is logged, never fatal to the results.
+pub fn draw(dir: &Path, run: &RunView<'_>, series: &[VesselSeries]) {
+    let figures_dir = dir.join("figures");
+    let name = run.name;
+    let results = [
+        plot_positions(
+            &figures_dir.join("fig6_2_positions.png"),
+            &format!("{name}: actual (solid) and nominal (dashed) positions, tube shaded"),
+            series,
+        ),
+        plot_errors(
+            &figures_dir.join("fig6_3_errors.png"),
+            &format!("{name}: nominal errors z_bar and tube errors e"),
+            series,
+        ),
+        plot_inputs(
+            &figures_dir.join("fig6_4_inputs.png"),
+            &format!("{name}: applied inputs (tick averages), bound dashed"),
+            series,
+            run.fleet.input_bound_inf,
+        ),
+    ];
+    for error in results.into_iter().filter_map(Result::err) {
+        tracing::warn!(%error, "figure not drawn");
+    }
+}
 
 /// Figure 6.2: positions (solid: actual, dashed: nominal, band: tube).
 pub fn plot_positions(

@@ -8,18 +8,17 @@
 //!   has no previous plan: the first case); each sample steps a duplicate of it from the same
 //!   context (`TubePlatoon::duplicate`, made outside the timed part).
 //!
-//! `cargo bench -p agent --bench tube_platoon`
+//! `cargo bench -p platoon --bench tube_platoon`
 
 use std::path::Path;
 
-use agent::controller::{
-    Controller, ControllerError, ControllerParams, NeighbourInfo, StepContext, TubePlatoon,
-};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use kind::{Controller, NeighbourInfo, StepContext};
 use nalgebra::DVector;
+use platoon::{PlatoonSection, TubePlatoon, TubePlatoonParams};
 
 fn controllers() -> Vec<Box<dyn Controller>> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch6-platoon.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/ch6-platoon.toml");
     let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the ch6 scenario loads");
     let run = msgs::RunId::new("bench").expect("valid run id");
     coordinator::serve::agent_setups(&scenario, &run)
@@ -31,17 +30,16 @@ fn controllers() -> Vec<Box<dyn Controller>> {
 
 /// The seven-vessel platoon as concrete controllers, run in-process for `ticks` ticks.
 fn platoon_at(ticks: u64) -> inproc::InProcessFleet<TubePlatoon> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch6-platoon.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/ch6-platoon.toml");
     let scenario = scenario::load(&path, &kinds::REGISTRY).expect("the ch6 scenario loads");
     let mut fleet =
         inproc::InProcessFleet::with_controllers(&scenario, &kinds::REGISTRY, |setup| {
-            match agent::controller_params(setup) {
-                Some(ControllerParams::TubePlatoon(p)) => Ok(Box::new(TubePlatoon::new(&p)?)),
-                _ => Err(ControllerError::InvalidParameter {
-                    name: "controller",
-                    reason: "expected tube_platoon".into(),
-                }),
-            }
+            let section: PlatoonSection = kind::decode_params(&setup.controller.params)
+                .map_err(|e| kind::ControllerError::invalid("controller", e))?;
+            Ok(Box::new(TubePlatoon::new(&TubePlatoonParams {
+                setup: platoon::setup::problem(&section, setup)?,
+                sampling_period_s: setup.sampling_period_s,
+            })?))
         })
         .expect("the platoon builds");
     for _ in 0..ticks {

@@ -1,3 +1,0 @@
-//! Chapter-specific vessel models, one file each.
-
-pub mod surge;
