@@ -15,7 +15,7 @@ use serde_json::{json, Value};
 
 use crate::collect::Collected;
 use crate::figures;
-use crate::metrics::{self, Graph, TrajectoryRecord};
+use crate::metrics::{self, TrajectoryRecord};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ResultsError {
@@ -31,9 +31,6 @@ pub enum ResultsError {
         source: kind::KindError,
     },
 }
-
-/// Relative levels `D(t) / D(0)` at which the summary reports the settling tick.
-pub const SETTLING_LEVELS: [f64; 3] = [1e-1, 1e-2, 1e-3];
 
 pub(crate) fn write(dir: &Path, name: &str, contents: &str) -> Result<(), ResultsError> {
     let path = dir.join(name);
@@ -61,16 +58,6 @@ pub fn trajectory_records(records: &[TickRecord]) -> Vec<TrajectoryRecord> {
         .collect();
     rows.sort_by_key(|r| (r.tick, r.vessel));
     rows
-}
-
-pub fn graph(scenario: &Scenario) -> Graph {
-    Graph {
-        neighbours: scenario
-            .vessels
-            .iter()
-            .map(|v| (v.id, v.neighbours.clone()))
-            .collect(),
-    }
 }
 
 /// `d` is the disturbance dimension (the state dimension unless the model has its own).
@@ -109,14 +96,6 @@ fn agents_csv(steps: &[StepReport]) -> String {
             step.hold_ticks,
             step.consistency_active
         );
-    }
-    out
-}
-
-fn series_csv(header: &str, series: &[(u64, f64)], period_s: f64) -> String {
-    let mut out = format!("tick,time_s,{header}\n");
-    for (tick, value) in series {
-        let _ = writeln!(out, "{tick},{},{value}", *tick as f64 * period_s);
     }
     out
 }
@@ -175,27 +154,9 @@ fn events_jsonl(collected: &Collected, steps: &[StepReport]) -> String {
 
 /// The `metrics` object of `summary.json`: only numbers that depend on the scenario and the
 /// seed, never on timing, so that it is identical between two runs.
-pub fn metrics_json(
-    scenario: &Scenario,
-    rows: &[TrajectoryRecord],
-    disagreement: &[(u64, f64)],
-) -> Value {
-    let initial = disagreement.first().map_or(0.0, |p| p.1);
-    let final_value = disagreement.last().map_or(0.0, |p| p.1);
-    let settling: BTreeMap<String, Option<u64>> = SETTLING_LEVELS
-        .iter()
-        .map(|&level| {
-            (
-                format!("{level:e}"),
-                metrics::first_tick_staying_below(disagreement, level * initial),
-            )
-        })
-        .collect();
+/// The metrics every run has (a kind adds its own).
+pub fn metrics_json(scenario: &Scenario, rows: &[TrajectoryRecord]) -> Value {
     json!({
-        "disagreement_initial": initial,
-        "disagreement_final": final_value,
-        "disagreement_ratio_final": if initial > 0.0 { final_value / initial } else { 0.0 },
-        "disagreement_settling_tick": settling,
         "max_abs_input": metrics::max_abs_input(rows),
         "input_bound": scenario.input_bound_inf,
     })
@@ -260,7 +221,6 @@ pub fn write_all(
         source,
     })?;
     let rows = trajectory_records(&collected.records);
-    let disagreement = metrics::disagreement_series(&rows, &graph(scenario));
     let steps = steps_in_order(collected);
 
     write(dir, "scenario.toml", &scenario.resolved_toml)?;
@@ -275,14 +235,9 @@ pub fn write_all(
         ),
     )?;
     write(dir, "agents.csv", &agents_csv(&steps))?;
-    write(
-        dir,
-        "disagreement.csv",
-        &series_csv("disagreement", &disagreement, scenario.sampling_period_s),
-    )?;
     write(dir, "events.jsonl", &events_jsonl(collected, &steps))?;
 
-    let mut metrics = metrics_json(scenario, &rows, &disagreement);
+    let mut metrics = metrics_json(scenario, &rows);
     let kind = crate::results_kind::write(dir, scenario, collected, (&rows, &steps))?;
     if let Some(all) = metrics.as_object_mut() {
         all.extend(kind.metrics);
@@ -320,17 +275,12 @@ pub fn write_all(
     }
     let pretty = serde_json::to_string_pretty(&summary).unwrap_or_default();
     write(dir, "summary.json", &(pretty + "\n"))?;
-    draw_figures(dir, scenario, &rows, &disagreement);
+    draw_figures(dir, scenario, &rows);
     Ok(summary)
 }
 
 /// Figures are a convenience: a failure to draw one is logged, never fatal to the results.
-fn draw_figures(
-    dir: &Path,
-    scenario: &Scenario,
-    rows: &[TrajectoryRecord],
-    disagreement: &[(u64, f64)],
-) {
+fn draw_figures(dir: &Path, scenario: &Scenario, rows: &[TrajectoryRecord]) {
     let figures_dir = dir.join("figures");
     let name = &scenario.name;
     let results = [
@@ -345,34 +295,9 @@ fn draw_figures(
             rows,
             scenario.input_bound_inf,
         ),
-        figures::plot_series_log(
-            &figures_dir.join("disagreement.png"),
-            &format!("{name}: disagreement D(t)"),
-            "time [s]",
-            "D(t)",
-            &[disagreement_series(
-                name,
-                disagreement,
-                scenario.sampling_period_s,
-            )],
-        ),
     ];
     for error in results.into_iter().filter_map(Result::err) {
         tracing::warn!(%error, "figure not drawn");
-    }
-}
-
-pub fn disagreement_series(
-    label: &str,
-    disagreement: &[(u64, f64)],
-    period_s: f64,
-) -> figures::Series {
-    figures::Series {
-        label: label.to_string(),
-        points: disagreement
-            .iter()
-            .map(|&(tick, d)| (tick as f64 * period_s, d))
-            .collect(),
     }
 }
 

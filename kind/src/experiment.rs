@@ -34,6 +34,19 @@ pub struct Experiment {
     pub accepts: fn(&Value) -> bool,
 }
 
+/// A fleet of any size a kind generates for the benches (`fleet bench scale`): the same
+/// scenario at every size, its graph and initial states drawn from a seed.
+#[derive(Debug, Clone, Copy)]
+pub struct ScaledFleet {
+    /// What `--fleet` names it by.
+    pub name: &'static str,
+    /// One line for `fleet bench scale`'s help and report.
+    pub about: &'static str,
+    /// The scenario file's text for `vessels` vessels and `ticks` ticks, from `seed`; the same
+    /// arguments give the same text.
+    pub scenario: fn(vessels: usize, ticks: u64, seed: u64) -> String,
+}
+
 /// A run that completed every tick.
 pub fn completed(summary: &Value) -> bool {
     summary["completed"] == true

@@ -23,7 +23,7 @@ pub mod run;
 pub mod section;
 
 pub use controller::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
-pub use experiment::{Experiment, ExperimentRun};
+pub use experiment::{Experiment, ExperimentRun, ScaledFleet};
 pub use fleet::{Fleet, FleetLink, FleetVessel};
 pub use models::ModelShape;
 pub use registry::{

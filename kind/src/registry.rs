@@ -13,7 +13,7 @@ use msgs::coordinator_to_all::AgentSetup;
 use serde_json::{Map, Value};
 
 use crate::controller::{Controller, ControllerError};
-use crate::experiment::Experiment;
+use crate::experiment::{Experiment, ScaledFleet};
 use crate::fleet::Fleet;
 use crate::run::RunView;
 use crate::section::{decode, FieldError, Section};
@@ -69,6 +69,10 @@ pub trait ControllerKind: Send + Sync + 'static {
     }
     /// Its `fleet reproduce` experiments.
     fn experiments() -> &'static [Experiment] {
+        &[]
+    }
+    /// The fleets of any size it generates for `fleet bench scale`.
+    fn scaled_fleets() -> &'static [ScaledFleet] {
         &[]
     }
 }
@@ -156,6 +160,7 @@ pub trait DynControllerKind: Send + Sync {
     fn state_violations(&self, params: &[u8], run: &RunView<'_>) -> Result<usize, KindError>;
     fn write_results(&self, params: &[u8], run: &RunView<'_>, dir: &Path) -> Result<(), KindError>;
     fn experiments(&self) -> &'static [Experiment];
+    fn scaled_fleets(&self) -> &'static [ScaledFleet];
 }
 
 /// [`ModelKind`] as the runtime sees it.
@@ -287,6 +292,10 @@ impl<K: ControllerKind> DynControllerKind for ControllerPlugin<K> {
     fn experiments(&self) -> &'static [Experiment] {
         K::experiments()
     }
+
+    fn scaled_fleets(&self) -> &'static [ScaledFleet] {
+        K::scaled_fleets()
+    }
 }
 
 impl<K: ModelKind> ModelPlugin<K> {
@@ -398,6 +407,17 @@ impl Registry {
     /// Every controller kind's experiments.
     pub fn experiments(&self) -> impl Iterator<Item = &'static Experiment> + '_ {
         self.controllers.iter().flat_map(|k| k.experiments())
+    }
+
+    /// Every controller kind's scaled fleets, in registry order.
+    pub fn scaled_fleets(&self) -> impl Iterator<Item = &'static ScaledFleet> + '_ {
+        self.controllers.iter().flat_map(|k| k.scaled_fleets())
+    }
+
+    /// The scaled fleet `name`, or the registry's first without a name.
+    pub fn scaled_fleet(&self, name: Option<&str>) -> Option<&'static ScaledFleet> {
+        self.scaled_fleets()
+            .find(|f| name.is_none_or(|name| f.name == name))
     }
 
     pub fn controller_names(&self) -> impl Iterator<Item = &'static str> + '_ {

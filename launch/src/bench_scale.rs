@@ -1,4 +1,5 @@
-//! `fleet bench scale`: consensus fleets of growing size in lockstep, over the real runtime
+//! `fleet bench scale`: a kind's scaled fleet (`kind::ScaledFleet`, `--fleet`; the registry's
+//! first by default) at growing sizes in lockstep, over the real runtime
 //! (one process per agent, iceoryx2) and in-process (crate `inproc`: the same controllers,
 //! delay lines and plant step in one thread, no IPC). Reports ticks per second, wall time per
 //! tick and the runtime's overhead ratio, writes `scale.md`, `scale.json` and `scaling.png`.
@@ -17,10 +18,11 @@ use coordinator::figures::{self, Series};
 use serde::Serialize;
 
 use crate::run::{run_fleet, RunOptions};
-use crate::scale_scenario::scale_scenario;
 
 #[derive(Debug, Clone)]
 pub struct ScaleOptions {
+    /// The scaled fleet's name (`None`: the registry's first).
+    pub fleet: Option<String>,
     pub sizes: Vec<usize>,
     pub ticks: u64,
     pub seed: u64,
@@ -73,13 +75,21 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
             options.cool_caches_kib
         );
     }
+    let Some(fleet) = kinds::REGISTRY.scaled_fleet(options.fleet.as_deref()) else {
+        let known: Vec<&str> = kinds::REGISTRY.scaled_fleets().map(|f| f.name).collect();
+        bail!(
+            "unknown scaled fleet {:?}; known: {}",
+            options.fleet.as_deref().unwrap_or_default(),
+            known.join(", ")
+        );
+    };
     std::fs::create_dir_all(&options.out)
         .with_context(|| format!("creating {}", options.out.display()))?;
     let mut rows = Vec::new();
     for &vessels in &options.sizes {
-        rows.push(measure(options, vessels).await?);
+        rows.push(measure(options, fleet, vessels).await?);
         // Write as we go: a large fleet that fails still leaves the smaller ones' numbers.
-        write_outputs(&options.out, &rows)?;
+        write_outputs(&options.out, fleet, &rows)?;
     }
     println!("{}", table(&rows));
     println!("results: {}", options.out.display());
@@ -92,10 +102,17 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
     )
 }
 
-async fn measure(options: &ScaleOptions, vessels: usize) -> anyhow::Result<Row> {
+async fn measure(
+    options: &ScaleOptions,
+    fleet: &kind::ScaledFleet,
+    vessels: usize,
+) -> anyhow::Result<Row> {
     let path = options.out.join(format!("scale-{vessels}.toml"));
-    std::fs::write(&path, scale_scenario(vessels, options.ticks, options.seed))
-        .with_context(|| format!("writing {}", path.display()))?;
+    std::fs::write(
+        &path,
+        (fleet.scenario)(vessels, options.ticks, options.seed),
+    )
+    .with_context(|| format!("writing {}", path.display()))?;
     let scenario = scenario::load(&path, &kinds::REGISTRY)?;
 
     let mut row = Row {
@@ -221,7 +238,7 @@ fn table(rows: &[Row]) -> String {
     out
 }
 
-fn write_outputs(out: &Path, rows: &[Row]) -> anyhow::Result<()> {
+fn write_outputs(out: &Path, fleet: &kind::ScaledFleet, rows: &[Row]) -> anyhow::Result<()> {
     std::fs::write(out.join("scale.md"), table(rows))?;
     std::fs::write(out.join("scale.json"), serde_json::to_string_pretty(rows)?)?;
     let series = |label: &str, rate: fn(&Row) -> Option<f64>| Series {
@@ -242,7 +259,7 @@ fn write_outputs(out: &Path, rows: &[Row]) -> anyhow::Result<()> {
     if lines.iter().any(|s| s.points.len() >= 2) {
         figures::plot_series_log_log(
             &out.join("scaling.png"),
-            "Lockstep consensus fleets, Example 1 dynamics: ticks per second",
+            &format!("Lockstep fleets, {}: ticks per second", fleet.about),
             "vessels",
             "ticks per second",
             &lines,

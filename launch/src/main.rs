@@ -10,7 +10,6 @@ mod live;
 mod memory;
 mod reproduce;
 mod run;
-mod scale_scenario;
 mod supervise;
 mod table;
 
@@ -61,10 +60,14 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Run a named benchmark: scale (consensus fleets over the runtime and in-process).
+    /// Run a named benchmark: scale (a kind's fleets of growing size, over the runtime and
+    /// in-process).
     Bench {
         /// Benchmark name: scale.
         name: String,
+        /// The scaled fleet (a controller kind's; default: the registry's first, example-1).
+        #[arg(long)]
+        fleet: Option<String>,
         /// Fleet sizes, comma-separated.
         #[arg(long, value_delimiter = ',', default_values_t = [5, 20, 50, 100, 200])]
         sizes: Vec<usize>,
@@ -213,6 +216,7 @@ fn main() -> ExitCode {
         Command::Reproduce { name, out } => runtime.block_on(reproduce::reproduce(&name, out)),
         Command::Bench {
             name,
+            fleet,
             sizes,
             ticks,
             seed,
@@ -223,6 +227,7 @@ fn main() -> ExitCode {
             cool_caches_stride,
         } => {
             let options = bench_scale::ScaleOptions {
+                fleet,
                 out: out.unwrap_or_else(|| PathBuf::from("runs").join(format!("bench-{name}"))),
                 sizes,
                 ticks,

@@ -5,10 +5,15 @@
 
 use kind::matrix::{matrix, shaped, symmetric_positive_definite, Rows};
 use kind::section::positive;
-use kind::{Controller, ControllerError, ControllerKind, FieldError, Fleet, ModelKind};
+use std::path::Path;
+
+use kind::{
+    Controller, ControllerError, ControllerKind, FieldError, Fleet, KindError, ModelKind, RunView,
+};
 use msgs::coordinator_to_all::AgentSetup;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
 
 use crate::{BaselineParams, Bounded, Predesigned, RobustConsensus, RobustConsensusParams};
 
@@ -204,8 +209,20 @@ impl ControllerKind for RobustConsensusKind {
         true
     }
 
+    fn metrics(_: &Self::Params, run: &RunView<'_>) -> Map<String, Value> {
+        crate::disagreement::metrics(run)
+    }
+
+    fn write_results(_: &Self::Params, run: &RunView<'_>, dir: &Path) -> Result<(), KindError> {
+        crate::disagreement::write_files(run, dir)
+    }
+
     fn experiments() -> &'static [kind::Experiment] {
         &[crate::experiment::CH4]
+    }
+
+    fn scaled_fleets() -> &'static [kind::ScaledFleet] {
+        &[crate::scale::EXAMPLE_1_FLEET]
     }
 }
 
@@ -234,6 +251,18 @@ macro_rules! baseline_kind {
 
             fn needs_connected_undirected_graph(_: &Self::Params) -> bool {
                 true
+            }
+
+            fn metrics(_: &Self::Params, run: &RunView<'_>) -> Map<String, Value> {
+                crate::disagreement::metrics(run)
+            }
+
+            fn write_results(
+                _: &Self::Params,
+                run: &RunView<'_>,
+                dir: &Path,
+            ) -> Result<(), KindError> {
+                crate::disagreement::write_files(run, dir)
             }
         }
     };

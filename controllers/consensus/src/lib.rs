@@ -10,8 +10,9 @@
 //! which the printed gains satisfy Lemma 4.1.
 //!
 //! The three controller kinds ([`kinds`]) read their `[controller]` section and predict with the
-//! fleet's linear model (crate `linear`). The disagreement `D(t)` is still computed by the
-//! coordinator for every run, and `fleet reproduce ch4` still lives in `launch`.
+//! fleet's linear model (crate `linear`); their runs report the disagreement `D(t)`
+//! ([`disagreement`]); `fleet reproduce ch4` is [`experiment`]; [`scale`] generates the fleets
+//! of any size `fleet bench scale` runs.
 
 use kind::checks as linalg;
 use nalgebra::DMatrix;
@@ -20,6 +21,7 @@ use numerics::{box_qp, cholesky, cone_qp, status};
 mod assumed;
 mod baselines;
 mod condensed_cones;
+pub mod disagreement;
 pub mod experiment;
 mod input_relaxation;
 pub mod kinds;
@@ -27,6 +29,7 @@ mod law_feasible;
 mod polytopic;
 mod qp_layout;
 mod robust_consensus;
+pub mod scale;
 mod terminal_multiplier;
 mod terminal_reach;
 

@@ -1,4 +1,4 @@
-//! Generated consensus fleets for `fleet bench scale`: thesis Chapter 4 Example 1 dynamics and
+//! The fleets of any size `fleet bench scale` runs: thesis Chapter 4 Example 1 dynamics and
 //! controller (five states, two inputs, `||u||_inf <= 0.3`, delays uniform in [1, 3]) on a
 //! seeded random connected graph in which no vessel has more than four neighbours.
 
@@ -8,6 +8,13 @@ use std::fmt::Write as _;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+/// The scaled fleet, for [`crate::kinds::RobustConsensusKind`]'s `scaled_fleets`.
+pub const EXAMPLE_1_FLEET: kind::ScaledFleet = kind::ScaledFleet {
+    name: "example-1",
+    about: "Chapter 4 Example 1 (robust_consensus), random graph of degree <= 4",
+    scenario: scale_scenario,
+};
 
 /// Largest number of neighbours of any vessel.
 pub const MAX_DEGREE: usize = 4;
