@@ -35,7 +35,7 @@ const WARM_UP: usize = 500;
 const DEFAULT_ROUND_TRIPS: usize = 10_000;
 const STATE_DIM: u32 = 5;
 const PAYLOADS: [(&str, usize); 2] = [
-    ("ch4 trajectory (14 x 5)", 14),
+    ("trajectory of 14 states of 5", 14),
     ("10x longer (140 x 5)", 140),
 ];
 

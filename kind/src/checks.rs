@@ -89,7 +89,7 @@ pub fn check_positive(name: &'static str, value: f64) -> Result<(), ControllerEr
 }
 
 /// Checks every neighbour's weight and broadcast (dimension, finiteness) and returns
-/// `w = sum_j a_ij`, which must be positive for a consensus protocol to make sense.
+/// `w = sum_j a_ij`, which must be positive for a protocol that averages its neighbours.
 pub fn validate_neighbours(
     neighbours: &[NeighbourInfo<'_>],
     n: usize,

@@ -51,7 +51,7 @@ pub struct StepOutcome {
     pub fallback: Option<Fallback>,
     /// Wall-clock time of the whole step, microseconds.
     pub solve_time_us: u64,
-    /// Tube MPC: the ancillary law the plant applies over this tick's interval, around the
+    /// Robust MPC: the ancillary law the plant applies over this tick's interval, around the
     /// nominal `inputs[0]` (`models::ancillary`).
     pub ancillary: Option<msgs::agent_to_plant::AncillaryPlan>,
     /// Ticks the plan covers before the agent computes again: 1 for periodic controllers, the
@@ -95,7 +95,7 @@ pub trait Controller: Send {
         None
     }
     /// Whether a neighbour whose broadcast has aged out (see `agent::step_core::age_out_ticks`) may be
-    /// left out of the problem. A platoon follower cannot drop its predecessor: it keeps the
+    /// left out of the problem. A follower in a chain cannot drop its predecessor: it keeps the
     /// extension of the last broadcast instead.
     fn drops_aged_neighbours(&self) -> bool {
         true
@@ -147,7 +147,7 @@ pub enum ControllerError {
         sent_tick: u64,
         now_tick: u64,
     },
-    #[error("the neighbour weights sum to {0}, consensus needs a positive sum")]
+    #[error("the neighbour weights sum to {0}, an average needs a positive sum")]
     NonPositiveWeightSum(f64),
     #[error("solver setup failed: {0}")]
     SolverSetup(String),

@@ -82,8 +82,8 @@ pub trait ControllerKind: Send + Sync + 'static {
 pub trait ModelKind: Send + Sync + 'static {
     /// The `kind = "..."` of `[model]` that selects it.
     const NAME: &'static str;
-    /// The key of each vessel's own table of the model's parameters (`surge` for
-    /// `[[vessel]] surge = { ... }`), when the fleet's vessels differ; `None` when one `[model]`
+    /// The key of each vessel's own table of the model's parameters (`hull` for
+    /// `[[vessel]] hull = { ... }`), when the fleet's vessels differ; `None` when one `[model]`
     /// section describes them all.
     const VESSEL_KEY: Option<&'static str> = None;
     /// The rest of `[model]`.

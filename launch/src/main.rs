@@ -53,8 +53,7 @@ enum Command {
     Validate { scenario: PathBuf },
     /// Run a named thesis experiment and write REPORT.md beside the printed results.
     Reproduce {
-        /// Experiment name, a controller kind's (ch4, fig-6, table-3.1, table-5.1,
-        /// formation-delays).
+        /// Experiment name, a controller kind's (an unknown name lists them).
         name: String,
         /// Output folder (default: runs/reproduce-<name>).
         #[arg(long)]

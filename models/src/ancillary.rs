@@ -1,4 +1,4 @@
-//! Tube MPC's ancillary law over one sampling period, `u(t) = u_bar - K (x(t) - x_bar(t))`,
+//! Robust MPC's ancillary law over one sampling period, `u(t) = u_bar - K (x(t) - x_bar(t))`,
 //! evaluated wherever a continuous model's integrator evaluates its input, and what the plant
 //! records of it. `x_bar` is interpolated linearly between the plan's nominal states, evenly
 //! spaced over the period (first at its start, last at its end). Nothing is clamped: the

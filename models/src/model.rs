@@ -94,7 +94,7 @@ pub trait VesselModel: Send + Sync + std::fmt::Debug {
     /// The input's components, in order.
     fn inputs(&self) -> &[Quantity];
     /// The disturbance's components when they are not an additive `w` of the state's length
-    /// (the Chapter 3 oscillator's `d = [w, v]`: a force and a damping uncertainty).
+    /// (`d = [w, v]`: a force and a damping uncertainty, say).
     fn disturbances(&self) -> Option<&[Quantity]> {
         None
     }
@@ -127,7 +127,7 @@ pub trait VesselModel: Send + Sync + std::fmt::Debug {
         }
     }
     /// Whether [`VesselModel::advance`] evaluates an ancillary law at its integrator's stages
-    /// (tube MPC); the plant refuses plans for a model that does not.
+    /// (robust MPC); the plant refuses plans for a model that does not.
     fn takes_ancillary_laws(&self) -> bool {
         false
     }

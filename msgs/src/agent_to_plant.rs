@@ -22,7 +22,7 @@ pub enum AgentToPlant {
         agent: VesselId,
         tick: u64,
         inputs: Vec<Vec<f64>>,
-        /// Tube MPC: the ancillary law for this tick's interval (`inputs[0]` is `u_bar`).
+        /// Robust MPC: the ancillary law for this tick's interval (`inputs[0]` is `u_bar`).
         ancillary: Option<AncillaryPlan>,
     },
 }
@@ -63,7 +63,7 @@ impl Validate for AgentToPlant {
 /// What the plant applies over one sampling interval `[t_k, t_k + T)` besides `u_bar =
 /// inputs[0]`: `u(t) = u_bar - gain (q(t) - q_bar(t))`, `q_bar` interpolated linearly between
 /// `nominal_states`, which are evenly spaced over the interval, first at `t_k`, last at
-/// `t_k + T` (tube MPC's ancillary law; the model evaluates it at its integrator's stages,
+/// `t_k + T` (robust MPC's ancillary law; the model evaluates it at its integrator's stages,
 /// `models::ancillary`). A zero gain makes the plant apply `u_bar` and only measure the deviation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AncillaryPlan {

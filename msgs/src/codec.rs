@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 /// Bumped whenever a message layout changes; travels first in every message.
 /// 2: self-triggered controllers (`StepReport::hold_ticks` and `consistency_active`) and
-/// Chapter 6 (surge model, tube platoon controller, ancillary plans).
+/// ancillary plans.
 /// 6: the tick's vessel ids and state ends travel as byte strings too, so agents read the
 /// tick in place (`plant_to_agent::PlantTickView`).
 /// 7: plug-in kinds (`KindSetup`: a controller's or a model's section as the kind's own

@@ -27,7 +27,7 @@ pub struct VesselRow {
     /// Disturbance that entered over the tick.
     pub disturbance: Vec<f64>,
     pub input_source: InputSource,
-    /// Tube MPC: what the plant saw of the ancillary plan over the tick's sub-steps.
+    /// Robust MPC's ancillary law: what the plant saw of it over the tick's sub-steps.
     pub substeps: Option<SubstepSummary>,
 }
 

@@ -6,6 +6,8 @@
 //! - [`box_qp`]: a dense box-constrained QP by the primal active-set method, warm-startable;
 //! - [`cholesky`]: the dense Cholesky factorisation both use, refactorised in place;
 //! - [`kernels`]: the dot products and updates of their inner loops;
+//! - [`sparse`]: the one builder of the kinds' Clarabel matrices (triplets in, CSC out, and
+//!   where each entry landed);
 //! - [`status`]: Clarabel's termination status as the wire's `SolveStatus`.
 //!
 //! Why the dense solvers are hand-written, and what they cost against Clarabel and OSQP:
@@ -15,4 +17,5 @@ pub mod box_qp;
 pub mod cholesky;
 pub mod cone_qp;
 pub mod kernels;
+pub mod sparse;
 pub mod status;

@@ -560,7 +560,7 @@ pub(crate) fn wait_for_ready(
 }
 
 /// Takes a sequence whose inputs have the vessel's input dimension, with its ancillary plan
-/// (tube MPC) if it fits the vessel; refuses anything else. Also used in-process.
+/// (robust MPC) if it fits the vessel; refuses anything else. Also used in-process.
 pub fn accept(vessel: &mut Vessel, inputs: &[Vec<f64>], ancillary: Option<AncillaryPlan>) -> bool {
     accept_at(vessel, inputs, ancillary, 0)
 }

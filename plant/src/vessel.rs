@@ -20,7 +20,7 @@ pub struct Vessel {
     /// The agent's last sequence and the index of the next input to apply from it.
     sequence: Vec<DVector<f64>>,
     next_in_sequence: usize,
-    /// Tube MPC: the ancillary plan for the interval of the tick it came with.
+    /// Robust MPC: the ancillary plan for the interval of the tick it came with.
     ancillary: Option<AncillaryPlan>,
 }
 

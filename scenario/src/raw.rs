@@ -314,15 +314,20 @@ mod tests {
 
     #[test]
     fn unknown_field_inside_tagged_variant_is_rejected() {
-        let err = model_section("kind = 'surge'\nsubsteps = 3\nc = 1\n").unwrap_err();
+        let err = model_section(
+            "kind = 'linear_continuous'\na = [[0.0]]\nb = [[1.0]]\nsubsteps = 3\nc = 1\n",
+        )
+        .unwrap_err();
         assert_eq!(err.field, "model.c");
         assert!(err.reason.starts_with("unknown field"), "{err:?}");
     }
 
     #[test]
     fn field_of_other_variant_is_rejected() {
-        let err = model_section("kind = 'surge'\nmass = 3.0\n").unwrap_err();
-        assert_eq!(err.field, "model.mass");
+        let err =
+            model_section("kind = 'linear_discrete'\na = [[1.0]]\nb = [[1.0]]\nsubsteps = 3\n")
+                .unwrap_err();
+        assert_eq!(err.field, "model.substeps");
     }
 
     #[test]

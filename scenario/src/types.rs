@@ -225,7 +225,8 @@ pub type ControllerSpec = kind::Plugged<dyn kind::DynControllerKind>;
 
 impl Scenario {
     /// One line for logs and `fleet validate`, e.g.
-    /// `ch4-ex1-proposed: 5 vessels, n=5, m=2, 80 ticks of 1 s, robust_consensus N=10`.
+    /// `ring3: 3 vessels, n=2, m=1, 80 ticks of 1 s, KIND DESCRIPTION`, where the controller
+    /// kind describes itself (`ControllerKind::describe`).
     pub fn summary_line(&self) -> String {
         let count = self.vessels.len();
         let plural = if count == 1 { "" } else { "s" };

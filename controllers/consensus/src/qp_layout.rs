@@ -16,6 +16,7 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::SupportedConeT;
 use nalgebra::{DMatrix, DVector};
+use numerics::sparse::Triplets;
 
 use super::assumed::PredesignedLaw;
 use super::linalg::Dims;
@@ -68,33 +69,6 @@ impl AffineConstraintValues {
     pub fn evaluate_into(&self, weight_sum: f64, out: &mut [f64]) {
         for ((value, base), slope) in out.iter_mut().zip(&self.base).zip(&self.slope) {
             *value = base + weight_sum * slope;
-        }
-    }
-}
-
-#[derive(Debug, Default)]
-struct Triplets {
-    rows: Vec<usize>,
-    cols: Vec<usize>,
-    values: Vec<f64>,
-}
-
-impl Triplets {
-    fn push_block(&mut self, row: usize, col: usize, block: &DMatrix<f64>, scale: f64) {
-        for j in 0..block.ncols() {
-            for i in 0..block.nrows() {
-                self.rows.push(row + i);
-                self.cols.push(col + j);
-                self.values.push(scale * block[(i, j)]);
-            }
-        }
-    }
-
-    fn push_identity(&mut self, row: usize, col: usize, size: usize, scale: f64) {
-        for i in 0..size {
-            self.rows.push(row + i);
-            self.cols.push(col + i);
-            self.values.push(scale);
         }
     }
 }
@@ -162,9 +136,7 @@ impl QpLayout {
             let col = self.input_col(k);
             for j in 0..self.m {
                 for i in 0..=j {
-                    triplets.rows.push(col + i);
-                    triplets.cols.push(col + j);
-                    triplets.values.push(2.0 * cost_weight_p[(i, j)]);
+                    triplets.push(col + i, col + j, 2.0 * cost_weight_p[(i, j)]);
                 }
             }
         }
@@ -224,13 +196,7 @@ impl QpLayout {
     }
 
     fn assemble(&self, triplets: Triplets, rows: usize) -> CscMatrix<f64> {
-        CscMatrix::new_from_triplets(
-            rows,
-            self.num_variables(),
-            triplets.rows,
-            triplets.cols,
-            triplets.values,
-        )
+        triplets.into_csc(rows, self.num_variables())
     }
 
     /// Fills the right-hand side `b` for one step (no allocation; `scratch_n`/`scratch_m` have

@@ -1,5 +1,5 @@
-//! Communication links and their delays, and the graph properties that
-//! consensus controllers need.
+//! Communication links and their delays, and the graph properties a controller kind's
+//! analysis may need (`ControllerKind::needs_connected_undirected_graph`).
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
@@ -120,9 +120,9 @@ fn ticks_in_range(ticks: u32, field: &str) -> Result<(), FieldError> {
     Ok(())
 }
 
-/// Consensus needs j ∈ N_i ⇔ i ∈ N_j; reports the first one-way edge, in
-/// file order so the message points where the user is reading.
-pub(crate) fn check_undirected(fleet: &Fleet) -> Result<(), FieldError> {
+/// `j ∈ N_i ⇔ i ∈ N_j`, as the controller kind `kind` needs; reports the first one-way edge,
+/// in file order so the message points where the user is reading.
+pub(crate) fn check_undirected(fleet: &Fleet, kind: &str) -> Result<(), FieldError> {
     let mut by_file: Vec<_> = fleet.vessels.iter().collect();
     by_file.sort_by_key(|v| fleet.file_index.get(&v.id).copied());
     for vessel in by_file {
@@ -133,7 +133,7 @@ pub(crate) fn check_undirected(fleet: &Fleet) -> Result<(), FieldError> {
             if !back {
                 let reason = format!(
                     "lists vessel {j}, but vessel {j} does not list vessel {} \
-                     (consensus controllers need an undirected graph: j in N_i iff i in N_j)",
+                     (`{kind}` needs an undirected graph: j in N_i iff i in N_j)",
                     vessel.id
                 );
                 return Err(FieldError::new(
@@ -146,7 +146,7 @@ pub(crate) fn check_undirected(fleet: &Fleet) -> Result<(), FieldError> {
     Ok(())
 }
 
-/// Consensus of the whole fleet is only possible on a connected graph; the
+/// Agreement of the whole fleet is only possible on a connected graph; the
 /// error lists the vessels a search from the lowest id cannot reach.
 pub(crate) fn check_connected(fleet: &Fleet) -> Result<(), FieldError> {
     let Some(start) = fleet.vessels.first().map(|v| v.id) else {

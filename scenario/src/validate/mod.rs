@@ -56,7 +56,7 @@ pub(crate) fn build(
     );
     let controller = controller::build(raw.controller, &fleet_view, kinds)?;
     if controller.requires_connected_undirected_graph() {
-        links::check_undirected(&fleet)?;
+        links::check_undirected(&fleet, controller.kind_name())?;
         links::check_connected(&fleet)?;
     }
     let faults = crate::faults::build(

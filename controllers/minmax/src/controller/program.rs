@@ -24,6 +24,7 @@ use super::cost_square::{cost_constant, neighbour_mean, upper_factor, StageCostS
 use super::linearised::{LinearPolicy, LinearStep};
 use super::plan::{scenario_disturbance, Context, Evaluation, Plan, Stage, State};
 use kind::controller::{ControllerError, SolveStatus};
+use numerics::sparse::Triplets;
 use numerics::status;
 
 /// Consistency bound written when the constraint is off (`t_0`): far outside any state the
@@ -89,12 +90,12 @@ trait Sink {
 }
 
 struct PatternSink {
-    triplets: Vec<(usize, usize, f64)>,
+    triplets: Triplets,
 }
 
 impl Sink for PatternSink {
     fn entry(&mut self, row: usize, col: usize, value: f64) {
-        self.triplets.push((row, col, value));
+        self.triplets.push(row, col, value);
     }
 }
 
@@ -383,7 +384,7 @@ impl Program {
             scenarios,
         };
         let mut pattern = PatternSink {
-            triplets: Vec::new(),
+            triplets: Triplets::default(),
         };
         let mut b = Vec::new();
         let slots: Vec<usize> = (0..scenarios).collect();
@@ -397,7 +398,7 @@ impl Program {
             row: 0,
         }
         .all(lin);
-        let (a, slots) = csc_with_slots(b.len(), cols.count(), &pattern.triplets);
+        let (a, slots) = pattern.triplets.into_csc_with_slots(b.len(), cols.count());
         let settings = DefaultSettings {
             verbose: false,
             presolve_enable: false,
@@ -507,9 +508,9 @@ impl Program {
 
 fn regularisation(cols: Columns) -> CscMatrix<f64> {
     let n = cols.count();
-    let diag: Vec<(usize, usize, f64)> =
-        (0..cols.gamma()).map(|c| (c, c, REGULARISATION)).collect();
-    csc_with_slots(n, n, &diag).0
+    let mut diag = Triplets::default();
+    (0..cols.gamma()).for_each(|c| diag.push(c, c, REGULARISATION));
+    diag.into_csc_with_slots(n, n).0
 }
 
 fn cones(horizon: usize, scenarios: usize, rows: ScenarioRows) -> Vec<SupportedConeT<f64>> {
@@ -527,29 +528,4 @@ fn cones(horizon: usize, scenarios: usize, rows: ScenarioRows) -> Vec<SupportedC
         cones.extend((0..per).map(|_| SecondOrderConeT(3)));
     }
     cones
-}
-
-/// CSC matrix of the triplets (no duplicates) and, per triplet, its slot in `nzval`.
-fn csc_with_slots(
-    rows: usize,
-    cols: usize,
-    triplets: &[(usize, usize, f64)],
-) -> (CscMatrix<f64>, Vec<usize>) {
-    let mut order: Vec<usize> = (0..triplets.len()).collect();
-    order.sort_by_key(|&k| (triplets[k].1, triplets[k].0));
-    let mut slots = vec![0; triplets.len()];
-    let mut colptr = vec![0; cols + 1];
-    let mut rowval = Vec::with_capacity(triplets.len());
-    let mut nzval = Vec::with_capacity(triplets.len());
-    for (slot, &k) in order.iter().enumerate() {
-        let (row, col, value) = triplets[k];
-        slots[k] = slot;
-        colptr[col + 1] += 1;
-        rowval.push(row);
-        nzval.push(value);
-    }
-    for c in 0..cols {
-        colptr[c + 1] += colptr[c];
-    }
-    (CscMatrix::new(rows, cols, colptr, rowval, nzval), slots)
 }

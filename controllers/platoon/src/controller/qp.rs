@@ -265,7 +265,7 @@ impl Program {
         weights: PlatoonWeights,
         period_s: f64,
     ) -> Result<Self, ControllerError> {
-        let mut t = Triplets::default();
+        let mut t = numerics::sparse::Triplets::default();
         let n = layout.horizon;
         for p in 0..layout.members {
             for j in 0..n {
@@ -301,13 +301,7 @@ impl Program {
                 t.push(layout.assumed_row(j) + 1 + c, layout.z_col(0, j, c), -1.0);
             }
         }
-        let a = CscMatrix::new_from_triplets(
-            layout.num_rows(),
-            layout.num_variables(),
-            t.rows,
-            t.cols,
-            t.values,
-        );
+        let a = t.into_csc(layout.num_rows(), layout.num_variables());
         let slots = (0..layout.members)
             .map(|p| {
                 (0..n)
@@ -516,22 +510,5 @@ fn sub2(a: Pair, b: Pair) -> Pair {
 
 /// Index of entry `(row, col)` in `a.nzval` (it exists by construction).
 fn position(a: &CscMatrix<f64>, row: usize, col: usize) -> usize {
-    (a.colptr[col]..a.colptr[col + 1])
-        .find(|&k| a.rowval[k] == row)
-        .unwrap_or(0)
-}
-
-#[derive(Debug, Default)]
-struct Triplets {
-    rows: Vec<usize>,
-    cols: Vec<usize>,
-    values: Vec<f64>,
-}
-
-impl Triplets {
-    fn push(&mut self, row: usize, col: usize, value: f64) {
-        self.rows.push(row);
-        self.cols.push(col);
-        self.values.push(value);
-    }
+    numerics::sparse::position(a, row, col).unwrap_or(0)
 }
