@@ -8,10 +8,10 @@
 //! `P = 2 (sum_k w_p G_p(k)' G_p(k) + w_v G_v(k)' G_v(k) + r I)` (the same for every axis) and
 //! `q = 2 sum_k (w_p G_p(k)' (p_free(k) - p*(k)) + w_v G_v(k)' (v_free(k) - v*(k)))`.
 
-use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SupportedConeT};
 use kind::ControllerError;
 use msgs::agent_to_coordinator::SolveStatus;
+use numerics::sparse::Triplets;
 
 /// The weights of the cost, summed over the agent's neighbours.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -70,26 +70,21 @@ impl Program {
         u_max: f64,
     ) -> Result<Self, ControllerError> {
         let variables = axes * horizon;
-        let (mut rows, mut cols, mut values) = (Vec::new(), Vec::new(), Vec::new());
+        let mut hessian = Triplets::default();
         for l in 0..horizon {
             for m in l..horizon {
                 let h = Self::hessian_entry((l, m), (horizon, dt), weights);
                 for axis in 0..axes {
-                    rows.push(l * axes + axis);
-                    cols.push(m * axes + axis);
-                    values.push(2.0 * h);
+                    hessian.push(l * axes + axis, m * axes + axis, 2.0 * h);
                 }
             }
         }
-        let hessian = CscMatrix::new_from_triplets(variables, variables, rows, cols, values);
+        let hessian = hessian.into_csc(variables, variables);
         // U <= u_max and -U <= u_max.
-        let rows = (0..2 * variables).collect();
-        let cols = (0..variables).chain(0..variables).collect();
-        let values = [1.0, -1.0]
-            .into_iter()
-            .flat_map(|sign| std::iter::repeat_n(sign, variables))
-            .collect();
-        let box_rows = CscMatrix::new_from_triplets(2 * variables, variables, rows, cols, values);
+        let mut box_rows = Triplets::default();
+        box_rows.push_identity(0, 0, variables, 1.0);
+        box_rows.push_identity(variables, 0, variables, -1.0);
+        let box_rows = box_rows.into_csc(2 * variables, variables);
         let settings = DefaultSettings {
             verbose: false,
             // Off so that `update_q` is accepted.

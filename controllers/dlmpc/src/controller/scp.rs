@@ -22,6 +22,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SupportedConeT,
 };
 use nalgebra::{DMatrix, DVector, Matrix6, SMatrix};
+use numerics::sparse::Triplets;
 
 use kind::controller::SolveStatus;
 
@@ -462,36 +463,24 @@ fn jacobians(c: &ScpConfig, x: &AuvState, tau: &Vec3) -> (Matrix6<f64>, SMatrix<
 }
 
 fn dense_upper(n: usize) -> (CscMatrix<f64>, Vec<f64>) {
-    let mut colptr = vec![0];
-    let mut rowval = Vec::new();
+    let mut upper = Triplets::default();
     for col in 0..n {
-        rowval.extend(0..=col);
-        colptr.push(rowval.len());
+        (0..=col).for_each(|row| upper.push(row, col, 1.0));
     }
-    let values = vec![1.0; rowval.len()];
-    (CscMatrix::new(n, n, colptr, rowval, values.clone()), values)
+    let matrix = upper.into_csc(n, n);
+    let values = matrix.nzval.clone();
+    (matrix, values)
 }
 
 /// Rows `0..nv`: `z <= upper`; `nv..2nv`: `-z <= lower`; `2nv`: the stability row on `z_0`.
 fn constraint_matrix(nv: usize) -> (CscMatrix<f64>, Vec<f64>) {
-    let mut colptr = vec![0];
-    let mut rowval = Vec::new();
-    let mut values = Vec::new();
-    for col in 0..nv {
-        rowval.push(col);
-        values.push(1.0);
-        rowval.push(nv + col);
-        values.push(-1.0);
-        if col < 3 {
-            rowval.push(2 * nv);
-            values.push(1.0);
-        }
-        colptr.push(rowval.len());
-    }
-    (
-        CscMatrix::new(2 * nv + 1, nv, colptr, rowval, values.clone()),
-        values,
-    )
+    let mut rows = Triplets::default();
+    rows.push_identity(0, 0, nv, 1.0);
+    rows.push_identity(nv, 0, nv, -1.0);
+    (0..3.min(nv)).for_each(|col| rows.push(2 * nv, col, 1.0));
+    let matrix = rows.into_csc(2 * nv + 1, nv);
+    let values = matrix.nzval.clone();
+    (matrix, values)
 }
 
 #[cfg(test)]
