@@ -1,6 +1,6 @@
 //! When an agent computes.
 //!
-//! A periodic agent computes at every tick. A self-triggered agent (thesis chapter 3) computes
+//! A periodic agent computes at every tick. A self-triggered agent computes
 //! at an instant it chose itself and hands the plant the inputs up to its next instant; between
 //! instants it neither computes nor broadcasts. Both are the same schedule: after computing at
 //! tick `t` with a plan covering `hold` ticks, the next instant is `t + hold`. The real-time mode

@@ -18,7 +18,7 @@
 //! each one-way figure. The last column is how many times faster than the spinning socket each
 //! row is.
 //!
-//! Payloads: a Chapter 4 Example 1 broadcast (N + 1 + E = 14 states of 5) and one 10 times as
+//! Payloads: a broadcast of 14 states of 5 (a horizon of 10, its extension and the state) and one 10 times as
 //! long (140 states). Shared memory lives under a prefix unique to this run, removed at the end.
 
 use std::io::{ErrorKind, Read, Write};

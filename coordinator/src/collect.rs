@@ -97,7 +97,7 @@ fn vessel_ids(scenario: &Scenario) -> impl Iterator<Item = VesselId> + '_ {
 
 fn sizing(scenario: &Scenario) -> FleetSizing {
     // A trajectory service has one subscriber per agent that listens to its sender: on a
-    // digraph (Chapter 3) the out-degree can exceed every in-degree.
+    // digraph the out-degree can exceed every in-degree.
     let in_degree = scenario.vessels.iter().map(|v| v.neighbours.len());
     let out_degree = scenario
         .vessels

@@ -64,7 +64,7 @@ enum Command {
     Bench {
         /// Benchmark name: scale.
         name: String,
-        /// The scaled fleet (a controller kind's; default: the registry's first, example-1).
+        /// The scaled fleet (a controller kind's; default: the registry's first).
         #[arg(long)]
         fleet: Option<String>,
         /// Fleet sizes, comma-separated.

@@ -59,8 +59,8 @@ pub enum FallbackKind {
     ShiftedCandidate,
     /// No previous solution: the predesigned law, saturated to the input bound.
     PredesignedSaturated,
-    /// Chapter 5: the auxiliary law (5.18), saturated to the input bound (Theorem 5.1: it
-    /// satisfies the stability constraint (5.25e) by construction).
+    /// The controller's own auxiliary law, saturated to the input bound (one that satisfies the
+    /// controller's stability constraint by construction).
     AuxiliaryLaw,
 }
 

@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 /// tick in place (`plant_to_agent::PlantTickView`).
 /// 7: plug-in kinds (`KindSetup`: a controller's or a model's section as the kind's own
 /// bytes), and the agent's setup carries the input bound and the broadcast extension.
-/// 8: a plug-in model's setup carries its disturbance dimension; Chapter 3 is a plug-in.
-/// 9: Chapter 6 is a plug-in: a model setup carries the vessel's own parameters, an agent's
+/// 8: a plug-in model's setup carries its disturbance dimension.
+/// 9: a model setup carries the vessel's own parameters, an agent's
 /// its place in the fleet and its neighbours' parameters; the ancillary plan and its summary
 /// are generic (a mean input per component).
 pub const PROTOCOL_VERSION: u16 = 9;

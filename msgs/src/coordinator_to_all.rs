@@ -103,7 +103,7 @@ pub enum DisturbanceSetup {
         bound: Vec<f64>,
     },
     /// A disturbance the vessel's model computes itself inside its integrator, by the name the
-    /// model kind gives it (one that depends on the state, like the Chapter 5 ocean current).
+    /// model kind gives it (one that depends on the state, like an ocean current felt where the vessel is).
     Model {
         name: KindName,
     },

@@ -105,7 +105,7 @@ mod tests {
 
     #[test]
     fn run_ids_are_restricted() {
-        assert!(RunId::new("example-1-20261214").is_ok());
+        assert!(RunId::new("ring-20261214").is_ok());
         for bad in ["", "Upper", "with space", "dots.", &"x".repeat(41)] {
             assert!(RunId::new(bad).is_err(), "{bad:?} accepted");
         }

@@ -33,10 +33,11 @@ impl Disturbance {
             // A model's own disturbance depends on the state: its integrator evaluates it.
             DisturbanceSetup::Uniform { .. } | DisturbanceSetup::Model { .. } => None,
             DisturbanceSetup::None => Some(DVector::zeros(self.dim)),
-            DisturbanceSetup::Sine { .. } => {
-                let mut copy = self.clone();
-                Some(copy.sample(t))
-            }
+            DisturbanceSetup::Sine {
+                amplitude,
+                angular_frequency,
+                phase,
+            } => Some(sine(amplitude, angular_frequency, phase, t)),
         }
     }
 
@@ -63,11 +64,7 @@ impl Disturbance {
                 amplitude,
                 angular_frequency,
                 phase,
-            } => DVector::from_iterator(
-                self.dim,
-                (0..self.dim)
-                    .map(|i| amplitude[i] * (angular_frequency[i] * time_s + phase[i]).sin()),
-            ),
+            } => sine(amplitude, angular_frequency, phase, time_s),
             DisturbanceSetup::Uniform { bound } => {
                 let rng = &mut self.rng;
                 DVector::from_iterator(
@@ -83,6 +80,14 @@ impl Disturbance {
             }
         }
     }
+}
+
+/// `w_r(t) = amplitude_r sin(angular_frequency_r t + phase_r)`.
+fn sine(amplitude: &[f64], angular_frequency: &[f64], phase: &[f64], t: f64) -> DVector<f64> {
+    DVector::from_iterator(
+        amplitude.len(),
+        (0..amplitude.len()).map(|i| amplitude[i] * (angular_frequency[i] * t + phase[i]).sin()),
+    )
 }
 
 #[cfg(test)]

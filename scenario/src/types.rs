@@ -175,7 +175,7 @@ pub enum DisturbanceSpec {
         bound: DVector<f64>,
     },
     /// A disturbance the model evaluates itself, by the name its kind gives it (one that
-    /// depends on the state, like Chapter 5's ocean current).
+    /// depends on the state, like an ocean current felt where the vessel is).
     Model(String),
 }
 

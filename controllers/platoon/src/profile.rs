@@ -66,22 +66,22 @@ impl SpeedProfile {
     }
 }
 
+/// The reference (6.26) of Section 6.5 (THESIS-NOTES note 9), for the tests.
+#[cfg(test)]
+pub(crate) fn thesis_profile() -> SpeedProfile {
+    SpeedProfile::of(&[
+        [0.0, 1.0],
+        [1.6, 1.0],
+        [2.0, 1.56],
+        [3.9, 1.56],
+        [4.4, 0.76],
+        [6.0, 0.76],
+    ])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn thesis_profile() -> SpeedProfile {
-        SpeedProfile {
-            breakpoints: vec![
-                (0.0, 1.0),
-                (1.6, 1.0),
-                (2.0, 1.56),
-                (3.9, 1.56),
-                (4.4, 0.76),
-                (6.0, 0.76),
-            ],
-        }
-    }
 
     #[test]
     fn profile_follows_note_9() {

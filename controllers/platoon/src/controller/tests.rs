@@ -27,16 +27,7 @@ const PHASE: [f64; 7] = [0.5, 0.0, 1.0 / 3.0, -0.25, 0.2, 2.0 / 3.0, -1.0 / 6.0]
 const TUBE_X: f64 = 0.15;
 
 fn profile() -> SpeedProfile {
-    SpeedProfile {
-        breakpoints: vec![
-            (0.0, 1.0),
-            (1.6, 1.0),
-            (2.0, 1.56),
-            (3.9, 1.56),
-            (4.4, 0.76),
-            (6.0, 0.76),
-        ],
-    }
+    crate::profile::thesis_profile()
 }
 
 fn surge(i: usize) -> SurgeParams {
