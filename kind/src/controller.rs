@@ -55,9 +55,10 @@ pub struct StepOutcome {
     /// nominal `inputs[0]` (`models::ancillary`).
     pub ancillary: Option<msgs::agent_to_plant::AncillaryPlan>,
     /// Ticks the plan covers before the agent computes again: 1 for periodic controllers, the
-    /// chosen triggering interval `H*` for self-triggered ones (Algorithm 1 step 14).
+    /// chosen triggering interval for self-triggered ones.
     pub hold_ticks: u64,
-    /// Whether a consistency constraint (Chapter 3, (3.4d)) was active in the applied plan.
+    /// Whether a constraint that keeps the plan close to the last broadcast (a consistency
+    /// constraint) was active in the applied plan.
     pub consistency_active: bool,
 }
 

@@ -21,6 +21,8 @@ pub mod matrix;
 mod registry;
 pub mod run;
 pub mod section;
+#[cfg(feature = "testing")]
+pub mod testing;
 
 pub use controller::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
 pub use experiment::{Experiment, ExperimentRun, ScaledFleet};

@@ -17,6 +17,9 @@ mod source;
 mod types;
 mod validate;
 
+#[cfg(test)]
+mod test_registry;
+
 use std::path::Path;
 
 pub use error::ScenarioError;

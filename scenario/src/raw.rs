@@ -308,7 +308,7 @@ mod tests {
 
     /// A registry model's section, decoded as its kind does.
     fn model_section(text: &str) -> Result<Vec<u8>, FieldError> {
-        let (kind, body) = model_kind(value(text), &kinds::REGISTRY)?;
+        let (kind, body) = model_kind(value(text), &crate::test_registry::REGISTRY)?;
         kind.section(body)
     }
 
@@ -335,7 +335,7 @@ mod tests {
         let err = RawDisturbance::decode(
             value("kind = 'none'\nbound = [1.0]\n"),
             "vessel[0].disturbance",
-            &kinds::REGISTRY,
+            &crate::test_registry::REGISTRY,
         )
         .unwrap_err();
         assert_eq!(err.field, "vessel[0].disturbance.bound");

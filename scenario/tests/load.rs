@@ -3,6 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
+use kind::testing::{ProbeKind, ProbeSection};
+use kind::{ControllerPlugin, ModelPlugin, Registry};
 use scenario::{DelaySpec, DisturbanceSpec};
 
 fn fixture(name: &str) -> PathBuf {
@@ -21,16 +23,23 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// The `robust_consensus` section of `s`, as its kind reads it.
-fn robust_consensus(s: &scenario::Scenario) -> consensus::kinds::RobustConsensusSection {
+/// The linear models and the probe controller kind (`kind::testing`): the loading rules are
+/// the scenario's, whatever the kinds.
+static REGISTRY: Registry = Registry {
+    controllers: &[&ControllerPlugin::<ProbeKind>::NEW],
+    models: &[&ModelPlugin::<linear::LinearDiscreteKind>::NEW],
+};
+
+/// The probe section of `s`, as its kind reads it.
+fn probe(s: &scenario::Scenario) -> ProbeSection {
     let plugged = &s.controller;
-    assert_eq!(plugged.kind.name(), "robust_consensus");
+    assert_eq!(plugged.kind.name(), "probe");
     kind::decode_params(&plugged.params).expect("its own bytes")
 }
 
 #[test]
 fn ring3_fixture_loads() {
-    let s = scenario::load(&fixture("ring3.toml"), &kinds::REGISTRY).expect("fixture is valid");
+    let s = scenario::load(&fixture("ring3.toml"), &REGISTRY).expect("fixture is valid");
     assert_eq!(s.name, "ring3");
     assert_eq!(s.seed, 7);
     assert_eq!((s.state_dim, s.input_dim), (2, 1));
@@ -48,23 +57,23 @@ fn ring3_fixture_loads() {
         s.vessel(1).map(|v| v.disturbance.clone()),
         Some(DisturbanceSpec::None)
     );
-    let c = robust_consensus(&s);
-    assert!(c.horizon == 10 && c.eta == 0.3, "{c:?}");
+    let c = probe(&s);
+    assert!(c.horizon == 10 && c.gain == 0.3, "{c:?}");
     assert_eq!(
         s.summary_line(),
-        "ring3: 3 vessels, n=2, m=1, 80 ticks of 1 s, robust_consensus N=10"
+        "ring3: 3 vessels, n=2, m=1, 80 ticks of 1 s, probe N=10"
     );
 }
 
 #[test]
 fn resolved_toml_reloads_to_the_same_scenario() {
-    let s = scenario::load(&fixture("ring3-child.toml"), &kinds::REGISTRY).expect("valid");
+    let s = scenario::load(&fixture("ring3-child.toml"), &REGISTRY).expect("valid");
     assert!(!s.resolved_toml.contains("base"), "{}", s.resolved_toml);
     let again = scenario::load_str(
         &s.resolved_toml,
         Path::new("resolved.toml"),
         None,
-        &kinds::REGISTRY,
+        &REGISTRY,
     )
     .expect("valid");
     assert_eq!(s, again);
@@ -72,7 +81,7 @@ fn resolved_toml_reloads_to_the_same_scenario() {
 
 #[test]
 fn child_overrides_base_deeply_and_replaces_arrays() {
-    let s = scenario::load(&fixture("ring3-child.toml"), &kinds::REGISTRY).expect("valid");
+    let s = scenario::load(&fixture("ring3-child.toml"), &REGISTRY).expect("valid");
     assert_eq!(s.name, "ring3-child");
     assert_eq!(s.seed, 11);
     assert_eq!(s.duration_ticks, 40);
@@ -82,33 +91,25 @@ fn child_overrides_base_deeply_and_replaces_arrays() {
         2,
         "vessel array replaced, not concatenated"
     );
-    let c = robust_consensus(&s);
+    let c = probe(&s);
     assert_eq!(c.horizon, 5);
-    assert_eq!(c.epsilon_squared, 60.0, "other controller keys inherited");
+    assert_eq!(c.gain, 0.3, "other controller keys inherited");
 }
 
 #[test]
 fn seed_override() {
-    let s = scenario::load_with_seed(&fixture("ring3.toml"), Some(1234), &kinds::REGISTRY)
-        .expect("valid");
+    let s = scenario::load_with_seed(&fixture("ring3.toml"), Some(1234), &REGISTRY).expect("valid");
     assert_eq!(s.seed, 1234);
-    let reloaded = scenario::load_str(
-        &s.resolved_toml,
-        Path::new("r.toml"),
-        None,
-        &kinds::REGISTRY,
-    )
-    .expect("valid");
+    let reloaded =
+        scenario::load_str(&s.resolved_toml, Path::new("r.toml"), None, &REGISTRY).expect("valid");
     assert_eq!(reloaded.seed, 1234);
-    let s =
-        scenario::load_with_seed(&fixture("ring3.toml"), None, &kinds::REGISTRY).expect("valid");
+    let s = scenario::load_with_seed(&fixture("ring3.toml"), None, &REGISTRY).expect("valid");
     assert_eq!(s.seed, 7);
 }
 
 #[test]
 fn missing_file_is_a_file_error() {
-    let err =
-        scenario::load(Path::new("/nonexistent/x.toml"), &kinds::REGISTRY).expect_err("missing");
+    let err = scenario::load(Path::new("/nonexistent/x.toml"), &REGISTRY).expect_err("missing");
     assert_eq!(err.field, "(file)");
     assert_eq!(err.file, PathBuf::from("/nonexistent/x.toml"));
 }
@@ -117,7 +118,7 @@ fn missing_file_is_a_file_error() {
 fn self_referencing_base_is_a_cycle() {
     let dir = scratch("self-cycle");
     std::fs::write(dir.join("a.toml"), "base = \"a.toml\"\n").expect("write");
-    let err = scenario::load(&dir.join("a.toml"), &kinds::REGISTRY).expect_err("cycle");
+    let err = scenario::load(&dir.join("a.toml"), &REGISTRY).expect_err("cycle");
     assert_eq!(err.field, "base");
     assert!(err.reason.contains("cycle"), "{err}");
 }
@@ -132,29 +133,30 @@ fn base_chain_of_eight_is_allowed_nine_is_not() {
         std::fs::write(dir.join(format!("b{level}.toml")), text).expect("write");
     }
     // b0 -> b1 -> ... -> b8: eight bases.
-    scenario::load(&dir.join("b0.toml"), &kinds::REGISTRY).expect("eight bases are allowed");
+    scenario::load(&dir.join("b0.toml"), &REGISTRY).expect("eight bases are allowed");
     std::fs::write(dir.join("top.toml"), "base = \"b0.toml\"\n").expect("write");
-    let err = scenario::load(&dir.join("top.toml"), &kinds::REGISTRY).expect_err("nine bases");
+    let err = scenario::load(&dir.join("top.toml"), &REGISTRY).expect_err("nine bases");
     assert_eq!(err.field, "base");
     assert!(err.reason.contains("deeper than 8"), "{err}");
 }
 
 #[test]
 fn a_time_scale_from_the_command_line_is_held_to_the_same_range() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/ch4-ex1-realtime.toml");
+    let path = fixture("ring3.toml");
     for scale in [1e-300, 0.0, 1e7] {
         let overrides = scenario::Overrides {
+            clock_mode: Some(scenario::ClockMode::Realtime),
             time_scale: Some(scale),
             ..scenario::Overrides::default()
         };
-        let err = scenario::load_with(&path, &overrides, &kinds::REGISTRY)
-            .expect_err("outside the range");
+        let err = scenario::load_with(&path, &overrides, &REGISTRY).expect_err("outside the range");
         assert_eq!(err.field, "clock.time_scale", "{scale}: {err}");
     }
     let overrides = scenario::Overrides {
+        clock_mode: Some(scenario::ClockMode::Realtime),
         time_scale: Some(100.0),
         ..scenario::Overrides::default()
     };
-    let s = scenario::load_with(&path, &overrides, &kinds::REGISTRY).expect("in range");
+    let s = scenario::load_with(&path, &overrides, &REGISTRY).expect("in range");
     assert_eq!(s.clock.time_scale, 100.0);
 }

@@ -111,7 +111,13 @@ fn command_line_overrides_the_clock_and_records_it() {
         clock_mode: Some(ClockMode::Realtime),
         time_scale: Some(4.0),
     };
-    let s = load_str_with(VALID, Path::new("t.toml"), &overrides, &kinds::REGISTRY).expect("valid");
+    let s = load_str_with(
+        VALID,
+        Path::new("t.toml"),
+        &overrides,
+        &crate::test_registry::REGISTRY,
+    )
+    .expect("valid");
     assert_eq!(
         (s.clock.mode, s.clock.time_scale),
         (ClockMode::Realtime, 4.0)
@@ -127,7 +133,7 @@ fn command_line_overrides_the_clock_and_records_it() {
         &s.resolved_toml,
         Path::new("t.toml"),
         &back,
-        &kinds::REGISTRY,
+        &crate::test_registry::REGISTRY,
     )
     .expect("valid");
     assert_eq!(
@@ -138,7 +144,12 @@ fn command_line_overrides_the_clock_and_records_it() {
         time_scale: Some(-1.0),
         ..Overrides::default()
     };
-    let err =
-        load_str_with(VALID, Path::new("t.toml"), &bad, &kinds::REGISTRY).expect_err("refused");
+    let err = load_str_with(
+        VALID,
+        Path::new("t.toml"),
+        &bad,
+        &crate::test_registry::REGISTRY,
+    )
+    .expect_err("refused");
     assert_eq!(err.field, "clock.time_scale");
 }

@@ -33,8 +33,8 @@ fn unknown_field_in_vessel_and_tagged_tables() {
         "unknown field",
     );
     fails(
-        "eta = 0.3",
-        "eta = 0.3\nalpha = 1.0",
+        "gain = 0.3",
+        "gain = 0.3\nalpha = 1.0",
         "controller.alpha",
         "unknown field",
     );
@@ -72,27 +72,17 @@ fn wrong_type_names_the_field() {
 fn missing_field_names_the_field() {
     fails("seed = 7\n", "", "seed", "missing field");
     fails("id = 3\n", "", "vessel[1].id", "missing field");
-    fails(
-        "epsilon_squared = 60.0\n",
-        "",
-        "controller.epsilon_squared",
-        "missing field",
-    );
-    fails(
-        "kind = \"robust_consensus\"\n",
-        "",
-        "controller.kind",
-        "missing field",
-    );
+    fails("gain = 0.3\n", "", "controller.gain", "missing field");
+    fails("kind = \"probe\"\n", "", "controller.kind", "missing field");
 }
 
 #[test]
 fn unknown_kind_is_rejected() {
     fails(
-        "\"robust_consensus\"",
-        "\"robust\"",
+        "\"probe\"",
+        "\"probes\"",
         "controller.kind",
-        "unknown kind `robust`",
+        "unknown kind `probes`",
     );
 }
 
@@ -104,7 +94,7 @@ fn integer_out_of_type_range() {
 
 #[test]
 fn non_finite_floats_are_rejected() {
-    fails("eta = 0.3", "eta = nan", "controller.eta", "finite");
+    fails("gain = 0.3", "gain = nan", "controller.gain", "finite");
     fails("[-1.15, 0.0]", "[-inf, 0.0]", "model.a[1][0]", "finite");
 }
 

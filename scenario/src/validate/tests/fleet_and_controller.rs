@@ -205,86 +205,14 @@ fn delay_min_not_above_max() {
 // ---- controller ----------------------------------------------------------
 
 #[test]
-fn gain_k_shape() {
-    fails(
-        "gain_k = [[-0.2, -0.4]]",
-        "gain_k = [[-0.2], [-0.4]]",
-        "controller.gain_k",
-        "is 2x1, expected m x n = 1x2",
-    );
-}
-
-#[test]
-fn horizon_range() {
-    fails("horizon = 10", "horizon = 0", "controller.horizon", ">= 1");
+fn a_kind_s_field_errors_reach_the_user_with_the_field() {
     fails(
         "horizon = 10",
-        "horizon = 501",
+        "horizon = 0",
         "controller.horizon",
-        "at most 500",
+        "must be in 1..=100",
     );
-}
-
-#[test]
-fn horizon_must_exceed_max_delay() {
-    fails(
-        "horizon = 10",
-        "horizon = 3",
-        "controller.horizon",
-        "tau_max < N",
-    );
-    assert!(load(&edited("horizon = 10", "horizon = 4")).is_ok());
-}
-
-#[test]
-fn eta_and_epsilon_positive() {
-    fails("eta = 0.3", "eta = 0.0", "controller.eta", "> 0");
-    fails(
-        "epsilon_squared = 60.0",
-        "epsilon_squared = -1.0",
-        "controller.epsilon_squared",
-        "> 0",
-    );
-}
-
-#[test]
-fn terminal_weight_shape_symmetry_definiteness() {
-    let s = "terminal_weight_s = [[2.0, 0.5], [0.5, 1.0]]";
-    fails(
-        s,
-        "terminal_weight_s = [[2.0]]",
-        "controller.terminal_weight_s",
-        "expected n x n = 2x2",
-    );
-    fails(
-        s,
-        "terminal_weight_s = [[2.0, 0.5], [0.4, 1.0]]",
-        "controller.terminal_weight_s",
-        "symmetric",
-    );
-    fails(
-        s,
-        "terminal_weight_s = [[1.0, 2.0], [2.0, 1.0]]",
-        "controller.terminal_weight_s",
-        "positive definite",
-    );
-}
-
-#[test]
-fn cost_weight_shape_and_definiteness() {
-    let p = "cost_weight_p = [[1.0]]";
-    fails(
-        p,
-        "cost_weight_p = [[1.0, 0.0], [0.0, 1.0]]",
-        "controller.cost_weight_p",
-        "expected m x m = 1x1",
-    );
-    fails(
-        p,
-        "cost_weight_p = [[0.0]]",
-        "controller.cost_weight_p",
-        "positive definite",
-    );
+    fails("gain = 0.3", "gain = -1.0", "controller.gain", "> 0");
 }
 
 #[test]
@@ -317,20 +245,17 @@ fn graph_must_be_connected() {
 }
 
 #[test]
-fn graph_rules_apply_to_all_consensus_kinds() {
-    let tail = VALID
-        .split("[controller]")
-        .next()
-        .unwrap_or_default()
-        .replace(
-            "neighbours = [1, 2]\nweights = [0.25, 0.75]",
-            "neighbours = [2]",
-        );
-    let text = format!("{tail}[controller]\nkind = \"bounded\"\ngain_k = [[-0.2, -0.4]]\n");
+fn graph_rules_apply_only_when_the_kind_asks() {
+    let one_way = edited(
+        "neighbours = [1, 2]\nweights = [0.25, 0.75]",
+        "neighbours = [2]",
+    );
     assert_eq!(
-        load(&text).expect_err("directed").field,
+        load(&one_way).expect_err("directed").field,
         "vessel[0].neighbours"
     );
+    let unasked = one_way.replace("undirected_graph = true\n", "");
+    load(&unasked).expect("a kind without the requirement runs on a directed graph");
 }
 
 #[test]
@@ -346,6 +271,6 @@ fn single_vessel_fleet_is_valid() {
     assert!(s.links.is_empty());
     assert_eq!(
         s.summary_line(),
-        "ring3: 1 vessel, n=2, m=1, 80 ticks of 1 s, robust_consensus N=10"
+        "ring3: 1 vessel, n=2, m=1, 80 ticks of 1 s, probe N=10"
     );
 }

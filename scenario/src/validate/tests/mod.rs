@@ -58,17 +58,19 @@ neighbours = [3, 1]
 disturbance = { kind = "sine", amplitude = [0.1, 0.0], angular_frequency = [0.5, 0.5], phase = [0.0, 1.0] }
 
 [controller]
-kind = "robust_consensus"
+kind = "probe"
 horizon = 10
-gain_k = [[-0.2, -0.4]]
-eta = 0.3
-epsilon_squared = 60.0
-terminal_weight_s = [[2.0, 0.5], [0.5, 1.0]]
-cost_weight_p = [[1.0]]
+gain = 0.3
+undirected_graph = true
 "#;
 
 pub(super) fn load(text: &str) -> Result<crate::Scenario, ScenarioError> {
-    load_str(text, Path::new("test.toml"), None, &kinds::REGISTRY)
+    load_str(
+        text,
+        Path::new("test.toml"),
+        None,
+        &crate::test_registry::REGISTRY,
+    )
 }
 
 /// VALID with `from` replaced by `to` (exactly once, so typos in tests fail loudly).
@@ -122,10 +124,10 @@ fn valid_document_loads() {
         s.vessel(2).map(|v| &v.disturbance),
         Some(DisturbanceSpec::Sine { .. })
     ));
-    assert_eq!(s.controller.kind_name(), "robust_consensus");
+    assert_eq!(s.controller.kind_name(), "probe");
     assert_eq!(
         s.summary_line(),
-        "ring3: 3 vessels, n=2, m=1, 80 ticks of 1 s, robust_consensus N=10"
+        "ring3: 3 vessels, n=2, m=1, 80 ticks of 1 s, probe N=10"
     );
 }
 
@@ -138,7 +140,13 @@ fn resolved_toml_round_trips() {
 
 #[test]
 fn seed_override_replaces_seed_and_is_recorded() {
-    let s = load_str(VALID, Path::new("t.toml"), Some(99), &kinds::REGISTRY).expect("valid");
+    let s = load_str(
+        VALID,
+        Path::new("t.toml"),
+        Some(99),
+        &crate::test_registry::REGISTRY,
+    )
+    .expect("valid");
     assert_eq!(s.seed, 99);
     assert!(s.resolved_toml.contains("seed = 99"), "{}", s.resolved_toml);
 }
@@ -172,15 +180,4 @@ fn defaults_apply_when_optional_parts_are_omitted() {
 fn a_continuous_model_loads_without_substeps() {
     let s = load(&edited("linear_discrete", "linear_continuous")).expect("valid");
     assert_eq!(s.model.kind_name(), "linear_continuous");
-}
-
-#[test]
-fn other_controller_kinds_load() {
-    let tail = VALID.split("[controller]").next().unwrap_or_default();
-    for kind in ["predesigned", "bounded"] {
-        let text = format!("{tail}[controller]\nkind = \"{kind}\"\ngain_k = [[-0.2, -0.4]]\n");
-        let s = load(&text).expect("valid");
-        assert_eq!(s.controller.kind_name(), kind);
-        assert!(s.summary_line().ends_with(kind));
-    }
 }
