@@ -151,7 +151,12 @@ impl VesselModel for Linear {
             None => a * x + b * u + w,
             Some(substeps) => {
                 let forcing = b * u + w;
-                models::integrate::rk4(|s| a * s + &forcing, x, dt, substeps)
+                models::integrate::rk4(
+                    |_, s: &DVector<f64>| a * s + &forcing,
+                    x,
+                    (0.0, dt),
+                    substeps,
+                )
             }
         }
     }

@@ -8,6 +8,8 @@ use msgs::agent_to_plant::AncillaryPlan;
 use msgs::plant_to_coordinator::SubstepSummary;
 use nalgebra::DVector;
 
+use crate::integrate::{rk4_step, Stage};
+
 /// The input over one period, as the plant hands it to [`crate::VesselModel::advance`].
 #[derive(Debug, Clone, Copy)]
 pub enum PeriodInput<'a> {
@@ -109,31 +111,23 @@ pub fn rk4_with_input(
         PeriodInput::Ancillary { plan, .. } => Some(plan),
         PeriodInput::Held(_) => None,
     };
-    let h = dt / f64::from(substeps.max(1));
+    let substeps = substeps.max(1);
+    let h = dt / f64::from(substeps);
     let mut x = x0.to_vec();
     let mut u = vec![0.0; m];
-    let mut stage = |t: f64, x: &[f64], weight: f64, record: &mut Record| {
-        input_at(input, record, (t - t0) / dt, x, &mut u);
-        for (sum, value) in record.weighted_input.iter_mut().zip(&u) {
-            *sum += weight * h / 6.0 * value;
-        }
-        f(t, x, &u)
-    };
-    let axpy = |x: &[f64], h: f64, k: &[f64]| -> Vec<f64> {
-        x.iter().zip(k).map(|(x, k)| x + h * k).collect()
-    };
-    for step in 0..substeps.max(1) {
+    for step in 0..substeps {
         let t = t0 + h * f64::from(step);
         if let Some(plan) = plan {
             record.track_deviation(plan, &x, (t - t0) / dt);
         }
-        let k1 = stage(t, &x, 1.0, &mut record);
-        let k2 = stage(t + h / 2.0, &axpy(&x, h / 2.0, &k1), 2.0, &mut record);
-        let k3 = stage(t + h / 2.0, &axpy(&x, h / 2.0, &k2), 2.0, &mut record);
-        let k4 = stage(t + h, &axpy(&x, h, &k3), 1.0, &mut record);
-        for i in 0..n {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        let mut stage = |stage: Stage, x: &Vec<f64>| {
+            input_at(input, &mut record, (stage.t - t0) / dt, x, &mut u);
+            for (sum, value) in record.weighted_input.iter_mut().zip(&u) {
+                *sum += stage.weight * h / 6.0 * value;
+            }
+            f(stage.t, x, &u)
+        };
+        x = rk4_step(&mut stage, t, &x, h);
     }
     let summary = plan.map(|plan| {
         record.track_deviation(plan, &x, 1.0);

@@ -7,6 +7,7 @@
 //! `w` is an earth-frame acceleration entering as `tau_w = M R(psi)^T w`, so
 //! `nu' = M^-1 (tau - C(nu) nu - D(nu) nu) + R(psi)^T w`.
 
+use models::integrate::{rk4, Stage};
 use serde::{Deserialize, Serialize};
 
 pub type AuvState = [f64; 6];
@@ -91,26 +92,9 @@ impl AuvParams {
         substeps: u32,
         current: impl Fn(f64, &AuvState) -> Vec3,
     ) -> AuvState {
-        let n = substeps.max(1);
-        let h = dt / f64::from(n);
-        let mut state = *x;
-        for k in 0..n {
-            let t = t0 + f64::from(k) * h;
-            let f = |tt: f64, xx: &AuvState| self.derivative(xx, tau, &current(tt, xx));
-            let k1 = f(t, &state);
-            let k2 = f(t + h / 2.0, &axpy(&state, h / 2.0, &k1));
-            let k3 = f(t + h / 2.0, &axpy(&state, h / 2.0, &k2));
-            let k4 = f(t + h, &axpy(&state, h, &k3));
-            state = std::array::from_fn(|i| {
-                state[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-            });
-        }
-        state
+        let derivative = |stage: Stage, x: &AuvState| self.derivative(x, tau, &current(stage.t, x));
+        rk4(derivative, x, (t0, dt), substeps)
     }
-}
-
-fn axpy(x: &AuvState, a: f64, y: &AuvState) -> AuvState {
-    std::array::from_fn(|i| x[i] + a * y[i])
 }
 
 /// An angle mapped to (-pi, pi]: heading errors are compared modulo a turn.

@@ -7,6 +7,7 @@
 
 use crate::profile::SpeedProfile;
 use crate::surge::SurgeParams;
+use models::integrate::{rk4, rk4_visiting, Stage};
 
 /// `[position, velocity]`.
 pub(crate) type Pair = [f64; 2];
@@ -77,15 +78,8 @@ impl Reference {
         substeps: u32,
         mut visit: impl FnMut(usize, Pair),
     ) -> Pair {
-        let h = self.period_s / f64::from(substeps.max(1));
-        let f = |q: Pair| [q[1], member.surge.acceleration(q[1], u)];
-        let mut q = q;
-        visit(0, q);
-        for k in 0..substeps.max(1) {
-            q = rk4_step(q, h, f);
-            visit(k as usize + 1, q);
-        }
-        q
+        let f = |_: Stage, q: &Pair| [q[1], member.surge.acceleration(q[1], u)];
+        rk4_visiting(f, &q, (0.0, self.period_s), substeps, |k, q| visit(k, *q))
     }
 
     /// The map's value and derivatives in the velocity and the input (the position enters only
@@ -95,9 +89,8 @@ impl Reference {
     /// besides Clarabel, and were accurate to about 1e-10).
     pub fn linearise(&self, member: &Member, q: Pair, u: f64) -> Linearisation {
         let surge = &member.surge;
-        let h = self.period_s / f64::from(self.substeps.max(1));
         // [position, speed, d/d mu0 of both, d/du of both]
-        let f = |x: [f64; 6]| {
+        let f = |_: Stage, x: &[f64; 6]| {
             let slope =
                 (surge.linear_drag + 2.0 * surge.quadratic_drag * x[1].abs()) / surge.mass_x;
             [
@@ -109,10 +102,8 @@ impl Reference {
                 slope * x[5] + 1.0 / surge.mass_x,
             ]
         };
-        let mut x = [q[0], q[1], 0.0, 1.0, 0.0, 0.0];
-        for _ in 0..self.substeps.max(1) {
-            x = rk4_step(x, h, f);
-        }
+        let start = [q[0], q[1], 0.0, 1.0, 0.0, 0.0];
+        let x = rk4(f, &start, (0.0, self.period_s), self.substeps);
         Linearisation {
             value: [x[0], x[1]],
             psi_mu: x[2],
@@ -146,16 +137,6 @@ impl Reference {
         let u = self.feedforward(member, t) - gain[0] * z[0] - gain[1] * z[1];
         u.clamp(-member.input_bound, member.input_bound)
     }
-}
-
-/// One classical Runge-Kutta step of `x' = f(x)`.
-fn rk4_step<const N: usize>(x: [f64; N], h: f64, f: impl Fn([f64; N]) -> [f64; N]) -> [f64; N] {
-    let shifted = |k: &[f64; N], by: f64| std::array::from_fn(|i| x[i] + by * k[i]);
-    let k1 = f(x);
-    let k2 = f(shifted(&k1, h / 2.0));
-    let k3 = f(shifted(&k2, h / 2.0));
-    let k4 = f(shifted(&k3, h));
-    std::array::from_fn(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
 }
 
 pub(crate) fn add(a: Pair, b: Pair) -> Pair {
