@@ -176,31 +176,28 @@ pub fn run(
     let mut collected = Collected::default();
     let mut state = Watch::new(scenario);
     let mut latest_tick = 0;
-    loop {
-        // Delivers the setup history to processes that connected since the last call.
-        ports.setup.update_connections()?;
-        let news = drain(&ports, &mut collected);
-        if news.any {
-            state.heard();
+    // Every way the watch ends is a reason in the summary; what was collected is kept.
+    let ended = loop {
+        match watch_once(
+            bus,
+            scenario,
+            &mut ports,
+            &mut collected,
+            &mut faults,
+            &mut state,
+            &mut latest_tick,
+        ) {
+            Ok(None) => {}
+            Ok(Some(reason)) => break reason,
+            Err(CollectError::Bus(BusError::Terminated)) => break Some("interrupted".to_string()),
+            Err(error) => {
+                tracing::error!(%error, "the coordinator stops collecting");
+                break Some(format!("aborted: coordinator {error}"));
+            }
         }
-        if let Some(tick) = news.latest_tick {
-            latest_tick = tick;
-            announce(&progress::progress_line(tick + 1, scenario.duration_ticks));
-        }
-        let control = &mut ports.control.as_mut().ok_or(CollectError::ControlGone)?.1;
-        for (index, tick) in news.faults_due {
-            faults.fault_due(bus, index, tick, control)?;
-        }
-        if let Some(reason) = faults.poll(bus, latest_tick, control)? {
-            collected.abort_reason = Some(reason);
-            break;
-        }
-        let expected = scenario.vessels.len().saturating_sub(faults.dead.len());
-        if let Some(reason) = state.should_stop(&collected, expected) {
-            collected.abort_reason = reason;
-            break;
-        }
-        bus.wait(POLL)?;
+    };
+    if ended.is_some() {
+        collected.abort_reason = ended;
     }
     collected.faults = std::mem::take(&mut faults.faults);
     collected.process_events = std::mem::take(&mut faults.process_events);
@@ -237,6 +234,42 @@ impl Release {
         }
         Ok(())
     }
+}
+
+/// One look at the fleet: drains what arrived, applies due faults, and sleeps a poll.
+/// `Some(reason)` ends the run (`Some(None)`: it ended normally).
+fn watch_once(
+    bus: &Bus,
+    scenario: &Scenario,
+    ports: &mut Ports,
+    collected: &mut Collected,
+    faults: &mut FaultControl,
+    state: &mut Watch,
+    latest_tick: &mut u64,
+) -> Result<Option<Option<String>>, CollectError> {
+    // Delivers the setup history to processes that connected since the last call.
+    ports.setup.update_connections()?;
+    let news = drain(ports, collected);
+    if news.any {
+        state.heard();
+    }
+    if let Some(tick) = news.latest_tick {
+        *latest_tick = tick;
+        announce(&progress::progress_line(tick + 1, scenario.duration_ticks));
+    }
+    let control = &mut ports.control.as_mut().ok_or(CollectError::ControlGone)?.1;
+    for (index, tick) in news.faults_due {
+        faults.fault_due(bus, index, tick, control)?;
+    }
+    if let Some(reason) = faults.poll(bus, *latest_tick, control)? {
+        return Ok(Some(Some(reason)));
+    }
+    let expected = scenario.vessels.len().saturating_sub(faults.dead.len());
+    if let Some(reason) = state.should_stop(collected, expected) {
+        return Ok(Some(reason));
+    }
+    bus.wait(POLL)?;
+    Ok(None)
 }
 
 pub(crate) fn announce(line: &str) {

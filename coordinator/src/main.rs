@@ -61,7 +61,11 @@ fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let bus = bus::Bus::new(&args.run, "coordinator")?;
     let (collected, release) = coordinator::collect::run(&bus, &scenario, args.launcher)?;
     let summary = coordinator::results::write_all(&args.out, &scenario, &collected)?;
-    release.wait_for_fleet_exit(&bus, Duration::from_secs(5))?;
+    // The summary is written: a fleet that does not leave in time (or a stop request while
+    // it leaves) changes nothing in it.
+    if let Err(error) = release.wait_for_fleet_exit(&bus, Duration::from_secs(5)) {
+        tracing::warn!(%error, "not waiting for the fleet to leave");
+    }
     let completed = summary["completed"].as_bool().unwrap_or(false);
     tracing::info!(completed, out = %args.out.display(), "results written");
     Ok(if completed {

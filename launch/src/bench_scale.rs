@@ -91,8 +91,8 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
         // Write as we go: a large fleet that fails still leaves the smaller ones' numbers.
         write_outputs(&options.out, fleet, &rows)?;
     }
-    println!("{}", table(&rows));
-    println!("results: {}", options.out.display());
+    outln!("{}", table(&rows));
+    outln!("results: {}", options.out.display());
     Ok(
         if options.in_process_only || rows.iter().all(|r| r.runtime_completed) {
             ExitCode::SUCCESS
@@ -129,7 +129,7 @@ async fn measure(
         in_process_fallbacks: None,
     };
     if !options.runtime_only {
-        eprintln!("{vessels} vessels in-process ...");
+        errln!("{vessels} vessels in-process ...");
         let mut fleet = inproc::InProcessFleet::from_scenario(&scenario, &kinds::REGISTRY)?;
         fleet
             .cool_caches_between_agents(options.cool_caches_kib * 1024, options.cool_caches_stride);
@@ -143,7 +143,7 @@ async fn measure(
         return Ok(row);
     }
 
-    eprintln!("{vessels} vessels over the runtime ...");
+    errln!("{vessels} vessels over the runtime ...");
     let run_out = options.out.join(format!("run-{vessels}"));
     let _ = std::fs::remove_dir_all(&run_out);
     let started = Instant::now();

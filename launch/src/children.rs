@@ -90,15 +90,17 @@ pub fn spawn(spec: SpawnSpec<'_>) -> anyhow::Result<FleetChild> {
 }
 
 /// Asks every child still running to stop (SIGTERM: iceoryx2 turns it into a clean exit that
-/// removes the process's shared memory), then kills what is left after `grace`.
-pub async fn stop_all(children: &mut [FleetChild], grace: Duration) {
-    for child in children.iter() {
+/// removes the process's shared memory), then kills each that is left after its `grace`. A
+/// child already reaped is not signalled: its pid may be another process's by now.
+pub async fn stop_all(children: &mut [FleetChild], grace: impl Fn(&FleetChild) -> Duration) {
+    for child in children.iter().filter(|c| !c.ended) {
         if let Ok(pid) = i32::try_from(child.pid) {
             let _ = kill(Pid::from_raw(pid), Signal::SIGTERM);
         }
     }
-    let deadline = tokio::time::Instant::now() + grace;
+    let start = tokio::time::Instant::now();
     for child in children.iter_mut() {
+        let deadline = start + grace(child);
         let remaining = deadline.saturating_duration_since(tokio::time::Instant::now());
         if tokio::time::timeout(remaining, child.child.wait())
             .await

@@ -10,7 +10,12 @@
 //! Every `fleet run` keeps a registry file `$TMPDIR/dmpc-fleets/<run>.json` (the run id, its own
 //! pid, the results folder, and every child's name and pid), rewritten at each spawn and removed
 //! when the run ends, so another `fleet` can find the processes without asking the supervisor.
-//! A registry whose supervisor is gone (a `fleet` killed with SIGKILL) is shown as stale.
+//! A registry whose supervisor is gone (a `fleet` killed with SIGKILL) is shown as stale and
+//! removed by the next `fleet run`.
+//!
+//! A pid is reused once its process is gone, so every process is recorded with its start time
+//! ([`ProcessId`]): a process whose pid now names another one is reported as exited and never
+//! signalled, and a stale run's socket (named by a pid a new fleet may have) is never asked.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -20,21 +25,66 @@ use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 use serde::{Deserialize, Serialize};
 
+/// A process as the kernel knows it: its pid and its start time (`/proc/<pid>/stat` field
+/// 22, clock ticks since boot). A pid alone may name another process later; the pair may not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ProcessId {
+    pub pid: u32,
+    pub start: u64,
+}
+
+impl ProcessId {
+    /// The process that has `pid` now, if any.
+    pub fn of(pid: u32) -> Option<Self> {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        let start = stat_fields(&stat)?.nth(19)?.parse().ok()?;
+        Some(Self { pid, start })
+    }
+
+    /// Whether the process is still the one recorded.
+    pub fn is_alive(self) -> bool {
+        Self::of(self.pid) == Some(self) && !matches!(process_state(self.pid), "zombie")
+    }
+
+    /// Its state ([`process_state`]), or "exited" when its pid names another process now.
+    pub fn state(self) -> &'static str {
+        if Self::of(self.pid) == Some(self) {
+            process_state(self.pid)
+        } else {
+            "exited"
+        }
+    }
+}
+
+/// The fields of `/proc/<pid>/stat` after the command name (field 3 on), which is in
+/// parentheses and may contain spaces.
+fn stat_fields(stat: &str) -> Option<std::str::SplitWhitespace<'_>> {
+    let end = stat.rfind(')')?;
+    Some(stat.get(end + 1..)?.split_whitespace())
+}
+
 /// One process of a running fleet.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Entry {
     /// `coordinator`, `plant` or `agent-<id>`.
     pub name: String,
-    pub pid: u32,
+    pub process: ProcessId,
 }
 
 /// What `fleet run` writes about itself.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Registry {
     pub run: String,
-    pub fleet_pid: u32,
+    pub fleet: ProcessId,
     pub out: PathBuf,
     pub processes: Vec<Entry>,
+}
+
+impl Registry {
+    /// Whether the `fleet` that wrote it is gone (killed without its cleanup).
+    pub fn is_stale(&self) -> bool {
+        !self.fleet.is_alive()
+    }
 }
 
 /// The folder of the registry files (`$TMPDIR/dmpc-fleets`).
@@ -114,8 +164,16 @@ pub fn request(run: &str, request: &LiveRequest) -> anyhow::Result<ExitCode> {
     use std::io::{BufRead, BufReader, Write};
     let registry = read(run)?;
     find(&registry, request.process())?;
-    let path = socket_path(registry.fleet_pid);
-    let connected = std::os::unix::net::UnixStream::connect(&path);
+    let path = socket_path(registry.fleet.pid);
+    let connected = if registry.is_stale() {
+        // Its socket's name may be a new fleet's now: never ask it.
+        Err(std::io::Error::other(format!(
+            "its fleet (pid {}) is gone",
+            registry.fleet.pid
+        )))
+    } else {
+        std::os::unix::net::UnixStream::connect(&path)
+    };
     let mut stream = match connected {
         Ok(stream) => stream,
         Err(error) => {
@@ -128,7 +186,7 @@ pub fn request(run: &str, request: &LiveRequest) -> anyhow::Result<ExitCode> {
                     path.display()
                 ),
             };
-            eprintln!("warning: the supervisor cannot be reached ({error}); signalling directly, the fault is not recorded");
+            errln!("warning: the supervisor cannot be reached ({error}); signalling directly, the fault is not recorded");
             return signal(action, run, request.process());
         }
     };
@@ -141,7 +199,7 @@ pub fn request(run: &str, request: &LiveRequest) -> anyhow::Result<ExitCode> {
     let reply: LiveReply =
         serde_json::from_str(line.trim()).context("the supervisor's reply is unreadable")?;
     if reply.ok {
-        println!("{}", reply.message);
+        outln!("{}", reply.message);
         Ok(ExitCode::SUCCESS)
     } else {
         bail!("{}", reply.message)
@@ -156,12 +214,15 @@ pub struct RegistryFile {
 }
 
 impl RegistryFile {
+    /// Writes this run's registry file, after removing the files of runs whose fleet is gone.
     pub fn create(run: &str, out: &Path) -> anyhow::Result<Self> {
+        remove_stale();
+        let own = std::process::id();
         let file = Self {
             path: registry_path(run),
             registry: Registry {
                 run: run.to_string(),
-                fleet_pid: std::process::id(),
+                fleet: ProcessId::of(own).with_context(|| format!("reading /proc/{own}/stat"))?,
                 out: out.to_path_buf(),
                 processes: Vec::new(),
             },
@@ -171,16 +232,18 @@ impl RegistryFile {
     }
 
     pub fn fleet_pid(&self) -> u32 {
-        self.registry.fleet_pid
+        self.registry.fleet.pid
     }
 
-    /// Adds a process, or gives a restarted one its new pid.
+    /// Adds a process, or gives a restarted one its new pid. A process that exited before it
+    /// could be looked at is recorded with start time 0, which no live process has.
     pub fn add(&mut self, name: &str, pid: u32) -> anyhow::Result<()> {
+        let process = ProcessId::of(pid).unwrap_or(ProcessId { pid, start: 0 });
         match self.registry.processes.iter_mut().find(|e| e.name == name) {
-            Some(entry) => entry.pid = pid,
+            Some(entry) => entry.process = process,
             None => self.registry.processes.push(Entry {
                 name: name.to_string(),
-                pid,
+                process,
             }),
         }
         self.write()
@@ -205,16 +268,24 @@ impl Drop for RegistryFile {
     }
 }
 
+/// The registry files (and sockets) of runs whose fleet is gone; a live run's are left.
+fn remove_stale() {
+    for registry in all().into_iter().flatten().filter(Registry::is_stale) {
+        let _ = std::fs::remove_file(registry_path(&registry.run));
+        // The socket's pid may be a live fleet's now; only a socket nobody listens on goes.
+        let socket = socket_path(registry.fleet.pid);
+        if std::os::unix::net::UnixStream::connect(&socket).is_err() {
+            let _ = std::fs::remove_file(socket);
+        }
+    }
+}
+
 /// A process's state from `/proc/<pid>/stat`: running, sleeping, stopped, zombie, or gone.
 pub fn process_state(pid: u32) -> &'static str {
     let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
         return "exited";
     };
-    // The state follows the command name, which is in parentheses and may contain spaces.
-    let state = stat
-        .rfind(')')
-        .and_then(|end| stat.get(end + 2..end + 3))
-        .unwrap_or("?");
+    let state = stat_fields(&stat).and_then(|mut f| f.next()).unwrap_or("?");
     match state {
         "R" => "running",
         "S" | "D" | "I" => "sleeping",
@@ -254,9 +325,10 @@ fn all() -> anyhow::Result<Vec<Registry>> {
 }
 
 fn supervisor_state(registry: &Registry) -> &'static str {
-    match process_state(registry.fleet_pid) {
-        "exited" | "zombie" => "stale (its fleet is gone)",
-        _ => "running",
+    if registry.is_stale() {
+        "stale (its fleet is gone)"
+    } else {
+        "running"
     }
 }
 
@@ -265,13 +337,13 @@ pub fn ps(run: Option<&str>) -> anyhow::Result<ExitCode> {
     let Some(run) = run else {
         let runs = all()?;
         if runs.is_empty() {
-            println!("no running fleet");
+            outln!("no running fleet");
         }
         for registry in runs {
-            println!(
+            outln!(
                 "{}  fleet pid {}  {}  {}",
                 registry.run,
-                registry.fleet_pid,
+                registry.fleet.pid,
                 supervisor_state(&registry),
                 registry.out.display()
             );
@@ -279,19 +351,19 @@ pub fn ps(run: Option<&str>) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     };
     let registry = read(run)?;
-    println!(
+    outln!(
         "run {}  fleet pid {}  {}",
         registry.run,
-        registry.fleet_pid,
+        registry.fleet.pid,
         supervisor_state(&registry)
     );
-    println!("{:<14} {:>8}  state", "process", "pid");
+    outln!("{:<14} {:>8}  state", "process", "pid");
     for entry in &registry.processes {
-        println!(
+        outln!(
             "{:<14} {:>8}  {}",
             entry.name,
-            entry.pid,
-            process_state(entry.pid)
+            entry.process.pid,
+            entry.process.state()
         );
     }
     Ok(ExitCode::SUCCESS)
@@ -338,13 +410,24 @@ fn find<'a>(registry: &'a Registry, process: &str) -> anyhow::Result<&'a Entry> 
 pub fn signal(action: Action, run: &str, process: &str) -> anyhow::Result<ExitCode> {
     let registry = read(run)?;
     let entry = find(&registry, process)?;
-    if process_state(entry.pid) == "exited" {
-        bail!("{} (pid {}) has already exited", entry.name, entry.pid);
+    let pid = entry.process.pid;
+    if !entry.process.is_alive() {
+        let reused = ProcessId::of(pid).is_some_and(|now| now != entry.process);
+        bail!(
+            "{} (pid {pid}) of run {} has already exited{}",
+            entry.name,
+            registry.run,
+            if reused {
+                "; its pid is another process's now, which is left alone"
+            } else {
+                ""
+            }
+        );
     }
-    let pid = i32::try_from(entry.pid).context("pid out of range")?;
-    kill(Pid::from_raw(pid), action.signal())
-        .with_context(|| format!("signalling {} (pid {})", entry.name, entry.pid))?;
-    println!(
+    let raw = i32::try_from(pid).context("pid out of range")?;
+    kill(Pid::from_raw(raw), action.signal())
+        .with_context(|| format!("signalling {} (pid {pid})", entry.name))?;
+    outln!(
         "{} {} (pid {}) of run {}",
         match action {
             Action::Kill => "killed",
@@ -352,7 +435,7 @@ pub fn signal(action: Action, run: &str, process: &str) -> anyhow::Result<ExitCo
             Action::Resume => "resumed",
         },
         entry.name,
-        entry.pid,
+        pid,
         registry.run
     );
     Ok(ExitCode::SUCCESS)
@@ -372,24 +455,38 @@ mod tests {
     }
 
     #[test]
+    fn a_process_is_known_by_its_pid_and_start_time() {
+        let own = ProcessId::of(std::process::id()).expect("own stat");
+        assert!(own.start > 0 && own.is_alive(), "{own:?}");
+        let reused = ProcessId {
+            start: own.start + 1,
+            ..own
+        };
+        assert!(!reused.is_alive());
+        assert_eq!(reused.state(), "exited");
+    }
+
+    #[test]
     fn processes_are_found_by_agent_id_or_name() {
+        let process = |pid| ProcessId { pid, start: 1 };
         let registry = Registry {
             run: "r".into(),
-            fleet_pid: 1,
+            fleet: process(1),
             out: PathBuf::from("out"),
             processes: vec![
                 Entry {
                     name: "plant".into(),
-                    pid: 10,
+                    process: process(10),
                 },
                 Entry {
                     name: "agent-3".into(),
-                    pid: 13,
+                    process: process(13),
                 },
             ],
         };
-        assert_eq!(find(&registry, "3").map(|e| e.pid).ok(), Some(13));
-        assert_eq!(find(&registry, "plant").map(|e| e.pid).ok(), Some(10));
+        let pid = |name| find(&registry, name).map(|e| e.process.pid).ok();
+        assert_eq!(pid("3"), Some(13));
+        assert_eq!(pid("plant"), Some(10));
         let error = find(&registry, "4").expect_err("no agent 4");
         assert!(error.to_string().contains("plant, agent-3"), "{error}");
     }

@@ -4,6 +4,9 @@
 // arguments; rustdoc would read them as HTML.
 #![allow(rustdoc::invalid_html_tags)]
 
+#[macro_use]
+mod terminal;
+
 mod bench_scale;
 mod children;
 mod live;
@@ -154,7 +157,7 @@ fn main() -> ExitCode {
     {
         Ok(runtime) => runtime,
         Err(error) => {
-            eprintln!("error: cannot start the async runtime: {error}");
+            errln!("error: cannot start the async runtime: {error}");
             return ExitCode::FAILURE;
         }
     };
@@ -242,7 +245,7 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(error) => {
-            eprintln!("error: {error:#}");
+            errln!("error: {error:#}");
             ExitCode::FAILURE
         }
     }
@@ -251,11 +254,11 @@ fn main() -> ExitCode {
 fn validate(path: &std::path::Path) -> anyhow::Result<ExitCode> {
     match scenario::load(path, &kinds::REGISTRY) {
         Ok(scenario) => {
-            println!("ok: {}", scenario.summary_line());
+            outln!("ok: {}", scenario.summary_line());
             Ok(ExitCode::SUCCESS)
         }
         Err(error) => {
-            eprintln!("error: {error}");
+            errln!("error: {error}");
             Ok(ExitCode::from(2))
         }
     }

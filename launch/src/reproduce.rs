@@ -65,7 +65,7 @@ async fn run_scenario_file(
 ) -> anyhow::Result<(Value, PathBuf)> {
     let path = path.to_path_buf();
     let scenario = scenario::load(&path, &kinds::REGISTRY)?;
-    eprintln!("running {name} ...");
+    errln!("running {name} ...");
     let options = RunOptions {
         scenario: path,
         out: Some(out.join(name)),
@@ -81,7 +81,7 @@ async fn run_scenario_file(
 /// Writes `REPORT.md` and prints it.
 fn write_report(out: &Path, report: &str) -> anyhow::Result<()> {
     std::fs::write(out.join("REPORT.md"), report).context("writing REPORT.md")?;
-    println!("{report}");
-    println!("report: {}", out.join("REPORT.md").display());
+    outln!("{report}");
+    outln!("report: {}", out.join("REPORT.md").display());
     Ok(())
 }

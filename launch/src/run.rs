@@ -10,6 +10,7 @@ use coordinator::progress::{self, FromLauncher, Line};
 use indicatif::{ProgressBar, ProgressStyle};
 use msgs::RunId;
 use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::signal::unix::{signal, SignalKind};
 use tokio::sync::mpsc;
 
 use crate::children::{self, FleetChild, SpawnSpec};
@@ -18,6 +19,8 @@ use crate::table;
 
 const READY_TIMEOUT: Duration = Duration::from_secs(30);
 const STOP_GRACE: Duration = Duration::from_secs(2);
+/// How long a stopped coordinator may take to write its results before it is killed.
+const RESULTS_GRACE: Duration = Duration::from_secs(30);
 /// After the coordinator is done, how long the others get to exit by themselves.
 const EXIT_GRACE: Duration = Duration::from_secs(5);
 /// After the plant or the coordinator died, how long the others get to leave by themselves.
@@ -82,15 +85,15 @@ pub async fn run_and_report(options: &RunOptions) -> anyhow::Result<ExitCode> {
         match scenario::load_with(&options.scenario, &options.overrides(), &kinds::REGISTRY) {
             Ok(scenario) => scenario,
             Err(error) => {
-                eprintln!("error: {error}");
+                errln!("error: {error}");
                 return Ok(ExitCode::from(2));
             }
         };
     let result = run_fleet(options, &scenario).await?;
     if let Some(summary) = &result.summary {
-        println!("{}", table::summary_table(summary));
+        outln!("{}", table::summary_table(summary));
     }
-    println!("results: {}", result.out.display());
+    outln!("results: {}", result.out.display());
     if result.completed {
         Ok(ExitCode::SUCCESS)
     } else {
@@ -98,12 +101,18 @@ pub async fn run_and_report(options: &RunOptions) -> anyhow::Result<ExitCode> {
             .summary
             .as_ref()
             .and_then(|s| s["end_reason"].as_str())
-            .unwrap_or("unknown")
+            .unwrap_or("no summary.json was written (see logs/coordinator.log)")
             .to_string();
-        eprintln!("error: the run did not complete: {reason}");
+        errln!("error: the run did not complete: {reason}");
         Ok(ExitCode::FAILURE)
     }
 }
+
+/// `fleet` was asked to stop (Ctrl-C, SIGTERM): its children are stopped, the coordinator
+/// first, which writes what it collected.
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted by {0}: every process of the fleet was stopped")]
+struct Interrupted(&'static str);
 
 /// Runs one scenario end to end; fails (after stopping every child) when a process dies.
 pub async fn run_fleet(
@@ -141,13 +150,19 @@ pub async fn run_fleet(
         restarts: 0,
         memory: crate::memory::MemoryLog::new(),
     };
-    eprintln!("run {run} (see it with `fleet ps {run}`)");
+    errln!("run {run} (see it with `fleet ps {run}`)");
     let outcome = fleet.supervise(options, scenario, &run).await;
     fleet.stop().await;
     if let Err(error) = bus::cleanup_dead_nodes() {
-        eprintln!("warning: cleaning up shared memory: {error}");
+        errln!("warning: cleaning up shared memory: {error}");
     }
-    outcome?;
+    // Interrupted, the coordinator still wrote what it had collected: report it like any end.
+    if let Err(error) = outcome {
+        match error.downcast_ref::<Interrupted>() {
+            Some(interrupted) => errln!("{interrupted}"),
+            None => return Err(error),
+        }
+    }
     let summary = std::fs::read_to_string(out.join("summary.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
@@ -231,8 +246,17 @@ impl Fleet {
         Ok(())
     }
 
+    /// Stops every child. The coordinator (the first) may take longer: a stop request makes it
+    /// write what it collected.
     async fn stop(&mut self) {
-        children::stop_all(&mut self.children, STOP_GRACE).await;
+        children::stop_all(&mut self.children, |child| {
+            if child.name == "coordinator" {
+                RESULTS_GRACE
+            } else {
+                STOP_GRACE
+            }
+        })
+        .await;
     }
 
     async fn supervise(
@@ -284,7 +308,7 @@ impl Fleet {
         bar.finish_and_clear();
         let _ = std::fs::remove_file(crate::live::socket_path(self.registry.fleet_pid()));
         if let Err(error) = self.memory.write(&out.join("memory.csv")) {
-            eprintln!("warning: writing memory.csv: {error}");
+            errln!("warning: writing memory.csv: {error}");
         }
         result
     }
@@ -366,9 +390,11 @@ impl Fleet {
         let mut children_checked: Option<tokio::time::Instant> = None;
         let ctrl_c = tokio::signal::ctrl_c();
         tokio::pin!(ctrl_c);
+        let mut terminate = signal(SignalKind::terminate()).context("handling SIGTERM")?;
         loop {
             tokio::select! {
-                _ = &mut ctrl_c => bail!("interrupted: every process of the fleet was stopped"),
+                _ = &mut ctrl_c => return Err(Interrupted("SIGINT").into()),
+                _ = terminate.recv() => return Err(Interrupted("SIGTERM").into()),
                 Some(line) = lines.recv() => match line {
                     Line::Progress { tick, .. } => {
                         self.tick = tick;
@@ -445,9 +471,10 @@ impl Fleet {
                 continue;
             }
             if abnormal && !coordinator_done {
-                eprintln!(
+                errln!(
                     "agent {} (pid {}) {how}; the fleet goes on without it",
-                    child.name, child.pid
+                    child.name,
+                    child.pid
                 );
             }
             let message = FromLauncher::Exited {

@@ -56,7 +56,7 @@ impl Fleet {
             FaultSpec::Delay { .. } | FaultSpec::Drop { .. } => Ok(String::new()),
         };
         if let Err(error) = result {
-            eprintln!("warning: scripted fault {index} on {process}: {error:#}");
+            errln!("warning: scripted fault {index} on {process}: {error:#}");
         }
         self.tell_coordinator(&FromLauncher::Applied { index })
             .await;
@@ -245,7 +245,7 @@ impl Fleet {
         self.resumes.retain(|(at, _)| !is_due(at));
         for name in due {
             if let Err(error) = self.resume(&name) {
-                eprintln!("warning: resuming {name}: {error:#}");
+                errln!("warning: resuming {name}: {error:#}");
             }
         }
     }

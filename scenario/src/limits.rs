@@ -30,6 +30,9 @@ pub const MAX_HORIZON: usize = 500;
 pub const MAX_DELAY_TICKS: u32 = 1000;
 /// Deepest chain of `base` files (child → base → base … at most this many bases).
 pub const MAX_BASE_DEPTH: usize = 8;
+/// Largest scenario file, bytes: a 4096-vessel fleet is well under 2 MiB; anything larger (or
+/// endless, like `/dev/zero`) is not a scenario.
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
 /// Relative tolerance of the symmetry check on weight matrices.
 pub const SYMMETRY_RELATIVE_TOLERANCE: f64 = 1e-9;
 /// Largest bound on the sequential-convex-programming iterations of the min-max controller.

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use toml::{Table, Value};
 
 use crate::error::ScenarioError;
-use crate::limits::MAX_BASE_DEPTH;
+use crate::limits::{MAX_BASE_DEPTH, MAX_FILE_BYTES};
 
 /// The merged document of a child file and its bases.
 #[derive(Debug)]
@@ -33,8 +33,42 @@ impl Merged {
 
 /// Reads a file, blaming the pseudo-field `(file)` when that fails.
 pub(crate) fn read(path: &Path) -> Result<String, ScenarioError> {
-    std::fs::read_to_string(path)
-        .map_err(|e| ScenarioError::new(path, "(file)", format!("cannot read file: {e}")))
+    read_limited(path).map_err(|problem| {
+        let reason = match problem {
+            FileProblem::Io(e) => format!("cannot read file: {e}"),
+            other => other.to_string(),
+        };
+        ScenarioError::new(path, "(file)", reason)
+    })
+}
+
+/// Why a file's text cannot be had.
+#[derive(Debug, thiserror::Error)]
+enum FileProblem {
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    #[error("is not a regular file")]
+    NotRegular,
+    #[error("is larger than {} MiB, too large for a scenario", MAX_FILE_BYTES >> 20)]
+    TooLarge,
+    #[error("is not UTF-8 text")]
+    NotText,
+}
+
+/// The text of a regular file of at most [`MAX_FILE_BYTES`]; a device, a pipe or a folder is
+/// refused before it is read, so nothing is read without end.
+fn read_limited(path: &Path) -> Result<String, FileProblem> {
+    use std::io::Read;
+    let file = std::fs::File::open(path)?;
+    if !file.metadata()?.is_file() {
+        return Err(FileProblem::NotRegular);
+    }
+    let mut bytes = Vec::new();
+    file.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(FileProblem::TooLarge);
+    }
+    String::from_utf8(bytes).map_err(|_| FileProblem::NotText)
 }
 
 /// Parses TOML text, reporting syntax errors as field `(syntax)` with a
@@ -86,8 +120,12 @@ pub(crate) fn resolve(
         };
         let base_path = base_path(&current, &base);
         check_chain(&files, &base_path, &current)?;
-        let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
-            let reason = format!("cannot read base file {}: {e}", base_path.display());
+        let base_text = read_limited(&base_path).map_err(|problem| {
+            let base = base_path.display();
+            let reason = match problem {
+                FileProblem::Io(e) => format!("cannot read base file {base}: {e}"),
+                other => format!("base file {base} {other}"),
+            };
             ScenarioError::new(&current, "base", reason)
         })?;
         layers.push(parse(&base_text, &base_path)?);

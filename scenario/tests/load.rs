@@ -160,3 +160,20 @@ fn a_time_scale_from_the_command_line_is_held_to_the_same_range() {
     let s = scenario::load_with(&path, &overrides, &REGISTRY).expect("in range");
     assert_eq!(s.clock.time_scale, 100.0);
 }
+
+#[test]
+fn special_and_huge_files_are_refused_before_they_are_read() {
+    let err = scenario::load(Path::new("/dev/zero"), &REGISTRY).expect_err("a device");
+    assert_eq!(err.field, "(file)");
+    assert!(err.reason.contains("not a regular file"), "{err}");
+    let dir = scratch("special");
+    std::fs::write(dir.join("child.toml"), "base = \"/dev/zero\"\n").expect("write");
+    let err = scenario::load(&dir.join("child.toml"), &REGISTRY).expect_err("a device as base");
+    assert_eq!(err.field, "base");
+    assert!(err.reason.contains("not a regular file"), "{err}");
+    let huge = format!("# {}\n", "x".repeat(17 << 20));
+    std::fs::write(dir.join("huge.toml"), huge).expect("write");
+    let err = scenario::load(&dir.join("huge.toml"), &REGISTRY).expect_err("too large");
+    assert_eq!(err.field, "(file)");
+    assert!(err.reason.contains("larger than 16 MiB"), "{err}");
+}

@@ -112,3 +112,34 @@ fn an_agent_with_a_wrong_run_or_id_exits_with_a_clear_error() {
         "{stderr}"
     );
 }
+
+/// Output that cannot be written (a full device, a closed pipe) is dropped: `fleet` ends as it
+/// would have, with no panic. Cost: two `fleet` commands of milliseconds.
+#[test]
+fn output_to_a_full_device_is_dropped_without_a_panic() {
+    let prefix = fleet_tests::unique_prefix("full-device");
+    let scratch = fleet_tests::Scratch::new("full-device");
+    for args in [
+        vec![
+            "validate".to_string(),
+            fleet_tests::scenario("ch4-ex1-proposed")
+                .display()
+                .to_string(),
+        ],
+        vec!["ps".to_string()],
+    ] {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .expect("/dev/full");
+        let result = fleet_tests::fleet(&prefix)
+            .env("TMPDIR", &scratch.path)
+            .args(&args)
+            .stdout(full)
+            .output()
+            .expect("fleet runs");
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert_eq!(result.status.code(), Some(0), "{args:?}: {stderr}");
+    }
+}

@@ -5,7 +5,8 @@
 use std::time::Duration;
 
 use fleet_tests::{
-    fleet, leftover_shared_memory, logs, remove_domain_counter, unique_prefix, ChildGuard, Scratch,
+    fleet, leftover_shared_memory, logs, read_summary, remove_domain_counter, unique_prefix,
+    ChildGuard, Scratch,
 };
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
@@ -27,8 +28,19 @@ fn processes_mentioning(needle: &str) -> Vec<String> {
 
 #[test]
 fn ctrl_c_stops_every_child_and_removes_the_runs_shared_memory() {
-    let prefix = unique_prefix("ctrlc");
-    let scratch = Scratch::new("ctrlc");
+    stopped_by(Signal::SIGINT, "ctrlc");
+}
+
+#[test]
+fn sigterm_to_fleet_stops_the_run_as_ctrl_c_does() {
+    stopped_by(Signal::SIGTERM, "sigterm");
+}
+
+/// `signal` to `fleet`: every child stops, no shared memory is left, and the summary holds
+/// what was collected up to then, its reason `interrupted`.
+fn stopped_by(signal: Signal, test: &str) {
+    let prefix = unique_prefix(test);
+    let scratch = Scratch::new(test);
     let (mut guard, out) = start_long_fleet(&prefix, &scratch);
     std::thread::sleep(Duration::from_millis(500));
     let needle = out.display().to_string();
@@ -38,13 +50,28 @@ fn ctrl_c_stops_every_child_and_removes_the_runs_shared_memory() {
         processes_mentioning(&needle)
     );
 
-    kill(Pid::from_raw(guard.0.id() as i32), Signal::SIGINT).expect("signal sent");
+    kill(Pid::from_raw(guard.0.id() as i32), signal).expect("signal sent");
     let status = guard
-        .wait_for(Duration::from_secs(15))
-        .expect("fleet exits after Ctrl-C");
+        .wait_for(Duration::from_secs(40))
+        .expect("fleet exits when interrupted");
     assert!(
         !status.success(),
         "an interrupted run must not report success"
+    );
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut guard.0.stderr.take().expect("piped"), &mut stderr)
+        .expect("readable");
+    assert!(
+        stderr.contains(&format!("interrupted by {signal}")),
+        "{stderr}"
+    );
+    assert!(stderr.contains("did not complete: interrupted"), "{stderr}");
+    let summary = read_summary(&out);
+    assert_eq!(summary["completed"], false, "{summary}");
+    assert_eq!(summary["end_reason"], "interrupted", "{summary}");
+    assert!(
+        summary["ticks"].as_u64().is_some_and(|t| t > 0),
+        "{summary}"
     );
     let survivors = processes_mentioning(&needle);
     assert!(

@@ -226,3 +226,93 @@ fn live_faults_act_on_a_running_fleet_and_a_fleet_beside_it_is_not_affected() {
     );
     assert_no_leftovers(&prefix);
 }
+
+/// The start time (`/proc/<pid>/stat` field 22) of a live process.
+fn start_time(pid: u32) -> u64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).expect("stat");
+    let after_name = &stat[stat.rfind(')').expect("a command name") + 1..];
+    after_name
+        .split_whitespace()
+        .nth(19)
+        .and_then(|s| s.parse().ok())
+        .expect("field 22")
+}
+
+#[test]
+fn a_stale_run_never_signals_a_process_that_took_its_pid() {
+    let prefix = unique_prefix("live-stale");
+    let scratch = Scratch::new("live-stale");
+    let tmp = scratch.path.join("tmp");
+    std::fs::create_dir_all(tmp.join("dmpc-fleets")).expect("registry folder");
+    // A run whose fleet was SIGKILLed: its fleet is gone and its agent's pid is now an
+    // unrelated process's (a `sleep` that started later than the recorded agent).
+    let mut gone = Command::new("true").spawn().expect("true");
+    let gone_pid = gone.id();
+    gone.wait().expect("reaped");
+    let bystander = fleet_tests::ChildGuard::spawn({
+        let mut c = Command::new("sleep");
+        c.arg("60");
+        c
+    });
+    let pid = bystander.0.id();
+    let registry = serde_json::json!({
+        "run": "stale-run",
+        "fleet": { "pid": gone_pid, "start": 1 },
+        "out": scratch.path.join("stale-out"),
+        "processes": [{ "name": "agent-1", "process": { "pid": pid, "start": start_time(pid) - 1 } }],
+    });
+    let file = tmp.join("dmpc-fleets/stale-run.json");
+    std::fs::write(&file, registry.to_string()).expect("registry");
+
+    for verb in ["stall", "kill", "delay"] {
+        let mut c = fleet_in(&prefix, &tmp);
+        c.args([verb, "stale-run", "1"]);
+        if verb == "delay" {
+            c.args(["2", "--for", "5"]);
+        }
+        let result = output(c);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(!result.status.success(), "{verb} must fail: {stderr}");
+        assert!(
+            stderr.contains("already exited") || stderr.contains("is gone"),
+            "{verb}: {stderr}"
+        );
+    }
+    let state = std::fs::read_to_string(format!("/proc/{pid}/stat")).expect("still there");
+    let state = state[state.rfind(')').expect("name") + 2..].chars().next();
+    assert_eq!(
+        state,
+        Some('S'),
+        "the bystander is neither stopped nor killed"
+    );
+    let list = stdout(&output({
+        let mut c = fleet_in(&prefix, &tmp);
+        c.arg("ps");
+        c
+    }));
+    assert!(
+        list.contains("stale-run") && list.contains("stale"),
+        "{list}"
+    );
+
+    // The next run removes the stale registry file and leaves nothing of its own.
+    let scenario = fleet_tests::scenario("ch4-ex1-proposed");
+    let mut c = fleet_in(&prefix, &tmp);
+    c.arg("run")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(scratch.path.join("next"));
+    let result = output(c);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    assert!(!file.exists(), "the stale run's registry file is removed");
+    assert!(
+        registry_files(&tmp).is_empty(),
+        "{:?}",
+        registry_files(&tmp)
+    );
+    assert_no_leftovers(&prefix);
+}

@@ -30,6 +30,10 @@ pub(crate) fn build(
     kinds: &kind::Registry,
 ) -> Result<Scenario, FieldError> {
     reject_non_finite(&table)?;
+    // Counted before the strict decoding, which would first trip over a vessel id beyond u16.
+    if let Some(toml::Value::Array(vessels)) = table.get("vessel") {
+        fleet::check_count(vessels.len())?;
+    }
     let mut table = table;
     let vessel_tables = take_vessel_tables(&mut table, kinds);
     let raw: RawScenario = decode(toml::Value::Table(table), "")?;

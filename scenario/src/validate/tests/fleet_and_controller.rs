@@ -17,19 +17,39 @@ fn fleet_must_not_be_empty() {
     assert!(err.reason.contains("empty"), "{err}");
 }
 
-#[test]
-fn fleet_size_is_bounded() {
+/// VALID with its links and vessels replaced by `vessels`.
+fn with_vessels(vessels: &str) -> String {
     let head = VALID
         .split("[[communication.link]]")
         .next()
         .unwrap_or_default();
     let controller = VALID.split("[controller]").nth(1).unwrap_or_default();
+    format!("{head}{vessels}[controller]{controller}")
+}
+
+#[test]
+fn fleet_size_is_bounded() {
     let vessels: String = (1..=4097)
         .map(|id| format!("[[vessel]]\nid = {id}\ninitial_state = [0.0, 0.0]\n"))
         .collect();
-    let err = load(&format!("{head}{vessels}[controller]{controller}")).expect_err("too many");
+    let err = load(&with_vessels(&vessels)).expect_err("too many");
     assert_eq!(err.field, "vessel");
     assert!(err.reason.contains("at most 4096"), "{err}");
+}
+
+#[test]
+fn a_fleet_beyond_the_id_range_is_refused_by_its_size() {
+    let vessels: String = (1..=100_000)
+        .map(|id| {
+            format!(
+                "[[vessel]]\nid = {id}\ninitial_state = [0.0, 0.0]\nneighbours = [{}]\n",
+                id + 1
+            )
+        })
+        .collect();
+    let err = load(&with_vessels(&vessels)).expect_err("too many");
+    assert_eq!(err.field, "vessel", "{err}");
+    assert!(err.reason.contains("100000 vessels, at most 4096"), "{err}");
 }
 
 #[test]
@@ -260,14 +280,10 @@ fn graph_rules_apply_only_when_the_kind_asks() {
 
 #[test]
 fn single_vessel_fleet_is_valid() {
-    let head = VALID
-        .split("[[communication.link]]")
-        .next()
-        .unwrap_or_default();
-    let controller = VALID.split("[controller]").nth(1).unwrap_or_default();
-    let text =
-        format!("{head}[[vessel]]\nid = 5\ninitial_state = [0.0, 0.0]\n[controller]{controller}");
-    let s = load(&text).expect("valid");
+    let s = load(&with_vessels(
+        "[[vessel]]\nid = 5\ninitial_state = [0.0, 0.0]\n",
+    ))
+    .expect("valid");
     assert!(s.links.is_empty());
     assert_eq!(
         s.summary_line(),
