@@ -18,6 +18,20 @@ pub struct ExperimentRun<'a> {
     pub dir: &'a Path,
 }
 
+/// The absolute path of `scenarios/<name>.toml` at the top of the workspace, for a kind crate
+/// in `controllers/<kind>/` (expanded in the caller, so fixed at the caller's build).
+#[macro_export]
+macro_rules! workspace_scenario {
+    ($name:literal) => {
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/",
+            $name,
+            ".toml"
+        )
+    };
+}
+
 /// `fleet reproduce <name>`: `fleet` runs `scenarios` in order into `out/<stem>`, then calls
 /// `report`, which may draw figures into `out` and returns the text of `out/REPORT.md`.
 #[derive(Debug, Clone, Copy)]
@@ -25,8 +39,9 @@ pub struct Experiment {
     pub name: &'static str,
     /// One line for `fleet reproduce`'s list.
     pub about: &'static str,
-    /// Absolute paths (the kind's crate folder, `concat!(env!("CARGO_MANIFEST_DIR"), ...)`), so
-    /// that the experiment runs from any working directory of the checkout's build.
+    /// Absolute paths (the kind's crate folder, `concat!(env!("CARGO_MANIFEST_DIR"), ...)`, or
+    /// [`workspace_scenario!`]), so that the experiment runs from any working directory of the
+    /// checkout's build.
     pub scenarios: &'static [&'static str],
     pub report: fn(&[ExperimentRun<'_>], &Path) -> Result<String, KindError>,
     /// Whether a run's `summary.json` counts as a result; `fleet reproduce` fails when one does

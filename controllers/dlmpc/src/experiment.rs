@@ -11,29 +11,18 @@ use kind::run::solve_time_stats;
 use kind::{Experiment, ExperimentRun, KindError};
 use serde_json::Value;
 
-macro_rules! scenario {
-    ($name:literal) => {
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/",
-            $name,
-            ".toml"
-        )
-    };
-}
-
 /// The experiment, for [`crate::DlmpcKind`]'s `experiments`.
 pub const TABLE_5_1_EXPERIMENT: Experiment = Experiment {
     name: "table-5.1",
     about: "thesis Section 5.4: the collision test and Table 5.1 (DLMPC and the auxiliary law, with and without the ESO)",
     scenarios: &[
-        scenario!("ch5-test1-no-ca"),
-        scenario!("ch5-test1-ca"),
-        scenario!("ch5-test1-ca-dist"),
-        scenario!("ch5-test2-aux-noeso"),
-        scenario!("ch5-test2-dlmpc-noeso"),
-        scenario!("ch5-test2-aux-eso"),
-        scenario!("ch5-test2-dlmpc-eso"),
+        kind::workspace_scenario!("ch5-test1-no-ca"),
+        kind::workspace_scenario!("ch5-test1-ca"),
+        kind::workspace_scenario!("ch5-test1-ca-dist"),
+        kind::workspace_scenario!("ch5-test2-aux-noeso"),
+        kind::workspace_scenario!("ch5-test2-dlmpc-noeso"),
+        kind::workspace_scenario!("ch5-test2-aux-eso"),
+        kind::workspace_scenario!("ch5-test2-dlmpc-eso"),
     ],
     report,
     accepts,

@@ -14,26 +14,11 @@ pub const TABLE_3_1: Experiment = Experiment {
     name: "table-3.1",
     about: "thesis Table 3.1: P-DMPC, ST-DMPC, ST-DMPC-D, P-DeMPC, ST-DeMPC (Figures 3.2-3.8)",
     scenarios: &[
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/ch3-p-dmpc.toml"
-        ),
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/ch3-st-dmpc.toml"
-        ),
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/ch3-st-dmpc-d.toml"
-        ),
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/ch3-p-dempc.toml"
-        ),
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/ch3-st-dempc.toml"
-        ),
+        kind::workspace_scenario!("ch3-p-dmpc"),
+        kind::workspace_scenario!("ch3-st-dmpc"),
+        kind::workspace_scenario!("ch3-st-dmpc-d"),
+        kind::workspace_scenario!("ch3-p-dempc"),
+        kind::workspace_scenario!("ch3-st-dempc"),
     ],
     report,
     accepts: kind::experiment::completed,

@@ -10,26 +10,15 @@ use kind::run::solve_time_stats;
 use kind::{Experiment, ExperimentRun, KindError};
 use serde_json::Value;
 
-macro_rules! scenario {
-    ($name:literal) => {
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/",
-            $name,
-            ".toml"
-        )
-    };
-}
-
 /// The experiment, for [`crate::TubePlatoonKind`]'s `experiments`.
 pub const FIG_6_EXPERIMENT: Experiment = Experiment {
     name: "fig-6",
     about: "thesis Section 6.5: the tube platoon and its nominal baselines (Figures 6.2-6.4), and 20 vessels",
     scenarios: &[
-        scenario!("ch6-platoon"),
-        scenario!("ch6-platoon-nominal"),
-        scenario!("ch6-platoon-nominal-measured"),
-        scenario!("ch6-platoon-20"),
+        kind::workspace_scenario!("ch6-platoon"),
+        kind::workspace_scenario!("ch6-platoon-nominal"),
+        kind::workspace_scenario!("ch6-platoon-nominal-measured"),
+        kind::workspace_scenario!("ch6-platoon-20"),
     ],
     report,
     accepts: kind::experiment::completed,
