@@ -175,7 +175,7 @@ pub fn run(
 
     let mut collected = Collected::default();
     let mut state = Watch::new(scenario);
-    let mut latest_tick = 0;
+    let mut next_tick = 0;
     // Every way the watch ends is a reason in the summary; what was collected is kept.
     let ended = loop {
         match watch_once(
@@ -185,7 +185,7 @@ pub fn run(
             &mut collected,
             &mut faults,
             &mut state,
-            &mut latest_tick,
+            &mut next_tick,
         ) {
             Ok(None) => {}
             Ok(Some(reason)) => break reason,
@@ -245,7 +245,7 @@ fn watch_once(
     collected: &mut Collected,
     faults: &mut FaultControl,
     state: &mut Watch,
-    latest_tick: &mut u64,
+    next_tick: &mut u64,
 ) -> Result<Option<Option<String>>, CollectError> {
     // Delivers the setup history to processes that connected since the last call.
     ports.setup.update_connections()?;
@@ -254,14 +254,14 @@ fn watch_once(
         state.heard();
     }
     if let Some(tick) = news.latest_tick {
-        *latest_tick = tick;
+        *next_tick = tick + 1;
         announce(&progress::progress_line(tick + 1, scenario.duration_ticks));
     }
     let control = &mut ports.control.as_mut().ok_or(CollectError::ControlGone)?.1;
     for (index, tick) in news.faults_due {
         faults.fault_due(bus, index, tick, control)?;
     }
-    if let Some(reason) = faults.poll(bus, *latest_tick, control)? {
+    if let Some(reason) = faults.poll(bus, *next_tick, control)? {
         return Ok(Some(Some(reason)));
     }
     let expected = scenario.vessels.len().saturating_sub(faults.dead.len());
@@ -272,7 +272,7 @@ fn watch_once(
     Ok(None)
 }
 
-pub(crate) fn announce(line: &str) {
+pub fn announce(line: &str) {
     let mut stdout = std::io::stdout().lock();
     // `fleet` reads these lines; if it is gone there is nobody to tell.
     let _ = writeln!(stdout, "{line}");

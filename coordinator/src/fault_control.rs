@@ -23,6 +23,10 @@ const REAP_PERIOD: Duration = Duration::from_millis(200);
 /// start. Each look reads every node's details file: at the 200 ms period it was a third of the
 /// coordinator's samples in a 100-agent fleet (HISTORY.md 3.10).
 const SUPERVISED_REAP_PERIOD: Duration = Duration::from_secs(2);
+/// Before the first tick, how often the agents gone so far are announced again: the plant may
+/// subscribe to the control service after the first announcement (it starts beside the
+/// agents), and it waits for every agent that is neither ready nor announced gone.
+const START_UP_REANNOUNCE: Duration = Duration::from_millis(100);
 
 /// A fault that was injected, as `summary.json` lists it.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,7 +37,8 @@ pub struct FaultRecord {
     pub agent: u16,
     /// The first tick the fault acts on.
     pub tick: u64,
-    /// `script` or `live`.
+    /// `script`, `live`, or `external`: a process that ended with no fault to explain it
+    /// (killed from outside the runtime, crashed, or exited with an error).
     pub source: &'static str,
     /// Link faults: the first tick after the fault.
     pub until_tick: Option<u64>,
@@ -58,6 +63,7 @@ pub struct FaultControl {
     scripted: BTreeMap<u32, ScriptedFault>,
     launcher: Option<Receiver<FromLauncher>>,
     last_reap: Instant,
+    last_announcement: Instant,
     /// [`REAP_PERIOD`] or [`SUPERVISED_REAP_PERIOD`], longer in a large fleet
     /// ([`bus::node_watch_period`]).
     reap_period: Duration,
@@ -65,6 +71,9 @@ pub struct FaultControl {
     abort: Abort,
     /// Agents whose process is gone and not restarted: no final report will come from them.
     pub dead: BTreeSet<VesselId>,
+    /// Agents whose process a scripted or live kill ended, until their restart: their end is
+    /// no news. Any other end of an agent is recorded as an external fault.
+    explained: BTreeSet<VesselId>,
     pub faults: Vec<FaultRecord>,
     pub process_events: Vec<ProcessEvent>,
 }
@@ -80,6 +89,7 @@ impl FaultControl {
             scripted,
             launcher: with_launcher.then(read_launcher),
             last_reap: Instant::now(),
+            last_announcement: Instant::now(),
             abort: None,
             reap_period: bus::node_watch_period(
                 if with_launcher {
@@ -90,6 +100,7 @@ impl FaultControl {
                 scenario.vessels.len() + 2,
             ),
             dead: BTreeSet::new(),
+            explained: BTreeSet::new(),
             faults: Vec::new(),
             process_events: Vec::new(),
         })
@@ -163,28 +174,69 @@ impl FaultControl {
 
     fn on_applied(&mut self, agent: VesselId, kind: &FaultKind) {
         match kind {
-            FaultKind::Restart => {
-                self.dead.remove(&agent);
-            }
-            FaultKind::Kill => {
-                self.dead.insert(agent);
-            }
+            FaultKind::Restart => self.restarted(agent),
+            FaultKind::Kill => self.killed(agent),
             _ => {}
         }
     }
 
-    /// Messages from `fleet`, and iceoryx2's dead nodes. `latest_tick`: the last tick recorded.
+    /// A kill the runtime applied: the agent's end is explained.
+    fn killed(&mut self, agent: VesselId) {
+        self.dead.insert(agent);
+        self.explained.insert(agent);
+    }
+
+    /// A new process for `agent`: its next end is news again.
+    fn restarted(&mut self, agent: VesselId) {
+        self.dead.remove(&agent);
+        self.explained.remove(&agent);
+    }
+
+    /// `agent`'s process is gone (`how`: `kill` for a signal, `exit` for an error status):
+    /// the plant stops waiting for it, and an end no fault explains is recorded as an
+    /// external fault at `tick`.
+    fn agent_gone(
+        &mut self,
+        agent: VesselId,
+        (tick, how): (u64, &'static str),
+        control: &mut Publisher,
+    ) -> Result<(), BusError> {
+        self.dead.insert(agent);
+        control.send(&RunControl::AgentDown { agent })?;
+        if self.explained.insert(agent) {
+            tracing::warn!(%agent, tick, how, "an agent ended with no fault to explain it");
+            self.faults.push(FaultRecord {
+                index: None,
+                kind: how,
+                agent: agent.get(),
+                tick,
+                source: "external",
+                until_tick: None,
+                applied: true,
+            });
+        }
+        Ok(())
+    }
+
+    /// Messages from `fleet`, and iceoryx2's dead nodes. `next_tick`: the first tick not yet
+    /// recorded, the first a fault found now acts on.
     pub fn poll(
         &mut self,
         bus: &Bus,
-        latest_tick: u64,
+        next_tick: u64,
         control: &mut Publisher,
     ) -> Result<Abort, BusError> {
         while let Some(message) = self.next_from_launcher() {
-            self.on_launcher(bus, message, latest_tick, control)?;
+            self.on_launcher(bus, message, next_tick, control)?;
         }
         if self.last_reap.elapsed() >= self.reap_period {
-            self.reap(bus, latest_tick, control)?;
+            self.reap(bus, next_tick, control)?;
+        }
+        if next_tick == 0 && self.last_announcement.elapsed() >= START_UP_REANNOUNCE {
+            self.last_announcement = Instant::now();
+            for &agent in &self.dead {
+                control.send(&RunControl::AgentDown { agent })?;
+            }
         }
         Ok(self.abort.take())
     }
@@ -206,7 +258,7 @@ impl FaultControl {
         &mut self,
         bus: &Bus,
         message: FromLauncher,
-        latest_tick: u64,
+        next_tick: u64,
         control: &mut Publisher,
     ) -> Result<(), BusError> {
         match message {
@@ -216,28 +268,37 @@ impl FaultControl {
                     self.record(&fault, true);
                     if fault.kind == FaultKind::Kill {
                         // Tell the plant now rather than at the next periodic look.
-                        self.reap(bus, latest_tick, control)?;
+                        self.reap(bus, next_tick, control)?;
                     }
                 }
                 control.send(&RunControl::FaultApplied { index })?;
             }
             FromLauncher::Live { agent, fault } => match VesselId::new(u64::from(agent)) {
-                Ok(id) => self.live(bus, id, fault, latest_tick + 1, control)?,
+                Ok(id) => self.live(bus, id, fault, next_tick, control)?,
                 // `fleet` checked the name against its own children; an id 0 is a bug there.
                 Err(error) => tracing::warn!(%error, "live fault on an invalid agent ignored"),
             },
             FromLauncher::Exited { process, status } => {
                 tracing::warn!(%process, %status, "a process of the fleet ended");
                 if let Some(agent) = agent_of(&process) {
-                    self.dead.insert(agent);
+                    if status.is_clean() {
+                        self.dead.insert(agent);
+                    } else {
+                        let at = (next_tick, status.fault_kind());
+                        self.agent_gone(agent, at, control)?;
+                    }
+                } else if process == "plant" && !status.is_clean() {
+                    // One that failed and left cleanly leaves no dead node to find.
+                    control.send(&RunControl::Abort)?;
+                    self.abort = Some(format!("aborted: plant {status}"));
                 }
                 self.process_events.push(ProcessEvent {
-                    tick: latest_tick,
+                    tick: next_tick.saturating_sub(1),
                     process,
-                    what: status,
+                    what: status.to_string(),
                 });
                 // A process killed without leaving cleanly leaves a dead node: find it now.
-                self.reap(bus, latest_tick, control)?;
+                self.reap(bus, next_tick, control)?;
             }
         }
         Ok(())
@@ -264,10 +325,10 @@ impl FaultControl {
                 // `fleet` says so before it starts the new process: the old one's dead node
                 // goes now, so that it is never taken for the new one.
                 self.reap(bus, tick, control)?;
-                self.dead.remove(&agent);
+                self.restarted(agent);
             }
             LiveFault::Kill => {
-                self.dead.insert(agent);
+                self.killed(agent);
                 self.reap(bus, tick, control)?;
             }
             _ => {}
@@ -286,20 +347,29 @@ impl FaultControl {
 
     /// iceoryx2's dead-node detection: a dead agent is reported to the plant (which stops
     /// waiting for it); a dead plant ends the run, at the return of the next
-    /// [`FaultControl::poll`] whichever look found it.
-    fn reap(&mut self, bus: &Bus, tick: u64, control: &mut Publisher) -> Result<(), BusError> {
+    /// [`FaultControl::poll`] whichever look found it. Without `fleet`, a dead agent no fault
+    /// explains is an external fault; with it, `fleet` tells of every end of its children
+    /// (a live kill's node may be found dead just before `fleet` says it killed it).
+    fn reap(&mut self, bus: &Bus, next_tick: u64, control: &mut Publisher) -> Result<(), BusError> {
         self.last_reap = Instant::now();
         for process in bus.reap_dead_processes()? {
             tracing::warn!(%process, "iceoryx2 reports the process dead");
             if let Some(agent) = agent_of(&process) {
-                self.dead.insert(agent);
-                control.send(&RunControl::AgentDown { agent })?;
+                if self.launcher.is_none() {
+                    self.agent_gone(agent, (next_tick, "kill"), control)?;
+                } else {
+                    self.dead.insert(agent);
+                    control.send(&RunControl::AgentDown { agent })?;
+                }
             } else if process == "plant" {
                 control.send(&RunControl::Abort)?;
-                self.abort = Some("the plant died (iceoryx2 reports its node dead)".to_string());
+                // `fleet`'s word on how it ended, if it came first, says more.
+                self.abort.get_or_insert_with(|| {
+                    "aborted: plant died (iceoryx2 reports its node dead)".into()
+                });
             }
             self.process_events.push(ProcessEvent {
-                tick,
+                tick: next_tick.saturating_sub(1),
                 process,
                 what: "dead node".to_string(),
             });

@@ -10,5 +10,6 @@ pub mod metrics;
 pub mod progress;
 pub mod results;
 pub mod results_clock;
+pub mod results_dir;
 mod results_kind;
 pub mod serve;

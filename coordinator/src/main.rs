@@ -60,7 +60,16 @@ fn run(args: &Args) -> anyhow::Result<ExitCode> {
     }
     let bus = bus::Bus::new(&args.run, "coordinator")?;
     let (collected, release) = coordinator::collect::run(&bus, &scenario, args.launcher)?;
-    let summary = coordinator::results::write_all(&args.out, &scenario, &collected)?;
+    let summary = match coordinator::results::write_all(&args.out, &scenario, &collected) {
+        Ok(summary) => summary,
+        Err(failure) => {
+            coordinator::collect::announce(&format!(
+                "{} {failure}",
+                coordinator::progress::RESULTS_LOST
+            ));
+            return Err(failure.into());
+        }
+    };
     // The summary is written: a fleet that does not leave in time (or a stop request while
     // it leaves) changes nothing in it.
     if let Err(error) = release.wait_for_fleet_exit(&bus, Duration::from_secs(5)) {

@@ -12,13 +12,17 @@ pub const PROGRESS: &str = "PROGRESS";
 pub const DONE: &str = "DONE";
 /// `FAULT <index>`: the plant waits until `fleet` has applied scripted fault `index`.
 pub const FAULT: &str = "FAULT";
+/// `RESULTS_LOST <reason>`: `summary.json` could not be written (a full disk); on stdout, which
+/// needs no disk, so that `fleet` can say why.
+pub const RESULTS_LOST: &str = "RESULTS_LOST";
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Line {
     Ready,
     Progress { tick: u64, total: u64 },
     Done { completed: bool },
     Fault { index: u32 },
+    ResultsLost { reason: String },
 }
 
 /// What `fleet` tells the coordinator about the processes it owns.
@@ -29,8 +33,45 @@ pub enum FromLauncher {
     Applied { index: u32 },
     /// A fault asked for on the command line (`fleet kill|stall|... RUN AGENT`), applied.
     Live { agent: u16, fault: LiveFault },
-    /// A process of the fleet ended (`status` as `fleet` describes it).
-    Exited { process: String, status: String },
+    /// A process of the fleet ended, and how.
+    Exited {
+        process: String,
+        status: ProcessExit,
+    },
+}
+
+/// How a process of the fleet ended, as `fleet` saw it reaped.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum ProcessExit {
+    /// It exited with this status.
+    Code(i32),
+    /// A signal ended it (its name: `SIGKILL`).
+    Signal(String),
+}
+
+impl ProcessExit {
+    /// Exited with status 0: the process left as it should.
+    pub fn is_clean(&self) -> bool {
+        matches!(self, ProcessExit::Code(0))
+    }
+
+    /// What an end that no fault explains counts as in `summary.json`'s `faults`.
+    pub fn fault_kind(&self) -> &'static str {
+        match self {
+            ProcessExit::Code(_) => "exit",
+            ProcessExit::Signal(_) => "kill",
+        }
+    }
+}
+
+impl std::fmt::Display for ProcessExit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ProcessExit::Code(code) => write!(f, "exited with status {code}"),
+            ProcessExit::Signal(signal) => write!(f, "killed by signal {signal}"),
+        }
+    }
 }
 
 /// A fault asked for on a running fleet.
@@ -88,6 +129,13 @@ pub fn parse(line: &str) -> Option<Line> {
         FAULT => Some(Line::Fault {
             index: words.next()?.parse().ok()?,
         }),
+        RESULTS_LOST => Some(Line::ResultsLost {
+            reason: line
+                .trim_start()
+                .strip_prefix(RESULTS_LOST)?
+                .trim()
+                .to_string(),
+        }),
         _ => None,
     }
 }
@@ -106,6 +154,12 @@ mod tests {
         assert_eq!(parse("DONE false"), Some(Line::Done { completed: false }));
         assert_eq!(parse("noise"), None);
         assert_eq!(parse("FAULT 3"), Some(Line::Fault { index: 3 }));
+        assert_eq!(
+            parse("RESULTS_LOST disk full writing summary.json"),
+            Some(Line::ResultsLost {
+                reason: "disk full writing summary.json".into()
+            })
+        );
     }
 
     #[test]
@@ -121,7 +175,7 @@ mod tests {
             },
             FromLauncher::Exited {
                 process: "agent-3".into(),
-                status: "killed by signal SIGKILL".into(),
+                status: ProcessExit::Signal("SIGKILL".into()),
             },
         ] {
             assert_eq!(FromLauncher::parse(&message.to_line()), Some(message));
@@ -129,6 +183,11 @@ mod tests {
         assert_eq!(
             FromLauncher::parse("{\"applied\":{\"index\":1,\"x\":0}}"),
             None
+        );
+        assert_eq!(
+            FromLauncher::parse(r#"{"exited":{"process":"agent-3","status":"SIGKILL"}}"#),
+            None,
+            "an end is a code or a signal"
         );
     }
 }

@@ -16,29 +16,7 @@ use serde_json::{json, Value};
 use crate::collect::Collected;
 use crate::figures;
 use crate::metrics::{self, TrajectoryRecord};
-
-#[derive(Debug, thiserror::Error)]
-pub enum ResultsError {
-    #[error("writing {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
-    #[error("the {kind} controller's results: {source}")]
-    Kind {
-        kind: &'static str,
-        #[source]
-        source: kind::KindError,
-    },
-}
-
-pub(crate) fn write(dir: &Path, name: &str, contents: &str) -> Result<(), ResultsError> {
-    let path = dir.join(name);
-    std::fs::write(&path, contents).map_err(|source| ResultsError::Io {
-        path: path.display().to_string(),
-        source,
-    })
-}
+use crate::results_dir::{ResultsDir, WriteFailure};
 
 /// Flattens the plant log into rows, sorted by (tick, vessel).
 pub fn trajectory_records(records: &[TickRecord]) -> Vec<TrajectoryRecord> {
@@ -210,22 +188,21 @@ fn steps_in_order(collected: &Collected) -> Vec<StepReport> {
     steps
 }
 
-/// Writes the whole results directory. Returns the summary it wrote.
+/// Writes the whole results directory. Returns the summary it wrote; a file that could not be
+/// written makes the run incomplete, its failure the `end_reason` (unless the run had already
+/// ended for another reason) and listed in `write_failures`. Fails only when `summary.json`
+/// itself cannot be written.
 pub fn write_all(
     dir: &Path,
     scenario: &Scenario,
     collected: &Collected,
-) -> Result<Value, ResultsError> {
-    std::fs::create_dir_all(dir.join("figures")).map_err(|source| ResultsError::Io {
-        path: dir.display().to_string(),
-        source,
-    })?;
+) -> Result<Value, WriteFailure> {
+    let mut out = ResultsDir::create(dir);
     let rows = trajectory_records(&collected.records);
     let steps = steps_in_order(collected);
 
-    write(dir, "scenario.toml", &scenario.resolved_toml)?;
-    write(
-        dir,
+    out.write("scenario.toml", &scenario.resolved_toml);
+    out.write(
         "trajectories.csv",
         &trajectories_csv(
             &rows,
@@ -233,28 +210,36 @@ pub fn write_all(
             scenario.input_dim,
             scenario.model.disturbance_dim(),
         ),
-    )?;
-    write(dir, "agents.csv", &agents_csv(&steps))?;
-    write(dir, "events.jsonl", &events_jsonl(collected, &steps))?;
+    );
+    out.write("agents.csv", &agents_csv(&steps));
+    out.write("events.jsonl", &events_jsonl(collected, &steps));
 
     let mut metrics = metrics_json(scenario, &rows);
-    let kind = crate::results_kind::write(dir, scenario, collected, (&rows, &steps))?;
+    let kind = crate::results_kind::write(&mut out, scenario, collected, (&rows, &steps));
     if let Some(all) = metrics.as_object_mut() {
         all.extend(kind.metrics);
     }
+    let clock = crate::results_clock::write_all(&mut out, scenario, collected);
     let trigger_times: Vec<u64> = steps
         .iter()
         .filter(|s| s.triggered)
         .map(|s| s.solve_time_us)
         .collect();
+    let failures: Vec<String> = out.failures().iter().map(ToString::to_string).collect();
     let completed = collected.plant_end.as_ref().is_some_and(|e| e.completed)
-        && collected.abort_reason.is_none();
-    let summary = json!({
+        && collected.abort_reason.is_none()
+        && failures.is_empty();
+    let end_reason = collected
+        .abort_reason
+        .clone()
+        .or_else(|| failures.first().cloned())
+        .or_else(|| collected.plant_end.as_ref().map(|e| e.reason.clone()));
+    let mut summary = json!({
         "scenario": scenario.name,
         "seed": scenario.seed,
         "ticks": collected.ticks_run(),
         "completed": completed,
-        "end_reason": collected.abort_reason.clone().or_else(|| collected.plant_end.as_ref().map(|e| e.reason.clone())),
+        "end_reason": end_reason,
         "agents": agents_json(collected),
         // Every trigger of every agent (a self-triggered step solves all its H candidates).
         // Timing, so outside `metrics`.
@@ -269,12 +254,14 @@ pub fn write_all(
         "faults": crate::fault_control::faults_json(collected),
         "metrics": metrics,
     });
-    let mut summary = summary;
-    if let Some(clock) = crate::results_clock::write_all(dir, scenario, collected)? {
+    if let Some(clock) = clock {
         summary["clock"] = clock;
     }
+    if !failures.is_empty() {
+        summary["write_failures"] = json!(failures);
+    }
     let pretty = serde_json::to_string_pretty(&summary).unwrap_or_default();
-    write(dir, "summary.json", &(pretty + "\n"))?;
+    out.write_last("summary.json", &(pretty + "\n"))?;
     draw_figures(dir, scenario, &rows);
     Ok(summary)
 }

@@ -4,7 +4,6 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::Path;
 
 use msgs::plant_to_coordinator::InputSource;
 use scenario::{ClockMode, Scenario};
@@ -12,20 +11,20 @@ use serde_json::{json, Value};
 
 use crate::collect::Collected;
 use crate::metrics;
-use crate::results::{write, ResultsError};
+use crate::results_dir::ResultsDir;
 
 /// Writes the real-time files and returns the `clock` object; `None` in lockstep.
 pub fn write_all(
-    dir: &Path,
+    dir: &mut ResultsDir,
     scenario: &Scenario,
     collected: &Collected,
-) -> Result<Option<Value>, ResultsError> {
+) -> Option<Value> {
     if scenario.clock.mode != ClockMode::Realtime {
-        return Ok(None);
+        return None;
     }
-    write(dir, "timing.csv", &timing_csv(collected))?;
-    write(dir, "answers.csv", &answers_csv(collected))?;
-    Ok(Some(clock_json(scenario, collected)))
+    dir.write("timing.csv", &timing_csv(collected));
+    dir.write("answers.csv", &answers_csv(collected));
+    Some(clock_json(scenario, collected))
 }
 
 fn timing_csv(collected: &Collected) -> String {

@@ -1,15 +1,13 @@
 //! A plug-in controller kind's part of the results: its metrics, its state constraint and its
 //! own files and figures, computed over the run as [`kind::RunView`] shows it.
 
-use std::path::Path;
-
 use msgs::agent_to_coordinator::StepReport;
 use scenario::Scenario;
 use serde_json::{Map, Value};
 
 use crate::collect::Collected;
 use crate::metrics::TrajectoryRecord;
-use crate::results::ResultsError;
+use crate::results_dir::{ResultsDir, WriteFailure};
 
 /// What the kind adds to `summary.json`.
 #[derive(Debug, Default)]
@@ -20,13 +18,14 @@ pub struct KindResults {
     pub state_violations: usize,
 }
 
-/// Writes the kind's files into `dir` and returns what it adds to the summary.
+/// Writes the kind's files into `dir` and returns what it adds to the summary. What fails is
+/// recorded in `dir`: a kind's files that cannot be written do not cost its metrics.
 pub fn write(
-    dir: &Path,
+    dir: &mut ResultsDir,
     scenario: &Scenario,
     collected: &Collected,
     (rows, steps): (&[TrajectoryRecord], &[StepReport]),
-) -> Result<KindResults, ResultsError> {
+) -> KindResults {
     let plugged = &scenario.controller;
     let fleet = scenario.fleet();
     let mut diagnostics = collected.diagnostics.clone();
@@ -49,14 +48,22 @@ pub fn write(
             .filter(|end| !end.completed)
             .map(|end| end.reason.as_str()),
     };
-    let failed = |source: kind::KindError| ResultsError::Kind {
+    let failed = |source: kind::KindError| WriteFailure::Kind {
         kind: plugged.kind.name(),
         source,
     };
     let (kind, params) = (plugged.kind, &plugged.params);
-    kind.write_results(params, &run, dir).map_err(failed)?;
-    Ok(KindResults {
-        metrics: kind.metrics(params, &run).map_err(failed)?,
-        state_violations: kind.state_violations(params, &run).map_err(failed)?,
-    })
+    if let Err(error) = kind.write_results(params, &run, dir.path()) {
+        dir.failed(failed(error));
+    }
+    let mut results = KindResults::default();
+    match kind.metrics(params, &run) {
+        Ok(metrics) => results.metrics = metrics,
+        Err(error) => dir.failed(failed(error)),
+    }
+    match kind.state_violations(params, &run) {
+        Ok(violations) => results.state_violations = violations,
+        Err(error) => dir.failed(failed(error)),
+    }
+    results
 }

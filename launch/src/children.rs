@@ -6,6 +6,7 @@ use std::process::{ExitStatus, Stdio};
 use std::time::Duration;
 
 use anyhow::Context;
+use coordinator::progress::ProcessExit;
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 use tokio::process::{Child, Command};
@@ -112,17 +113,23 @@ pub async fn stop_all(children: &mut [FleetChild], grace: impl Fn(&FleetChild) -
     }
 }
 
-/// "exited with status 3", "killed by signal SIGKILL", ...
-pub fn describe(status: ExitStatus) -> String {
+/// How a child ended, as the coordinator is told it.
+pub fn exit_of(status: ExitStatus) -> ProcessExit {
     use std::os::unix::process::ExitStatusExt;
     match (status.code(), status.signal()) {
-        (Some(code), _) => format!("exited with status {code}"),
-        (None, Some(signal)) => match Signal::try_from(signal) {
-            Ok(signal) => format!("killed by signal {signal}"),
-            Err(_) => format!("killed by signal {signal}"),
-        },
-        (None, None) => "ended".to_string(),
+        (Some(code), _) => ProcessExit::Code(code),
+        (None, Some(signal)) => ProcessExit::Signal(match Signal::try_from(signal) {
+            Ok(signal) => signal.to_string(),
+            Err(_) => signal.to_string(),
+        }),
+        // `wait` only returns for a process that exited or was killed.
+        (None, None) => ProcessExit::Signal("unknown".to_string()),
     }
+}
+
+/// "exited with status 3", "killed by signal SIGKILL", ...
+pub fn describe(status: ExitStatus) -> String {
+    exit_of(status).to_string()
 }
 
 /// The last `lines` lines of a child's log and stderr files, for the user to see why it failed.

@@ -295,9 +295,12 @@ pub fn process_state(pid: u32) -> &'static str {
     }
 }
 
+/// A registry lists a run's processes: a few hundred bytes per process.
+const REGISTRY_MAX_BYTES: u64 = 16 << 20;
+
 fn read(run: &str) -> anyhow::Result<Registry> {
     let path = registry_path(run);
-    let text = std::fs::read_to_string(&path).with_context(|| {
+    let text = scenario::read_text(&path, REGISTRY_MAX_BYTES).with_context(|| {
         format!(
             "no running fleet {run:?} (no {}); `fleet ps` lists the running ones",
             path.display()
@@ -314,7 +317,10 @@ fn all() -> anyhow::Result<Vec<Registry>> {
     for entry in entries {
         let path = entry?.path();
         if path.extension().is_some_and(|e| e == "json") {
-            let text = std::fs::read_to_string(&path)?;
+            // Anything that is not a registry we wrote (a link to a device, garbage) is skipped.
+            let Ok(text) = scenario::read_text(&path, REGISTRY_MAX_BYTES) else {
+                continue;
+            };
             if let Ok(registry) = serde_json::from_str::<Registry>(&text) {
                 runs.push(registry);
             }

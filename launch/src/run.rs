@@ -60,7 +60,12 @@ pub struct RunResult {
     pub out: PathBuf,
     pub completed: bool,
     pub summary: Option<serde_json::Value>,
+    /// Why the coordinator could not write `summary.json`, if it said.
+    pub results_lost: Option<String>,
 }
+
+/// `summary.json` lists every agent: a few hundred bytes each.
+const SUMMARY_MAX_BYTES: u64 = 64 << 20;
 
 /// A run id: the scenario's name made safe, the time, and fleet's pid (two fleets started in the
 /// same second still differ).
@@ -97,12 +102,14 @@ pub async fn run_and_report(options: &RunOptions) -> anyhow::Result<ExitCode> {
     if result.completed {
         Ok(ExitCode::SUCCESS)
     } else {
-        let reason = result
-            .summary
-            .as_ref()
-            .and_then(|s| s["end_reason"].as_str())
-            .unwrap_or("no summary.json was written (see logs/coordinator.log)")
-            .to_string();
+        let reason = match (&result.summary, &result.results_lost) {
+            (Some(summary), _) => summary["end_reason"]
+                .as_str()
+                .unwrap_or("unknown")
+                .to_string(),
+            (None, Some(lost)) => format!("no summary.json was written: {lost}"),
+            (None, None) => "no summary.json was written (see logs/coordinator.log)".to_string(),
+        };
         errln!("error: the run did not complete: {reason}");
         Ok(ExitCode::FAILURE)
     }
@@ -149,6 +156,7 @@ pub async fn run_fleet(
         tick: 0,
         restarts: 0,
         memory: crate::memory::MemoryLog::new(),
+        results_lost: None,
     };
     errln!("run {run} (see it with `fleet ps {run}`)");
     let outcome = fleet.supervise(options, scenario, &run).await;
@@ -163,7 +171,8 @@ pub async fn run_fleet(
             None => return Err(error),
         }
     }
-    let summary = std::fs::read_to_string(out.join("summary.json"))
+    // Read back only if it is a file the coordinator wrote (not a device behind its name).
+    let summary = scenario::read_text(&out.join("summary.json"), SUMMARY_MAX_BYTES)
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
     let completed = summary
@@ -173,6 +182,7 @@ pub async fn run_fleet(
         out,
         completed,
         summary,
+        results_lost: fleet.results_lost,
     })
 }
 
@@ -214,6 +224,8 @@ pub(crate) struct Fleet {
     /// Restarts so far, for the log files' names.
     pub(crate) restarts: u32,
     pub(crate) memory: crate::memory::MemoryLog,
+    /// The coordinator's `RESULTS_LOST` reason.
+    pub(crate) results_lost: Option<String>,
 }
 
 impl Fleet {
@@ -401,6 +413,7 @@ impl Fleet {
                         bar.set_position(tick);
                     }
                     Line::Fault { index } => self.apply_scripted(index).await,
+                    Line::ResultsLost { reason } => self.results_lost = Some(reason),
                     _ => {}
                 },
                 Ok((stream, _)) = listener.accept() => self.serve_request(stream).await,
@@ -462,7 +475,7 @@ impl Fleet {
                     if child.name != "coordinator" {
                         let message = FromLauncher::Exited {
                             process: child.name.clone(),
-                            status: how,
+                            status: children::exit_of(status),
                         };
                         self.tell_coordinator(&message).await;
                     }
@@ -479,11 +492,39 @@ impl Fleet {
             }
             let message = FromLauncher::Exited {
                 process: child.name.clone(),
-                status: how,
+                status: children::exit_of(status),
             };
             self.tell_coordinator(&message).await;
         }
         Ok(None)
+    }
+
+    /// Before a restart: the old process of `name`, if it ended and nobody said so yet, is
+    /// reported now, so that the coordinator learns of its end before of its successor.
+    pub(crate) async fn report_ended_agent(&mut self, name: &str) -> anyhow::Result<()> {
+        let Some(child) = self.children.iter_mut().rev().find(|c| c.name == name) else {
+            return Ok(());
+        };
+        if child.ended {
+            return Ok(());
+        }
+        let Some(status) = child.child.try_wait()? else {
+            return Ok(());
+        };
+        child.ended = true;
+        let exit = children::exit_of(status);
+        if !exit.is_clean() {
+            errln!(
+                "agent {name} (pid {}) {exit}; the fleet goes on without it",
+                child.pid
+            );
+        }
+        let message = FromLauncher::Exited {
+            process: name.to_string(),
+            status: exit,
+        };
+        self.tell_coordinator(&message).await;
+        Ok(())
     }
 
     /// Waits until every child has ended, at most `limit`.

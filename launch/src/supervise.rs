@@ -51,7 +51,7 @@ impl Fleet {
                 };
                 self.stall(&process, Some(until))
             }
-            FaultSpec::Restart => self.restart(&process),
+            FaultSpec::Restart => self.restart(&process).await,
             // Link faults never reach `fleet`: the coordinator hands them to the agent.
             FaultSpec::Delay { .. } | FaultSpec::Drop { .. } => Ok(String::new()),
         };
@@ -100,10 +100,11 @@ impl Fleet {
                 // The coordinator first removes the old process's dead node, so that it is
                 // never taken for the new one.
                 let agent = self.restartable(&process)?;
+                self.report_ended_agent(&process).await?;
                 let fault = LiveFault::Restart;
                 self.tell_coordinator(&FromLauncher::Live { agent, fault })
                     .await;
-                return self.restart(&process);
+                return self.restart(&process).await;
             }
             LiveRequest::Delay {
                 extra_ticks,
@@ -220,9 +221,10 @@ impl Fleet {
         Ok(id)
     }
 
-    /// A new agent process for a vessel whose agent is gone.
-    fn restart(&mut self, name: &str) -> anyhow::Result<String> {
+    /// A new agent process for a vessel whose agent is gone (the old one's end reported first).
+    async fn restart(&mut self, name: &str) -> anyhow::Result<String> {
         let id = self.restartable(name)?;
+        self.report_ended_agent(name).await?;
         self.spawn_agent(id, true)?;
         let pid = self.children.last().map_or(0, |c| c.pid);
         Ok(format!("restarted {name} (pid {pid})"))

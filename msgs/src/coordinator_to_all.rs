@@ -22,7 +22,8 @@ pub enum RunControl {
     /// before its last messages are read takes them with it (its shared memory goes), so the
     /// plant and the agents wait for this before leaving.
     Collected,
-    /// iceoryx2 reports `agent`'s process dead: the plant stops waiting for it at once.
+    /// `agent`'s process is gone (iceoryx2 reports it dead, or `fleet` saw it end): the plant
+    /// stops waiting for it at once, at start-up too.
     AgentDown { agent: VesselId },
     /// The scripted fault `index` the plant paused for has been applied.
     FaultApplied { index: u32 },

@@ -8,6 +8,7 @@
 pub mod disturbance;
 pub mod dynamics;
 pub mod lockstep;
+mod ready;
 pub mod realtime;
 mod roster;
 pub mod vessel;

@@ -22,6 +22,7 @@ use nalgebra::DVector;
 
 use crate::disturbance::Disturbance;
 use crate::dynamics::{check_disturbance, DynamicsError};
+pub(crate) use crate::ready::wait_for_ready;
 use crate::roster::Roster;
 use crate::vessel::Vessel;
 
@@ -183,7 +184,10 @@ struct Plant<'a> {
 
 impl Plant<'_> {
     fn run(&mut self) -> Result<PlantOutcome, PlantError> {
-        wait_for_ready(self.bus, &self.ports, self.setup, &mut self.dropped_invalid)?;
+        let gone = wait_for_ready(self.bus, &self.ports, self.setup, &mut self.dropped_invalid)?;
+        for agent in gone {
+            self.roster.mark_down(agent, 0);
+        }
         tracing::info!(
             vessels = self.fleet.len(),
             ticks = self.setup.duration_ticks,
@@ -295,8 +299,7 @@ impl Plant<'_> {
     }
 
     fn count_invalid(&mut self, error: &msgs::DecodeError) {
-        self.dropped_invalid += 1;
-        tracing::warn!(%error, "dropped an invalid message");
+        crate::ready::count_invalid(&mut self.dropped_invalid, error);
     }
 
     /// Waits for the answer to `tick` of every agent that is up, at most the tick's deadline;
@@ -523,40 +526,6 @@ pub(crate) fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Ves
         phase,
         states,
     }
-}
-
-pub(crate) fn wait_for_ready(
-    bus: &Bus,
-    ports: &Ports,
-    setup: &PlantSetup,
-    dropped: &mut u64,
-) -> Result<(), PlantError> {
-    let mut waiting: BTreeSet<VesselId> = setup.vessels.iter().map(|v| v.id).collect();
-    let start = Instant::now();
-    let timeout = Duration::from_millis(setup.startup_timeout_ms);
-    while !waiting.is_empty() {
-        while let Some(received) = ports.answers.receive::<AgentToPlant>()? {
-            match received {
-                Ok(AgentToPlant::Ready { agent }) => {
-                    waiting.remove(&agent);
-                }
-                Ok(other) => tracing::debug!(?other, "answer before start ignored"),
-                Err(error) => {
-                    *dropped += 1;
-                    tracing::warn!(%error, "dropped an invalid answer");
-                }
-            }
-        }
-        if start.elapsed() > timeout {
-            let missing = waiting.iter().map(|id| id.get()).collect();
-            return Err(PlantError::AgentsNotReady {
-                missing,
-                waited_ms: setup.startup_timeout_ms,
-            });
-        }
-        bus.wait(Duration::from_millis(1))?;
-    }
-    Ok(())
 }
 
 /// Takes a sequence whose inputs have the vessel's input dimension, with its ancillary plan

@@ -80,6 +80,7 @@ fn run_ticks(
 ) -> Result<PlantOutcome, PlantError> {
     let mut watchdog = Watchdog::new();
     let mut dropped_invalid = 0;
+    // An agent gone before it was ready is simply late at every tick: nobody is waited for.
     wait_for_ready(bus, ports, setup, &mut dropped_invalid)?;
     let period = wall_period(setup);
     tracing::info!(

@@ -25,6 +25,7 @@ use std::path::Path;
 pub use error::ScenarioError;
 pub use faults::{Fault, FaultSpec, MAX_EXTRA_DELAY_TICKS, MAX_FAULTS};
 pub use kind::Registry;
+pub use source::{read_text, FileProblem};
 pub use types::{
     AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link,
     ModelSpec, Scenario, Vessel,

@@ -33,7 +33,7 @@ impl Merged {
 
 /// Reads a file, blaming the pseudo-field `(file)` when that fails.
 pub(crate) fn read(path: &Path) -> Result<String, ScenarioError> {
-    read_limited(path).map_err(|problem| {
+    read_text(path, MAX_FILE_BYTES).map_err(|problem| {
         let reason = match problem {
             FileProblem::Io(e) => format!("cannot read file: {e}"),
             other => other.to_string(),
@@ -44,29 +44,30 @@ pub(crate) fn read(path: &Path) -> Result<String, ScenarioError> {
 
 /// Why a file's text cannot be had.
 #[derive(Debug, thiserror::Error)]
-enum FileProblem {
+pub enum FileProblem {
     #[error("{0}")]
     Io(#[from] std::io::Error),
     #[error("is not a regular file")]
     NotRegular,
-    #[error("is larger than {} MiB, too large for a scenario", MAX_FILE_BYTES >> 20)]
-    TooLarge,
+    #[error("is larger than {} MiB", .limit >> 20)]
+    TooLarge { limit: u64 },
     #[error("is not UTF-8 text")]
     NotText,
 }
 
-/// The text of a regular file of at most [`MAX_FILE_BYTES`]; a device, a pipe or a folder is
-/// refused before it is read, so nothing is read without end.
-fn read_limited(path: &Path) -> Result<String, FileProblem> {
+/// The text of a regular file of at most `limit` bytes; a device (`/dev/zero`, `/dev/full`
+/// behind a link), a pipe or a folder is refused before it is read, so nothing is read
+/// without end. Every file the runtime reads back goes through here.
+pub fn read_text(path: &Path, limit: u64) -> Result<String, FileProblem> {
     use std::io::Read;
     let file = std::fs::File::open(path)?;
     if !file.metadata()?.is_file() {
         return Err(FileProblem::NotRegular);
     }
     let mut bytes = Vec::new();
-    file.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes)?;
-    if bytes.len() as u64 > MAX_FILE_BYTES {
-        return Err(FileProblem::TooLarge);
+    file.take(limit + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(FileProblem::TooLarge { limit });
     }
     String::from_utf8(bytes).map_err(|_| FileProblem::NotText)
 }
@@ -120,7 +121,7 @@ pub(crate) fn resolve(
         };
         let base_path = base_path(&current, &base);
         check_chain(&files, &base_path, &current)?;
-        let base_text = read_limited(&base_path).map_err(|problem| {
+        let base_text = read_text(&base_path, MAX_FILE_BYTES).map_err(|problem| {
             let base = base_path.display();
             let reason = match problem {
                 FileProblem::Io(e) => format!("cannot read base file {base}: {e}"),

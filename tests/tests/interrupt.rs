@@ -135,6 +135,12 @@ fn a_crashed_agent_is_reported_and_the_fleet_goes_on() {
         "{stderr}"
     );
     assert!(stderr.contains("goes on without it"), "{stderr}");
+    let summary = read_summary(&out);
+    assert!(
+        external_kill_of(&summary, 3).is_some(),
+        "the crash is not among the faults: {}",
+        summary["faults"]
+    );
     assert!(
         processes_mentioning(&needle).is_empty(),
         "processes left running"
@@ -224,4 +230,76 @@ fn a_killed_fleet_takes_its_processes_with_it() {
         "shared memory left behind: {leftovers:?}"
     );
     remove_domain_counter(&prefix);
+}
+
+/// The fault `summary.json` lists for an agent killed from outside the runtime, if any.
+fn external_kill_of(summary: &serde_json::Value, agent: u64) -> Option<&serde_json::Value> {
+    summary["faults"].as_array()?.iter().find(|fault| {
+        fault["source"] == "external" && fault["kind"] == "kill" && fault["agent"] == agent
+    })
+}
+
+/// An agent killed while the fleet starts, before it told the plant it is ready: the plant
+/// starts without it (it used to wait for it until the start-up limit and abort), the kill is
+/// an external fault in the summary, and nothing is left behind. Whether the kill lands before
+/// the agent is ready is a race; a try the agent won is run again, at most five times.
+/// Cost: one to five 5-agent fleets of 100 ticks, a second or two each.
+#[test]
+fn an_agent_killed_during_start_up_leaves_the_fleet_going() {
+    let prefix = unique_prefix("startkill");
+    let scratch = Scratch::new("startkill");
+    let path = fleet_tests::variant(
+        &scratch,
+        "ch4-ex1-proposed",
+        "startkill",
+        "duration_ticks = 100",
+    );
+    for attempt in 0..5 {
+        let out = scratch.path.join(format!("out-{attempt}"));
+        let mut command = fleet(&prefix);
+        command.arg("run").arg(&path).arg("--out").arg(&out);
+        let mut guard = ChildGuard::spawn(command);
+        let needle = out.display().to_string();
+        let agent = loop {
+            if let Some(pid) = pid_of(&needle, "agent-3.log") {
+                break pid;
+            }
+            assert!(
+                guard.wait_for(Duration::ZERO).is_none(),
+                "fleet ended first"
+            );
+            std::thread::sleep(Duration::from_micros(200));
+        };
+        kill(Pid::from_raw(agent), Signal::SIGKILL).expect("signal sent");
+        let status = guard
+            .wait_for(Duration::from_secs(60))
+            .expect("the fleet ends");
+        let plant_log = std::fs::read_to_string(out.join("logs/plant.log")).unwrap_or_default();
+        let summary = read_summary(&out);
+        let completed = status.success() && summary["completed"] == true;
+        if completed && !plant_log.contains("gone before it was ready") {
+            eprintln!("try {attempt}: agent 3 was ready before the kill landed; again");
+            continue;
+        }
+        assert!(
+            completed,
+            "the run did not go on without agent 3: {summary}\n{}",
+            logs(&out)
+        );
+        let fault = external_kill_of(&summary, 3)
+            .unwrap_or_else(|| panic!("no external fault: {}", summary["faults"]));
+        assert_eq!(fault["tick"], 0, "{fault}");
+        assert_eq!(fault["recovered_tick"], serde_json::Value::Null, "{fault}");
+        let leftovers = leftover_shared_memory(&prefix);
+        assert!(
+            leftovers.is_empty(),
+            "shared memory left behind: {leftovers:?}\n{}",
+            logs(&out)
+        );
+        assert!(processes_mentioning(&needle).is_empty(), "processes left");
+        remove_domain_counter(&prefix);
+        eprintln!("try {attempt}: agent 3 killed during start-up; the fleet went on");
+        return;
+    }
+    panic!("in five tries the kill never landed before agent 3 was ready");
 }

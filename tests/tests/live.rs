@@ -212,6 +212,15 @@ fn live_faults_act_on_a_running_fleet_and_a_fleet_beside_it_is_not_affected() {
             "{kind} not recorded: {live:?}"
         );
     }
+    let faults = summary["faults"].as_array().expect("faults");
+    assert!(
+        !faults.iter().any(|f| f["source"] == "external"),
+        "a live kill is not an external fault too: {faults:?}"
+    );
+    assert_eq!(
+        summary["end_reason"], "aborted: plant killed by signal SIGKILL",
+        "{summary}"
+    );
     assert!(
         registry_files(&tmp).is_empty(),
         "the registry is removed with the run"
