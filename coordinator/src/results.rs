@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use msgs::agent_to_coordinator::StepReport;
-use msgs::plant_to_coordinator::TickRecord;
+use msgs::plant_to_coordinator::{PlantEvent, TickRecord};
 use scenario::Scenario;
 use serde_json::{json, Value};
 
@@ -103,7 +103,7 @@ fn events_jsonl(collected: &Collected, steps: &[StepReport]) -> String {
                 .rows
                 .iter()
                 .find(|r| r.vessel == *agent)
-                .map(|r| format!("{:?}", r.input_source).to_lowercase());
+                .map(|r| r.input_source.as_str());
             push(
                 json!({ "tick": record.tick, "kind": "late", "agent": agent.get(), "input": input }),
             );
@@ -117,7 +117,7 @@ fn events_jsonl(collected: &Collected, steps: &[StepReport]) -> String {
         );
     }
     for (tick, event) in &collected.plant_events {
-        push(json!({ "tick": tick, "kind": "plant", "event": format!("{event:?}") }));
+        push(plant_event_json(*tick, event));
     }
     for event in &collected.process_events {
         push(
@@ -128,6 +128,21 @@ fn events_jsonl(collected: &Collected, steps: &[StepReport]) -> String {
         push(json!({ "kind": "aborted", "reason": reason }));
     }
     out
+}
+
+/// One line of `events.jsonl` for what the plant noticed, its fields by name.
+fn plant_event_json(tick: u64, event: &PlantEvent) -> Value {
+    match event {
+        PlantEvent::AgentDown { agent } => {
+            json!({ "tick": tick, "kind": "agent_down", "agent": agent.get() })
+        }
+        PlantEvent::AgentUp { agent } => {
+            json!({ "tick": tick, "kind": "agent_up", "agent": agent.get() })
+        }
+        PlantEvent::FaultDue { index } => {
+            json!({ "tick": tick, "kind": "fault_due", "fault": index })
+        }
+    }
 }
 
 /// The `metrics` object of `summary.json`: only numbers that depend on the scenario and the
@@ -330,5 +345,32 @@ mod tests {
             })
             .collect();
         assert_eq!(agents, [11, 28, 70, 2, 3]);
+    }
+
+    /// Every field of a line is a name or a number a reader can filter on, never a Rust
+    /// debug string (`"AgentDown { agent: VesselId(2) }"`).
+    #[test]
+    fn plant_events_are_written_as_fields() {
+        let agent = VesselId::new(2).expect("valid id");
+        let collected = Collected {
+            plant_events: vec![
+                (20, PlantEvent::AgentDown { agent }),
+                (40, PlantEvent::AgentUp { agent }),
+                (20, PlantEvent::FaultDue { index: 1 }),
+            ],
+            ..Collected::default()
+        };
+        let lines: Vec<Value> = events_jsonl(&collected, &[])
+            .lines()
+            .map(|line| serde_json::from_str(line).expect("json"))
+            .collect();
+        assert_eq!(
+            lines,
+            [
+                json!({ "tick": 20, "kind": "agent_down", "agent": 2 }),
+                json!({ "tick": 40, "kind": "agent_up", "agent": 2 }),
+                json!({ "tick": 20, "kind": "fault_due", "fault": 1 }),
+            ]
+        );
     }
 }

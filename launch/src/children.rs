@@ -44,6 +44,8 @@ pub struct SpawnSpec<'a> {
     pub verbose: bool,
     pub pipe_stdout: bool,
     pub pipe_stdin: bool,
+    /// The run's shared-memory prefix (`crate::shm`).
+    pub shm_prefix: &'a str,
 }
 
 /// Starts a child with its own log file (and its stderr in `logs/<name>.stderr`, so a panic
@@ -63,6 +65,7 @@ pub fn spawn(spec: SpawnSpec<'_>) -> anyhow::Result<FleetChild> {
         .arg(&log)
         // The child asks for SIGTERM when this process dies: none outlives a killed `fleet`.
         .env(bus::EXIT_WITH_PARENT_ENV, std::process::id().to_string())
+        .env(bus::PREFIX_ENV, spec.shm_prefix)
         .kill_on_drop(true);
     if spec.verbose {
         command.arg("--log-stderr").stderr(Stdio::inherit());

@@ -13,6 +13,7 @@ mod live;
 mod memory;
 mod reproduce;
 mod run;
+mod shm;
 mod supervise;
 mod table;
 
@@ -100,6 +101,8 @@ enum Command {
     },
     /// List the running fleets, or one run's processes with their pids and states.
     Ps { run: Option<String> },
+    /// Remove the shared-memory files of runs whose fleet is gone (`fleet run` does it too).
+    Clean,
     /// SIGKILL one process of a running fleet (an agent id, or `plant`, `coordinator`).
     Kill { run: String, process: String },
     /// SIGSTOP one process of a running fleet (it freezes until `fleet resume`).
@@ -179,6 +182,7 @@ fn main() -> ExitCode {
         })),
         Command::Validate { scenario } => validate(&scenario),
         Command::Ps { run } => live::ps(run.as_deref()),
+        Command::Clean => shm::clean(),
         Command::Kill { run, process } => live::request(&run, &live::LiveRequest::Kill { process }),
         Command::Stall { run, process } => {
             live::request(&run, &live::LiveRequest::Stall { process })

@@ -134,6 +134,10 @@ pub async fn run_fleet(
             .unwrap_or(0);
         PathBuf::from("runs").join(format!("{}-{seconds}", scenario.name))
     });
+    let (dead_runs, files) = crate::shm::remove_dead_runs();
+    if dead_runs > 0 {
+        errln!("removed {files} shared-memory files of {dead_runs} runs whose fleet is gone");
+    }
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let mut fleet = Fleet {
@@ -157,13 +161,13 @@ pub async fn run_fleet(
         restarts: 0,
         memory: crate::memory::MemoryLog::new(),
         results_lost: None,
+        shm_prefix: crate::shm::own_run_prefix()?,
     };
     errln!("run {run} (see it with `fleet ps {run}`)");
     let outcome = fleet.supervise(options, scenario, &run).await;
     fleet.stop().await;
-    if let Err(error) = bus::cleanup_dead_nodes() {
-        errln!("warning: cleaning up shared memory: {error}");
-    }
+    // Every process of the run is gone: its files go, by name, whatever state they are in.
+    bus::files::remove_files_of_prefix(&fleet.shm_prefix);
     // Interrupted, the coordinator still wrote what it had collected: report it like any end.
     if let Err(error) = outcome {
         match error.downcast_ref::<Interrupted>() {
@@ -226,6 +230,8 @@ pub(crate) struct Fleet {
     pub(crate) memory: crate::memory::MemoryLog,
     /// The coordinator's `RESULTS_LOST` reason.
     pub(crate) results_lost: Option<String>,
+    /// The run's own shared-memory prefix: every file of the run carries it.
+    pub(crate) shm_prefix: String,
 }
 
 impl Fleet {
@@ -251,6 +257,7 @@ impl Fleet {
             verbose: self.verbose,
             pipe_stdout: pipes.0,
             pipe_stdin: pipes.1,
+            shm_prefix: &self.shm_prefix,
         };
         let child = children::spawn(spec)?;
         self.registry.add(&child.name, child.pid)?;

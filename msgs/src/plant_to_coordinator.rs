@@ -17,6 +17,17 @@ pub enum InputSource {
     Zero,
 }
 
+impl InputSource {
+    /// Its name in the results: `fresh`, `held`, `zero`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            InputSource::Fresh => "fresh",
+            InputSource::Held => "held",
+            InputSource::Zero => "zero",
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VesselRow {
     pub vessel: VesselId,

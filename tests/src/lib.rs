@@ -161,6 +161,58 @@ fn collect_matching(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>) {
     }
 }
 
+/// Processes whose command line mentions `needle` (a run's results folder).
+pub fn processes_mentioning(needle: &str) -> Vec<String> {
+    std::fs::read_dir("/proc")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|entry| std::fs::read(entry.path().join("cmdline")).ok())
+        .map(|cmdline| String::from_utf8_lossy(&cmdline).replace('\0', " "))
+        .filter(|cmdline| cmdline.contains(needle) && !cmdline.contains("cargo"))
+        .collect()
+}
+
+/// What a test does to a shared-memory file under a running fleet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Corruption {
+    /// Its first 4 KiB (or all of it) overwritten with 0xA5 bytes, its size kept.
+    Garbage,
+    /// Cut to zero bytes.
+    Truncate,
+}
+
+/// Corrupts every file of `prefix` whose name `selects`; returns how many.
+pub fn corrupt_shared_memory(
+    prefix: &str,
+    selects: impl Fn(&str) -> bool,
+    how: Corruption,
+) -> usize {
+    use std::io::Write;
+    let mut corrupted = 0;
+    for path in leftover_shared_memory(prefix) {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if !selects(&name) {
+            continue;
+        }
+        let Ok(mut file) = std::fs::OpenOptions::new().write(true).open(&path) else {
+            continue;
+        };
+        let done = match how {
+            Corruption::Garbage => {
+                let size = file.metadata().map_or(0, |m| m.len()).min(4096) as usize;
+                file.write_all(&vec![0xa5; size]).is_ok()
+            }
+            Corruption::Truncate => file.set_len(0).is_ok(),
+        };
+        corrupted += usize::from(done);
+    }
+    corrupted
+}
+
 /// Removes what a prefix keeps by design once a test is done with it: iceoryx2's persistent
 /// node counter, and the configuration file `bus` installs as iceoryx2's global one.
 pub fn remove_domain_counter(prefix: &str) {

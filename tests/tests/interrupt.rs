@@ -5,26 +5,11 @@
 use std::time::Duration;
 
 use fleet_tests::{
-    fleet, leftover_shared_memory, logs, read_summary, remove_domain_counter, unique_prefix,
-    ChildGuard, Scratch,
+    fleet, leftover_shared_memory, logs, processes_mentioning, read_summary, remove_domain_counter,
+    unique_prefix, ChildGuard, Scratch,
 };
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
-
-/// Processes whose command line mentions `needle` (the run's results folder).
-fn processes_mentioning(needle: &str) -> Vec<String> {
-    let mut found = Vec::new();
-    for entry in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
-            continue;
-        };
-        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
-        if cmdline.contains(needle) && !cmdline.contains("cargo") {
-            found.push(cmdline);
-        }
-    }
-    found
-}
 
 #[test]
 fn ctrl_c_stops_every_child_and_removes_the_runs_shared_memory() {
@@ -153,8 +138,8 @@ fn a_crashed_agent_is_reported_and_the_fleet_goes_on() {
     remove_domain_counter(&prefix);
 }
 
-/// A fleet whose every process was SIGKILLed (a crashed machine) leaves stale shared memory; the
-/// next run in the same domain cleans it up and runs. Cost: two short 5-agent fleets.
+/// A fleet whose every process was SIGKILLed (a crashed machine) leaves stale shared memory,
+/// here corrupted as well; the next run in the same domain removes it and runs. Cost: two short 5-agent fleets.
 #[test]
 fn a_run_after_a_crashed_fleet_cleans_up_and_succeeds() {
     let prefix = unique_prefix("crashed");
@@ -183,6 +168,9 @@ fn a_run_after_a_crashed_fleet_cleans_up_and_succeeds() {
         !leftover_shared_memory(&prefix).is_empty(),
         "a crash should leave stale shared memory to clean"
     );
+    // Corrupted too: the next run removes them by name, without reading them (a look at a
+    // corrupted node file made the process that read it die with SIGSEGV).
+    fleet_tests::corrupt_shared_memory(&prefix, |_| true, fleet_tests::Corruption::Garbage);
 
     let next = scratch.path.join("next");
     let output =
