@@ -14,6 +14,7 @@ use scenario::Scenario;
 
 use crate::fault_control::{FaultControl, FaultRecord, ProcessEvent};
 use crate::progress;
+use crate::results_stream::TrajectoryStream;
 use crate::serve;
 
 const POLL: Duration = Duration::from_micros(200);
@@ -159,11 +160,13 @@ fn setups(scenario: &Scenario, run: &RunId) -> Result<Vec<Setup>, CollectError> 
 }
 
 /// Runs the coordinator's side of the run to its end. Prints the stdout protocol lines;
-/// `with_launcher`: `fleet` writes to stdin and applies process faults.
+/// `with_launcher`: `fleet` writes to stdin and applies process faults; `trajectories` gets
+/// the ticks as they come (flushed once a period).
 pub fn run(
     bus: &Bus,
     scenario: &Scenario,
     with_launcher: bool,
+    trajectories: &mut TrajectoryStream,
 ) -> Result<(Collected, Release), CollectError> {
     let setups = setups(scenario, bus.run())?;
     let mut ports = create_services(bus, scenario, &setups)?;
@@ -187,7 +190,7 @@ pub fn run(
             &mut state,
             &mut next_tick,
         ) {
-            Ok(None) => {}
+            Ok(None) => trajectories.flush_due(&collected.records),
             Ok(Some(reason)) => break reason,
             Err(CollectError::Bus(BusError::Terminated)) => break Some("interrupted".to_string()),
             Err(error) => {

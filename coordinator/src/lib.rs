@@ -12,4 +12,5 @@ pub mod results;
 pub mod results_clock;
 pub mod results_dir;
 mod results_kind;
+pub mod results_stream;
 pub mod serve;

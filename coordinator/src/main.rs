@@ -59,8 +59,12 @@ fn run(args: &Args) -> anyhow::Result<ExitCode> {
         Err(error) => tracing::warn!(%error, "could not clean up dead nodes"),
     }
     let bus = bus::Bus::new(&args.run, "coordinator")?;
-    let (collected, release) = coordinator::collect::run(&bus, &scenario, args.launcher)?;
-    let summary = match coordinator::results::write_all(&args.out, &scenario, &collected) {
+    let mut trajectories =
+        coordinator::results_stream::TrajectoryStream::create(&args.out, &scenario);
+    let (collected, release) =
+        coordinator::collect::run(&bus, &scenario, args.launcher, &mut trajectories)?;
+    let results = (&collected, trajectories);
+    let summary = match coordinator::results::write_all(&args.out, &scenario, results) {
         Ok(summary) => summary,
         Err(failure) => {
             coordinator::collect::announce(&format!(

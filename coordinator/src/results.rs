@@ -17,6 +17,7 @@ use crate::collect::Collected;
 use crate::figures;
 use crate::metrics::{self, TrajectoryRecord};
 use crate::results_dir::{ResultsDir, WriteFailure};
+use crate::results_stream::TrajectoryStream;
 
 /// Flattens the plant log into rows, sorted by (tick, vessel).
 pub fn trajectory_records(records: &[TickRecord]) -> Vec<TrajectoryRecord> {
@@ -36,23 +37,6 @@ pub fn trajectory_records(records: &[TickRecord]) -> Vec<TrajectoryRecord> {
         .collect();
     rows.sort_by_key(|r| (r.tick, r.vessel));
     rows
-}
-
-/// `d` is the disturbance dimension (the state dimension unless the model has its own).
-fn trajectories_csv(rows: &[TrajectoryRecord], n: usize, m: usize, d: usize) -> String {
-    let mut out = String::from("tick,time_s,vessel");
-    (1..=n).for_each(|i| write!(out, ",x{i}").unwrap_or(()));
-    (1..=m).for_each(|i| write!(out, ",u{i}").unwrap_or(()));
-    (1..=d).for_each(|i| write!(out, ",w{i}").unwrap_or(()));
-    out.push('\n');
-    for row in rows {
-        let _ = write!(out, "{},{},{}", row.tick, row.time_s, row.vessel);
-        for value in row.state.iter().chain(&row.input).chain(&row.disturbance) {
-            let _ = write!(out, ",{value}");
-        }
-        out.push('\n');
-    }
-    out
 }
 
 fn agents_csv(steps: &[StepReport]) -> String {
@@ -210,22 +194,16 @@ fn steps_in_order(collected: &Collected) -> Vec<StepReport> {
 pub fn write_all(
     dir: &Path,
     scenario: &Scenario,
-    collected: &Collected,
+    (collected, trajectories): (&Collected, TrajectoryStream),
 ) -> Result<Value, WriteFailure> {
     let mut out = ResultsDir::create(dir);
     let rows = trajectory_records(&collected.records);
     let steps = steps_in_order(collected);
 
     out.write("scenario.toml", &scenario.resolved_toml);
-    out.write(
-        "trajectories.csv",
-        &trajectories_csv(
-            &rows,
-            scenario.state_dim,
-            scenario.input_dim,
-            scenario.model.disturbance_dim(),
-        ),
-    );
+    if let Err(failure) = trajectories.finish(&collected.records) {
+        out.failed(failure);
+    }
     out.write("agents.csv", &agents_csv(&steps));
     out.write("events.jsonl", &events_jsonl(collected, &steps));
 

@@ -470,8 +470,14 @@ impl Fleet {
                 status.code().is_none() || (child.name != "coordinator" && !status.success());
             if !child.name.starts_with("agent-") {
                 if abnormal && !(coordinator_done && status.code().is_none()) {
+                    let lost = if child.name == "coordinator" {
+                        "; no summary.json: trajectories.csv holds the ticks up to its last flush \
+                         (once a second)"
+                    } else {
+                        ""
+                    };
                     let failure = format!(
-                        "process {} (pid {}) {how}\n{}",
+                        "process {} (pid {}) {how}{lost}\n{}",
                         child.name,
                         child.pid,
                         children::log_tail(child, 20)

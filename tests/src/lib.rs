@@ -173,6 +173,21 @@ pub fn processes_mentioning(needle: &str) -> Vec<String> {
         .collect()
 }
 
+/// The pid of the process whose command line mentions `needle` (a run's results folder) and
+/// `role` (its log file: `plant.log`, `agent-3.log`).
+pub fn pid_of(needle: &str, role: &str) -> Option<i32> {
+    for entry in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+        if cmdline.contains(needle) && cmdline.contains(role) {
+            return entry.file_name().to_string_lossy().parse().ok();
+        }
+    }
+    None
+}
+
 /// What a test does to a shared-memory file under a running fleet.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Corruption {

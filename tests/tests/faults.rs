@@ -250,14 +250,15 @@ fn alive(pid: u32) -> bool {
 
 /// Kills `victim` of a long fleet with `fleet kill`; every other process must be gone within
 /// two seconds, and `fleet` must fail naming the victim and the signal.
-fn kill_core_process(victim: &str) {
+/// Kills `victim` of a running fleet, then checks what it left in the results folder.
+fn kill_core_process(victim: &str, check_results: impl FnOnce(&std::path::Path)) {
     let prefix = unique_prefix(&format!("die-{victim}"));
     let scratch = Scratch::new(&format!("die-{victim}"));
     let tmp = scratch.path.join("tmp");
     std::fs::create_dir_all(&tmp).expect("tmp");
     let mut command = fleet(&prefix);
     command.env("TMPDIR", &tmp);
-    let (mut guard, _out) = start_long_fleet(command, &scratch);
+    let (mut guard, out) = start_long_fleet(command, &scratch);
     let run = std::fs::read_dir(tmp.join("dmpc-fleets"))
         .expect("registry")
         .flatten()
@@ -269,6 +270,9 @@ fn kill_core_process(victim: &str) {
         .expect("one run");
     let pids = fleet_pids(&prefix, &tmp, &run);
     assert!(pids.len() >= 7, "{pids:?}");
+    // Past the coordinator's first flush of the results it streams (once a second,
+    // `coordinator::results_stream::FLUSH_PERIOD`).
+    std::thread::sleep(Duration::from_millis(1300));
     let mut kill = fleet(&prefix);
     kill.env("TMPDIR", &tmp).args(["kill", &run, victim]);
     assert!(kill.status().expect("fleet kill").success());
@@ -297,15 +301,35 @@ fn kill_core_process(victim: &str) {
         stderr.contains(victim) && stderr.contains("SIGKILL"),
         "fleet must say which process died and how: {stderr}"
     );
+    if victim == "coordinator" {
+        assert!(stderr.contains("up to its last flush"), "{stderr}");
+    }
     assert_no_leftovers(&prefix);
+    check_results(&out);
 }
 
 #[test]
 fn a_dead_plant_takes_the_fleet_down_within_two_seconds() {
-    kill_core_process("plant");
+    kill_core_process("plant", |_| {});
 }
 
+/// Killed, the coordinator leaves `trajectories.csv` as it last flushed it: whole rows of the
+/// first ticks, the same as a run's file begins.
 #[test]
 fn a_dead_coordinator_takes_the_fleet_down_within_two_seconds() {
-    kill_core_process("coordinator");
+    kill_core_process("coordinator", trajectories_as_last_flushed);
+}
+
+fn trajectories_as_last_flushed(out: &std::path::Path) {
+    let text = std::fs::read_to_string(out.join("trajectories.csv")).expect("trajectories.csv");
+    let mut lines = text.lines();
+    let columns = lines.next().expect("a header").split(',').count();
+    let rows: Vec<&str> = lines.collect();
+    assert!(rows.len() >= 5, "no tick was flushed: {} rows", rows.len());
+    assert!(text.ends_with('\n'), "a torn last line");
+    assert!(
+        rows.iter().all(|row| row.split(',').count() == columns),
+        "a row of the wrong width"
+    );
+    assert!(rows[0].starts_with("0,0,1,"), "{}", rows[0]);
 }

@@ -5,8 +5,8 @@
 use std::time::Duration;
 
 use fleet_tests::{
-    fleet, leftover_shared_memory, logs, processes_mentioning, read_summary, remove_domain_counter,
-    unique_prefix, ChildGuard, Scratch,
+    fleet, leftover_shared_memory, logs, pid_of, processes_mentioning, read_summary,
+    remove_domain_counter, unique_prefix, ChildGuard, Scratch,
 };
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
@@ -75,19 +75,6 @@ fn stopped_by(signal: Signal, test: &str) {
 /// Starts the long-running Example 1 fleet and waits until the plant is ticking.
 fn start_long_fleet(prefix: &str, scratch: &Scratch) -> (ChildGuard, std::path::PathBuf) {
     fleet_tests::start_long_fleet(fleet(prefix), scratch)
-}
-
-fn pid_of(needle: &str, role: &str) -> Option<i32> {
-    for entry in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
-            continue;
-        };
-        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
-        if cmdline.contains(needle) && cmdline.contains(role) {
-            return entry.file_name().to_string_lossy().parse().ok();
-        }
-    }
-    None
 }
 
 /// An agent that crashes (SIGKILL from outside, not a scripted fault) is named with how it
