@@ -89,11 +89,14 @@ impl Bell {
     /// state a bell can be in is a valid one to start from: a wrong count of sleepers costs
     /// only system calls, a stale announcement only a look).
     pub fn create(path: PathBuf) -> Result<Self, BellError> {
+        use std::os::unix::fs::OpenOptionsExt;
         let file = OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
             .truncate(false)
+            // Only the run's own user rings or sleeps on it.
+            .mode(0o600)
             .open(&path)
             // Shared: the shards of a topic each hold one on the same bell.
             .and_then(|file| file.lock_shared().map(|()| file))

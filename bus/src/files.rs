@@ -61,6 +61,26 @@ pub fn remove_files_of_prefix(prefix: &str) -> usize {
         .count()
 }
 
+/// iceoryx2 creates a prefix's domain counter (`*.global_mgmt` in `/dev/shm`) readable and
+/// writable by every user; this makes it the owner's only. Returns how many were changed.
+pub fn restrict_domain_counter(prefix: &str) -> usize {
+    use std::os::unix::fs::PermissionsExt;
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .filter(|entry| {
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            name.starts_with(prefix) && name.ends_with(".global_mgmt")
+        })
+        .filter(|entry| {
+            std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600)).is_ok()
+        })
+        .count()
+}
+
 /// A run's own prefix: `<base>r<pid>s<start>_`, the owner's pid and start time (the pair
 /// names one process for as long as the machine runs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -123,5 +143,21 @@ mod tests {
         assert_eq!(files_of_prefix(&prefix).len(), 2);
         assert_eq!(remove_files_of_prefix(&prefix), 2);
         assert!(files_of_prefix(&prefix).is_empty());
+    }
+
+    #[test]
+    fn the_domain_counter_is_made_the_owners_only() {
+        use std::os::unix::fs::PermissionsExt;
+        let prefix = format!("dmpctest{}_counter_", std::process::id());
+        let counter = Path::new("/dev/shm").join(format!("{prefix}9204dd_node.0_10_0.global_mgmt"));
+        std::fs::write(&counter, [0_u8; 16]).expect("a file in /dev/shm");
+        std::fs::set_permissions(&counter, std::fs::Permissions::from_mode(0o666)).expect("0666");
+        assert_eq!(restrict_domain_counter(&prefix), 1);
+        let mode = std::fs::metadata(&counter)
+            .expect("still there")
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o777, 0o600);
+        remove_files_of_prefix(&prefix);
     }
 }

@@ -59,6 +59,8 @@ fn run(args: &Args) -> anyhow::Result<ExitCode> {
         Err(error) => tracing::warn!(%error, "could not clean up dead nodes"),
     }
     let bus = bus::Bus::new(&args.run, "coordinator")?;
+    // The run's first node made the domain counter, open to every user.
+    bus::files::restrict_domain_counter(&bus::prefix());
     let mut trajectories =
         coordinator::results_stream::TrajectoryStream::create(&args.out, &scenario);
     let (collected, release) =
