@@ -138,6 +138,7 @@ pub async fn run_fleet(
     if dead_runs > 0 {
         errln!("removed {files} shared-memory files of {dead_runs} runs whose fleet is gone");
     }
+    remove_earlier_summary(&out);
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let mut fleet = Fleet {
@@ -161,6 +162,7 @@ pub async fn run_fleet(
         restarts: 0,
         memory: crate::memory::MemoryLog::new(),
         results_lost: None,
+        end_reason: None,
         shm_prefix: crate::shm::own_run_prefix()?,
     };
     errln!("run {run} (see it with `fleet ps {run}`)");
@@ -169,16 +171,29 @@ pub async fn run_fleet(
     // Every process of the run is gone: its files go, by name, whatever state they are in.
     bus::files::remove_files_of_prefix(&fleet.shm_prefix);
     // Interrupted, the coordinator still wrote what it had collected: report it like any end.
+    let interrupted = outcome
+        .as_ref()
+        .err()
+        .and_then(|error| error.downcast_ref::<Interrupted>());
+    if let Some(interrupted) = interrupted {
+        errln!("{interrupted}");
+    }
+    let mut summary = read_summary(&out);
+    if summary.is_none() {
+        let reason = fleet
+            .end_reason
+            .clone()
+            .or_else(|| fleet.results_lost.clone())
+            .or_else(|| interrupted.map(|_| "interrupted".to_string()))
+            .unwrap_or_else(|| "aborted: the coordinator wrote no summary".to_string());
+        write_fallback_summary(&out, scenario, fleet.tick, &reason);
+        summary = read_summary(&out);
+    }
     if let Err(error) = outcome {
-        match error.downcast_ref::<Interrupted>() {
-            Some(interrupted) => errln!("{interrupted}"),
-            None => return Err(error),
+        if error.downcast_ref::<Interrupted>().is_none() {
+            return Err(error);
         }
     }
-    // Read back only if it is a file the coordinator wrote (not a device behind its name).
-    let summary = scenario::read_text(&out.join("summary.json"), SUMMARY_MAX_BYTES)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
     let completed = summary
         .as_ref()
         .is_some_and(|s: &serde_json::Value| s["completed"] == true);
@@ -188,6 +203,41 @@ pub async fn run_fleet(
         summary,
         results_lost: fleet.results_lost,
     })
+}
+
+/// The run's `summary.json`, if this run wrote one. Read back only if it is a regular file
+/// (not a device behind its name).
+fn read_summary(out: &Path) -> Option<serde_json::Value> {
+    scenario::read_text(&out.join("summary.json"), SUMMARY_MAX_BYTES)
+        .ok()
+        .and_then(|text| serde_json::from_str(&text).ok())
+}
+
+/// A summary of an earlier run in the same folder is not this run's.
+fn remove_earlier_summary(out: &Path) {
+    let path = out.join("summary.json");
+    if std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_file()) {
+        let _ = std::fs::remove_file(path);
+    }
+}
+
+/// What `fleet` knows of a run whose coordinator wrote no summary (it died, or could not
+/// write): how far it got and why it ended. Everything else the coordinator collected is in
+/// `trajectories.csv` up to its last flush.
+fn write_fallback_summary(out: &Path, scenario: &scenario::Scenario, ticks: u64, reason: &str) {
+    let summary = serde_json::json!({
+        "scenario": scenario.name,
+        "seed": scenario.seed,
+        "ticks": ticks,
+        "completed": false,
+        "end_reason": reason,
+        "written_by": "fleet: the coordinator wrote no summary; trajectories.csv holds the \
+                       ticks up to its last flush",
+    });
+    let text = serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n";
+    if let Err(error) = std::fs::write(out.join("summary.json"), text) {
+        errln!("warning: writing summary.json: {error}");
+    }
 }
 
 /// When a stalled process is resumed.
@@ -230,6 +280,9 @@ pub(crate) struct Fleet {
     pub(crate) memory: crate::memory::MemoryLog,
     /// The coordinator's `RESULTS_LOST` reason.
     pub(crate) results_lost: Option<String>,
+    /// Why the run ended, when the plant or the coordinator died: `aborted: plant killed by
+    /// signal SIGKILL`.
+    pub(crate) end_reason: Option<String>,
     /// The run's own shared-memory prefix: every file of the run carries it.
     pub(crate) shm_prefix: String,
 }
@@ -471,11 +524,12 @@ impl Fleet {
             if !child.name.starts_with("agent-") {
                 if abnormal && !(coordinator_done && status.code().is_none()) {
                     let lost = if child.name == "coordinator" {
-                        "; no summary.json: trajectories.csv holds the ticks up to its last flush \
-                         (once a second)"
+                        "; summary.json is fleet's (how far the run got, why it ended), \
+                         trajectories.csv holds the ticks up to its last flush (once a second)"
                     } else {
                         ""
                     };
+                    self.end_reason = Some(format!("aborted: {} {how}", child.name));
                     let failure = format!(
                         "process {} (pid {}) {how}{lost}\n{}",
                         child.name,

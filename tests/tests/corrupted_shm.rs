@@ -6,7 +6,7 @@
 use std::time::{Duration, Instant};
 
 use fleet_tests::{
-    corrupt_shared_memory, fleet, leftover_shared_memory, logs, processes_mentioning,
+    corrupt_shared_memory, fleet, leftover_shared_memory, logs, processes_mentioning, read_summary,
     start_long_fleet, unique_prefix, Corruption, Scratch,
 };
 use nix::sys::signal::{kill, Signal};
@@ -115,6 +115,14 @@ fn corrupted(test: &str, selects: impl Fn(&str) -> bool, how: Corruption) {
     );
     let named = stderr.contains("killed by signal SIG") || stderr.contains("interrupted by SIGINT");
     assert!(named, "the end is not named: {stderr}");
+    // Every end leaves a summary (`fleet`'s own when the coordinator died) with its reason.
+    let summary = read_summary(&out);
+    assert_eq!(summary["completed"], false, "{summary}");
+    let reason = summary["end_reason"].as_str().unwrap_or("");
+    assert!(
+        reason == "interrupted" || reason.starts_with("aborted: "),
+        "{summary}"
+    );
     let leftovers = leftover_shared_memory(&prefix);
     assert!(leftovers.is_empty(), "files left behind: {leftovers:?}");
     assert!(

@@ -8,8 +8,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use fleet_tests::{
-    assert_no_leftovers, csv, fleet, run_path_completed, start_long_fleet, unique_prefix, variant,
-    Scratch,
+    assert_no_leftovers, csv, fleet, read_summary, run_path_completed, start_long_fleet,
+    unique_prefix, variant, Scratch,
 };
 use serde_json::Value;
 
@@ -310,7 +310,14 @@ fn kill_core_process(victim: &str, check_results: impl FnOnce(&std::path::Path))
 
 #[test]
 fn a_dead_plant_takes_the_fleet_down_within_two_seconds() {
-    kill_core_process("plant", |_| {});
+    kill_core_process("plant", |out| {
+        let summary = read_summary(out);
+        assert_eq!(summary["completed"], false);
+        assert_eq!(
+            summary["end_reason"],
+            "aborted: plant killed by signal SIGKILL"
+        );
+    });
 }
 
 /// Killed, the coordinator leaves `trajectories.csv` as it last flushed it: whole rows of the
@@ -321,6 +328,17 @@ fn a_dead_coordinator_takes_the_fleet_down_within_two_seconds() {
 }
 
 fn trajectories_as_last_flushed(out: &std::path::Path) {
+    // The summary is `fleet`'s: how far the run got and why it ended.
+    let summary = read_summary(out);
+    assert_eq!(summary["completed"], false, "{summary}");
+    assert_eq!(
+        summary["end_reason"],
+        "aborted: coordinator killed by signal SIGKILL"
+    );
+    assert!(
+        summary["ticks"].as_u64().is_some_and(|t| t > 0),
+        "{summary}"
+    );
     let text = std::fs::read_to_string(out.join("trajectories.csv")).expect("trajectories.csv");
     let mut lines = text.lines();
     let columns = lines.next().expect("a header").split(',').count();
