@@ -9,11 +9,13 @@ mod terminal;
 
 mod bench_scale;
 mod children;
+mod exits;
 mod live;
 mod memory;
 mod reproduce;
 mod run;
 mod shm;
+mod summary;
 mod supervise;
 mod table;
 

@@ -64,9 +64,6 @@ pub struct RunResult {
     pub results_lost: Option<String>,
 }
 
-/// `summary.json` lists every agent: a few hundred bytes each.
-const SUMMARY_MAX_BYTES: u64 = 64 << 20;
-
 /// A run id: the scenario's name made safe, the time, and fleet's pid (two fleets started in the
 /// same second still differ).
 fn run_id(name: &str) -> anyhow::Result<RunId> {
@@ -138,7 +135,7 @@ pub async fn run_fleet(
     if dead_runs > 0 {
         errln!("removed {files} shared-memory files of {dead_runs} runs whose fleet is gone");
     }
-    remove_earlier_summary(&out);
+    crate::summary::remove_earlier(&out);
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let mut fleet = Fleet {
@@ -178,7 +175,7 @@ pub async fn run_fleet(
     if let Some(interrupted) = interrupted {
         errln!("{interrupted}");
     }
-    let mut summary = read_summary(&out);
+    let mut summary = crate::summary::read(&out);
     if summary.is_none() {
         let reason = fleet
             .end_reason
@@ -186,8 +183,8 @@ pub async fn run_fleet(
             .or_else(|| fleet.results_lost.clone())
             .or_else(|| interrupted.map(|_| "interrupted".to_string()))
             .unwrap_or_else(|| "aborted: the coordinator wrote no summary".to_string());
-        write_fallback_summary(&out, scenario, fleet.tick, &reason);
-        summary = read_summary(&out);
+        crate::summary::write_fallback(&out, scenario, fleet.tick, &reason);
+        summary = crate::summary::read(&out);
     }
     if let Err(error) = outcome {
         if error.downcast_ref::<Interrupted>().is_none() {
@@ -203,41 +200,6 @@ pub async fn run_fleet(
         summary,
         results_lost: fleet.results_lost,
     })
-}
-
-/// The run's `summary.json`, if this run wrote one. Read back only if it is a regular file
-/// (not a device behind its name).
-fn read_summary(out: &Path) -> Option<serde_json::Value> {
-    scenario::read_text(&out.join("summary.json"), SUMMARY_MAX_BYTES)
-        .ok()
-        .and_then(|text| serde_json::from_str(&text).ok())
-}
-
-/// A summary of an earlier run in the same folder is not this run's.
-fn remove_earlier_summary(out: &Path) {
-    let path = out.join("summary.json");
-    if std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_file()) {
-        let _ = std::fs::remove_file(path);
-    }
-}
-
-/// What `fleet` knows of a run whose coordinator wrote no summary (it died, or could not
-/// write): how far it got and why it ended. Everything else the coordinator collected is in
-/// `trajectories.csv` up to its last flush.
-fn write_fallback_summary(out: &Path, scenario: &scenario::Scenario, ticks: u64, reason: &str) {
-    let summary = serde_json::json!({
-        "scenario": scenario.name,
-        "seed": scenario.seed,
-        "ticks": ticks,
-        "completed": false,
-        "end_reason": reason,
-        "written_by": "fleet: the coordinator wrote no summary; trajectories.csv holds the \
-                       ticks up to its last flush",
-    });
-    let text = serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n";
-    if let Err(error) = std::fs::write(out.join("summary.json"), text) {
-        errln!("warning: writing summary.json: {error}");
-    }
 }
 
 /// When a stalled process is resumed.
@@ -501,97 +463,6 @@ impl Fleet {
                 return Ok(());
             }
         }
-    }
-
-    /// Children that ended since the last look. An agent's end is reported to the coordinator
-    /// (and on stderr); the plant's or the coordinator's abnormal end is the run's failure.
-    async fn check_children(&mut self, coordinator_done: bool) -> anyhow::Result<Option<String>> {
-        let mut ended = Vec::new();
-        for (index, child) in self.children.iter_mut().enumerate() {
-            if child.ended {
-                continue;
-            }
-            if let Some(status) = child.child.try_wait()? {
-                child.ended = true;
-                ended.push((index, status));
-            }
-        }
-        for (index, status) in ended {
-            let child = &self.children[index];
-            let how = children::describe(status);
-            let abnormal =
-                status.code().is_none() || (child.name != "coordinator" && !status.success());
-            if !child.name.starts_with("agent-") {
-                if abnormal && !(coordinator_done && status.code().is_none()) {
-                    let lost = if child.name == "coordinator" {
-                        "; summary.json is fleet's (how far the run got, why it ended), \
-                         trajectories.csv holds the ticks up to its last flush (once a second)"
-                    } else {
-                        ""
-                    };
-                    self.end_reason = Some(format!("aborted: {} {how}", child.name));
-                    let failure = format!(
-                        "process {} (pid {}) {how}{lost}\n{}",
-                        child.name,
-                        child.pid,
-                        children::log_tail(child, 20)
-                    );
-                    // A dead plant: the coordinator looks for its dead node at once, and tells
-                    // the agents the run is aborted (its periodic look is seconds apart when
-                    // `fleet` supervises).
-                    if child.name != "coordinator" {
-                        let message = FromLauncher::Exited {
-                            process: child.name.clone(),
-                            status: children::exit_of(status),
-                        };
-                        self.tell_coordinator(&message).await;
-                    }
-                    return Ok(Some(failure));
-                }
-                continue;
-            }
-            if abnormal && !coordinator_done {
-                errln!(
-                    "agent {} (pid {}) {how}; the fleet goes on without it",
-                    child.name,
-                    child.pid
-                );
-            }
-            let message = FromLauncher::Exited {
-                process: child.name.clone(),
-                status: children::exit_of(status),
-            };
-            self.tell_coordinator(&message).await;
-        }
-        Ok(None)
-    }
-
-    /// Before a restart: the old process of `name`, if it ended and nobody said so yet, is
-    /// reported now, so that the coordinator learns of its end before of its successor.
-    pub(crate) async fn report_ended_agent(&mut self, name: &str) -> anyhow::Result<()> {
-        let Some(child) = self.children.iter_mut().rev().find(|c| c.name == name) else {
-            return Ok(());
-        };
-        if child.ended {
-            return Ok(());
-        }
-        let Some(status) = child.child.try_wait()? else {
-            return Ok(());
-        };
-        child.ended = true;
-        let exit = children::exit_of(status);
-        if !exit.is_clean() {
-            errln!(
-                "agent {name} (pid {}) {exit}; the fleet goes on without it",
-                child.pid
-            );
-        }
-        let message = FromLauncher::Exited {
-            process: name.to_string(),
-            status: exit,
-        };
-        self.tell_coordinator(&message).await;
-        Ok(())
     }
 
     /// Waits until every child has ended, at most `limit`.
