@@ -27,6 +27,7 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(
     name = "fleet",
+    version,
     about = "Multi-process DMPC fleet runtime: run, validate and reproduce scenarios"
 )]
 struct Cli {
@@ -38,6 +39,7 @@ struct Cli {
 enum Command {
     /// Run a scenario: one coordinator, one plant and one agent process per vessel.
     Run {
+        /// The scenario file (TOML).
         scenario: PathBuf,
         /// Results directory (default: runs/<scenario>-<unix time>).
         #[arg(long)]
@@ -48,7 +50,8 @@ enum Command {
         /// Overrides the scenario's clock: lockstep (deterministic) or realtime.
         #[arg(long)]
         clock: Option<scenario::ClockMode>,
-        /// Real time: this many times faster than real (a tick lasts T / S of wall time).
+        /// Real time: this many times faster than real (a tick lasts T / S of wall time);
+        /// for a run on the real-time clock only (`--clock realtime`, or the scenario's).
         #[arg(long)]
         time_scale: Option<f64>,
         /// Mirror every process's log to the terminal.
@@ -56,7 +59,10 @@ enum Command {
         verbose: bool,
     },
     /// Check a scenario file without running it.
-    Validate { scenario: PathBuf },
+    Validate {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+    },
     /// Run a named thesis experiment and write REPORT.md beside the printed results.
     Reproduce {
         /// Experiment name, a controller kind's (an unknown name lists them).
@@ -74,7 +80,7 @@ enum Command {
         #[arg(long)]
         fleet: Option<String>,
         /// Fleet sizes, comma-separated.
-        #[arg(long, value_delimiter = ',', default_values_t = [5, 20, 50, 100, 200])]
+        #[arg(long, value_delimiter = ',', default_value = "5,20,50,100,200")]
         sizes: Vec<usize>,
         /// Lockstep ticks per run.
         #[arg(long, default_value_t = 50)]
@@ -102,20 +108,45 @@ enum Command {
         cool_caches_stride: usize,
     },
     /// List the running fleets, or one run's processes with their pids and states.
-    Ps { run: Option<String> },
+    Ps {
+        /// A run id, as `fleet run` prints it (without one: every running fleet).
+        run: Option<String>,
+    },
     /// Remove the shared-memory files of runs whose fleet is gone (`fleet run` does it too).
     Clean,
     /// SIGKILL one process of a running fleet (an agent id, or `plant`, `coordinator`).
-    Kill { run: String, process: String },
+    Kill {
+        /// The run id, as `fleet run` prints it.
+        run: String,
+        /// An agent id, or `plant`, `coordinator`.
+        process: String,
+    },
     /// SIGSTOP one process of a running fleet (it freezes until `fleet resume`).
-    Stall { run: String, process: String },
+    Stall {
+        /// The run id, as `fleet run` prints it.
+        run: String,
+        /// An agent id, or `plant`, `coordinator`.
+        process: String,
+    },
     /// SIGCONT a stalled process.
-    Resume { run: String, process: String },
+    Resume {
+        /// The run id, as `fleet run` prints it.
+        run: String,
+        /// An agent id, or `plant`, `coordinator`.
+        process: String,
+    },
     /// Start a new process for a killed agent; it rejoins the running fleet.
-    Restart { run: String, process: String },
+    Restart {
+        /// The run id, as `fleet run` prints it.
+        run: String,
+        /// An agent id, or `plant`, `coordinator`.
+        process: String,
+    },
     /// Hold back every message out of an agent by extra ticks, for a number of ticks.
     Delay {
+        /// The run id, as `fleet run` prints it.
         run: String,
+        /// The agent id.
         process: String,
         /// Extra delay on every outgoing link, in ticks (1 to 1000, as a scenario's delays).
         #[arg(value_parser = clap::value_parser!(u32).range(1..=i64::from(scenario::limits::MAX_DELAY_TICKS)))]
@@ -126,7 +157,9 @@ enum Command {
     },
     /// Drop a fraction of an agent's outgoing messages, for a number of ticks.
     Drop {
+        /// The run id, as `fleet run` prints it.
         run: String,
+        /// The agent id.
         process: String,
         /// Share of messages lost, in [0, 1].
         #[arg(value_parser = fraction)]

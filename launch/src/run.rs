@@ -91,6 +91,13 @@ pub async fn run_and_report(options: &RunOptions) -> anyhow::Result<ExitCode> {
                 return Ok(ExitCode::from(2));
             }
         };
+    if options.time_scale.is_some() && scenario.clock.mode == scenario::ClockMode::Lockstep {
+        errln!(
+            "error: --time-scale sets the real-time clock's speed, and this run is lockstep \
+             (add --clock realtime)"
+        );
+        return Ok(ExitCode::from(2));
+    }
     let result = run_fleet(options, &scenario).await?;
     if let Some(summary) = &result.summary {
         outln!("{}", table::summary_table(summary));

@@ -143,3 +143,22 @@ fn output_to_a_full_device_is_dropped_without_a_panic() {
         assert_eq!(result.status.code(), Some(0), "{args:?}: {stderr}");
     }
 }
+
+/// `--time-scale` only means something on the real-time clock: on a lockstep run it is
+/// refused (it used to be ignored without a word). Cost: one `fleet run` that starts nothing.
+#[test]
+fn a_time_scale_on_a_lockstep_run_is_refused() {
+    let prefix = unique_prefix("lockstep-scale");
+    let result = fleet(&prefix)
+        .args([
+            "run",
+            "scenarios/ch4-ex1-proposed.toml",
+            "--time-scale",
+            "10",
+        ])
+        .output()
+        .expect("fleet runs");
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("add --clock realtime"), "{stderr}");
+}
