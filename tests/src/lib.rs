@@ -230,17 +230,23 @@ pub fn corrupt_shared_memory(
 
 /// Removes what a prefix keeps by design once a test is done with it: iceoryx2's persistent
 /// node counter, and the configuration file `bus` installs as iceoryx2's global one.
+/// The configurations go too of the runs under the prefix whose `fleet` was killed (a later
+/// `fleet run` in the prefix would remove them; a test's prefix has none).
 pub fn remove_domain_counter(prefix: &str) {
-    let _ = std::fs::remove_file(std::env::temp_dir().join(format!("{prefix}iceoryx2.toml")));
-    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let name = entry.file_name().to_string_lossy().to_string();
-        if name.starts_with(prefix) && name.ends_with(".global_mgmt") {
-            let _ = std::fs::remove_file(entry.path());
+    let remove_matching = |dir: &Path, matches: &dyn Fn(&str) -> bool| {
+        for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let name = entry.file_name().to_string_lossy().to_string();
+            if name.starts_with(prefix) && matches(&name) {
+                let _ = std::fs::remove_file(entry.path());
+            }
         }
-    }
+    };
+    remove_matching(&std::env::temp_dir(), &|name| {
+        name.ends_with("iceoryx2.toml")
+    });
+    remove_matching(Path::new("/dev/shm"), &|name| {
+        name.ends_with(".global_mgmt")
+    });
 }
 
 pub fn read_summary(out: &Path) -> serde_json::Value {

@@ -111,6 +111,7 @@ fn an_agent_with_a_wrong_run_or_id_exits_with_a_clear_error() {
         stderr.contains("no setup for agent 3 in run nosuchrun"),
         "{stderr}"
     );
+    fleet_tests::remove_domain_counter(&prefix);
 }
 
 /// Output that cannot be written (a full device, a closed pipe) is dropped: `fleet` ends as it
