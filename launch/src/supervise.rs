@@ -51,7 +51,10 @@ impl Fleet {
                 };
                 self.stall(&process, Some(until))
             }
-            FaultSpec::Restart => self.restart(&process).await,
+            FaultSpec::Restart => match self.report_ended_agent(&process).await {
+                Ok(()) => self.restart(&process),
+                Err(error) => Err(error),
+            },
             // Link faults never reach `fleet`: the coordinator hands them to the agent.
             FaultSpec::Delay { .. } | FaultSpec::Drop { .. } => Ok(String::new()),
         };
@@ -104,7 +107,7 @@ impl Fleet {
                 let fault = LiveFault::Restart;
                 self.tell_coordinator(&FromLauncher::Live { agent, fault })
                     .await;
-                return self.restart(&process).await;
+                return self.restart(&process);
             }
             LiveRequest::Delay {
                 extra_ticks,
@@ -221,10 +224,10 @@ impl Fleet {
         Ok(id)
     }
 
-    /// A new agent process for a vessel whose agent is gone (the old one's end reported first).
-    async fn restart(&mut self, name: &str) -> anyhow::Result<String> {
+    /// A new agent process for a vessel whose agent is gone (the caller has reported the old
+    /// one's end, [`Fleet::report_ended_agent`]).
+    fn restart(&mut self, name: &str) -> anyhow::Result<String> {
         let id = self.restartable(name)?;
-        self.report_ended_agent(name).await?;
         self.spawn_agent(id, true)?;
         let pid = self.children.last().map_or(0, |c| c.pid);
         Ok(format!("restarted {name} (pid {pid})"))
