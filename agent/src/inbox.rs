@@ -162,6 +162,7 @@ pub(crate) mod tests {
         Trajectory {
             sender: id(2),
             sent_tick,
+            published_ns: 0,
             state_dim: 1,
             states: vec![sent_tick as f64],
         }
@@ -179,6 +180,7 @@ pub(crate) mod tests {
             let trajectory = Trajectory {
                 sender: id(2),
                 sent_tick: tick as u64,
+                published_ns: 0,
                 state_dim: dim,
                 states,
             };

@@ -95,6 +95,7 @@ mod tests {
         Trajectory {
             sender: VesselId::new(2).expect("id"),
             sent_tick,
+            published_ns: 0,
             state_dim: 1,
             states: vec![0.0],
         }

@@ -109,6 +109,7 @@ pub(crate) fn open_ports(
         broadcast: own_trajectory.publisher(msgs::encoded_len(&Trajectory {
             sender: setup.id,
             sent_tick: u64::MAX,
+            published_ns: u64::MAX,
             state_dim: broadcast_dim as u32,
             states: vec![0.0; plan_len * broadcast_dim],
         }))?,

@@ -28,10 +28,6 @@ use crate::runtime::{
 use crate::tick::{MeasuredTick, TickMessage};
 use crate::wall_inbox::WallLine;
 
-/// How often a waiting agent looks at its neighbours' queues: a trajectory's send time is taken
-/// as the moment it is found, so this bounds what the realised delay adds to the drawn one.
-const RECEIVE_POLL: Duration = Duration::from_millis(2);
-
 /// What a wait ended with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Heard {
@@ -151,8 +147,8 @@ impl Realtime {
             .filter(|tick| self.last_used.is_none_or(|used| tick.tick > used))
     }
 
-    /// Receives ticks (keeping the newest) and neighbours' trajectories until `deadline`, or
-    /// until a new measurement has come if `stop_on_new`.
+    /// Receives ticks (keeping the newest) and control until `deadline`, or until a new
+    /// measurement has come if `stop_on_new`.
     fn listen(
         &mut self,
         bus: &Bus,
@@ -171,7 +167,6 @@ impl Realtime {
                     }
                 }
             }
-            self.drain_neighbours(agent)?;
             agent.read_control(ports)?;
             if stop_on_new && self.newest_unused().is_some() {
                 return Ok(Heard::Continue);
@@ -183,25 +178,21 @@ impl Realtime {
             if self.last_tick_at.elapsed() > self.silence_limit {
                 return Err(AgentError::PlantSilent(self.silence_limit));
             }
-            // A tick wakes the agent at once; trajectories have no wake-up, so look often.
-            let poll = if self.lines.is_empty() {
-                SILENCE_CHECK
-            } else {
-                RECEIVE_POLL
-            };
-            bus.wait_for_message_until(&ports.ticks, deadline.min(now + poll))?;
+            // A tick wakes the agent at once. Trajectories need no wake-up: each carries its
+            // publication instant, and they are read at the instant that uses them.
+            bus.wait_for_message_until(&ports.ticks, deadline.min(now + SILENCE_CHECK))?;
         }
     }
 
-    /// Moves what arrived from each neighbour into its wall-clock line, stamped now.
+    /// Moves what arrived from each neighbour into its wall-clock line, delayed from the
+    /// instant its sender published it.
     fn drain_neighbours(&mut self, agent: &mut Agent) -> Result<(), AgentError> {
         let state_dim = agent.broadcast_state_dim();
-        let now = Instant::now();
         for (neighbour, line) in agent.neighbours.iter().zip(&mut self.lines) {
             drain_valid(
                 (&neighbour.subscriber, neighbour.id, state_dim),
                 &mut agent.totals,
-                |trajectory| line.push(trajectory, now),
+                |trajectory| line.push(trajectory, bus::clock::instant_of(trajectory.published_ns)),
             )?;
         }
         Ok(())
@@ -215,6 +206,7 @@ impl Realtime {
         agent: &mut Agent,
         instant: u64,
     ) -> Result<(), AgentError> {
+        self.drain_neighbours(agent)?;
         let Some(tick) = self.newest.as_ref() else {
             return Ok(());
         };

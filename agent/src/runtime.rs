@@ -490,6 +490,8 @@ impl Agent {
         let message = Trajectory {
             sender: self.setup.id,
             sent_tick: tick,
+            // Stamped when the outbox lets it go (`release_held`).
+            published_ns: 0,
             state_dim: self.controller.broadcast_dim(self.setup.state_dim as usize) as u32,
             states: flat,
         };
@@ -501,7 +503,8 @@ impl Agent {
     /// Publishes what the outbox lets go at `tick` (everything, unless a link fault holds or
     /// drops messages).
     pub(crate) fn release_held(&mut self, ports: &mut Ports, tick: u64) -> Result<(), AgentError> {
-        for message in self.outbox.due(tick) {
+        for mut message in self.outbox.due(tick) {
+            message.published_ns = bus::clock::monotonic_ns();
             ports.broadcast.send(&message)?;
             self.spare_broadcast = message.states;
         }

@@ -1,6 +1,6 @@
 //! Real time: neighbours' trajectories delayed in wall-clock time (docs/REALTIME.md).
 //!
-//! A trajectory found in the queue at wall time `t` becomes visible at `t + tau T / S`, `tau`
+//! A trajectory published at wall time `t` becomes visible at `t + tau T / S`, `tau`
 //! drawn per message from the link's delay model in ticks: `fixed` as it is, `uniform`
 //! continuously in `[min_ticks, max_ticks]` (not rounded to whole ticks), on the link's seeded
 //! stream. Deliveries never go out of order. What is due is handed to the link's
@@ -51,13 +51,13 @@ impl WallLine {
         }
     }
 
-    /// Accepts a trajectory found in the queue at `received`.
-    pub fn push(&mut self, trajectory: &impl TrajectoryStates, received: Instant) {
+    /// Accepts a trajectory its sender published at `published`.
+    pub fn push(&mut self, trajectory: &impl TrajectoryStates, published: Instant) {
         let delay = self.period.mul_f64(self.draw_ticks());
         // FIFO: a message never overtakes an earlier one on the same link.
         let due = self
             .last_due
-            .map_or(received + delay, |last| (received + delay).max(last));
+            .map_or(published + delay, |last| (published + delay).max(last));
         self.last_due = Some(due);
         self.in_flight.push_back((due, Delivered::of(trajectory)));
     }

@@ -89,6 +89,7 @@ fn trajectory(states: usize) -> Trajectory {
     Trajectory {
         sender: VesselId::new(1).expect("id"),
         sent_tick: 7,
+        published_ns: 0,
         state_dim: STATE_DIM,
         states: (0..states * STATE_DIM as usize)
             .map(|i| (i as f64 * 0.37).sin())

@@ -8,6 +8,7 @@
 // The one module with `unsafe`: a futex word in a shared-memory mapping (see its header).
 #[allow(unsafe_code)]
 mod bell;
+pub mod clock;
 pub mod files;
 pub mod logging;
 mod ports;

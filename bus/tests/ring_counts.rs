@@ -25,6 +25,7 @@ fn trajectory(sent_tick: u64) -> Trajectory {
     Trajectory {
         sender: VesselId::FIRST,
         sent_tick,
+        published_ns: 0,
         state_dim: 1,
         states: vec![sent_tick as f64],
     }

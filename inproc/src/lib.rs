@@ -353,6 +353,8 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         let broadcast = Trajectory {
             sender: agent.setup.id,
             sent_tick: tick,
+            // One process, one clock: nothing waits on a publication instant.
+            published_ns: 0,
             // What the agent process sends: Chapter 6 broadcasts carry the input beside the state.
             state_dim: agent
                 .controller

@@ -14,6 +14,10 @@ pub const MAX_TRAJECTORY_STATES: usize = 100_000;
 pub struct Trajectory {
     pub sender: VesselId,
     pub sent_tick: u64,
+    /// When the sender published it: its host's monotonic clock (`CLOCK_MONOTONIC`), in
+    /// nanoseconds. A real-time receiver delays the message from this instant, so it need not
+    /// look at its queues while it waits (docs/REALTIME.md); lockstep ignores it.
+    pub published_ns: u64,
     pub state_dim: u32,
     #[serde(with = "crate::packed::f64s")]
     pub states: Vec<f64>,
@@ -71,6 +75,7 @@ fn validate_states(
 pub struct TrajectoryView<'a> {
     pub sender: VesselId,
     pub sent_tick: u64,
+    pub published_ns: u64,
     pub state_dim: u32,
     states: &'a [u8],
 }

@@ -13,7 +13,8 @@ use serde::{Deserialize, Serialize};
 /// 9: a model setup carries the vessel's own parameters, an agent's
 /// its place in the fleet and its neighbours' parameters; the ancillary plan and its summary
 /// are generic (a mean input per component).
-pub const PROTOCOL_VERSION: u16 = 9;
+/// 10: a trajectory carries the instant its sender published it (`Trajectory::published_ns`).
+pub const PROTOCOL_VERSION: u16 = 10;
 
 /// Upper bound on any decoded allocation, so a hostile length prefix cannot exhaust memory.
 const MAX_MESSAGE_BYTES: usize = 64 * 1024 * 1024;

@@ -8,6 +8,7 @@ fn trajectory() -> Trajectory {
     Trajectory {
         sender: VesselId::new(3).expect("valid id"),
         sent_tick: 7,
+        published_ns: 123_456_789,
         state_dim: 2,
         states: vec![1.0, 2.0, 3.0, 4.0],
     }
@@ -93,8 +94,18 @@ fn a_view_reads_what_the_owned_trajectory_holds() {
     let bytes = encode(&owned);
     let view: TrajectoryView = decode(&bytes).expect("decodes in place");
     assert_eq!(
-        (view.sender, view.sent_tick, view.state_dim),
-        (owned.sender, owned.sent_tick, owned.state_dim)
+        (
+            view.sender,
+            view.sent_tick,
+            view.published_ns,
+            view.state_dim
+        ),
+        (
+            owned.sender,
+            owned.sent_tick,
+            owned.published_ns,
+            owned.state_dim
+        )
     );
     assert_eq!(view.shape(), (2, 2));
     assert_eq!(view.shape(), owned.shape());
@@ -124,7 +135,7 @@ fn a_view_rejects_what_the_owned_trajectory_rejects() {
     .collect();
     bad.push(encode(&zero_dim));
     // A byte string that is not whole numbers: 7 bytes where 8 make one.
-    bad.push(encode(&(3u16, 7u64, 1u32, vec![0u8; 7])));
+    bad.push(encode(&(3u16, 7u64, 0u64, 1u32, vec![0u8; 7])));
     for bytes in bad {
         assert!(decode::<TrajectoryView>(&bytes).is_err());
         assert!(decode::<Trajectory>(&bytes).is_err());

@@ -1,0 +1,56 @@
+//! The host's monotonic clock as a number: a process stamps a message with it, and another
+//! process of the same host turns the stamp back into an [`Instant`] of its own.
+//!
+//! `std::time::Instant` is `CLOCK_MONOTONIC` on Linux (its documentation's table of system
+//! calls), one clock for every process of a host, so a stamp read here and the receiver's
+//! `Instant::now()` measure the same time line.
+
+use std::time::{Duration, Instant};
+
+use nix::time::{clock_gettime, ClockId};
+
+/// Nanoseconds on the host's monotonic clock.
+pub fn monotonic_ns() -> u64 {
+    // CLOCK_MONOTONIC always exists on Linux; `Instant::now` relies on it too.
+    clock_gettime(ClockId::CLOCK_MONOTONIC).map_or(0, |now| {
+        let seconds = u64::try_from(now.tv_sec()).unwrap_or(0);
+        let nanos = u64::try_from(now.tv_nsec()).unwrap_or(0);
+        seconds.saturating_mul(1_000_000_000).saturating_add(nanos)
+    })
+}
+
+/// The instant of stamp `ns`, never later than now: a stamp from the future (another host's
+/// clock, or a corrupt one) counts as now.
+pub fn instant_of(ns: u64) -> Instant {
+    let now = Instant::now();
+    let age = Duration::from_nanos(monotonic_ns().saturating_sub(ns));
+    now.checked_sub(age).unwrap_or(now)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stamp_comes_back_as_the_instant_it_was_taken() {
+        let before = Instant::now();
+        let stamp = monotonic_ns();
+        let after = Instant::now();
+        std::thread::sleep(Duration::from_millis(5));
+        let back = instant_of(stamp);
+        // The two readings of the clock are a few microseconds apart at most.
+        let slack = Duration::from_micros(500);
+        assert!(
+            back + slack >= before && back <= after + slack,
+            "{back:?} outside {before:?}..{after:?}"
+        );
+    }
+
+    #[test]
+    fn a_stamp_from_the_future_is_now_and_an_ancient_one_does_not_panic() {
+        let now = Instant::now();
+        let future = instant_of(monotonic_ns() + 60_000_000_000);
+        assert!(future >= now && future <= Instant::now());
+        let _ = instant_of(0);
+    }
+}
