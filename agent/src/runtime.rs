@@ -125,8 +125,9 @@ pub fn run(
 pub(crate) fn finish(
     bus: &Bus,
     ports: &mut Ports,
-    agent: Agent,
+    mut agent: Agent,
 ) -> Result<AgentTotals, AgentError> {
+    agent.totals.cpu = bus::clock::cpu_time();
     let finished = AgentReport::Finished {
         agent: agent.setup.id,
         pid: std::process::id(),

@@ -7,6 +7,9 @@
 
 use std::time::{Duration, Instant};
 
+use msgs::clock::CpuTime;
+use nix::sys::resource::{getrusage, UsageWho};
+use nix::sys::time::TimeVal;
 use nix::time::{clock_gettime, ClockId};
 
 /// Nanoseconds on the host's monotonic clock.
@@ -27,6 +30,19 @@ pub fn instant_of(ns: u64) -> Instant {
     now.checked_sub(age).unwrap_or(now)
 }
 
+/// The CPU time this process has used so far (zero if the kernel will not say).
+pub fn cpu_time() -> CpuTime {
+    let micros = |time: TimeVal| {
+        let seconds = u64::try_from(time.tv_sec()).unwrap_or(0);
+        let micros = u64::try_from(time.tv_usec()).unwrap_or(0);
+        seconds.saturating_mul(1_000_000).saturating_add(micros)
+    };
+    getrusage(UsageWho::RUSAGE_SELF).map_or(CpuTime::default(), |usage| CpuTime {
+        user_us: micros(usage.user_time()),
+        system_us: micros(usage.system_time()),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -44,6 +60,18 @@ mod tests {
             back + slack >= before && back <= after + slack,
             "{back:?} outside {before:?}..{after:?}"
         );
+    }
+
+    #[test]
+    fn cpu_time_counts_work_done() {
+        let before = cpu_time();
+        let mut x = 1u64;
+        let started = Instant::now();
+        while started.elapsed() < Duration::from_millis(30) {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        }
+        std::hint::black_box(x);
+        assert!(cpu_time().total_us() > before.total_us());
     }
 
     #[test]

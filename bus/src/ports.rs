@@ -157,18 +157,37 @@ pub struct Publisher {
 
 impl Publisher {
     pub fn send<T: Serialize>(&mut self, message: &T) -> Result<(), BusError> {
+        self.publish(message)?;
+        self.wake()
+    }
+
+    /// The first half of [`Self::send`]: the message goes into every subscriber's queue, and
+    /// nobody is woken yet. A real-time plant times the two halves apart.
+    pub fn publish<T: Serialize>(&mut self, message: &T) -> Result<(), BusError> {
         msgs::encode_into(message, &mut self.buffer);
-        self.send_bytes_from_buffer()
+        self.deliver_buffer()
+    }
+
+    /// The second half of [`Self::send`]: rings a waking topic's bell (nothing elsewhere).
+    pub fn wake(&self) -> Result<(), BusError> {
+        if let Some((bell, announce)) = &self.notifier {
+            bell.ring(*announce).map_err(|e| BusError::Send {
+                service: self.name.clone(),
+                reason: format!("ringing: {e}"),
+            })?;
+        }
+        Ok(())
     }
 
     /// Sends raw bytes as they are (used by tests to inject malformed messages).
     pub fn send_raw(&mut self, bytes: &[u8]) -> Result<(), BusError> {
         self.buffer.clear();
         self.buffer.extend_from_slice(bytes);
-        self.send_bytes_from_buffer()
+        self.deliver_buffer()?;
+        self.wake()
     }
 
-    fn send_bytes_from_buffer(&mut self) -> Result<(), BusError> {
+    fn deliver_buffer(&mut self) -> Result<(), BusError> {
         let error = |e: String| BusError::Send {
             service: self.name.clone(),
             reason: e,
@@ -185,10 +204,6 @@ impl Publisher {
             .map_err(|e| error(format!("{e:?}")))?;
         let sample = sample.write_from_slice(&self.buffer);
         sample.send().map_err(|e| error(format!("{e:?}")))?;
-        if let Some((bell, announce)) = &self.notifier {
-            bell.ring(*announce)
-                .map_err(|e| error(format!("ringing: {e}")))?;
-        }
         Ok(())
     }
 

@@ -39,6 +39,7 @@ pub struct PlantEnd {
     pub ticks: u64,
     pub completed: bool,
     pub reason: String,
+    pub cpu: msgs::clock::CpuTime,
 }
 
 /// An agent's totals and the pid it ran as.
@@ -69,6 +70,10 @@ pub struct Collected {
     pub process_events: Vec<ProcessEvent>,
     /// Real time: when each tick was published and its answers arrived.
     pub timings: Vec<msgs::clock::TickTiming>,
+    /// From the coordinator's start to the plant's first tick record.
+    pub startup: Option<Duration>,
+    /// The coordinator's own CPU time, read when collection ended.
+    pub coordinator_cpu: msgs::clock::CpuTime,
 }
 
 impl Collected {
@@ -165,7 +170,7 @@ fn setups(scenario: &Scenario, run: &RunId) -> Result<Vec<Setup>, CollectError> 
 pub fn run(
     bus: &Bus,
     scenario: &Scenario,
-    with_launcher: bool,
+    (with_launcher, started): (bool, Instant),
     trajectories: &mut TrajectoryStream,
 ) -> Result<(Collected, Release), CollectError> {
     let setups = setups(scenario, bus.run())?;
@@ -177,7 +182,7 @@ pub fn run(
     announce(progress::READY);
 
     let mut collected = Collected::default();
-    let mut state = Watch::new(scenario);
+    let mut state = Watch::new(scenario, started);
     let mut next_tick = 0;
     // Every way the watch ends is a reason in the summary; what was collected is kept.
     let ended = loop {
@@ -202,6 +207,7 @@ pub fn run(
     if ended.is_some() {
         collected.abort_reason = ended;
     }
+    collected.coordinator_cpu = bus::clock::cpu_time();
     collected.faults = std::mem::take(&mut faults.faults);
     collected.process_events = std::mem::take(&mut faults.process_events);
     let completed = collected
@@ -252,7 +258,7 @@ fn watch_once(
 ) -> Result<Option<Option<String>>, CollectError> {
     // Delivers the setup history to processes that connected since the last call.
     ports.setup.update_connections()?;
-    let news = drain(ports, collected);
+    let news = drain(ports, collected, state.started);
     if news.any {
         state.heard();
     }
@@ -289,7 +295,7 @@ struct News {
     faults_due: Vec<(u32, u64)>,
 }
 
-fn drain(ports: &Ports, collected: &mut Collected) -> News {
+fn drain(ports: &Ports, collected: &mut Collected, started: Instant) -> News {
     let mut news = News {
         latest_tick: None,
         any: false,
@@ -299,6 +305,9 @@ fn drain(ports: &Ports, collected: &mut Collected) -> News {
         news.any = true;
         match received {
             Ok(PlantToCoordinator::Record(record)) => {
+                if collected.records.is_empty() {
+                    collected.startup = Some(started.elapsed());
+                }
                 news.latest_tick = Some(record.tick);
                 collected.records.push(record);
             }
@@ -312,11 +321,13 @@ fn drain(ports: &Ports, collected: &mut Collected) -> News {
                 ticks,
                 completed,
                 reason,
+                cpu,
             }) => {
                 collected.plant_end = Some(PlantEnd {
                     ticks,
                     completed,
                     reason,
+                    cpu,
                 });
             }
             Ok(PlantToCoordinator::Timing(timing)) => collected.timings.push(timing),
@@ -357,17 +368,20 @@ fn count_invalid(collected: &mut Collected, error: &msgs::DecodeError) {
 
 /// Decides when collection is over, and notices a run that has gone silent.
 struct Watch {
+    /// When the coordinator started (the fleet's start-up is timed from it).
+    started: Instant,
     last_heard: Instant,
     silence_limit: Duration,
     plant_end_seen: Option<Instant>,
 }
 
 impl Watch {
-    fn new(scenario: &Scenario) -> Self {
+    fn new(scenario: &Scenario, started: Instant) -> Self {
         let silence_limit = serve::startup_timeout(scenario)
             + Duration::from_millis(3 * scenario.clock.tick_deadline_ms)
             + Duration::from_secs(10);
         Self {
+            started,
             last_heard: Instant::now(),
             silence_limit,
             plant_end_seen: None,

@@ -37,15 +37,16 @@ struct Args {
 }
 
 fn main() -> anyhow::Result<ExitCode> {
+    let started = std::time::Instant::now();
     let args = Args::parse();
     bus::exit_with_parent().context("tying this process to its fleet")?;
     let _process_span =
         bus::logging::init("coordinator", args.log_file.as_deref(), args.log_stderr)
             .context("opening the log file")?;
-    bus::logging::logged(run(&args))
+    bus::logging::logged(run(&args, started))
 }
 
-fn run(args: &Args) -> anyhow::Result<ExitCode> {
+fn run(args: &Args, started: std::time::Instant) -> anyhow::Result<ExitCode> {
     let overrides = scenario::Overrides {
         seed: args.seed,
         clock_mode: args.clock,
@@ -64,7 +65,7 @@ fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let mut trajectories =
         coordinator::results_stream::TrajectoryStream::create(&args.out, &scenario);
     let (collected, release) =
-        coordinator::collect::run(&bus, &scenario, args.launcher, &mut trajectories)?;
+        coordinator::collect::run(&bus, &scenario, (args.launcher, started), &mut trajectories)?;
     let results = (&collected, trajectories);
     let summary = match coordinator::results::write_all(&args.out, &scenario, results) {
         Ok(summary) => summary,

@@ -180,6 +180,24 @@ fn messages_json(collected: &Collected) -> Value {
     json!({ "trajectories_sent": sent, "trajectories_delivered": delivered, "dropped_invalid": dropped })
 }
 
+/// CPU seconds by process kind (what each reported at its end: an agent killed before it
+/// finished is missing), and the busiest agent's.
+fn cpu_json(collected: &Collected) -> Value {
+    let seconds = |us: u64| us as f64 / 1e6;
+    let agents = collected
+        .agents
+        .values()
+        .map(|end| end.totals.cpu.total_us());
+    let (sum, max) = agents.fold((0, 0), |(sum, max), us| (sum + us, max.max(us)));
+    json!({
+        "agents": seconds(sum),
+        "agents_reporting": collected.agents.len(),
+        "busiest_agent": seconds(max),
+        "plant": collected.plant_end.as_ref().map(|end| seconds(end.cpu.total_us())),
+        "coordinator": seconds(collected.coordinator_cpu.total_us()),
+    })
+}
+
 /// The agents' step reports by (tick, agent): the order they arrived in changes from run to run.
 fn steps_in_order(collected: &Collected) -> Vec<StepReport> {
     let mut steps = collected.steps.clone();
@@ -243,6 +261,9 @@ pub fn write_all(
             "state_violations": kind.state_violations,
         },
         "messages": messages_json(collected),
+        // Machine figures, like the solve times: not part of a run's results proper.
+        "startup_ms": collected.startup.map(|d| d.as_secs_f64() * 1000.0),
+        "cpu_s": cpu_json(collected),
         "events": events_json(collected, &steps),
         "faults": crate::fault_control::faults_json(collected),
         "metrics": metrics,

@@ -28,9 +28,13 @@ pub fn write_all(
 }
 
 fn timing_csv(collected: &Collected) -> String {
-    let mut out = String::from("tick,lateness_us\n");
+    let mut out = String::from("tick,lateness_us,woken_us\n");
     for timing in &collected.timings {
-        let _ = writeln!(out, "{},{}", timing.tick, timing.lateness_us);
+        let _ = writeln!(
+            out,
+            "{},{},{}",
+            timing.tick, timing.lateness_us, timing.woken_us
+        );
     }
     out
 }
@@ -69,9 +73,26 @@ struct AgentClockStats {
     first_computed: Option<Value>,
 }
 
+/// Median, p99 and max in milliseconds.
+fn stats_ms(samples: &[u64]) -> Value {
+    let stats = metrics::solve_time_stats(samples);
+    json!({ "median": ms(stats.median), "p99": ms(stats.p99), "max": ms(stats.max) })
+}
+
 fn clock_json(scenario: &Scenario, collected: &Collected) -> Value {
     let lateness: Vec<u64> = collected.timings.iter().map(|t| t.lateness_us).collect();
-    let stats = metrics::solve_time_stats(&lateness);
+    let woken: Vec<u64> = collected.timings.iter().map(|t| t.woken_us).collect();
+    // Answers computed on the tick's own measurement: the deadline is the next tick's instant.
+    let own_arrivals: Vec<u64> = collected
+        .timings
+        .iter()
+        .flat_map(|t| {
+            t.answers
+                .iter()
+                .filter(move |a| a.measured_tick == t.tick)
+                .map(|a| a.arrival_us)
+        })
+        .collect();
     let mut agents: BTreeMap<u16, AgentClockStats> = scenario
         .vessels
         .iter()
@@ -103,6 +124,8 @@ fn clock_json(scenario: &Scenario, collected: &Collected) -> Value {
             }
         }
     }
+    let late: u64 = agents.values().map(|a| a.late).sum();
+    let vessel_ticks = collected.records.len() as u64 * scenario.vessels.len() as u64;
     let agents: Vec<Value> = agents
         .into_iter()
         .map(|(id, a)| {
@@ -126,11 +149,14 @@ fn clock_json(scenario: &Scenario, collected: &Collected) -> Value {
         "time_scale": scenario.clock.time_scale,
         "period_ms": scenario.sampling_period_s * 1000.0 / scenario.clock.time_scale,
         "ticks_timed": collected.timings.len(),
-        "tick_lateness_ms": {
-            "median": ms(stats.median),
-            "p99": ms(stats.p99),
-            "max": ms(stats.max),
+        "tick_lateness_ms": stats_ms(&lateness),
+        "tick_woken_ms": stats_ms(&woken),
+        "late_answers": {
+            "count": late,
+            "of": vessel_ticks,
+            "percent": if vessel_ticks == 0 { 0.0 } else { 100.0 * late as f64 / vessel_ticks as f64 },
         },
+        "own_answer_arrival_ms": stats_ms(&own_arrivals),
         "agents": agents,
     })
 }

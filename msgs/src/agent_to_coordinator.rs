@@ -105,6 +105,8 @@ pub struct AgentTotals {
     pub aged_out: u64,
     /// Tick messages skipped because a newer one was already there (after a stall).
     pub ticks_skipped: u64,
+    /// The agent process's CPU time until it finished.
+    pub cpu: crate::clock::CpuTime,
 }
 
 /// What only the controller knows about its step (a Lyapunov value, an observer's estimate), as

@@ -96,10 +96,28 @@ impl AgentClockSetup {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct TickTiming {
     pub tick: u64,
-    /// Wall-clock time between the tick's instant `start + tick T / S` and its publication.
+    /// Wall-clock time between the tick's instant `start + tick T / S` and its publication
+    /// (the message is in every agent's queue).
     pub lateness_us: u64,
+    /// From the tick's instant until every agent asleep on the tick had been woken (the tick
+    /// bell's ring returned): a ring wakes the sleepers one by one, and those woken first run
+    /// meanwhile.
+    pub woken_us: u64,
     /// The last answer of each vessel that reached the plant during this tick (none: absent).
     pub answers: Vec<AnswerTiming>,
+}
+
+/// The CPU time a process used in all (`getrusage`), in microseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CpuTime {
+    pub user_us: u64,
+    pub system_us: u64,
+}
+
+impl CpuTime {
+    pub fn total_us(&self) -> u64 {
+        self.user_us.saturating_add(self.system_us)
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -13,7 +13,9 @@ use serde::{Deserialize, Serialize};
 /// 9: a model setup carries the vessel's own parameters, an agent's
 /// its place in the fleet and its neighbours' parameters; the ancillary plan and its summary
 /// are generic (a mean input per component).
-/// 10: a trajectory carries the instant its sender published it (`Trajectory::published_ns`).
+/// 10: a trajectory carries the instant its sender published it (`Trajectory::published_ns`);
+/// a real-time tick's timing says when its sleepers were woken; agents and the plant report
+/// their CPU time.
 pub const PROTOCOL_VERSION: u16 = 10;
 
 /// Upper bound on any decoded allocation, so a hostile length prefix cannot exhaust memory.

@@ -77,6 +77,8 @@ pub enum PlantToCoordinator {
         ticks: u64,
         completed: bool,
         reason: String,
+        /// The plant process's CPU time until then.
+        cpu: crate::clock::CpuTime,
     },
     /// Real time only, after each tick's record: when the tick was published and when the
     /// answers arrived (docs/REALTIME.md).

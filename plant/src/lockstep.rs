@@ -474,6 +474,7 @@ pub(crate) fn finish(
         ticks,
         completed,
         reason: reason.clone(),
+        cpu: bus::clock::cpu_time(),
     })?;
     wait_until_collected(bus, &ports.control)?;
     Ok(PlantOutcome {

@@ -99,8 +99,10 @@ fn run_ticks(
         let time_s = tick as f64 * setup.sampling_period_s;
         ports
             .ticks
-            .send(&tick_message(tick, time_s, RunPhase::Running, &fleet))?;
+            .publish(&tick_message(tick, time_s, RunPhase::Running, &fleet))?;
         let lateness_us = due.elapsed().as_micros() as u64;
+        ports.ticks.wake()?;
+        let woken_us = due.elapsed().as_micros() as u64;
         let window = (tick, due, instant(tick + 1));
         let heard = collect_until(bus, ports, window, &mut fleet, &mut dropped_invalid)?;
         let record = apply_and_step(
@@ -114,6 +116,7 @@ fn run_ticks(
         ports.log.send(&PlantToCoordinator::Timing(TickTiming {
             tick,
             lateness_us,
+            woken_us,
             answers: heard.answers.into_values().collect(),
         }))?;
         // After the tick's work, so that asking iceoryx2 never delays a tick.
@@ -260,6 +263,7 @@ mod tests {
         let timing = PlantToCoordinator::Timing(TickTiming {
             tick: u64::MAX,
             lateness_us: u64::MAX,
+            woken_us: u64::MAX,
             answers: fleet
                 .iter()
                 .map(|v| AnswerTiming {
