@@ -4,7 +4,7 @@
 use bus::{Bus, BusError, Publisher, ServiceHandle, Shard, Subscriber, Topic};
 use msgs::agent_to_agent::Trajectory;
 use msgs::agent_to_plant::{AgentToPlant, AncillaryPlan};
-use msgs::coordinator_to_all::{AgentSetup, Setup};
+use msgs::coordinator_to_all::{AgentSetup, Setup, SetupAddress};
 use msgs::VesselId;
 
 use crate::inbox::{link_rng, DelayLine};
@@ -41,8 +41,8 @@ pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentErro
         })?;
     let subscriber = service.subscriber_waiting(bus, SETUP_TIMEOUT)?;
     // The plant's part lists the whole fleet: seeing it without this id settles the question
-    // at once instead of waiting for the timeout.
-    let own = |setup: Setup| match setup {
+    // at once instead of waiting for the timeout. Other agents' parts are not decoded.
+    let settles = |setup: Setup| match setup {
         Setup::Agent(setup) if setup.id == agent && &setup.run == bus.run() => Some(Ok(*setup)),
         Setup::Plant(plant)
             if &plant.run == bus.run() && plant.vessels.iter().all(|v| v.id != agent) =>
@@ -54,7 +54,25 @@ pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentErro
         }
         _ => None,
     };
-    bus.wait_for(&subscriber, SETUP_TIMEOUT, own)?
+    let run = bus.run();
+    let own = |payload: &bus::Payload| {
+        let address = payload.peek::<SetupAddress>().ok()?;
+        let addressed = match address {
+            SetupAddress::Agent { run: to, id } => &to == run && id == agent,
+            SetupAddress::Plant { run: to } => &to == run,
+        };
+        if !addressed {
+            return None;
+        }
+        match payload.decode::<Setup>() {
+            Ok(setup) => settles(setup),
+            Err(error) => {
+                tracing::warn!(%error, "dropped an invalid setup");
+                None
+            }
+        }
+    };
+    bus.wait_for_payload(&subscriber, SETUP_TIMEOUT, own)?
         .unwrap_or_else(|| Err(no_setup(SETUP_TIMEOUT)))
 }
 

@@ -9,14 +9,15 @@
 
 use std::path::{Path, PathBuf};
 
-/// The folders where a prefix's files live: POSIX shared memory (segments, bells) and
-/// iceoryx2's root (nodes, services, their sockets).
+/// The folders where a prefix's files live: POSIX shared memory (segments, bells, and
+/// iceoryx2's root inside it: nodes, services, their sockets), and iceoryx2's default root,
+/// where builds before [`crate::ICEORYX2_ROOT`] kept theirs.
 pub fn roots() -> Vec<PathBuf> {
-    let root = iceoryx2::config::Config::default()
+    let default_root = iceoryx2::config::Config::default()
         .global
         .root_path()
         .to_string();
-    vec![PathBuf::from("/dev/shm"), PathBuf::from(root)]
+    vec![PathBuf::from("/dev/shm"), PathBuf::from(default_root)]
 }
 
 /// Every file of `prefix`: under [`roots`], and the iceoryx2 configuration `bus` writes for it

@@ -37,6 +37,11 @@ type IpcService =
 /// each, so that what a test leaves behind can be found and nothing else is touched).
 pub const PREFIX_ENV: &str = "DMPC_IOX2_PREFIX";
 const DEFAULT_PREFIX: &str = "dmpc_";
+/// iceoryx2's root folder (nodes, static service configurations, sockets): in shared memory,
+/// like the segments. Under the default `/tmp/iceoryx2/` on this machine's ext4, creating
+/// those files was a quarter of a 1000-agent fleet's start-up CPU: the kernel scans for a free
+/// inode past every one deleted recently (BENCHMARKS.md "Start-up").
+pub const ICEORYX2_ROOT: &str = "/dev/shm/iceoryx2/";
 
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
@@ -116,6 +121,9 @@ fn iceoryx_config() -> Result<Config, BusError> {
     let mut config = Config::default();
     config.global.prefix = FileName::new(prefix().as_bytes())
         .map_err(|e| BusError::Config(format!("prefix {:?}: {e:?}", prefix())))?;
+    let root = Path::new(ICEORYX2_ROOT.as_bytes())
+        .map_err(|e| BusError::Config(format!("root {ICEORYX2_ROOT}: {e:?}")))?;
+    config.global.set_root_path(&root);
     // iceoryx2 by default scans every node of the prefix for dead ones (reading each node's
     // details file) whenever a node is made or dropped and whenever a service is opened: a
     // dozen scans per process, each as long as the fleet, which made a large fleet's start-up
@@ -138,11 +146,15 @@ fn install_as_global(config: &Config) -> Result<(), BusError> {
     let text =
         toml::to_string(config).map_err(|e| BusError::Config(format!("serialising: {e}")))?;
     let path = std::env::temp_dir().join(format!("{}iceoryx2.toml", prefix()));
-    // Write-then-rename: processes starting together never read a half-written file.
-    let partial = path.with_extension(format!("toml.{}", std::process::id()));
-    std::fs::write(&partial, text)
-        .and_then(|()| std::fs::rename(&partial, &path))
-        .map_err(|e| BusError::Config(format!("writing {}: {e}", path.display())))?;
+    // Every process of a prefix writes the same text: only the first needs to (a file
+    // created is a start-up cost, see `ICEORYX2_ROOT`).
+    if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
+        // Write-then-rename: processes starting together never read a half-written file.
+        let partial = path.with_extension(format!("toml.{}", std::process::id()));
+        std::fs::write(&partial, text)
+            .and_then(|()| std::fs::rename(&partial, &path))
+            .map_err(|e| BusError::Config(format!("writing {}: {e}", path.display())))?;
+    }
     let file = FilePath::new(path.to_string_lossy().as_bytes())
         .map_err(|e| BusError::Config(format!("config path: {e:?}")))?;
     Config::setup_global_config_from_file(&file)
@@ -271,18 +283,28 @@ impl Bus {
         timeout: Duration,
         mut accept: impl FnMut(T) -> Option<R>,
     ) -> Result<Option<R>, BusError> {
+        self.wait_for_payload(subscriber, timeout, |payload| match payload.decode::<T>() {
+            Ok(message) => accept(message),
+            Err(error) => {
+                tracing::warn!(%error, service = %subscriber.name, "dropped an invalid message");
+                None
+            }
+        })
+    }
+
+    /// [`Self::wait_for`] over the payloads as they are: `accept` may [`Payload::peek`] at a
+    /// message before it decodes it.
+    pub fn wait_for_payload<R>(
+        &self,
+        subscriber: &Subscriber,
+        timeout: Duration,
+        mut accept: impl FnMut(&Payload) -> Option<R>,
+    ) -> Result<Option<R>, BusError> {
         let start = Instant::now();
         loop {
-            while let Some(received) = subscriber.receive::<T>()? {
-                match received {
-                    Ok(message) => {
-                        if let Some(result) = accept(message) {
-                            return Ok(Some(result));
-                        }
-                    }
-                    Err(error) => {
-                        tracing::warn!(%error, service = %subscriber.name, "dropped an invalid message")
-                    }
+            while let Some(payload) = subscriber.receive_payload()? {
+                if let Some(result) = accept(&payload) {
+                    return Ok(Some(result));
                 }
             }
             let waited = start.elapsed();

@@ -395,4 +395,9 @@ impl Payload {
     pub fn decode<'a, T: Deserialize<'a> + Validate>(&'a self) -> Received<T> {
         msgs::decode(self.0.payload())
     }
+
+    /// Reads the message's first fields only ([`msgs::peek`]).
+    pub fn peek<'a, T: Deserialize<'a>>(&'a self) -> Received<T> {
+        msgs::peek(self.0.payload())
+    }
 }

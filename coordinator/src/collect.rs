@@ -156,11 +156,15 @@ fn create_services(
     Ok(ports)
 }
 
+/// Every process's setup, in the order the setup service's history delivers them: the agents'
+/// first, so that an agent meets its own before the plant's (the fleet's largest, which an
+/// agent decodes only if it is not in the fleet).
 fn setups(scenario: &Scenario, run: &RunId) -> Result<Vec<Setup>, CollectError> {
-    let mut setups = vec![Setup::Plant(serve::plant_setup(scenario, run)?)];
-    for agent in serve::agent_setups(scenario, run)? {
-        setups.push(Setup::Agent(Box::new(agent)));
-    }
+    let mut setups: Vec<Setup> = serve::agent_setups(scenario, run)?
+        .into_iter()
+        .map(|agent| Setup::Agent(Box::new(agent)))
+        .collect();
+    setups.push(Setup::Plant(serve::plant_setup(scenario, run)?));
     Ok(setups)
 }
 
@@ -413,5 +417,37 @@ impl Watch {
             )));
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use msgs::coordinator_to_all::SetupAddress;
+
+    /// A process decodes only the setup whose address is its own, and an agent meets its own
+    /// before the plant's: the order and the addresses must hold for every setup.
+    #[test]
+    fn setups_come_agents_first_and_each_peeks_as_its_own_address() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/ch4-ex1-proposed.toml");
+        let scenario = scenario::load(&path, &kinds::REGISTRY).expect("a valid scenario");
+        let run = RunId::new("peek").expect("valid");
+        let setups = setups(&scenario, &run).expect("setups");
+        assert_eq!(setups.len(), scenario.vessels.len() + 1);
+        assert!(matches!(setups.last(), Some(Setup::Plant(_))));
+        for setup in &setups {
+            let address: SetupAddress = msgs::peek(&msgs::encode(setup)).expect("peeks");
+            let expected = match setup {
+                Setup::Plant(plant) => SetupAddress::Plant {
+                    run: plant.run.clone(),
+                },
+                Setup::Agent(agent) => SetupAddress::Agent {
+                    run: agent.run.clone(),
+                    id: agent.id,
+                },
+            };
+            assert_eq!(address, expected);
+        }
     }
 }

@@ -112,6 +112,25 @@ pub fn decode<'a, T: Deserialize<'a> + Validate>(bytes: &'a [u8]) -> Result<T, D
     Ok(message)
 }
 
+/// Reads only the first fields of a message (`T` names them, in order: an address such as
+/// [`crate::coordinator_to_all::SetupAddress`]), after checking the version, and ignores the
+/// rest. Not a decode: it validates nothing beyond what `T`'s own types check, and says only
+/// which message to [`decode`] strictly, so that a process finds its own among many without
+/// decoding them all.
+pub fn peek<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, DecodeError> {
+    let (version, used): (u16, usize) = bincode::serde::decode_from_slice(bytes, config())
+        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    if version != PROTOCOL_VERSION {
+        return Err(DecodeError::Version {
+            found: version,
+            expected: PROTOCOL_VERSION,
+        });
+    }
+    bincode::serde::borrow_decode_from_slice(&bytes[used..], config())
+        .map(|(address, _)| address)
+        .map_err(|e| DecodeError::Malformed(e.to_string()))
+}
+
 /// Encodes a kind's parameter section for [`crate::coordinator_to_all::KindSetup`]: the same
 /// codec as the messages, without a version of its own (the message around it has one).
 pub fn encode_section<T: Serialize>(section: &T) -> Vec<u8> {

@@ -15,6 +15,17 @@ pub enum Setup {
     Agent(Box<AgentSetup>),
 }
 
+/// The first fields of a [`Setup`], read with [`crate::peek`]: whose setup it is. The setup
+/// service keeps every process's setup, so each process reads them all; decoding only its own
+/// spares a 1000-agent fleet half a million decodes at start-up.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub enum SetupAddress {
+    /// [`PlantSetup`] starts with its run.
+    Plant { run: RunId },
+    /// [`AgentSetup`] starts with its run and its vessel.
+    Agent { run: RunId, id: VesselId },
+}
+
 /// What the coordinator tells every process while a run goes on.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum RunControl {

@@ -21,7 +21,7 @@ pub mod plant_to_agent;
 pub mod plant_to_coordinator;
 
 pub use codec::{
-    decode, decode_section, encode, encode_into, encode_section, encoded_len, DecodeError,
+    decode, decode_section, encode, encode_into, encode_section, encoded_len, peek, DecodeError,
     Validate, ValidationError, PROTOCOL_VERSION,
 };
 pub use ids::{IdError, KindName, RunId, VesselId};

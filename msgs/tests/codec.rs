@@ -259,3 +259,17 @@ proptest::proptest! {
         let _ = decode::<msgs::plant_to_coordinator::PlantToCoordinator>(&bytes);
     }
 }
+
+#[test]
+fn a_peek_reads_the_first_fields_and_checks_the_version() {
+    let bytes = encode(&trajectory());
+    let (sender, sent_tick): (VesselId, u64) = msgs::peek(&bytes).expect("peeks");
+    assert_eq!((sender, sent_tick), (trajectory().sender, 7));
+    let mut other_version = bytes.clone();
+    other_version[0] ^= 1;
+    assert!(matches!(
+        msgs::peek::<(VesselId, u64)>(&other_version),
+        Err(DecodeError::Version { .. })
+    ));
+    assert!(msgs::peek::<(VesselId, u64)>(&bytes[..2]).is_err());
+}

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use bus::{Bus, BusError, Publisher, ServiceHandle, Shard, Subscriber, Topic};
 use msgs::agent_to_plant::AgentToPlant;
 use msgs::agent_to_plant::AncillaryPlan;
-use msgs::coordinator_to_all::{PlantSetup, RunControl, Setup};
+use msgs::coordinator_to_all::{PlantSetup, RunControl, Setup, SetupAddress};
 use msgs::faults::{FaultKind, ScriptedFault};
 use msgs::plant_to_agent::{MeasuredStates, PlantTick, RunPhase};
 use msgs::plant_to_coordinator::{
@@ -84,11 +84,22 @@ pub(crate) struct Ports {
 pub fn receive_setup(bus: &Bus) -> Result<PlantSetup, PlantError> {
     let service = bus.open_service(&Topic::Setup, OPEN_TIMEOUT)?;
     let subscriber = service.subscriber_waiting(bus, SETUP_TIMEOUT)?;
-    let own = |setup: Setup| match setup {
-        Setup::Plant(setup) if &setup.run == bus.run() => Some(setup),
-        _ => None,
+    // The agents' setups come first (`coordinator::collect`): only the plant's is decoded.
+    let own = |payload: &bus::Payload| {
+        match payload.peek::<SetupAddress>().ok()? {
+            SetupAddress::Plant { run } if &run == bus.run() => {}
+            _ => return None,
+        }
+        match payload.decode::<Setup>() {
+            Ok(Setup::Plant(setup)) => Some(setup),
+            Ok(Setup::Agent(_)) => None,
+            Err(error) => {
+                tracing::warn!(%error, "dropped an invalid setup");
+                None
+            }
+        }
     };
-    bus.wait_for(&subscriber, SETUP_TIMEOUT, own)?
+    bus.wait_for_payload(&subscriber, SETUP_TIMEOUT, own)?
         .ok_or(PlantError::NoSetup(SETUP_TIMEOUT))
 }
 
