@@ -36,6 +36,8 @@ pub struct ScaleOptions {
     pub cool_caches_kib: usize,
     /// Bytes between two of those writes.
     pub cool_caches_stride: usize,
+    /// `bench realtime`: the real-time periods to run each size at, milliseconds.
+    pub periods_ms: Vec<f64>,
 }
 
 /// One fleet size's measurements.
@@ -75,14 +77,7 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
             options.cool_caches_kib
         );
     }
-    let Some(fleet) = kinds::REGISTRY.scaled_fleet(options.fleet.as_deref()) else {
-        let known: Vec<&str> = kinds::REGISTRY.scaled_fleets().map(|f| f.name).collect();
-        bail!(
-            "unknown scaled fleet {:?}; known: {}",
-            options.fleet.as_deref().unwrap_or_default(),
-            known.join(", ")
-        );
-    };
+    let fleet = scaled_fleet(options)?;
     std::fs::create_dir_all(&options.out)
         .with_context(|| format!("creating {}", options.out.display()))?;
     let mut rows = Vec::new();
@@ -100,6 +95,19 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
             ExitCode::FAILURE
         },
     )
+}
+
+/// The scaled fleet `--fleet` names (the registry's first without it).
+pub(crate) fn scaled_fleet(options: &ScaleOptions) -> anyhow::Result<&'static kind::ScaledFleet> {
+    let Some(fleet) = kinds::REGISTRY.scaled_fleet(options.fleet.as_deref()) else {
+        let known: Vec<&str> = kinds::REGISTRY.scaled_fleets().map(|f| f.name).collect();
+        bail!(
+            "unknown scaled fleet {:?}; known: {}",
+            options.fleet.as_deref().unwrap_or_default(),
+            known.join(", ")
+        );
+    };
+    Ok(fleet)
 }
 
 async fn measure(
@@ -168,7 +176,7 @@ async fn measure(
 }
 
 /// `(ticks, loop_us)` from the plant's `tick loop finished` line.
-fn tick_loop_us(plant_log: &Path) -> Option<(u64, u64)> {
+pub(crate) fn tick_loop_us(plant_log: &Path) -> Option<(u64, u64)> {
     let text = std::fs::read_to_string(plant_log).ok()?;
     let line = text
         .lines()
@@ -272,6 +280,7 @@ fn write_outputs(out: &Path, fleet: &kind::ScaledFleet, rows: &[Row]) -> anyhow:
 pub async fn bench(name: &str, options: &ScaleOptions) -> anyhow::Result<ExitCode> {
     match name {
         "scale" => run(options).await,
-        other => bail!("unknown benchmark {other:?}; known: scale"),
+        "realtime" => crate::bench_realtime::run(options).await,
+        other => bail!("unknown benchmark {other:?}; known: scale, realtime"),
     }
 }

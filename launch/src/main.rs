@@ -7,6 +7,7 @@
 #[macro_use]
 mod terminal;
 
+mod bench_realtime;
 mod bench_scale;
 mod children;
 mod exits;
@@ -72,9 +73,9 @@ enum Command {
         out: Option<PathBuf>,
     },
     /// Run a named benchmark: scale (a kind's fleets of growing size, over the runtime and
-    /// in-process).
+    /// in-process) or realtime (the same fleets on the real-time clock at several periods).
     Bench {
-        /// Benchmark name: scale.
+        /// Benchmark name: scale or realtime.
         name: String,
         /// The scaled fleet (a controller kind's; default: the registry's first).
         #[arg(long)]
@@ -82,9 +83,12 @@ enum Command {
         /// Fleet sizes, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "5,20,50,100,200")]
         sizes: Vec<usize>,
-        /// Lockstep ticks per run.
+        /// Ticks per run.
         #[arg(long, default_value_t = 50)]
         ticks: u64,
+        /// realtime: the wall-clock periods to run each size at, milliseconds, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "100,50,20,10")]
+        periods_ms: Vec<f64>,
         /// Seed of the graphs, initial states and delays.
         #[arg(long, default_value_t = 7)]
         seed: u64,
@@ -260,6 +264,7 @@ fn main() -> ExitCode {
             fleet,
             sizes,
             ticks,
+            periods_ms,
             seed,
             out,
             runtime_only,
@@ -277,6 +282,7 @@ fn main() -> ExitCode {
                 in_process_only,
                 cool_caches_kib,
                 cool_caches_stride,
+                periods_ms,
             };
             runtime.block_on(bench_scale::bench(&name, &options))
         }
