@@ -120,6 +120,7 @@ pub(crate) fn open_ports(
         answers: answer_service.publisher(msgs::encoded_len(&AgentToPlant::Done {
             agent: setup.id,
             tick: u64::MAX,
+            sent_ns: u64::MAX,
             inputs: vec![vec![0.0; setup.input_dim as usize]; plan_len],
             ancillary: largest_ancillary(setup, ancillary_points),
         }))?,

@@ -110,12 +110,14 @@ impl Realtime {
         period: Duration,
         silence_limit: Duration,
     ) -> (OwnClock, Self) {
-        // The plant published tick `k` at its start + k T / S: this agent's estimate of the
-        // start is the arrival of the first tick it saw, at most the bus's latency late.
+        // The plant's tick `k` is at its start + k T / S, and says when that is on the host's
+        // clock: the agent's clock starts there (not at the first tick's arrival, which in a
+        // large fleet's first wake-up differs by tens of milliseconds from agent to agent).
         let arrived = Instant::now();
-        let start = arrived
+        let instant = bus::clock::instant_of(first.instant_ns);
+        let start = instant
             .checked_sub(period.mul_f64(first.tick as f64))
-            .unwrap_or(arrived);
+            .unwrap_or(instant);
         let setup = &agent.setup;
         let clock = OwnClock::new(
             &setup.clock,
@@ -262,6 +264,7 @@ fn wait_for_first_tick(
             ports.answers.send(&AgentToPlant::Ready {
                 agent: agent.setup.id,
             })?;
+            agent.connect(ports)?;
             last_ready = Instant::now();
         }
         bus.wait_for_message(&ports.ticks, STARTUP_POLL)?;

@@ -209,6 +209,7 @@ impl Agent {
                 ports.answers.send(&AgentToPlant::Ready {
                     agent: self.setup.id,
                 })?;
+                self.connect(ports)?;
                 last_ready = Instant::now();
             }
             self.read_control(ports)?;
@@ -243,6 +244,21 @@ impl Agent {
             let poll = if ticking { POLL } else { STARTUP_POLL };
             bus.wait_for_message(&ports.ticks, poll)?;
         }
+    }
+
+    /// Before the first tick: makes the shared-memory connections to the ports that appeared
+    /// since (the neighbours' subscribers to this agent's broadcast and its subscribers to
+    /// theirs, the coordinator's and the plant's). Left to the first send and receive, a
+    /// 1000-agent fleet made them all in its first real-time tick, which was then 150-250 ms
+    /// late (docs/REALTIME.md "Start of a run").
+    pub(crate) fn connect(&self, ports: &Ports) -> Result<(), AgentError> {
+        ports.broadcast.update_connections()?;
+        ports.reports.update_connections()?;
+        ports.answers.update_connections()?;
+        for neighbour in &self.neighbours {
+            neighbour.subscriber.update_connections()?;
+        }
+        Ok(())
     }
 
     /// Drains the tick queue: after a stall several ticks wait, and only the newest matters
@@ -383,6 +399,7 @@ impl Agent {
             ports.answers.send(&AgentToPlant::Done {
                 agent: self.setup.id,
                 tick,
+                sent_ns: bus::clock::monotonic_ns(),
                 inputs: vec![],
                 ancillary: None,
             })?;
@@ -427,6 +444,7 @@ impl Agent {
         let answer = AgentToPlant::Done {
             agent: self.setup.id,
             tick,
+            sent_ns: bus::clock::monotonic_ns(),
             inputs,
             ancillary: outcome.ancillary.clone(),
         };

@@ -16,6 +16,8 @@ use crate::runtime::{Agent, AgentError, Ports};
 #[derive(Debug, Clone)]
 pub(crate) struct MeasuredTick {
     pub tick: u64,
+    /// The plant's instant of the tick (`PlantTick::instant_ns`).
+    pub instant_ns: u64,
     /// This vessel's state; `None` if the plant did not send it (logged when used).
     pub own_state: Option<DVector<f64>>,
     /// The neighbours' states, filled only while the agent is rejoining ([`Agent::rejoining`]).
@@ -89,6 +91,7 @@ impl Agent {
         });
         TickMessage::Running(MeasuredTick {
             tick: view.tick,
+            instant_ns: view.instant_ns,
             own_state,
             neighbour_states,
         })

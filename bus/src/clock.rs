@@ -22,6 +22,18 @@ pub fn monotonic_ns() -> u64 {
     })
 }
 
+/// The stamp of `instant` (one in the past or the future alike).
+pub fn ns_of(instant: Instant) -> u64 {
+    let now = Instant::now();
+    let now_ns = monotonic_ns();
+    match instant.checked_duration_since(now) {
+        Some(ahead) => now_ns.saturating_add(u64::try_from(ahead.as_nanos()).unwrap_or(u64::MAX)),
+        None => {
+            now_ns.saturating_sub(u64::try_from((now - instant).as_nanos()).unwrap_or(u64::MAX))
+        }
+    }
+}
+
 /// The instant of stamp `ns`, never later than now: a stamp from the future (another host's
 /// clock, or a corrupt one) counts as now.
 pub fn instant_of(ns: u64) -> Instant {
@@ -60,6 +72,17 @@ mod tests {
             back + slack >= before && back <= after + slack,
             "{back:?} outside {before:?}..{after:?}"
         );
+    }
+
+    #[test]
+    fn an_instant_and_its_stamp_go_back_and_forth() {
+        let past = Instant::now() - Duration::from_millis(30);
+        let future = Instant::now() + Duration::from_millis(30);
+        let slack = Duration::from_micros(500);
+        let back = instant_of(ns_of(past));
+        assert!(back + slack >= past && back <= past + slack);
+        // A future stamp comes back as now (see `instant_of`), but its number is ahead.
+        assert!(ns_of(future) > monotonic_ns() + 20_000_000);
     }
 
     #[test]

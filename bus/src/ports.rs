@@ -367,6 +367,19 @@ impl Subscriber {
         })
     }
 
+    /// Connects to the publishers that appeared since the last receive, without receiving
+    /// (a receive does it too): before a run ticks, so that its first tick does not make every
+    /// connection of the fleet at once.
+    pub fn update_connections(&self) -> Result<(), BusError> {
+        for (_, shard) in &self.shards {
+            shard.update_connections().map_err(|e| BusError::Receive {
+                service: self.name.clone(),
+                reason: format!("connecting: {e:?}"),
+            })?;
+        }
+        Ok(())
+    }
+
     /// Whether a receive looks only at announced shards (see [`Subscriber::pending`]).
     fn tracks_announcements(&self) -> bool {
         self.shards.len() > 1 && self.listener.is_some()

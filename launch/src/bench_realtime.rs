@@ -3,7 +3,9 @@
 //! time at every period of `--periods-ms`, longest first. Each run's `summary.json` gives the
 //! late answers, the answers' arrival, the ticks' publication lateness and wake-up, start-up
 //! and the CPU each kind of process used; a size holds a period when fewer than
-//! [`HELD_LATE_PERCENT`] of its answers were late. Writes `realtime.md`, `realtime.json` and
+//! [`HELD_LATE_PERCENT`] of its answers were late and the plant kept its instants (tick
+//! lateness p99 below [`HELD_LATENESS_SHARE`] of the period: a plant that falls behind gives
+//! its agents longer ticks, so few late answers alone prove nothing). Writes `realtime.md`, `realtime.json` and
 //! `realtime.png` (the shortest period held, and lockstep's wall time per tick, by size).
 
 use std::fmt::Write as _;
@@ -20,6 +22,9 @@ use crate::run::{run_fleet, RunOptions};
 
 /// Late answers below this share of all vessel-ticks: the period is held (issue 26's target).
 pub const HELD_LATE_PERCENT: f64 = 0.1;
+/// Tick lateness p99 below this share of the period: the plant kept its clock (issue 26's
+/// target at 1000 agents: 10 ms at 100 ms).
+pub const HELD_LATENESS_SHARE: f64 = 0.1;
 
 /// One real-time run: `vessels` at `period_ms`.
 #[derive(Debug, Clone, Serialize)]
@@ -47,7 +52,11 @@ struct Row {
 
 impl Row {
     fn held(&self) -> bool {
-        self.completed && self.late_percent.is_some_and(|p| p < HELD_LATE_PERCENT)
+        self.completed
+            && self.late_percent.is_some_and(|p| p < HELD_LATE_PERCENT)
+            && self
+                .lateness_p99_ms
+                .is_some_and(|p99| p99 < HELD_LATENESS_SHARE * self.period_ms)
     }
 }
 
@@ -240,7 +249,9 @@ fn table(report: &Report) -> String {
     let _ = writeln!(
         out,
         "\nHeld: the run completed with fewer than {HELD_LATE_PERCENT} % of its vessel-ticks \
-         late (an agent that did not answer the tick's own measurement within the tick)."
+         late (an agent that did not send its answer on the tick's own measurement within the \
+         tick) and its ticks' publication lateness p99 below {} % of the period.",
+        HELD_LATENESS_SHARE * 100.0
     );
     out
 }

@@ -93,6 +93,22 @@ pub fn spawn(spec: SpawnSpec<'_>) -> anyhow::Result<FleetChild> {
     })
 }
 
+/// Makes `child` `by` nicer than this process (at most 19). A child that is already gone, or
+/// a priority the system refuses, leaves it as it is, logged: priorities shape timing only.
+pub fn lower_priority(child: &FleetChild, by: u8) {
+    if by == 0 {
+        return;
+    }
+    let own = rustix::process::getpriority_process(None).unwrap_or(0);
+    let nice = (own + i32::from(by)).min(19);
+    let pid = i32::try_from(child.pid)
+        .ok()
+        .and_then(rustix::process::Pid::from_raw);
+    if let Err(error) = rustix::process::setpriority_process(pid, nice) {
+        tracing::warn!(process = %child.name, %error, nice, "could not lower the priority");
+    }
+}
+
 /// Asks every child still running to stop (SIGTERM: iceoryx2 turns it into a clean exit that
 /// removes the process's shared memory), then kills each that is left after its `grace`. A
 /// child already reaped is not signalled: its pid may be another process's by now.

@@ -58,6 +58,10 @@ enum Command {
         /// Mirror every process's log to the terminal.
         #[arg(short, long)]
         verbose: bool,
+        /// How much nicer (lower in scheduling priority) the agents run than the plant and the
+        /// coordinator, 0 to 19 (docs/REALTIME.md "Priorities").
+        #[arg(long, default_value_t = run::AGENT_NICE, value_parser = clap::value_parser!(u8).range(0..=19))]
+        agent_nice: u8,
     },
     /// Check a scenario file without running it.
     Validate {
@@ -211,6 +215,7 @@ fn main() -> ExitCode {
             clock,
             time_scale,
             verbose,
+            agent_nice,
         } => runtime.block_on(run::run_and_report(&run::RunOptions {
             scenario,
             out,
@@ -218,6 +223,7 @@ fn main() -> ExitCode {
             verbose,
             clock_mode: clock,
             time_scale,
+            agent_nice: Some(agent_nice),
         })),
         Command::Validate { scenario } => validate(&scenario),
         Command::Ps { run } => live::ps(run.as_deref()),

@@ -41,7 +41,17 @@ pub struct RunOptions {
     /// `--clock`, `--time-scale`: override the scenario's clock (docs/REALTIME.md).
     pub clock_mode: Option<scenario::ClockMode>,
     pub time_scale: Option<f64>,
+    /// `--agent-nice`: how much lower the agents' scheduling priority is than the plant's and
+    /// the coordinator's (`None`: [`AGENT_NICE`]).
+    pub agent_nice: Option<u8>,
 }
+
+/// The agents' default niceness above `fleet`'s own. The plant is the fleet's physical world
+/// and its clock: with a thousand agents runnable after a tick, at equal priority it waited
+/// tens of milliseconds for a core between its own steps and published the first real-time
+/// ticks 100-170 ms late (docs/REALTIME.md "Priorities"). Any user may lower the priority of
+/// their own processes, so this needs no privilege.
+pub const AGENT_NICE: u8 = 10;
 
 impl RunOptions {
     /// What the command line changes in the scenario (the coordinator applies the same).
@@ -148,6 +158,7 @@ pub async fn run_fleet(
     let mut fleet = Fleet {
         children: Vec::new(),
         verbose: options.verbose,
+        agent_nice: options.agent_nice.unwrap_or(AGENT_NICE),
         logs: logs.clone(),
         registry: RegistryFile::create(run.as_str(), &out)?,
         run: run.clone(),
@@ -230,6 +241,8 @@ pub(crate) struct Fleet {
     /// Every child ever started; a restarted agent's new process comes after its old one.
     pub(crate) children: Vec<FleetChild>,
     pub(crate) verbose: bool,
+    /// Niceness added to every agent process (see [`AGENT_NICE`]).
+    pub(crate) agent_nice: u8,
     pub(crate) logs: PathBuf,
     /// Lets `fleet ps|kill|stall|resume` find this run's processes; removed on drop.
     pub(crate) registry: RegistryFile,
@@ -365,7 +378,11 @@ impl Fleet {
         if rejoin {
             args.push("--rejoin".into());
         }
-        self.spawn(format!("agent-{id}"), "agent", args, (false, false))
+        self.spawn(format!("agent-{id}"), "agent", args, (false, false))?;
+        if let Some(agent) = self.children.last() {
+            crate::children::lower_priority(agent, self.agent_nice);
+        }
+        Ok(())
     }
 
     fn coordinator_lines(&mut self) -> anyhow::Result<mpsc::UnboundedReceiver<Line>> {

@@ -21,6 +21,9 @@ pub enum AgentToPlant {
     Done {
         agent: VesselId,
         tick: u64,
+        /// When the agent sent it, on its host's monotonic clock (`CLOCK_MONOTONIC`, ns): a
+        /// real-time plant times the answer from this, not from when it happened to look.
+        sent_ns: u64,
         inputs: Vec<Vec<f64>>,
         /// Robust MPC: the ancillary law for this tick's interval (`inputs[0]` is `u_bar`).
         ancillary: Option<AncillaryPlan>,

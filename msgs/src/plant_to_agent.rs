@@ -179,6 +179,10 @@ pub enum RunPhase {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlantTick {
     pub tick: u64,
+    /// The tick's instant on the plant host's monotonic clock (`CLOCK_MONOTONIC`, ns): in real
+    /// time `start + tick T / S`, whenever it went out, so an agent's own clock starts from
+    /// the plant's rather than from when it happened to be woken; in lockstep the publication.
+    pub instant_ns: u64,
     pub time_s: f64,
     pub phase: RunPhase,
     pub states: MeasuredStates,
@@ -196,6 +200,7 @@ impl PlantTick {
 #[derive(Debug, Clone, Copy, Deserialize)]
 pub struct PlantTickView<'a> {
     pub tick: u64,
+    pub instant_ns: u64,
     pub time_s: f64,
     pub phase: RunPhase,
     #[serde(borrow)]
@@ -280,6 +285,7 @@ mod tests {
     fn tick_of(states: MeasuredStates) -> PlantTick {
         PlantTick {
             tick: 7,
+            instant_ns: 123,
             time_s: 0.7,
             phase: RunPhase::Running,
             states,

@@ -154,6 +154,7 @@ fn input_sequences_must_be_rectangular_and_finite() {
     let ragged = AgentToPlant::Done {
         agent,
         tick: 0,
+        sent_ns: 0,
         inputs: vec![vec![0.1, 0.2], vec![0.1]],
         ancillary: None,
     };
@@ -161,6 +162,7 @@ fn input_sequences_must_be_rectangular_and_finite() {
     let nan = AgentToPlant::Done {
         agent,
         tick: 0,
+        sent_ns: 0,
         inputs: vec![vec![f64::NAN]],
         ancillary: None,
     };
@@ -168,6 +170,7 @@ fn input_sequences_must_be_rectangular_and_finite() {
     let fine = AgentToPlant::Done {
         agent,
         tick: 0,
+        sent_ns: 0,
         inputs: vec![vec![0.1, 0.2]],
         ancillary: None,
     };
@@ -188,6 +191,7 @@ fn ancillary_plans_are_checked_on_decode() {
     let fine = AgentToPlant::Done {
         agent,
         tick: 3,
+        sent_ns: 0,
         inputs: vec![vec![2.0]],
         ancillary: Some(plan.clone()),
     };
@@ -199,6 +203,7 @@ fn ancillary_plans_are_checked_on_decode() {
     let no_input = AgentToPlant::Done {
         agent,
         tick: 3,
+        sent_ns: 0,
         inputs: vec![],
         ancillary: Some(plan.clone()),
     };
@@ -208,6 +213,7 @@ fn ancillary_plans_are_checked_on_decode() {
     let wide = AgentToPlant::Done {
         agent,
         tick: 3,
+        sent_ns: 0,
         inputs: vec![vec![2.0]],
         ancillary: Some(wide),
     };

@@ -356,6 +356,7 @@ impl Plant<'_> {
                     tick: answered_tick,
                     inputs,
                     ancillary,
+                    ..
                 }) if answered_tick == tick => {
                     self.roster.mark_up(agent, tick);
                     if let Some(vessel) = self.fleet.iter_mut().find(|v| v.id == agent) {
@@ -403,6 +404,7 @@ pub(crate) fn send_aborted(
 ) -> Result<(), PlantError> {
     ports.ticks.send(&PlantTick {
         tick: setup.duration_ticks,
+        instant_ns: bus::clock::monotonic_ns(),
         time_s: setup.duration_ticks as f64 * setup.sampling_period_s,
         phase: RunPhase::Aborted,
         states: MeasuredStates::default(),
@@ -477,6 +479,7 @@ pub(crate) fn finish(
     };
     ports.ticks.send(&PlantTick {
         tick: ticks,
+        instant_ns: bus::clock::monotonic_ns(),
         time_s: final_time,
         phase: RunPhase::Finished,
         states: final_states,
@@ -534,6 +537,7 @@ pub(crate) fn tick_message(tick: u64, time_s: f64, phase: RunPhase, fleet: &[Ves
     }
     PlantTick {
         tick,
+        instant_ns: bus::clock::monotonic_ns(),
         time_s,
         phase,
         states,

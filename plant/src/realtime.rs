@@ -97,9 +97,9 @@ fn run_ticks(
         announce_faults(ports, setup, tick)?;
         sleep_until(bus, ports, due)?;
         let time_s = tick as f64 * setup.sampling_period_s;
-        ports
-            .ticks
-            .publish(&tick_message(tick, time_s, RunPhase::Running, &fleet))?;
+        let mut message = tick_message(tick, time_s, RunPhase::Running, &fleet);
+        message.instant_ns = bus::clock::ns_of(due);
+        ports.ticks.publish(&message)?;
         let lateness_us = due.elapsed().as_micros() as u64;
         ports.ticks.wake()?;
         let woken_us = due.elapsed().as_micros() as u64;
@@ -154,6 +154,7 @@ fn collect_until(
                 Ok(AgentToPlant::Done {
                     agent,
                     tick: measured,
+                    sent_ns,
                     inputs,
                     ancillary,
                 }) if measured <= tick => {
@@ -166,7 +167,9 @@ fn collect_until(
                         *dropped += 1;
                         continue;
                     }
-                    if measured == tick {
+                    // Timed from its sending: a plant that looks late does not make it late.
+                    let sent = bus::clock::instant_of(sent_ns);
+                    if measured == tick && sent <= next {
                         heard.on_time.insert(agent);
                     }
                     heard.answers.insert(
@@ -174,7 +177,7 @@ fn collect_until(
                         AnswerTiming {
                             vessel: agent,
                             measured_tick: measured,
-                            arrival_us: due.elapsed().as_micros() as u64,
+                            arrival_us: sent.saturating_duration_since(due).as_micros() as u64,
                             computed: !inputs.is_empty(),
                         },
                     );
