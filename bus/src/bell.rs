@@ -170,6 +170,11 @@ impl Bell {
         Ok(())
     }
 
+    /// Another mapping of the same bell, for another thread of this process.
+    pub fn reopen(&self) -> Result<Self, BellError> {
+        Self::open(self.path.clone())
+    }
+
     /// A listener that sees the rings from now on.
     pub fn listener(self) -> BellListener {
         let seen = self.state().rings.load(Ordering::Acquire);

@@ -12,6 +12,7 @@ pub mod clock;
 pub mod files;
 pub mod logging;
 mod ports;
+mod ringer;
 mod topic;
 
 use std::time::{Duration, Instant};
@@ -26,6 +27,7 @@ use serde::de::DeserializeOwned;
 use bell::{Bell, Rang};
 use ports::Wake;
 pub use ports::{Payload, Publisher, Received, ServiceHandle, Subscriber};
+pub use ringer::Ringer;
 pub use topic::{Shard, Topic};
 
 type IpcPublisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>;

@@ -10,6 +10,7 @@ use msgs::{DecodeError, Validate};
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use crate::bell::{Bell, BellListener};
+use crate::ringer::Ringer;
 use crate::{Bus, BusError, IpcPublisher, IpcService, IpcSubscriber, Shard, SUBSCRIBER_SLOT_POLL};
 
 type IpcSample = iceoryx2::sample::Sample<ipc::Service, [u8], ()>;
@@ -205,6 +206,19 @@ impl Publisher {
         let sample = sample.write_from_slice(&self.buffer);
         sample.send().map_err(|e| error(format!("{e:?}")))?;
         Ok(())
+    }
+
+    /// A thread that rings this publisher's bell on request ([`Ringer`]); `None` on a topic
+    /// without wake-ups or with shards (whose rings announce their shard).
+    pub fn ringer(&self) -> Result<Option<Ringer>, BusError> {
+        let Some((bell, None)) = &self.notifier else {
+            return Ok(None);
+        };
+        let bell = bell.reopen().map_err(|e| BusError::Send {
+            service: self.name.clone(),
+            reason: format!("its bell: {e}"),
+        })?;
+        Ringer::spawn(bell, &self.name).map(Some)
     }
 
     /// Connects subscribers that appeared since the last send, delivering the history to them.

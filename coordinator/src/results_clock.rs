@@ -30,11 +30,8 @@ pub fn write_all(
 fn timing_csv(collected: &Collected) -> String {
     let mut out = String::from("tick,lateness_us,woken_us\n");
     for timing in &collected.timings {
-        let _ = writeln!(
-            out,
-            "{},{},{}",
-            timing.tick, timing.lateness_us, timing.woken_us
-        );
+        let woken = timing.woken_us.map(|us| us.to_string()).unwrap_or_default();
+        let _ = writeln!(out, "{},{},{woken}", timing.tick, timing.lateness_us);
     }
     out
 }
@@ -81,7 +78,11 @@ fn stats_ms(samples: &[u64]) -> Value {
 
 fn clock_json(scenario: &Scenario, collected: &Collected) -> Value {
     let lateness: Vec<u64> = collected.timings.iter().map(|t| t.lateness_us).collect();
-    let woken: Vec<u64> = collected.timings.iter().map(|t| t.woken_us).collect();
+    let woken: Vec<u64> = collected
+        .timings
+        .iter()
+        .filter_map(|t| t.woken_us)
+        .collect();
     // Answers computed on the tick's own measurement: the deadline is the next tick's instant.
     let own_arrivals: Vec<u64> = collected
         .timings

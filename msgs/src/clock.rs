@@ -101,8 +101,8 @@ pub struct TickTiming {
     pub lateness_us: u64,
     /// From the tick's instant until every agent asleep on the tick had been woken (the tick
     /// bell's ring returned): a ring wakes the sleepers one by one, and those woken first run
-    /// meanwhile.
-    pub woken_us: u64,
+    /// meanwhile. `None`: the ring had not returned when the tick ended.
+    pub woken_us: Option<u64>,
     /// The last answer of each vessel that reached the plant during this tick (none: absent).
     pub answers: Vec<AnswerTiming>,
 }

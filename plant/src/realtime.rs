@@ -82,6 +82,9 @@ fn run_ticks(
     let mut dropped_invalid = 0;
     // An agent gone before it was ready is simply late at every tick: nobody is waited for.
     wait_for_ready(bus, ports, setup, &mut dropped_invalid)?;
+    // Connect the tick's publisher to every agent now, not in the first tick's publication
+    // (22 ms at 1000 agents).
+    ports.ticks.update_connections()?;
     let period = wall_period(setup);
     tracing::info!(
         vessels = fleet.len(),
@@ -89,6 +92,8 @@ fn run_ticks(
         period_us = period.as_micros() as u64,
         "all agents ready; starting in real time"
     );
+    // The tick's sleepers are woken from a thread of its own (`bus::Ringer`).
+    let ringer = ports.ticks.ringer()?;
     let start = Instant::now();
     let instant = |tick: u64| start + period.mul_f64(tick as f64);
     let mut ended = None;
@@ -101,8 +106,10 @@ fn run_ticks(
         message.instant_ns = bus::clock::ns_of(due);
         ports.ticks.publish(&message)?;
         let lateness_us = due.elapsed().as_micros() as u64;
-        ports.ticks.wake()?;
-        let woken_us = due.elapsed().as_micros() as u64;
+        match &ringer {
+            Some(ringer) => ringer.ring(tick),
+            None => ports.ticks.wake()?,
+        }
         let window = (tick, due, instant(tick + 1));
         let heard = collect_until(bus, ports, window, &mut fleet, &mut dropped_invalid)?;
         let record = apply_and_step(
@@ -113,6 +120,10 @@ fn run_ticks(
             &heard.on_time,
         );
         ports.log.send(&PlantToCoordinator::Record(record))?;
+        let woken_us = ringer.as_ref().and_then(|r| r.rung_ns(tick)).map(|ns| {
+            let rung = bus::clock::instant_of(ns);
+            rung.saturating_duration_since(due).as_micros() as u64
+        });
         ports.log.send(&PlantToCoordinator::Timing(TickTiming {
             tick,
             lateness_us,
@@ -266,7 +277,7 @@ mod tests {
         let timing = PlantToCoordinator::Timing(TickTiming {
             tick: u64::MAX,
             lateness_us: u64::MAX,
-            woken_us: u64::MAX,
+            woken_us: Some(u64::MAX),
             answers: fleet
                 .iter()
                 .map(|v| AnswerTiming {
