@@ -153,6 +153,12 @@ impl Bell {
     /// listener will see that event id announced (a sharded topic's; the others announce
     /// nothing, which spares every ring a write to the announcements).
     pub fn ring(&self, announce: Option<usize>) -> Result<(), BellError> {
+        self.ring_times(1, announce)
+    }
+
+    /// `times` rings at once (one per message sent: a receiver counts them, see
+    /// `Subscriber::consumed_rings`), waking the sleepers once.
+    pub fn ring_times(&self, times: u32, announce: Option<usize>) -> Result<(), BellError> {
         let state = self.state();
         if let Some(event_id) = announce {
             let word = state
@@ -163,7 +169,7 @@ impl Bell {
         }
         // SeqCst with the sleepers' count: a sleeper counted itself before its futex wait
         // looks at `rings`, so either it sees this ring or this ring sees it.
-        state.rings.fetch_add(1, Ordering::SeqCst);
+        state.rings.fetch_add(times, Ordering::SeqCst);
         if state.sleepers.load(Ordering::SeqCst) > 0 {
             futex_wake_all(&state.rings);
         }

@@ -152,7 +152,13 @@ fn install_as_global(config: &Config) -> Result<(), BusError> {
     // created is a start-up cost, see `ICEORYX2_ROOT`).
     if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
         // Write-then-rename: processes starting together never read a half-written file.
-        let partial = path.with_extension(format!("toml.{}", std::process::id()));
+        // Threads of one process (tests) must not share a partial file either.
+        static PARTIALS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let partial = path.with_extension(format!(
+            "toml.{}.{}",
+            std::process::id(),
+            PARTIALS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+        ));
         std::fs::write(&partial, text)
             .and_then(|()| std::fs::rename(&partial, &path))
             .map_err(|e| BusError::Config(format!("writing {}: {e}", path.display())))?;

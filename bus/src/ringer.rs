@@ -8,7 +8,7 @@
 //! publishes, hands the ring to its [`Ringer`] and goes on; the ringer says when each ring
 //! returned.
 
-use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 
@@ -18,7 +18,7 @@ use crate::BusError;
 /// The ringer's thread and what it last did.
 #[derive(Debug)]
 pub struct Ringer {
-    requests: Option<SyncSender<u64>>,
+    requests: Option<Sender<u64>>,
     /// The last ring that returned: its request's tag and the host's monotonic clock then.
     rung: Arc<Mutex<Option<(u64, u64)>>>,
     thread: Option<JoinHandle<()>>,
@@ -26,8 +26,9 @@ pub struct Ringer {
 
 impl Ringer {
     pub(crate) fn spawn(bell: Bell, topic: &str) -> Result<Self, BusError> {
-        // One request waiting at most: requests that come during a ring are one more ring.
-        let (requests, pending) = mpsc::sync_channel(1);
+        // Every request is a ring of its own (a receiver counts one per message sent); those
+        // that come during a ring are rung together after it.
+        let (requests, pending) = mpsc::channel();
         let rung = Arc::new(Mutex::new(None));
         let done = Arc::clone(&rung);
         let thread = std::thread::Builder::new()
@@ -46,14 +47,9 @@ impl Ringer {
 
     /// Asks for a ring, tagged `tag` (the plant's tick); returns at once.
     pub fn ring(&self, tag: u64) {
-        if let Some(requests) = &self.requests {
-            match requests.try_send(tag) {
-                // A ring is already asked for: it will wake whoever this one would.
-                Ok(()) | Err(TrySendError::Full(_)) => {}
-                Err(TrySendError::Disconnected(_)) => {
-                    tracing::warn!("the ringer thread is gone; its sleepers wake at their timeouts")
-                }
-            }
+        let sent = self.requests.as_ref().map(|requests| requests.send(tag));
+        if !matches!(sent, Some(Ok(()))) {
+            tracing::warn!("the ringer thread is gone; its sleepers wake at their timeouts");
         }
     }
 
@@ -65,8 +61,12 @@ impl Ringer {
 }
 
 fn ring_on_request(bell: &Bell, pending: &Receiver<u64>, rung: &Mutex<Option<(u64, u64)>>) {
-    while let Ok(tag) = pending.recv() {
-        if let Err(error) = bell.ring(None) {
+    while let Ok(first) = pending.recv() {
+        let (mut tag, mut times) = (first, 1u32);
+        while let Ok(next) = pending.try_recv() {
+            (tag, times) = (next, times.saturating_add(1));
+        }
+        if let Err(error) = bell.ring_times(times, None) {
             tracing::warn!(%error, "ringing failed");
         }
         *rung.lock().unwrap_or_else(PoisonError::into_inner) =
