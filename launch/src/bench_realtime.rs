@@ -104,10 +104,10 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
             let row = realtime(options, (&path, &scenario), vessels, period_ms).await?;
             report.realtime.push(row);
             // Write as we go: a run that fails still leaves the others' numbers.
-            write_outputs(&options.out, fleet.about, &report)?;
+            write_outputs(&options.out, fleet.name, &report)?;
         }
     }
-    write_outputs(&options.out, fleet.about, &report)?;
+    write_outputs(&options.out, fleet.name, &report)?;
     outln!("{}", table(&report));
     outln!("results: {}", options.out.display());
     let all_completed =
@@ -256,7 +256,7 @@ fn table(report: &Report) -> String {
     out
 }
 
-fn write_outputs(out: &Path, about: &str, report: &Report) -> anyhow::Result<()> {
+fn write_outputs(out: &Path, fleet: &str, report: &Report) -> anyhow::Result<()> {
     std::fs::write(out.join("realtime.md"), table(report))?;
     std::fs::write(
         out.join("realtime.json"),
@@ -281,7 +281,7 @@ fn write_outputs(out: &Path, about: &str, report: &Report) -> anyhow::Result<()>
     if held.points.len() + lockstep.points.len() >= 2 {
         figures::plot_series_log_log(
             &out.join("realtime.png"),
-            &format!("Real-time fleets, {about}"),
+            &format!("Real-time fleets ({fleet}): shortest period held"),
             "vessels",
             "milliseconds",
             &[held, lockstep],
