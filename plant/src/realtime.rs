@@ -232,7 +232,8 @@ mod tests {
         };
         let model = ModelSetup {
             model: KindSetup {
-                kind: KindName::new("linear_discrete").expect("valid"),
+                kind: KindName::new(<linear::LinearDiscreteKind as kind::ModelKind>::NAME)
+                    .expect("valid"),
                 params: kind::encode_params(&model),
             },
             vessel: Vec::new(),
