@@ -7,29 +7,13 @@
 
 use std::time::Duration;
 
-use bus::{Bus, Subscriber, Topic};
+use bus::{Bus, Topic};
 use msgs::agent_to_agent::Trajectory;
 use msgs::{RunId, VesselId};
 
 mod common;
 
-fn sent_ticks(subscriber: &Subscriber) -> Vec<u64> {
-    let mut ticks = Vec::new();
-    while let Some(message) = subscriber.receive::<Trajectory>().expect("receive") {
-        ticks.push(message.expect("valid message").sent_tick);
-    }
-    ticks
-}
-
-fn trajectory(sent_tick: u64) -> Trajectory {
-    Trajectory {
-        sender: VesselId::FIRST,
-        sent_tick,
-        published_ns: 0,
-        state_dim: 1,
-        states: vec![sent_tick as f64],
-    }
-}
+use common::{sent_ticks, trajectory};
 
 #[test]
 fn a_drain_that_counts_its_messages_misses_none() {

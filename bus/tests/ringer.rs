@@ -3,29 +3,12 @@
 
 use std::time::Duration;
 
-use bus::{Bus, Subscriber, Topic};
-use msgs::agent_to_agent::Trajectory;
+use bus::{Bus, Topic};
 use msgs::{RunId, VesselId};
 
 mod common;
 
-fn sent_ticks(subscriber: &Subscriber) -> Vec<u64> {
-    let mut ticks = Vec::new();
-    while let Some(message) = subscriber.receive::<Trajectory>().expect("receive") {
-        ticks.push(message.expect("valid message").sent_tick);
-    }
-    ticks
-}
-
-fn trajectory(sent_tick: u64) -> Trajectory {
-    Trajectory {
-        sender: VesselId::FIRST,
-        sent_tick,
-        published_ns: 0,
-        state_dim: 1,
-        states: vec![sent_tick as f64],
-    }
-}
+use common::{sent_ticks, trajectory};
 
 /// The plant's ringer rings once per message even when requests pile up during a ring (they
 /// are rung together): a subscriber that counts rings per message still sees every message.

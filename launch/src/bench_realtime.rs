@@ -17,7 +17,7 @@ use coordinator::figures::{self, Series};
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::bench_scale::{tick_loop_us, ScaleOptions};
+use crate::bench_scale::{tick_loop_us, write_scenario, ScaleOptions};
 use crate::run::{run_fleet, RunOptions};
 
 /// Late answers below this share of all vessel-ticks: the period is held (issue 26's target).
@@ -90,13 +90,7 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("creating {}", options.out.display()))?;
     let mut report = Report::default();
     for &vessels in &options.sizes {
-        let path = options.out.join(format!("scale-{vessels}.toml"));
-        std::fs::write(
-            &path,
-            (fleet.scenario)(vessels, options.ticks, options.seed),
-        )
-        .with_context(|| format!("writing {}", path.display()))?;
-        let scenario = scenario::load(&path, &kinds::REGISTRY)?;
+        let (path, scenario) = write_scenario(options, fleet, vessels)?;
         report
             .lockstep
             .push(lockstep(options, &path, &scenario, vessels).await?);

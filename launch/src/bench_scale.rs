@@ -110,11 +110,13 @@ pub(crate) fn scaled_fleet(options: &ScaleOptions) -> anyhow::Result<&'static ki
     Ok(fleet)
 }
 
-async fn measure(
+/// Writes the scaled fleet's scenario of `vessels` (`scale-<vessels>.toml` in the output
+/// folder) and loads it.
+pub(crate) fn write_scenario(
     options: &ScaleOptions,
     fleet: &kind::ScaledFleet,
     vessels: usize,
-) -> anyhow::Result<Row> {
+) -> anyhow::Result<(PathBuf, scenario::Scenario)> {
     let path = options.out.join(format!("scale-{vessels}.toml"));
     std::fs::write(
         &path,
@@ -122,7 +124,15 @@ async fn measure(
     )
     .with_context(|| format!("writing {}", path.display()))?;
     let scenario = scenario::load(&path, &kinds::REGISTRY)?;
+    Ok((path, scenario))
+}
 
+async fn measure(
+    options: &ScaleOptions,
+    fleet: &kind::ScaledFleet,
+    vessels: usize,
+) -> anyhow::Result<Row> {
+    let (path, scenario) = write_scenario(options, fleet, vessels)?;
     let mut row = Row {
         vessels,
         ticks: options.ticks,

@@ -13,8 +13,9 @@ use serde::{Deserialize, Serialize};
 /// 9: a model setup carries the vessel's own parameters, an agent's
 /// its place in the fleet and its neighbours' parameters; the ancillary plan and its summary
 /// are generic (a mean input per component).
-/// 10: a trajectory carries the instant its sender published it (`Trajectory::published_ns`);
-/// a real-time tick's timing says when its sleepers were woken; agents and the plant report
+/// 10: a trajectory carries the instant its sender published it (`Trajectory::published_ns`),
+/// a tick its instant (`PlantTick::instant_ns`), an answer when it was sent (`sent_ns`); a
+/// real-time tick's timing says when its sleepers were woken; agents and the plant report
 /// their CPU time.
 pub const PROTOCOL_VERSION: u16 = 10;
 
@@ -88,10 +89,8 @@ pub fn encoded_len<T: Serialize>(message: &T) -> usize {
     encode(message).len()
 }
 
-/// Decodes one message: version first, then the body, then no trailing bytes, then [`Validate`].
-/// A message type that borrows from `bytes` (a view such as
-/// [`crate::plant_to_agent::PlantTickView`]) reads it in place.
-pub fn decode<'a, T: Deserialize<'a> + Validate>(bytes: &'a [u8]) -> Result<T, DecodeError> {
+/// The message's bytes after its protocol version, which must be this crate's.
+fn body_of(bytes: &[u8]) -> Result<&[u8], DecodeError> {
     let (version, used): (u16, usize) = bincode::serde::decode_from_slice(bytes, config())
         .map_err(|e| DecodeError::Malformed(e.to_string()))?;
     if version != PROTOCOL_VERSION {
@@ -100,7 +99,14 @@ pub fn decode<'a, T: Deserialize<'a> + Validate>(bytes: &'a [u8]) -> Result<T, D
             expected: PROTOCOL_VERSION,
         });
     }
-    let body = &bytes[used..];
+    Ok(&bytes[used..])
+}
+
+/// Decodes one message: version first, then the body, then no trailing bytes, then [`Validate`].
+/// A message type that borrows from `bytes` (a view such as
+/// [`crate::plant_to_agent::PlantTickView`]) reads it in place.
+pub fn decode<'a, T: Deserialize<'a> + Validate>(bytes: &'a [u8]) -> Result<T, DecodeError> {
+    let body = body_of(bytes)?;
     // The borrowing decoder hands byte strings (the packed numbers) to the visitor in place;
     // the owning one would first copy each into a `Vec<u8>` of its own.
     let (message, body_used): (T, usize) = bincode::serde::borrow_decode_from_slice(body, config())
@@ -118,15 +124,7 @@ pub fn decode<'a, T: Deserialize<'a> + Validate>(bytes: &'a [u8]) -> Result<T, D
 /// which message to [`decode`] strictly, so that a process finds its own among many without
 /// decoding them all.
 pub fn peek<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, DecodeError> {
-    let (version, used): (u16, usize) = bincode::serde::decode_from_slice(bytes, config())
-        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
-    if version != PROTOCOL_VERSION {
-        return Err(DecodeError::Version {
-            found: version,
-            expected: PROTOCOL_VERSION,
-        });
-    }
-    bincode::serde::borrow_decode_from_slice(&bytes[used..], config())
+    bincode::serde::borrow_decode_from_slice(body_of(bytes)?, config())
         .map(|(address, _)| address)
         .map_err(|e| DecodeError::Malformed(e.to_string()))
 }

@@ -34,3 +34,28 @@ pub fn two_vessels() -> FleetSizing {
         max_degree: 1,
     }
 }
+
+/// Every trajectory `subscriber` has, by the tick it was sent at.
+#[allow(dead_code)] // Not every test binary uses it.
+pub fn sent_ticks(subscriber: &bus::Subscriber) -> Vec<u64> {
+    let mut ticks = Vec::new();
+    while let Some(message) = subscriber
+        .receive::<msgs::agent_to_agent::Trajectory>()
+        .expect("receive")
+    {
+        ticks.push(message.expect("valid message").sent_tick);
+    }
+    ticks
+}
+
+/// A one-state trajectory of the first vessel whose state is its tick.
+#[allow(dead_code)] // Not every test binary uses it.
+pub fn trajectory(sent_tick: u64) -> msgs::agent_to_agent::Trajectory {
+    msgs::agent_to_agent::Trajectory {
+        sender: msgs::VesselId::FIRST,
+        sent_tick,
+        published_ns: 0,
+        state_dim: 1,
+        states: vec![sent_tick as f64],
+    }
+}
