@@ -1,4 +1,5 @@
-//! `agent --run RUN --id ID`: one vessel's agent process.
+//! `agent --run RUN --id ID[,ID...] [--name NAME]`: the agent process of one vessel, or of a
+//! group of vessels (docs/ARCHITECTURE.md "Agents grouped per process").
 
 use std::path::PathBuf;
 
@@ -13,9 +14,13 @@ struct Args {
     /// Run id given by `fleet run`.
     #[arg(long)]
     run: RunId,
-    /// Vessel id (1..65535) this agent controls.
+    /// Vessel ids (1..65535) this process controls, comma-separated: one agent each.
+    #[arg(long, value_delimiter = ',', required = true)]
+    id: Vec<VesselId>,
+    /// The process's name on the bus (the coordinator knows its agents by it): `agent-ID` for
+    /// one agent; `fleet run` names a group `agents-FIRST-LAST`.
     #[arg(long)]
-    id: VesselId,
+    name: Option<String>,
     /// A restarted agent joining a running fleet (it does not assume its neighbours' first
     /// broadcasts; it waits for their next ones).
     #[arg(long)]
@@ -30,27 +35,31 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
+    let name = match (&args.name, args.id.as_slice()) {
+        (Some(name), _) => name.clone(),
+        (None, [id]) => format!("agent-{id}"),
+        (None, _) => anyhow::bail!("a process of several agents needs a --name"),
+    };
     bus::exit_with_parent().context("tying this process to its fleet")?;
-    let _process_span = bus::logging::init(
-        &format!("agent-{}", args.id),
-        args.log_file.as_deref(),
-        args.log_stderr,
-    )
-    .context("opening the log file")?;
-    bus::logging::logged(run(&args))
+    let _process_span = bus::logging::init(&name, args.log_file.as_deref(), args.log_stderr)
+        .context("opening the log file")?;
+    bus::logging::logged(run(&args, &name))
 }
 
-fn run(args: &Args) -> anyhow::Result<()> {
-    let bus = bus::Bus::new(&args.run, &format!("agent-{}", args.id))?;
-    let setup = agent::runtime::receive_setup(&bus, args.id)?;
+fn run(args: &Args, name: &str) -> anyhow::Result<()> {
+    let bus = bus::Bus::new(&args.run, name)?;
+    let setups = agent::receive_setups(&bus, &args.id)?;
     let start = if args.rejoin {
-        agent::runtime::Start::Rejoin
+        agent::Start::Rejoin
     } else {
-        agent::runtime::Start::Fresh
+        agent::Start::Fresh
     };
-    match setup.clock.clock.mode {
-        ClockModeSetup::Lockstep => agent::runtime::run(&bus, setup, start, &kinds::REGISTRY)?,
-        ClockModeSetup::Realtime => agent::realtime::run(&bus, setup, start, &kinds::REGISTRY)?,
+    let mode = setups.first().map(|setup| setup.clock.clock.mode);
+    match mode {
+        Some(ClockModeSetup::Realtime) => {
+            agent::realtime::run(&bus, setups, start, &kinds::REGISTRY)?
+        }
+        _ => agent::lockstep::run(&bus, setups, start, &kinds::REGISTRY)?,
     };
     Ok(())
 }

@@ -1,4 +1,5 @@
-//! The agent's ports on the bus: its setup from the coordinator, the services it opens, and
+//! An agent process's ports on the bus: the setups of its agents from the coordinator, the
+//! inputs its agents share (the plant's ticks, run control), and each agent's own services and
 //! its neighbours' subscriptions with their delay lines.
 
 use bus::{Bus, BusError, Publisher, ServiceHandle, Shard, Subscriber, Topic};
@@ -17,18 +18,39 @@ pub(crate) struct Neighbour {
     pub(crate) subscriber: Subscriber,
 }
 
+/// One agent's own ports: what it sends.
 pub(crate) struct Ports {
     pub(crate) _services: Vec<ServiceHandle>,
-    pub(crate) ticks: Subscriber,
     pub(crate) answers: Publisher,
     pub(crate) reports: Publisher,
     pub(crate) broadcast: Publisher,
+}
+
+/// What every agent of a process receives alike, received once for all of them: the plant's
+/// ticks and run control. A thousand agents in a handful of processes wake a handful of
+/// processes at a tick, not a thousand.
+pub(crate) struct Inputs {
+    pub(crate) _services: [ServiceHandle; 2],
+    pub(crate) ticks: Subscriber,
     pub(crate) control: Subscriber,
 }
 
-/// Receives this agent's part of the scenario; fails clearly when the run or id is wrong.
-pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentError> {
-    let no_setup = |waited| AgentError::NoSetup {
+/// Opens the inputs the agents of a process share.
+pub(crate) fn open_inputs(bus: &Bus) -> Result<Inputs, AgentError> {
+    let tick_service = bus.open_service(&Topic::PlantTick, OPEN_TIMEOUT)?;
+    let control_service = bus.open_service(&Topic::Control, OPEN_TIMEOUT)?;
+    Ok(Inputs {
+        ticks: tick_service.subscriber()?,
+        control: control_service.subscriber()?,
+        _services: [tick_service, control_service],
+    })
+}
+
+/// Receives the parts of the scenario of `agents`, in their order; fails clearly when the run
+/// or an id is wrong.
+pub fn receive_setups(bus: &Bus, agents: &[VesselId]) -> Result<Vec<AgentSetup>, AgentError> {
+    let first = agents.first().copied().ok_or(AgentError::NoAgents)?;
+    let no_setup = |waited, agent| AgentError::NoSetup {
         agent,
         run: bus.run().to_string(),
         waited,
@@ -36,29 +58,39 @@ pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentErro
     let service = bus
         .open_service(&Topic::Setup, OPEN_TIMEOUT)
         .map_err(|error| match error {
-            BusError::ServiceMissing { .. } => no_setup(OPEN_TIMEOUT),
+            BusError::ServiceMissing { .. } => no_setup(OPEN_TIMEOUT, first),
             other => AgentError::Bus(other),
         })?;
     let subscriber = service.subscriber_waiting(bus, SETUP_TIMEOUT)?;
-    // The plant's part lists the whole fleet: seeing it without this id settles the question
-    // at once instead of waiting for the timeout. Other agents' parts are not decoded.
-    let settles = |setup: Setup| match setup {
-        Setup::Agent(setup) if setup.id == agent && &setup.run == bus.run() => Some(Ok(*setup)),
-        Setup::Plant(plant)
-            if &plant.run == bus.run() && plant.vessels.iter().all(|v| v.id != agent) =>
-        {
+    let run = bus.run();
+    let mut setups: Vec<Option<AgentSetup>> = agents.iter().map(|_| None).collect();
+    let mut missing = agents.len();
+    // The plant's part lists the whole fleet: seeing it without one of the ids settles the
+    // question at once instead of waiting for the timeout. Other agents' parts are not decoded.
+    let mut settles = |setup: Setup| match setup {
+        Setup::Agent(setup) if &setup.run == run => {
+            let slot = agents.iter().position(|a| *a == setup.id)?;
+            if setups[slot].is_none() {
+                setups[slot] = Some(*setup);
+                missing -= 1;
+            }
+            (missing == 0).then_some(Ok(()))
+        }
+        Setup::Plant(plant) if &plant.run == run => {
+            let absent = agents
+                .iter()
+                .find(|a| plant.vessels.iter().all(|v| v.id != **a))?;
             Some(Err(AgentError::NotInFleet {
-                agent,
-                run: bus.run().to_string(),
+                agent: *absent,
+                run: run.to_string(),
             }))
         }
         _ => None,
     };
-    let run = bus.run();
     let own = |payload: &bus::Payload| {
         let address = payload.peek::<SetupAddress>().ok()?;
         let addressed = match address {
-            SetupAddress::Agent { run: to, id } => &to == run && id == agent,
+            SetupAddress::Agent { run: to, id } => &to == run && agents.contains(&id),
             SetupAddress::Plant { run: to } => &to == run,
         };
         if !addressed {
@@ -72,8 +104,19 @@ pub fn receive_setup(bus: &Bus, agent: VesselId) -> Result<AgentSetup, AgentErro
             }
         }
     };
-    bus.wait_for_payload(&subscriber, SETUP_TIMEOUT, own)?
-        .unwrap_or_else(|| Err(no_setup(SETUP_TIMEOUT)))
+    match bus.wait_for_payload(&subscriber, SETUP_TIMEOUT, own)? {
+        Some(Ok(())) => {}
+        Some(Err(error)) => return Err(error),
+        None => {
+            let agent = agents
+                .iter()
+                .zip(&setups)
+                .find(|(_, setup)| setup.is_none())
+                .map_or(first, |(agent, _)| *agent);
+            return Err(no_setup(SETUP_TIMEOUT, agent));
+        }
+    }
+    Ok(setups.into_iter().flatten().collect())
 }
 
 /// `plan_len`: states in a broadcast (and, at most, inputs in a sequence), to size the ports.
@@ -93,12 +136,10 @@ pub(crate) fn open_ports(
     (plan_len, broadcast_dim, ancillary_points): (usize, usize, Option<usize>),
 ) -> Result<(Ports, Vec<Neighbour>), AgentError> {
     let open = |topic: Topic| bus.open_service(&topic, OPEN_TIMEOUT);
-    let tick_service = open(Topic::PlantTick)?;
     let shard = Shard::of(setup.id);
     let answer_service = open(Topic::AgentToPlant(shard))?;
     let report_service = open(Topic::AgentReport(shard))?;
     let own_trajectory = open(Topic::Trajectory(setup.id))?;
-    let control_service = open(Topic::Control)?;
     let mut neighbours = Vec::with_capacity(setup.neighbours.len());
     let mut services = Vec::new();
     for neighbour in &setup.neighbours {
@@ -115,8 +156,6 @@ pub(crate) fn open_ports(
         services.push(service);
     }
     let ports = Ports {
-        control: control_service.subscriber()?,
-        ticks: tick_service.subscriber()?,
         answers: answer_service.publisher(msgs::encoded_len(&AgentToPlant::Done {
             agent: setup.id,
             tick: u64::MAX,
@@ -133,13 +172,7 @@ pub(crate) fn open_ports(
             states: vec![0.0; plan_len * broadcast_dim],
         }))?,
         _services: {
-            services.extend([
-                tick_service,
-                answer_service,
-                report_service,
-                own_trajectory,
-                control_service,
-            ]);
+            services.extend([answer_service, report_service, own_trajectory]);
             services
         },
     };

@@ -12,38 +12,48 @@
 //! waits for it until its next instant (then that instant is skipped), so a clock running
 //! fast, or in phase with the plant, never computes twice on one measurement. Instants that
 //! passed while the agent was computing are skipped too, as a periodic timer that overran.
+//!
+//! The agents of a process ([`Group`]) share one loop: it waits for the earliest of their
+//! instants (or a new tick), then moves every agent whose instant has come, in the group's
+//! order.
 
 use std::time::{Duration, Instant};
 
 use bus::Bus;
 use msgs::agent_to_coordinator::AgentTotals;
-use msgs::agent_to_plant::AgentToPlant;
 use msgs::coordinator_to_all::AgentSetup;
 
+use crate::group::{Group, Member, Phase};
 use crate::inbox::link_rng;
+use crate::lockstep::{READY_REPEAT, STARTUP_POLL};
 use crate::own_clock::OwnClock;
-use crate::runtime::{
-    drain_valid, finish, prepare, Agent, AgentError, Ports, Start, READY_REPEAT, STARTUP_POLL,
-};
-use crate::tick::{MeasuredTick, TickMessage};
+use crate::runtime::{drain_valid, Agent, AgentError, Ports, Start};
+use crate::tick::MeasuredTick;
 use crate::wall_inbox::WallLine;
 
-/// What a wait ended with.
+/// Longest single wait, so that a silent plant is noticed.
+const SILENCE_CHECK: Duration = Duration::from_millis(100);
+
+/// What an agent waits for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Heard {
-    /// The wait's deadline (or, if asked for, a new measurement) came.
-    Continue,
-    /// The plant has finished the run.
-    Finished,
+enum Waiting {
+    /// Its instant `instant`.
+    Instant,
+    /// A measurement newer than the last one used, until its next instant (then the instant
+    /// is skipped).
+    Measurement,
 }
 
-/// The real-time state around the shared [`Agent`].
+/// One agent's real-time state beside its [`Agent`].
 struct Realtime {
+    clock: OwnClock,
+    /// The own instant the agent is at, and what it waits for there until `until`.
+    instant: u64,
+    waiting: Waiting,
+    until: Instant,
     /// The newest plant tick received, and whether it has been used at an instant.
     newest: Option<MeasuredTick>,
     last_used: Option<u64>,
-    last_tick_at: Instant,
-    silence_limit: Duration,
     /// One per neighbour, in the order of `Agent::neighbours`.
     lines: Vec<WallLine>,
     /// Instants skipped for want of a new measurement, and instants lost to an overrun.
@@ -51,75 +61,100 @@ struct Realtime {
     overrun_instants: u64,
 }
 
-/// Runs the agent in real time until the plant says the run is over.
+/// Runs the agents of `setups` in real time until the plant says the run is over.
 pub fn run(
     bus: &Bus,
-    setup: AgentSetup,
+    setups: Vec<AgentSetup>,
     start: Start,
     kinds: &kind::Registry,
-) -> Result<AgentTotals, AgentError> {
-    let (mut agent, mut ports) = prepare(bus, setup, start, kinds)?;
-    let period =
-        Duration::from_secs_f64(agent.setup.sampling_period_s / agent.setup.clock.clock.time_scale);
-    let silence_limit = Duration::from_millis(3 * agent.setup.tick_deadline_ms + 10_000);
-    let Some(first) = wait_for_first_tick(bus, &mut ports, &mut agent, silence_limit)? else {
-        return finish(bus, &mut ports, agent);
+) -> Result<Vec<AgentTotals>, AgentError> {
+    let mut group = Group::prepare(bus, setups, start, kinds)?;
+    let silence_limit = group.silence_limit();
+    let Some(firsts) = wait_for_first_tick(bus, &mut group)? else {
+        return group.finish(bus);
     };
-    let (mut clock, mut rt) = Realtime::start(&agent, first, period, silence_limit);
-    let mut instant = 0;
+    let mut states: Vec<Realtime> = group
+        .members
+        .iter()
+        .zip(firsts)
+        .map(|(member, first)| Realtime::start(&member.agent, first))
+        .collect();
+    let mut last_tick_at = Instant::now();
     loop {
-        let due = clock.instant(instant);
-        if rt.listen(bus, &mut ports, &mut agent, (due, false))? == Heard::Finished {
-            break;
+        let until = states
+            .iter()
+            .map(|s| s.until)
+            .min()
+            .unwrap_or_else(Instant::now);
+        match listen(bus, &mut group, &mut states, until)? {
+            Some(Phase::Finished) => break,
+            Some(_) => last_tick_at = Instant::now(),
+            None => {}
         }
-        // No new measurement yet: wait for it, but not beyond the next instant.
-        if rt.newest_unused().is_none() {
-            let next = clock.instant(instant + 1);
-            if rt.listen(bus, &mut ports, &mut agent, (next, true))? == Heard::Finished {
-                break;
-            }
+        if last_tick_at.elapsed() > silence_limit {
+            return Err(AgentError::PlantSilent(silence_limit));
         }
-        if rt.newest_unused().is_some() {
-            rt.act(&mut ports, &mut agent, instant)?;
-        } else {
-            rt.stale_instants += 1;
-        }
-        instant += 1;
-        while clock.instant(instant + 1) <= Instant::now() {
-            instant += 1;
-            rt.overrun_instants += 1;
+        for (member, state) in group.members.iter_mut().zip(&mut states) {
+            state.advance(member)?;
         }
     }
-    tracing::info!(
-        instants = instant,
-        stale = rt.stale_instants,
-        overrun = rt.overrun_instants,
-        "real-time loop finished"
-    );
-    finish(bus, &mut ports, agent)
+    for (member, state) in group.members.iter().zip(&states) {
+        tracing::info!(
+            agent = %member.agent.setup.id,
+            instants = state.instant,
+            stale = state.stale_instants,
+            overrun = state.overrun_instants,
+            "real-time loop finished"
+        );
+    }
+    group.finish(bus)
 }
 
-/// Longest single wait, so that a silent plant is noticed.
-const SILENCE_CHECK: Duration = Duration::from_millis(100);
+/// Receives ticks (each agent keeps the newest) and control until `until`, or until a tick
+/// has come (`Some(Running)`), or the run is over.
+fn listen(
+    bus: &Bus,
+    group: &mut Group,
+    states: &mut [Realtime],
+    until: Instant,
+) -> Result<Option<Phase>, AgentError> {
+    loop {
+        let mut heard = None;
+        let mut keep_newest = |index: usize, _: &mut Agent, tick| states[index].newest = Some(tick);
+        while let Some(phase) = group.receive_tick(&mut keep_newest)? {
+            match phase {
+                Phase::Finished => return Ok(Some(Phase::Finished)),
+                Phase::Aborted => return Err(AgentError::Aborted),
+                Phase::Running => heard = Some(Phase::Running),
+            }
+        }
+        group.read_control()?;
+        let now = Instant::now();
+        if heard.is_some() || now >= until {
+            return Ok(heard);
+        }
+        // A tick wakes the process at once. Trajectories need no wake-up: each carries its
+        // publication instant, and they are read at the instant that uses them.
+        bus.wait_for_message_until(&group.inputs.ticks, until.min(now + SILENCE_CHECK))?;
+    }
+}
 
 impl Realtime {
     /// The agent's own clock and loop state, from the first tick it received.
-    fn start(
-        agent: &Agent,
-        first: MeasuredTick,
-        period: Duration,
-        silence_limit: Duration,
-    ) -> (OwnClock, Self) {
+    fn start(agent: &Agent, first: Option<MeasuredTick>) -> Self {
+        let setup = &agent.setup;
+        let period =
+            Duration::from_secs_f64(setup.sampling_period_s / setup.clock.clock.time_scale);
         // The plant's tick `k` is at its start + k T / S, and says when that is on the host's
         // clock: the agent's clock starts there (not at the first tick's arrival, which in a
         // large fleet's first wake-up differs by tens of milliseconds from agent to agent).
-        let arrived = Instant::now();
-        let instant = bus::clock::instant_of(first.instant_ns);
-        let start = instant
-            .checked_sub(period.mul_f64(first.tick as f64))
-            .unwrap_or(instant);
-        let setup = &agent.setup;
-        let clock = OwnClock::new(
+        let start = first.as_ref().map_or_else(Instant::now, |first| {
+            let instant = bus::clock::instant_of(first.instant_ns);
+            instant
+                .checked_sub(period.mul_f64(first.tick as f64))
+                .unwrap_or(instant)
+        });
+        let mut clock = OwnClock::new(
             &setup.clock,
             (setup.seed, setup.id),
             setup.sampling_period_s,
@@ -130,16 +165,17 @@ impl Realtime {
             .iter()
             .map(|n| WallLine::new(n.delay, link_rng(setup.seed, n.id, setup.id), period))
             .collect();
-        let realtime = Self {
-            newest: Some(first),
+        Self {
+            until: clock.instant(0),
+            clock,
+            instant: 0,
+            waiting: Waiting::Instant,
+            newest: first,
             last_used: None,
-            last_tick_at: arrived,
-            silence_limit,
             lines,
             stale_instants: 0,
             overrun_instants: 0,
-        };
-        (clock, realtime)
+        }
     }
 
     /// The newest tick, if it is newer than the one used last.
@@ -149,41 +185,43 @@ impl Realtime {
             .filter(|tick| self.last_used.is_none_or(|used| tick.tick > used))
     }
 
-    /// Receives ticks (keeping the newest) and control until `deadline`, or until a new
-    /// measurement has come if `stop_on_new`.
-    fn listen(
-        &mut self,
-        bus: &Bus,
-        ports: &mut Ports,
-        agent: &mut Agent,
-        (deadline, stop_on_new): (Instant, bool),
-    ) -> Result<Heard, AgentError> {
-        loop {
-            while let Some(message) = agent.receive_tick(ports)? {
-                match message {
-                    TickMessage::Finished => return Ok(Heard::Finished),
-                    TickMessage::Aborted => return Err(AgentError::Aborted),
-                    TickMessage::Running(tick) => {
-                        self.last_tick_at = Instant::now();
-                        self.newest = Some(tick);
-                    }
-                }
+    /// Moves the agent on as far as the time and its measurements allow: at its instant it
+    /// acts on a new measurement, or waits for one until its next instant.
+    fn advance(&mut self, member: &mut Member) -> Result<(), AgentError> {
+        let now = Instant::now();
+        if self.waiting == Waiting::Instant {
+            if now < self.until {
+                return Ok(());
             }
-            agent.read_control(ports)?;
-            if stop_on_new && self.newest_unused().is_some() {
-                return Ok(Heard::Continue);
+            if self.newest_unused().is_none() {
+                // No new measurement yet: wait for it, but not beyond the next instant.
+                self.waiting = Waiting::Measurement;
+                self.until = self.clock.instant(self.instant + 1);
+                return Ok(());
             }
-            let now = Instant::now();
-            if now >= deadline {
-                return Ok(Heard::Continue);
-            }
-            if self.last_tick_at.elapsed() > self.silence_limit {
-                return Err(AgentError::PlantSilent(self.silence_limit));
-            }
-            // A tick wakes the agent at once. Trajectories need no wake-up: each carries its
-            // publication instant, and they are read at the instant that uses them.
-            bus.wait_for_message_until(&ports.ticks, deadline.min(now + SILENCE_CHECK))?;
         }
+        if self.newest_unused().is_some() {
+            self.act(&mut member.ports, &mut member.agent)?;
+        } else if now >= self.until {
+            self.stale_instants += 1;
+        } else {
+            return Ok(());
+        }
+        self.next_instant();
+        Ok(())
+    }
+
+    /// The next own instant; those that passed while the agent computed are lost, as a
+    /// periodic timer's that overran.
+    fn next_instant(&mut self) {
+        self.instant += 1;
+        let now = Instant::now();
+        while self.clock.instant(self.instant + 1) <= now {
+            self.instant += 1;
+            self.overrun_instants += 1;
+        }
+        self.waiting = Waiting::Instant;
+        self.until = self.clock.instant(self.instant);
     }
 
     /// Moves what arrived from each neighbour into its wall-clock line, delayed from the
@@ -202,12 +240,8 @@ impl Realtime {
 
     /// Own instant `instant`, with the newest measurement: deliver what is due, then compute
     /// (or hold) as the schedule says.
-    fn act(
-        &mut self,
-        ports: &mut Ports,
-        agent: &mut Agent,
-        instant: u64,
-    ) -> Result<(), AgentError> {
+    fn act(&mut self, ports: &mut Ports, agent: &mut Agent) -> Result<(), AgentError> {
+        let instant = self.instant;
         self.drain_neighbours(agent)?;
         let Some(tick) = self.newest.as_ref() else {
             return Ok(());
@@ -232,41 +266,38 @@ impl Realtime {
     }
 }
 
-/// Says `Ready` until the plant's first tick; returns the newest tick by then (`None`: the
-/// plant finished before ticking).
+/// Says `Ready` until the plant's first tick; returns each member's part of the newest tick
+/// by then (`None`: the plant finished before ticking).
 fn wait_for_first_tick(
     bus: &Bus,
-    ports: &mut Ports,
-    agent: &mut Agent,
-    silence_limit: Duration,
-) -> Result<Option<MeasuredTick>, AgentError> {
+    group: &mut Group,
+) -> Result<Option<Vec<Option<MeasuredTick>>>, AgentError> {
     // Before the first tick the plant waits for the whole fleet to be ready.
-    let startup_limit = Duration::from_millis(agent.setup.startup_timeout_ms) + silence_limit;
+    let startup_limit = group.startup_limit();
     let started = Instant::now();
     let mut last_ready = Instant::now();
-    let mut newest = None;
+    let mut firsts: Vec<Option<MeasuredTick>> = group.members.iter().map(|_| None).collect();
+    let mut ticked = false;
     loop {
-        while let Some(message) = agent.receive_tick(ports)? {
-            match message {
-                TickMessage::Finished => return Ok(None),
-                TickMessage::Aborted => return Err(AgentError::Aborted),
-                TickMessage::Running(tick) => newest = Some(tick),
+        let mut keep_newest = |index: usize, _: &mut Agent, tick| firsts[index] = Some(tick);
+        while let Some(phase) = group.receive_tick(&mut keep_newest)? {
+            match phase {
+                Phase::Finished => return Ok(None),
+                Phase::Aborted => return Err(AgentError::Aborted),
+                Phase::Running => ticked = true,
             }
         }
-        if newest.is_some() {
-            return Ok(newest);
+        if ticked {
+            return Ok(Some(firsts));
         }
         if started.elapsed() > startup_limit {
             return Err(AgentError::PlantSilent(startup_limit));
         }
         // The answer service keeps no history: say `Ready` again now and then.
         if last_ready.elapsed() > READY_REPEAT {
-            ports.answers.send(&AgentToPlant::Ready {
-                agent: agent.setup.id,
-            })?;
-            agent.connect(ports)?;
+            group.say_ready()?;
             last_ready = Instant::now();
         }
-        bus.wait_for_message(&ports.ticks, STARTUP_POLL)?;
+        bus.wait_for_message(&group.inputs.ticks, STARTUP_POLL)?;
     }
 }

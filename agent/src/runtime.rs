@@ -1,11 +1,13 @@
-//! The agent process's loop over the bus (lockstep mode).
+//! One agent on the bus: its state across ticks and what it does at a tick, which the lockstep
+//! loop ([`crate::lockstep`]) and the real-time loop ([`crate::realtime`]) drive for every agent
+//! of the process ([`crate::group`]).
 //!
 //! Per tick: take the state from the plant's tick message, move neighbours' broadcasts through
 //! the delay lines, compute if the schedule says so, broadcast the predicted trajectory, then
 //! answer the plant (broadcasting first means that every trajectory of tick `k` is in its
 //! receivers' queues before the plant can start tick `k + 1`), and report to the coordinator.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use bus::{Bus, BusError, Subscriber};
 use msgs::agent_to_agent::{Trajectory, TrajectoryView};
@@ -13,7 +15,8 @@ use msgs::agent_to_coordinator::{
     AgentReport, AgentTotals, SolveStatus, StepDiagnostics, StepReport,
 };
 use msgs::agent_to_plant::AgentToPlant;
-use msgs::coordinator_to_all::{AgentSetup, RunControl};
+use msgs::coordinator_to_all::AgentSetup;
+use msgs::faults::LinkFault;
 use msgs::VesselId;
 use nalgebra::DVector;
 
@@ -22,32 +25,16 @@ use kind::Registry;
 use crate::inbox::Delivered;
 use crate::outbox::Outbox;
 use crate::ports::open_ports;
-pub use crate::ports::receive_setup;
 pub(crate) use crate::ports::{Neighbour, Ports};
 use crate::schedule::Schedule;
 use crate::step_core::{self, age_out_ticks, Heard};
-use crate::tick::{MeasuredTick, TickMessage};
+use crate::tick::MeasuredTick;
 use kind::{Controller, ControllerError, StepOutcome};
 
 pub(crate) const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
 /// Hundreds of processes starting at once on two cores take a while to get their setups (the
 /// setup service serves a few at a time; a thousand agents need minutes).
 pub(crate) const SETUP_TIMEOUT: Duration = Duration::from_secs(600);
-/// Longest wait for the plant's tick between looks at the control topic (an `Abort` when the
-/// plant is gone) and at the silence limit; a tick wakes the agent at once (the tick topic has a
-/// paired event service), and each tick the agent reads control first anyway. A wake-up without
-/// a tick costs the fleet's cores: at 10 ms, a thousand agents waiting out ticks of 150-250 ms
-/// woke about 100 000 times a second between them (HISTORY.md 3.5).
-const POLL: Duration = Duration::from_millis(200);
-/// Longest wait before the first tick, while the rest of the fleet starts. The first tick
-/// wakes the agent at once; this only paces the `Ready` repeats and the control checks. It was
-/// 2 ms: a thousand ready agents waking 500 times a second each took the cores from those
-/// still starting (BENCHMARKS.md 3.2).
-pub(crate) const STARTUP_POLL: Duration = Duration::from_millis(50);
-/// How often an agent repeats `Ready` until the plant starts ticking.
-pub(crate) const READY_REPEAT: Duration = Duration::from_millis(100);
-/// How long an agent waits, after its totals, for the coordinator to confirm collection.
-const COLLECT_TIMEOUT: Duration = Duration::from_secs(15);
 /// Reports are a handful of numbers; totals are larger than steps but still tiny.
 pub(crate) const REPORT_BYTES: usize = 128;
 
@@ -71,6 +58,8 @@ pub enum AgentError {
     PlantSilent(Duration),
     #[error("the run was aborted (the plant or the coordinator died)")]
     Aborted,
+    #[error("an agent process needs at least one agent id")]
+    NoAgents,
 }
 
 /// State of one agent across ticks.
@@ -107,45 +96,6 @@ pub enum Start {
     /// before that tick are ignored: whether one is still in flight when the process subscribes
     /// is a race, and a lockstep run must not depend on it.
     Rejoin,
-}
-
-/// Runs the agent until the plant says the run is over.
-pub fn run(
-    bus: &Bus,
-    setup: AgentSetup,
-    start: Start,
-    kinds: &Registry,
-) -> Result<AgentTotals, AgentError> {
-    let (mut agent, mut ports) = prepare(bus, setup, start, kinds)?;
-    agent.tick_loop(bus, &mut ports)?;
-    finish(bus, &mut ports, agent)
-}
-
-/// Sends the totals and waits until the coordinator has read everything.
-pub(crate) fn finish(
-    bus: &Bus,
-    ports: &mut Ports,
-    mut agent: Agent,
-) -> Result<AgentTotals, AgentError> {
-    agent.totals.cpu = bus::clock::cpu_time();
-    let finished = AgentReport::Finished {
-        agent: agent.setup.id,
-        pid: std::process::id(),
-        totals: agent.totals.clone(),
-    };
-    ports.reports.send(&finished)?;
-    if !bus.wait_until_collected(&ports.control, COLLECT_TIMEOUT)? {
-        tracing::warn!(timeout = ?COLLECT_TIMEOUT, "the coordinator did not confirm collection; leaving anyway");
-    }
-    tracing::info!(totals = ?agent.totals, "run finished");
-    Ok(agent.totals)
-}
-
-/// The newest of the tick messages waiting, and whether the run is over.
-enum Latest {
-    Nothing,
-    Tick(MeasuredTick),
-    Finished,
 }
 
 /// Builds the controller, opens the ports, seeds the neighbours' initial trajectories (a fresh
@@ -193,59 +143,6 @@ pub(crate) fn prepare(
 }
 
 impl Agent {
-    /// Every tick until the plant says the run is over (or it, or the coordinator, is gone).
-    fn tick_loop(&mut self, bus: &Bus, ports: &mut Ports) -> Result<(), AgentError> {
-        let silence_limit = Duration::from_millis(3 * self.setup.tick_deadline_ms + 10_000);
-        // Before the first tick the plant is waiting for the whole fleet to be ready, which
-        // takes as long as the plant's own start-up limit.
-        let startup_limit = Duration::from_millis(self.setup.startup_timeout_ms) + silence_limit;
-        let mut last_tick = Instant::now();
-        let mut last_ready = Instant::now();
-        let mut ticking = false;
-        loop {
-            // The answer service keeps no history: until the first tick shows that the plant
-            // heard us, say `Ready` again now and then (it may have subscribed after our first).
-            if !ticking && last_ready.elapsed() > READY_REPEAT {
-                ports.answers.send(&AgentToPlant::Ready {
-                    agent: self.setup.id,
-                })?;
-                self.connect(ports)?;
-                last_ready = Instant::now();
-            }
-            self.read_control(ports)?;
-            match self.latest_tick(ports)? {
-                Latest::Finished => return Ok(()),
-                // Straight to the wait after a tick: a tick that came meanwhile has left its
-                // wake-up there, so the wait returns at once, and looking for one first would
-                // cost two receives on empty queues a tick.
-                Latest::Tick(tick) => {
-                    ticking = true;
-                    self.on_tick(ports, &tick)?;
-                    self.spare_state = tick.own_state;
-                    last_tick = Instant::now();
-                }
-                Latest::Nothing => {}
-            }
-            let quiet = last_tick.elapsed();
-            if quiet
-                > if ticking {
-                    silence_limit
-                } else {
-                    startup_limit
-                }
-            {
-                return Err(AgentError::PlantSilent(quiet));
-            }
-            // A dead plant is not looked for here: listing iceoryx2's nodes costs as much as
-            // the fleet is large, and every agent doing it made a large fleet's ticks
-            // quadratic (BENCHMARKS.md 3.2). The coordinator watches the nodes and sends
-            // `Abort`; the plant watches the coordinator and sends `Aborted`.
-            // Agents still starting need the cores: wait politely until the plant ticks.
-            let poll = if ticking { POLL } else { STARTUP_POLL };
-            bus.wait_for_message(&ports.ticks, poll)?;
-        }
-    }
-
     /// Before the first tick: makes the shared-memory connections to the ports that appeared
     /// since (the neighbours' subscribers to this agent's broadcast and its subscribers to
     /// theirs, the coordinator's and the plant's). Left to the first send and receive, a
@@ -261,52 +158,16 @@ impl Agent {
         Ok(())
     }
 
-    /// Drains the tick queue: after a stall several ticks wait, and only the newest matters
-    /// (the plant has moved on; answering old ticks would only keep the agent behind).
-    fn latest_tick(&mut self, ports: &Ports) -> Result<Latest, AgentError> {
-        let mut latest = Latest::Nothing;
-        while let Some(message) = self.receive_tick(ports)? {
-            match message {
-                TickMessage::Finished => return Ok(Latest::Finished),
-                TickMessage::Aborted => return Err(AgentError::Aborted),
-                TickMessage::Running(tick) => {
-                    if matches!(latest, Latest::Tick(_)) {
-                        self.totals.ticks_skipped += 1;
-                    }
-                    latest = Latest::Tick(tick);
-                }
-            }
-        }
-        Ok(latest)
-    }
-
-    /// Run control during the run: link faults on this agent, and the end of a broken run.
-    pub(crate) fn read_control(&mut self, ports: &Ports) -> Result<(), AgentError> {
-        while let Some(received) = ports.control.receive::<RunControl>()? {
-            match received {
-                Ok(RunControl::Abort) => return Err(AgentError::Aborted),
-                Ok(RunControl::LinkFault {
-                    agent,
-                    fault,
-                    from_tick,
-                    until_tick,
-                }) if agent == self.setup.id => {
-                    tracing::warn!(
-                        ?fault,
-                        from_tick,
-                        until_tick,
-                        "link fault on the outgoing links"
-                    );
-                    self.outbox.add_fault(fault, from_tick, until_tick);
-                }
-                Ok(_) => {}
-                Err(error) => {
-                    self.totals.dropped_invalid += 1;
-                    tracing::warn!(%error, "dropped an invalid control message");
-                }
-            }
-        }
-        Ok(())
+    /// A link fault on this agent's outgoing links, from the coordinator.
+    pub(crate) fn link_fault(&mut self, fault: LinkFault, (from_tick, until_tick): (u64, u64)) {
+        tracing::warn!(
+            agent = %self.setup.id,
+            ?fault,
+            from_tick,
+            until_tick,
+            "link fault on the outgoing links"
+        );
+        self.outbox.add_fault(fault, from_tick, until_tick);
     }
 
     /// Thesis Assumption 4.3 (`tau(0) = 0`): what each neighbour broadcasts at `t_0` is known at
@@ -350,7 +211,11 @@ impl Agent {
         }
     }
 
-    fn on_tick(&mut self, ports: &mut Ports, tick: &MeasuredTick) -> Result<(), AgentError> {
+    pub(crate) fn on_tick(
+        &mut self,
+        ports: &mut Ports,
+        tick: &MeasuredTick,
+    ) -> Result<(), AgentError> {
         let rejoining = std::mem::take(&mut self.rejoining);
         if rejoining {
             self.joined_at = tick.tick;

@@ -3,14 +3,14 @@
 //! The tick carries every vessel's state, and every agent receives it. Decoding it whole cost
 //! each agent an allocation and a pass per vessel: at 1000 vessels, a sixth of the fleet's CPU
 //! (HISTORY.md 3.6). The agent reads it in place instead, from shared memory
-//! ([`PlantTickView`], validated whole), and copies out only its own state and, when it rejoins
-//! a run, its neighbours'.
+//! ([`PlantTickView`], validated whole, once for all the agents of a process), and copies out
+//! only its own state and, when it rejoins a run, its neighbours'.
 
-use msgs::plant_to_agent::{PlantTickView, RunPhase};
+use msgs::plant_to_agent::PlantTickView;
 use msgs::VesselId;
 use nalgebra::DVector;
 
-use crate::runtime::{Agent, AgentError, Ports};
+use crate::runtime::Agent;
 
 /// One measurement, as much of it as this agent uses.
 #[derive(Debug, Clone)]
@@ -33,38 +33,10 @@ impl MeasuredTick {
     }
 }
 
-/// A tick message that decoded and validated.
-#[derive(Debug, Clone)]
-pub(crate) enum TickMessage {
-    Running(MeasuredTick),
-    Finished,
-    Aborted,
-}
-
 impl Agent {
-    /// The next valid tick message, if any; invalid ones are counted, logged and skipped.
-    pub(crate) fn receive_tick(
-        &mut self,
-        ports: &Ports,
-    ) -> Result<Option<TickMessage>, AgentError> {
-        while let Some(payload) = ports.ticks.receive_payload()? {
-            match payload.decode::<PlantTickView>() {
-                Ok(view) => return Ok(Some(self.take_from(&view))),
-                Err(error) => {
-                    self.totals.dropped_invalid += 1;
-                    tracing::warn!(%error, "dropped an invalid tick message");
-                }
-            }
-        }
-        Ok(None)
-    }
-
-    fn take_from(&mut self, view: &PlantTickView<'_>) -> TickMessage {
-        match view.phase {
-            RunPhase::Finished => return TickMessage::Finished,
-            RunPhase::Aborted => return TickMessage::Aborted,
-            RunPhase::Running => {}
-        }
+    /// This agent's part of a measurement (the group reads the message once, in place, and
+    /// validated whole).
+    pub(crate) fn take_from(&mut self, view: &PlantTickView<'_>) -> MeasuredTick {
         let state_of = |vessel: VesselId| {
             view.states
                 .state_of(vessel)
@@ -89,11 +61,11 @@ impl Agent {
             }
             vector
         });
-        TickMessage::Running(MeasuredTick {
+        MeasuredTick {
             tick: view.tick,
             instant_ns: view.instant_ns,
             own_state,
             neighbour_states,
-        })
+        }
     }
 }

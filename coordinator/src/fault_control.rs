@@ -44,6 +44,9 @@ pub struct FaultRecord {
     pub until_tick: Option<u64>,
     /// False when nobody could apply it (a process fault with no `fleet` to apply it).
     pub applied: bool,
+    /// The agents it acted on: a process fault takes every agent of the agent's process
+    /// (`[processes] agents_per_process`), a link fault only the agent's links.
+    pub agents: Vec<u16>,
 }
 
 /// A process of the run that ended, or that iceoryx2 found dead.
@@ -76,6 +79,8 @@ pub struct FaultControl {
     explained: BTreeSet<VesselId>,
     pub faults: Vec<FaultRecord>,
     pub process_events: Vec<ProcessEvent>,
+    /// The fleet's agent processes: which agents a process's end takes.
+    processes: Vec<scenario::AgentProcess>,
 }
 
 impl FaultControl {
@@ -97,13 +102,44 @@ impl FaultControl {
                 } else {
                     REAP_PERIOD
                 },
-                scenario.vessels.len() + 2,
+                scenario.agent_processes().len() + 2,
             ),
             dead: BTreeSet::new(),
             explained: BTreeSet::new(),
             faults: Vec::new(),
             process_events: Vec::new(),
+            processes: scenario.agent_processes(),
         })
+    }
+
+    /// The agents of the process called `name` (none for the plant or the coordinator).
+    fn agents_of(&self, name: &str) -> Vec<VesselId> {
+        let process = self.processes.iter().find(|p| p.name == name);
+        let agents = process.map(|p| p.agents.as_slice()).unwrap_or_default();
+        agents
+            .iter()
+            .filter_map(|a| VesselId::new(u64::from(*a)).ok())
+            .collect()
+    }
+
+    /// Every agent of `agent`'s process: what a fault on its process takes.
+    fn process_of(&self, agent: VesselId) -> Vec<VesselId> {
+        let process = self
+            .processes
+            .iter()
+            .find(|p| p.agents.contains(&agent.get()));
+        match process {
+            Some(process) => self.agents_of(&process.name),
+            None => vec![agent],
+        }
+    }
+
+    /// The agents a fault of `kind` on `agent` acts on.
+    fn acted_on(&self, agent: VesselId, link_fault: bool) -> Vec<u16> {
+        if link_fault {
+            return vec![agent.get()];
+        }
+        self.process_of(agent).iter().map(|a| a.get()).collect()
     }
 
     /// The plant has reached scripted fault `index`, due before `tick`.
@@ -114,7 +150,7 @@ impl FaultControl {
         tick: u64,
         control: &mut Publisher,
     ) -> Result<(), BusError> {
-        let Some(fault) = self.scripted.get(&index).copied() else {
+        let Some(fault) = self.scripted.get(&index).cloned() else {
             tracing::warn!(index, "the plant asked for an unknown fault");
             return control.send(&RunControl::FaultApplied { index });
         };
@@ -166,6 +202,7 @@ impl FaultControl {
             source: "script",
             until_tick: fault.kind.link_fault().map(|(_, n)| fault.tick + n),
             applied,
+            agents: fault.agents.iter().map(|a| a.get()).collect(),
         });
         if applied {
             self.on_applied(fault.agent, &fault.kind);
@@ -180,16 +217,21 @@ impl FaultControl {
         }
     }
 
-    /// A kill the runtime applied: the agent's end is explained.
+    /// A kill the runtime applied: the end of the agent's process, and so of every agent in
+    /// it, is explained.
     fn killed(&mut self, agent: VesselId) {
-        self.dead.insert(agent);
-        self.explained.insert(agent);
+        for agent in self.process_of(agent) {
+            self.dead.insert(agent);
+            self.explained.insert(agent);
+        }
     }
 
-    /// A new process for `agent`: its next end is news again.
+    /// A new process for `agent` (and the others of its process): their next end is news again.
     fn restarted(&mut self, agent: VesselId) {
-        self.dead.remove(&agent);
-        self.explained.remove(&agent);
+        for agent in self.process_of(agent) {
+            self.dead.remove(&agent);
+            self.explained.remove(&agent);
+        }
     }
 
     /// `agent`'s process is gone (`how`: `kill` for a signal, `exit` for an error status):
@@ -213,6 +255,7 @@ impl FaultControl {
                 source: "external",
                 until_tick: None,
                 applied: true,
+                agents: vec![agent.get()],
             });
         }
         Ok(())
@@ -264,7 +307,7 @@ impl FaultControl {
         match message {
             FromLauncher::Applied { index } => {
                 tracing::info!(index, "fleet applied the scripted fault");
-                if let Some(fault) = self.scripted.get(&index).copied() {
+                if let Some(fault) = self.scripted.get(&index).cloned() {
                     self.record(&fault, true);
                     if fault.kind == FaultKind::Kill {
                         // Tell the plant now rather than at the next periodic look.
@@ -280,14 +323,16 @@ impl FaultControl {
             },
             FromLauncher::Exited { process, status } => {
                 tracing::warn!(%process, %status, "a process of the fleet ended");
-                if let Some(agent) = agent_of(&process) {
+                let agents = self.agents_of(&process);
+                for &agent in &agents {
                     if status.is_clean() {
                         self.dead.insert(agent);
                     } else {
                         let at = (next_tick, status.fault_kind());
                         self.agent_gone(agent, at, control)?;
                     }
-                } else if process == "plant" && !status.is_clean() {
+                }
+                if agents.is_empty() && process == "plant" && !status.is_clean() {
                     // One that failed and left cleanly leaves no dead node to find.
                     control.send(&RunControl::Abort)?;
                     self.abort = Some(format!("aborted: plant {status}"));
@@ -341,6 +386,7 @@ impl FaultControl {
             source: "live",
             until_tick: link.map(|(_, n)| tick + n),
             applied: true,
+            agents: self.acted_on(agent, link.is_some()),
         });
         Ok(())
     }
@@ -354,14 +400,16 @@ impl FaultControl {
         self.last_reap = Instant::now();
         for process in bus.reap_dead_processes()? {
             tracing::warn!(%process, "iceoryx2 reports the process dead");
-            if let Some(agent) = agent_of(&process) {
+            let agents = self.agents_of(&process);
+            for &agent in &agents {
                 if self.launcher.is_none() {
                     self.agent_gone(agent, (next_tick, "kill"), control)?;
                 } else {
                     self.dead.insert(agent);
                     control.send(&RunControl::AgentDown { agent })?;
                 }
-            } else if process == "plant" {
+            }
+            if agents.is_empty() && process == "plant" {
                 control.send(&RunControl::Abort)?;
                 // `fleet`'s word on how it ended, if it came first, says more.
                 self.abort.get_or_insert_with(|| {
@@ -392,6 +440,7 @@ pub fn faults_json(collected: &crate::collect::Collected) -> serde_json::Value {
                 "source": fault.source,
                 "applied": fault.applied,
                 "until_tick": fault.until_tick,
+                "agents": fault.agents,
                 "recovered_tick": recovered_tick(fault, &collected.records),
             })
         })
@@ -440,12 +489,6 @@ pub fn event_counts(collected: &crate::collect::Collected) -> serde_json::Value 
     })
 }
 
-/// `agent-3` -> vessel 3.
-fn agent_of(process: &str) -> Option<VesselId> {
-    let id = process.strip_prefix("agent-")?.parse::<u64>().ok()?;
-    VesselId::new(id).ok()
-}
-
 /// `fleet`'s messages, read from stdin on a thread of their own (the collection loop polls).
 fn read_launcher() -> Receiver<FromLauncher> {
     let (sender, receiver) = mpsc::channel();
@@ -463,16 +506,4 @@ fn read_launcher() -> Receiver<FromLauncher> {
         }
     });
     receiver
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn agent_processes_are_recognised_by_name() {
-        assert_eq!(agent_of("agent-3").map(|a| a.get()), Some(3));
-        assert_eq!(agent_of("plant"), None);
-        assert_eq!(agent_of("agent-0"), None);
-    }
 }

@@ -30,6 +30,9 @@ struct Args {
     /// Overrides the scenario's real-time scale.
     #[arg(long)]
     time_scale: Option<f64>,
+    /// Overrides the scenario's agents per process (`[processes] agents_per_process`).
+    #[arg(long)]
+    group: Option<u64>,
     #[arg(long)]
     log_file: Option<PathBuf>,
     #[arg(long)]
@@ -51,6 +54,7 @@ fn run(args: &Args, started: std::time::Instant) -> anyhow::Result<ExitCode> {
         seed: args.seed,
         clock_mode: args.clock,
         time_scale: args.time_scale,
+        agents_per_process: args.group,
     };
     let scenario = scenario::load_with(&args.scenario, &overrides, &kinds::REGISTRY)?;
     tracing::info!(summary = scenario.summary_line(), "scenario loaded");

@@ -57,11 +57,22 @@ pub fn scripted_faults(scenario: &Scenario) -> Result<Vec<ScriptedFault>, IdErro
         .faults
         .iter()
         .map(|fault| {
+            let kind = fault_kind(&fault.kind);
+            let agents = match kind.link_fault() {
+                Some(_) => vec![fault.agent],
+                None => scenario
+                    .agent_process_of(fault.agent)
+                    .map_or_else(|| vec![fault.agent], |process| process.agents),
+            };
             Ok(ScriptedFault {
                 index: fault.index,
                 tick: fault.tick,
                 agent: VesselId::new(u64::from(fault.agent))?,
-                kind: fault_kind(&fault.kind),
+                kind,
+                agents: agents
+                    .into_iter()
+                    .map(|a| VesselId::new(u64::from(a)))
+                    .collect::<Result<_, _>>()?,
             })
         })
         .collect()

@@ -17,7 +17,7 @@ use coordinator::figures::{self, Series};
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::bench_scale::{tick_loop_us, write_scenario, ScaleOptions};
+use crate::bench_scale::{grouped, run_folder, tick_loop_us, write_scenario, ScaleOptions};
 use crate::run::{run_fleet, RunOptions};
 
 /// Late answers below this share of all vessel-ticks: the period is held (issue 26's target).
@@ -30,6 +30,7 @@ pub const HELD_LATENESS_SHARE: f64 = 0.1;
 #[derive(Debug, Clone, Serialize)]
 struct Row {
     vessels: usize,
+    agents_per_process: u64,
     period_ms: f64,
     ticks: u64,
     completed: bool,
@@ -64,6 +65,7 @@ impl Row {
 #[derive(Debug, Clone, Serialize)]
 struct Lockstep {
     vessels: usize,
+    agents_per_process: u64,
     completed: bool,
     ms_per_tick: Option<f64>,
     startup_s: Option<f64>,
@@ -91,14 +93,18 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
     let mut report = Report::default();
     for &vessels in &options.sizes {
         let (path, scenario) = write_scenario(options, fleet, vessels)?;
-        report
-            .lockstep
-            .push(lockstep(options, &path, &scenario, vessels).await?);
-        for &period_ms in &periods {
-            let row = realtime(options, (&path, &scenario), vessels, period_ms).await?;
-            report.realtime.push(row);
-            // Write as we go: a run that fails still leaves the others' numbers.
-            write_outputs(&options.out, fleet.name, &report)?;
+        for &group in &options.groups {
+            let scenario = grouped(scenario.clone(), group);
+            let fleet_run = (path.as_path(), &scenario);
+            report
+                .lockstep
+                .push(lockstep(options, fleet_run, (vessels, group)).await?);
+            for &period_ms in &periods {
+                let row = realtime(options, fleet_run, (vessels, group), period_ms).await?;
+                report.realtime.push(row);
+                // Write as we go: a run that fails still leaves the others' numbers.
+                write_outputs(&options.out, fleet.name, &report)?;
+            }
         }
     }
     write_outputs(&options.out, fleet.name, &report)?;
@@ -115,21 +121,24 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
 
 async fn lockstep(
     options: &ScaleOptions,
-    path: &Path,
-    scenario: &scenario::Scenario,
-    vessels: usize,
+    (path, scenario): (&Path, &scenario::Scenario),
+    (vessels, group): (usize, u64),
 ) -> anyhow::Result<Lockstep> {
-    errln!("{vessels} vessels in lockstep ...");
-    let out = options.out.join(format!("lockstep-{vessels}"));
+    errln!("{vessels} vessels in lockstep, {group} a process ...");
+    let out = options
+        .out
+        .join(format!("lockstep-{}", run_folder(vessels, group)));
     let run_options = RunOptions {
         scenario: path.to_path_buf(),
         out: Some(out.clone()),
         clock_mode: Some(scenario::ClockMode::Lockstep),
+        group: Some(group),
         ..RunOptions::default()
     };
     let result = run_fleet(&run_options, scenario).await?;
     Ok(Lockstep {
         vessels,
+        agents_per_process: group,
         completed: result.completed,
         ms_per_tick: tick_loop_us(&out.join("logs").join("plant.log"))
             .map(|(ticks, us)| us as f64 / 1000.0 / ticks.max(1) as f64),
@@ -140,18 +149,20 @@ async fn lockstep(
 async fn realtime(
     options: &ScaleOptions,
     (path, scenario): (&Path, &scenario::Scenario),
-    vessels: usize,
+    (vessels, group): (usize, u64),
     period_ms: f64,
 ) -> anyhow::Result<Row> {
-    errln!("{vessels} vessels in real time, {period_ms} ms ticks ...");
-    let out = options
-        .out
-        .join(format!("realtime-{vessels}-{period_ms}ms"));
+    errln!("{vessels} vessels in real time, {group} a process, {period_ms} ms ticks ...");
+    let out = options.out.join(format!(
+        "realtime-{}-{period_ms}ms",
+        run_folder(vessels, group)
+    ));
     let run_options = RunOptions {
         scenario: path.to_path_buf(),
         out: Some(out),
         clock_mode: Some(scenario::ClockMode::Realtime),
         time_scale: Some(scenario.sampling_period_s * 1000.0 / period_ms),
+        group: Some(group),
         ..RunOptions::default()
     };
     let result = run_fleet(&run_options, scenario).await?;
@@ -161,6 +172,7 @@ async fn realtime(
     let cpu = |kind: &str| summary["cpu_s"][kind].as_f64();
     Ok(Row {
         vessels,
+        agents_per_process: group,
         period_ms,
         ticks: summary["ticks"].as_u64().unwrap_or(0),
         completed: result.completed,
@@ -186,27 +198,28 @@ fn number(value: Option<f64>, digits: usize) -> String {
     value.map_or("-".into(), |v| format!("{v:.digits$}"))
 }
 
-/// The shortest period each size held, if any.
-fn shortest_held(report: &Report, vessels: usize) -> Option<f64> {
+/// The shortest period each size held with `group` agents a process, if any.
+fn shortest_held(report: &Report, (vessels, group): (usize, u64)) -> Option<f64> {
     report
         .realtime
         .iter()
-        .filter(|r| r.vessels == vessels && r.held())
+        .filter(|r| r.vessels == vessels && r.agents_per_process == group && r.held())
         .map(|r| r.period_ms)
         .min_by(f64::total_cmp)
 }
 
 fn table(report: &Report) -> String {
     let mut out = String::from(
-        "| vessels | period [ms] | late answers [%] | answer p50 / p99 [ms] | tick lateness p50 / \
+        "| vessels | agents a process | period [ms] | late answers [%] | answer p50 / p99 [ms] | tick lateness p50 / \
          p99 / max [ms] | woken p99 [ms] | start-up [s] | CPU agents / plant / coordinator [s] | \
-         held |\n|---:|---:|---:|---:|---:|---:|---:|---:|:---:|\n",
+         held |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|\n",
     );
     for row in &report.realtime {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} / {} | {} / {} / {} | {} | {} | {} / {} / {} | {} |",
+            "| {} | {} | {} | {} | {} / {} | {} / {} / {} | {} | {} | {} / {} / {} | {} |",
             row.vessels,
+            row.agents_per_process,
             row.period_ms,
             number(row.late_percent, 3),
             number(row.answer_p50_ms, 1),
@@ -227,17 +240,19 @@ fn table(report: &Report) -> String {
         );
     }
     out.push_str(
-        "\n| vessels | lockstep ms/tick | lockstep start-up [s] | shortest period held [ms] \
-         |\n|---:|---:|---:|---:|\n",
+        "\n| vessels | agents a process | lockstep ms/tick | lockstep start-up [s] | shortest \
+         period held [ms] |\n|---:|---:|---:|---:|---:|\n",
     );
     for lockstep in &report.lockstep {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} |",
             lockstep.vessels,
+            lockstep.agents_per_process,
             number(lockstep.ms_per_tick, 2),
             number(lockstep.startup_s, 2),
-            shortest_held(report, lockstep.vessels).map_or("none".into(), |p| p.to_string()),
+            shortest_held(report, (lockstep.vessels, lockstep.agents_per_process))
+                .map_or("none".into(), |p| p.to_string()),
         );
     }
     let _ = writeln!(
@@ -256,29 +271,47 @@ fn write_outputs(out: &Path, fleet: &str, report: &Report) -> anyhow::Result<()>
         out.join("realtime.json"),
         serde_json::to_string_pretty(report)?,
     )?;
-    let held = Series {
-        label: "shortest real-time period held [ms]".into(),
-        points: report
-            .lockstep
-            .iter()
-            .filter_map(|l| Some((l.vessels as f64, shortest_held(report, l.vessels)?)))
-            .collect(),
+    let mut groups: Vec<u64> = report
+        .lockstep
+        .iter()
+        .map(|l| l.agents_per_process)
+        .collect();
+    groups.sort_unstable();
+    groups.dedup();
+    let per_group = |group: u64| match group {
+        1 => String::new(),
+        k => format!(", {k} agents a process"),
     };
-    let lockstep = Series {
-        label: "lockstep wall time per tick [ms]".into(),
-        points: report
-            .lockstep
-            .iter()
-            .filter_map(|l| Some((l.vessels as f64, l.ms_per_tick?)))
-            .collect(),
-    };
-    if held.points.len() + lockstep.points.len() >= 2 {
+    let mut lines = Vec::new();
+    for &group in &groups {
+        let of_group = || {
+            report
+                .lockstep
+                .iter()
+                .filter(move |l| l.agents_per_process == group)
+        };
+        lines.push(Series {
+            label: format!("shortest real-time period held [ms]{}", per_group(group)),
+            points: of_group()
+                .filter_map(|l| {
+                    Some((l.vessels as f64, shortest_held(report, (l.vessels, group))?))
+                })
+                .collect(),
+        });
+        lines.push(Series {
+            label: format!("lockstep wall time per tick [ms]{}", per_group(group)),
+            points: of_group()
+                .filter_map(|l| Some((l.vessels as f64, l.ms_per_tick?)))
+                .collect(),
+        });
+    }
+    if lines.iter().map(|l| l.points.len()).sum::<usize>() >= 2 {
         figures::plot_series_log_log(
             &out.join("realtime.png"),
             &format!("Real-time fleets ({fleet}): shortest period held"),
             "vessels",
             "milliseconds",
-            &[held, lockstep],
+            &lines,
         )?;
     }
     Ok(())

@@ -38,12 +38,16 @@ pub struct ScaleOptions {
     pub cool_caches_stride: usize,
     /// `bench realtime`: the real-time periods to run each size at, milliseconds.
     pub periods_ms: Vec<f64>,
+    /// Agents per agent process (`fleet run --group`) to run each size with.
+    pub groups: Vec<u64>,
 }
 
 /// One fleet size's measurements.
 #[derive(Debug, Clone, Serialize)]
 struct Row {
     vessels: usize,
+    /// Agents per agent process of the runtime's run.
+    agents_per_process: u64,
     ticks: u64,
     runtime_completed: bool,
     runtime_ticks_per_s: Option<f64>,
@@ -82,9 +86,17 @@ pub async fn run(options: &ScaleOptions) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("creating {}", options.out.display()))?;
     let mut rows = Vec::new();
     for &vessels in &options.sizes {
-        rows.push(measure(options, fleet, vessels).await?);
-        // Write as we go: a large fleet that fails still leaves the smaller ones' numbers.
-        write_outputs(&options.out, fleet, &rows)?;
+        let in_process = measure_in_process(options, fleet, vessels)?;
+        for &group in &options.groups {
+            let mut row = in_process.clone();
+            row.agents_per_process = group;
+            if !options.in_process_only {
+                measure_runtime(options, fleet, &mut row).await?;
+            }
+            rows.push(row);
+            // Write as we go: a large fleet that fails still leaves the smaller ones' numbers.
+            write_outputs(&options.out, fleet, &rows)?;
+        }
     }
     outln!("{}", table(&rows));
     outln!("results: {}", options.out.display());
@@ -127,14 +139,16 @@ pub(crate) fn write_scenario(
     Ok((path, scenario))
 }
 
-async fn measure(
+/// The in-process run of `vessels` (a row without the runtime's numbers yet).
+fn measure_in_process(
     options: &ScaleOptions,
     fleet: &kind::ScaledFleet,
     vessels: usize,
 ) -> anyhow::Result<Row> {
-    let (path, scenario) = write_scenario(options, fleet, vessels)?;
+    let (_, scenario) = write_scenario(options, fleet, vessels)?;
     let mut row = Row {
         vessels,
+        agents_per_process: 1,
         ticks: options.ticks,
         runtime_completed: false,
         runtime_ticks_per_s: None,
@@ -157,12 +171,20 @@ async fn measure(
         row.in_process_step_us = Some(fleet.stats().mean_step_us());
         row.in_process_fallbacks = Some(fleet.stats().fallbacks.values().sum());
     }
-    if options.in_process_only {
-        return Ok(row);
-    }
+    Ok(row)
+}
 
-    errln!("{vessels} vessels over the runtime ...");
-    let run_out = options.out.join(format!("run-{vessels}"));
+/// The runtime's run of the row's fleet, `row.agents_per_process` agents a process.
+async fn measure_runtime(
+    options: &ScaleOptions,
+    fleet: &kind::ScaledFleet,
+    row: &mut Row,
+) -> anyhow::Result<()> {
+    let (vessels, group) = (row.vessels, row.agents_per_process);
+    let (path, scenario) = write_scenario(options, fleet, vessels)?;
+    let scenario = grouped(scenario, group);
+    errln!("{vessels} vessels over the runtime, {group} a process ...");
+    let run_out = options.out.join(run_folder(vessels, group));
     let _ = std::fs::remove_dir_all(&run_out);
     let started = Instant::now();
     let run_options = RunOptions {
@@ -170,6 +192,7 @@ async fn measure(
         out: Some(run_out.clone()),
         seed: None,
         verbose: false,
+        group: Some(group),
         ..RunOptions::default()
     };
     let result = run_fleet(&run_options, &scenario).await?;
@@ -182,7 +205,22 @@ async fn measure(
             .as_array()
             .map(|agents| agents.iter().filter_map(|a| a["fallbacks"].as_u64()).sum())
     });
-    Ok(row)
+    Ok(())
+}
+
+/// `scenario` run with `group` agents a process (what `--group` makes of it).
+pub(crate) fn grouped(mut scenario: scenario::Scenario, group: u64) -> scenario::Scenario {
+    scenario.agents_per_process = usize::try_from(group).unwrap_or(usize::MAX);
+    scenario
+}
+
+/// A run's results folder: `run-100`, or `run-100-g10` with 10 agents a process.
+pub(crate) fn run_folder(vessels: usize, group: u64) -> String {
+    if group == 1 {
+        format!("run-{vessels}")
+    } else {
+        format!("run-{vessels}-g{group}")
+    }
 }
 
 /// `(ticks, loop_us)` from the plant's `tick loop finished` line.
@@ -222,16 +260,17 @@ fn whole_run(row: &Row) -> String {
 
 fn table(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| vessels | ticks | runtime ticks/s | runtime ms/tick | in-process ticks/s | \
+        "| vessels | agents a process | ticks | runtime ticks/s | runtime ms/tick | in-process ticks/s | \
          in-process ms/tick | in-process us/step | overhead (runtime / in-process) | fallbacks (runtime / in-process) \
-         | whole fleet run [s] |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+         | whole fleet run [s] |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for row in rows {
         let per_tick = |rate: Option<f64>| rate.map(|r| 1e3 / r);
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} |",
             row.vessels,
+            row.agents_per_process,
             row.ticks,
             number(row.runtime_ticks_per_s, 1),
             number(per_tick(row.runtime_ticks_per_s), 2),
@@ -259,21 +298,32 @@ fn table(rows: &[Row]) -> String {
 fn write_outputs(out: &Path, fleet: &kind::ScaledFleet, rows: &[Row]) -> anyhow::Result<()> {
     std::fs::write(out.join("scale.md"), table(rows))?;
     std::fs::write(out.join("scale.json"), serde_json::to_string_pretty(rows)?)?;
-    let series = |label: &str, rate: fn(&Row) -> Option<f64>| Series {
-        label: label.into(),
+    let mut groups: Vec<u64> = rows.iter().map(|r| r.agents_per_process).collect();
+    groups.sort_unstable();
+    groups.dedup();
+    let mut lines: Vec<Series> = groups
+        .iter()
+        .map(|&group| Series {
+            label: match group {
+                1 => "runtime (one process per agent, iceoryx2)".into(),
+                k => format!("runtime ({k} agents a process, iceoryx2)"),
+            },
+            points: rows
+                .iter()
+                .filter(|r| r.agents_per_process == group)
+                .filter_map(|r| Some((r.vessels as f64, r.runtime_ticks_per_s?)))
+                .collect(),
+        })
+        .collect();
+    let first_group = groups.first().copied().unwrap_or(1);
+    lines.push(Series {
+        label: "in-process (one thread, no IPC)".into(),
         points: rows
             .iter()
-            .filter_map(|r| Some((r.vessels as f64, rate(r)?)))
+            .filter(|r| r.agents_per_process == first_group)
+            .filter_map(|r| Some((r.vessels as f64, r.in_process_ticks_per_s?)))
             .collect(),
-    };
-    let lines = [
-        series("runtime (one process per agent, iceoryx2)", |r| {
-            r.runtime_ticks_per_s
-        }),
-        series("in-process (one thread, no IPC)", |r| {
-            r.in_process_ticks_per_s
-        }),
-    ];
+    });
     if lines.iter().any(|s| s.points.len() >= 2) {
         figures::plot_series_log_log(
             &out.join("scaling.png"),

@@ -25,10 +25,11 @@ impl Fleet {
         }
         for (index, status) in ended {
             let child = &self.children[index];
+            let agents = self.agent_process(&child.name).map(|p| p.agents.clone());
             let how = children::describe(status);
             let abnormal =
                 status.code().is_none() || (child.name != "coordinator" && !status.success());
-            if !child.name.starts_with("agent-") {
+            let Some(agents) = agents else {
                 if abnormal && !(coordinator_done && status.code().is_none()) {
                     let lost = if child.name == "coordinator" {
                         "; summary.json is fleet's (how far the run got, why it ended), \
@@ -56,12 +57,13 @@ impl Fleet {
                     return Ok(Some(failure));
                 }
                 continue;
-            }
+            };
             if abnormal && !coordinator_done {
                 errln!(
-                    "agent {} (pid {}) {how}; the fleet goes on without it",
+                    "{} (pid {}) {how}{}; the fleet goes on without it",
                     child.name,
-                    child.pid
+                    child.pid,
+                    crate::supervise::taking(&agents)
                 );
             }
             let message = FromLauncher::Exited {
@@ -89,7 +91,7 @@ impl Fleet {
         let exit = children::exit_of(status);
         if !exit.is_clean() {
             errln!(
-                "agent {name} (pid {}) {exit}; the fleet goes on without it",
+                "{name} (pid {}) {exit}; the fleet goes on without it",
                 child.pid
             );
         }

@@ -66,9 +66,12 @@ fn stat_fields(stat: &str) -> Option<std::str::SplitWhitespace<'_>> {
 /// One process of a running fleet.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Entry {
-    /// `coordinator`, `plant` or `agent-<id>`.
+    /// `coordinator`, `plant`, `agent-<id>`, or `agents-<first>-<last>` for a group.
     pub name: String,
     pub process: ProcessId,
+    /// The agents it runs (none for the plant and the coordinator).
+    #[serde(default)]
+    pub agents: Vec<u16>,
 }
 
 /// What `fleet run` writes about itself.
@@ -244,7 +247,16 @@ impl RegistryFile {
             None => self.registry.processes.push(Entry {
                 name: name.to_string(),
                 process,
+                agents: Vec::new(),
             }),
+        }
+        self.write()
+    }
+
+    /// Records which agents the process `name` runs.
+    pub fn set_agents(&mut self, name: &str, agents: &[u16]) -> anyhow::Result<()> {
+        if let Some(entry) = self.registry.processes.iter_mut().find(|e| e.name == name) {
+            entry.agents = agents.to_vec();
         }
         self.write()
     }
@@ -396,10 +408,22 @@ impl Action {
     }
 }
 
-/// `process` is an agent id (`3`) or a process name (`agent-3`, `plant`, `coordinator`).
+/// `process` is an agent id (`3`) or a process name (`agent-3`, `plant`, `coordinator`); in a
+/// grouped fleet an agent is found in its group's process (`agents-1-5`).
 fn find<'a>(registry: &'a Registry, process: &str) -> anyhow::Result<&'a Entry> {
     let name = process_name(process);
-    match registry.processes.iter().find(|e| e.name == name) {
+    let agent = name
+        .strip_prefix("agent-")
+        .and_then(|id| id.parse::<u16>().ok());
+    let by_name = registry.processes.iter().find(|e| e.name == name);
+    let by_agent = || {
+        let agent = agent?;
+        registry
+            .processes
+            .iter()
+            .find(|e| e.agents.contains(&agent))
+    };
+    match by_name.or_else(by_agent) {
         Some(entry) => Ok(entry),
         None => {
             let known: Vec<&str> = registry.processes.iter().map(|e| e.name.as_str()).collect();
@@ -483,16 +507,27 @@ mod tests {
                 Entry {
                     name: "plant".into(),
                     process: process(10),
+                    agents: vec![],
                 },
                 Entry {
                     name: "agent-3".into(),
                     process: process(13),
+                    agents: vec![3],
+                },
+                Entry {
+                    name: "agents-5-7".into(),
+                    process: process(15),
+                    agents: vec![5, 6, 7],
                 },
             ],
         };
         let pid = |name| find(&registry, name).map(|e| e.process.pid).ok();
         assert_eq!(pid("3"), Some(13));
         assert_eq!(pid("plant"), Some(10));
+        // An agent of a group is found in its group's process, by id or by name.
+        assert_eq!(pid("6"), Some(15));
+        assert_eq!(pid("agent-7"), Some(15));
+        assert_eq!(pid("agents-5-7"), Some(15));
         let error = find(&registry, "4").expect_err("no agent 4");
         assert!(error.to_string().contains("plant, agent-3"), "{error}");
     }

@@ -38,7 +38,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run a scenario: one coordinator, one plant and one agent process per vessel.
+    /// Run a scenario: one coordinator, one plant and one agent process per vessel (or per
+    /// group of vessels, `--group`).
     Run {
         /// The scenario file (TOML).
         scenario: PathBuf,
@@ -62,6 +63,10 @@ enum Command {
         /// coordinator, 0 to 19 (docs/REALTIME.md "Priorities").
         #[arg(long, default_value_t = run::AGENT_NICE, value_parser = clap::value_parser!(u8).range(0..=19))]
         agent_nice: u8,
+        /// Puts this many agents in each agent process, one loop for all of them (overrides
+        /// `[processes] agents_per_process`; 1 to 4096, default 1).
+        #[arg(long)]
+        group: Option<u64>,
     },
     /// Check a scenario file without running it.
     Validate {
@@ -93,6 +98,10 @@ enum Command {
         /// realtime: the wall-clock periods to run each size at, milliseconds, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "100,50,20,10")]
         periods_ms: Vec<f64>,
+        /// Agents per agent process to run each size with (`fleet run --group`),
+        /// comma-separated: 1 is a process per agent.
+        #[arg(long, value_delimiter = ',', default_value = "1", value_parser = clap::value_parser!(u64).range(1..=4096))]
+        groups: Vec<u64>,
         /// Seed of the graphs, initial states and delays.
         #[arg(long, default_value_t = 7)]
         seed: u64,
@@ -216,6 +225,7 @@ fn main() -> ExitCode {
             time_scale,
             verbose,
             agent_nice,
+            group,
         } => runtime.block_on(run::run_and_report(&run::RunOptions {
             scenario,
             out,
@@ -224,6 +234,7 @@ fn main() -> ExitCode {
             clock_mode: clock,
             time_scale,
             agent_nice: Some(agent_nice),
+            group,
         })),
         Command::Validate { scenario } => validate(&scenario),
         Command::Ps { run } => live::ps(run.as_deref()),
@@ -271,6 +282,7 @@ fn main() -> ExitCode {
             sizes,
             ticks,
             periods_ms,
+            groups,
             seed,
             out,
             runtime_only,
@@ -289,6 +301,7 @@ fn main() -> ExitCode {
                 cool_caches_kib,
                 cool_caches_stride,
                 periods_ms,
+                groups,
             };
             runtime.block_on(bench_scale::bench(&name, &options))
         }

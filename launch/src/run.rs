@@ -44,6 +44,8 @@ pub struct RunOptions {
     /// `--agent-nice`: how much lower the agents' scheduling priority is than the plant's and
     /// the coordinator's (`None`: [`AGENT_NICE`]).
     pub agent_nice: Option<u8>,
+    /// `--group`: agents per agent process (`None`: the scenario's).
+    pub group: Option<u64>,
 }
 
 /// The agents' default niceness above `fleet`'s own. The plant is the fleet's physical world
@@ -60,6 +62,7 @@ impl RunOptions {
             seed: self.seed,
             clock_mode: self.clock_mode,
             time_scale: self.time_scale,
+            agents_per_process: self.group,
         }
     }
 }
@@ -179,6 +182,7 @@ pub async fn run_fleet(
         results_lost: None,
         end_reason: None,
         shm_prefix: crate::shm::own_run_prefix()?,
+        processes: scenario.agent_processes(),
     };
     errln!("run {run} (see it with `fleet ps {run}`)");
     let outcome = fleet.supervise(options, scenario, &run).await;
@@ -267,6 +271,8 @@ pub(crate) struct Fleet {
     pub(crate) end_reason: Option<String>,
     /// The run's own shared-memory prefix: every file of the run carries it.
     pub(crate) shm_prefix: String,
+    /// The fleet's agent processes (`[processes] agents_per_process`).
+    pub(crate) processes: Vec<scenario::AgentProcess>,
 }
 
 impl Fleet {
@@ -342,6 +348,9 @@ impl Fleet {
         if let Some(scale) = options.time_scale {
             args.extend(["--time-scale".into(), scale.to_string()]);
         }
+        if let Some(group) = options.group {
+            args.extend(["--group".into(), group.to_string()]);
+        }
         self.spawn("coordinator".into(), "coordinator", args, (true, true))?;
         self.coordinator_stdin = self.children[0].child.stdin.take();
         let mut lines = self.coordinator_lines()?;
@@ -353,8 +362,8 @@ impl Fleet {
             vec!["--run".into(), run.to_string()],
             (false, false),
         )?;
-        for vessel in &scenario.vessels {
-            self.spawn_agent(vessel.id, false)?;
+        for process in self.processes.clone() {
+            self.spawn_agents(&process, false)?;
         }
         let listener = crate::supervise::listen(self.registry.fleet_pid())?;
         let bar = progress_bar(scenario.duration_ticks, self.verbose);
@@ -367,18 +376,26 @@ impl Fleet {
         result
     }
 
-    /// `rejoin`: a restarted agent joining the running fleet.
-    pub(crate) fn spawn_agent(&mut self, id: u16, rejoin: bool) -> anyhow::Result<()> {
+    /// An agent process; `rejoin`: a restarted one joining the running fleet.
+    pub(crate) fn spawn_agents(
+        &mut self,
+        process: &scenario::AgentProcess,
+        rejoin: bool,
+    ) -> anyhow::Result<()> {
+        let ids: Vec<String> = process.agents.iter().map(u16::to_string).collect();
         let mut args = vec![
             "--run".into(),
             self.run.to_string(),
             "--id".into(),
-            id.to_string(),
+            ids.join(","),
+            "--name".into(),
+            process.name.clone(),
         ];
         if rejoin {
             args.push("--rejoin".into());
         }
-        self.spawn(format!("agent-{id}"), "agent", args, (false, false))?;
+        self.spawn(process.name.clone(), "agent", args, (false, false))?;
+        self.registry.set_agents(&process.name, &process.agents)?;
         if let Some(agent) = self.children.last() {
             crate::children::lower_priority(agent, self.agent_nice);
         }
@@ -507,6 +524,25 @@ impl Fleet {
             }
         }
         Ok(true)
+    }
+
+    /// The agent process called `name`, if it is one.
+    pub(crate) fn agent_process(&self, name: &str) -> Option<&scenario::AgentProcess> {
+        self.processes.iter().find(|p| p.name == name)
+    }
+
+    /// The name of the process a request names: a process's name, or an agent's id or
+    /// `agent-ID`, which in a grouped fleet is the agent's group's.
+    pub(crate) fn process_named(&self, request: &str) -> String {
+        let name = crate::live::process_name(request);
+        let agent = name
+            .strip_prefix("agent-")
+            .and_then(|id| id.parse::<u16>().ok());
+        let group = agent.and_then(|a| self.processes.iter().find(|p| p.agents.contains(&a)));
+        match group {
+            Some(process) => process.name.clone(),
+            None => name,
+        }
     }
 
     pub(crate) async fn tell_coordinator(&mut self, message: &FromLauncher) {

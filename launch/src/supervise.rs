@@ -36,7 +36,7 @@ impl Fleet {
         let Some(fault) = self.faults.iter().find(|f| f.index == index).copied() else {
             return;
         };
-        let process = format!("agent-{}", fault.agent);
+        let process = self.process_named(&fault.agent.to_string());
         let result = match fault.kind {
             FaultSpec::Kill => self.kill(&process).await,
             FaultSpec::Stall { for_s } => {
@@ -91,10 +91,24 @@ impl Fleet {
     }
 
     async fn live(&mut self, request: &LiveRequest) -> anyhow::Result<String> {
-        let process = live::process_name(request.process());
-        let agent = process
+        let process = self.process_named(request.process());
+        // The agent the request named, or the first of the process it named: the coordinator
+        // takes a process fault to every agent of the agent's process.
+        let named = live::process_name(request.process());
+        let agent = named
             .strip_prefix("agent-")
             .and_then(|id| id.parse::<u16>().ok());
+        let first = self
+            .agent_process(&process)
+            .and_then(|p| p.agents.first().copied());
+        let link_fault = matches!(
+            request,
+            LiveRequest::Delay { .. } | LiveRequest::Drop { .. }
+        );
+        if link_fault && agent.is_none() && first.is_some() {
+            bail!("link faults are for one agent's links: name an agent of {process}, not the process");
+        }
+        let agent = agent.or(first);
         let (message, fault) = match request {
             LiveRequest::Kill { .. } => (self.kill(&process).await?, LiveFault::Kill),
             LiveRequest::Stall { .. } => (self.stall(&process, None)?, LiveFault::Stall),
@@ -175,6 +189,7 @@ impl Fleet {
 
     /// SIGKILL, and wait until the process is gone (so the fault has happened when we say so).
     async fn kill(&mut self, name: &str) -> anyhow::Result<String> {
+        let agents = self.agents_taken(name);
         let child = self.running(name)?;
         signal(child.pid, Signal::SIGKILL)?;
         let pid = child.pid;
@@ -183,36 +198,46 @@ impl Fleet {
             .context("the killed process did not end")??;
         // An agent's end is reported now, as part of the fault, not again as a surprise; the
         // plant's or the coordinator's is the run's end and is reported as such.
-        child.ended = name.starts_with("agent-");
+        child.ended = !agents.is_empty();
         Ok(format!(
-            "killed {name} (pid {pid}): {}",
+            "killed {name} (pid {pid}){}: {}",
+            taking(&agents),
             children::describe(status)
         ))
     }
 
+    /// The agents a process fault on `name` takes (none for the plant or the coordinator).
+    fn agents_taken(&self, name: &str) -> Vec<u16> {
+        self.agent_process(name)
+            .map(|p| p.agents.clone())
+            .unwrap_or_default()
+    }
+
     fn stall(&mut self, name: &str, until: Option<ResumeAt>) -> anyhow::Result<String> {
+        let agents = taking(&self.agents_taken(name));
         let child = self.running(name)?;
         let pid = child.pid;
         signal(pid, Signal::SIGSTOP)?;
         if let Some(until) = until {
             self.resumes.push((until, name.to_string()));
-            return Ok(format!("stalled {name} (pid {pid}) until {until:?}"));
+            return Ok(format!(
+                "stalled {name} (pid {pid}){agents} until {until:?}"
+            ));
         }
-        Ok(format!("stalled {name} (pid {pid})"))
+        Ok(format!("stalled {name} (pid {pid}){agents}"))
     }
 
     fn resume(&mut self, name: &str) -> anyhow::Result<String> {
+        let agents = taking(&self.agents_taken(name));
         let child = self.running(name)?;
         signal(child.pid, Signal::SIGCONT)?;
-        Ok(format!("resumed {name} (pid {})", child.pid))
+        Ok(format!("resumed {name} (pid {}){agents}", child.pid))
     }
 
-    /// The agent id of `name`, if it names an agent that can be restarted (one that is gone).
+    /// The first agent of `name`, if it names an agent process that can be restarted (one
+    /// that is gone).
     fn restartable(&mut self, name: &str) -> anyhow::Result<u16> {
-        let Some(id) = name
-            .strip_prefix("agent-")
-            .and_then(|id| id.parse::<u16>().ok())
-        else {
+        let Some(id) = self.agents_taken(name).first().copied() else {
             bail!("only agents can be restarted, not {name}");
         };
         if !self.children.iter().any(|c| c.name == name) {
@@ -227,10 +252,16 @@ impl Fleet {
     /// A new agent process for a vessel whose agent is gone (the caller has reported the old
     /// one's end, [`Fleet::report_ended_agent`]).
     fn restart(&mut self, name: &str) -> anyhow::Result<String> {
-        let id = self.restartable(name)?;
-        self.spawn_agent(id, true)?;
+        self.restartable(name)?;
+        let Some(process) = self.agent_process(name).cloned() else {
+            bail!("only agents can be restarted, not {name}");
+        };
+        self.spawn_agents(&process, true)?;
         let pid = self.children.last().map_or(0, |c| c.pid);
-        Ok(format!("restarted {name} (pid {pid})"))
+        Ok(format!(
+            "restarted {name} (pid {pid}){}",
+            taking(&process.agents)
+        ))
     }
 
     /// Stalls whose time is up end now.
@@ -254,6 +285,15 @@ impl Fleet {
             }
         }
     }
+}
+
+/// `, with its agents 1, 2, 3` when a process fault takes more than one agent.
+pub(crate) fn taking(agents: &[u16]) -> String {
+    if agents.len() < 2 {
+        return String::new();
+    }
+    let ids: Vec<String> = agents.iter().map(u16::to_string).collect();
+    format!(", with its agents {}", ids.join(", "))
 }
 
 fn signal(pid: u32, signal: Signal) -> anyhow::Result<()> {

@@ -62,13 +62,16 @@ impl FaultKind {
 }
 
 /// A fault of the scenario's `[[fault]]` list, at its tick.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScriptedFault {
     /// Position in the scenario's list (names the fault in events and replies).
     pub index: u32,
     pub tick: u64,
     pub agent: VesselId,
     pub kind: FaultKind,
+    /// Every agent it acts on: for a process fault (kill, stall, restart) those of `agent`'s
+    /// process (several when agents are grouped per process), for a link fault `agent` alone.
+    pub agents: Vec<VesselId>,
 }
 
 /// What an agent does to its own outgoing trajectories while a link fault lasts.

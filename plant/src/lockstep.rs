@@ -250,7 +250,10 @@ impl Plant<'_> {
                 tick,
                 event: PlantEvent::FaultDue { index: fault.index },
             })?;
-            let restart = (fault.kind == FaultKind::Restart).then_some(fault.agent);
+            let restart: &[VesselId] = match fault.kind {
+                FaultKind::Restart => &fault.agents,
+                _ => &[],
+            };
             self.wait_until_applied(tick, fault.index, restart)?;
         }
         self.send_events()
@@ -260,19 +263,20 @@ impl Plant<'_> {
         &mut self,
         tick: u64,
         index: u32,
-        restart: Option<VesselId>,
+        restart: &[VesselId],
     ) -> Result<(), PlantError> {
         let timeout = FAULT_TIMEOUT + Duration::from_millis(self.setup.startup_timeout_ms);
         let start = Instant::now();
         let mut applied = false;
-        let mut ready = restart.is_none();
-        while !(applied && ready) {
+        // Every agent of a restarted process: a group's agents come back together.
+        let mut waiting: Vec<VesselId> = restart.to_vec();
+        while !(applied && waiting.is_empty()) {
             applied |= self.drain_control(tick)?.contains(&index);
             while let Some(received) = self.ports.answers.receive::<AgentToPlant>()? {
                 match received {
-                    Ok(AgentToPlant::Ready { agent }) if Some(agent) == restart => {
+                    Ok(AgentToPlant::Ready { agent }) if waiting.contains(&agent) => {
                         self.roster.mark_up(agent, tick);
-                        ready = true;
+                        waiting.retain(|a| *a != agent);
                     }
                     Ok(_) => {}
                     Err(error) => self.count_invalid(&error),
@@ -282,7 +286,7 @@ impl Plant<'_> {
                 tracing::warn!(
                     index,
                     applied,
-                    ready,
+                    ?waiting,
                     "scripted fault not confirmed in time; going on"
                 );
                 return Ok(());

@@ -12,6 +12,7 @@
 mod error;
 mod faults;
 pub mod limits;
+mod processes;
 mod raw;
 mod source;
 mod types;
@@ -25,6 +26,7 @@ use std::path::Path;
 pub use error::ScenarioError;
 pub use faults::{Fault, FaultSpec, MAX_EXTRA_DELAY_TICKS, MAX_FAULTS};
 pub use kind::Registry;
+pub use processes::AgentProcess;
 pub use source::{read_text, FileProblem};
 pub use types::{
     AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link,
@@ -57,6 +59,8 @@ pub struct Overrides {
     pub clock_mode: Option<ClockMode>,
     /// `--time-scale`: `clock.time_scale`.
     pub time_scale: Option<f64>,
+    /// `--group`: `processes.agents_per_process`.
+    pub agents_per_process: Option<u64>,
 }
 
 /// Like [`load`], with the command line's overrides.
@@ -98,6 +102,7 @@ pub fn load_str_with(
         overrides.clock_mode.map(ClockMode::name),
         overrides.time_scale,
     );
+    source::apply_group(&mut merged.table, overrides.agents_per_process);
     let note = merged.note();
     let resolved_toml = toml::to_string(&merged.table).map_err(|e| {
         ScenarioError::new(

@@ -24,6 +24,8 @@ pub const MAX_TICK_DEADLINE_MS: u64 = 600_000;
 pub const DEFAULT_TICK_DEADLINE_MS: u64 = 5000;
 /// Largest fleet (one process per vessel, so this is already generous).
 pub const MAX_VESSELS: usize = 4096;
+/// Largest `processes.agents_per_process`: the whole largest fleet in one process.
+pub const MAX_AGENTS_PER_PROCESS: usize = MAX_VESSELS;
 /// Largest MPC prediction horizon N.
 pub const MAX_HORIZON: usize = 500;
 /// Largest link delay in ticks.

@@ -37,6 +37,15 @@ pub(crate) struct RawScenario {
     pub controller: Value,
     #[serde(default)]
     pub fault: Vec<crate::faults::RawFault>,
+    #[serde(default)]
+    pub processes: RawProcesses,
+}
+
+/// `[processes]`: how the fleet's agents are put in OS processes.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawProcesses {
+    pub agents_per_process: Option<i64>,
 }
 
 #[derive(Debug, Default, Deserialize)]

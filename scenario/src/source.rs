@@ -242,6 +242,19 @@ pub(crate) fn apply_clock(table: &mut Table, mode: Option<&str>, time_scale: Opt
     }
 }
 
+/// `--group`: `[processes] agents_per_process`.
+pub(crate) fn apply_group(table: &mut Table, agents_per_process: Option<u64>) {
+    let Some(k) = agents_per_process else { return };
+    let processes = table
+        .entry("processes")
+        .or_insert_with(|| Value::Table(Table::new()));
+    if let Value::Table(processes) = processes {
+        // Beyond i64 it is out of range anyway: validation says so.
+        let k = i64::try_from(k).unwrap_or(i64::MAX);
+        processes.insert("agents_per_process".to_string(), Value::Integer(k));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -32,6 +32,9 @@ pub struct Scenario {
     pub controller: ControllerSpec,
     /// Scripted faults, sorted by `(tick, index)`.
     pub faults: Vec<crate::faults::Fault>,
+    /// Agents in one OS process (`[processes] agents_per_process`), in
+    /// `1..=limits::MAX_AGENTS_PER_PROCESS`; 1 by default ([`Scenario::agent_processes`]).
+    pub agents_per_process: usize,
     /// The merged document (bases applied, seed override applied)
     /// re-serialised, so a run can store exactly what it ran. Loading it
     /// again (e.g. with [`crate::load_str`]) yields an equal `Scenario`.

@@ -396,13 +396,22 @@ pub fn assert_no_leftovers(prefix: &str) {
 /// Starts `fleet run` (from `command`, a [`fleet`] command the caller may add environment to)
 /// on Example 1 made practically endless, and waits until the plant is ticking. Returns the
 /// guarded `fleet` process and the results folder.
-pub fn start_long_fleet(mut command: Command, scratch: &Scratch) -> (ChildGuard, PathBuf) {
+pub fn start_long_fleet(command: Command, scratch: &Scratch) -> (ChildGuard, PathBuf) {
+    start_long_fleet_with(command, scratch, "")
+}
+
+/// [`start_long_fleet`] with `extra` added to the scenario (TOML: sections, overrides).
+pub fn start_long_fleet_with(
+    mut command: Command,
+    scratch: &Scratch,
+    extra: &str,
+) -> (ChildGuard, PathBuf) {
     let long_run = scratch.path.join("long.toml");
     let base = workspace().join("scenarios").join("ch4-ex1-proposed.toml");
     std::fs::write(
         &long_run,
         format!(
-            "base = {:?}\nname = \"ch4-long\"\nduration_ticks = 10000000\n",
+            "base = {:?}\nname = \"ch4-long\"\nduration_ticks = 10000000\n{extra}\n",
             base.display().to_string()
         ),
     )

@@ -17,7 +17,8 @@ use toml::Table;
 
 use crate::error::FieldError;
 use crate::limits::{
-    MAX_DURATION_TICKS, MAX_INPUT_BOUND, MAX_NAME_LEN, MAX_SAMPLING_PERIOD_S, MIN_SAMPLING_PERIOD_S,
+    MAX_AGENTS_PER_PROCESS, MAX_DURATION_TICKS, MAX_INPUT_BOUND, MAX_NAME_LEN,
+    MAX_SAMPLING_PERIOD_S, MIN_SAMPLING_PERIOD_S,
 };
 use crate::raw::{decode, model_kind, reject_non_finite, RawScenario};
 use crate::types::{ModelSpec, Scenario};
@@ -68,7 +69,9 @@ pub(crate) fn build(
         &fleet.vessels,
         (sampling_period_s, raw.duration_ticks),
     )?;
+    let agents_per_process = agents_per_process(raw.processes.agents_per_process)?;
     Ok(Scenario {
+        agents_per_process,
         name: raw.name,
         description: raw.description,
         seed: raw.seed,
@@ -104,6 +107,13 @@ fn check_name(name: &str) -> Result<(), FieldError> {
              starting with a letter or digit"
         ),
     ))
+}
+
+/// `processes.agents_per_process`: 1 (a process per agent) unless set.
+fn agents_per_process(value: Option<i64>) -> Result<usize, FieldError> {
+    let Some(value) = value else { return Ok(1) };
+    let max = MAX_AGENTS_PER_PROCESS as i64;
+    in_range(value, 1, max, "processes.agents_per_process").map(|k| k as usize)
 }
 
 fn check_duration(ticks: u64) -> Result<(), FieldError> {

@@ -110,6 +110,7 @@ fn command_line_overrides_the_clock_and_records_it() {
         seed: None,
         clock_mode: Some(ClockMode::Realtime),
         time_scale: Some(4.0),
+        ..Overrides::default()
     };
     let s = load_str_with(
         VALID,

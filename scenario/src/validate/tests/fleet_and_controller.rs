@@ -290,3 +290,52 @@ fn single_vessel_fleet_is_valid() {
         "ring3: 1 vessel, n=2, m=1, 80 ticks of 1 s, probe N=10"
     );
 }
+
+// ---- processes -------------------------------------------------------------
+
+fn grouped(k: &str) -> String {
+    let section = format!("[processes]\nagents_per_process = {k}\n\n[controller]");
+    edited("[controller]", &section)
+}
+
+#[test]
+fn one_agent_a_process_by_default_and_groups_of_k_in_id_order() {
+    let single = load(VALID).expect("valid");
+    let names: Vec<String> = single
+        .agent_processes()
+        .into_iter()
+        .map(|p| p.name)
+        .collect();
+    assert_eq!(names, ["agent-1", "agent-2", "agent-3"]);
+    let pairs = load(&grouped("2")).expect("valid");
+    let processes = pairs.agent_processes();
+    let names: Vec<&str> = processes.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(names, ["agents-1-2", "agent-3"]);
+    assert_eq!(pairs.agents_of_process("agents-1-2"), [1, 2]);
+    assert_eq!(pairs.agents_of_process("plant"), Vec::<u16>::new());
+    let of_2 = pairs.agent_process_of(2).map(|p| p.name);
+    assert_eq!(of_2.as_deref(), Some("agents-1-2"));
+    // More than the fleet: one process for all.
+    let all = load(&grouped("100")).expect("valid");
+    assert_eq!(all.agent_processes().len(), 1);
+}
+
+#[test]
+fn agents_per_process_is_a_positive_bounded_count() {
+    let group = |k: &str| format!("[processes]\nagents_per_process = {k}\n\n[controller]");
+    for bad in ["0", "5000", "-1", "1.5", "\"two\""] {
+        fails(
+            "[controller]",
+            &group(bad),
+            "processes.agents_per_process",
+            "",
+        );
+    }
+    let unknown = "[processes]\ngroup = 2\n\n[controller]";
+    fails(
+        "[controller]",
+        unknown,
+        "processes.group",
+        "agents_per_process",
+    );
+}
