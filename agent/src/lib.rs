@@ -5,7 +5,8 @@
 //! agent computes; [`step_core`] is what a controller sees at a tick and the step itself, which
 //! the lockstep and real-time loops and the in-process runner share; [`runtime`] ties them to
 //! the bus in lockstep, [`realtime`] on the agent's own timer ([`own_clock`]) with wall-clock
-//! delays ([`wall_inbox`]).
+//! delays ([`wall_inbox`]); [`slowed`] makes a controller artificially slow, for the tests of
+//! compute budgets.
 
 pub mod inbox;
 pub mod outbox;
@@ -15,6 +16,7 @@ pub mod realtime;
 pub mod runtime;
 pub mod schedule;
 mod setup;
+pub mod slowed;
 pub mod step_core;
 mod tick;
 pub mod wall_inbox;

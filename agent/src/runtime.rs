@@ -464,7 +464,9 @@ impl Agent {
         });
         let views = step_core::neighbour_views(heard, tick, age_out);
         self.totals.aged_out += views.aged_out as u64;
-        let outcome = step_core::step(self.controller.as_mut(), tick, state, &views)?;
+        let budget = self.setup.step_budget();
+        let outcome = step_core::step(self.controller.as_mut(), tick, state, &views, budget)?;
+        self.totals.budget_misses += u64::from(outcome.budget_missed);
         if let Some(fallback) = outcome.fallback {
             tracing::warn!(tick, status = ?outcome.status, ?fallback, "solver gave no usable solution; fallback applied");
         }
@@ -543,6 +545,7 @@ impl Agent {
             fallback: outcome.fallback,
             hold_ticks: u32::try_from(outcome.hold_ticks).unwrap_or(u32::MAX),
             consistency_active: outcome.consistency_active,
+            budget_missed: outcome.budget_missed,
         }
     }
 
@@ -557,6 +560,7 @@ impl Agent {
             fallback: None,
             hold_ticks: 0,
             consistency_active: false,
+            budget_missed: false,
         }
     }
 }

@@ -4,7 +4,8 @@
 use kind::{Controller, ControllerError, Registry};
 use msgs::coordinator_to_all::AgentSetup;
 
-/// The controller of `setup`, built once for the agent's whole run.
+/// The controller of `setup`, built once for the agent's whole run (made slow for a test when
+/// [`crate::slowed::SLOW_STEP_ENV`] says so).
 pub fn build_controller(
     setup: &AgentSetup,
     kinds: &Registry,
@@ -16,5 +17,16 @@ pub fn build_controller(
             format!("`{name}` is not a controller kind of this build"),
         )
     })?;
-    kind.build(&setup.controller.params, setup)
+    let controller = kind.build(&setup.controller.params, setup)?;
+    Ok(match crate::slowed::from_env()? {
+        Some(extra) => {
+            tracing::warn!(
+                ?extra,
+                "every step is slowed for a test ({})",
+                crate::slowed::SLOW_STEP_ENV
+            );
+            Box::new(crate::slowed::Slowed::new(controller, extra))
+        }
+        None => controller,
+    })
 }

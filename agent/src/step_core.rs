@@ -2,6 +2,8 @@
 //! the real-time agent and the in-process runner (`inproc`) all call, so that they cannot drift
 //! apart.
 
+use std::time::{Duration, Instant};
+
 use nalgebra::DVector;
 use smallvec::SmallVec;
 
@@ -77,18 +79,39 @@ pub fn age_out_for(controller: &(impl Controller + ?Sized), age_out_ticks: u64) 
     controller.drops_aged_neighbours().then_some(age_out_ticks)
 }
 
-/// One controller step at `tick` from `state`, with the neighbours [`neighbour_views`] gives.
+/// One controller step at `tick` from `state`, with the neighbours [`neighbour_views`] gives,
+/// within `budget` if the agent has one (`AgentSetup::step_budget`).
+///
+/// The controller gets the step's deadline (`budget` after now) in its context; the outcome is
+/// marked as a budget miss ([`StepOutcome::budget_missed`]) when the controller says it returned
+/// because of the deadline, or when the step took longer than the budget whatever it says (a
+/// controller that cannot stop in time is counted too). Without a budget the step is exactly
+/// what it was before budgets existed.
 pub fn step(
     controller: &mut (impl Controller + ?Sized),
     tick: u64,
     state: &DVector<f64>,
     views: &Views<'_>,
+    budget: Option<Duration>,
 ) -> Result<StepOutcome, ControllerError> {
-    controller.step(&StepContext {
+    let started = Instant::now();
+    let mut outcome = controller.step(&StepContext {
         tick,
         state,
         neighbours: &views.neighbours,
-    })
+        deadline: budget.map(|b| started + b),
+    })?;
+    if let Some(budget) = budget {
+        let took = started.elapsed();
+        outcome.budget_missed |= took > budget;
+        if outcome.budget_missed {
+            tracing::debug!(tick, ?took, ?budget, status = ?outcome.status, fallback = ?outcome.fallback, "step missed its budget");
+        }
+    } else {
+        // A controller has no deadline to miss without a budget.
+        outcome.budget_missed = false;
+    }
+    Ok(outcome)
 }
 
 #[cfg(test)]

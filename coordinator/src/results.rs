@@ -41,13 +41,13 @@ pub fn trajectory_records(records: &[TickRecord]) -> Vec<TrajectoryRecord> {
 
 fn agents_csv(steps: &[StepReport]) -> String {
     let mut out = String::from(
-        "tick,agent,triggered,solve_time_us,status,cost,fallback,hold_ticks,consistency_active\n",
+        "tick,agent,triggered,solve_time_us,status,cost,fallback,hold_ticks,consistency_active,budget_missed\n",
     );
     for step in steps {
         let fallback = step.fallback.map_or("", |f| f.as_str());
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{}",
             step.tick,
             step.agent,
             step.triggered,
@@ -56,7 +56,8 @@ fn agents_csv(steps: &[StepReport]) -> String {
             step.cost,
             fallback,
             step.hold_ticks,
-            step.consistency_active
+            step.consistency_active,
+            step.budget_missed
         );
     }
     out
@@ -139,7 +140,8 @@ pub fn metrics_json(scenario: &Scenario, rows: &[TrajectoryRecord]) -> Value {
     })
 }
 
-fn agents_json(collected: &Collected) -> Vec<Value> {
+/// Per agent; with `budgeted` (a budget was set) each agent's budget misses too.
+fn agents_json(collected: &Collected, budgeted: bool) -> Vec<Value> {
     let mut by_agent: BTreeMap<u16, Vec<&StepReport>> = BTreeMap::new();
     for step in &collected.steps {
         by_agent.entry(step.agent.get()).or_default().push(step);
@@ -157,14 +159,18 @@ fn agents_json(collected: &Collected) -> Vec<Value> {
                 .iter()
                 .find(|(agent, _)| agent.get() == *id)
                 .map(|(_, end)| end);
-            json!({
+            let mut agent = json!({
                 "id": id,
                 "pid": end.map(|e| e.pid),
                 "triggers": steps.iter().filter(|s| s.triggered).count(),
                 "solve_time_us": metrics::solve_time_stats(&times),
                 "fallbacks": steps.iter().filter(|s| s.fallback.is_some()).count(),
                 "infeasible": steps.iter().filter(|s| s.status.is_failure()).count(),
-            })
+            });
+            if budgeted {
+                agent["budget_misses"] = json!(steps.iter().filter(|s| s.budget_missed).count());
+            }
+            agent
         })
         .collect()
 }
@@ -251,7 +257,7 @@ pub fn write_all(
         "ticks": collected.ticks_run(),
         "completed": completed,
         "end_reason": end_reason,
-        "agents": agents_json(collected),
+        "agents": agents_json(collected, scenario.step_budget.is_set()),
         // Every trigger of every agent (a self-triggered step solves all its H candidates).
         // Timing, so outside `metrics`.
         "solve_time_per_trigger_us": metrics::solve_time_stats(&trigger_times),
@@ -268,6 +274,17 @@ pub fn write_all(
         "faults": crate::fault_control::faults_json(collected),
         "metrics": metrics,
     });
+    // Timing, like the solve times: outside `metrics`, and only where a budget was set, so
+    // that a run without one writes the summary it wrote before budgets existed.
+    if scenario.step_budget.is_set() {
+        summary["budget_misses"] = json!(steps.iter().filter(|s| s.budget_missed).count());
+        summary["step_budget_ms"] = json!({
+            "fleet": scenario.step_budget.fleet_ms,
+            "vessels": scenario.step_budget.vessel_ms.iter()
+                .map(|(id, ms)| (id.to_string(), json!(ms)))
+                .collect::<serde_json::Map<_, _>>(),
+        });
+    }
     if let Some(clock) = clock {
         summary["clock"] = clock;
     }
@@ -319,6 +336,7 @@ mod tests {
             fallback: Some(FallbackKind::PredesignedSaturated),
             hold_ticks: 1,
             consistency_active: false,
+            budget_missed: false,
         }
     }
 

@@ -157,6 +157,7 @@ fn agent_setup(
         broadcast_extension,
         controller: kind_setup(scenario.controller.kind.name(), &scenario.controller.params)?,
         clock: agent_clock_setup(scenario, vessel.id),
+        step_budget_us: scenario.step_budget.micros_of(vessel.id),
     })
 }
 

@@ -79,6 +79,8 @@ pub struct RunStats {
     /// nanoseconds: the controllers' own clocks give whole microseconds, too coarse for steps
     /// of a few.
     pub step_time_ns: u64,
+    /// Steps that missed their agent's compute budget (as `agents.csv`'s `budget_missed`).
+    pub budget_misses: u64,
 }
 
 impl RunStats {
@@ -332,9 +334,12 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         state: &DVector<f64>,
     ) -> Result<(Trajectory, StepOutcome), InProcessError> {
         let agent = &mut self.agents[index];
-        let (outcome, step_time) = with_context(agent, tick, state, |controller, ctx| {
+        // The agent process's step, its compute budget included.
+        let budget = agent.setup.step_budget();
+        let (outcome, step_time) = with_views(agent, tick, |controller, views| {
             let started = Instant::now();
-            (controller.step(ctx), started.elapsed())
+            let outcome = step_core::step(controller, tick, state, views, budget);
+            (outcome, started.elapsed())
         });
         let step_time_ns = u64::try_from(step_time.as_nanos()).unwrap_or(u64::MAX);
         let outcome = outcome.map_err(|source| InProcessError::Controller {
@@ -346,6 +351,7 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
         stats.steps += 1;
         stats.solve_time_us += outcome.solve_time_us;
         stats.step_time_ns += step_time_ns;
+        stats.budget_misses += u64::from(outcome.budget_missed);
         *stats.statuses.entry(outcome.status).or_default() += 1;
         if let Some(fallback) = outcome.fallback {
             *stats.fallbacks.entry(fallback).or_default() += 1;
@@ -370,12 +376,31 @@ impl<C: Controller + ?Sized> InProcessFleet<C> {
 }
 
 /// Hands `f` the agent's controller and what it sees at `tick` (the agent process's step core:
-/// stale neighbours are cut as there).
+/// stale neighbours are cut as there), without a deadline.
 fn with_context<C: Controller + ?Sized, R>(
     agent: &mut LocalAgent<C>,
     tick: u64,
     state: &DVector<f64>,
     f: impl FnOnce(&mut C, &StepContext<'_>) -> R,
+) -> R {
+    with_views(agent, tick, |controller, views| {
+        f(
+            controller,
+            &StepContext {
+                tick,
+                state,
+                neighbours: &views.neighbours,
+                deadline: None,
+            },
+        )
+    })
+}
+
+/// Hands `f` the agent's controller and the neighbours it sees at `tick`.
+fn with_views<C: Controller + ?Sized, R>(
+    agent: &mut LocalAgent<C>,
+    tick: u64,
+    f: impl FnOnce(&mut C, &step_core::Views<'_>) -> R,
 ) -> R {
     let age_out = step_core::age_out_for(agent.controller.as_ref(), agent.age_out_ticks);
     let heard = agent.links.iter().map(|link| Heard {
@@ -384,12 +409,5 @@ fn with_context<C: Controller + ?Sized, R>(
         latest: link.line.latest(),
     });
     let views = step_core::neighbour_views(heard, tick, age_out);
-    f(
-        &mut agent.controller,
-        &StepContext {
-            tick,
-            state,
-            neighbours: &views.neighbours,
-        },
-    )
+    f(&mut agent.controller, &views)
 }

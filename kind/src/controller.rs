@@ -4,7 +4,22 @@
 //! hands over the measured state and the latest *delivered* broadcast of every neighbour (the
 //! runtime's inbox already applied the communication delay); the controller returns the inputs
 //! to apply and the predicted trajectory to broadcast. Pure library code: no IPC, no clocks
-//! other than the step-time measurement.
+//! other than the step-time measurement and the step's deadline.
+//!
+//! # The compute budget
+//!
+//! A scenario may give each step a compute budget (`[controller] step_budget_ms`, or a
+//! vessel's own `step_budget_ms`). The runtime then hands the controller the instant by which
+//! the step must have returned ([`StepContext::deadline`]). A controller that honours it stops
+//! its solver in time (Clarabel's `time_limit`, a check between the iterations of a sequential
+//! convex programme, [`StepContext::expired`] before an expensive stage), returns what its kind
+//! documents for a step cut short (its usual [`Fallback`] with `fallback: Some(..)`, or the best
+//! feasible iterate found so far) with a status such as [`SolveStatus::MaxTime`], and sets
+//! [`StepOutcome::budget_missed`]. The runtime also marks a step that took longer than its
+//! budget, whatever the controller says, so a controller that ignores the deadline is still
+//! counted; without a budget the deadline is `None` and nothing changes.
+
+use std::time::{Duration, Instant};
 
 use nalgebra::DVector;
 
@@ -30,6 +45,32 @@ pub struct StepContext<'a> {
     pub state: &'a DVector<f64>,
     /// Latest delivered broadcast of every neighbour (delay already applied by the inbox).
     pub neighbours: &'a [NeighbourInfo<'a>],
+    /// When the step must have returned (its compute budget after its start), `None` without a
+    /// budget. See the module documentation for what a controller does with it.
+    pub deadline: Option<Instant>,
+}
+
+impl StepContext<'_> {
+    /// Time left until [`Self::deadline`] (zero once it has passed); `None` without a budget.
+    pub fn remaining(&self) -> Option<Duration> {
+        remaining(self.deadline)
+    }
+
+    /// Whether the deadline has passed (never without a budget).
+    pub fn expired(&self) -> bool {
+        expired(self.deadline)
+    }
+}
+
+/// Time left until `deadline` (zero once it has passed); `None` without one. For the parts of
+/// a controller that keep the deadline apart from the [`StepContext`].
+pub fn remaining(deadline: Option<Instant>) -> Option<Duration> {
+    deadline.map(|at| at.saturating_duration_since(Instant::now()))
+}
+
+/// Whether `deadline` has passed (never when there is none).
+pub fn expired(deadline: Option<Instant>) -> bool {
+    deadline.is_some_and(|at| Instant::now() >= at)
 }
 
 /// Outcomes and fallbacks are the ones the agent reports on the wire: one definition serves both.
@@ -60,6 +101,10 @@ pub struct StepOutcome {
     /// Whether a constraint that keeps the plan close to the last broadcast (a consistency
     /// constraint) was active in the applied plan.
     pub consistency_active: bool,
+    /// Whether the step was cut short by its deadline ([`StepContext::deadline`]): the
+    /// controller sets it when it returned because of the budget; the runtime also sets it
+    /// when the step took longer than its budget. Always false without a budget.
+    pub budget_missed: bool,
 }
 
 /// A per-agent controller called by the agent runtime.

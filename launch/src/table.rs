@@ -27,6 +27,11 @@ pub fn summary_table(summary: &Value) -> String {
         messages["trajectories_delivered"],
         messages["dropped_invalid"]
     ));
+    if let Some(misses) = summary["budget_misses"].as_u64() {
+        out.push_str(&format!(
+            "steps that missed their compute budget: {misses} (agents.csv `budget_missed`)\n"
+        ));
+    }
     if let Some(metrics) = summary["metrics"].as_object() {
         for (key, value) in metrics {
             push_metric(&mut out, key, value);

@@ -89,6 +89,9 @@ pub struct StepReport {
     /// Whether the consistency constraint (3.4d) was active in the applied plan; false at a
     /// skipped tick.
     pub consistency_active: bool,
+    /// Whether the step missed its compute budget (took longer, or returned its fallback
+    /// because of it); false without a budget and at a skipped tick.
+    pub budget_missed: bool,
 }
 
 /// Counters an agent keeps over its whole life.
@@ -105,6 +108,8 @@ pub struct AgentTotals {
     pub aged_out: u64,
     /// Tick messages skipped because a newer one was already there (after a stall).
     pub ticks_skipped: u64,
+    /// Steps that missed the agent's compute budget (`StepReport::budget_missed`).
+    pub budget_misses: u64,
     /// The agent process's CPU time until it finished.
     pub cpu: crate::clock::CpuTime,
 }

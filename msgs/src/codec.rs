@@ -17,7 +17,10 @@ use serde::{Deserialize, Serialize};
 /// a tick its instant (`PlantTick::instant_ns`), an answer when it was sent (`sent_ns`); a
 /// real-time tick's timing says when its sleepers were woken; agents and the plant report
 /// their CPU time.
-pub const PROTOCOL_VERSION: u16 = 10;
+/// 11: compute budgets per step: the agent's setup carries its budget
+/// (`AgentSetup::step_budget_us`), a step report whether the step missed it
+/// (`StepReport::budget_missed`), an agent's totals how many did (`AgentTotals::budget_misses`).
+pub const PROTOCOL_VERSION: u16 = 11;
 
 /// Upper bound on any decoded allocation, so a hostile length prefix cannot exhaust memory.
 const MAX_MESSAGE_BYTES: usize = 64 * 1024 * 1024;

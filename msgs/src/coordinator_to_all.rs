@@ -219,6 +219,8 @@ pub struct AgentSetup {
     pub controller: KindSetup,
     /// The run's clock and this agent's own timer (docs/REALTIME.md).
     pub clock: AgentClockSetup,
+    /// The compute budget of each of this agent's steps, microseconds (> 0); `None`: no budget.
+    pub step_budget_us: Option<u64>,
 }
 
 impl Validate for Setup {
@@ -267,6 +269,14 @@ impl AgentSetup {
             check_vector("neighbours.initial_state", &neighbour.initial_state, n)?;
             check_finite("neighbours.weight", [neighbour.weight])?;
         }
+        if self.step_budget_us == Some(0) {
+            return Err(ValidationError::new("step_budget_us", "is 0, must be > 0"));
+        }
         check_finite("input_bound_inf", [self.input_bound_inf])
+    }
+
+    /// The compute budget of each step, if the scenario gives one.
+    pub fn step_budget(&self) -> Option<std::time::Duration> {
+        self.step_budget_us.map(std::time::Duration::from_micros)
     }
 }

@@ -8,7 +8,8 @@
 //! - [`kernels`]: the dot products and updates of their inner loops;
 //! - [`sparse`]: the one builder of the kinds' Clarabel matrices (triplets in, CSC out, and
 //!   where each entry landed);
-//! - [`status`]: Clarabel's termination status as the wire's `SolveStatus`.
+//! - [`status`]: Clarabel's termination status as the wire's `SolveStatus`;
+//! - [`time_limit`]: a step's compute budget as Clarabel's `time_limit`, on a solver built once.
 //!
 //! Why the dense solvers are hand-written, and what they cost against Clarabel and OSQP:
 //! BENCHMARKS.md section 1.
@@ -19,3 +20,4 @@ pub mod cone_qp;
 pub mod kernels;
 pub mod sparse;
 pub mod status;
+pub mod time_limit;

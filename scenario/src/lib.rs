@@ -28,7 +28,7 @@ pub use kind::Registry;
 pub use source::{read_text, FileProblem};
 pub use types::{
     AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link,
-    ModelSpec, Scenario, Vessel,
+    ModelSpec, Scenario, StepBudget, Vessel,
 };
 
 /// Loads and validates a scenario file (resolving its `base` chain); `kinds` lists the

@@ -44,3 +44,8 @@ pub const MIN_REALTIME_PERIOD_MS: f64 = 1.0;
 pub const MAX_DRIFT_PPM: f64 = 1e5;
 /// Largest `clock.offset_ms`, in periods (an agent that starts later misses the run).
 pub const MAX_OFFSET_PERIODS: f64 = 100.0;
+/// Range of `step_budget_ms` (`[controller]` or a vessel's): 10 microseconds, about the
+/// resolution of a step's clock and of the operating system's scheduling, to 10 minutes (the
+/// longest tick deadline).
+pub const MIN_STEP_BUDGET_MS: f64 = 0.01;
+pub const MAX_STEP_BUDGET_MS: f64 = 600_000.0;

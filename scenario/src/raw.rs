@@ -116,6 +116,8 @@ pub(crate) struct RawVessel {
     pub disturbance: Option<Value>,
     /// Real time: this agent's own timer, field by field over `[clock]`'s.
     pub clock: Option<RawAgentClock>,
+    /// This agent's compute budget per step, over `[controller] step_budget_ms`.
+    pub step_budget_ms: Option<f64>,
 }
 
 // ---- tagged tables -------------------------------------------------------
@@ -229,6 +231,31 @@ impl RawDelay {
             }),
             other => Err(unknown_kind(path, other, Self::KINDS)),
         }
+    }
+}
+
+/// The runtime's own key of `[controller]`, not the kind's: the compute budget per step.
+pub(crate) const STEP_BUDGET_KEY: &str = "step_budget_ms";
+
+/// Takes `step_budget_ms` out of the `[controller]` table before the kind decodes the rest (its
+/// section denies unknown fields, and the budget is the runtime's, whatever the kind), as
+/// `kind` is split off. An integer is taken as a number of milliseconds too.
+pub(crate) fn split_step_budget(controller: &mut Value) -> Result<Option<f64>, FieldError> {
+    let Some(table) = controller.as_table_mut() else {
+        // Not a table: the kind's decoding says so.
+        return Ok(None);
+    };
+    match table.remove(STEP_BUDGET_KEY) {
+        None => Ok(None),
+        Some(Value::Float(ms)) => Ok(Some(ms)),
+        Some(Value::Integer(ms)) => Ok(Some(ms as f64)),
+        Some(other) => Err(FieldError::new(
+            join_path("controller", STEP_BUDGET_KEY),
+            format!(
+                "expected a number of milliseconds, found {}",
+                other.type_str()
+            ),
+        )),
     }
 }
 

@@ -30,6 +30,8 @@ pub struct Scenario {
     /// Every directed link j->i for j in N_i, sorted by `(to, from)`.
     pub links: Vec<Link>,
     pub controller: ControllerSpec,
+    /// The compute budget per step (`[controller] step_budget_ms`, a vessel's own).
+    pub step_budget: StepBudget,
     /// Scripted faults, sorted by `(tick, index)`.
     pub faults: Vec<crate::faults::Fault>,
     /// The merged document (bases applied, seed override applied)
@@ -82,6 +84,34 @@ pub struct AgentClock {
     pub drift_ppm: f64,
     /// Uniform lateness of each instant in `[0, jitter_ms]`, `0 <= jitter_ms < T`.
     pub jitter_ms: f64,
+}
+
+/// Each agent's compute budget per step, milliseconds in
+/// `limits::MIN_STEP_BUDGET_MS..=limits::MAX_STEP_BUDGET_MS`; none at all is today's runtime
+/// (a step takes what it takes).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StepBudget {
+    /// `[controller] step_budget_ms`: every agent's, unless its vessel gives its own.
+    pub fleet_ms: Option<f64>,
+    /// `[[vessel]] step_budget_ms` overrides, by vessel id.
+    pub vessel_ms: std::collections::BTreeMap<u16, f64>,
+}
+
+impl StepBudget {
+    /// Vessel `id`'s budget, milliseconds: its own, else the fleet's, else none.
+    pub fn of(&self, id: u16) -> Option<f64> {
+        self.vessel_ms.get(&id).copied().or(self.fleet_ms)
+    }
+
+    /// Vessel `id`'s budget in whole microseconds (at least 1), as the agent's setup carries it.
+    pub fn micros_of(&self, id: u16) -> Option<u64> {
+        self.of(id).map(|ms| ((ms * 1000.0).round() as u64).max(1))
+    }
+
+    /// Whether any agent has a budget.
+    pub fn is_set(&self) -> bool {
+        self.fleet_ms.is_some() || !self.vessel_ms.is_empty()
+    }
 }
 
 /// Clock modes: lockstep (every tick waits for everyone, deterministic) or real time.
@@ -235,8 +265,14 @@ impl Scenario {
         let controller = format!("{} {details}", plugged.kind.name())
             .trim_end()
             .to_string();
+        let budget = match (self.step_budget.fleet_ms, self.step_budget.vessel_ms.len()) {
+            (Some(ms), 0) => format!(", step budget {ms} ms"),
+            (Some(ms), own) => format!(", step budget {ms} ms (vessels with their own: {own})"),
+            (None, 0) => String::new(),
+            (None, own) => format!(", step budget (vessels with their own: {own})"),
+        };
         format!(
-            "{}: {count} vessel{plural}, n={}, m={}, {} ticks of {} s, {controller}",
+            "{}: {count} vessel{plural}, n={}, m={}, {} ticks of {} s, {controller}{budget}",
             self.name, self.state_dim, self.input_dim, self.duration_ticks, self.sampling_period_s
         )
     }

@@ -60,6 +60,7 @@ impl DelayedConsensusLaw {
             ancillary: None,
             hold_ticks: 1,
             consistency_active: false,
+            budget_missed: false,
         })
     }
 }
@@ -161,6 +162,7 @@ mod tests {
             tick: 3,
             state: &state,
             neighbours: &neighbours,
+            deadline: None,
         };
         // sum a_ij (x_i - x_j) = 0.5 [1, 1] + 0.5 [-1, 1] = [0, 1]; K [0, 1] = -2.
         let raw = Predesigned::new(&params()).unwrap().step(&ctx).unwrap();

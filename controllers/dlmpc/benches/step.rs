@@ -55,6 +55,7 @@ fn bench(c: &mut Criterion) {
                         tick: 0,
                         state: &state,
                         neighbours: &neighbours,
+                        deadline: None,
                     })
                     .expect("steps");
                 assert!(outcome.status.is_usable());

@@ -30,6 +30,7 @@ fn step(controller: &mut dyn Controller, tick: u64, state: [f64; 2]) -> u64 {
             tick,
             state: &state,
             neighbours: &[],
+            deadline: None,
         })
         .expect("step");
     outcome.hold_ticks

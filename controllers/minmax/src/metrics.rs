@@ -250,6 +250,7 @@ mod tests {
             fallback: None,
             hold_ticks: u32::from(triggered),
             consistency_active: consistency,
+            budget_missed: false,
         }
     }
 

@@ -109,6 +109,7 @@ fn agent(section: &MinMaxSection) -> AgentSetup {
             drift_ppm: 0.0,
             jitter_ms: 0.0,
         },
+        step_budget_us: None,
     }
 }
 
@@ -225,6 +226,7 @@ fn step_report_carries_the_triggering_interval_and_consistency_flag() {
         fallback: None,
         hold_ticks: 4,
         consistency_active: true,
+        budget_missed: false,
     });
     assert_eq!(
         decode::<AgentReport>(&encode(&report)).expect("decodes"),

@@ -65,6 +65,7 @@ fn step(c: &mut dyn Controller, tick: u64, state: &DVector<f64>, predecessor: &[
             tick,
             state,
             neighbours,
+            deadline: None,
         })
         .expect("steps");
     assert!(outcome.status.is_usable());

@@ -9,6 +9,7 @@ mod controller;
 mod fleet;
 mod links;
 mod matrix;
+mod step_budget;
 
 #[cfg(test)]
 mod tests;
@@ -50,6 +51,8 @@ pub(crate) fn build(
     let bound_range = (f64::MIN_POSITIVE, MAX_INPUT_BOUND);
     real_in_range(input_bound_inf, bound_range, "", "input_bound.inf_norm")?;
     let dims = (state_dim, fleet::disturbance_dim(&model, kinds));
+    // Each vessel's own budget, checked with the fleet's at the controller's turn.
+    let vessel_budgets = step_budget::of_vessels(&raw.vessel);
     let fleet = fleet::build(raw.vessel, model_vessels, dims)?;
     let links = links::build(raw.communication, &fleet)?;
     let fleet_view = crate::types::fleet_view(
@@ -58,7 +61,9 @@ pub(crate) fn build(
         &fleet.vessels,
         &links,
     );
-    let controller = controller::build(raw.controller, &fleet_view, kinds)?;
+    let mut controller_table = raw.controller;
+    let step_budget = step_budget::build(&mut controller_table, &vessel_budgets)?;
+    let controller = controller::build(controller_table, &fleet_view, kinds)?;
     if controller.requires_connected_undirected_graph() {
         links::check_undirected(&fleet, controller.kind_name())?;
         links::check_connected(&fleet)?;
@@ -82,6 +87,7 @@ pub(crate) fn build(
         vessels: fleet.vessels,
         links,
         controller,
+        step_budget,
         faults,
         resolved_toml,
     })

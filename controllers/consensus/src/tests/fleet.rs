@@ -206,6 +206,7 @@ pub(crate) fn simulate_controllers(
                 tick,
                 state: &states[agent],
                 neighbours: &neighbours,
+                deadline: None,
             };
             let outcome = controller.step(&ctx).expect("controller step");
             *summary.statuses.entry(outcome.status).or_default() += 1;

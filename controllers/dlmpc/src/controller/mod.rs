@@ -207,6 +207,7 @@ impl Dlmpc {
             hold_ticks: 1,
             consistency_active: false,
             ancillary: None,
+            budget_missed: false,
         }
     }
 
@@ -336,6 +337,7 @@ impl Controller for Dlmpc {
             hold_ticks: 1,
             consistency_active: false,
             ancillary: None,
+            budget_missed: false,
         })
     }
 

@@ -117,6 +117,7 @@ pub(crate) fn simulate(
                     tick,
                     state: &state,
                     neighbours: &views,
+                    deadline: None,
                 })
                 .expect("step");
             run.fallbacks += usize::from(outcome.fallback.is_some());
@@ -253,6 +254,7 @@ fn non_finite_measurement_gives_zero_input_and_diverged() {
             tick: 3,
             state: &state,
             neighbours: &[],
+            deadline: None,
         })
         .expect("a result, not an error");
     assert!(outcome.inputs.iter().flatten().all(|u| *u == 0.0));

@@ -270,6 +270,7 @@ impl Controller for MinMax {
             hold_ticks: hold as u64,
             consistency_active: consistency_use >= ACTIVE_FRACTION,
             ancillary: None,
+            budget_missed: false,
         };
         self.last_plan = Some((ctx.tick, plan));
         self.last_prediction = Some((ctx.tick, states));

@@ -106,6 +106,7 @@ fn closed_loop_with(params: &MinMaxParams) -> Outcome {
                         tick,
                         state: &state,
                         neighbours: &views,
+                        deadline: None,
                     })
                     .expect("step");
                 out.fallbacks += usize::from(step.fallback.is_some());

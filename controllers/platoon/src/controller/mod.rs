@@ -312,6 +312,7 @@ impl Controller for TubePlatoon {
             ancillary: Some(ancillary),
             hold_ticks: 1,
             consistency_active: false,
+            budget_missed: false,
         })
     }
 

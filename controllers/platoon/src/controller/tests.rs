@@ -207,6 +207,7 @@ fn simulate(robust: bool, ticks: u64) -> Stats {
                 tick,
                 state: &state,
                 neighbours: &neighbours,
+                deadline: None,
             };
             let outcome = controllers[i].step(&ctx).expect("steps");
             if !outcome.status.is_usable() {
@@ -326,6 +327,7 @@ fn an_infeasible_first_step_falls_back_to_the_terminal_law() {
             tick: 0,
             state: &state,
             neighbours: &neighbours,
+            deadline: None,
         })
         .expect("a failed solve is an outcome, not an error");
     assert!(!outcome.status.is_usable(), "{:?}", outcome.status);
@@ -355,6 +357,7 @@ fn a_solved_step_respects_the_tightened_bound_and_broadcasts_three_values() {
             tick,
             state: &state,
             neighbours: &[],
+            deadline: None,
         })
         .expect("steps");
     assert_eq!(outcome.status, SolveStatus::Solved);
@@ -386,6 +389,7 @@ fn the_nominal_start_follows_the_chosen_mode() {
                 tick,
                 state,
                 neighbours: &[],
+                deadline: None,
             })
             .expect("steps")
         };
@@ -454,6 +458,7 @@ fn row_generation_gives_the_full_programs_plans() {
                 tick,
                 state: &state,
                 neighbours: &neighbours,
+                deadline: None,
             };
             let a = generated[i].step(&ctx).expect("steps");
             let b = full[i].step(&ctx).expect("steps");

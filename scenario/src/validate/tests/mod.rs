@@ -6,6 +6,7 @@ use std::path::Path;
 mod clock;
 mod document;
 mod fleet_and_controller;
+mod step_budget;
 
 use crate::{load_str, DelaySpec, DisturbanceSpec, ScenarioError};
 
