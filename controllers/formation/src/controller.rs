@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use kind::controller::Fallback;
+use kind::controller::{Fallback, SolveStatus};
 use kind::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
 use msgs::coordinator_to_all::AgentSetup;
 use nalgebra::DVector;
@@ -235,9 +235,16 @@ impl Controller for FormationMpc {
             return Err(ControllerError::NonFinite { what: "state" });
         }
         self.fill_errors(ctx);
-        let status = self
-            .program
-            .solve((&self.position_error, &self.velocity_error), &mut self.plan)?;
+        // A step out of time returns the fallback without solving; one that runs out during the
+        // solve gets Clarabel's `MaxTime` and the same fallback.
+        let status = if ctx.expired() {
+            SolveStatus::MaxTime
+        } else {
+            self.program.limit_time(ctx.remaining())?;
+            self.program
+                .solve((&self.position_error, &self.velocity_error), &mut self.plan)?
+        };
+        let budget_missed = status == SolveStatus::MaxTime;
         let fallback = (!status.is_usable()).then(|| self.fallback_plan());
         self.has_plan = true;
         // Interior-point answers sit on the bound up to the solver's tolerance: the plan is
@@ -261,6 +268,7 @@ impl Controller for FormationMpc {
             ancillary: None,
             hold_ticks: 1,
             consistency_active: false,
+            budget_missed,
         })
     }
 
@@ -338,6 +346,7 @@ mod tests {
                 drift_ppm: 0.0,
                 jitter_ms: 0.0,
             },
+            step_budget_us: None,
         }
     }
 
@@ -386,6 +395,7 @@ mod tests {
                         tick,
                         state: &states[i],
                         neighbours: &info,
+                        deadline: None,
                     })
                     .expect("steps");
                 assert!(
@@ -414,5 +424,46 @@ mod tests {
             "{}",
             states[0]
         );
+    }
+
+    /// With a budget already spent the step does not solve: the first returns the predesigned
+    /// law (zero acceleration), the next the shifted plan, both at once and counted as misses.
+    #[test]
+    fn a_step_out_of_budget_returns_the_fallback_in_time() {
+        let mut controller = FormationMpc::new(&params(), &agent(1, 2)).expect("builds");
+        let state = DVector::from_vec(vec![0.0, 0.0, 0.0, 0.0]);
+        let budget = std::time::Duration::from_micros(1);
+        let mut step = |deadline: Option<Instant>| {
+            let started = Instant::now();
+            let outcome = controller
+                .step(&StepContext {
+                    tick: 0,
+                    state: &state,
+                    neighbours: &[],
+                    deadline,
+                })
+                .expect("steps");
+            (outcome, started.elapsed())
+        };
+        let (first, took) = step(Some(Instant::now() + budget));
+        assert_eq!(first.status, SolveStatus::MaxTime);
+        assert_eq!(first.fallback, Some(Fallback::PredesignedSaturated));
+        assert!(first.budget_missed);
+        assert!(first.inputs.iter().all(|u| u.amax() == 0.0));
+        // A margin for a loaded machine; the solve itself is not even started.
+        assert!(
+            took < budget + std::time::Duration::from_millis(20),
+            "{took:?}"
+        );
+        let (solved, _) = step(None);
+        assert_eq!(
+            (solved.status, solved.budget_missed),
+            (SolveStatus::Solved, false)
+        );
+        let (shifted, took) = step(Some(Instant::now() + budget));
+        assert_eq!(shifted.fallback, Some(Fallback::ShiftedCandidate));
+        assert!(shifted.budget_missed && took < budget + std::time::Duration::from_millis(20));
+        // The shifted plan is the solved one, one step on.
+        assert_eq!(shifted.inputs[0], solved.inputs[1]);
     }
 }

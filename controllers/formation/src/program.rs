@@ -123,6 +123,15 @@ impl Program {
         tracking + if l == m { w.input } else { 0.0 }
     }
 
+    /// Lets the next solves take at most `remaining` (`None`: no limit), the step's compute
+    /// budget left (`kind::StepContext::remaining`); Clarabel then stops with `MaxTime`.
+    pub fn limit_time(
+        &mut self,
+        remaining: Option<std::time::Duration>,
+    ) -> Result<(), ControllerError> {
+        numerics::time_limit::set(&mut self.solver, remaining).map_err(ControllerError::SolverSetup)
+    }
+
     /// Solves for the plan that brings the free response `(p_free, v_free)` to the targets
     /// `(p*, v*)`; each slice holds `N` rows of `axes` numbers, row `k - 1` for `k = 1..=N`.
     /// The plan, row `l` for `u(l)`, goes to `plan` when the solver's answer is usable.

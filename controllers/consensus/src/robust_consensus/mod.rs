@@ -483,7 +483,9 @@ impl Controller for RobustConsensus {
     fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError> {
         let started = Instant::now();
         self.prepare(ctx)?;
-        let status = self.solve(ctx.state)?;
+        let status = self.solve(ctx.state, ctx.deadline)?;
+        // Only the deadline gives `MaxTime` (Clarabel's time limit is infinite without one).
+        let budget_missed = status == SolveStatus::MaxTime;
         let fallback = self.choose_plan(ctx.tick, status);
         let cost = self.roll_out(ctx.state);
         linalg::check_finite_all("planned inputs", &self.work.inputs)?;
@@ -506,6 +508,7 @@ impl Controller for RobustConsensus {
             ancillary: None,
             hold_ticks: 1,
             consistency_active: false,
+            budget_missed,
         })
     }
 

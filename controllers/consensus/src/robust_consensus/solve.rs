@@ -153,7 +153,16 @@ impl RobustConsensus {
     /// on), else the input relaxation's optimum if it lies in the cones, else by Clarabel (with
     /// `b` written now). Returns the classified status; when it is usable,
     /// `work.plan_c` holds the solution.
-    pub(super) fn solve(&mut self, state: &DVector<f64>) -> Result<SolveStatus, ControllerError> {
+    ///
+    /// With a `deadline` (the step's compute budget), the exact shortcuts still run (they take
+    /// microseconds), the condensed problem only if the deadline has not passed, and Clarabel
+    /// with the time that is left as its `time_limit`: a step out of time returns
+    /// `SolveStatus::MaxTime` (and the caller its documented fallback).
+    pub(super) fn solve(
+        &mut self,
+        state: &DVector<f64>,
+        deadline: Option<std::time::Instant>,
+    ) -> Result<SolveStatus, ControllerError> {
         self.work.relaxed = false;
         if self.options.law_shortcut {
             match self.law_verdict(state) {
@@ -174,12 +183,20 @@ impl RobustConsensus {
                 }
                 _ => {}
             }
+            if kind::controller::expired(deadline) {
+                return Ok(SolveStatus::MaxTime);
+            }
             if self.options.condensed && self.condensed_solves() {
                 self.paths.condensed += 1;
                 return Ok(SolveStatus::Solved);
             }
         }
+        if kind::controller::expired(deadline) {
+            return Ok(SolveStatus::MaxTime);
+        }
         self.paths.solver += 1;
+        numerics::time_limit::set(&mut self.solver, kind::controller::remaining(deadline))
+            .map_err(ControllerError::SolverSetup)?;
         self.fill_b(state)?;
         self.solver
             .update_b(&self.b)

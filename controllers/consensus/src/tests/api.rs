@@ -29,6 +29,7 @@ fn first_step(params: &ConsensusParams, weight: f64) -> Result<StepOutcome, Cont
         tick: 0,
         state: &example.initial_states[0],
         neighbours: &neighbours,
+        deadline: None,
     };
     controller.step(&ctx)
 }
@@ -95,6 +96,7 @@ fn data_and_parameter_errors_are_reported() {
         tick: 0,
         state: &wrong,
         neighbours: &[],
+        deadline: None,
     };
     assert!(matches!(
         controller.step(&ctx),
@@ -105,6 +107,7 @@ fn data_and_parameter_errors_are_reported() {
         tick: 0,
         state: &nan,
         neighbours: &[],
+        deadline: None,
     };
     assert!(matches!(
         controller.step(&ctx),
@@ -130,4 +133,69 @@ fn data_and_parameter_errors_are_reported() {
         build(&misshaped.predesigned()),
         Err(ControllerError::DimensionMismatch { .. })
     ));
+}
+
+/// A step whose budget is spent returns the documented fallback at once, and Clarabel gets the
+/// time that is left: the first step the predesigned law (no plan yet), a later one the shifted
+/// solution (4.19); both count as budget misses.
+#[test]
+fn a_step_out_of_budget_returns_the_fallback_in_time() {
+    use super::super::{Controller, Fallback, RobustConsensus, SolveOptions, SolveStatus};
+    use std::time::{Duration, Instant};
+    let example = example_1();
+    let super::super::ConsensusParams::RobustConsensus(params) = example.robust(3) else {
+        unreachable!("Example::robust builds robust consensus parameters")
+    };
+    // Without the law's shortcut every step reaches the condensed problem or Clarabel.
+    let options = SolveOptions {
+        law_shortcut: false,
+        ..SolveOptions::default()
+    };
+    let seeding = RobustConsensus::with_options(&params, options.clone()).expect("builds");
+    let seeds: Vec<Vec<DVector<f64>>> = example.neighbours[0]
+        .iter()
+        .map(|&j| seeding.initial_broadcast(&example.initial_states[j]))
+        .collect();
+    let neighbours: Vec<NeighbourInfo<'_>> = example.neighbours[0]
+        .iter()
+        .zip(&seeds)
+        .map(|(&j, states)| NeighbourInfo {
+            id: j as u16,
+            weight: example.weight,
+            sent_tick: 0,
+            states,
+        })
+        .collect();
+    let budget = Duration::from_micros(1);
+    let margin = Duration::from_millis(20);
+    let step = |controller: &mut RobustConsensus, tick: u64, budget: Option<Duration>| {
+        let started = Instant::now();
+        let outcome = controller
+            .step(&StepContext {
+                tick,
+                state: &example.initial_states[0],
+                neighbours: &neighbours,
+                deadline: budget.map(|b| started + b),
+            })
+            .expect("steps");
+        (outcome, started.elapsed())
+    };
+    let mut fresh = RobustConsensus::with_options(&params, options.clone()).expect("builds");
+    let (first, took) = step(&mut fresh, 0, Some(budget));
+    assert_eq!(first.status, SolveStatus::MaxTime);
+    assert_eq!(first.fallback, Some(Fallback::PredesignedSaturated));
+    assert!(first.budget_missed && took < budget + margin, "{took:?}");
+    // A generous budget changes nothing.
+    let mut controller = RobustConsensus::with_options(&params, options).expect("builds");
+    let (solved, _) = step(&mut controller, 0, Some(Duration::from_secs(60)));
+    assert!(
+        solved.status.is_usable() && !solved.budget_missed,
+        "{:?}",
+        solved.status
+    );
+    let (shifted, took) = step(&mut controller, 1, Some(budget));
+    assert_eq!(shifted.status, SolveStatus::MaxTime);
+    assert_eq!(shifted.fallback, Some(Fallback::ShiftedCandidate));
+    assert!(shifted.budget_missed && took < budget + margin, "{took:?}");
+    assert!(shifted.inputs.iter().all(|u| u.amax() <= example.u_max));
 }
