@@ -9,7 +9,12 @@
 //! broadcast is the predicted state trajectory, the last input held beyond the horizon.
 //!
 //! Fallback: a failed subproblem returns the candidate of Theorem 5.1, whose first input is the
-//! saturated auxiliary law (reported as [`Fallback::AuxiliaryLaw`]). A measurement or a
+//! saturated auxiliary law (reported as [`Fallback::AuxiliaryLaw`]). A step with a compute
+//! budget (`kind::StepContext::deadline`) stops its SCP at the first iteration that would start
+//! after the deadline, and each subproblem gets the time left as Clarabel's `time_limit`; it
+//! then returns the best iterate (every accepted one meets the input box and the stability
+//! constraint (5.25e)), or, if none was accepted, the same candidate as a failed subproblem
+//! ([`Fallback::AuxiliaryLaw`]), with status `MaxTime`. A measurement or a
 //! computation that is no longer finite yields a zero input and `diverged` in the diagnostics:
 //! no NaN or infinity leaves the agent.
 
@@ -274,6 +279,7 @@ impl Controller for Dlmpc {
         let desired = reference_at(&setup.reference, t, self.own_offset);
         let law = auxiliary_law(&setup.model, &self.gains, &x, &desired, &used_current);
         let auxiliary = self.saturate(&law.tau);
+        let mut budget_missed = false;
         let (plan, cost, status, fallback, iterations) = match setup.mode {
             DlmpcMode::Auxiliary => (
                 vec![auxiliary; self.horizon()],
@@ -291,10 +297,12 @@ impl Controller for Dlmpc {
                     neighbours: &neighbours,
                     stability_gradient: law.gradient,
                     auxiliary,
+                    deadline: ctx.deadline,
                 };
                 let candidate = self.candidate(auxiliary);
                 let result = self.scp.solve(&data, candidate);
                 let fallback = result.fell_back.then_some(Fallback::AuxiliaryLaw);
+                budget_missed = result.timed_out;
                 (
                     result.plan,
                     result.cost,
@@ -337,7 +345,7 @@ impl Controller for Dlmpc {
             hold_ticks: 1,
             consistency_active: false,
             ancillary: None,
-            budget_missed: false,
+            budget_missed,
         })
     }
 

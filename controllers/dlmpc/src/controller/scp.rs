@@ -65,6 +65,10 @@ pub struct StepData<'a> {
     /// `g = R^T s` of (5.25e) and the saturated auxiliary input it is compared with.
     pub stability_gradient: Vec3,
     pub auxiliary: Vec3,
+    /// The step's deadline (`kind::StepContext::deadline`): the SCP stops at the first
+    /// iteration that starts after it, each subproblem gets the time left as Clarabel's
+    /// `time_limit`.
+    pub deadline: Option<std::time::Instant>,
 }
 
 #[derive(Debug, Clone)]
@@ -75,6 +79,9 @@ pub struct ScpResult {
     pub iterations: u32,
     /// True when a subproblem failed and the candidate (auxiliary law first) is returned.
     pub fell_back: bool,
+    /// True when the deadline stopped the iterations: the best iterate is returned (it meets
+    /// the box and (5.25e) like every accepted one), or the candidate if none was accepted.
+    pub timed_out: bool,
 }
 
 pub struct Scp {
@@ -172,12 +179,22 @@ impl Scp {
         let mut radius = INITIAL_RADIUS;
         let mut status = SolveStatus::Solved;
         let mut iterations = 0;
+        let (mut timed_out, mut accepted) = (false, 0u32);
         for _ in 0..self.config.max_iterations {
+            if kind::controller::expired(data.deadline) {
+                timed_out = true;
+                break;
+            }
             iterations += 1;
             self.linearise(data, &plan, &states);
             let sub = self.solve_subproblem(data, &plan, radius);
             let z = match sub {
                 Ok(z) => z,
+                // Only a deadline gives Clarabel a finite time limit.
+                Err(SolveStatus::MaxTime) => {
+                    timed_out = true;
+                    break;
+                }
                 Err(failed) => {
                     status = failed;
                     let states = self.rollout(&data.x0, &candidate, 0);
@@ -188,6 +205,7 @@ impl Scp {
                         status,
                         iterations,
                         fell_back: true,
+                        timed_out: false,
                     };
                 }
             };
@@ -212,11 +230,27 @@ impl Scp {
                 plan = trial;
                 states = trial_states;
                 cost = trial_cost;
+                accepted += 1;
             } else {
                 radius *= 0.25;
             }
             if step < STEP_TOLERANCE || radius < MIN_RADIUS {
                 break;
+            }
+        }
+        if timed_out {
+            status = SolveStatus::MaxTime;
+            if accepted == 0 {
+                let states = self.rollout(&data.x0, &candidate, 0);
+                let cost = self.cost(data, &candidate, &states);
+                return ScpResult {
+                    plan: candidate,
+                    cost,
+                    status,
+                    iterations,
+                    fell_back: true,
+                    timed_out,
+                };
             }
         }
         // The interior-point solution may exceed (5.25e) by solver tolerance (~1e-7): project
@@ -230,6 +264,7 @@ impl Scp {
                 status: SolveStatus::NumericalError,
                 iterations,
                 fell_back: true,
+                timed_out,
             };
         }
         let states = self.rollout(&data.x0, &plan, 0);
@@ -240,6 +275,7 @@ impl Scp {
             status,
             iterations,
             fell_back: false,
+            timed_out,
         }
     }
 
@@ -384,6 +420,9 @@ impl Scp {
         update(self.solver.update_q(&self.q))?;
         update(self.solver.update_A(&self.a_values))?;
         update(self.solver.update_b(&self.b))?;
+        let time_left = kind::controller::remaining(data.deadline);
+        numerics::time_limit::set(&mut self.solver, time_left)
+            .map_err(|_| SolveStatus::NumericalError)?;
         self.solver.solve();
         let status = numerics::status::from_clarabel(self.solver.solution.status);
         if !status.is_usable() {
@@ -522,6 +561,7 @@ mod tests {
             neighbours: std::slice::from_ref(&neighbour),
             stability_gradient: [1.0, 0.0, 0.0],
             auxiliary: [200.0, 0.0, 0.0],
+            deadline: None,
         };
         let candidate = vec![[200.0, 0.0, 0.0]; 6];
         let candidate_cost = scp.cost(&data, &candidate, &scp.rollout(&x0, &candidate, 0));

@@ -8,7 +8,7 @@ use msgs::VesselId;
 use nalgebra::DVector;
 
 use super::{Dlmpc, DlmpcParams};
-use kind::controller::{Controller, NeighbourInfo, StepContext};
+use kind::controller::{Controller, Fallback, NeighbourInfo, SolveStatus, StepContext};
 
 pub(crate) fn thesis_setup(mode: DlmpcMode, use_observer: bool, collision: bool) -> DlmpcSetup {
     let offset = |id: u64, offset| FormationOffset {
@@ -260,4 +260,52 @@ fn non_finite_measurement_gives_zero_input_and_diverged() {
     assert!(outcome.inputs.iter().flatten().all(|u| *u == 0.0));
     assert!(outcome.broadcast.iter().flatten().all(|x| x.is_finite()));
     assert!(controller.last_diagnostics().expect("diagnostics").diverged);
+}
+
+/// A step whose budget is spent stops its SCP before the first subproblem and returns the
+/// candidate, the saturated auxiliary law first, as the documented fallback, at once; a budget
+/// the step keeps changes nothing.
+#[test]
+fn a_step_out_of_budget_returns_the_auxiliary_law_in_time() {
+    use std::time::{Duration, Instant};
+    let controller = |mode| {
+        Dlmpc::new(&DlmpcParams {
+            setup: thesis_setup(mode, true, true),
+            agent: 1,
+            sampling_period_s: 0.1,
+        })
+        .expect("builds")
+    };
+    let state = DVector::from_vec(vec![0.5, 2.0, 0.0, 0.4, 0.0, 0.0]);
+    let step = |controller: &mut Dlmpc, budget: Option<Duration>| {
+        let started = Instant::now();
+        let outcome = controller
+            .step(&StepContext {
+                tick: 3,
+                state: &state,
+                neighbours: &[],
+                deadline: budget.map(|b| started + b),
+            })
+            .expect("steps");
+        (outcome, started.elapsed())
+    };
+    let budget = Duration::from_micros(1);
+    let (cut, took) = step(&mut controller(DlmpcMode::Mpc), Some(budget));
+    assert_eq!(cut.status, SolveStatus::MaxTime);
+    assert_eq!(cut.fallback, Some(Fallback::AuxiliaryLaw));
+    assert!(cut.budget_missed);
+    assert!(took < budget + Duration::from_millis(20), "{took:?}");
+    let (law, _) = step(&mut controller(DlmpcMode::Auxiliary), None);
+    assert_eq!(cut.inputs[0], law.inputs[0]);
+    let (free, _) = step(&mut controller(DlmpcMode::Mpc), None);
+    let (kept, _) = step(
+        &mut controller(DlmpcMode::Mpc),
+        Some(Duration::from_secs(60)),
+    );
+    assert!(
+        !kept.budget_missed && kept.fallback.is_none(),
+        "{:?}",
+        kept.status
+    );
+    assert_eq!((kept.inputs, kept.status), (free.inputs, free.status));
 }
