@@ -272,6 +272,7 @@ impl Controller for TubePlatoon {
             predecessor_assumed: pred_z,
             predecessor_assumed_inputs: pred_u,
             safety_level: self.safety_level(),
+            deadline: ctx.deadline,
         };
         let previous = self.last.as_ref().map(|(at, plan)| (*at, plan));
         let result = self.scp.solve(
@@ -312,7 +313,7 @@ impl Controller for TubePlatoon {
             ancillary: Some(ancillary),
             hold_ticks: 1,
             consistency_active: false,
-            budget_missed: false,
+            budget_missed: result.timed_out,
         })
     }
 

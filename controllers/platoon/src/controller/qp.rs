@@ -161,6 +161,8 @@ pub(crate) struct ProblemData<'a> {
     pub safety_level: f64,
     pub assumed_bound: f64,
     pub terminal_level: f64,
+    /// The step's deadline: each solve gets the time left as Clarabel's `time_limit`.
+    pub deadline: Option<std::time::Instant>,
 }
 
 /// The subproblem, by row generation over two programs.
@@ -203,6 +205,10 @@ impl Subproblem {
             return self.all.solve(data);
         }
         let status = self.core.solve(data)?;
+        // Out of time: the program with every row would be too.
+        if status == clarabel::solver::SolverStatus::MaxTime {
+            return Ok(status);
+        }
         let relaxation_decides = match status {
             PrimalInfeasible => true,
             Solved | AlmostSolved => {
@@ -366,6 +372,8 @@ impl Program {
         self.solver.update_A(&self.nzval).map_err(err)?;
         self.solver.update_b(&self.b).map_err(err)?;
         self.solver.update_q(&self.q).map_err(err)?;
+        numerics::time_limit::set(&mut self.solver, kind::controller::remaining(data.deadline))
+            .map_err(ControllerError::SolverSetup)?;
         self.solver.solve();
         Ok(self.solver.solution.status)
     }

@@ -3,6 +3,11 @@
 //! map, repeat until the inputs stop moving (bounded iterations). Warm start: the candidate
 //! (6.16). The rolled-out plan must satisfy (6.11d), (6.11e), (6.11j) and (6.11k) for the
 //! nonlinear model; otherwise, or when a subproblem fails, the candidate is applied.
+//!
+//! With a compute budget (`Situation::deadline`) no iteration starts after the deadline and
+//! each subproblem gets the time left as Clarabel's `time_limit`; out of time, the last
+//! iterate is applied if it meets those constraints, else the candidate (the shifted previous
+//! plan, or the terminal law before any), with status `MaxTime`.
 
 use crate::params::PlatoonWeights;
 use crate::setup::TubePlatoonSetup;
@@ -34,6 +39,8 @@ pub(crate) struct Situation {
     pub predecessor_assumed: Vec<Pair>,
     pub predecessor_assumed_inputs: Vec<f64>,
     pub safety_level: f64,
+    /// The step's deadline (`kind::StepContext::deadline`).
+    pub deadline: Option<std::time::Instant>,
 }
 
 #[derive(Debug, Clone)]
@@ -42,6 +49,8 @@ pub(crate) struct ScpResult {
     pub status: SolveStatus,
     pub fallback: Option<Fallback>,
     pub cost: f64,
+    /// Whether the deadline stopped the iterations (the status is then `MaxTime`).
+    pub timed_out: bool,
 }
 
 pub(crate) struct Scp {
@@ -197,13 +206,23 @@ impl Scp {
         });
         let mut converged = false;
         let mut failure = None;
+        let (mut timed_out, mut accepted) = (false, 0u32);
         for _ in 0..self.max_iterations {
+            if kind::controller::expired(situation.deadline) {
+                timed_out = true;
+                break;
+            }
             match self.iterate(
                 reference,
                 (own, predecessor),
                 (&mut own_track, pred_track.as_mut()),
                 situation,
             )? {
+                // Only a deadline gives Clarabel a finite time limit.
+                Err(SolveStatus::MaxTime) => {
+                    timed_out = true;
+                    break;
+                }
                 Err(status) => {
                     failure = Some(status);
                     break;
@@ -212,10 +231,15 @@ impl Scp {
                     converged = true;
                     break;
                 }
-                Ok(_) => {}
+                Ok(_) => accepted += 1,
             }
         }
+        // Out of time, the last iterate is kept if it meets the nonlinear constraints (as a
+        // converged one must); else the candidate, as after a failed subproblem.
+        let keep_iterate =
+            timed_out && accepted > 0 && self.feasible(&own_track, pred_track.as_ref(), situation);
         let status = match failure {
+            _ if timed_out => SolveStatus::MaxTime,
             Some(status) => status,
             None if !self.feasible(&own_track, pred_track.as_ref(), situation) => {
                 SolveStatus::InsufficientProgress
@@ -223,7 +247,7 @@ impl Scp {
             None if converged => SolveStatus::Solved,
             None => SolveStatus::AlmostSolved,
         };
-        let fallback = (!status.is_usable()).then(|| {
+        let fallback = (!status.is_usable() && !keep_iterate).then(|| {
             own_track.inputs = candidate;
             own_track.roll_out(reference, own, situation.t);
             if previous.is_some() {
@@ -241,6 +265,7 @@ impl Scp {
             status,
             fallback,
             cost,
+            timed_out,
         })
     }
 
@@ -269,6 +294,7 @@ impl Scp {
             safety_level: situation.safety_level,
             assumed_bound: self.assumed_bound,
             terminal_level: self.terminal_level,
+            deadline: situation.deadline,
         };
         let status = numerics::status::from_clarabel(self.problem.solve(&data)?);
         if !status.is_usable() {

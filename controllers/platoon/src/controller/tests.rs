@@ -487,3 +487,52 @@ fn row_generation_gives_the_full_programs_plans() {
         counts[0], counts[1]
     );
 }
+
+/// A step whose budget is spent starts no SCP iteration: it returns the candidate (6.16), the
+/// terminal law before any plan and the shifted plan after one, at once, as a budget miss.
+#[test]
+fn a_step_out_of_budget_returns_the_candidate_in_time() {
+    use kind::controller::Fallback;
+    use std::time::{Duration, Instant};
+    let mut lead = TubePlatoon::new(&TubePlatoonParams {
+        setup: thesis_setup(0, true),
+        sampling_period_s: 0.1,
+    })
+    .expect("builds");
+    let budget = Duration::from_micros(1);
+    let mut step = |tick: u64, state: &DVector<f64>, budget: Option<Duration>| {
+        let started = Instant::now();
+        let outcome = lead
+            .step(&StepContext {
+                tick,
+                state,
+                neighbours: &[],
+                deadline: budget.map(|b| started + b),
+            })
+            .expect("steps");
+        (outcome, started.elapsed())
+    };
+    let state = DVector::from_vec(vec![1.6, 1.0]);
+    let (first, took) = step(16, &state, Some(budget));
+    assert_eq!(first.status, SolveStatus::MaxTime);
+    assert_eq!(first.fallback, Some(Fallback::PredesignedSaturated));
+    assert!(
+        first.budget_missed && took < budget + Duration::from_millis(20),
+        "{took:?}"
+    );
+    assert!(first.inputs.iter().all(|u| u[0].abs() <= BOUND[0] + 1e-9));
+    let (solved, _) = step(16, &state, Some(Duration::from_secs(60)));
+    assert_eq!(
+        (solved.status, solved.budget_missed),
+        (SolveStatus::Solved, false)
+    );
+    let next = DVector::from_vec(vec![1.7, 1.0]);
+    let (shifted, took) = step(17, &next, Some(budget));
+    assert_eq!(shifted.fallback, Some(Fallback::ShiftedCandidate));
+    assert!(
+        shifted.budget_missed && took < budget + Duration::from_millis(20),
+        "{took:?}"
+    );
+    assert_eq!(shifted.inputs[0], solved.inputs[1]);
+    assert!(shifted.ancillary.is_some());
+}
