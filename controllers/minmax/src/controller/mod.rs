@@ -14,6 +14,12 @@
 //! When no candidate `H` gives a feasible plan, the candidate (3.13) itself is applied (the
 //! shifted previous policy, then the terminal controller; saturated to the input bound) and the
 //! agent tries again at the next tick.
+//!
+//! With a compute budget (`kind::StepContext::deadline`) no SCP iteration starts after the
+//! deadline and each subproblem gets the time left as Clarabel's `time_limit`. Out of time
+//! during `H = 1`, the best plan found is applied if it is feasible, else the candidate (3.13)
+//! as above, with status `MaxTime`; out of time during the search over larger `H`, the `H = 1`
+//! plan is applied (the next trigger comes soonest). Either counts as a budget miss.
 
 mod cost_square;
 mod linearised;
@@ -56,6 +62,8 @@ pub struct MinMax {
     last_plan: Option<(u64, Plan)>,
     /// The nominal predicted states `x(0..=N)` of the last trigger, and its tick.
     last_prediction: Option<(u64, Vec<State>)>,
+    /// Whether this step's deadline cut an SCP or Algorithm 1's search short.
+    timed_out: bool,
 }
 
 /// The chosen plan of one trigger.
@@ -99,6 +107,7 @@ impl MinMax {
             first_trust,
             last_plan: None,
             last_prediction: None,
+            timed_out: false,
         })
     }
 
@@ -156,6 +165,7 @@ impl MinMax {
             self.params.max_scp_iterations,
             &mut self.work,
         )?;
+        self.timed_out |= result.timed_out;
         let trigger_value = match self.params.trigger_cost {
             TriggerCost::WorstCase => self.work.evaluation.worst_cost,
             TriggerCost::Nominal => self.work.evaluation.nominal_cost,
@@ -163,7 +173,12 @@ impl MinMax {
         Ok(result.feasible.then_some(Choice {
             trigger_value,
             cost: self.work.evaluation.worst_cost,
-            status: result.status,
+            // A plan the deadline cut short says so, though its last subproblem was solved.
+            status: if result.timed_out {
+                SolveStatus::MaxTime
+            } else {
+                result.status
+            },
             consistency_use: self.work.evaluation.consistency_use,
             plan,
         }))
@@ -173,10 +188,21 @@ impl MinMax {
     fn trigger(&mut self, tick: u64) -> Result<Result<Choice, SolveStatus>, ControllerError> {
         let warm = self.candidate(tick, 1);
         let Some(first) = self.solve_interval(warm)? else {
-            return Ok(Err(SolveStatus::PrimalInfeasible));
+            let status = if self.timed_out {
+                SolveStatus::MaxTime
+            } else {
+                SolveStatus::PrimalInfeasible
+            };
+            return Ok(Err(status));
         };
         let nominal_inputs = self.work.evaluation.rollouts[0].inputs.clone();
         for interval in (2..=self.params.max_interval).rev() {
+            // Out of time: `H = 1`'s plan, the one every trigger has (the next instant comes
+            // soonest).
+            if self.timed_out || kind::controller::expired(self.ctx.deadline) {
+                self.timed_out = true;
+                return Ok(Ok(first));
+            }
             let mut plan = first.plan.clone();
             plan.interval = interval;
             plan.open_loop[..interval].copy_from_slice(&nominal_inputs[..interval]);
@@ -231,6 +257,8 @@ impl Controller for MinMax {
         let x0 = measured_state(ctx.state)?;
         check_neighbours(ctx)?;
         self.build_context(ctx.tick, x0, ctx.neighbours);
+        self.ctx.deadline = ctx.deadline;
+        self.timed_out = false;
         let (plan, status, cost, fallback, consistency_use) = match self.trigger(ctx.tick)? {
             Ok(choice) => (
                 choice.plan,
@@ -270,7 +298,7 @@ impl Controller for MinMax {
             hold_ticks: hold as u64,
             consistency_active: consistency_use >= ACTIVE_FRACTION,
             ancillary: None,
-            budget_missed: false,
+            budget_missed: self.timed_out,
         };
         self.last_plan = Some((ctx.tick, plan));
         self.last_prediction = Some((ctx.tick, states));

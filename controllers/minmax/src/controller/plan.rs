@@ -94,6 +94,9 @@ pub struct Context {
     /// `x_b(s + t_k - t_{k-1} | t_{k-1})`, `s = 0 ..= N`; `None` at `t_0` (no constraint).
     pub consistency_reference: Option<Vec<State>>,
     pub consistency_bound: f64,
+    /// The step's deadline (`kind::StepContext::deadline`): no SCP iteration starts after it,
+    /// and each subproblem gets the time left as Clarabel's `time_limit`.
+    pub deadline: Option<std::time::Instant>,
 }
 
 /// One scenario's exact rollout.

@@ -472,6 +472,11 @@ impl Program {
             .and_then(|()| self.solver.update_b(&self.b))
             .map_err(|e| ControllerError::SolverSetup(e.to_string()))?;
         self.cost_constant = cost_constant(stage, &lin.ctx.neighbours, lin.plan.interval);
+        numerics::time_limit::set(
+            &mut self.solver,
+            kind::controller::remaining(lin.ctx.deadline),
+        )
+        .map_err(ControllerError::SolverSetup)?;
         self.solver.solve();
         let status = status::from_clarabel(self.solver.solution.status);
         let z = &self.solver.solution.x;

@@ -72,7 +72,12 @@ impl ScenarioPrograms {
             let program = &mut self.programs[self.last];
             let status = program.solve(stage, lin, &self.active, out)?;
             let complete = self.active.len() == SCENARIOS && rows == ScenarioRows::All;
-            if status == SolveStatus::PrimalInfeasible || (complete && !status.is_usable()) {
+            // Out of time (only a deadline gives Clarabel a finite limit): no more programs.
+            let out_of_time = status == SolveStatus::MaxTime;
+            if out_of_time
+                || status == SolveStatus::PrimalInfeasible
+                || (complete && !status.is_usable())
+            {
                 return Ok(status);
             }
             if !status.is_usable() {

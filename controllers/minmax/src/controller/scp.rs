@@ -8,7 +8,8 @@
 //! is none) and doubles, up to its first size, when the model predicted well. The loop stops
 //! after a bounded number of iterations, when the trust region is negligible, when an accepted
 //! step no longer changes the merit, or when the linearised model predicted the accepted plan's
-//! exact cost: linearising again there would give the same subproblem.
+//! exact cost: linearising again there would give the same subproblem. With a compute budget
+//! it also stops at the step's deadline, with the best plan found so far.
 
 use super::plan::{Context, Evaluation, Plan, Stage};
 use super::program::{Linearisation, TrustRegion};
@@ -37,6 +38,9 @@ pub struct ScpResult {
     pub status: SolveStatus,
     /// Whether the returned plan's exact rollouts satisfy every constraint in every scenario.
     pub feasible: bool,
+    /// Whether the step's deadline (`Context::deadline`) stopped the iterations: the plan is
+    /// then the best one found so far.
+    pub timed_out: bool,
 }
 
 /// Reusable buffers.
@@ -73,7 +77,12 @@ pub fn optimise(
     let mut last_status = SolveStatus::NotSolved;
     let mut solved_any = false;
     let mut iterations = 0;
+    let mut timed_out = false;
     while iterations < max_iterations && scale >= SMALLEST_TRUST {
+        if kind::controller::expired(ctx.deadline) {
+            timed_out = true;
+            break;
+        }
         iterations += 1;
         let lin = Linearisation {
             plan,
@@ -82,6 +91,13 @@ pub fn optimise(
             trust,
         };
         let status = program.solve(stage, &lin, &mut work.candidate)?;
+        if status == SolveStatus::MaxTime {
+            timed_out = true;
+            if !solved_any {
+                last_status = status;
+            }
+            break;
+        }
         if !status.is_usable() {
             // A linearisation can be infeasible where the true problem is not (or the solver
             // stalls): try a smaller step before giving up.
@@ -129,5 +145,6 @@ pub fn optimise(
     Ok(ScpResult {
         status: last_status,
         feasible: solved_any && work.evaluation.violation <= FEASIBILITY_TOLERANCE,
+        timed_out,
     })
 }

@@ -214,3 +214,50 @@ fn the_nominal_trigger_cost_stretches_the_intervals() {
     assert!(nominal.performance_index <= 1.05 * periodic.performance_index);
     assert!(nominal.final_norm < 0.2);
 }
+
+/// A trigger whose budget is spent starts no SCP iteration: it applies the candidate (3.13),
+/// the terminal controller before any plan and the shifted policy after one, for one tick, at
+/// once and as a budget miss; a budget the trigger keeps changes nothing.
+#[test]
+fn a_trigger_out_of_budget_returns_the_candidate_in_time() {
+    use kind::controller::{Fallback, SolveStatus};
+    use std::time::{Duration, Instant};
+    let params = thesis_params(4, false);
+    let state = DVector::from_row_slice(&INITIAL[0]);
+    let step = |agent: &mut MinMax, tick: u64, budget: Option<Duration>| {
+        let started = Instant::now();
+        let outcome = agent
+            .step(&StepContext {
+                tick,
+                state: &state,
+                neighbours: &[],
+                deadline: budget.map(|b| started + b),
+            })
+            .expect("steps");
+        (outcome, started.elapsed())
+    };
+    let budget = Duration::from_micros(1);
+    let margin = Duration::from_millis(20);
+    let mut fresh = MinMax::new(&params).expect("builds");
+    let (cut, took) = step(&mut fresh, 0, Some(budget));
+    assert_eq!(cut.status, SolveStatus::MaxTime);
+    assert_eq!(cut.fallback, Some(Fallback::PredesignedSaturated));
+    assert!(cut.budget_missed && took < budget + margin, "{took:?}");
+    assert_eq!(cut.hold_ticks, 1);
+    assert!(cut.inputs.iter().all(|u| u[0].abs() <= params.u_max));
+    let mut agent = MinMax::new(&params).expect("builds");
+    let (free, _) = step(&mut MinMax::new(&params).expect("builds"), 0, None);
+    let (kept, _) = step(&mut agent, 0, Some(Duration::from_secs(60)));
+    assert!(
+        !kept.budget_missed && kept.fallback.is_none(),
+        "{:?}",
+        kept.status
+    );
+    assert_eq!(
+        (&kept.inputs, kept.hold_ticks),
+        (&free.inputs, free.hold_ticks)
+    );
+    let (shifted, took) = step(&mut agent, kept.hold_ticks, Some(budget));
+    assert_eq!(shifted.fallback, Some(Fallback::ShiftedCandidate));
+    assert!(shifted.budget_missed && took < budget + margin, "{took:?}");
+}
