@@ -155,4 +155,77 @@ mod tests {
         let views = neighbour_views(heard.iter().copied(), 20, None);
         assert_eq!(views.neighbours.len(), 2);
     }
+
+    /// A controller that takes `took` per step, or stops at its deadline if `honours` it.
+    struct Sleeper {
+        took: Duration,
+        honours: bool,
+    }
+
+    impl Controller for Sleeper {
+        fn initial_broadcast(&self, x: &DVector<f64>) -> Vec<DVector<f64>> {
+            vec![x.clone()]
+        }
+
+        fn step(&mut self, ctx: &StepContext<'_>) -> Result<StepOutcome, ControllerError> {
+            let end = Instant::now() + self.took;
+            let stop = match ctx.deadline {
+                Some(deadline) if self.honours => end.min(deadline),
+                _ => end,
+            };
+            std::thread::sleep(stop.saturating_duration_since(Instant::now()));
+            Ok(StepOutcome {
+                inputs: vec![DVector::zeros(1)],
+                broadcast: vec![ctx.state.clone()],
+                status: kind::controller::SolveStatus::Solved,
+                cost: 0.0,
+                fallback: None,
+                solve_time_us: 0,
+                ancillary: None,
+                hold_ticks: 1,
+                consistency_active: false,
+                // Says it was cut short whenever it had a deadline: the core must clear that
+                // without a budget.
+                budget_missed: ctx.deadline.is_some() && self.honours && stop < end,
+            })
+        }
+
+        fn name(&self) -> &'static str {
+            "sleeper"
+        }
+    }
+
+    fn run(controller: &mut Sleeper, budget: Option<Duration>) -> (bool, Duration) {
+        let views = neighbour_views(std::iter::empty(), 0, None);
+        let started = Instant::now();
+        let outcome = step(controller, 0, &DVector::zeros(1), &views, budget).expect("steps");
+        (outcome.budget_missed, started.elapsed())
+    }
+
+    #[test]
+    fn a_step_over_its_budget_is_a_miss_whether_or_not_the_controller_says_so() {
+        let slow = Duration::from_millis(30);
+        let budget = Some(Duration::from_millis(5));
+        // Ignores the deadline: the core counts the miss from the clock.
+        let mut ignores = Sleeper {
+            took: slow,
+            honours: false,
+        };
+        let (missed, took) = run(&mut ignores, budget);
+        assert!(missed && took >= slow, "{took:?}");
+        // Honours it: back in time, and the miss is the controller's word.
+        let mut honours = Sleeper {
+            took: slow,
+            honours: true,
+        };
+        let (missed, took) = run(&mut honours, budget);
+        assert!(missed && took < slow, "{took:?}");
+        // Within its budget, or without one: no miss.
+        let mut quick = Sleeper {
+            took: Duration::ZERO,
+            honours: true,
+        };
+        assert!(!run(&mut quick, Some(Duration::from_secs(10))).0);
+        assert!(!run(&mut ignores, None).0);
+    }
 }
