@@ -93,7 +93,7 @@ fn a_fleet_meets_its_budget_under_a_slowed_step_and_counts_the_misses() {
             "{row:?}"
         );
         let took: u64 = row["solve_time_us"].parse().expect("a number");
-        assert!(took >= 10_000 && took < (10 + MARGIN_MS) * 1000, "{row:?}");
+        assert!((10_000..(10 + MARGIN_MS) * 1000).contains(&took), "{row:?}");
     }
     assert_eq!(summary["budget_misses"], AGENTS * TICKS, "{summary}");
     let agents = summary["agents"].as_array().expect("agents");

@@ -6,6 +6,13 @@
 //! - [`Predesigned`]: the unconstrained protocol of \[68\] on raw delayed neighbour states;
 //! - [`Bounded`]: the saturated protocol of \[169\] (thesis Example 1) on the same information.
 //!
+//! Compute budget (`step_budget_ms`, `kind::StepContext::deadline`): [`RobustConsensus`] still
+//! takes its exact shortcuts after the deadline (`c = 0`, the input relaxation, the proof of
+//! infeasibility: microseconds each, and their answer is the optimum), skips the condensed
+//! problem and Clarabel once the deadline has passed, and gives Clarabel the time left as its
+//! `time_limit`; out of time it returns the shifted previous solution (4.19), or the predesigned
+//! law before any, with status `MaxTime`. The baselines have no solver and nothing to cut.
+//!
 //! Sign convention (THESIS-NOTES note 5): `u = K sum_j a_ij (x_i - x_j) + c`, the `+` form, for
 //! which the printed gains satisfy Lemma 4.1.
 //!

@@ -12,6 +12,11 @@
 //!   Figures 6.2-6.4;
 //! - [`experiment`]: `fleet reproduce fig-6`.
 //!
+//! With a compute budget (`step_budget_ms`) the SCP starts no iteration after the step's
+//! deadline and each subproblem gets the time left as Clarabel's `time_limit`; a step cut short
+//! applies its last iterate if it meets (6.11d), (6.11e), (6.11j), (6.11k), else the candidate
+//! (6.16) (the shifted previous plan, or the terminal law before any), with status `MaxTime`.
+//!
 //! The scenarios are `scenarios/ch6-*.toml`; `docs/ch6.md` says what the runs show.
 
 pub mod controller;
