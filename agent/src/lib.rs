@@ -6,7 +6,8 @@
 //! the lockstep and real-time loops and the in-process runner share; [`runtime`] is one agent
 //! on the bus; [`group`] the agents of a process and what they share; [`lockstep`] drives them
 //! at the plant's ticks, [`realtime`] each on its own timer ([`own_clock`]) with wall-clock
-//! delays ([`wall_inbox`]).
+//! delays ([`wall_inbox`]); [`slowed`] makes a controller artificially slow, for the tests of
+//! compute budgets.
 
 mod group;
 pub mod inbox;
@@ -18,6 +19,7 @@ pub mod realtime;
 pub mod runtime;
 pub mod schedule;
 mod setup;
+pub mod slowed;
 pub mod step_core;
 mod tick;
 pub mod wall_inbox;

@@ -80,7 +80,7 @@ pub fn run(
         .map(|(member, first)| Realtime::start(&member.agent, first))
         .collect();
     let mut last_tick_at = Instant::now();
-    loop {
+    'run: loop {
         let until = states
             .iter()
             .map(|s| s.until)
@@ -94,8 +94,15 @@ pub fn run(
         if last_tick_at.elapsed() > silence_limit {
             return Err(AgentError::PlantSilent(silence_limit));
         }
-        for (member, state) in group.members.iter_mut().zip(&mut states) {
-            state.advance(member)?;
+        for index in 0..states.len() {
+            // The group's earlier agents may have stepped through a tick or more: each acts on
+            // the newest measurement there is when its turn comes, as it would alone.
+            match take_ticks(&mut group, &mut states)? {
+                Some(Phase::Finished) => break 'run,
+                Some(_) => last_tick_at = Instant::now(),
+                None => {}
+            }
+            states[index].advance(&mut group.members[index])?;
         }
     }
     for (member, state) in group.members.iter().zip(&states) {
@@ -119,14 +126,9 @@ fn listen(
     until: Instant,
 ) -> Result<Option<Phase>, AgentError> {
     loop {
-        let mut heard = None;
-        let mut keep_newest = |index: usize, _: &mut Agent, tick| states[index].newest = Some(tick);
-        while let Some(phase) = group.receive_tick(&mut keep_newest)? {
-            match phase {
-                Phase::Finished => return Ok(Some(Phase::Finished)),
-                Phase::Aborted => return Err(AgentError::Aborted),
-                Phase::Running => heard = Some(Phase::Running),
-            }
+        let heard = take_ticks(group, states)?;
+        if heard == Some(Phase::Finished) {
+            return Ok(heard);
         }
         group.read_control()?;
         let now = Instant::now();
@@ -137,6 +139,21 @@ fn listen(
         // publication instant, and they are read at the instant that uses them.
         bus.wait_for_message_until(&group.inputs.ticks, until.min(now + SILENCE_CHECK))?;
     }
+}
+
+/// Receives the ticks waiting (each agent keeps the newest): `Some(Running)` if one came,
+/// `Some(Finished)` if the run is over.
+fn take_ticks(group: &mut Group, states: &mut [Realtime]) -> Result<Option<Phase>, AgentError> {
+    let mut heard = None;
+    let mut keep_newest = |index: usize, _: &mut Agent, tick| states[index].newest = Some(tick);
+    while let Some(phase) = group.receive_tick(&mut keep_newest)? {
+        match phase {
+            Phase::Finished => return Ok(Some(Phase::Finished)),
+            Phase::Aborted => return Err(AgentError::Aborted),
+            Phase::Running => heard = Some(Phase::Running),
+        }
+    }
+    Ok(heard)
 }
 
 impl Realtime {
@@ -253,7 +270,7 @@ impl Realtime {
         for (neighbour, line) in agent.neighbours.iter_mut().zip(&mut self.lines) {
             let neighbour_line = &mut neighbour.line;
             agent.totals.trajectories_delivered +=
-                line.deliver_due(now, |message| neighbour_line.deliver(message));
+                line.deliver_due((now, tick.tick), |message| neighbour_line.deliver(message));
         }
         let Some(state) = agent.own_state(tick) else {
             return Ok(());

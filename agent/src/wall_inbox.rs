@@ -62,10 +62,21 @@ impl WallLine {
         self.in_flight.push_back((due, Delivered::of(trajectory)));
     }
 
-    /// Hands every message due by `now` to `deliver`, oldest first; returns how many.
-    pub fn deliver_due(&mut self, now: Instant, mut deliver: impl FnMut(Delivered)) -> u64 {
+    /// Hands every message due by `now` to `deliver`, oldest first; returns how many. A
+    /// message sent at a tick after `measured_tick`, the tick of the measurement the receiver
+    /// acts on, waits (with those behind it) until the receiver has a measurement that recent:
+    /// a plan from the receiver's future is no plan it can use, and it comes only when the
+    /// receiver lags the plant (an agent of a busy group, docs/ARCHITECTURE.md).
+    pub fn deliver_due(
+        &mut self,
+        (now, measured_tick): (Instant, u64),
+        mut deliver: impl FnMut(Delivered),
+    ) -> u64 {
         let mut delivered = 0;
-        while self.in_flight.front().is_some_and(|(due, _)| *due <= now) {
+        let is_due = |(due, message): &(Instant, Delivered)| {
+            *due <= now && message.sent_tick <= measured_tick
+        };
+        while self.in_flight.front().is_some_and(is_due) {
             if let Some((_, message)) = self.in_flight.pop_front() {
                 deliver(message);
                 delivered += 1;
@@ -94,14 +105,33 @@ mod tests {
         line.push(&message(4), t);
         let mut seen = Vec::new();
         assert_eq!(
-            line.deliver_due(t + Duration::from_millis(199), |d| seen.push(d)),
+            line.deliver_due((t + Duration::from_millis(199), u64::MAX), |d| seen.push(d)),
             0
         );
         assert_eq!(
-            line.deliver_due(t + Duration::from_millis(200), |d| seen.push(d)),
+            line.deliver_due((t + Duration::from_millis(200), u64::MAX), |d| seen.push(d)),
             1
         );
         assert_eq!(seen[0].sent_tick, 4);
+    }
+
+    #[test]
+    fn a_plan_from_the_receivers_future_waits_for_a_measurement_that_recent() {
+        let mut line = WallLine::new(
+            DelaySetup::Fixed { ticks: 1 },
+            link_rng(0, id(2), id(1)),
+            PERIOD,
+        );
+        let t = Instant::now();
+        line.push(&message(2), t);
+        line.push(&message(3), t);
+        let later = t + Duration::from_secs(1);
+        let mut seen = Vec::new();
+        // Due on the wall clock, but the receiver still acts on tick 1's measurement.
+        assert_eq!(line.deliver_due((later, 1), |d| seen.push(d.sent_tick)), 0);
+        assert_eq!(line.deliver_due((later, 2), |d| seen.push(d.sent_tick)), 1);
+        assert_eq!(line.deliver_due((later, 3), |d| seen.push(d.sent_tick)), 1);
+        assert_eq!(seen, [2, 3]);
     }
 
     #[test]
@@ -139,7 +169,9 @@ mod tests {
             line.push(&message(k), t + Duration::from_millis(10 * k));
         }
         let mut sent = Vec::new();
-        line.deliver_due(t + Duration::from_secs(60), |d| sent.push(d.sent_tick));
+        line.deliver_due((t + Duration::from_secs(60), u64::MAX), |d| {
+            sent.push(d.sent_tick)
+        });
         assert_eq!(sent, (0..50).collect::<Vec<_>>());
     }
 }

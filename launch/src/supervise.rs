@@ -287,13 +287,19 @@ impl Fleet {
     }
 }
 
-/// `, with its agents 1, 2, 3` when a process fault takes more than one agent.
+/// `, with its agents 1, 2, 3` when a process fault takes more than one agent (`, with its 50
+/// agents 1 to 50` for more than a line's worth).
 pub(crate) fn taking(agents: &[u16]) -> String {
-    if agents.len() < 2 {
-        return String::new();
+    match agents {
+        [] | [_] => String::new(),
+        [first, .., last] if agents.len() > 8 => {
+            format!(", with its {} agents {first} to {last}", agents.len())
+        }
+        _ => {
+            let ids: Vec<String> = agents.iter().map(u16::to_string).collect();
+            format!(", with its agents {}", ids.join(", "))
+        }
     }
-    let ids: Vec<String> = agents.iter().map(u16::to_string).collect();
-    format!(", with its agents {}", ids.join(", "))
 }
 
 fn signal(pid: u32, signal: Signal) -> anyhow::Result<()> {
