@@ -4,7 +4,7 @@
 //! neighbours' broadcasts by each link's delay model; [`schedule`] decides at which ticks the
 //! agent computes; [`step_core`] is what a controller sees at a tick and the step itself, which
 //! the lockstep and real-time loops and the in-process runner share; [`runtime`] is one agent
-//! on the bus; [`group`] the agents of a process and what they share; [`lockstep`] drives them
+//! on the bus; `group` the agents of a process and what they share; [`lockstep`] drives them
 //! at the plant's ticks, [`realtime`] each on its own timer ([`own_clock`]) with wall-clock
 //! delays ([`wall_inbox`]); [`slowed`] makes a controller artificially slow, for the tests of
 //! compute budgets.

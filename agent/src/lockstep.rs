@@ -1,5 +1,5 @@
 //! An agent process's loop in lockstep: every tick of the plant, every agent of the process
-//! ([`Group`]) steps in turn.
+//! (`group::Group`) steps in turn.
 
 use std::time::{Duration, Instant};
 

@@ -13,7 +13,7 @@
 //! fast, or in phase with the plant, never computes twice on one measurement. Instants that
 //! passed while the agent was computing are skipped too, as a periodic timer that overran.
 //!
-//! The agents of a process ([`Group`]) share one loop: it waits for the earliest of their
+//! The agents of a process (`group::Group`) share one loop: it waits for the earliest of their
 //! instants (or a new tick), then moves every agent whose instant has come, in the group's
 //! order.
 

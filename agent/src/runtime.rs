@@ -1,6 +1,6 @@
 //! One agent on the bus: its state across ticks and what it does at a tick, which the lockstep
 //! loop ([`crate::lockstep`]) and the real-time loop ([`crate::realtime`]) drive for every agent
-//! of the process ([`crate::group`]).
+//! of the process (`crate::group`).
 //!
 //! Per tick: take the state from the plant's tick message, move neighbours' broadcasts through
 //! the delay lines, compute if the schedule says so, broadcast the predicted trajectory, then
