@@ -145,24 +145,22 @@ impl Group {
 
     /// The longest the plant may stay silent: the members share their tick deadline.
     pub(crate) fn silence_limit(&self) -> Duration {
-        let deadline_ms = self
-            .members
-            .iter()
-            .map(|m| m.agent.setup.tick_deadline_ms)
-            .max()
-            .unwrap_or(0);
+        let deadline_ms = self.largest(|setup| setup.tick_deadline_ms);
         Duration::from_millis(3 * deadline_ms + 10_000)
     }
 
     /// Before the first tick the plant waits for the whole fleet to be ready.
     pub(crate) fn startup_limit(&self) -> Duration {
-        let startup_ms = self
-            .members
+        Duration::from_millis(self.largest(|setup| setup.startup_timeout_ms)) + self.silence_limit()
+    }
+
+    /// The largest of a setup field over the members.
+    fn largest(&self, field: impl Fn(&AgentSetup) -> u64) -> u64 {
+        self.members
             .iter()
-            .map(|m| m.agent.setup.startup_timeout_ms)
+            .map(|m| field(&m.agent.setup))
             .max()
-            .unwrap_or(0);
-        Duration::from_millis(startup_ms) + self.silence_limit()
+            .unwrap_or(0)
     }
 
     /// Sends every member's totals and waits until the coordinator has read everything (the

@@ -22,7 +22,7 @@ const POLL: Duration = Duration::from_millis(200);
 /// Longest wait before the first tick, while the rest of the fleet starts. The first tick
 /// wakes the process at once; this only paces the `Ready` repeats and the control checks. It
 /// was 2 ms: a thousand ready agents waking 500 times a second each took the cores from those
-/// still starting (BENCHMARKS.md 3.2).
+/// still starting (HISTORY.md "From 3.2").
 pub(crate) const STARTUP_POLL: Duration = Duration::from_millis(50);
 /// How often a process repeats its agents' `Ready` until the plant starts ticking.
 pub(crate) const READY_REPEAT: Duration = Duration::from_millis(100);
@@ -82,7 +82,7 @@ fn tick_loop(bus: &Bus, group: &mut Group) -> Result<(), AgentError> {
         }
         // A dead plant is not looked for here: listing iceoryx2's nodes costs as much as the
         // fleet is large, and every agent doing it made a large fleet's ticks quadratic
-        // (BENCHMARKS.md 3.2). The coordinator watches the nodes and sends `Abort`; the plant
+        // (HISTORY.md "From 3.2"). The coordinator watches the nodes and sends `Abort`; the plant
         // watches the coordinator and sends `Aborted`.
         // Agents still starting need the cores: wait politely until the plant ticks.
         let poll = if ticking { POLL } else { STARTUP_POLL };

@@ -129,7 +129,7 @@ fn iceoryx_config() -> Result<Config, BusError> {
     // iceoryx2 by default scans every node of the prefix for dead ones (reading each node's
     // details file) whenever a node is made or dropped and whenever a service is opened: a
     // dozen scans per process, each as long as the fleet, which made a large fleet's start-up
-    // quadratic (BENCHMARKS.md 3.2). Dead nodes are cleaned up explicitly instead: by `fleet`
+    // quadratic (HISTORY.md "From 3.2"). Dead nodes are cleaned up explicitly instead: by `fleet`
     // and the coordinator before a run ([`cleanup_dead_nodes`]) and by the coordinator's
     // watch during it ([`Bus::reap_dead_processes`]).
     config.global.node.cleanup_dead_nodes_on_creation = false;
@@ -205,7 +205,7 @@ pub fn node_watch_period(base: Duration, processes: usize) -> Duration {
 /// How often [`Bus::wait_for`] looks on a topic without a bell (a setup), and at most how
 /// long it sleeps on one with a bell (`Collected`), whose ring ends the sleep. It was
 /// 2 ms: at the end of a 1000-agent run, every agent waiting for `Collected` woke 500 times a
-/// second and starved the coordinator that was to send it (BENCHMARKS.md 3.2).
+/// second and starved the coordinator that was to send it (HISTORY.md "From 3.2").
 const WAIT_FOR_POLL: Duration = Duration::from_millis(20);
 
 /// How often a process waiting for a subscriber slot (the setup service) looks for one.

@@ -73,7 +73,7 @@ pub(crate) struct Limits {
     /// The publisher's shared memory may grow past the size it was made with. iceoryx2 then
     /// reserves, in every connection, room to track samples of up to 255 segments: 255 times
     /// the connection's memory and set-up work, most of a 200-agent fleet's start-up
-    /// (BENCHMARKS.md 3.2). Only for the plant's log, which has one publisher and one
+    /// (HISTORY.md "From 3.2"). Only for the plant's log, which has one publisher and one
     /// subscriber and whose messages are not all sized in advance (a reason string).
     pub resizable: bool,
 }

@@ -124,22 +124,16 @@ impl FaultControl {
 
     /// Every agent of `agent`'s process: what a fault on its process takes.
     fn process_of(&self, agent: VesselId) -> Vec<VesselId> {
-        let process = self
-            .processes
-            .iter()
-            .find(|p| p.agents.contains(&agent.get()));
-        match process {
-            Some(process) => self.agents_of(&process.name),
-            None => vec![agent],
-        }
+        let agents = self.acted_on(agent, false);
+        agents
+            .into_iter()
+            .filter_map(|a| VesselId::new(u64::from(a)).ok())
+            .collect()
     }
 
-    /// The agents a fault of `kind` on `agent` acts on.
+    /// The agents a fault on `agent` acts on.
     fn acted_on(&self, agent: VesselId, link_fault: bool) -> Vec<u16> {
-        if link_fault {
-            return vec![agent.get()];
-        }
-        self.process_of(agent).iter().map(|a| a.get()).collect()
+        scenario::agents_a_fault_takes(&self.processes, agent.get(), link_fault)
     }
 
     /// The plant has reached scripted fault `index`, due before `tick`.

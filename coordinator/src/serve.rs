@@ -58,12 +58,9 @@ pub fn scripted_faults(scenario: &Scenario) -> Result<Vec<ScriptedFault>, IdErro
         .iter()
         .map(|fault| {
             let kind = fault_kind(&fault.kind);
-            let agents = match kind.link_fault() {
-                Some(_) => vec![fault.agent],
-                None => scenario
-                    .agent_process_of(fault.agent)
-                    .map_or_else(|| vec![fault.agent], |process| process.agents),
-            };
+            let processes = scenario.agent_processes();
+            let link_fault = kind.link_fault().is_some();
+            let agents = scenario::agents_a_fault_takes(&processes, fault.agent, link_fault);
             Ok(ScriptedFault {
                 index: fault.index,
                 tick: fault.tick,

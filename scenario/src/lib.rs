@@ -26,7 +26,7 @@ use std::path::Path;
 pub use error::ScenarioError;
 pub use faults::{Fault, FaultSpec, MAX_EXTRA_DELAY_TICKS, MAX_FAULTS};
 pub use kind::Registry;
-pub use processes::AgentProcess;
+pub use processes::{agents_a_fault_takes, AgentProcess};
 pub use source::{read_text, FileProblem};
 pub use types::{
     AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link,

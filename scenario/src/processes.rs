@@ -35,21 +35,14 @@ impl Scenario {
             .map(|chunk| AgentProcess::of(chunk.to_vec()))
             .collect()
     }
+}
 
-    /// The process that runs `agent`'s agent.
-    pub fn agent_process_of(&self, agent: u16) -> Option<AgentProcess> {
-        self.agent_processes()
-            .into_iter()
-            .find(|process| process.agents.contains(&agent))
-    }
-
-    /// The agents a process of this fleet runs, by the process's name (empty for the plant,
-    /// the coordinator or a name that is not the fleet's).
-    pub fn agents_of_process(&self, name: &str) -> Vec<u16> {
-        self.agent_processes()
-            .into_iter()
-            .find(|process| process.name == name)
-            .map(|process| process.agents)
-            .unwrap_or_default()
+/// The agents a fault on `agent` acts on: a process fault (kill, stall, resume, restart) every
+/// agent of `agent`'s process, a link fault `agent` alone.
+pub fn agents_a_fault_takes(processes: &[AgentProcess], agent: u16, link_fault: bool) -> Vec<u16> {
+    let process = processes.iter().find(|p| p.agents.contains(&agent));
+    match process {
+        Some(process) if !link_fault => process.agents.clone(),
+        _ => vec![agent],
     }
 }

@@ -311,17 +311,17 @@ fn one_agent_a_process_by_default_and_groups_of_k_in_id_order() {
     let processes = pairs.agent_processes();
     let names: Vec<&str> = processes.iter().map(|p| p.name.as_str()).collect();
     assert_eq!(names, ["agents-1-2", "agent-3"]);
-    assert_eq!(pairs.agents_of_process("agents-1-2"), [1, 2]);
-    assert_eq!(pairs.agents_of_process("plant"), Vec::<u16>::new());
-    let of_2 = pairs.agent_process_of(2).map(|p| p.name);
-    assert_eq!(of_2.as_deref(), Some("agents-1-2"));
+    assert_eq!(processes[0].agents, [1, 2]);
+    // A process fault on agent 2 takes its process; a link fault only agent 2.
+    assert_eq!(crate::agents_a_fault_takes(&processes, 2, false), [1, 2]);
+    assert_eq!(crate::agents_a_fault_takes(&processes, 2, true), [2]);
     // More than the fleet: one process for all.
     let all = load(&grouped("100")).expect("valid");
     assert_eq!(all.agent_processes().len(), 1);
 }
 
 #[test]
-fn agents_per_process_is_a_positive_bounded_count() {
+fn agents_per_process_is_a_positive_count_in_range() {
     let group = |k: &str| format!("[processes]\nagents_per_process = {k}\n\n[controller]");
     for bad in ["0", "5000", "-1", "1.5", "\"two\""] {
         fails(
