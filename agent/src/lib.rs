@@ -9,6 +9,7 @@
 //! delays ([`wall_inbox`]); [`slowed`] makes a controller artificially slow, for the tests of
 //! compute budgets.
 
+mod first_step;
 mod group;
 pub mod inbox;
 pub mod lockstep;

@@ -22,12 +22,13 @@ use nalgebra::DVector;
 
 use kind::Registry;
 
+use crate::first_step::FirstStep;
 use crate::inbox::Delivered;
 use crate::outbox::Outbox;
 use crate::ports::open_ports;
 pub(crate) use crate::ports::{Neighbour, Ports};
 use crate::schedule::Schedule;
-use crate::step_core::{self, age_out_ticks, Heard};
+use crate::step_core::{self, age_out_ticks, Heard, Views};
 use crate::tick::MeasuredTick;
 use kind::{Controller, ControllerError, StepOutcome};
 
@@ -82,6 +83,10 @@ pub(crate) struct Agent {
     spare_broadcast: Vec<f64>,
     /// The last tick's own state, refilled by the next ([`Agent::receive_tick`]).
     pub(crate) spare_state: Option<DVector<f64>>,
+    /// A fresh start's first step, solved before `Ready` (`crate::first_step`).
+    first_step: Option<FirstStep>,
+    /// To build the controller anew if the first step was solved for inputs that did not come.
+    kinds: Registry,
 }
 
 /// How the agent process starts.
@@ -126,9 +131,12 @@ pub(crate) fn prepare(
         answer_rows: Vec::new(),
         spare_broadcast: Vec::new(),
         spare_state: None,
+        first_step: None,
+        kinds: *kinds,
     };
     if start == Start::Fresh {
         agent.seed_initial_trajectories();
+        agent.solve_first_step()?;
     }
     ports.answers.send(&AgentToPlant::Ready {
         agent: agent.setup.id,
@@ -321,21 +329,52 @@ impl Agent {
     }
 
     fn compute(&mut self, tick: u64, state: &DVector<f64>) -> Result<StepOutcome, AgentError> {
-        let age_out = step_core::age_out_for(self.controller.as_ref(), self.age_out_ticks);
-        let heard = self.neighbours.iter().map(|n| Heard {
-            id: n.id.get(),
-            weight: n.weight,
-            latest: n.line.latest(),
-        });
-        let views = step_core::neighbour_views(heard, tick, age_out);
+        let views = neighbour_views(
+            &self.neighbours,
+            self.controller.as_ref(),
+            self.age_out_ticks,
+            tick,
+        );
         self.totals.aged_out += views.aged_out as u64;
-        let budget = self.setup.step_budget();
-        let outcome = step_core::step(self.controller.as_mut(), tick, state, &views, budget)?;
+        let answered = match self.first_step.take() {
+            Some(first) => {
+                let answered = first.answer(tick, state, &views);
+                if answered.is_none() {
+                    tracing::info!(tick, "the first step was solved ahead for other inputs: the controller is built anew");
+                    self.controller = crate::build_controller(&self.setup, &self.kinds)?;
+                }
+                answered
+            }
+            None => None,
+        };
+        let outcome = match answered {
+            Some(outcome) => outcome,
+            None => {
+                let budget = self.setup.step_budget();
+                step_core::step(self.controller.as_mut(), tick, state, &views, budget)?
+            }
+        };
         self.totals.budget_misses += u64::from(outcome.budget_missed);
         if let Some(fallback) = outcome.fallback {
             tracing::warn!(tick, status = ?outcome.status, ?fallback, "solver gave no usable solution; fallback applied");
         }
         Ok(outcome)
+    }
+
+    /// A fresh start: the step at tick 0 from the initial state and the seeded neighbours
+    /// (`crate::first_step`), before the plant ticks.
+    fn solve_first_step(&mut self) -> Result<(), AgentError> {
+        let state = DVector::from_column_slice(&self.setup.initial_state);
+        let views = neighbour_views(
+            &self.neighbours,
+            self.controller.as_ref(),
+            self.age_out_ticks,
+            0,
+        );
+        let budget = self.setup.step_budget();
+        let outcome = step_core::step(self.controller.as_mut(), 0, &state, &views, budget)?;
+        self.first_step = Some(FirstStep::new(&state, &views, outcome));
+        Ok(())
     }
 
     /// Drains every neighbour's queue into its delay line and delivers what is due.
@@ -432,6 +471,22 @@ impl Agent {
 
 /// Takes every trajectory waiting on a neighbour's subscriber, hands the valid ones (right
 /// sender, right state dimension) to `take` and counts the others as dropped.
+/// What the controller sees of `neighbours` at `tick` ([`step_core::neighbour_views`]).
+fn neighbour_views<'a>(
+    neighbours: &'a [Neighbour],
+    controller: &dyn Controller,
+    age_out_ticks: u64,
+    tick: u64,
+) -> Views<'a> {
+    let age_out = step_core::age_out_for(controller, age_out_ticks);
+    let heard = neighbours.iter().map(|n| Heard {
+        id: n.id.get(),
+        weight: n.weight,
+        latest: n.line.latest(),
+    });
+    step_core::neighbour_views(heard, tick, age_out)
+}
+
 pub(crate) fn drain_valid(
     (subscriber, sender, state_dim): (&Subscriber, VesselId, u32),
     totals: &mut AgentTotals,

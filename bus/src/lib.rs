@@ -42,7 +42,7 @@ const DEFAULT_PREFIX: &str = "dmpc_";
 /// iceoryx2's root folder (nodes, static service configurations, sockets): in shared memory,
 /// like the segments. Under the default `/tmp/iceoryx2/` on this machine's ext4, creating
 /// those files was a quarter of a 1000-agent fleet's start-up CPU: the kernel scans for a free
-/// inode past every one deleted recently (BENCHMARKS.md "Start-up").
+/// inode past every one deleted recently (HISTORY.md "From the report of 2026-12-22", 5.2).
 pub const ICEORYX2_ROOT: &str = "/dev/shm/iceoryx2/";
 
 #[derive(Debug, thiserror::Error)]

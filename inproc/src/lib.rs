@@ -95,7 +95,7 @@ impl RunStats {
 
 /// Memory written before each agent's turn, to push the last turn's data out of the caches as
 /// the other processes of a fleet do between two turns of an agent process. For measuring
-/// what cold caches cost a step (BENCHMARKS.md 3.12), not for results.
+/// what cold caches cost a step (BENCHMARKS.md 3.1), not for results.
 #[derive(Debug)]
 struct CacheCooler {
     memory: Vec<u8>,

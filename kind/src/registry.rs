@@ -385,6 +385,7 @@ impl<K: ModelKind> DynModelKind for ModelPlugin<K> {
 }
 
 /// Every kind the runtime can run: one list, in the `kinds` crate.
+#[derive(Clone, Copy)]
 pub struct Registry {
     pub controllers: &'static [&'static dyn DynControllerKind],
     pub models: &'static [&'static dyn DynModelKind],

@@ -2,7 +2,8 @@
 //! Cost: four fleet runs, one after the other, about 11 s of wall time once the binaries are
 //! built: Chapter 4 Example 1 in real time (100 ticks of 50 ms: 5 s) and in lockstep (under
 //! 1 s), the self-triggered Chapter 3 ST-DMPC in real time (50 ticks of 75 ms: 4 s), and
-//! Example 1 in real time with an agent stalled for 2 s (200 ticks: 10 s).
+//! Example 1 in real time with an agent stalled for 2 s (200 ticks: 10 s), and Example 1 with an
+//! agent whose clock starts after tick 0 (40 ticks: 2 s).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -269,5 +270,46 @@ fn a_stalled_agent_in_real_time_is_held_and_the_plant_keeps_its_period() {
             assert!(agent["late_ticks"].as_u64() < Some(10), "{agent}");
         }
     }
+    assert_no_leftovers(&prefix);
+}
+
+/// A fresh agent solves its first step before the run starts (`agent::first_step`), for tick
+/// 0. One whose clock starts 1.5 periods after the plant's tick 0 first measures tick 1: that
+/// step is not the one solved ahead, so its controller is built anew and steps on what it
+/// measured, and the run goes on as before. Cost: one fleet run of 40 ticks of 50 ms (2 s).
+#[test]
+fn an_agent_whose_clock_starts_after_tick_0_solves_its_first_step_anew() {
+    let _alone = one_at_a_time();
+    let prefix = unique_prefix("rtlate");
+    let scratch = Scratch::new("rtlate");
+    let base = std::fs::read_to_string(fleet_tests::scenario("ch4-ex1-realtime")).expect("base");
+    let vessels = &base[base.find("\n[[vessel]]").expect("vessels")..];
+    // 1500 ms of plant time is 1.5 periods (T = 1 s).
+    let late_start = vessels.replace("offset_ms = 400.0", "offset_ms = 1500.0");
+    assert_ne!(late_start, vessels, "agent 5's offset is in the base");
+    let extra = format!("duration_ticks = 40\n\n{late_start}");
+    let path = fleet_tests::variant(&scratch, "ch4-ex1-realtime", "rt-late-start", &extra);
+    let out = scratch.path.join("out");
+    let summary = fleet_tests::run_file_completed(&path, &prefix, &out, &[]);
+
+    for agent in clock_agents(&summary) {
+        let first_tick = agent["first_computed_answer"]["measured_tick"].as_u64();
+        let log = std::fs::read_to_string(out.join(format!("logs/agent-{}.log", agent["id"])))
+            .expect("agent log");
+        let anew = log.contains("built anew");
+        println!(
+            "agent {}: first measured tick {first_tick:?}, built anew: {anew}",
+            agent["id"]
+        );
+        if agent["id"] == 5 {
+            assert!(first_tick >= Some(1) && anew, "{agent}\n{log}");
+        } else {
+            assert!(first_tick == Some(0) && !anew, "{agent}\n{log}");
+        }
+    }
+    // The late starter still took part: it computed most of the run's ticks.
+    let rows = agent_rows(&out, 5);
+    let computed = rows.iter().filter(|(triggered, _)| *triggered).count();
+    assert!(computed >= 30, "agent 5 computed {computed} of 40 ticks");
     assert_no_leftovers(&prefix);
 }
