@@ -18,7 +18,7 @@ use serde::Serialize;
 use serde_json::Value;
 
 use crate::bench_scale::{grouped, run_folder, tick_loop_us, write_scenario, ScaleOptions};
-use crate::run::{run_fleet, RunOptions};
+use crate::run::{run_bench_fleet, RunOptions};
 
 /// Late answers below this share of all vessel-ticks: the period is held (issue 26's target).
 pub const HELD_LATE_PERCENT: f64 = 0.1;
@@ -135,7 +135,7 @@ async fn lockstep(
         group: Some(group),
         ..RunOptions::default()
     };
-    let result = run_fleet(&run_options, scenario).await?;
+    let result = run_bench_fleet(&run_options, scenario).await?;
     Ok(Lockstep {
         vessels,
         agents_per_process: group,
@@ -165,7 +165,7 @@ async fn realtime(
         group: Some(group),
         ..RunOptions::default()
     };
-    let result = run_fleet(&run_options, scenario).await?;
+    let result = run_bench_fleet(&run_options, scenario).await?;
     let summary = result.summary.unwrap_or(Value::Null);
     let clock = &summary["clock"];
     let ms = |group: &str, key: &str| clock[group][key].as_f64();

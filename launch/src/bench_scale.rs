@@ -17,7 +17,7 @@ use anyhow::{bail, Context};
 use coordinator::figures::{self, Series};
 use serde::Serialize;
 
-use crate::run::{run_fleet, RunOptions};
+use crate::run::{run_bench_fleet, RunOptions};
 
 #[derive(Debug, Clone)]
 pub struct ScaleOptions {
@@ -195,7 +195,7 @@ async fn measure_runtime(
         group: Some(group),
         ..RunOptions::default()
     };
-    let result = run_fleet(&run_options, &scenario).await?;
+    let result = run_bench_fleet(&run_options, &scenario).await?;
     row.runtime_total_s = started.elapsed().as_secs_f64();
     row.runtime_completed = result.completed;
     row.runtime_ticks_per_s = tick_loop_us(&run_out.join("logs").join("plant.log"))

@@ -75,6 +75,8 @@ pub struct RunResult {
     pub summary: Option<serde_json::Value>,
     /// Why the coordinator could not write `summary.json`, if it said.
     pub results_lost: Option<String>,
+    /// `fleet` was asked to stop (Ctrl-C, SIGTERM) during the run.
+    pub interrupted: bool,
 }
 
 /// A run id: the scenario's name made safe, the time, and fleet's pid (two fleets started in the
@@ -208,8 +210,9 @@ pub async fn run_fleet(
         crate::summary::write_fallback(&out, scenario, fleet.tick, &reason);
         summary = crate::summary::read(&out);
     }
+    let interrupted = interrupted.is_some();
     if let Err(error) = outcome {
-        if error.downcast_ref::<Interrupted>().is_none() {
+        if !interrupted {
             return Err(error);
         }
     }
@@ -221,7 +224,24 @@ pub async fn run_fleet(
         completed,
         summary,
         results_lost: fleet.results_lost,
+        interrupted,
     })
+}
+
+/// [`run_fleet`] for one of a bench's runs: an interrupted run (Ctrl-C, SIGTERM) stops the
+/// whole bench, not only the run it came in.
+pub async fn run_bench_fleet(
+    options: &RunOptions,
+    scenario: &scenario::Scenario,
+) -> anyhow::Result<RunResult> {
+    let result = run_fleet(options, scenario).await?;
+    if result.interrupted {
+        anyhow::bail!(
+            "interrupted: the bench stops (this run's results are in {})",
+            result.out.display()
+        );
+    }
+    Ok(result)
 }
 
 /// When a stalled process is resumed.
