@@ -33,6 +33,9 @@ struct Args {
     /// Overrides the scenario's agents per process (`[processes] agents_per_process`).
     #[arg(long)]
     group: Option<u64>,
+    /// Fields of the scenario changed for this run (`fleet run --set`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<scenario::Setting>,
     #[arg(long)]
     log_file: Option<PathBuf>,
     #[arg(long)]
@@ -55,6 +58,7 @@ fn run(args: &Args, started: std::time::Instant) -> anyhow::Result<ExitCode> {
         clock_mode: args.clock,
         time_scale: args.time_scale,
         agents_per_process: args.group,
+        sets: args.sets.clone(),
     };
     let scenario = scenario::load_with(&args.scenario, &overrides, &kinds::REGISTRY)?;
     tracing::info!(summary = scenario.summary_line(), "scenario loaded");

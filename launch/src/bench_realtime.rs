@@ -133,6 +133,8 @@ async fn lockstep(
         out: Some(out.clone()),
         clock_mode: Some(scenario::ClockMode::Lockstep),
         group: Some(group),
+        // The bench's own folders: an earlier bench's run is replaced.
+        force: true,
         ..RunOptions::default()
     };
     let result = run_bench_fleet(&run_options, scenario).await?;
@@ -163,6 +165,8 @@ async fn realtime(
         clock_mode: Some(scenario::ClockMode::Realtime),
         time_scale: Some(scenario.sampling_period_s * 1000.0 / period_ms),
         group: Some(group),
+        // The bench's own folders: an earlier bench's run is replaced.
+        force: true,
         ..RunOptions::default()
     };
     let result = run_bench_fleet(&run_options, scenario).await?;

@@ -193,6 +193,8 @@ async fn measure_runtime(
         seed: None,
         verbose: false,
         group: Some(group),
+        // The bench's own folders: an earlier bench's run is replaced.
+        force: true,
         ..RunOptions::default()
     };
     let result = run_bench_fleet(&run_options, &scenario).await?;

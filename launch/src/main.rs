@@ -13,6 +13,7 @@ mod children;
 mod exits;
 mod live;
 mod memory;
+mod out_dir;
 mod reproduce;
 mod run;
 mod shm;
@@ -43,9 +44,13 @@ enum Command {
     Run {
         /// The scenario file (TOML).
         scenario: PathBuf,
-        /// Results directory (default: runs/<scenario>-<unix time>).
+        /// Results folder (default: runs/<scenario>-<UTC time>); refused if it holds files,
+        /// unless --force.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Empty the results folder first if it holds an earlier run's results.
+        #[arg(long)]
+        force: bool,
         /// Overrides the scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
@@ -67,6 +72,11 @@ enum Command {
         /// `[processes] agents_per_process`; 1 to 4096, default 1).
         #[arg(long)]
         group: Option<u64>,
+        /// Changes one field of the scenario for this run, checked like the file: a dotted
+        /// key through its tables and a TOML value (`--set controller.horizon=12 --set
+        /// delays.max=3`); repeatable, a later one wins. The results' `scenario.toml` has it.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<scenario::Setting>,
     },
     /// Check a scenario file without running it.
     Validate {
@@ -226,6 +236,8 @@ fn main() -> ExitCode {
             verbose,
             agent_nice,
             group,
+            sets,
+            force,
         } => runtime.block_on(run::run_and_report(&run::RunOptions {
             scenario,
             out,
@@ -235,6 +247,8 @@ fn main() -> ExitCode {
             time_scale,
             agent_nice: Some(agent_nice),
             group,
+            sets,
+            force,
         })),
         Command::Validate { scenario } => validate(&scenario),
         Command::Ps { run } => live::ps(run.as_deref()),

@@ -71,6 +71,8 @@ async fn run_scenario_file(
         out: Some(out.join(name)),
         seed: None,
         verbose: false,
+        // Its own folders: an earlier run of it is replaced.
+        force: true,
         ..RunOptions::default()
     };
     let result = run_fleet(&options, &scenario).await?;

@@ -46,6 +46,10 @@ pub struct RunOptions {
     pub agent_nice: Option<u8>,
     /// `--group`: agents per agent process (`None`: the scenario's).
     pub group: Option<u64>,
+    /// `--set key=value`: fields of the scenario changed for this run.
+    pub sets: Vec<scenario::Setting>,
+    /// `--force`: empty `out` first if it holds an earlier run's results (else it is refused).
+    pub force: bool,
 }
 
 /// The agents' default niceness above `fleet`'s own. The plant is the fleet's physical world
@@ -63,6 +67,7 @@ impl RunOptions {
             clock_mode: self.clock_mode,
             time_scale: self.time_scale,
             agents_per_process: self.group,
+            sets: self.sets.clone(),
         }
     }
 }
@@ -146,18 +151,15 @@ pub async fn run_fleet(
     scenario: &scenario::Scenario,
 ) -> anyhow::Result<RunResult> {
     let run = run_id(&scenario.name)?;
-    let out = options.out.clone().unwrap_or_else(|| {
-        let seconds = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map(|d| d.as_secs())
-            .unwrap_or(0);
-        PathBuf::from("runs").join(format!("{}-{seconds}", scenario.name))
-    });
+    let out = options
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::out_dir::default_for(&scenario.name, SystemTime::now()));
+    crate::out_dir::prepare(&out, options.force)?;
     let (dead_runs, files) = crate::shm::remove_dead_runs();
     if dead_runs > 0 {
         errln!("removed {files} shared-memory files of {dead_runs} runs whose fleet is gone");
     }
-    crate::summary::remove_earlier(&out);
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let mut fleet = Fleet {
@@ -370,6 +372,9 @@ impl Fleet {
         }
         if let Some(group) = options.group {
             args.extend(["--group".into(), group.to_string()]);
+        }
+        for setting in &options.sets {
+            args.extend(["--set".into(), setting.to_string()]);
         }
         self.spawn("coordinator".into(), "coordinator", args, (true, true))?;
         self.coordinator_stdin = self.children[0].child.stdin.take();

@@ -14,14 +14,6 @@ pub fn read(out: &Path) -> Option<serde_json::Value> {
         .and_then(|text| serde_json::from_str(&text).ok())
 }
 
-/// A summary of an earlier run in the same folder is not this run's.
-pub fn remove_earlier(out: &Path) {
-    let path = out.join("summary.json");
-    if std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_file()) {
-        let _ = std::fs::remove_file(path);
-    }
-}
-
 /// What `fleet` knows of a run whose coordinator wrote no summary (it died, or could not
 /// write): how far it got and why it ended. Everything else the coordinator collected is in
 /// `trajectories.csv` up to its last flush.

@@ -14,6 +14,7 @@ mod faults;
 pub mod limits;
 mod processes;
 mod raw;
+mod settings;
 mod source;
 mod types;
 mod validate;
@@ -27,6 +28,7 @@ pub use error::ScenarioError;
 pub use faults::{Fault, FaultSpec, MAX_EXTRA_DELAY_TICKS, MAX_FAULTS};
 pub use kind::Registry;
 pub use processes::{agents_a_fault_takes, AgentProcess};
+pub use settings::{Setting, SettingError};
 pub use source::{read_text, FileProblem};
 pub use types::{
     AgentClock, ClockConfig, ClockMode, ControllerSpec, DelaySpec, DisturbanceSpec, Link,
@@ -52,7 +54,7 @@ pub fn load_with_seed(
 
 /// What the command line may change in a scenario; applied to the merged document before
 /// validation, so `resolved_toml` records what ran.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
     pub seed: Option<u64>,
     /// `--clock`: `clock.mode`.
@@ -61,6 +63,8 @@ pub struct Overrides {
     pub time_scale: Option<f64>,
     /// `--group`: `processes.agents_per_process`.
     pub agents_per_process: Option<u64>,
+    /// `--set key=value`, in order (a later one wins), after the options above.
+    pub sets: Vec<Setting>,
 }
 
 /// Like [`load`], with the command line's overrides.
@@ -103,7 +107,12 @@ pub fn load_str_with(
         overrides.time_scale,
     );
     source::apply_group(&mut merged.table, overrides.agents_per_process);
-    let note = merged.note();
+    for setting in &overrides.sets {
+        setting.apply(&mut merged.table).map_err(|reason| {
+            ScenarioError::new(origin, setting.key(), format!("--set {setting}: {reason}"))
+        })?;
+    }
+    let note = format!("{}{}", merged.note(), sets_note(&overrides.sets));
     let resolved_toml = toml::to_string(&merged.table).map_err(|e| {
         ScenarioError::new(
             origin,
@@ -113,4 +122,13 @@ pub fn load_str_with(
     })?;
     validate::build(merged.table, resolved_toml, kinds)
         .map_err(|e| ScenarioError::in_file(e, origin.to_path_buf(), &note))
+}
+
+/// Suffix for errors, so users know a value may come from the command line.
+fn sets_note(sets: &[Setting]) -> String {
+    if sets.is_empty() {
+        return String::new();
+    }
+    let sets: Vec<String> = sets.iter().map(|s| format!("--set {s}")).collect();
+    format!(" (with {})", sets.join(", "))
 }

@@ -177,3 +177,60 @@ fn special_and_huge_files_are_refused_before_they_are_read() {
     assert_eq!(err.field, "(file)");
     assert!(err.reason.contains("larger than 16 MiB"), "{err}");
 }
+
+/// `--set key=value` goes through the same checks as the file: the same field and reason for
+/// a bad value, and what ran is in `resolved_toml`.
+#[test]
+fn a_setting_from_the_command_line_is_checked_like_the_file() {
+    let path = fixture("ring3.toml");
+    let with = |sets: &[&str]| scenario::Overrides {
+        sets: sets.iter().map(|s| s.parse().expect("a setting")).collect(),
+        ..scenario::Overrides::default()
+    };
+    let dir = scratch("settings");
+    for (setting, line) in [
+        ("duration_ticks=0", "duration_ticks = 0"),
+        (
+            "input_bound.inf_norm=-1.0",
+            "[input_bound]\ninf_norm = -1.0",
+        ),
+        (
+            "communication.delay.max_ticks=\"three\"",
+            "[communication.delay]\nmax_ticks = \"three\"",
+        ),
+    ] {
+        let file = dir.join("child.toml");
+        let text = format!("base = {:?}\n{line}\n", path.display().to_string());
+        std::fs::write(&file, text).expect("write");
+        let in_file = scenario::load(&file, &REGISTRY).expect_err("refused in the file");
+        let on_line = scenario::load_with(&path, &with(&[setting]), &REGISTRY)
+            .expect_err("refused on the command line");
+        // Each names where the value came from after the same reason.
+        let base_note = format!(" (after merging base {})", path.display());
+        let set_note = format!(" (with --set {setting})");
+        assert_eq!(on_line.field, in_file.field, "{setting}");
+        let on_line_reason = on_line.reason.strip_suffix(&set_note);
+        let in_file_reason = in_file.reason.strip_suffix(&base_note);
+        assert!(on_line_reason.is_some(), "{on_line}");
+        assert_eq!(on_line_reason, in_file_reason, "{setting}");
+        assert!(
+            on_line.to_string().contains(&format!("--set {setting}")),
+            "{on_line}"
+        );
+    }
+    let s = scenario::load_with(
+        &path,
+        &with(&["duration_ticks=12", "duration_ticks=20"]),
+        &REGISTRY,
+    )
+    .expect("valid");
+    assert_eq!(s.duration_ticks, 20);
+    assert!(
+        s.resolved_toml.contains("duration_ticks = 20"),
+        "{}",
+        s.resolved_toml
+    );
+    let err = scenario::load_with(&path, &with(&["model.a.x=1"]), &REGISTRY).expect_err("an array");
+    assert_eq!(err.field, "model.a.x");
+    assert!(err.reason.contains("`model.a` is an array"), "{err}");
+}
