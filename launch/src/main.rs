@@ -19,6 +19,9 @@ mod run;
 mod shm;
 mod summary;
 mod supervise;
+mod sweep;
+mod sweep_plan;
+mod sweep_results;
 mod table;
 
 use std::path::PathBuf;
@@ -77,6 +80,33 @@ enum Command {
         /// delays.max=3`); repeatable, a later one wins. The results' `scenario.toml` has it.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<scenario::Setting>,
+    },
+    /// Run a scenario over seeds and a grid of settings, each run a fleet of processes, then
+    /// write sweep.csv (a row per run) and sweep.json (each number's mean, std, range and 95 %
+    /// interval per grid point).
+    Sweep {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// Seeds: 1..20 (both ends included), 1,5,9 or 3 (default: the scenario's seed).
+        #[arg(long)]
+        seeds: Option<sweep_plan::Seeds>,
+        /// Changes one field for every run, as `fleet run --set` (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<scenario::Setting>,
+        /// One axis of the grid: a key and its values, comma-separated (repeatable; the runs
+        /// cover every combination, each with every seed).
+        #[arg(long, value_name = "KEY=V1,V2,...")]
+        grid: Vec<sweep_plan::GridAxis>,
+        /// Fleets run at once.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
+        jobs: u16,
+        /// Output folder (default: runs/sweep-<scenario>-<UTC time>); refused if it holds
+        /// files, unless --force.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Empty the output folder first if it holds an earlier sweep's results.
+        #[arg(long)]
+        force: bool,
     },
     /// Check a scenario file without running it.
     Validate {
@@ -250,6 +280,31 @@ fn main() -> ExitCode {
             sets,
             force,
         })),
+        Command::Sweep {
+            scenario,
+            seeds,
+            sets,
+            grid,
+            jobs,
+            out,
+            force,
+        } => {
+            let name = scenario
+                .file_stem()
+                .map_or_else(|| "scenario".into(), |s| s.to_string_lossy().into_owned());
+            let options = sweep::SweepOptions {
+                out: out.unwrap_or_else(|| {
+                    out_dir::default_for(&format!("sweep-{name}"), std::time::SystemTime::now())
+                }),
+                scenario,
+                seeds: seeds.map(|s| s.0),
+                sets,
+                grid,
+                jobs: usize::from(jobs),
+                force,
+            };
+            runtime.block_on(sweep::sweep(&options))
+        }
         Command::Validate { scenario } => validate(&scenario),
         Command::Ps { run } => live::ps(run.as_deref()),
         Command::Clean => shm::clean(),

@@ -108,7 +108,7 @@ fn push_metric(out: &mut String, key: &str, value: &Value) {
 }
 
 /// A number at four significant digits (integers as they are); anything else as JSON.
-fn short(value: &Value) -> String {
+pub(crate) fn short(value: &Value) -> String {
     match value.as_f64() {
         Some(x) if value.is_f64() && x != 0.0 && x.is_finite() => {
             let magnitude = x.abs().log10().floor();
