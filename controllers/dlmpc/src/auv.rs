@@ -13,6 +13,20 @@ use serde::{Deserialize, Serialize};
 pub type AuvState = [f64; 6];
 pub type Vec3 = [f64; 3];
 
+/// How a sampling period is integrated, by the plant (`[model] integrator`) or by the
+/// predictions (`[controller] model_integrator`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Classic fourth-order Runge-Kutta at each sub-step.
+    #[default]
+    Rk4,
+    /// Explicit Euler at each sub-step, `x+ = x + h f(t, x)`: what the book companion code
+    /// (MPC4AMVs, `AUV.dynamics_discrete`) uses for its plant and its predictions, at one
+    /// sub-step of the sampling period.
+    Euler,
+}
+
 /// Falcon AUV parameters (thesis Section 5.4.1, from \[129\]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AuvParams {
@@ -95,6 +109,34 @@ impl AuvParams {
         let derivative = |stage: Stage, x: &AuvState| self.derivative(x, tau, &current(stage.t, x));
         rk4(derivative, x, (t0, dt), substeps)
     }
+
+    /// Like [`Self::integrate`], with the integrator chosen: RK4 is exactly
+    /// [`Self::integrate`]; Euler takes `substeps` explicit Euler steps, the current evaluated
+    /// at each step's start.
+    pub fn advance(
+        &self,
+        integrator: Integrator,
+        x: &AuvState,
+        tau: &Vec3,
+        (t0, dt): (f64, f64),
+        substeps: u32,
+        current: impl Fn(f64, &AuvState) -> Vec3,
+    ) -> AuvState {
+        match integrator {
+            Integrator::Rk4 => self.integrate(x, tau, t0, dt, substeps, current),
+            Integrator::Euler => {
+                let substeps = substeps.max(1);
+                let h = dt / f64::from(substeps);
+                let mut state = *x;
+                for k in 0..substeps {
+                    let t = t0 + h * f64::from(k);
+                    let f = self.derivative(&state, tau, &current(t, &state));
+                    state = std::array::from_fn(|i| state[i] + h * f[i]);
+                }
+                state
+            }
+        }
+    }
 }
 
 /// An angle mapped to (-pi, pi]: heading errors are compared modulo a turn.
@@ -142,6 +184,47 @@ mod tests {
         let nu = [0.4, 0.1, 0.2];
         let c = p.coriolis_times(&nu, &nu);
         assert!((nu[0] * c[0] + nu[1] * c[1] + nu[2] * c[2]).abs() < 1e-12);
+    }
+
+    /// One Euler step is `x + dt f(x)` exactly, as the companion code's `dynamics_discrete`
+    /// computes it: `u' = (M_y/M_x) v r - (X_u/M_x) u - (D_u/M_x) u|u| + F_u/M_x`, etc.
+    #[test]
+    fn one_euler_step_is_the_companion_codes_discrete_model() {
+        let p = AuvParams::FALCON;
+        let x = [
+            -0.5,
+            -0.5,
+            3.0 * std::f64::consts::FRAC_PI_4,
+            0.6,
+            0.1,
+            -0.2,
+        ];
+        let tau = [100.0, -50.0, 5.0];
+        let next = p.advance(Integrator::Euler, &x, &tau, (0.0, 0.1), 1, no_current);
+        let [mx, my, mpsi] = p.inertia();
+        let (u, v, r) = (x[3], x[4], x[5]);
+        let by_hand = [
+            x[0] + 0.1 * (u * x[2].cos() - v * x[2].sin()),
+            x[1] + 0.1 * (u * x[2].sin() + v * x[2].cos()),
+            x[2] + 0.1 * r,
+            u + 0.1 * (my / mx * v * r - 26.9 / mx * u - 241.3 / mx * u * u.abs() + tau[0] / mx),
+            v + 0.1 * (-mx / my * u * r - 35.8 / my * v - 503.8 / my * v * v.abs() + tau[1] / my),
+            r + 0.1
+                * ((mx - my) / mpsi * u * v - 3.5 / mpsi * r - 76.9 / mpsi * r * r.abs()
+                    + tau[2] / mpsi),
+        ];
+        for i in 0..6 {
+            assert!(
+                (next[i] - by_hand[i]).abs() < 1e-12,
+                "{i}: {next:?} vs {by_hand:?}"
+            );
+        }
+        let rk4 = p.advance(Integrator::Rk4, &x, &tau, (0.0, 0.1), 1, no_current);
+        assert_eq!(rk4, p.integrate(&x, &tau, 0.0, 0.1, 1, no_current));
+        assert!(
+            (rk4[3] - next[3]).abs() > 1e-6,
+            "the two integrators differ"
+        );
     }
 
     #[test]

@@ -11,6 +11,10 @@ pub struct DlmpcDiagnostics {
     pub lyapunov: f64,
     /// `w_hat(t_k)`, earth frame (zeros without the ESO).
     pub disturbance_estimate: Vec<f64>,
+    /// The ESO's `eta_hat(t_k) = (x, y, psi)` (empty when the agent diverged): the book
+    /// companion's Table 5.1 scores the auxiliary law on these.
+    #[serde(default)]
+    pub position_estimate: Vec<f64>,
     /// `V_dot` of (5.25e) under the applied input and under the auxiliary law.
     pub lyapunov_rate_applied: f64,
     pub lyapunov_rate_auxiliary: f64,
@@ -48,6 +52,7 @@ pub fn decode_all(
                     ]
                     .iter()
                     .chain(&v.disturbance_estimate)
+                    .chain(&v.position_estimate)
                     .all(|x| x.is_finite())
                 });
             if values.is_none() {

@@ -1,6 +1,8 @@
-//! `fleet reproduce table-5.1`: the seven Chapter 5 runs, Table 5.1 with the thesis's values
-//! beside ours, the collision-avoidance test of Section 5.4.2, the Lyapunov comparison of
-//! Figure 5.12, per-step solve times, and links to the per-run figures (Figures 5.1-5.11).
+//! `fleet reproduce table-5.1`: the nine Chapter 5 runs, Table 5.1 with the thesis's values
+//! beside ours on the book companion's MSE formula (and on the mean over the AUVs), the
+//! collision-avoidance test of Section 5.4.2 on the thesis's settings and on the companion
+//! scripts' own (`ch5-peer-*`), the Lyapunov comparison of Figure 5.12, per-step solve times,
+//! and links to the per-run figures (Figures 5.1-5.11).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -19,6 +21,8 @@ pub const TABLE_5_1_EXPERIMENT: Experiment = Experiment {
         kind::workspace_scenario!("ch5-test1-no-ca"),
         kind::workspace_scenario!("ch5-test1-ca"),
         kind::workspace_scenario!("ch5-test1-ca-dist"),
+        kind::workspace_scenario!("ch5-peer-test1-no-ca"),
+        kind::workspace_scenario!("ch5-peer-test1-ca"),
         kind::workspace_scenario!("ch5-test2-aux-noeso"),
         kind::workspace_scenario!("ch5-test2-dlmpc-noeso"),
         kind::workspace_scenario!("ch5-test2-aux-eso"),
@@ -65,19 +69,27 @@ const TABLE_5_1: [(&str, &str, &str, &str, &str); 4] = [
     ),
 ];
 
-/// Section 5.4.2: (scenario, what the thesis says).
-const TEST_1: [(&str, &str); 3] = [
+/// Section 5.4.2: (scenario, what the thesis or the companion code shows).
+const TEST_1: [(&str, &str); 5] = [
     (
         "ch5-test1-no-ca",
-        "AUV2 and AUV3 collide during [0.6 s, 0.7 s] (Fig. 5.1)",
+        "thesis: AUV2 and AUV3 collide during [0.6 s, 0.7 s] (Fig. 5.1)",
     ),
     (
         "ch5-test1-ca",
-        "collision avoided during the whole run (Fig. 5.3)",
+        "thesis: collision avoided during the whole run (Fig. 5.3)",
     ),
     (
         "ch5-test1-ca-dist",
-        "collision avoided during the whole run, with disturbances (Fig. 5.5)",
+        "thesis: collision avoided during the whole run, with disturbances (Fig. 5.5)",
+    ),
+    (
+        "ch5-peer-test1-no-ca",
+        "companion I_1.m (its own settings): closer than 2R = 0.6 m",
+    ),
+    (
+        "ch5-peer-test1-ca",
+        "companion I_2.m (its own settings): never closer than 2R = 0.6 m",
     ),
 ];
 
@@ -192,15 +204,38 @@ fn settling(series: &[(f64, f64)], fraction: f64) -> Option<f64> {
     first
 }
 
+/// `"a-b 0.1234 m at 0.7 s"` for the pair that came closest.
+fn closest_pair(metrics: &Value) -> String {
+    let Some(pairs) = metrics["closest_approach_by_pair"].as_object() else {
+        return "–".into();
+    };
+    pairs
+        .iter()
+        .filter_map(|(pair, v)| Some((pair, v["distance_m"].as_f64()?, v["time_s"].as_f64()?)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or("–".into(), |(pair, d, t)| {
+            format!("{pair}: {d:.4} m at {t:.1} s")
+        })
+}
+
 fn report_text(outcomes: &BTreeMap<&str, Outcome>) -> String {
     let mut md = String::from(
         "# Chapter 5 reproduced: DLMPC formation tracking of three Falcon AUVs (Table 5.1)\n\n\
-         Each run is a fleet of separate processes (`fleet run`): a plant integrating (5.1)-(5.3) \
-         with RK4 (10 sub-steps of delta = 0.1 s) and the current (5.31) evaluated at every stage, \
-         one agent per AUV. 15 s (150 ticks). MSE as in THESIS-NOTES note 7: mean over the run and \
-         the three AUVs of the squared tracking error per axis, heading wrapped.\n\n",
+         Each run is a fleet of separate processes (`fleet run`): a plant, one agent per AUV, \
+         15 s (150 ticks of 0.1 s). The thesis's scenarios (`ch5-test*`) integrate (5.1)-(5.3) \
+         with RK4 (10 sub-steps) and the current (5.31) evaluated at every stage; the companion \
+         scenarios (`ch5-peer-*`) integrate as the book companion's scripts `I_1.m` / `I_2.m` do \
+         (one explicit Euler step of 0.1 s, no current) on those scripts' settings.\n\n\
+         Two MSEs per axis. **Authors' formula** (the companion's plotting script `II_plot.m`): \
+         the mean over the samples t = 0..15 s of the **sum over the three AUVs** of the squared \
+         error `x_i - x_r - d_ir,x`, `y_i - y_r - d_ir,y`, `psi_i - psi_r`, heading not wrapped; \
+         the auxiliary law with the ESO is scored on the ESO's estimates `eta_hat`, every other \
+         run on the plant's states; 150 samples t = 0..14.9 s (the script has 151, to t = 15 s: \
+         the state after the last input is not a tick here). **Mean over AUVs**: the mean over the samples and the three AUVs, heading \
+         wrapped (about a third of the authors' value). The thesis's column is the authors' \
+         formula, so Δ compares with it.\n\n",
     );
-    md.push_str("## Table 5.1\n\n| method | scenario | x [m²] thesis | x ours | y [m²] thesis | y ours | ψ [rad²] thesis | ψ ours | diverged | Δ vs thesis (x / y / ψ) |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("## Table 5.1\n\n| method | scenario | scored on | x [m²] thesis | x authors' | x mean over AUVs | y [m²] thesis | y authors' | y mean over AUVs | ψ [rad²] thesis | ψ authors' | ψ mean over AUVs | diverged | Δ authors' vs thesis (x / y / ψ) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (name, method, tx, ty, tp) in TABLE_5_1 {
         let Some(o) = outcomes.get(name) else {
             continue;
@@ -208,34 +243,40 @@ fn report_text(outcomes: &BTreeMap<&str, Outcome>) -> String {
         let m = &o.summary["metrics"];
         let _ = writeln!(
             md,
-            "| {method} | {name} | {tx} | {} | {ty} | {} | {tp} | {} | {} | {} / {} / {} |",
+            "| {method} | {name} | {} ({} samples) | {tx} | {} | {} | {ty} | {} | {} | {tp} | {} | {} | {} | {} / {} / {} |",
+            m["mse_authors_scores"].as_str().unwrap_or("–"),
+            m["mse_authors_samples"],
+            num(&m["mse_authors_x"]),
             num(&m["mse_x"]),
+            num(&m["mse_authors_y"]),
             num(&m["mse_y"]),
+            num(&m["mse_authors_psi"]),
             num(&m["mse_psi"]),
             m["diverged"],
-            pct(&m["mse_x"], tx),
-            pct(&m["mse_y"], ty),
-            pct(&m["mse_psi"], tp),
+            pct(&m["mse_authors_x"], tx),
+            pct(&m["mse_authors_y"], ty),
+            pct(&m["mse_authors_psi"], tp),
         );
     }
-    md.push_str("\n## Collision avoidance (Section 5.4.2, test 1)\n\n| scenario | min distance AUV2-AUV3 [m] | min distance any pair [m] | ticks closer than 2R = 0.5 m | first such tick | mse x / y / ψ | thesis says |\n|---|---|---|---|---|---|---|\n");
-    for (name, thesis) in TEST_1 {
+    md.push_str("\n## Collision avoidance (Section 5.4.2, test 1)\n\nThe thesis's settings (`ch5-test1-*`: RK4 plant, N = 6, all AUVs at 0.4 m/s, N_1 = N_2 = {3}, N_3 = {1, 2}, k = 8, 2R = 0.5 m) and the companion scripts' (`ch5-peer-*`: Euler plant, N = 4, AUVs 2 and 3 at 0.6 / 0.7 m/s, all-to-all, k = 10, 2R = 0.6 m, the scripts' weights). Distances on the plant's samples (every 0.1 s).\n\n| scenario | 2R [m] | min distance AUV2-AUV3 [m] | closest pair | ticks closer than 2R | first such tick | mse x / y / ψ (authors') | expected |\n|---|---|---|---|---|---|---|---|\n");
+    for (name, expected) in TEST_1 {
         let Some(o) = outcomes.get(name) else {
             continue;
         };
         let m = &o.summary["metrics"];
         let _ = writeln!(
             md,
-            "| {name} | {} | {} | {} | {} | {} / {} / {} | {thesis} |",
+            "| {name} | {} | {} | {} | {} | {} | {} / {} / {} | {expected} |",
+            num(&m["safety_distance_m"]),
             num(&m["min_distance_by_pair_m"]["2-3"]),
-            num(&m["min_pair_distance_m"]),
+            closest_pair(m),
             m["collision_ticks"],
             m["first_collision_tick"]
                 .as_u64()
                 .map_or("none".into(), |t| t.to_string()),
-            num(&m["mse_x"]),
-            num(&m["mse_y"]),
-            num(&m["mse_psi"]),
+            num(&m["mse_authors_x"]),
+            num(&m["mse_authors_y"]),
+            num(&m["mse_authors_psi"]),
         );
     }
     md.push_str("\n## Lyapunov function (Figure 5.12)\n\n`V = sum_i V_i,2`, `V_i,2 = 1/2 η~ᵀ K_p η~ + 1/2 sᵀ M* s` as each agent computes it (the ESO part `V_i,3` needs the true current, which no agent knows).\n\n| scenario | V(0) | V(15 s) | first time V stays ≤ 10 % V(0) [s] | first time V stays ≤ 1 % V(0) [s] | steps violating (5.25e) |\n|---|---|---|---|---|---|\n");

@@ -9,7 +9,9 @@
 //! - [`controller`]: the ESO (5.14), the auxiliary backstepping law (5.18), problem (5.25) by
 //!   sequential convex programming (one Clarabel QP per agent, built once);
 //! - [`diagnostics`]: what only an agent knows (Lyapunov value, ESO estimate), its own bytes;
-//! - [`metrics`], [`xy`]: the formation-tracking MSE, inter-AUV distances, divergence,
+//! - [`mse`]: Table 5.1's MSE, as the mean over the AUVs and as the book companion's sum over
+//!   them;
+//! - [`metrics`], [`xy`]: the MSEs, inter-AUV distances and closest approaches, divergence,
 //!   `lyapunov.csv`, `observer.csv`, the figures;
 //! - [`experiment`]: `fleet reproduce table-5.1`.
 //!
@@ -21,6 +23,7 @@ pub mod diagnostics;
 pub mod experiment;
 pub mod metrics;
 pub mod model;
+pub mod mse;
 pub mod params;
 pub mod setup;
 pub mod xy;
@@ -36,7 +39,7 @@ use serde_json::{Map, Value};
 
 pub use controller::{Dlmpc, DlmpcParams};
 pub use model::{AuvKind, AuvModel, AuvSection};
-pub use params::{DlmpcMode, DlmpcSection};
+pub use params::{AssumedTrajectory, DlmpcMode, DlmpcSection};
 pub use setup::DlmpcSetup;
 
 /// The controller kind.
@@ -91,6 +94,21 @@ impl ControllerKind for DlmpcKind {
 /// and the agent's largest outgoing delay (the broadcast's extension).
 pub fn problem(section: &DlmpcSection, agent: &AgentSetup) -> Result<DlmpcSetup, ControllerError> {
     let auv: AuvSection = kind::controller::model_section(agent, AuvKind::NAME)?;
+    problem_for(
+        section,
+        &auv,
+        agent.input_bound_inf,
+        agent.broadcast_extension,
+    )
+}
+
+/// [`problem`] from its parts: the fleet's AUV section, `tau_max` and the broadcast's extension.
+pub fn problem_for(
+    section: &DlmpcSection,
+    auv: &AuvSection,
+    tau_max: f64,
+    broadcast_extension: u32,
+) -> Result<DlmpcSetup, ControllerError> {
     let (model, _) = auv
         .params()
         .map_err(|e| ControllerError::invalid("model", e))?;
@@ -111,16 +129,21 @@ pub fn problem(section: &DlmpcSection, agent: &AgentSetup) -> Result<DlmpcSetup,
     Ok(DlmpcSetup {
         model,
         model_substeps: section.model_substeps,
+        model_integrator: section.model_integrator,
         mode: section.mode,
         use_observer: section.use_observer,
         collision_avoidance: section.collision_avoidance,
         horizon: section.horizon as u32,
-        tau_max: agent.input_bound_inf,
+        tau_max,
         reference: section.reference,
         formation,
         weight_formation: vectors.weight_formation,
         weight_tracking: vectors.weight_tracking,
         weight_input: vectors.weight_input,
+        weight_formation_terminal: vectors.weight_formation_terminal,
+        weight_tracking_terminal: vectors.weight_tracking_terminal,
+        collision_at_terminal: section.collision_at_terminal,
+        assumed_trajectory: section.assumed_trajectory,
         collision_gamma: section.collision_gamma,
         collision_smoothness: section.collision_smoothness,
         safety_radius: section.safety_radius,
@@ -130,6 +153,6 @@ pub fn problem(section: &DlmpcSection, agent: &AgentSetup) -> Result<DlmpcSetup,
         observer_gains: vectors.observer_gains,
         observer_substeps: section.observer_substeps,
         scp_max_iterations: section.scp_max_iterations,
-        broadcast_extension: agent.broadcast_extension,
+        broadcast_extension,
     })
 }

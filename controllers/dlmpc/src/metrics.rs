@@ -1,5 +1,5 @@
-//! Chapter 5 results: formation-tracking MSE (THESIS-NOTES note 7), inter-AUV distances,
-//! divergence, and the series only the agents know (Lyapunov function, ESO estimate) next to
+//! Chapter 5 results: formation-tracking MSE both ways ([`crate::mse`]), inter-AUV distances
+//! (closest approach per pair and when, ticks below the safety distance `2R`), divergence, and the series only the agents know (Lyapunov function, ESO estimate) next to
 //! what only the plant knows (the true current), as CSVs and figures.
 
 use std::collections::BTreeMap;
@@ -10,44 +10,9 @@ use figures::Series;
 use kind::{KindError, RunView, TrajectoryRecord};
 use serde_json::{json, Map, Value};
 
-use crate::auv::wrap_angle;
 use crate::diagnostics::{decode_all, Reported};
+use crate::mse::{authors_mse, mse, tracking_errors};
 use crate::params::DlmpcSection;
-use crate::setup::reference_at;
-
-/// Mean over the run and the AUVs of the squared tracking error per axis (note 7).
-pub fn mse(spec: &DlmpcSection, rows: &[TrajectoryRecord]) -> [f64; 3] {
-    let errors = tracking_errors(spec, rows);
-    let count = errors.len() as f64;
-    std::array::from_fn(|axis| {
-        if errors.is_empty() {
-            f64::NAN
-        } else {
-            errors.iter().map(|e| e.state[axis].powi(2)).sum::<f64>() / count
-        }
-    })
-}
-
-/// The tracking errors `(x - x_ir, y - y_ir, wrap_angle(psi - psi_r))` as records, for the
-/// stacked figure (thesis Figure 5.9).
-fn tracking_errors(spec: &DlmpcSection, rows: &[TrajectoryRecord]) -> Vec<TrajectoryRecord> {
-    let offsets: BTreeMap<u16, [f64; 2]> = spec.offsets().into_iter().collect();
-    let leader = spec.reference;
-    rows.iter()
-        .filter(|r| r.state.len() >= 3)
-        .filter_map(|r| {
-            let p = reference_at(&leader, r.time_s, *offsets.get(&r.vessel)?);
-            Some(TrajectoryRecord {
-                state: vec![
-                    r.state[0] - p.eta[0],
-                    r.state[1] - p.eta[1],
-                    wrap_angle(r.state[2] - p.eta[2]),
-                ],
-                ..r.clone()
-            })
-        })
-        .collect()
-}
 
 /// Per tick, the distance of every pair of AUVs: `(tick, (i, j), distance)`.
 fn pair_distances(rows: &[TrajectoryRecord]) -> Vec<(u64, (u16, u16), f64)> {
@@ -72,11 +37,42 @@ fn pair_distances(rows: &[TrajectoryRecord]) -> Vec<(u64, (u16, u16), f64)> {
     out
 }
 
+/// Per pair `"i-j"`: the closest approach, the first tick it happened at, and how many ticks
+/// the pair was closer than `safety_m`.
+fn closest_approaches(
+    distances: &[(u64, (u16, u16), f64)],
+    safety_m: f64,
+    dt: f64,
+) -> BTreeMap<String, Value> {
+    let mut by_pair: BTreeMap<(u16, u16), (f64, u64, usize)> = BTreeMap::new();
+    for &(tick, pair, d) in distances {
+        let entry = by_pair.entry(pair).or_insert((f64::INFINITY, tick, 0));
+        if d < entry.0 {
+            (entry.0, entry.1) = (d, tick);
+        }
+        entry.2 += usize::from(d < safety_m);
+    }
+    by_pair
+        .into_iter()
+        .map(|((i, j), (d, tick, below))| {
+            let value = json!({
+                "distance_m": d,
+                "tick": tick,
+                "time_s": tick as f64 * dt,
+                "ticks_below_safety_distance": below,
+            });
+            (format!("{i}-{j}"), value)
+        })
+        .collect()
+}
+
 /// The Chapter 5 entries of `summary.json`'s `metrics`.
 pub fn metrics(spec: &DlmpcSection, run: &RunView<'_>) -> Map<String, Value> {
     let rows = run.trajectories;
+    let dt = run.fleet.sampling_period_s;
     let (diagnostics, _) = decode_all(run.diagnostics);
     let [mse_x, mse_y, mse_psi] = mse(spec, rows);
+    let authors = authors_mse(spec, rows, &diagnostics, dt);
     let distances = pair_distances(rows);
     let two_r = 2.0 * spec.safety_radius;
     let min_distance = distances.iter().map(|d| d.2).fold(f64::INFINITY, f64::min);
@@ -106,6 +102,12 @@ pub fn metrics(spec: &DlmpcSection, run: &RunView<'_>) -> Map<String, Value> {
         "mse_x": mse_x,
         "mse_y": mse_y,
         "mse_psi": mse_psi,
+        "mse_authors_x": authors.value[0],
+        "mse_authors_y": authors.value[1],
+        "mse_authors_psi": authors.value[2],
+        "mse_authors_samples": authors.samples,
+        "mse_authors_scores": authors.scored.label(),
+        "closest_approach_by_pair": closest_approaches(&distances, two_r, dt),
         "min_pair_distance_m": if min_distance.is_finite() { min_distance } else { 0.0 },
         "min_distance_by_pair_m": by_pair,
         "collision_ticks": close_ticks.len(),
@@ -254,6 +256,7 @@ mod tests {
             values: DlmpcDiagnostics {
                 lyapunov,
                 disturbance_estimate: vec![0.0; 3],
+                position_estimate: vec![0.0; 3],
                 lyapunov_rate_applied: 0.0,
                 lyapunov_rate_auxiliary: 0.0,
                 iterations: 0,

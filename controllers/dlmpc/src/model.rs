@@ -12,7 +12,7 @@ use models::{Advanced, ModelDisturbance, PeriodInput, Quantity, VesselModel};
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use crate::auv::{no_current, ocean_current_5_31, AuvParams, AuvState, Vec3};
+use crate::auv::{no_current, ocean_current_5_31, AuvParams, AuvState, Integrator, Vec3};
 use crate::params::{fixed, non_negative};
 
 /// The name a vessel's `disturbance.kind` gives the current (5.31).
@@ -36,7 +36,8 @@ static INPUTS: [Quantity; 3] = [
 ];
 
 /// `[model] kind = "auv_3dof"`: `M = diag(m - X_u', m - Y_v', I_z - N_r')` must be positive,
-/// damping coefficients `>= 0`, `substeps` in `1..=10000` (default 10).
+/// damping coefficients `>= 0`, `substeps` in `1..=10000` (default 10), `integrator` `"rk4"`
+/// (default) or `"euler"`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AuvSection {
@@ -52,6 +53,10 @@ pub struct AuvSection {
     pub quadratic_damping: Vec<f64>,
     #[serde(default)]
     pub substeps: Option<u32>,
+    /// How the plant integrates each sub-step; `"euler"` with `substeps = 1` is the book
+    /// companion code's plant.
+    #[serde(default)]
+    pub integrator: Integrator,
 }
 
 impl AuvSection {
@@ -105,8 +110,13 @@ impl ModelKind for AuvKind {
         _: Option<&Self::Vessel>,
         _sampling_period_s: f64,
     ) -> Result<Box<dyn VesselModel>, FieldError> {
+        let integrator = params.integrator;
         let (params, substeps) = params.params()?;
-        Ok(Box::new(AuvModel { params, substeps }))
+        Ok(Box::new(AuvModel {
+            params,
+            substeps,
+            integrator,
+        }))
     }
 }
 
@@ -115,6 +125,7 @@ impl ModelKind for AuvKind {
 pub struct AuvModel {
     pub params: AuvParams,
     pub substeps: u32,
+    pub integrator: Integrator,
 }
 
 impl VesselModel for AuvModel {
@@ -128,7 +139,8 @@ impl VesselModel for AuvModel {
 
     /// The nominal model: an additive disturbance is not meaningful for the AUV.
     fn step(&self, x: &DVector<f64>, u: &DVector<f64>, _w: &DVector<f64>, dt: f64) -> DVector<f64> {
-        step(&self.params, self.substeps, x, u, 0.0, dt, false).0
+        let stepping = (self.integrator, self.substeps);
+        step(&self.params, stepping, x, u, (0.0, dt), false).0
     }
 
     /// With the current (5.31) evaluated at every stage, or without any disturbance; logs the
@@ -142,7 +154,8 @@ impl VesselModel for AuvModel {
     ) -> Advanced {
         let with_current = matches!(disturbance, ModelDisturbance::Own(OCEAN_CURRENT));
         let u = input.nominal();
-        let (next, current) = step(&self.params, self.substeps, x, u, time_s, dt, with_current);
+        let stepping = (self.integrator, self.substeps);
+        let (next, current) = step(&self.params, stepping, x, u, (time_s, dt), with_current);
         Advanced {
             next,
             disturbance: Some(current),
@@ -192,11 +205,10 @@ pub fn diverged(x: &DVector<f64>) -> bool {
 /// One tick of the AUV; returns the next state and the current at the tick's start (logged).
 pub fn step(
     params: &AuvParams,
-    substeps: u32,
+    (integrator, substeps): (Integrator, u32),
     x: &DVector<f64>,
     tau: &DVector<f64>,
-    time_s: f64,
-    dt: f64,
+    (time_s, dt): (f64, f64),
     with_current: bool,
 ) -> (DVector<f64>, DVector<f64>) {
     let state: AuvState = std::array::from_fn(|i| x[i]);
@@ -206,7 +218,7 @@ pub fn step(
     } else {
         no_current
     };
-    let next = params.integrate(&state, &input, time_s, dt, substeps, current);
+    let next = params.advance(integrator, &state, &input, (time_s, dt), substeps, current);
     (
         DVector::from_column_slice(&next),
         DVector::from_column_slice(&current(time_s, &state)),
@@ -222,8 +234,9 @@ mod tests {
         let x = DVector::from_vec(vec![0.0, 2.0, 1.57, 0.5, 0.0, 0.0]);
         let tau = DVector::zeros(3);
         let p = AuvParams::FALCON;
-        let (calm, w0) = step(&p, 10, &x, &tau, 1.0, 0.1, false);
-        let (rough, w) = step(&p, 10, &x, &tau, 1.0, 0.1, true);
+        let rk4 = (Integrator::Rk4, 10);
+        let (calm, w0) = step(&p, rk4, &x, &tau, (1.0, 0.1), false);
+        let (rough, w) = step(&p, rk4, &x, &tau, (1.0, 0.1), true);
         assert_eq!(w0, DVector::zeros(3));
         // (5.31) at u = 0.5, v = r = 0, t = 1: [0.3 sin 0.7, 0.15 + 0.2 sin 0.6, -0.2 sin 0.9].
         assert!((w[1] - (0.15 + 0.2 * 0.6f64.sin())).abs() < 1e-12);

@@ -5,6 +5,7 @@ use kind::section::{in_range, positive};
 use kind::{FieldError, Fleet, ModelKind};
 use serde::{Deserialize, Serialize};
 
+use crate::auv::Integrator;
 use crate::model::{AuvKind, MAX_SUBSTEPS};
 
 /// Largest prediction horizon `N` a file may give.
@@ -20,6 +21,21 @@ pub enum DlmpcMode {
     Mpc,
     /// The auxiliary law (5.18) alone.
     Auxiliary,
+}
+
+/// How a neighbour's broadcast `x_j(k | t_s)`, `k = 0, 1, ...`, sent at tick `t_s`, is laid
+/// over this step's horizon `t + k delta`, `k = 1..=N`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AssumedTrajectory {
+    /// Shifted by its age, `x_j(t - t_s + k | t_s)`: each predicted state at the time it
+    /// predicts (Section 5.3.2.2).
+    #[default]
+    Shifted,
+    /// As sent, `x_j(k | t_s)` whatever its age: the book companion scripts (`I_1.m`,
+    /// `I_2.m`) compare their step `k` with the `k`-th state a neighbour sent, also when it was
+    /// sent a step earlier.
+    AsSent,
 }
 
 /// The virtual leader (5.30): `x_r = speed t`, `y_r = amplitude sin(omega t + phase)`; `speed > 0`
@@ -60,12 +76,32 @@ pub struct DlmpcSection {
     pub reference: SineReference,
     /// Exactly one offset per vessel of the fleet.
     pub formation: Vec<FormationEntry>,
+    /// How the predictions integrate each sub-step, `"rk4"` (default) or `"euler"` (with
+    /// `model_substeps = 1`, the book companion code's predictions).
+    #[serde(default)]
+    pub model_integrator: Integrator,
     /// Diagonals of `Q_i` (formation, six numbers >= 0), `Q'_i` (tracking, six >= 0), `R_i`
     /// (input, three > 0).
     pub weight_formation: Vec<f64>,
     pub weight_tracking: Vec<f64>,
     pub weight_input: Vec<f64>,
-    /// Collision cost (5.23): `Gamma >= 0`, smoothness `k > 0`, safety radius `R > 0`.
+    /// The same two state weights at the last predicted state `x(t_k + T)` (the companion
+    /// scripts' `Q_f`, which in `I_2.m` weighs the whole formation state there); absent, the
+    /// running weights.
+    #[serde(default)]
+    pub weight_formation_terminal: Option<Vec<f64>>,
+    #[serde(default)]
+    pub weight_tracking_terminal: Option<Vec<f64>>,
+    /// Whether the collision cost is charged at the last predicted state too (default true;
+    /// the companion script `I_2.m` charges it at steps `1..N-1` only).
+    #[serde(default = "charged")]
+    pub collision_at_terminal: bool,
+    /// How neighbours' broadcasts are laid over the horizon (default `"shifted"`).
+    #[serde(default)]
+    pub assumed_trajectory: AssumedTrajectory,
+    /// Collision cost (5.23), `Gamma / (1 + exp(k (d - 2R)))`: `Gamma >= 0`, smoothness
+    /// `k > 0`, safety radius `R > 0`; the companion scripts' `1e4 / (1 + exp(10 d - 6))` is
+    /// `Gamma = 1e4`, `k = 10`, `R = 0.3`. `2R` is also the safety distance the metrics count.
     pub collision_gamma: f64,
     pub collision_smoothness: f64,
     pub safety_radius: f64,
@@ -86,6 +122,8 @@ pub struct DlmpcSection {
 pub struct Vectors {
     pub weight_formation: [f64; 6],
     pub weight_tracking: [f64; 6],
+    pub weight_formation_terminal: [f64; 6],
+    pub weight_tracking_terminal: [f64; 6],
     pub weight_input: [f64; 3],
     pub gain_kp: [f64; 3],
     pub gain_kd: [f64; 3],
@@ -95,6 +133,10 @@ pub struct Vectors {
 
 fn f(name: &str) -> String {
     format!("controller.{name}")
+}
+
+fn charged() -> bool {
+    true
 }
 
 impl DlmpcSection {
@@ -107,9 +149,25 @@ impl DlmpcSection {
                 "must satisfy k1 k2 > k3 (Hurwitz ESO error dynamics (5.16))",
             ));
         }
+        let weight_formation = non_negative::<6>(&self.weight_formation, &f("weight_formation"))?;
+        let weight_tracking = non_negative::<6>(&self.weight_tracking, &f("weight_tracking"))?;
+        let terminal = |given: &Option<Vec<f64>>, name: &str, running: [f64; 6]| match given {
+            Some(values) => non_negative::<6>(values, &f(name)),
+            None => Ok(running),
+        };
         Ok(Vectors {
-            weight_formation: non_negative::<6>(&self.weight_formation, &f("weight_formation"))?,
-            weight_tracking: non_negative::<6>(&self.weight_tracking, &f("weight_tracking"))?,
+            weight_formation_terminal: terminal(
+                &self.weight_formation_terminal,
+                "weight_formation_terminal",
+                weight_formation,
+            )?,
+            weight_tracking_terminal: terminal(
+                &self.weight_tracking_terminal,
+                "weight_tracking_terminal",
+                weight_tracking,
+            )?,
+            weight_formation,
+            weight_tracking,
             weight_input: strictly_positive::<3>(&self.weight_input, &f("weight_input"))?,
             gain_kp: strictly_positive::<3>(&self.gain_kp, &f("gain_kp"))?,
             gain_kd: strictly_positive::<3>(&self.gain_kd, &f("gain_kd"))?,
@@ -146,12 +204,7 @@ pub fn validate(section: &DlmpcSection, fleet: &Fleet) -> Result<(), FieldError>
     )?;
     formation(section, fleet)?;
     section.vectors()?;
-    all::<1>(
-        &[section.collision_gamma],
-        &f("collision_gamma"),
-        |v| v >= 0.0,
-        ">= 0",
-    )?;
+    non_negative::<1>(&[section.collision_gamma], &f("collision_gamma"))?;
     positive(section.collision_smoothness, &f("collision_smoothness"))?;
     positive(section.safety_radius, &f("safety_radius"))?;
     in_range(
@@ -194,11 +247,21 @@ pub(crate) fn non_negative<const N: usize>(
     values: &[f64],
     field: &str,
 ) -> Result<[f64; N], FieldError> {
-    all(values, field, |v| v >= 0.0, ">= 0")
+    all(
+        values,
+        field,
+        |v| v.is_finite() && v >= 0.0,
+        ">= 0 and finite",
+    )
 }
 
 fn strictly_positive<const N: usize>(values: &[f64], field: &str) -> Result<[f64; N], FieldError> {
-    all(values, field, |v| v > 0.0, "> 0")
+    all(
+        values,
+        field,
+        |v| v.is_finite() && v > 0.0,
+        "> 0 and finite",
+    )
 }
 
 /// Exactly one offset per vessel of the fleet, sorted by id.

@@ -4,8 +4,8 @@
 
 use msgs::VesselId;
 
-use crate::auv::{AuvParams, Vec3};
-pub use crate::params::{DlmpcMode, SineReference};
+use crate::auv::{AuvParams, Integrator, Vec3};
+pub use crate::params::{AssumedTrajectory, DlmpcMode, SineReference};
 
 /// `p_i - p_r -> d_ir` for one vessel.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -18,8 +18,9 @@ pub struct FormationOffset {
 #[derive(Debug, Clone, PartialEq)]
 pub struct DlmpcSetup {
     pub model: AuvParams,
-    /// RK4 sub-steps of the predictions per sampling period.
+    /// Sub-steps of the predictions per sampling period and how each is integrated.
     pub model_substeps: u32,
+    pub model_integrator: Integrator,
     pub mode: DlmpcMode,
     /// With the ESO, the auxiliary law subtracts the estimated current; without, it uses zero.
     pub use_observer: bool,
@@ -35,6 +36,12 @@ pub struct DlmpcSetup {
     pub weight_formation: [f64; 6],
     pub weight_tracking: [f64; 6],
     pub weight_input: Vec3,
+    /// The state weights at the last predicted state.
+    pub weight_formation_terminal: [f64; 6],
+    pub weight_tracking_terminal: [f64; 6],
+    /// Whether the collision cost is charged at the last predicted state too.
+    pub collision_at_terminal: bool,
+    pub assumed_trajectory: AssumedTrajectory,
     /// Collision cost (5.23): `Gamma`, smoothness `k_i`, safety radius `R`.
     pub collision_gamma: f64,
     pub collision_smoothness: f64,

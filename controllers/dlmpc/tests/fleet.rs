@@ -1,7 +1,7 @@
 //! Chapter 5 end to end, each run a fleet of real processes (coordinator, plant, three AUV
-//! agents) over iceoryx2. Cost: eight fleet runs of 150 ticks (DLMPC runs take 1-3 s of wall
+//! agents) over iceoryx2. Cost: ten fleet runs of 150 ticks (DLMPC runs take 1-3 s of wall
 //! time each on two cores, auxiliary-law runs well under a second), plus one that diverges at
-//! its first tick; the four tests run in parallel, about 10 s in all on two cores once the
+//! its first tick; the five tests run in parallel, about 15 s in all on two cores once the
 //! binaries are built (the first test builds them in release mode).
 //!
 //! What the thesis states and this implementation does NOT reproduce is checked as measured,
@@ -29,6 +29,39 @@ fn metric(summary: &Value, key: &str) -> f64 {
 
 fn mse(summary: &Value) -> [f64; 3] {
     ["mse_x", "mse_y", "mse_psi"].map(|k| metric(summary, k))
+}
+
+fn authors_mse(summary: &Value) -> [f64; 3] {
+    ["mse_authors_x", "mse_authors_y", "mse_authors_psi"].map(|k| metric(summary, k))
+}
+
+/// The companion's plotting formula by hand from `trajectories.csv`: per tick the sum over the
+/// AUVs of the squared error to `x_r = 0.5 t`, `y_r = sin(0.5 t + pi/2)`, `psi_r =
+/// atan2(0.5 cos(0.5 t + pi/2), 0.5)` shifted by `d_1r = (0, 1)`, `d_2r = (0, -1)`,
+/// `d_3r = (-1, 0)`, heading not wrapped; then the mean over the ticks.
+fn authors_mse_by_hand(out: &Path) -> ([f64; 3], usize) {
+    let offsets = [(0.0, 1.0), (0.0, -1.0), (-1.0, 0.0)];
+    let mut by_tick: BTreeMap<u64, [f64; 3]> = BTreeMap::new();
+    for row in csv(&out.join("trajectories.csv")) {
+        let t = number(&row, "time_s");
+        let vessel: usize = row["vessel"].parse().expect("vessel");
+        let (dx, dy) = offsets[vessel - 1];
+        let reference = [
+            0.5 * t + dx,
+            (0.5 * t + std::f64::consts::FRAC_PI_2).sin() + dy,
+            (0.5 * (0.5 * t + std::f64::consts::FRAC_PI_2).cos()).atan2(0.5),
+        ];
+        let sums = by_tick
+            .entry(row["tick"].parse().expect("tick"))
+            .or_default();
+        for (axis, key) in ["x1", "x2", "x3"].iter().enumerate() {
+            sums[axis] += (number(&row, key) - reference[axis]).powi(2);
+        }
+    }
+    let n = by_tick.len();
+    let mean =
+        std::array::from_fn(|axis| by_tick.values().map(|s| s[axis]).sum::<f64>() / n as f64);
+    (mean, n)
 }
 
 fn number(row: &BTreeMap<String, String>, key: &str) -> f64 {
@@ -126,6 +159,53 @@ fn collision_cost_keeps_two_r_with_and_without_the_current() {
         pair(&ca)
     );
     assert!(max_applied_input(&ca_out) <= TAU_MAX);
+    assert_no_leftovers(&prefix);
+}
+
+/// The book companion's test 1 (`I_1.m`, `I_2.m`) on the scripts' own settings, each run a
+/// fleet of processes. What a fleet shows is asserted as measured (docs/ch5.md): see the
+/// numbers there and `tests/peer_loop.rs` for the scripts' sequential loop in one process.
+#[test]
+fn companion_test_1_on_the_scripts_settings() {
+    let prefix = unique_prefix("ch5peer");
+    let scratch = Scratch::new("ch5peer");
+    let (no_ca, no_ca_out) = run_completed("ch5-peer-test1-no-ca", &prefix, &scratch);
+    let (ca, ca_out) = run_completed("ch5-peer-test1-ca", &prefix, &scratch);
+    for s in [&no_ca, &ca] {
+        assert_eq!(metric(s, "safety_distance_m"), 0.6);
+    }
+    let closest = |s: &Value| {
+        let pair = &s["metrics"]["closest_approach_by_pair"]["2-3"];
+        (
+            pair["distance_m"].as_f64().expect("distance"),
+            pair["ticks_below_safety_distance"].as_u64().expect("ticks"),
+        )
+    };
+    let ((d_no_ca, below_no_ca), (d_ca, below_ca)) = (closest(&no_ca), closest(&ca));
+    eprintln!("2-3 closest: without the cost {d_no_ca} m ({below_no_ca} ticks < 0.6 m), with {d_ca} m ({below_ca})");
+    // What the companion code shows on its settings: without the cost AUVs 2 and 3 come closer
+    // than 2R = 0.6 m, with it never.
+    assert!(
+        d_no_ca < 0.6 && below_no_ca > 0,
+        "without the cost: {d_no_ca} m"
+    );
+    assert!(d_ca >= 0.6 && below_ca == 0, "with the cost: {d_ca} m");
+    assert_eq!(metric(&ca, "collision_ticks"), 0.0);
+    // The summary's authors' MSE is the formula computed by hand from the plant's log.
+    for (s, out) in [(&no_ca, &no_ca_out), (&ca, &ca_out)] {
+        let (by_hand, samples) = authors_mse_by_hand(out);
+        // The plant logs the 150 ticks t = 0..14.9 s (the script's 151 samples add t = 15 s).
+        assert_eq!(samples, 150);
+        assert_eq!(metric(s, "mse_authors_samples"), 150.0);
+        let reported = authors_mse(s);
+        for axis in 0..3 {
+            assert!(
+                (reported[axis] - by_hand[axis]).abs() <= 1e-9 * by_hand[axis].max(1e-12),
+                "axis {axis}: {reported:?} vs {by_hand:?}"
+            );
+        }
+        assert!(max_applied_input(out) <= TAU_MAX);
+    }
     assert_no_leftovers(&prefix);
 }
 

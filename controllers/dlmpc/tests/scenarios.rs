@@ -48,3 +48,55 @@ fn table_5_1_scenarios_carry_the_printed_parameters() {
     let spec = dlmpc(&t1);
     assert!(!spec.collision_avoidance && spec.mode == DlmpcMode::Mpc);
 }
+
+/// The companion scenarios carry `I_1.m`'s and `I_2.m`'s own settings.
+#[test]
+fn companion_scenarios_carry_the_scripts_settings() {
+    use dlmpc::auv::Integrator;
+    use dlmpc::AssumedTrajectory;
+    for name in ["ch5-peer-test1-no-ca", "ch5-peer-test1-ca"] {
+        let s = load(name);
+        let auv: AuvSection = kind::decode_params(&s.model.model.params).expect("its own bytes");
+        assert_eq!(
+            (auv.integrator, auv.params().expect("valid").1),
+            (Integrator::Euler, 1)
+        );
+        let spec = dlmpc(&s);
+        assert_eq!((spec.horizon, spec.model_substeps), (4, 1));
+        assert_eq!(spec.model_integrator, Integrator::Euler);
+        assert_eq!(spec.assumed_trajectory, AssumedTrajectory::AsSent);
+        assert!(!spec.use_observer);
+        assert_eq!(spec.weight_input, vec![1e-3, 1e-3, 1e-2]);
+        // 1e4 / (1 + exp(10 d - 6)): k (d - 2R) = 10 d - 6.
+        assert_eq!(
+            (
+                spec.collision_gamma,
+                spec.collision_smoothness,
+                spec.safety_radius
+            ),
+            (1e4, 10.0, 0.3)
+        );
+        let speeds: Vec<f64> = s.vessels.iter().map(|v| v.initial_state[3]).collect();
+        assert_eq!(speeds, vec![0.4, 0.6, 0.7]);
+        for v in &s.vessels {
+            assert_eq!(v.neighbours.len(), 2, "vessel {} hears the other two", v.id);
+            assert_eq!(v.disturbance, DisturbanceSpec::None);
+        }
+        let position = spec.weight_tracking[0];
+        let vectors = spec.vectors().expect("valid");
+        if spec.collision_avoidance {
+            assert_eq!(position, 1e3);
+            assert_eq!(
+                vectors.weight_formation_terminal,
+                [1e3, 1e3, 1e2, 1e2, 1e2, 1e2]
+            );
+            assert!(!spec.collision_at_terminal);
+        } else {
+            assert_eq!(position, 1e4);
+            assert_eq!(
+                vectors.weight_formation_terminal,
+                [1e4, 1e4, 0.0, 0.0, 0.0, 0.0]
+            );
+        }
+    }
+}

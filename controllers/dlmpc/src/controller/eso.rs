@@ -37,6 +37,11 @@ impl Observer {
         [self.estimate[6], self.estimate[7], self.estimate[8]]
     }
 
+    /// The estimate `eta_hat = (x, y, psi)`.
+    pub fn position(&self) -> Vec3 {
+        [self.estimate[0], self.estimate[1], self.estimate[2]]
+    }
+
     /// Takes the measurement at `t_k`; `applied` is the input held over `[t_{k-1}, t_k]`.
     /// The first call initialises `eta_hat = eta`, `mu_hat = R nu`, `w_hat = 0`.
     pub fn update(&mut self, model: &AuvParams, measured: &AuvState, dt: f64) {

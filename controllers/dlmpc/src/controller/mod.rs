@@ -21,6 +21,7 @@
 mod backstepping;
 mod eso;
 mod scp;
+mod stage;
 
 #[cfg(test)]
 mod tests;
@@ -30,7 +31,7 @@ use std::time::Instant;
 
 use crate::auv::{AuvState, Vec3};
 use crate::diagnostics::DlmpcDiagnostics;
-use crate::setup::{DlmpcMode, DlmpcSetup};
+use crate::setup::{AssumedTrajectory, DlmpcMode, DlmpcSetup};
 use nalgebra::DVector;
 
 use crate::setup::reference_at;
@@ -83,17 +84,21 @@ impl Dlmpc {
         let config = ScpConfig {
             model: s.model,
             substeps: s.model_substeps.max(1),
+            integrator: s.model_integrator,
             dt: params.sampling_period_s,
             horizon: s.horizon as usize,
             tau_max: s.tau_max,
             weight_formation: s.weight_formation,
             weight_tracking: s.weight_tracking,
             weight_input: s.weight_input,
+            weight_formation_terminal: s.weight_formation_terminal,
+            weight_tracking_terminal: s.weight_tracking_terminal,
             collision: s.collision_avoidance.then_some((
                 s.collision_gamma,
                 s.collision_smoothness,
                 s.safety_radius,
             )),
+            collision_at_terminal: s.collision_at_terminal,
             max_iterations: s.scp_max_iterations.max(1),
         };
         Ok(Self {
@@ -136,8 +141,8 @@ impl Dlmpc {
             .collect()
     }
 
-    /// Neighbours' assumed trajectories at this tick: each broadcast shifted by its age, the
-    /// last state held if it runs out.
+    /// Neighbours' assumed trajectories at this tick: each broadcast shifted by its age (or
+    /// as sent, `assumed_trajectory = "as_sent"`), the last state held if it runs out.
     fn neighbour_paths(
         &self,
         ctx: &StepContext<'_>,
@@ -162,6 +167,10 @@ impl Dlmpc {
                         now_tick: ctx.tick,
                     },
                 )? as usize;
+                let age = match self.params.setup.assumed_trajectory {
+                    AssumedTrajectory::Shifted => age,
+                    AssumedTrajectory::AsSent => 0,
+                };
                 let states = (0..=self.horizon())
                     .map(|k| {
                         let x = &n.states[(age + k).min(n.states.len() - 1)];
@@ -197,6 +206,7 @@ impl Dlmpc {
         self.diagnostics = Some(DlmpcDiagnostics {
             lyapunov: 0.0,
             disturbance_estimate: vec![0.0; 3],
+            position_estimate: Vec::new(),
             lyapunov_rate_applied: 0.0,
             lyapunov_rate_auxiliary: 0.0,
             iterations: 0,
@@ -314,7 +324,8 @@ impl Controller for Dlmpc {
         };
         let plan_finite = finite(plan.iter().flatten().copied())
             && finite([law.lyapunov, law.rate(&plan[0]), law.rate(&auxiliary), cost])
-            && finite(estimate);
+            && finite(estimate)
+            && finite(self.observer.position());
         if !plan_finite {
             return Ok(self.diverged_outcome(started));
         }
@@ -326,6 +337,7 @@ impl Controller for Dlmpc {
         self.diagnostics = Some(DlmpcDiagnostics {
             lyapunov: law.lyapunov,
             disturbance_estimate: estimate.to_vec(),
+            position_estimate: self.observer.position().to_vec(),
             lyapunov_rate_applied: law.rate(&plan[0]),
             lyapunov_rate_auxiliary: law.rate(&auxiliary),
             iterations,

@@ -16,15 +16,17 @@
 //! stability row keep their sparsity; each iteration only writes `P`, `q`, `A`'s stability row
 //! and `b`. (Chordal decomposition exists only with clarabel's `sdp` feature, not enabled here.)
 
-use crate::auv::{no_current, wrap_angle, AuvParams, AuvState, Vec3};
+use crate::auv::{no_current, AuvParams, AuvState, Integrator, Vec3};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SupportedConeT,
 };
-use nalgebra::{DMatrix, DVector, Matrix6, SMatrix};
+use nalgebra::{DMatrix, DVector};
 use numerics::sparse::Triplets;
 
 use kind::controller::SolveStatus;
+
+use super::stage::{formation_residual, jacobians, quad, tracking_residual};
 
 /// Trust-region radius in units of `tau_max`: the first step may move an input by 20 %.
 const INITIAL_RADIUS: f64 = 0.2;
@@ -37,15 +39,53 @@ const STEP_TOLERANCE: f64 = 1e-4;
 pub struct ScpConfig {
     pub model: AuvParams,
     pub substeps: u32,
+    pub integrator: Integrator,
     pub dt: f64,
     pub horizon: usize,
     pub tau_max: f64,
     pub weight_formation: [f64; 6],
     pub weight_tracking: [f64; 6],
     pub weight_input: Vec3,
+    /// The two state weights at the last predicted state `k = N`.
+    pub weight_formation_terminal: [f64; 6],
+    pub weight_tracking_terminal: [f64; 6],
     /// `(Gamma, k, R)` when the collision cost is on.
     pub collision: Option<(f64, f64, f64)>,
+    /// Whether the collision cost is charged at `k = N` too.
+    pub collision_at_terminal: bool,
     pub max_iterations: u32,
+}
+
+impl ScpConfig {
+    /// `(tracking, formation)` weights of predicted state `k` (1..=N).
+    pub fn state_weights(&self, k: usize) -> (&[f64; 6], &[f64; 6]) {
+        if k == self.horizon {
+            (
+                &self.weight_tracking_terminal,
+                &self.weight_formation_terminal,
+            )
+        } else {
+            (&self.weight_tracking, &self.weight_formation)
+        }
+    }
+
+    /// The collision cost's `(Gamma, k, R)` at predicted state `k`, if it is charged there.
+    pub fn collision_at(&self, k: usize) -> Option<(f64, f64, f64)> {
+        self.collision
+            .filter(|_| k < self.horizon || self.collision_at_terminal)
+    }
+
+    /// One sampling period of the nominal model (5.25b).
+    pub fn predict(&self, x: &AuvState, tau: &Vec3) -> AuvState {
+        self.model.advance(
+            self.integrator,
+            x,
+            tau,
+            (0.0, self.dt),
+            self.substeps,
+            no_current,
+        )
+    }
 }
 
 /// One neighbour's assumed trajectory over the horizon and the desired offset `d_ij`.
@@ -137,10 +177,7 @@ impl Scp {
         for k in 0..plan.len() + extra {
             let tau = plan.get(k).copied().unwrap_or(last);
             let x = states[k];
-            states.push(
-                c.model
-                    .integrate(&x, &tau, 0.0, c.dt, c.substeps, no_current),
-            );
+            states.push(c.predict(&x, &tau));
         }
         states
     }
@@ -151,14 +188,12 @@ impl Scp {
         let mut total = 0.0;
         for k in 1..=c.horizon {
             let x = &states[k];
-            total += quad(
-                &tracking_residual(x, &data.reference[k]),
-                &c.weight_tracking,
-            );
+            let (tracking, formation) = c.state_weights(k);
+            total += quad(&tracking_residual(x, &data.reference[k]), tracking);
             for n in data.neighbours {
                 let xj = &n.states[k];
-                total += quad(&formation_residual(x, xj, n.offset), &c.weight_formation);
-                if let Some((gamma, smooth, radius)) = c.collision {
+                total += quad(&formation_residual(x, xj, n.offset), formation);
+                if let Some((gamma, smooth, radius)) = c.collision_at(k) {
                     let d = ((x[0] - xj[0]).powi(2) + (x[1] - xj[1]).powi(2)).sqrt();
                     total += gamma / (1.0 + (smooth * (d - 2.0 * radius)).exp());
                 }
@@ -284,22 +319,23 @@ impl Scp {
         self.propagate_sensitivities(plan, states);
         self.hessian.fill(0.0);
         self.gradient.fill(0.0);
-        let c = &self.config;
-        let (weight_tracking, weight_formation) = (c.weight_tracking, c.weight_formation);
         for (k, x) in states.iter().enumerate().skip(1) {
+            let (tracking, formation) = self.config.state_weights(k);
+            let (tracking, formation) = (*tracking, *formation);
             let residual = tracking_residual(x, &data.reference[k]);
-            self.add_quadratic(k, &residual, &weight_tracking);
+            self.add_quadratic(k, &residual, &tracking);
             for n in data.neighbours {
                 let residual = formation_residual(x, &n.states[k], n.offset);
-                self.add_quadratic(k, &residual, &weight_formation);
+                self.add_quadratic(k, &residual, &formation);
             }
         }
         self.add_input_cost(plan);
-        if let Some(collision) = self.config.collision {
-            for (k, x) in states.iter().enumerate().skip(1) {
-                for n in data.neighbours {
-                    self.add_collision_slope(k, x, &n.states[k], collision);
-                }
+        for (k, x) in states.iter().enumerate().skip(1) {
+            let Some(collision) = self.config.collision_at(k) else {
+                continue;
+            };
+            for n in data.neighbours {
+                self.add_collision_slope(k, x, &n.states[k], collision);
             }
         }
     }
@@ -453,54 +489,6 @@ fn project_onto_stability(tau: &mut Vec3, data: &StepData<'_>, tau_max: f64) -> 
     after <= 1e-9 * (1.0 + norm_sq.sqrt() * tau_max)
 }
 
-fn quad(residual: &[f64; 6], w: &[f64; 6]) -> f64 {
-    (0..6).map(|i| w[i] * residual[i] * residual[i]).sum()
-}
-
-/// `x_i - x_ir`, heading difference wrapped to (-pi, pi].
-pub fn tracking_residual(x: &AuvState, reference: &AuvState) -> [f64; 6] {
-    let mut r: [f64; 6] = std::array::from_fn(|i| x[i] - reference[i]);
-    r[2] = wrap_angle(r[2]);
-    r
-}
-
-/// `x_i - x_j^a - (d_ij, 0)`, heading difference wrapped.
-pub fn formation_residual(x: &AuvState, xj: &AuvState, offset: [f64; 2]) -> [f64; 6] {
-    let mut r: [f64; 6] = std::array::from_fn(|i| x[i] - xj[i]);
-    r[0] -= offset[0];
-    r[1] -= offset[1];
-    r[2] = wrap_angle(r[2]);
-    r
-}
-
-/// Forward-difference Jacobians of one sampling period of the nominal model.
-fn jacobians(c: &ScpConfig, x: &AuvState, tau: &Vec3) -> (Matrix6<f64>, SMatrix<f64, 6, 3>) {
-    let step =
-        |x: &AuvState, tau: &Vec3| c.model.integrate(x, tau, 0.0, c.dt, c.substeps, no_current);
-    let base = step(x, tau);
-    let mut a = Matrix6::zeros();
-    for j in 0..6 {
-        let h = 1e-6 * (1.0 + x[j].abs());
-        let mut xp = *x;
-        xp[j] += h;
-        let f = step(&xp, tau);
-        for i in 0..6 {
-            a[(i, j)] = (f[i] - base[i]) / h;
-        }
-    }
-    let mut b = SMatrix::<f64, 6, 3>::zeros();
-    for j in 0..3 {
-        let h = 1e-3 * (1.0 + tau[j].abs());
-        let mut tp = *tau;
-        tp[j] += h;
-        let f = step(x, &tp);
-        for i in 0..6 {
-            b[(i, j)] = (f[i] - base[i]) / h;
-        }
-    }
-    (a, b)
-}
-
 fn dense_upper(n: usize) -> (CscMatrix<f64>, Vec<f64>) {
     let mut upper = Triplets::default();
     for col in 0..n {
@@ -530,13 +518,17 @@ mod tests {
         ScpConfig {
             model: AuvParams::FALCON,
             substeps: 5,
+            integrator: Integrator::Rk4,
             dt: 0.1,
             horizon: 6,
             tau_max: 1000.0,
             weight_formation: [1e4, 1e4, 1e3, 10.0, 10.0, 10.0],
             weight_tracking: [1e4, 1e4, 1e3, 1e2, 1e2, 1e2],
             weight_input: [1e-3; 3],
+            weight_formation_terminal: [1e4, 1e4, 1e3, 10.0, 10.0, 10.0],
+            weight_tracking_terminal: [1e4, 1e4, 1e3, 1e2, 1e2, 1e2],
             collision: Some((1e4, 8.0, 0.25)),
+            collision_at_terminal: true,
             max_iterations: 8,
         }
     }

@@ -2,8 +2,8 @@
 //! controller, neighbours' broadcasts of the previous tick, the true model with the current
 //! (5.31). The end-to-end tests run the same scenarios as real processes.
 
-use crate::auv::{ocean_current_5_31, AuvParams};
-use crate::setup::{DlmpcMode, DlmpcSetup, FormationOffset, SineReference};
+use crate::auv::{ocean_current_5_31, AuvParams, Integrator};
+use crate::setup::{AssumedTrajectory, DlmpcMode, DlmpcSetup, FormationOffset, SineReference};
 use msgs::VesselId;
 use nalgebra::DVector;
 
@@ -18,6 +18,7 @@ pub(crate) fn thesis_setup(mode: DlmpcMode, use_observer: bool, collision: bool)
     DlmpcSetup {
         model: AuvParams::FALCON,
         model_substeps: 5,
+        model_integrator: Integrator::Rk4,
         mode,
         use_observer,
         collision_avoidance: collision,
@@ -37,6 +38,10 @@ pub(crate) fn thesis_setup(mode: DlmpcMode, use_observer: bool, collision: bool)
         weight_formation: [1e4, 1e4, 1e3, 10.0, 10.0, 10.0],
         weight_tracking: [1e4, 1e4, 1e3, 1e2, 1e2, 1e2],
         weight_input: [1e-3; 3],
+        weight_formation_terminal: [1e4, 1e4, 1e3, 10.0, 10.0, 10.0],
+        weight_tracking_terminal: [1e4, 1e4, 1e3, 1e2, 1e2, 1e2],
+        collision_at_terminal: true,
+        assumed_trajectory: AssumedTrajectory::Shifted,
         collision_gamma: 1e4,
         collision_smoothness: 8.0,
         safety_radius: 0.25,
