@@ -5,7 +5,7 @@
 //! scenario and seed (docs/ARCHITECTURE.md, Determinism), so any difference is a change of
 //! behaviour, never noise.
 //!
-//! Cost: the 21 reproduce fleets one after another, about 40 s of wall time on two cores once the
+//! Cost: the 23 reproduce fleets one after another, about 40 s of wall time on two cores once the
 //! binaries are built. `DMPC_GOLDEN_WRITE=1` rewrites the file instead of comparing: a
 //! deliberate change of results shows in that file's diff, which its commit must explain.
 
@@ -17,7 +17,7 @@ use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 
 /// The scenarios `fleet reproduce ch4`, `table-3.1`, `table-5.1` and `fig-6` run.
-const REPRODUCED: [&str; 21] = [
+const REPRODUCED: [&str; 23] = [
     "ch3-p-dmpc",
     "ch3-st-dmpc",
     "ch3-st-dmpc-d",
@@ -31,6 +31,8 @@ const REPRODUCED: [&str; 21] = [
     "ch5-test1-no-ca",
     "ch5-test1-ca",
     "ch5-test1-ca-dist",
+    "ch5-peer-test1-no-ca",
+    "ch5-peer-test1-ca",
     "ch5-test2-dlmpc-eso",
     "ch5-test2-dlmpc-noeso",
     "ch5-test2-aux-eso",
