@@ -232,8 +232,8 @@ fn report_text(outcomes: &BTreeMap<&str, Outcome>) -> String {
          the auxiliary law with the ESO is scored on the ESO's estimates `eta_hat`, every other \
          run on the plant's states; 150 samples t = 0..14.9 s (the script has 151, to t = 15 s: \
          the state after the last input is not a tick here). **Mean over AUVs**: the mean over the samples and the three AUVs, heading \
-         wrapped (about a third of the authors' value). The thesis's column is the authors' \
-         formula, so Δ compares with it.\n\n",
+         wrapped (about a third of the authors' value). The thesis's magnitudes fit the \
+         authors' formula, so Δ compares with that column.\n\n",
     );
     md.push_str("## Table 5.1\n\n| method | scenario | scored on | x [m²] thesis | x authors' | x mean over AUVs | y [m²] thesis | y authors' | y mean over AUVs | ψ [rad²] thesis | ψ authors' | ψ mean over AUVs | diverged | Δ authors' vs thesis (x / y / ψ) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (name, method, tx, ty, tp) in TABLE_5_1 {
