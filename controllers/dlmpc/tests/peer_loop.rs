@@ -232,3 +232,28 @@ fn the_avoidance_needs_the_cost_and_the_lower_position_weight() {
         "{found:?}"
     );
 }
+
+/// The auxiliary law alone (the scripts' `AUVa` runs) on the scripts' settings, at their
+/// starting speeds and at the printed 0.4 m/s: it brings AUVs 2 and 3 closer than 0.6 m at both
+/// (0.30 m at 0.4 m/s, where the companion code run under Octave gave 0.300 m, issue 27).
+#[test]
+fn the_auxiliary_law_alone_on_the_scripts_settings() {
+    let all = ["[2, 3]", "[1, 3]", "[1, 2]"];
+    let found = variants(
+        "ch5-peer-test1-no-ca",
+        &[
+            (
+                "auxiliary law",
+                "[controller]\nmode = \"auxiliary\"\n".into(),
+            ),
+            (
+                "auxiliary law, AUVs 2 and 3 at 0.4 m/s",
+                format!(
+                    "{}[controller]\nmode = \"auxiliary\"\n",
+                    vessels([0.4, 0.4], all)
+                ),
+            ),
+        ],
+    );
+    assert!(found.iter().all(|c| c.distance_m < 0.6), "{found:?}");
+}
