@@ -1,6 +1,7 @@
 //! Chapter 5 results: formation-tracking MSE both ways ([`crate::mse`]), inter-AUV distances
-//! (closest approach per pair and when, ticks below the safety distance `2R`), divergence, and the series only the agents know (Lyapunov function, ESO estimate) next to
-//! what only the plant knows (the true current), as CSVs and figures.
+//! (closest approach per pair and when, ticks below the safety distance `2R`), divergence, and
+//! the series only the agents know (Lyapunov function, ESO estimate) next to what only the
+//! plant knows (the true current), as CSVs and figures.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;

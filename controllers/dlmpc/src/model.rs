@@ -3,8 +3,9 @@
 //!
 //! The plant's choices: the ocean current (5.31) is the model's own disturbance
 //! `ocean_current_5_31`, evaluated at every RK4 stage from the stage's time and state (it depends
-//! on `u, v, r`); any other disturbance is ignored (the thesis's AUV has only the current); a
-//! state outside [`DIVERGENCE`] ends the run.
+//! on `u, v, r`; with `integrator = "euler"` at the start of each Euler step); any other
+//! disturbance is ignored (the thesis's AUV has only the current); a state outside
+//! [`DIVERGENCE`] ends the run.
 
 use kind::section::{in_range, positive};
 use kind::{FieldError, ModelKind};
