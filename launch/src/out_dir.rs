@@ -34,8 +34,10 @@ pub fn default_for(scenario: &str, now: SystemTime) -> PathBuf {
     PathBuf::from("runs").join(format!("{scenario}-{stamp}"))
 }
 
-/// Makes `out` ready for a run: created if absent, used if empty; a folder with files in it is
-/// refused, or with `force` emptied first if it holds a run's results.
+/// Makes `out` ready for a run: created if absent, used if empty or if it holds symbolic links
+/// only (a results file linked elsewhere beforehand, a big `trajectories.csv` to another disk, or
+/// `/dev/full` in the tests of a full disk); a folder with files in it is refused, or with
+/// `force` emptied first if it holds a run's results.
 pub fn prepare(out: &Path, force: bool) -> Result<(), OutDirError> {
     let io = |source| OutDirError::Io {
         path: out.to_path_buf(),
@@ -49,8 +51,12 @@ pub fn prepare(out: &Path, force: bool) -> Result<(), OutDirError> {
         Ok(meta) if !meta.is_dir() => return Err(OutDirError::NotAFolder(out.to_path_buf())),
         Ok(_) => {}
     }
-    let empty = std::fs::read_dir(out).map_err(io)?.next().is_none();
-    if empty {
+    let mut entries = std::fs::read_dir(out).map_err(io)?;
+    let prepared = entries.try_fold(true, |links_only, entry| {
+        let kind = entry?.file_type()?;
+        Ok::<bool, std::io::Error>(links_only && kind.is_symlink())
+    });
+    if prepared.map_err(io)? {
         return Ok(());
     }
     if !force {
@@ -82,6 +88,8 @@ mod tests {
         let out = scratch("run");
         prepare(&out, false).expect("created");
         prepare(&out, false).expect("empty: used");
+        std::os::unix::fs::symlink("/dev/null", out.join("trajectories.csv")).expect("link");
+        prepare(&out, false).expect("links only: used");
         std::fs::write(out.join("summary.json"), "{}").expect("write");
         std::fs::write(out.join("mu_psi.csv"), "").expect("write");
         let error = prepare(&out, false).expect_err("an earlier run");
