@@ -5,7 +5,7 @@
 //! broadcasts (Assumption 4.3, seeded from their initial states). Solving that step during
 //! set-up, before `Ready`, takes the run's most expensive tick out of the clock: its steps run
 //! with cold caches and their first allocations, and at scale most of the fleet's problems are
-//! infeasible then (a 1000-agent Example 1 fleet: 148 ms for tick 0 in-process, about 60 for
+//! infeasible then (the 1000-agent fleet of `fleet bench`: 148 ms for tick 0 in-process, about 60 for
 //! ticks 1 and 2), so in real time tick 0's answers came late whatever the grouping
 //! (BENCHMARKS.md, "Real-time fleets"). A real deployment does the same: the first plan is
 //! ready when the mission starts.

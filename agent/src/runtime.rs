@@ -336,20 +336,17 @@ impl Agent {
             tick,
         );
         self.totals.aged_out += views.aged_out as u64;
-        let answered = match self.first_step.take() {
-            Some(first) => {
-                let answered = first.answer(tick, state, &views);
-                if answered.is_none() {
+        let outcome = match self
+            .first_step
+            .take()
+            .map(|first| first.answer(tick, state, &views))
+        {
+            Some(Some(outcome)) => outcome,
+            unanswered => {
+                if unanswered.is_some() {
                     tracing::info!(tick, "the first step was solved ahead for other inputs: the controller is built anew");
                     self.controller = crate::build_controller(&self.setup, &self.kinds)?;
                 }
-                answered
-            }
-            None => None,
-        };
-        let outcome = match answered {
-            Some(outcome) => outcome,
-            None => {
                 let budget = self.setup.step_budget();
                 step_core::step(self.controller.as_mut(), tick, state, &views, budget)?
             }
@@ -469,8 +466,6 @@ impl Agent {
     }
 }
 
-/// Takes every trajectory waiting on a neighbour's subscriber, hands the valid ones (right
-/// sender, right state dimension) to `take` and counts the others as dropped.
 /// What the controller sees of `neighbours` at `tick` ([`step_core::neighbour_views`]).
 fn neighbour_views<'a>(
     neighbours: &'a [Neighbour],
@@ -487,6 +482,8 @@ fn neighbour_views<'a>(
     step_core::neighbour_views(heard, tick, age_out)
 }
 
+/// Takes every trajectory waiting on a neighbour's subscriber, hands the valid ones (right
+/// sender, right state dimension) to `take` and counts the others as dropped.
 pub(crate) fn drain_valid(
     (subscriber, sender, state_dim): (&Subscriber, VesselId, u32),
     totals: &mut AgentTotals,

@@ -26,7 +26,7 @@ pub enum OutDirError {
 }
 
 /// The default results folder: `runs/<scenario>-<UTC time>`, e.g.
-/// `runs/ch4-ex1-proposed-2026-12-24T141903Z`.
+/// `runs/harbour-2026-12-24T141903Z`.
 pub fn default_for(scenario: &str, now: SystemTime) -> PathBuf {
     let stamp = humantime::format_rfc3339_seconds(now)
         .to_string()
@@ -118,7 +118,7 @@ mod tests {
     #[test]
     fn the_default_folder_carries_a_readable_utc_time() {
         let at = SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(1_798_121_943);
-        let path = default_for("ch4-ex1", at);
-        assert_eq!(path, PathBuf::from("runs/ch4-ex1-2026-12-24T141903Z"));
+        let path = default_for("harbour", at);
+        assert_eq!(path, PathBuf::from("runs/harbour-2026-12-24T141903Z"));
     }
 }

@@ -38,31 +38,28 @@ pub struct RunRow {
 impl RunRow {
     /// The row of `run` from its `summary.json` (`None`: the run left none, `why` says why).
     pub fn new(run: &PlannedRun, summary: Option<&Value>, why: &str) -> Self {
-        let Some(summary) = summary else {
-            return Self {
-                index: run.index,
-                point: run.point,
-                seed: run.seed,
-                completed: false,
-                end_reason: why.to_string(),
-                numbers: Vec::new(),
-            };
-        };
-        let mut numbers = Vec::new();
-        if let Some(ticks) = summary["ticks"].as_f64() {
-            numbers.push(("ticks".to_string(), ticks));
-        }
-        for part in SUMMARY_PARTS {
-            flatten(part, &summary[part], &mut numbers);
-        }
-        Self {
+        let mut row = Self {
             index: run.index,
             point: run.point,
             seed: run.seed,
-            completed: summary["completed"] == true,
-            end_reason: summary["end_reason"].as_str().unwrap_or(why).to_string(),
-            numbers,
+            completed: false,
+            end_reason: why.to_string(),
+            numbers: Vec::new(),
+        };
+        let Some(summary) = summary else {
+            return row;
+        };
+        if let Some(ticks) = summary["ticks"].as_f64() {
+            row.numbers.push(("ticks".to_string(), ticks));
         }
+        for part in SUMMARY_PARTS {
+            flatten(part, &summary[part], &mut row.numbers);
+        }
+        row.completed = summary["completed"] == true;
+        if let Some(reason) = summary["end_reason"].as_str() {
+            row.end_reason = reason.to_string();
+        }
+        row
     }
 
     fn number(&self, column: &str) -> Option<f64> {
@@ -239,12 +236,12 @@ mod tests {
     #[test]
     fn a_run_without_a_summary_is_a_row_that_says_why() {
         let plan = Plan::new(&[4], &[], &[], Path::new("o")).expect("plan");
-        let summary = json!({
+        let run_summary = json!({
             "completed": true, "end_reason": "completed", "ticks": 30,
             "metrics": {"d_final": 0.5, "nested": {"x": 2}, "name": "text"},
             "events": {"late": 0}, "cpu_s": {"agents": 9.0},
         });
-        let row = RunRow::new(&plan.runs[0], Some(&summary), "");
+        let row = RunRow::new(&plan.runs[0], Some(&run_summary), "");
         let names: Vec<&str> = row.numbers.iter().map(|(n, _)| n.as_str()).collect();
         assert_eq!(
             names,
@@ -257,7 +254,7 @@ mod tests {
         );
         let lost = RunRow::new(&plan.runs[0], None, "fleet exited with status 2");
         assert!(!lost.completed && lost.end_reason.contains("status 2"));
-        let out = summary_json_of(&plan, &[row, lost]);
+        let out = summary("s", &[4], &plan, &[row, lost]);
         assert_eq!(
             (
                 out["points"][0]["runs"].as_u64(),
@@ -266,9 +263,5 @@ mod tests {
             (Some(2), Some(1))
         );
         assert_eq!(out["points"][0]["numbers"]["metrics.d_final"]["mean"], 0.5);
-    }
-
-    fn summary_json_of(plan: &Plan, rows: &[RunRow]) -> Value {
-        summary("s", &[4], plan, rows)
     }
 }
