@@ -429,9 +429,13 @@ mod tests {
     /// before the plant's: the order and the addresses must hold for every setup.
     #[test]
     fn setups_come_agents_first_and_each_peeks_as_its_own_address() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../scenarios/ch4-ex1-proposed.toml");
-        let scenario = scenario::load(&path, &kinds::REGISTRY).expect("a valid scenario");
+        let scenario = scenario::load_str(
+            crate::test_fleet::THREE_VESSELS,
+            std::path::Path::new("three.toml"),
+            None,
+            &crate::test_fleet::REGISTRY,
+        )
+        .expect("a valid scenario");
         let run = RunId::new("peek").expect("valid");
         let setups = setups(&scenario, &run).expect("setups");
         assert_eq!(setups.len(), scenario.vessels.len() + 1);

@@ -14,3 +14,5 @@ pub mod results_dir;
 mod results_kind;
 pub mod results_stream;
 pub mod serve;
+#[cfg(test)]
+mod test_fleet;

@@ -5,7 +5,6 @@
 //! scenario and seed give byte-identical `trajectories.csv` files.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::Path;
 
 use msgs::agent_to_coordinator::StepReport;
@@ -39,28 +38,51 @@ pub fn trajectory_records(records: &[TickRecord]) -> Vec<TrajectoryRecord> {
     rows
 }
 
-fn agents_csv(steps: &[StepReport]) -> String {
-    let mut out = String::from(
-        "tick,agent,triggered,solve_time_us,status,cost,fallback,hold_ticks,consistency_active,budget_missed\n",
-    );
-    for step in steps {
-        let fallback = step.fallback.map_or("", |f| f.as_str());
-        let _ = writeln!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{}",
-            step.tick,
-            step.agent,
-            step.triggered,
-            step.solve_time_us,
-            step.status.as_str(),
-            step.cost,
-            fallback,
-            step.hold_ticks,
-            step.consistency_active,
-            step.budget_missed
-        );
+/// `agents.csv`'s columns, in the order of [`AgentRow`]'s fields.
+const AGENTS_HEADER: [&str; 10] = [
+    "tick",
+    "agent",
+    "triggered",
+    "solve_time_us",
+    "status",
+    "cost",
+    "fallback",
+    "hold_ticks",
+    "consistency_active",
+    "budget_missed",
+];
+
+/// One row of `agents.csv`: one agent's step at one tick.
+#[derive(Debug, serde::Serialize)]
+struct AgentRow<'a> {
+    tick: u64,
+    agent: u16,
+    triggered: bool,
+    solve_time_us: u64,
+    status: &'a str,
+    cost: f64,
+    /// Empty when the step's own plan was used.
+    fallback: Option<&'a str>,
+    hold_ticks: u32,
+    consistency_active: bool,
+    budget_missed: bool,
+}
+
+impl<'a> AgentRow<'a> {
+    fn of(step: &'a StepReport) -> Self {
+        Self {
+            tick: step.tick,
+            agent: step.agent.get(),
+            triggered: step.triggered,
+            solve_time_us: step.solve_time_us,
+            status: step.status.as_str(),
+            cost: step.cost,
+            fallback: step.fallback.map(|f| f.as_str()),
+            hold_ticks: step.hold_ticks,
+            consistency_active: step.consistency_active,
+            budget_missed: step.budget_missed,
+        }
     }
-    out
 }
 
 fn events_json(collected: &Collected, steps: &[StepReport]) -> Value {
@@ -130,9 +152,9 @@ fn plant_event_json(tick: u64, event: &PlantEvent) -> Value {
     }
 }
 
-/// The `metrics` object of `summary.json`: only numbers that depend on the scenario and the
-/// seed, never on timing, so that it is identical between two runs.
-/// The metrics every run has (a kind adds its own).
+/// The `metrics` object of `summary.json`: the metrics every run has (a kind's own are under
+/// `controller.metrics`). Only numbers that depend on the scenario and the seed, never on
+/// timing, so that it is identical between two runs.
 pub fn metrics_json(scenario: &Scenario, rows: &[TrajectoryRecord]) -> Value {
     json!({
         "max_abs_input": metrics::max_abs_input(rows),
@@ -228,14 +250,11 @@ pub fn write_all(
     if let Err(failure) = trajectories.finish(&collected.records) {
         out.failed(failure);
     }
-    out.write("agents.csv", &agents_csv(&steps));
+    out.write_csv("agents.csv", &AGENTS_HEADER, steps.iter().map(AgentRow::of));
     out.write("events.jsonl", &events_jsonl(collected, &steps));
 
-    let mut metrics = metrics_json(scenario, &rows);
+    let metrics = metrics_json(scenario, &rows);
     let kind = crate::results_kind::write(&mut out, scenario, collected, (&rows, &steps));
-    if let Some(all) = metrics.as_object_mut() {
-        all.extend(kind.metrics);
-    }
     let clock = crate::results_clock::write_all(&mut out, scenario, collected);
     let trigger_times: Vec<u64> = steps
         .iter()
@@ -251,9 +270,7 @@ pub fn write_all(
         .clone()
         .or_else(|| failures.first().cloned())
         .or_else(|| collected.plant_end.as_ref().map(|e| e.reason.clone()));
-    let mut summary = json!({
-        "scenario": scenario.name,
-        "seed": scenario.seed,
+    let rest = json!({
         "ticks": collected.ticks_run(),
         "completed": completed,
         "end_reason": end_reason,
@@ -274,6 +291,8 @@ pub fn write_all(
         "faults": crate::fault_control::faults_json(collected),
         "metrics": metrics,
     });
+    let mut summary = results::summary(scenario, rest);
+    summary["controller"]["metrics"] = Value::Object(kind.metrics);
     // Timing, like the solve times: outside `metrics`, and only where a budget was set, so
     // that a run without one writes the summary it wrote before budgets existed.
     if scenario.step_budget.is_set() {
@@ -338,6 +357,21 @@ mod tests {
             consistency_active: false,
             budget_missed: false,
         }
+    }
+
+    /// The header written before the rows is the one the row type's fields give.
+    #[test]
+    fn the_agents_header_names_the_row_fields_in_order() {
+        let step = fallback_step(3, 2);
+        let mut writer = csv::Writer::from_writer(Vec::new());
+        writer.serialize(AgentRow::of(&step)).expect("serialized");
+        let text = String::from_utf8(writer.into_inner().expect("flushed")).expect("utf-8");
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some(AGENTS_HEADER.join(",").as_str()));
+        assert_eq!(
+            lines.next(),
+            Some("3,2,true,0,primal_infeasible,0.0,predesigned_saturated,1,false,false")
+        );
     }
 
     /// The reports arrive in whichever order the agents answered; the file must not show it.

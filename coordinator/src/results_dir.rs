@@ -66,6 +66,27 @@ impl ResultsDir {
         }
     }
 
+    /// Writes `name` as a CSV file: `header`, then each row serialized in order (its fields
+    /// those of the header; numbers in their shortest round-trip form). A failure is recorded.
+    pub fn write_csv<R: serde::Serialize>(
+        &mut self,
+        name: &str,
+        header: &[&str],
+        rows: impl IntoIterator<Item = R>,
+    ) {
+        let written = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_path(self.path.join(name))
+            .and_then(|mut writer| {
+                writer.write_record(header)?;
+                rows.into_iter().try_for_each(|row| writer.serialize(row))?;
+                Ok(writer.flush()?)
+            });
+        if let Err(error) = written {
+            self.failed(WriteFailure::io(name, error.into()));
+        }
+    }
+
     /// Like [`ResultsDir::write`], but a failure is returned instead of recorded: the summary,
     /// whose own failure cannot be written into it.
     pub fn write_last(&self, name: &str, contents: &str) -> Result<(), WriteFailure> {

@@ -3,9 +3,7 @@
 //! complete up to its last flush. The end of the run appends the rest; the bytes are those of
 //! the whole file written at once (rows by tick, then vessel).
 
-use std::fmt::Write as _;
 use std::fs::File;
-use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -21,44 +19,37 @@ const FILE: &str = "trajectories.csv";
 #[derive(Debug)]
 pub struct TrajectoryStream {
     path: PathBuf,
-    header: String,
+    header: Vec<String>,
     /// `None` once a write failed (the failure is kept) or the plant's ticks came out of
     /// order (the whole file is written at the end instead).
-    writer: Option<BufWriter<File>>,
+    writer: Option<csv::Writer<File>>,
     failure: Option<WriteFailure>,
     /// Records written so far, and the last one's tick.
     streamed: usize,
     last_tick: Option<u64>,
     last_flush: Instant,
-    line: String,
 }
 
 impl TrajectoryStream {
     /// Creates `dir/trajectories.csv` with its header (the folder too, if need be).
     pub fn create(dir: &Path, scenario: &Scenario) -> Self {
-        let header = header(
-            scenario.state_dim,
-            scenario.input_dim,
-            scenario.model.disturbance_dim(),
-        );
         let path = dir.join(FILE);
         let opened = std::fs::create_dir_all(dir).and_then(|()| File::create(&path));
         let mut stream = Self {
             path,
-            header,
+            header: results::trajectory_header(scenario),
             writer: None,
             failure: None,
             streamed: 0,
             last_tick: None,
             last_flush: Instant::now(),
-            line: String::new(),
         };
         match opened {
             Ok(file) => {
-                let mut writer = BufWriter::new(file);
-                match writer.write_all(stream.header.as_bytes()) {
+                let mut writer = csv::Writer::from_writer(file);
+                match writer.write_record(&stream.header) {
                     Ok(()) => stream.writer = Some(writer),
-                    Err(error) => stream.failed(error),
+                    Err(error) => stream.failed(error.into()),
                 }
             }
             Err(error) => stream.failed(error),
@@ -73,7 +64,7 @@ impl TrajectoryStream {
         }
         self.last_flush = Instant::now();
         self.append(records);
-        if let Some(Err(error)) = self.writer.as_mut().map(BufWriter::flush) {
+        if let Some(Err(error)) = self.writer.as_mut().map(csv::Writer::flush) {
             self.failed(error);
         }
     }
@@ -93,11 +84,15 @@ impl TrajectoryStream {
         // Ticks out of order: the whole file, sorted, at once.
         let mut sorted: Vec<&TickRecord> = records.iter().collect();
         sorted.sort_by_key(|r| r.tick);
-        let mut text = self.header.clone();
-        for record in sorted {
-            push_rows(&mut text, record);
-        }
-        std::fs::write(&self.path, text).map_err(|error| WriteFailure::io(FILE, error))
+        let written = File::create(&self.path).and_then(|file| {
+            let mut writer = csv::Writer::from_writer(file);
+            writer.write_record(&self.header)?;
+            for record in sorted {
+                write_rows(&mut writer, record)?;
+            }
+            writer.flush()
+        });
+        written.map_err(|error| WriteFailure::io(FILE, error))
     }
 
     fn append(&mut self, records: &[TickRecord]) {
@@ -113,9 +108,7 @@ impl TrajectoryStream {
                 self.writer = None;
                 return;
             }
-            self.line.clear();
-            push_rows(&mut self.line, record);
-            if let Err(error) = writer.write_all(self.line.as_bytes()) {
+            if let Err(error) = write_rows(writer, record) {
                 self.failed(error);
                 return;
             }
@@ -132,31 +125,74 @@ impl TrajectoryStream {
     }
 }
 
-/// `d` is the disturbance dimension (the state dimension unless the model has its own).
-fn header(n: usize, m: usize, d: usize) -> String {
-    let mut out = String::from("tick,time_s,vessel");
-    (1..=n).for_each(|i| write!(out, ",x{i}").unwrap_or(()));
-    (1..=m).for_each(|i| write!(out, ",u{i}").unwrap_or(()));
-    (1..=d).for_each(|i| write!(out, ",w{i}").unwrap_or(()));
-    out.push('\n');
-    out
-}
-
-/// One tick's rows, by vessel, with Rust's shortest round-trip float format.
-fn push_rows(out: &mut String, record: &TickRecord) {
+/// One tick's rows, by vessel, numbers in their shortest round-trip form.
+fn write_rows<W: std::io::Write>(
+    writer: &mut csv::Writer<W>,
+    record: &TickRecord,
+) -> std::io::Result<()> {
     let mut rows: Vec<_> = record.rows.iter().collect();
     rows.sort_by_key(|row| row.vessel);
+    let mut integer = itoa::Buffer::new();
     for row in rows {
-        let _ = write!(
-            out,
-            "{},{},{}",
-            record.tick,
-            record.time_s,
-            row.vessel.get()
-        );
-        for value in row.state.iter().chain(&row.input).chain(&row.disturbance) {
-            let _ = write!(out, ",{value}");
+        writer.write_field(integer.format(record.tick))?;
+        results::write_number(writer, record.time_s)?;
+        writer.write_field(integer.format(row.vessel.get()))?;
+        for &value in row.state.iter().chain(&row.input).chain(&row.disturbance) {
+            results::write_number(writer, value)?;
         }
-        out.push('\n');
+        writer.write_record(None::<&[u8]>)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use msgs::plant_to_coordinator::{InputSource, VesselRow};
+    use msgs::VesselId;
+
+    fn record(tick: u64, vessels: &[u64]) -> TickRecord {
+        TickRecord {
+            tick,
+            time_s: tick as f64 * 0.1,
+            rows: vessels
+                .iter()
+                .map(|&id| VesselRow {
+                    vessel: VesselId::new(id).expect("valid id"),
+                    state: vec![id as f64, 4.11e-23],
+                    input: vec![-0.5],
+                    disturbance: vec![0.0, 1e300],
+                    input_source: InputSource::Fresh,
+                    substeps: None,
+                })
+                .collect(),
+            late: Vec::new(),
+        }
+    }
+
+    /// The header names the model's components; numbers are short and rows sorted by vessel.
+    #[test]
+    fn the_file_is_named_after_the_model_and_sorted_by_vessel() {
+        let scenario = scenario::load_str(
+            crate::test_fleet::THREE_VESSELS,
+            Path::new("three.toml"),
+            None,
+            &crate::test_fleet::REGISTRY,
+        )
+        .expect("valid");
+        let dir = std::env::temp_dir().join(format!("dmpc-stream-{}", std::process::id()));
+        let stream = TrajectoryStream::create(&dir, &scenario);
+        stream
+            .finish(&[record(0, &[2, 1]), record(3, &[1])])
+            .expect("written");
+        let text = std::fs::read_to_string(dir.join(FILE)).expect("read");
+        std::fs::remove_dir_all(&dir).expect("removed");
+        assert_eq!(
+            text,
+            "tick,time_s,vessel,x1,x2,u1,w_x1,w_x2\n\
+             0,0.0,1,1.0,4.11e-23,-0.5,0.0,1e300\n\
+             0,0.0,2,2.0,4.11e-23,-0.5,0.0,1e300\n\
+             3,0.30000000000000004,1,1.0,4.11e-23,-0.5,0.0,1e300\n"
+        );
     }
 }

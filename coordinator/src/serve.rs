@@ -211,8 +211,8 @@ fn vessel_model(scenario: &Scenario, vessel: &scenario::Vessel) -> Result<ModelS
     Ok(ModelSetup {
         model: kind_setup(model.kind.name(), &model.params)?,
         vessel: vessel.model_vessel.clone(),
-        state_dim: shape.state_dim as u32,
-        input_dim: shape.input_dim as u32,
+        state_dim: shape.state_dim() as u32,
+        input_dim: shape.input_dim() as u32,
         disturbance_dim: shape.disturbance_dim() as u32,
     })
 }

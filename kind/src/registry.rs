@@ -364,7 +364,12 @@ impl<K: ModelKind> DynModelKind for ModelPlugin<K> {
         };
         let model = K::build(&params, vessel.as_ref(), sampling_period_s)?;
         let bytes = vessel.map_or_else(Vec::new, |v| msgs::encode_section(&v));
-        Ok((bytes, ModelShape::of(model.as_ref())))
+        let shape = ModelShape::of(model.as_ref());
+        // The results name their columns after the model's components.
+        shape
+            .columns()
+            .map_err(|e| FieldError::new("model.kind", e.to_string()))?;
+        Ok((bytes, shape))
     }
 
     fn build(

@@ -18,15 +18,16 @@ pub fn read(out: &Path) -> Option<serde_json::Value> {
 /// write): how far it got and why it ended. Everything else the coordinator collected is in
 /// `trajectories.csv` up to its last flush.
 pub fn write_fallback(out: &Path, scenario: &scenario::Scenario, ticks: u64, reason: &str) {
-    let summary = serde_json::json!({
-        "scenario": scenario.name,
-        "seed": scenario.seed,
+    let summary = results::summary(
+        scenario,
+        serde_json::json!({
         "ticks": ticks,
         "completed": false,
         "end_reason": reason,
         "written_by": "fleet: the coordinator wrote no summary; trajectories.csv holds the \
                        ticks up to its last flush",
-    });
+        }),
+    );
     let text = serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n";
     if let Err(error) = std::fs::write(out.join("summary.json"), text) {
         errln!("warning: writing summary.json: {error}");

@@ -210,11 +210,13 @@ fn print_points(summary: &serde_json::Value) {
             point["runs"]
         );
         let metrics = point["numbers"].as_object().into_iter().flatten();
-        for (name, stats) in metrics.filter(|(n, _)| n.starts_with("metrics.")).take(3) {
+        // The kind's own metrics: what the sweep is usually about.
+        const KIND: &str = "controller.metrics.";
+        for (name, stats) in metrics.filter(|(n, _)| n.starts_with(KIND)).take(3) {
             if let Some(mean) = stats["mean"].as_f64() {
                 line.push_str(&format!(
                     "; {} {}",
-                    &name["metrics.".len()..],
+                    &name[KIND.len()..],
                     crate::table::short(&serde_json::json!(mean))
                 ));
                 if let (Some(lo), Some(hi)) = (stats["ci95"][0].as_f64(), stats["ci95"][1].as_f64())

@@ -14,8 +14,9 @@ pub const SCHEMA_VERSION: u32 = 1;
 
 /// The parts of `summary.json` whose numbers a sweep compares: what depends on the scenario
 /// and the seed (and the solve times), not the machine's start-up or CPU.
-const SUMMARY_PARTS: [&str; 5] = [
+const SUMMARY_PARTS: [&str; 6] = [
     "metrics",
+    "controller",
     "constraints",
     "events",
     "messages",

@@ -1,10 +1,11 @@
-//! The summary table `fleet run` prints at the end: a row per agent for small fleets (a few
-//! rows and the totals for large ones), the constraint ratio, the message counts and the
-//! kind's metrics, numbers at four significant digits (`summary.json` has them in full).
+//! The summary table `fleet run` prints at the end: a row per agent for small fleets (for large
+//! ones, per column the median, p99, worst agent and total), the constraint ratio, the message
+//! counts and the kind's metrics, numbers at four significant digits (`summary.json` has them
+//! in full).
 
 use serde_json::Value;
 
-/// Fleets up to this size get a row per agent; larger ones their first rows and the totals.
+/// Fleets up to this size get a row per agent; larger ones a line per column.
 const AGENT_ROWS: usize = 10;
 
 pub fn summary_table(summary: &Value) -> String {
@@ -32,7 +33,11 @@ pub fn summary_table(summary: &Value) -> String {
             "steps that missed their compute budget: {misses} (agents.csv `budget_missed`)\n"
         ));
     }
-    if let Some(metrics) = summary["metrics"].as_object() {
+    if let Some(metrics) = summary["controller"]["metrics"].as_object() {
+        let kind = summary["controller"]["kind"]
+            .as_str()
+            .unwrap_or("controller");
+        out.push_str(&format!("{kind} metrics:\n"));
         for (key, value) in metrics {
             push_metric(&mut out, key, value);
         }
@@ -41,6 +46,10 @@ pub fn summary_table(summary: &Value) -> String {
 }
 
 fn push_agents(out: &mut String, agents: &[Value]) {
+    if agents.len() > AGENT_ROWS {
+        push_agent_aggregates(out, agents);
+        return;
+    }
     let row = |id: &str, pid: &str, cells: [String; 5]| {
         let [triggers, median, p99, fallbacks, infeasible] = cells;
         format!("{id:>5} {pid:>8} {triggers:>8} {median:>11} {p99:>9} {fallbacks:>9} {infeasible:>10}\n")
@@ -50,12 +59,7 @@ fn push_agents(out: &mut String, agents: &[Value]) {
         "pid",
         ["triggers", "median_us", "p99_us", "fallbacks", "infeasible"].map(String::from),
     ));
-    let shown = if agents.len() > AGENT_ROWS + 2 {
-        AGENT_ROWS
-    } else {
-        agents.len()
-    };
-    for agent in &agents[..shown] {
+    for agent in agents {
         let times = &agent["solve_time_us"];
         out.push_str(&row(
             &agent["id"].to_string(),
@@ -70,28 +74,42 @@ fn push_agents(out: &mut String, agents: &[Value]) {
             .map(Value::to_string),
         ));
     }
-    if shown < agents.len() {
-        let sum = |key: &str| agents.iter().filter_map(|a| a[key].as_u64()).sum::<u64>();
-        let worst_p99 = agents
+}
+
+/// A large fleet: per column, the median and p99 over the agents, the worst agent, the total.
+fn push_agent_aggregates(out: &mut String, agents: &[Value]) {
+    out.push_str(&format!(
+        "{} agents (each in summary.json `agents`):\n",
+        agents.len()
+    ));
+    let columns: [(&str, &[&str], bool); 5] = [
+        ("triggers", &["triggers"], true),
+        ("median_us", &["solve_time_us", "median"], false),
+        ("p99_us", &["solve_time_us", "p99"], false),
+        ("fallbacks", &["fallbacks"], true),
+        ("infeasible", &["infeasible"], true),
+    ];
+    for (label, path, counted) in columns {
+        let mut values: Vec<(u64, &Value)> = agents
             .iter()
-            .filter_map(|a| a["solve_time_us"]["p99"].as_u64())
-            .max()
-            .unwrap_or(0);
-        out.push_str(&format!(
-            "  ... {} more agents (summary.json `agents`)\n",
-            agents.len() - shown
-        ));
-        out.push_str(&row(
-            "all",
-            "",
-            [
-                sum("triggers").to_string(),
-                "".into(),
-                format!("<= {worst_p99}"),
-                sum("fallbacks").to_string(),
-                sum("infeasible").to_string(),
-            ],
-        ));
+            .filter_map(|a| Some((path.iter().fold(a, |v, key| &v[key]).as_u64()?, &a["id"])))
+            .collect();
+        values.sort_by_key(|&(value, _)| value);
+        let Some(&(worst, worst_id)) = values.last() else {
+            continue;
+        };
+        let rank = |percent: usize| values[(percent * values.len()).div_ceil(100).max(1) - 1].0;
+        let mut line = format!(
+            "  {label:<10} median {}, p99 {}, worst {worst} (agent {worst_id})",
+            rank(50),
+            rank(99)
+        );
+        if counted {
+            let total: u64 = values.iter().map(|&(value, _)| value).sum();
+            line.push_str(&format!(", total {total}"));
+        }
+        out.push_str(&line);
+        out.push('\n');
     }
 }
 
@@ -150,17 +168,23 @@ mod tests {
             "scenario": "big", "seed": 1, "ticks": 10, "completed": true, "agents": agents,
             "constraints": { "max_input_ratio": 0.5 },
             "messages": { "trajectories_sent": 1, "trajectories_delivered": 1, "dropped_invalid": 0 },
-            "metrics": { "settling": { "1e-1": 3 } },
+            "controller": { "kind": "probe", "metrics": { "settling": { "1e-1": 3 } } },
         });
         let table = summary_table(&summary);
-        assert_eq!(
-            table.lines().count(),
-            1 + 1 + AGENT_ROWS + 2 + 1 + 1,
+        assert_eq!(table.lines().count(), 1 + 1 + 5 + 1 + 2, "{table}");
+        assert!(table.contains("100 agents"), "{table}");
+        assert!(
+            table.contains("p99_us     median 50, p99 99, worst 100 (agent 100)"),
             "{table}"
         );
-        assert!(table.contains("90 more agents"), "{table}");
-        assert!(table.contains("<= 100"), "{table}");
-        assert!(table.contains("  settling.1e-1: 3"), "{table}");
+        assert!(
+            table.contains("fallbacks  median 1, p99 1, worst 1 (agent 1), total 100"),
+            "{table}"
+        );
+        assert!(
+            table.contains("probe metrics:\n  settling.1e-1: 3"),
+            "{table}"
+        );
         assert!(!table.contains('{'), "no JSON blob: {table}");
     }
 }

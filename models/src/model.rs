@@ -138,29 +138,124 @@ pub trait VesselModel: Send + Sync + std::fmt::Debug {
     }
 }
 
-/// What the runtime knows of a model without stepping it: its dimensions, and its
-/// disturbance's names when they are its own.
+/// What the runtime knows of a model without stepping it: the names and units of its state's,
+/// input's and (when they are its own) disturbance's components.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ModelShape {
-    pub state_dim: usize,
-    pub input_dim: usize,
-    /// `Some(names)` when the disturbance is not an additive `w` of the state's length.
-    pub disturbance: Option<Vec<String>>,
+    pub states: Vec<Quantity>,
+    pub inputs: Vec<Quantity>,
+    /// `Some` when the disturbance is not an additive `w` of the state's length.
+    pub disturbance: Option<Vec<Quantity>>,
 }
+
+/// Two of a model's result columns ([`ModelShape::columns`]) have one name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("the model names two of its components `{0}` (state, input and disturbance names must differ, and differ from tick, time_s and vessel)")]
+pub struct DuplicateColumn(pub String);
 
 impl ModelShape {
     pub fn of(model: &dyn VesselModel) -> Self {
         Self {
-            state_dim: model.states().len(),
-            input_dim: model.inputs().len(),
-            disturbance: model
-                .disturbances()
-                .map(|d| d.iter().map(|q| q.name.to_string()).collect()),
+            states: model.states().to_vec(),
+            inputs: model.inputs().to_vec(),
+            disturbance: model.disturbances().map(<[Quantity]>::to_vec),
+        }
+    }
+
+    pub fn state_dim(&self) -> usize {
+        self.states.len()
+    }
+
+    pub fn input_dim(&self) -> usize {
+        self.inputs.len()
+    }
+
+    /// The disturbance's components: the model's own, or `w_<state>` for an additive one (its
+    /// unit left empty: it is the state's per second for a continuous model, the state's for a
+    /// discrete one, and the model does not say which).
+    pub fn disturbances(&self) -> Vec<Quantity> {
+        match &self.disturbance {
+            Some(own) => own.clone(),
+            None => self
+                .states
+                .iter()
+                .map(|state| Quantity {
+                    name: Cow::Owned(format!("w_{}", state.name)),
+                    unit: Cow::Borrowed(""),
+                })
+                .collect(),
+        }
+    }
+
+    /// What a plant log row has after `tick,time_s,vessel`: the states, the inputs and the
+    /// disturbance's components, in that order.
+    pub fn components(&self) -> Vec<Quantity> {
+        let named = self.states.iter().chain(&self.inputs).cloned();
+        named.chain(self.disturbances()).collect()
+    }
+
+    /// [`ModelShape::components`], checked to be usable as column names: all different, and
+    /// none `tick`, `time_s` or `vessel`.
+    pub fn columns(&self) -> Result<Vec<Quantity>, DuplicateColumn> {
+        let columns = self.components();
+        let mut seen: std::collections::BTreeSet<&str> = ["tick", "time_s", "vessel"].into();
+        match columns.iter().find(|q| !seen.insert(&q.name)) {
+            Some(duplicate) => Err(DuplicateColumn(duplicate.name.to_string())),
+            None => Ok(columns),
         }
     }
 
     /// Length of every disturbance vector.
     pub fn disturbance_dim(&self) -> usize {
-        self.disturbance.as_ref().map_or(self.state_dim, Vec::len)
+        self.disturbance
+            .as_ref()
+            .map_or(self.states.len(), Vec::len)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shape(states: &[&'static str], inputs: &[&'static str]) -> ModelShape {
+        let quantities =
+            |names: &[&'static str]| names.iter().map(|n| Quantity::new(n, "m")).collect();
+        ModelShape {
+            states: quantities(states),
+            inputs: quantities(inputs),
+            disturbance: None,
+        }
+    }
+
+    fn names(columns: &[Quantity]) -> Vec<&str> {
+        columns.iter().map(|q| &*q.name).collect()
+    }
+
+    #[test]
+    fn an_additive_disturbance_is_named_after_the_states() {
+        let columns = shape(&["x", "v"], &["u"]).columns().expect("distinct");
+        assert_eq!(names(&columns), ["x", "v", "u", "w_x", "w_v"]);
+        assert_eq!(columns[3].unit, "");
+    }
+
+    #[test]
+    fn a_models_own_disturbance_keeps_its_names() {
+        let mut own = shape(&["x1", "x2"], &["u"]);
+        own.disturbance = Some(vec![Quantity::new("w", "N"), Quantity::new("v", "N s/m")]);
+        let columns = own.columns().expect("distinct");
+        assert_eq!(names(&columns), ["x1", "x2", "u", "w", "v"]);
+        assert_eq!(own.disturbance_dim(), 2);
+    }
+
+    #[test]
+    fn two_components_of_one_name_are_refused() {
+        assert_eq!(
+            shape(&["x", "u"], &["u"]).columns(),
+            Err(DuplicateColumn("u".into()))
+        );
+        assert_eq!(
+            shape(&["tick"], &["u"]).columns(),
+            Err(DuplicateColumn("tick".into()))
+        );
     }
 }

@@ -62,7 +62,11 @@ pub fn from_setup(
         .ok_or_else(|| DynamicsError::UnknownKind(name.to_string()))?;
     let built = kind.build(&setup.model.params, &setup.vessel, sampling_period_s)?;
     let shape = ModelShape::of(built.as_ref());
-    let dims = (shape.state_dim, shape.input_dim, shape.disturbance_dim());
+    let dims = (
+        shape.state_dim(),
+        shape.input_dim(),
+        shape.disturbance_dim(),
+    );
     let expected = (
         setup.state_dim as usize,
         setup.input_dim as usize,

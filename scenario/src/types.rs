@@ -159,7 +159,7 @@ pub struct ModelSpec {
 impl ModelSpec {
     /// `(n, m)`: state and input dimensions.
     pub fn dims(&self) -> (usize, usize) {
-        (self.shape.state_dim, self.shape.input_dim)
+        (self.shape.state_dim(), self.shape.input_dim())
     }
 
     /// Length of every vessel's disturbance vector: n (additive on the state) unless the model

@@ -18,7 +18,7 @@ const CONSENSUS_RATIO: f64 = 1e-3;
 const BOUND_TOLERANCE: f64 = 1e-6;
 
 fn ratio(summary: &Value) -> f64 {
-    summary["metrics"]["disagreement_ratio_final"]
+    summary["controller"]["metrics"]["disagreement_ratio_final"]
         .as_f64()
         .expect("ratio is a number")
 }
@@ -30,7 +30,7 @@ fn input_ratio(summary: &Value) -> f64 {
 }
 
 fn settling(summary: &Value, level: &str) -> Option<u64> {
-    summary["metrics"]["disagreement_settling_tick"][level].as_u64()
+    summary["controller"]["metrics"]["disagreement_settling_tick"][level].as_u64()
 }
 
 #[test]
@@ -143,13 +143,19 @@ fn same_scenario_and_seed_give_identical_results_and_concurrent_fleets_do_not_cr
         read(&first_out) == read(&second_out),
         "trajectories.csv differ between two runs of one seed"
     );
-    assert_eq!(first["metrics"], read_summary(&second_out)["metrics"]);
+    assert_eq!(
+        first["controller"]["metrics"],
+        read_summary(&second_out)["controller"]["metrics"]
+    );
     let (solo_other, _) = run_completed("ch4-ex2-proposed", &prefix, &scratch);
     assert!(
         read(&other_out) == read(&scratch.path.join("ch4-ex2-proposed")),
         "concurrent ex2 differs from a solo run"
     );
-    assert_eq!(solo_other["metrics"], read_summary(&other_out)["metrics"]);
+    assert_eq!(
+        solo_other["controller"]["metrics"],
+        read_summary(&other_out)["controller"]["metrics"]
+    );
     assert_no_leftovers(&prefix);
 }
 

@@ -134,7 +134,7 @@ fn chapter_4_agent_killed_at_20_and_restarted_at_40_rejoins_and_the_fleet_agrees
         others <= 0.3 + 1e-6,
         "another agent exceeded its bound: {others}"
     );
-    let ratio = summary["metrics"]["disagreement_ratio_final"]
+    let ratio = summary["controller"]["metrics"]["disagreement_ratio_final"]
         .as_f64()
         .expect("ratio");
     assert!(
@@ -220,7 +220,7 @@ for_s = 20.0
     assert!(late.len() >= 20, "{late:?}");
     assert_eq!(summary["events"]["agent_down"], 1);
     assert_eq!(summary["events"]["agent_up"], 1);
-    let ratio = summary["metrics"]["disagreement_ratio_final"]
+    let ratio = summary["controller"]["metrics"]["disagreement_ratio_final"]
         .as_f64()
         .expect("ratio");
     assert!(ratio <= 1e-3, "D(T)/D(0) = {ratio}");

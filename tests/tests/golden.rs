@@ -1,7 +1,9 @@
-//! Every `fleet reproduce` run gives the results it gave when they were pinned: the digest of its
-//! `trajectories.csv` and of `summary.json`'s `metrics` (what the REPORT numbers are read from)
-//! must match `tests/golden/reproduce.json`, which was written by the release build before the
-//! controller kinds moved into their own crates. Lockstep runs are byte-identical for one
+//! Every `fleet reproduce` run gives the results it gave when they were pinned: the digest of the
+//! numbers in its `trajectories.csv` and `summary.json`'s metrics (the generic `metrics` and the
+//! kind's `controller.metrics`, what the REPORT numbers are read from) must match
+//! `tests/golden/reproduce.json`. The digest is of the values (each field's `f64` bits, or its
+//! text where it is not a number), not of the bytes: a change of the file's header or number
+//! format leaves it as it was, a change of any value does not. Lockstep runs are byte-identical for one
 //! scenario and seed (docs/ARCHITECTURE.md, Determinism), so any difference is a change of
 //! behaviour, never noise.
 //!
@@ -43,20 +45,42 @@ const REPRODUCED: [&str; 23] = [
     "ch6-platoon-20",
 ];
 
-fn hex_digest(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
+/// The digest of a CSV's values below its header line: each field's `f64` bits where it parses
+/// as a number (`0.001` and `1e-3` alike), else its text; rows and fields kept apart.
+fn values_digest(csv: &str) -> String {
+    let mut hasher = Sha256::new();
+    for line in csv.lines().skip(1) {
+        for field in line.split(',') {
+            match field.parse::<f64>() {
+                Ok(value) => hasher.update([&[0u8][..], &value.to_bits().to_le_bytes()].concat()),
+                Err(_) => hasher.update([&[1u8][..], field.as_bytes(), &[0u8]].concat()),
+            }
+        }
+        hasher.update([2u8]);
+    }
+    hasher
+        .finalize()
         .iter()
         .map(|byte| format!("{byte:02x}"))
         .collect()
 }
 
-/// What is pinned of one completed run: its `trajectories.csv` digest and its metrics.
+/// The generic metrics and the kind's in one object (they share no key).
+fn all_metrics(summary: &Value) -> Value {
+    let mut all = summary["metrics"].as_object().cloned().unwrap_or_default();
+    if let Some(kind) = summary["controller"]["metrics"].as_object() {
+        all.extend(kind.clone());
+    }
+    Value::Object(all)
+}
+
+/// What is pinned of one completed run: its trajectories' digest and its metrics.
 fn measure(name: &str, summary: &Value, out: &Path) -> Value {
-    let trajectories = std::fs::read(out.join("trajectories.csv"))
+    let trajectories = std::fs::read_to_string(out.join("trajectories.csv"))
         .unwrap_or_else(|e| panic!("{name}: trajectories.csv: {e}"));
     json!({
-        "trajectories_sha256": hex_digest(&trajectories),
-        "metrics": summary["metrics"],
+        "trajectory_values_sha256": values_digest(&trajectories),
+        "metrics": all_metrics(summary),
     })
 }
 
@@ -65,7 +89,7 @@ fn differences(pinned: &Value, measured: &Value) -> Vec<String> {
     let mut lines = Vec::new();
     for name in REPRODUCED {
         let (old, new) = (&pinned[name], &measured[name]);
-        if old["trajectories_sha256"] != new["trajectories_sha256"] {
+        if old["trajectory_values_sha256"] != new["trajectory_values_sha256"] {
             lines.push(format!("{name}: trajectories.csv differs"));
         }
         let keys = |run: &Value| -> BTreeSet<String> {

@@ -92,14 +92,18 @@ fn example_1_in_real_time_keeps_the_period_shows_the_offsets_and_reaches_consens
         - arrivals.iter().cloned().fold(f64::MAX, f64::min);
     assert!(spread >= 10.0, "offsets not visible: {arrivals:?}");
 
-    let ratio = number(&realtime["metrics"]["disagreement_ratio_final"], "ratio");
+    let ratio = number(
+        &realtime["controller"]["metrics"]["disagreement_ratio_final"],
+        "ratio",
+    );
     assert!(ratio <= CONSENSUS_RATIO, "D(T)/D(0) = {ratio}");
     let input_ratio = number(&realtime["constraints"]["max_input_ratio"], "input ratio");
     assert!(
         input_ratio <= 1.0 + BOUND_TOLERANCE,
         "bound exceeded: {input_ratio}"
     );
-    let settling = |s: &Value| s["metrics"]["disagreement_settling_tick"]["1e-2"].as_i64();
+    let settling =
+        |s: &Value| s["controller"]["metrics"]["disagreement_settling_tick"]["1e-2"].as_i64();
     let (rt, ls) = (settling(&realtime), settling(&lockstep));
     println!("D < 1e-2 D(0) at tick: real time {rt:?}, lockstep {ls:?}");
     let (Some(rt), Some(ls)) = (rt, ls) else {

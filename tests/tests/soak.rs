@@ -153,7 +153,7 @@ fn soak(ticks: u64, seed: u64) {
         };
         assert!(last <= allowed, "{process}: {second} kB -> {last} kB");
     }
-    let ratio = summary["metrics"]["disagreement_ratio_final"]
+    let ratio = summary["controller"]["metrics"]["disagreement_ratio_final"]
         .as_f64()
         .expect("ratio");
     assert!(ratio <= 1e-3, "D(T)/D(0) = {ratio} after the faults");

@@ -33,7 +33,7 @@ fn a_sweep_runs_every_seed_and_grid_point_and_aggregates_them() {
 
     let rows = csv(&out.join("sweep.csv"));
     assert_eq!(rows.len(), 6, "{rows:?}");
-    let column = "metrics.disagreement_final";
+    let column = "controller.metrics.disagreement_final";
     for (index, row) in rows.iter().enumerate() {
         assert_eq!(row["run"], (index + 1).to_string());
         assert_eq!(row["completed"], "true", "{row:?}");
@@ -44,7 +44,7 @@ fn a_sweep_runs_every_seed_and_grid_point_and_aggregates_them() {
         let final_d: f64 = row[column].parse().expect("a number");
         assert_eq!(
             Some(final_d),
-            summary["metrics"]["disagreement_final"].as_f64()
+            summary["controller"]["metrics"]["disagreement_final"].as_f64()
         );
         let toml = std::fs::read_to_string(out.join(&row["folder"]).join("scenario.toml"))
             .expect("scenario");

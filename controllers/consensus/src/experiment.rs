@@ -104,7 +104,7 @@ fn draw_figure_4_8(out: &Path, outcomes: &[Outcome]) {
 }
 
 fn consensus(summary: &Value) -> bool {
-    summary["metrics"]["disagreement_ratio_final"]
+    summary["controller"]["metrics"]["disagreement_ratio_final"]
         .as_f64()
         .is_some_and(|r| r <= CONSENSUS_RATIO)
 }
@@ -120,7 +120,7 @@ fn report_text(outcomes: &[Outcome]) -> String {
     md.push_str("| scenario | ticks | D(0) | D(T) | D(T)/D(0) | tick D < 1e-2 D(0) | consensus | max abs u | bound | within bound | fallbacks | thesis says |\n");
     md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for o in outcomes {
-        let m = &o.summary["metrics"];
+        let m = &o.summary["controller"]["metrics"];
         let fallbacks: u64 = o.summary["agents"]
             .as_array()
             .into_iter()
@@ -142,8 +142,10 @@ fn report_text(outcomes: &[Outcome]) -> String {
                 .as_u64()
                 .map_or("never".to_string(), |t| t.to_string()),
             if consensus(&o.summary) { "yes" } else { "no" },
-            m["max_abs_input"].as_f64().unwrap_or(f64::NAN),
-            m["input_bound"],
+            o.summary["metrics"]["max_abs_input"]
+                .as_f64()
+                .unwrap_or(f64::NAN),
+            o.summary["metrics"]["input_bound"],
             if within { "yes" } else { "no" },
             fallbacks,
             o.thesis

@@ -34,7 +34,7 @@ pub const TABLE_5_1_EXPERIMENT: Experiment = Experiment {
 
 /// A diverged run is a result; only a run that did not finish cleanly is a failure.
 fn accepts(summary: &Value) -> bool {
-    summary["completed"] == true || summary["metrics"]["diverged"] == true
+    summary["completed"] == true || summary["controller"]["metrics"]["diverged"] == true
 }
 
 /// Thesis Table 5.1: (scenario, method, printed x, y, psi).
@@ -240,7 +240,7 @@ fn report_text(outcomes: &BTreeMap<&str, Outcome>) -> String {
         let Some(o) = outcomes.get(name) else {
             continue;
         };
-        let m = &o.summary["metrics"];
+        let m = &o.summary["controller"]["metrics"];
         let _ = writeln!(
             md,
             "| {method} | {name} | {} ({} samples) | {tx} | {} | {} | {ty} | {} | {} | {tp} | {} | {} | {} | {} / {} / {} |",
@@ -263,7 +263,7 @@ fn report_text(outcomes: &BTreeMap<&str, Outcome>) -> String {
         let Some(o) = outcomes.get(name) else {
             continue;
         };
-        let m = &o.summary["metrics"];
+        let m = &o.summary["controller"]["metrics"];
         let _ = writeln!(
             md,
             "| {name} | {} | {} | {} | {} | {} | {} / {} / {} | {expected} |",
@@ -297,7 +297,7 @@ fn report_text(outcomes: &BTreeMap<&str, Outcome>) -> String {
             o.lyapunov.last().map_or(f64::NAN, |p| p.1),
             fmt(settling(&o.lyapunov, 0.1)),
             fmt(settling(&o.lyapunov, 0.01)),
-            o.summary["metrics"]["stability_constraint_violations"],
+            o.summary["controller"]["metrics"]["stability_constraint_violations"],
         );
     }
     md.push_str("\n![Figure 5.12](figure-5.12.png)\n\n## Per-step solve time (all agents, every step)\n\n| scenario | steps | median [µs] | p99 [µs] | max [µs] | fallbacks | max ‖τ‖∞ [N] |\n|---|---|---|---|---|---|---|\n");

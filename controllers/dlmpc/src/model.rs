@@ -35,6 +35,13 @@ static INPUTS: [Quantity; 3] = [
     Quantity::new("Y", "N"),
     Quantity::new("N", "N m"),
 ];
+/// What the plant logs as the disturbance: the current (5.31) at the period's start, the
+/// earth-frame acceleration it adds to `(x, y, psi)` (zeros without it).
+static CURRENT: [Quantity; 3] = [
+    Quantity::new("w_x", "m/s^2"),
+    Quantity::new("w_y", "m/s^2"),
+    Quantity::new("w_psi", "rad/s^2"),
+];
 
 /// `[model] kind = "auv_3dof"`: `M = diag(m - X_u', m - Y_v', I_z - N_r')` must be positive,
 /// damping coefficients `>= 0`, `substeps` in `1..=10000` (default 10), `integrator` `"rk4"`
@@ -136,6 +143,10 @@ impl VesselModel for AuvModel {
 
     fn inputs(&self) -> &[Quantity] {
         &INPUTS
+    }
+
+    fn disturbances(&self) -> Option<&[Quantity]> {
+        Some(&CURRENT)
     }
 
     /// The nominal model: an additive disturbance is not meaningful for the AUV.

@@ -22,9 +22,14 @@ const SAFETY_DISTANCE: f64 = 0.5;
 const TAU_MAX: f64 = 1000.0;
 
 fn metric(summary: &Value, key: &str) -> f64 {
-    summary["metrics"][key]
+    summary["controller"]["metrics"][key]
         .as_f64()
-        .unwrap_or_else(|| panic!("metric {key} is a number: {}", summary["metrics"]))
+        .unwrap_or_else(|| {
+            panic!(
+                "metric {key} is a number: {}",
+                summary["controller"]["metrics"]
+            )
+        })
 }
 
 fn mse(summary: &Value) -> [f64; 3] {
@@ -148,7 +153,7 @@ fn collision_cost_keeps_two_r_with_and_without_the_current() {
     // pass at 0.645 m (not reproduced, docs/ch5.md). What holds: the cost keeps them farther
     // apart than without it.
     let pair = |s: &Value| {
-        s["metrics"]["min_distance_by_pair_m"]["2-3"]
+        s["controller"]["metrics"]["min_distance_by_pair_m"]["2-3"]
             .as_f64()
             .expect("2-3")
     };
@@ -175,7 +180,7 @@ fn companion_test_1_on_the_scripts_settings() {
         assert_eq!(metric(s, "safety_distance_m"), 0.6);
     }
     let closest = |s: &Value| {
-        let pair = &s["metrics"]["closest_approach_by_pair"]["2-3"];
+        let pair = &s["controller"]["metrics"]["closest_approach_by_pair"]["2-3"];
         (
             pair["distance_m"].as_f64().expect("distance"),
             pair["ticks_below_safety_distance"].as_u64().expect("ticks"),
@@ -219,7 +224,7 @@ fn runs_without_eso_end_cleanly_and_the_auxiliary_law_tracks_worse() {
     // The thesis reports both as unstable / NaN; under (5.31) and the Falcon's quadratic
     // damping neither diverges here (docs/ch5.md). The verdict is reported, not assumed.
     for s in [&aux_noeso, &dlmpc_noeso] {
-        assert!(s["metrics"]["diverged"].is_boolean());
+        assert!(s["controller"]["metrics"]["diverged"].is_boolean());
     }
     let (without, with) = (mse(&aux_noeso), mse(&aux_eso));
     assert!(
@@ -262,7 +267,10 @@ fn a_diverging_run_stops_cleanly_with_diverged_true() {
         "a diverged run exits 1"
     );
     let summary = read_summary(&out);
-    assert_eq!(summary["metrics"]["diverged"], true, "{summary}");
+    assert_eq!(
+        summary["controller"]["metrics"]["diverged"], true,
+        "{summary}"
+    );
     assert_eq!(summary["completed"], false);
     assert!(summary["end_reason"]
         .as_str()

@@ -51,7 +51,7 @@ fn report(runs: &[ExperimentRun<'_>], out: &Path) -> Result<String, KindError> {
     let mut settling = Vec::new();
     for run in runs {
         let summary = run.summary;
-        let tick = summary["metrics"]["formation_settling_tick"].as_u64();
+        let tick = summary["controller"]["metrics"]["formation_settling_tick"].as_u64();
         settling.push(tick);
         let _ = writeln!(
             text,

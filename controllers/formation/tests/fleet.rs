@@ -14,9 +14,9 @@ fn scenario() -> PathBuf {
 }
 
 fn metric(summary: &serde_json::Value, key: &str) -> f64 {
-    summary["metrics"][key]
+    summary["controller"]["metrics"][key]
         .as_f64()
-        .unwrap_or_else(|| panic!("metric {key}: {}", summary["metrics"]))
+        .unwrap_or_else(|| panic!("metric {key}: {}", summary["controller"]["metrics"]))
 }
 
 #[test]

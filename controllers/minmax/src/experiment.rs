@@ -82,7 +82,9 @@ struct Outcome {
 
 impl Outcome {
     fn metric(&self, key: &str) -> f64 {
-        self.summary["metrics"][key].as_f64().unwrap_or(f64::NAN)
+        self.summary["controller"]["metrics"][key]
+            .as_f64()
+            .unwrap_or(f64::NAN)
     }
 
     fn j_bar(&self) -> f64 {
@@ -164,9 +166,9 @@ fn table(outcomes: &[Outcome]) -> String {
             percent(o.j_bar(), e.thesis_j_bar),
             thesis_vs,
             ours_vs,
-            o.summary["metrics"]["broadcasts"],
-            o.summary["metrics"]["triggers"],
-            o.summary["metrics"]["consistency_active_triggers"],
+            o.summary["controller"]["metrics"]["broadcasts"],
+            o.summary["controller"]["metrics"]["triggers"],
+            o.summary["controller"]["metrics"]["consistency_active_triggers"],
             o.summary["events"]["fallbacks"],
             o.summary["metrics"]["max_abs_input"].as_f64().unwrap_or(f64::NAN),
             o.summary["constraints"]["state_violations"],

@@ -80,7 +80,7 @@ fn get(name: &str) -> &'static Run {
 }
 
 fn metric(name: &str, key: &str) -> f64 {
-    get(name).summary["metrics"][key]
+    get(name).summary["controller"]["metrics"][key]
         .as_f64()
         .unwrap_or_else(|| panic!("{name}: metrics.{key} is not a number"))
 }
@@ -334,7 +334,10 @@ fn delayed_run_is_reproducible_and_leaves_no_shared_memory() {
         read(&first.out) == read(&again.out),
         "trajectories.csv differ between two runs of one seed"
     );
-    assert_eq!(first.summary["metrics"], again.summary["metrics"]);
+    assert_eq!(
+        first.summary["controller"]["metrics"],
+        again.summary["controller"]["metrics"]
+    );
     let leftovers = leftover_shared_memory(&runs.prefix);
     assert!(
         leftovers.is_empty(),

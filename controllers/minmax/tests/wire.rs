@@ -140,11 +140,13 @@ fn the_oscillator_section_gives_its_shape_and_refuses_a_bad_mass() {
         toml::from_str("mass = 1.0\nstiffness = 0.33\ndamping = 1.1\n").expect("TOML parses");
     let bytes = kind.section(body).expect("valid section");
     let (_, shape) = kind.vessel(&bytes, None, "model", 0.3).expect("a model");
-    assert_eq!((shape.state_dim, shape.input_dim), (2, 1));
-    assert_eq!(
-        shape.disturbance,
-        Some(vec!["w".to_string(), "v".to_string()])
-    );
+    assert_eq!((shape.state_dim(), shape.input_dim()), (2, 1));
+    let names: Vec<String> = shape
+        .disturbances()
+        .iter()
+        .map(|q| q.name.to_string())
+        .collect();
+    assert_eq!(names, ["w", "v"]);
     let decoded: OscillatorParams = kind::decode_params(&bytes).expect("strict decode");
     assert_eq!(decoded, thesis_oscillator());
     let zero: toml::Value =

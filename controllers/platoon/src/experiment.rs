@@ -135,7 +135,9 @@ fn number(x: f64) -> String {
 }
 
 fn metric(summary: &Value, name: &str) -> f64 {
-    summary["metrics"][name].as_f64().unwrap_or(f64::NAN)
+    summary["controller"]["metrics"][name]
+        .as_f64()
+        .unwrap_or(f64::NAN)
 }
 
 fn table(outcomes: &[Outcome<'_>], per_vessel: &[[f64; 4]]) -> String {

@@ -18,7 +18,7 @@ fn run(name: &str, prefix: &str, scratch: &Scratch, out_name: &str) -> (Value, P
 }
 
 fn metric(summary: &Value, name: &str) -> f64 {
-    summary["metrics"][name]
+    summary["controller"]["metrics"][name]
         .as_f64()
         .unwrap_or_else(|| panic!("metric {name} is a number: {summary}"))
 }
@@ -76,7 +76,7 @@ fn assert_robust_guarantees(name: &str, summary: &Value, out: &Path, vessels: us
         "{name}: tube error {tube_x} m > assumed {assumed} m"
     );
     assert_eq!(
-        summary["metrics"]["tube_bound_exceeded_by"],
+        summary["controller"]["metrics"]["tube_bound_exceeded_by"],
         serde_json::json!([]),
         "{name}"
     );
@@ -167,7 +167,10 @@ fn same_seed_gives_the_same_platoon_files() {
         let read = |dir: &Path| std::fs::read(dir.join(file)).expect("written");
         assert!(read(&a) == read(&b), "{file} differs between two runs");
     }
-    assert_eq!(first["metrics"], second["metrics"]);
+    assert_eq!(
+        first["controller"]["metrics"],
+        second["controller"]["metrics"]
+    );
     assert_no_leftovers(&prefix);
 }
 
@@ -178,7 +181,7 @@ fn disturbances_beyond_the_tube_are_reported_not_hidden() {
     let prefix = unique_prefix("ch6-strong");
     let scratch = Scratch::new("ch6-strong");
     let (summary, _) = run("ch6-platoon-strong", &prefix, &scratch, "strong");
-    let exceeded = summary["metrics"]["tube_bound_exceeded_by"]
+    let exceeded = summary["controller"]["metrics"]["tube_bound_exceeded_by"]
         .as_array()
         .expect("a list of vessels")
         .len();

@@ -26,7 +26,10 @@ pub(crate) fn disturbance_dim<'a>(
     let model_name = model.kind_name();
     let len = model.disturbance_dim();
     let what = match &model.shape.disturbance {
-        Some(names) => format!("{len} (the {model_name}'s d = [{}])", names.join(", ")),
+        Some(own) => {
+            let names: Vec<&str> = own.iter().map(|q| &*q.name).collect();
+            format!("{len} (the {model_name}'s d = [{}])", names.join(", "))
+        }
         None => format!("n = {len} (the state dimension)"),
     };
     DisturbanceDim {
