@@ -24,18 +24,43 @@ const SAMPLE_GAP: i32 = 8;
 const ENTRY_GAP: i32 = 30;
 /// Space kept free at each side of the strip.
 const SIDE_MARGIN: i32 = 20;
+/// Half the height of a band's sample box.
+const BAND_HALF_HEIGHT: i32 = 7;
 
-/// One legend item: a line sample and its text.
+/// One legend item: a sample (a line, dashed or not, or a band) and its text.
 #[derive(Debug, Clone)]
-pub(super) struct LegendEntry {
+pub(crate) struct LegendEntry {
     pub label: String,
     pub colour: RGBColor,
-    pub dashed: bool,
+    pub sample: Sample,
+}
+
+/// What a legend entry shows in front of its text.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Sample {
+    /// A solid line this many pixels wide.
+    Line(u32),
+    Dashed,
+    /// A filled box at this opacity, for a shaded band.
+    Band(f64),
+    /// No sample: the entry is a caption for the entries after it.
+    Caption,
+}
+
+impl LegendEntry {
+    /// A solid line sample of the usual width.
+    pub(crate) fn line(label: impl Into<String>, colour: RGBColor) -> Self {
+        Self {
+            label: label.into(),
+            colour,
+            sample: Sample::Line(LINE_WIDTH + 1),
+        }
+    }
 }
 
 /// Entries laid out in centred rows that fit the figure width.
 #[derive(Debug)]
-pub(super) struct LegendStrip {
+pub(crate) struct LegendStrip {
     rows: Vec<Row>,
 }
 
@@ -73,11 +98,11 @@ impl Row {
 impl LegendStrip {
     /// Lays `entries` out in as many rows as needed for `width` pixels.
     /// Needs the font registered, since label widths are measured with it.
-    pub(super) fn layout(entries: Vec<LegendEntry>, width: u32) -> Result<Self, FontError> {
+    pub(crate) fn layout(entries: Vec<LegendEntry>, width: u32) -> Result<Self, FontError> {
         let usable = i32::try_from(width).unwrap_or(i32::MAX) - 2 * SIDE_MARGIN;
         let mut rows = vec![Row::default()];
         for entry in entries {
-            let entry_width = SAMPLE + SAMPLE_GAP + text_width(&entry.label)?;
+            let entry_width = sample_width(entry.sample) + text_width(&entry.label)?;
             let current = rows.len() - 1;
             if let Some(entry) = rows[current].try_push(entry, entry_width, usable) {
                 rows.push(Row {
@@ -91,7 +116,7 @@ impl LegendStrip {
     }
 
     /// Pixel height the strip needs (0 when there is nothing to show).
-    pub(super) fn height(&self) -> u32 {
+    pub(crate) fn height(&self) -> u32 {
         let rows = u32::try_from(self.rows.len()).unwrap_or(u32::MAX / ROW_HEIGHT);
         if rows == 0 {
             0
@@ -100,7 +125,11 @@ impl LegendStrip {
         }
     }
 
-    pub(super) fn draw(&self, area: &DrawingArea<BitMapBackend<'_>, Shift>) -> DrawResult {
+    pub(crate) fn draw<DB>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+    {
         let (width, _) = area.dim_in_pixel();
         let width = i32::try_from(width).unwrap_or(i32::MAX);
         let mut y = ROW_HEIGHT as i32 / 2;
@@ -115,26 +144,44 @@ impl LegendStrip {
     }
 }
 
-fn draw_entry(
-    area: &DrawingArea<BitMapBackend<'_>, Shift>,
-    entry: &LegendEntry,
-    x: i32,
-    y: i32,
-) -> DrawResult {
-    let style = entry.colour.stroke_width(LINE_WIDTH + 1);
+fn draw_entry<DB>(area: &DrawingArea<DB, Shift>, entry: &LegendEntry, x: i32, y: i32) -> DrawResult
+where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
+{
     let sample = [(x, y), (x + SAMPLE, y)];
-    if entry.dashed {
-        area.draw(&DashedPathElement::new(sample, 7, 5, style))?;
-    } else {
-        area.draw(&PathElement::new(sample, style))?;
+    match entry.sample {
+        Sample::Line(width) => {
+            area.draw(&PathElement::new(sample, entry.colour.stroke_width(width)))?;
+        }
+        Sample::Dashed => {
+            let style = entry.colour.stroke_width(LINE_WIDTH + 1);
+            area.draw(&DashedPathElement::new(sample, 7, 5, style))?;
+        }
+        Sample::Band(opacity) => {
+            let corners = [
+                (x, y - BAND_HALF_HEIGHT),
+                (x + SAMPLE, y + BAND_HALF_HEIGHT),
+            ];
+            area.draw(&Rectangle::new(corners, entry.colour.mix(opacity).filled()))?;
+        }
+        Sample::Caption => {}
     }
     let font = label_font().pos(Pos::new(HPos::Left, VPos::Center));
     area.draw(&Text::new(
         entry.label.as_str(),
-        (x + SAMPLE + SAMPLE_GAP, y),
+        (x + sample_width(entry.sample), y),
         font,
     ))?;
     Ok(())
+}
+
+/// Room the sample and the gap after it take in front of the text.
+fn sample_width(sample: Sample) -> i32 {
+    match sample {
+        Sample::Caption => 0,
+        _ => SAMPLE + SAMPLE_GAP,
+    }
 }
 
 fn label_font() -> TextStyle<'static> {

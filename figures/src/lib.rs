@@ -1,17 +1,22 @@
-//! PNG figures of a finished run (state and input trajectories, disagreement
-//! curves in the style of thesis Figure 4.8).
+//! Figures of a finished run (state and input trajectories, disagreement
+//! curves in the style of thesis Figure 4.8), and [`run_figures`], which redraws a
+//! run's generic figures, PNG or SVG, from its results folder alone (`fleet plot`).
 //!
-//! Rendering uses plotters' bitmap backend with the `ab_glyph` text engine and
-//! a DejaVu Sans font embedded from the `dejavu` crate, so figures render the
-//! same on a CI machine that has no system fonts at all. Every failure (font,
+//! Rendering uses plotters' bitmap backend (and its SVG backend, [`Format`]) with
+//! the `ab_glyph` text engine and a DejaVu Sans font embedded from the `dejavu`
+//! crate, so PNGs render the same on a CI machine that has no system fonts at all. Every failure (font,
 //! drawing, file I/O) comes back as a [`FigureError`]; nothing here panics on
 //! bad data.
 
+mod layered;
 mod legend;
+mod output;
 pub mod panel;
+pub mod run_figures;
 mod stacked;
 #[cfg(test)]
 mod tests;
+pub mod ticks;
 
 use std::collections::BTreeMap;
 use std::error::Error;
@@ -22,7 +27,8 @@ use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
 pub use kind::TrajectoryRecord;
-use legend::{LegendEntry, LegendStrip};
+use legend::{LegendEntry, LegendStrip, Sample};
+pub use output::{Format, UnknownFormat};
 use panel::LogChart;
 pub use panel::{DrawResult, LinearPanel};
 pub use stacked::{plot_stacked_series, plot_triggers};
@@ -229,22 +235,22 @@ fn legend_entries(panels: &[LinearPanel]) -> Vec<LegendEntry> {
     let Some(first) = panels.first() else {
         return Vec::new();
     };
-    let lines = first.lines.iter().enumerate().map(|(i, s)| LegendEntry {
-        label: s.label.clone(),
-        colour: panel::line_colour(i),
-        dashed: false,
-    });
+    let lines = first
+        .lines
+        .iter()
+        .enumerate()
+        .map(|(i, s)| LegendEntry::line(s.label.clone(), panel::line_colour(i)));
     let bound = first.bound.map(|_| LegendEntry {
         label: "bound".to_string(),
         colour: BLACK,
-        dashed: true,
+        sample: Sample::Dashed,
     });
     lines.chain(bound).collect()
 }
 
 /// Figure height for `n` stacked panels under a title and a legend strip,
 /// never shorter than a single plot.
-fn stacked_height(n: usize, legend_height: u32) -> u32 {
+pub(crate) fn stacked_height(n: usize, legend_height: u32) -> u32 {
     let n = u32::try_from(n).unwrap_or(u32::MAX / PANEL_HEIGHT);
     let panels = PANEL_HEIGHT.saturating_mul(n);
     (TITLE_HEIGHT + legend_height)

@@ -5,6 +5,7 @@ use std::error::Error;
 use std::ops::Range;
 
 use plotters::chart::MeshStyle;
+use plotters::coord::combinators::BindKeyPoints;
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -12,13 +13,17 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
 use super::{Series, FONT_FAMILY};
+use crate::ticks::{self, LinearLabels};
 
 /// What chart drawing returns: plotters' errors are generic over the
 /// backend, so they are boxed here and given a path by the caller.
 pub type DrawResult = Result<(), Box<dyn Error + Send + Sync>>;
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
-type Chart<'a, 'b, Y, X = RangedCoordf64> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<X, Y>>;
+type Chart<'a, DB, X, Y> = ChartContext<'a, DB, Cartesian2d<X, Y>>;
+
+/// Ticks plotters is asked for on every linear x and y axis (see [`style_mesh`]).
+pub(crate) const X_LABELS: usize = 10;
+pub(crate) const Y_LABELS: usize = 6;
 
 /// Tableau-10: distinct, colour-blind-tolerant, prints well in greyscale.
 const PALETTE: [RGBColor; 10] = [
@@ -58,33 +63,23 @@ pub struct LinearPanel {
 }
 
 impl LinearPanel {
-    pub fn draw(&self, area: &Area<'_>) -> DrawResult {
+    /// Draws the panel on `area`, a bitmap's or an SVG's.
+    pub fn draw<DB>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+    {
         let x = time_range(self.x_span);
         let y = value_range(self.y_span());
-        let (x_tol, y_tol) = (zero_tolerance(&x), zero_tolerance(&y));
-        let x_label_area = if self.x_label.is_some() { 55 } else { 30 };
-        let mut chart = ChartBuilder::on(area)
-            .margin_top(10)
-            .margin_bottom(5)
-            .margin_left(10)
-            .margin_right(30)
-            .x_label_area_size(x_label_area)
-            .y_label_area_size(85)
-            .build_cartesian_2d(x.clone(), y)?;
-        let mut mesh = chart.configure_mesh();
-        style_mesh(
-            &mut mesh,
-            self.x_label.as_deref().unwrap_or(""),
-            &self.y_label,
-        );
-        let x_format = |v: &f64| format_snapping_zero(*v, x_tol);
-        let y_format = |v: &f64| format_snapping_zero(*v, y_tol);
-        mesh.x_label_formatter(&x_format)
-            .y_label_formatter(&y_format)
-            .draw()?;
+        let mut chart = linear_chart(area, self.x_label.is_some(), (&x, &y))?;
+        draw_linear_mesh(
+            &mut chart,
+            (self.x_label.as_deref().unwrap_or(""), &self.y_label),
+            (&x, &y),
+        )?;
         draw_lines(&mut chart, &self.lines)?;
         match self.shown_bound() {
-            Some(bound) => draw_bounds(&mut chart, x, bound),
+            Some(bound) => draw_bounds(&mut chart, x, bound, BLACK, Some("bound")),
             None => Ok(()),
         }
     }
@@ -93,11 +88,7 @@ impl LinearPanel {
     /// magnitude) would squash the lines flat, and a huge one overflows the axis arithmetic.
     fn shown_bound(&self) -> Option<f64> {
         let values = self.lines.iter().flat_map(|s| s.points.iter().map(|p| p.1));
-        let largest = values
-            .filter(|v| v.is_finite())
-            .fold(0.0f64, |m, v| m.max(v.abs()));
-        self.bound
-            .filter(|b| b.is_finite() && (largest == 0.0 || *b <= BOUND_SHOWN_UP_TO * largest))
+        self.bound.filter(|&b| bound_is_shown(b, values))
     }
 
     /// Span of every plotted value, including the drawn bound lines so they are
@@ -107,6 +98,63 @@ impl LinearPanel {
         let bounds = self.shown_bound().into_iter().flat_map(|b| [b, -b]);
         span(values.chain(bounds))
     }
+}
+
+/// A bound is drawn unless it is one far beyond the data (a thousand times its largest
+/// magnitude, which would squash the lines flat; a huge one overflows the axis arithmetic).
+pub(crate) fn bound_is_shown(bound: f64, values: impl Iterator<Item = f64>) -> bool {
+    let largest = values
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    bound.is_finite() && (largest == 0.0 || bound <= BOUND_SHOWN_UP_TO * largest)
+}
+
+/// A chart of one stacked panel over `x` and `y`; `with_x_label` leaves room for the time
+/// axis's description.
+pub(crate) fn linear_chart<'a, DB>(
+    area: &'a DrawingArea<DB, Shift>,
+    with_x_label: bool,
+    (x, y): (&Range<f64>, &Range<f64>),
+) -> Result<LinearChart<'a, DB>, Box<dyn Error + Send + Sync>>
+where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
+{
+    let x_label_area = if with_x_label { 55 } else { 30 };
+    let chart = ChartBuilder::on(area)
+        .margin_top(10)
+        .margin_bottom(5)
+        .margin_left(10)
+        .margin_right(30)
+        .x_label_area_size(x_label_area)
+        .y_label_area_size(85)
+        .build_cartesian_2d(x.clone(), y.clone())?;
+    Ok(chart)
+}
+
+/// The chart of a stacked panel: linear time and value axes.
+pub(crate) type LinearChart<'a, DB> = Chart<'a, DB, RangedCoordf64, RangedCoordf64>;
+
+/// Grid, axis descriptions `(x, y)` and tick labels of a linear chart over `(x, y)`.
+pub(crate) fn draw_linear_mesh<DB>(
+    chart: &mut LinearChart<'_, DB>,
+    (x_desc, y_desc): (&str, &str),
+    (x, y): (&Range<f64>, &Range<f64>),
+) -> DrawResult
+where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
+{
+    let (x_labels, y_labels) = (
+        LinearLabels::new(x, X_LABELS),
+        LinearLabels::new(y, Y_LABELS),
+    );
+    let mut mesh = chart.configure_mesh();
+    style_mesh(&mut mesh, x_desc, y_desc);
+    mesh.x_label_formatter(&|v| x_labels.format(*v))
+        .y_label_formatter(&|v| y_labels.format(*v))
+        .draw()?;
+    Ok(())
 }
 
 /// The single log-scale plot of [`super::plot_series_log`] and
@@ -123,9 +171,20 @@ pub struct LogChart<'t> {
 }
 
 impl LogChart<'_> {
-    pub fn draw(&self, area: &Area<'_>) -> DrawResult {
+    /// Draws the chart on `area`, a bitmap's or an SVG's. A log axis has a tick at every
+    /// decade, labelled as a power of ten ("10⁻³"); a linear one as [`LinearLabels`] says.
+    pub fn draw<DB>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+    {
         let points = || self.lines.iter().flat_map(|s| s.points.iter());
         let y = decade_range(span(points().map(|p| p.1)));
+        let y_axis = y
+            .clone()
+            .log_scale()
+            .with_key_points(ticks::decades(&y))
+            .with_light_points(ticks::minor_points(&y));
         let mut builder = ChartBuilder::on(area);
         builder
             .caption(self.title, title_font())
@@ -134,45 +193,40 @@ impl LogChart<'_> {
             .y_label_area_size(95);
         if self.log_x {
             let x = decade_range(span(points().map(|p| p.0)));
-            let chart = builder.build_cartesian_2d(x.log_scale(), y.log_scale())?;
-            return self.finish(chart, &|v| format!("{v}"));
+            let x_axis = x
+                .clone()
+                .log_scale()
+                .with_key_points(ticks::decades(&x))
+                .with_light_points(ticks::minor_points(&x));
+            let chart = builder.build_cartesian_2d(x_axis, y_axis)?;
+            return self.finish(chart, &|v| ticks::power_of_ten(*v));
         }
         let x = time_range(span(points().map(|p| p.0)));
-        let x_tol = zero_tolerance(&x);
-        let chart = builder.build_cartesian_2d(x, y.log_scale())?;
-        self.finish(chart, &|v| format_snapping_zero(*v, x_tol))
+        let x_labels = LinearLabels::new(&x, X_LABELS);
+        let chart = builder.build_cartesian_2d(x, y_axis)?;
+        self.finish(chart, &|v| x_labels.format(*v))
     }
 
     /// Mesh (y ticks as powers of 10), lines and legend, whatever the x axis.
-    fn finish<'a, 'b: 'a, X>(
+    fn finish<'a, DB, X, Y>(
         &self,
-        mut chart: Chart<'a, 'b, LogCoord<f64>, X>,
+        mut chart: Chart<'a, DB, X, Y>,
         x_format: &dyn Fn(&f64) -> String,
     ) -> DrawResult
     where
+        DB: DrawingBackend + 'a,
+        DB::ErrorType: 'static,
         X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+        Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
     {
         let mut mesh = chart.configure_mesh();
         style_mesh(&mut mesh, self.x_label, self.y_label);
         mesh.x_label_formatter(x_format)
-            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .y_label_formatter(&|v| ticks::power_of_ten(*v))
             .draw()?;
         draw_lines(&mut chart, &self.lines)?;
         draw_legend(&mut chart)
     }
-}
-
-/// Ticks closer to zero than this are printed as zero: far below the
-/// resolution of any tick label on an axis spanning `range`.
-fn zero_tolerance(range: &Range<f64>) -> f64 {
-    1e-9 * (range.end - range.start).abs()
-}
-
-/// plotters' default tick text, except that a tick a rounding error away
-/// from zero reads "0.0" rather than "-0.0".
-fn format_snapping_zero(v: f64, tolerance: f64) -> String {
-    let v = if v.abs() <= tolerance { 0.0 } else { v };
-    RangedCoordf64::format(&v)
 }
 
 /// Colour of the `i`-th line, the same in every panel and in the legend.
@@ -191,7 +245,7 @@ pub fn span(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 }
 
 /// Time axis: tight to the data, widened only when it would be empty.
-fn time_range(span: Option<(f64, f64)>) -> Range<f64> {
+pub(crate) fn time_range(span: Option<(f64, f64)>) -> Range<f64> {
     match span {
         Some((lo, hi)) if hi > lo => lo..hi,
         Some((t, _)) => t - 0.5..t + 0.5,
@@ -201,7 +255,7 @@ fn time_range(span: Option<(f64, f64)>) -> Range<f64> {
 
 /// Value axis: 5 % headroom so lines do not run along the frame; a constant
 /// signal gets a band around it instead of a zero-height axis.
-fn value_range(span: Option<(f64, f64)>) -> Range<f64> {
+pub(crate) fn value_range(span: Option<(f64, f64)>) -> Range<f64> {
     match span {
         Some((lo, hi)) if hi > lo => {
             let pad = 0.05 * (hi - lo);
@@ -226,11 +280,9 @@ fn decade_range(span: Option<(f64, f64)>) -> Range<f64> {
 }
 
 /// Axis descriptions, tick labels and a light grid, common to all charts.
-fn style_mesh<X, Y>(
-    mesh: &mut MeshStyle<'_, '_, X, Y, BitMapBackend<'_>>,
-    x_desc: &str,
-    y_desc: &str,
-) where
+fn style_mesh<DB, X, Y>(mesh: &mut MeshStyle<'_, '_, X, Y, DB>, x_desc: &str, y_desc: &str)
+where
+    DB: DrawingBackend,
     X: Ranged<ValueType = f64> + ValueFormatter<f64>,
     Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
 {
@@ -240,18 +292,20 @@ fn style_mesh<X, Y>(
         .label_style((FONT_FAMILY, 16))
         .light_line_style(FINE_GRID)
         .bold_line_style(GRID)
-        .x_labels(10)
-        .y_labels(6);
+        .x_labels(X_LABELS)
+        .y_labels(Y_LABELS);
 }
 
 /// One coloured line per series, with legend entries; colour is chosen by
 /// position so a series keeps its colour even if an earlier one is empty.
 /// A one-point series gets a dot, since a line through one point is
 /// invisible.
-fn draw_lines<Y, X>(chart: &mut Chart<'_, '_, Y, X>, lines: &[Series]) -> DrawResult
+fn draw_lines<DB, X, Y>(chart: &mut Chart<'_, DB, X, Y>, lines: &[Series]) -> DrawResult
 where
-    Y: Ranged<ValueType = f64>,
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
     X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
 {
     for (i, line) in lines.iter().enumerate() {
         if line.points.is_empty() {
@@ -269,13 +323,21 @@ where
     Ok(())
 }
 
-/// Dashed black lines at `+bound` and `-bound`; one legend entry "bound".
-fn draw_bounds<Y>(chart: &mut Chart<'_, '_, Y>, x: Range<f64>, bound: f64) -> DrawResult
+/// Dashed lines in `colour` at `+bound` and `-bound`; with a `label`, one legend entry (for
+/// plotters' own legend; the stacked figures have a strip of their own).
+pub(crate) fn draw_bounds<DB>(
+    chart: &mut LinearChart<'_, DB>,
+    x: Range<f64>,
+    bound: f64,
+    colour: RGBColor,
+    label: Option<&str>,
+) -> DrawResult
 where
-    Y: Ranged<ValueType = f64>,
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
 {
-    let style = BLACK.stroke_width(LINE_WIDTH);
-    for (level, label) in [(bound, Some("bound")), (-bound, None)] {
+    let style = colour.stroke_width(LINE_WIDTH);
+    for (level, label) in [(bound, label), (-bound, None)] {
         let line = [(x.start, level), (x.end, level)];
         let drawn = chart.draw_series(DashedLineSeries::new(line, 10, 6, style))?;
         if let Some(label) = label {
@@ -288,10 +350,12 @@ where
 }
 
 /// Legend box in the upper-right corner, translucent so lines stay visible.
-fn draw_legend<'a, 'b: 'a, Y, X>(chart: &mut Chart<'a, 'b, Y, X>) -> DrawResult
+fn draw_legend<'a, DB, X, Y>(chart: &mut Chart<'a, DB, X, Y>) -> DrawResult
 where
-    Y: Ranged<ValueType = f64>,
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
     X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
 {
     chart
         .configure_series_labels()

@@ -249,3 +249,89 @@ fn many_vessels_and_states_grow_the_figure_and_wrap_the_legend() {
         "height {height}"
     );
 }
+
+/// A log chart as a figure of its own, to draw it as SVG and read its labels.
+struct LogFigure<'t>(LogChart<'t>);
+
+impl output::Drawable for LogFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (WIDTH, SINGLE_HEIGHT)
+    }
+
+    fn draw_on<DB>(&self, root: &DrawingArea<DB, plotters::coord::Shift>) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+    {
+        self.0.draw(root)
+    }
+}
+
+/// The text of every `<text>` element of an SVG.
+fn svg_texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|e| {
+            Some(
+                e.split_once('>')?
+                    .1
+                    .split("</text>")
+                    .next()?
+                    .trim()
+                    .to_string(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn log_axes_label_every_decade_as_a_power_of_ten_the_bottom_one_too() {
+    let dir = TempDir::new("log-labels");
+    let decay = Series {
+        label: "D(t)".into(),
+        points: (0..=40)
+            .map(|k| (f64::from(k), 10.0 * (-0.3 * f64::from(k)).exp()))
+            .chain([(41.0, 0.0)]) // exact consensus: drawn at LOG_FLOOR, 1e-12
+            .collect(),
+    };
+    let path = dir.0.join("log.svg");
+    let chart = LogChart {
+        title: "D(t)",
+        x_label: "time [s]",
+        y_label: "D(t)",
+        lines: vec![clip_for_log(&decay)],
+        log_x: false,
+    };
+    output::render_as(&path, Format::Svg, &LogFigure(chart)).unwrap();
+    let texts = svg_texts(&std::fs::read_to_string(&path).unwrap());
+    for exponent in ["⁻¹²", "⁻¹¹", "⁻³", "⁰", "¹"] {
+        let label = format!("10{exponent}");
+        assert!(texts.contains(&label), "{label} not in {texts:?}");
+    }
+    assert!(!texts.iter().any(|t| t.contains("e-")), "{texts:?}");
+    assert!(
+        texts.contains(&"40".to_string()),
+        "integer time ticks: {texts:?}"
+    );
+
+    let fleet = Series {
+        label: "ticks/s".into(),
+        points: vec![(5.0, 300.0), (100.0, 40.0), (1000.0, 2.0)],
+    };
+    let chart = LogChart {
+        title: "rate",
+        x_label: "vessels",
+        y_label: "ticks/s",
+        lines: vec![fleet],
+        log_x: true,
+    };
+    output::render_as(&path, Format::Svg, &LogFigure(chart)).unwrap();
+    let texts = svg_texts(&std::fs::read_to_string(&path).unwrap());
+    for label in ["10⁰", "10¹", "10²", "10³"] {
+        assert_eq!(
+            texts.iter().filter(|t| *t == label).count(),
+            2,
+            "{label}: {texts:?}"
+        );
+    }
+}
