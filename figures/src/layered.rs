@@ -162,11 +162,6 @@ impl StackedFigure {
             panels,
         })
     }
-
-    #[cfg(test)]
-    pub(crate) fn panels(&self) -> &[LayeredPanel] {
-        &self.panels
-    }
 }
 
 impl Drawable for StackedFigure {

@@ -6,7 +6,8 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::panel::{self, LinearPanel};
+use crate::panel::{self, LinearPanel, X_LABELS};
+use crate::ticks::LinearLabels;
 use crate::{render, render_stacked, FigureError, Series, FONT_FAMILY, WIDTH};
 
 /// Height of one agent's row in the raster.
@@ -79,6 +80,7 @@ pub fn plot_triggers(
                 String::new()
             }
         };
+        let time_labels = LinearLabels::new(&(0.0..end), X_LABELS);
         chart
             .configure_mesh()
             .x_desc("time [s]")
@@ -86,7 +88,8 @@ pub fn plot_triggers(
             .label_style((FONT_FAMILY, 16))
             .y_labels(ids.len() * 2 + 1)
             .y_label_formatter(&label)
-            .x_labels(10)
+            .x_labels(X_LABELS)
+            .x_label_formatter(&|t| time_labels.format(*t))
             .disable_y_mesh()
             .light_line_style(RGBColor(244, 244, 244))
             .draw()?;

@@ -14,6 +14,7 @@ mod exits;
 mod live;
 mod memory;
 mod out_dir;
+mod plot;
 mod reproduce;
 mod run;
 mod shm;
@@ -107,6 +108,22 @@ enum Command {
         /// Empty the output folder first if it holds an earlier sweep's results.
         #[arg(long)]
         force: bool,
+    },
+    /// Redraw a finished run's states and inputs figures from its results folder (into
+    /// RUN/figures/), or overlay several runs (into --out).
+    Plot {
+        /// Results folders (a `fleet run`'s `--out`); two or more are overlaid.
+        #[arg(required = true, value_name = "RUN")]
+        runs: Vec<PathBuf>,
+        /// File format: png or svg.
+        #[arg(long, default_value_t = figures::Format::Png)]
+        format: figures::Format,
+        /// Draw only this figure: states or inputs.
+        #[arg(long, value_name = "NAME")]
+        only: Option<String>,
+        /// Output folder (default for one run: RUN/figures; required for several).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Check a scenario file without running it.
     Validate {
@@ -305,6 +322,18 @@ fn main() -> ExitCode {
             };
             runtime.block_on(sweep::sweep(&options))
         }
+        Command::Plot {
+            runs,
+            format,
+            only,
+            out,
+        } => plot::plot(&plot::PlotOptions {
+            runs,
+            format,
+            only,
+            out,
+        })
+        .map_err(anyhow::Error::from),
         Command::Validate { scenario } => validate(&scenario),
         Command::Ps { run } => live::ps(run.as_deref()),
         Command::Clean => shm::clean(),

@@ -136,14 +136,17 @@ pub(crate) fn overlay(runs: &[RunData], figure: Figure) -> Option<Composed> {
     for (label, bound) in bounds.iter().filter(|(_, b)| shown(b)) {
         legend.push(bound_entry(label, bound.colour));
     }
-    let banded = runs.iter().any(|r| r.vessels.len() > LINES_UP_TO);
-    let what = if banded {
-        " (median and 10–90 % band of each run)"
-    } else {
-        ""
-    };
+    if runs.iter().any(|r| r.vessels.len() > LINES_UP_TO) {
+        legend.push(LegendEntry {
+            label: format!(
+                "(a run of more than {LINES_UP_TO} vessels: its median and 10–90 % band)"
+            ),
+            colour: BLACK,
+            sample: Sample::Caption,
+        });
+    }
     Some(Composed {
-        title: format!("{} of {} runs{what}", figure.name(), runs.len()),
+        title: format!("{} of {} runs", figure.name(), runs.len()),
         legend,
         panels,
     })
