@@ -72,10 +72,12 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[below] + weight * (sorted[above] - sorted[below])
 }
 
-/// The `count` vessels farthest from the median, farthest first: a vessel's distance is its
-/// largest gap to the median over its rows and over `components` (each gap relative to that
-/// component's range over the run, so that components of any unit weigh alike). Vessels that
-/// never leave the median are not named.
+/// The `count` vessels farthest from the median, farthest first. A vessel's distance is, in
+/// the component where it is largest, the root mean square over its rows of its gap to the
+/// median, relative to that component's range over the run (so that components of any unit
+/// weigh alike). A mean rather than the largest gap, so that a vessel that stays away is
+/// named before one that only started away, and saturated inputs (many vessels at the same
+/// largest gap) do not tie. Vessels that never leave the median are not named.
 pub(crate) fn farthest_from_median(
     vessels: &BTreeMap<u16, VesselTrack>,
     components: &[(usize, &Spread)],
@@ -101,10 +103,15 @@ fn distance(track: &VesselTrack, components: &[(usize, &Spread)]) -> f64 {
         if range <= 0.0 {
             continue;
         }
+        let (mut squares, mut rows) = (0.0, 0usize);
         for (&tick, &value) in track.ticks.iter().zip(&track.values[k]) {
             if let (true, Some(median)) = (value.is_finite(), spread.median_at(tick)) {
-                largest = largest.max((value - median).abs() / range);
+                squares += ((value - median) / range).powi(2);
+                rows += 1;
             }
+        }
+        if rows > 0 {
+            largest = largest.max((squares / rows as f64).sqrt());
         }
     }
     largest
@@ -143,5 +150,19 @@ mod tests {
         assert_eq!(spread.median, [0.0, 1.0, 2.0]);
         assert_eq!(spread.max, [0.0, 9.0, 2.0]);
         assert_eq!(farthest_from_median(&vessels, &[(0, &spread)], 3), [3]);
+    }
+
+    /// A vessel that stays away is farther than one that only started away.
+    #[test]
+    fn staying_away_counts_more_than_starting_away() {
+        let mut vessels: BTreeMap<u16, VesselTrack> =
+            (1..=5).map(|id| (id, track(&[0.0; 10]))).collect();
+        let mut started = [0.0; 10];
+        started[0] = 10.0;
+        vessels.insert(6, track(&started));
+        vessels.insert(7, track(&[4.0; 10]));
+        let spread = Spread::of(vessels.values(), 0);
+        assert_eq!(farthest_from_median(&vessels, &[(0, &spread)], 2), [7, 6]);
+        assert_eq!(farthest_from_median(&vessels, &[(0, &spread)], 5), [7, 6]);
     }
 }

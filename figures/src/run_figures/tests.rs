@@ -170,9 +170,10 @@ fn two_hundred_vessels_are_a_median_with_bands_and_three_named_outliers() {
     }
     let named: Vec<&String> = texts.iter().filter(|t| t.starts_with("vessel ")).collect();
     assert_eq!(named.len(), OUTLIERS, "{named:?}");
-    // Vessel 7's psi swings fifty times wider than anyone's; 200 starts farthest in x.
-    assert!(named.iter().any(|t| *t == "vessel 7"), "{named:?}");
-    assert!(named.iter().any(|t| *t == "vessel 200"), "{named:?}");
+    // Vessel 7's psi swings fifty times wider than anyone's; 1 and 200 start farthest in x.
+    for outlier in ["vessel 7", "vessel 1", "vessel 200"] {
+        assert!(named.iter().any(|t| *t == outlier), "{outlier}: {named:?}");
+    }
     assert!(!named.iter().any(|t| *t == "vessel 150"), "{named:?}");
     // Bands are filled polygons.
     assert!(text_of(&written[0]).contains("<polygon"));
