@@ -84,8 +84,7 @@ impl LinearPanel {
         }
     }
 
-    /// The bound, if it is drawn: one far beyond the data (a thousand times its largest
-    /// magnitude) would squash the lines flat, and a huge one overflows the axis arithmetic.
+    /// The bound, if it is drawn ([`bound_is_shown`]).
     fn shown_bound(&self) -> Option<f64> {
         let values = self.lines.iter().flat_map(|s| s.points.iter().map(|p| p.1));
         self.bound.filter(|&b| bound_is_shown(b, values))
