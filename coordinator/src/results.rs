@@ -312,29 +312,21 @@ pub fn write_all(
     }
     let pretty = serde_json::to_string_pretty(&summary).unwrap_or_default();
     out.write_last("summary.json", &(pretty + "\n"))?;
-    draw_figures(dir, scenario, &rows);
+    draw_figures(dir);
     Ok(summary)
 }
 
-/// Figures are a convenience: a failure to draw one is logged, never fatal to the results.
-fn draw_figures(dir: &Path, scenario: &Scenario, rows: &[TrajectoryRecord]) {
-    let figures_dir = dir.join("figures");
-    let name = &scenario.name;
-    let results = [
-        figures::plot_states(
-            &figures_dir.join("states.png"),
-            &format!("{name}: states"),
-            rows,
-        ),
-        figures::plot_inputs(
-            &figures_dir.join("inputs.png"),
-            &format!("{name}: inputs"),
-            rows,
-            scenario.input_bound_inf,
-        ),
-    ];
-    for error in results.into_iter().filter_map(Result::err) {
-        tracing::warn!(%error, "figure not drawn");
+/// The generic figures, from the files just written (what `fleet plot` redraws). Figures are a
+/// convenience: a failure to draw one is logged, never fatal to the results.
+fn draw_figures(dir: &Path) {
+    let drawn = figures::run_figures::draw(
+        dir,
+        &dir.join("figures"),
+        figures::run_figures::Format::Png,
+        None,
+    );
+    if let Err(error) = drawn {
+        tracing::warn!(%error, "figures not drawn");
     }
 }
 

@@ -3,7 +3,6 @@
 //! runs get none of it, so their results are unchanged.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 
 use msgs::plant_to_coordinator::InputSource;
 use scenario::{ClockMode, Scenario};
@@ -22,36 +21,33 @@ pub fn write_all(
     if scenario.clock.mode != ClockMode::Realtime {
         return None;
     }
-    dir.write("timing.csv", &timing_csv(collected));
-    dir.write("answers.csv", &answers_csv(collected));
+    write_timing(dir, collected);
+    write_answers(dir, collected);
     Some(clock_json(scenario, collected))
 }
 
-fn timing_csv(collected: &Collected) -> String {
-    let mut out = String::from("tick,lateness_us,woken_us\n");
-    for timing in &collected.timings {
-        let woken = timing.woken_us.map(|us| us.to_string()).unwrap_or_default();
-        let _ = writeln!(out, "{},{},{woken}", timing.tick, timing.lateness_us);
-    }
-    out
+fn write_timing(dir: &mut ResultsDir, collected: &Collected) {
+    let rows = collected
+        .timings
+        .iter()
+        .map(|t| (t.tick, t.lateness_us, t.woken_us));
+    dir.write_csv("timing.csv", &["tick", "lateness_us", "woken_us"], rows);
 }
 
-fn answers_csv(collected: &Collected) -> String {
-    let mut out = String::from("tick,vessel,measured_tick,arrival_us,computed\n");
-    for timing in &collected.timings {
-        for answer in &timing.answers {
-            let _ = writeln!(
-                out,
-                "{},{},{},{},{}",
+fn write_answers(dir: &mut ResultsDir, collected: &Collected) {
+    let rows = collected.timings.iter().flat_map(|timing| {
+        timing.answers.iter().map(move |a| {
+            (
                 timing.tick,
-                answer.vessel,
-                answer.measured_tick,
-                answer.arrival_us,
-                answer.computed
-            );
-        }
-    }
-    out
+                a.vessel,
+                a.measured_tick,
+                a.arrival_us,
+                a.computed,
+            )
+        })
+    });
+    let header = ["tick", "vessel", "measured_tick", "arrival_us", "computed"];
+    dir.write_csv("answers.csv", &header, rows);
 }
 
 /// Milliseconds from microseconds, for people.

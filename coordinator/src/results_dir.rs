@@ -74,16 +74,8 @@ impl ResultsDir {
         header: &[&str],
         rows: impl IntoIterator<Item = R>,
     ) {
-        let written = csv::WriterBuilder::new()
-            .has_headers(false)
-            .from_path(self.path.join(name))
-            .and_then(|mut writer| {
-                writer.write_record(header)?;
-                rows.into_iter().try_for_each(|row| writer.serialize(row))?;
-                Ok(writer.flush()?)
-            });
-        if let Err(error) = written {
-            self.failed(WriteFailure::io(name, error.into()));
+        if let Err(error) = kind::write_csv_io(&self.path.join(name), header, rows) {
+            self.failed(WriteFailure::io(name, error));
         }
     }
 

@@ -49,7 +49,7 @@ impl TrajectoryStream {
                 let mut writer = csv::Writer::from_writer(file);
                 match writer.write_record(&stream.header) {
                     Ok(()) => stream.writer = Some(writer),
-                    Err(error) => stream.failed(error.into()),
+                    Err(error) => stream.failed(kind::csv_io_error(error)),
                 }
             }
             Err(error) => stream.failed(error),
@@ -86,9 +86,11 @@ impl TrajectoryStream {
         sorted.sort_by_key(|r| r.tick);
         let written = File::create(&self.path).and_then(|file| {
             let mut writer = csv::Writer::from_writer(file);
-            writer.write_record(&self.header)?;
+            writer
+                .write_record(&self.header)
+                .map_err(kind::csv_io_error)?;
             for record in sorted {
-                write_rows(&mut writer, record)?;
+                write_rows(&mut writer, record).map_err(kind::csv_io_error)?;
             }
             writer.flush()
         });
@@ -109,7 +111,7 @@ impl TrajectoryStream {
                 return;
             }
             if let Err(error) = write_rows(writer, record) {
-                self.failed(error);
+                self.failed(kind::csv_io_error(error));
                 return;
             }
             self.last_tick = Some(record.tick);
@@ -129,7 +131,7 @@ impl TrajectoryStream {
 fn write_rows<W: std::io::Write>(
     writer: &mut csv::Writer<W>,
     record: &TickRecord,
-) -> std::io::Result<()> {
+) -> csv::Result<()> {
     let mut rows: Vec<_> = record.rows.iter().collect();
     rows.sort_by_key(|row| row.vessel);
     let mut integer = itoa::Buffer::new();

@@ -15,6 +15,7 @@
 
 pub mod checks;
 pub mod controller;
+mod csv_file;
 pub mod experiment;
 pub mod fleet;
 pub mod matrix;
@@ -25,6 +26,7 @@ pub mod section;
 pub mod testing;
 
 pub use controller::{Controller, ControllerError, NeighbourInfo, StepContext, StepOutcome};
+pub use csv_file::{csv_io_error, write_csv, write_csv_io};
 pub use experiment::{Experiment, ExperimentRun, ScaledFleet};
 pub use fleet::{Fleet, FleetLink, FleetVessel};
 pub use models::ModelShape;
@@ -34,6 +36,12 @@ pub use registry::{
 };
 pub use run::{RunView, TrajectoryRecord};
 pub use section::{FieldError, Section};
+
+/// The results folder's `schema_version` (docs/RESULTS.md): raised whenever a key or column a
+/// reader relies on is renamed, moved or changes meaning (adding one does not raise it). Here so
+/// that every crate that writes or reads results (the coordinator, `fleet`, the figures, a
+/// kind) agrees on it.
+pub const RESULTS_SCHEMA_VERSION: u32 = 1;
 
 /// A section's bytes as they cross the wire (the messages' codec, strict: nothing left over).
 pub use msgs::{decode_section as decode_params, encode_section as encode_params};

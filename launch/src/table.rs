@@ -95,9 +95,14 @@ fn push_agent_aggregates(out: &mut String, agents: &[Value]) {
             .filter_map(|a| Some((path.iter().fold(a, |v, key| &v[key]).as_u64()?, &a["id"])))
             .collect();
         values.sort_by_key(|&(value, _)| value);
-        let Some(&(worst, worst_id)) = values.last() else {
+        let Some(&(worst, _)) = values.last() else {
             continue;
         };
+        // Of the agents tied for the worst, the first by id.
+        let worst_id = values
+            .iter()
+            .find(|&&(value, _)| value == worst)
+            .map_or(&Value::Null, |&(_, id)| id);
         let rank = |percent: usize| values[(percent * values.len()).div_ceil(100).max(1) - 1].0;
         let mut line = format!(
             "  {label:<10} median {}, p99 {}, worst {worst} (agent {worst_id})",

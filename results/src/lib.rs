@@ -7,9 +7,7 @@ use models::Quantity;
 use scenario::Scenario;
 use serde_json::{json, Map, Value};
 
-/// `summary.json`'s `schema_version`: raised whenever a key a reader may rely on is renamed,
-/// moved or changes meaning (adding a key does not raise it).
-pub const SCHEMA_VERSION: u32 = 1;
+pub use kind::RESULTS_SCHEMA_VERSION as SCHEMA_VERSION;
 
 /// The keys every `summary.json` starts with: `schema_version`, `scenario`, `seed`, `model`
 /// (its kind and its components' names and units, the columns of `trajectories.csv`) and

@@ -349,5 +349,5 @@ fn trajectories_as_last_flushed(out: &std::path::Path) {
         rows.iter().all(|row| row.split(',').count() == columns),
         "a row of the wrong width"
     );
-    assert!(rows[0].starts_with("0,0,1,"), "{}", rows[0]);
+    assert!(rows[0].starts_with("0,0.0,1,"), "{}", rows[0]);
 }

@@ -9,16 +9,19 @@ use std::fmt::Write as _;
 use fleet_tests::{check, remove_domain_counter, run_scenario, scenario, unique_prefix, Scratch};
 use inproc::InProcessFleet;
 
-/// `trajectories.csv`'s rows (without the header) from in-process tick records.
+/// `trajectories.csv`'s rows (without the header) from in-process tick records, numbers in the
+/// file's shortest round-trip form.
 fn rows(records: &[msgs::plant_to_coordinator::TickRecord]) -> Vec<String> {
     let mut rows = Vec::new();
     for record in records {
         let mut vessels: Vec<_> = record.rows.iter().collect();
         vessels.sort_by_key(|row| row.vessel);
         for row in vessels {
-            let mut line = format!("{},{},{}", record.tick, record.time_s, row.vessel);
-            for value in row.state.iter().chain(&row.input).chain(&row.disturbance) {
-                let _ = write!(line, ",{value}");
+            let mut number = ryu::Buffer::new();
+            let time = number.format(record.time_s).to_string();
+            let mut line = format!("{},{time},{}", record.tick, row.vessel);
+            for &value in row.state.iter().chain(&row.input).chain(&row.disturbance) {
+                let _ = write!(line, ",{}", number.format(value));
             }
             rows.push(line);
         }

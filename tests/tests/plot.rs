@@ -22,14 +22,15 @@ fn has_text(svg: &str, label: &str) -> bool {
     })
 }
 
-/// The axis label of the model's first state: "name [unit]" from the summary's `model` block,
-/// or `x1` for a run from before the block existed.
+/// The axis label of the model's first state: "name [unit]" from the summary's `model` block.
 fn first_state_label(summary: &Value) -> String {
     let state = &summary["model"]["states"][0];
-    match (state["name"].as_str(), state["unit"].as_str()) {
-        (Some(name), Some(unit)) => format!("{name} [{unit}]"),
-        (Some(name), None) => name.to_string(),
-        _ => "x1".to_string(),
+    let name = state["name"]
+        .as_str()
+        .expect("the summary names the model's states");
+    match state["unit"].as_str() {
+        Some(unit) => format!("{name} [{unit}]"),
+        None => name.to_string(),
     }
 }
 

@@ -2,7 +2,6 @@
 //! metrics (`summary.json`'s `disagreement_*`), `disagreement.csv` and `disagreement.png`.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::fmt::Write as _;
 use std::path::Path;
 
 use kind::{KindError, RunView, TrajectoryRecord};
@@ -154,12 +153,11 @@ pub fn metrics(run: &RunView<'_>) -> Map<String, Value> {
 pub fn write_files(run: &RunView<'_>, dir: &Path) -> Result<(), KindError> {
     let disagreement = disagreement_series(run.trajectories, &graph(run));
     let period_s = run.fleet.sampling_period_s;
-    let mut csv = String::from("tick,time_s,disagreement\n");
-    for (tick, value) in &disagreement {
-        let _ = writeln!(csv, "{tick},{},{value}", *tick as f64 * period_s);
-    }
-    let path = dir.join("disagreement.csv");
-    std::fs::write(&path, csv).map_err(|e| KindError::io(&path, e))?;
+    let rows = disagreement
+        .iter()
+        .map(|&(tick, value)| (tick, tick as f64 * period_s, value));
+    let header = ["tick", "time_s", "disagreement"];
+    kind::write_csv(&dir.join("disagreement.csv"), &header, rows)?;
     let series = figures::Series {
         label: run.name.to_string(),
         points: disagreement

@@ -4,7 +4,6 @@
 //! plant knows (the true current), as CSVs and figures.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::Path;
 
 use figures::Series;
@@ -160,11 +159,8 @@ pub fn write_files(spec: &DlmpcSection, run: &RunView<'_>, dir: &Path) -> Result
         .iter()
         .map(|r| ((r.tick, r.vessel), &r.disturbance))
         .collect();
-    let mut lyapunov = String::from(
-        "tick,time_s,vessel,lyapunov,rate_applied,rate_auxiliary,scp_iterations,diverged\n",
-    );
-    let mut observer =
-        String::from("tick,time_s,vessel,w_x,w_y,w_psi,w_hat_x,w_hat_y,w_hat_psi,error_norm\n");
+    let mut lyapunov = Vec::new();
+    let mut observer = Vec::new();
     let mut error_series: BTreeMap<u16, Vec<(f64, f64)>> = BTreeMap::new();
     let mut v_series: BTreeMap<u16, Vec<(f64, f64)>> = BTreeMap::new();
     for Reported {
@@ -175,37 +171,53 @@ pub fn write_files(spec: &DlmpcSection, run: &RunView<'_>, dir: &Path) -> Result
     {
         let (d, id) = (values, *agent);
         let t = *tick as f64 * dt;
-        let _ = writeln!(
-            lyapunov,
-            "{},{t},{id},{},{},{},{},{}",
-            tick,
+        lyapunov.push((
+            *tick,
+            t,
+            id,
             d.lyapunov,
             d.lyapunov_rate_applied,
             d.lyapunov_rate_auxiliary,
             d.iterations,
-            d.diverged
-        );
+            d.diverged,
+        ));
         v_series.entry(id).or_default().push((t, d.lyapunov));
         if let Some(w) = truth.get(&(*tick, id)).filter(|w| w.len() == 3) {
             let e = &d.disturbance_estimate;
             let norm = (0..3).map(|i| (w[i] - e[i]).powi(2)).sum::<f64>().sqrt();
-            let _ = writeln!(
-                observer,
-                "{},{t},{id},{},{},{},{},{},{},{norm}",
-                tick, w[0], w[1], w[2], e[0], e[1], e[2]
-            );
+            observer.push((*tick, t, id, w[0], w[1], w[2], e[0], e[1], e[2], norm));
             error_series.entry(id).or_default().push((t, norm));
         }
     }
-    for (file, text) in [("lyapunov.csv", lyapunov), ("observer.csv", observer)] {
-        let path = dir.join(file);
-        std::fs::write(&path, text).map_err(|e| KindError::io(&path, e))?;
-    }
+    let header = [
+        "tick",
+        "time_s",
+        "vessel",
+        "lyapunov",
+        "rate_applied",
+        "rate_auxiliary",
+        "scp_iterations",
+        "diverged",
+    ];
+    kind::write_csv(&dir.join("lyapunov.csv"), &header, lyapunov)?;
+    let header = [
+        "tick",
+        "time_s",
+        "vessel",
+        "w_x",
+        "w_y",
+        "w_psi",
+        "w_hat_x",
+        "w_hat_y",
+        "w_hat_psi",
+        "error_norm",
+    ];
+    kind::write_csv(&dir.join("observer.csv"), &header, observer)?;
     let name = run.name;
     let series = |m: BTreeMap<u16, Vec<(f64, f64)>>| -> Vec<Series> {
         m.into_iter()
             .map(|(id, points)| Series {
-                label: format!("AUV {id}"),
+                label: format!("vessel {id}"),
                 points,
             })
             .collect()

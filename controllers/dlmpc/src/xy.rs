@@ -57,7 +57,7 @@ pub fn plot_xy(
                     points.iter().map(|p| (p.1, p.2)),
                     colour.stroke_width(2),
                 ))?
-                .label(format!("AUV {id}"))
+                .label(format!("vessel {id}"))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
             for &(_, x, y) in points.iter().filter(|p| p.0 % 10 == 0) {
                 let circle: Vec<(f64, f64)> = (0..=40)

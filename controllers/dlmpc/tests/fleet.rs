@@ -59,7 +59,7 @@ fn authors_mse_by_hand(out: &Path) -> ([f64; 3], usize) {
         let sums = by_tick
             .entry(row["tick"].parse().expect("tick"))
             .or_default();
-        for (axis, key) in ["x1", "x2", "x3"].iter().enumerate() {
+        for (axis, key) in ["x", "y", "psi"].iter().enumerate() {
             sums[axis] += (number(&row, key) - reference[axis]).powi(2);
         }
     }
@@ -73,11 +73,11 @@ fn number(row: &BTreeMap<String, String>, key: &str) -> f64 {
     row[key].parse().expect("a number")
 }
 
-/// Every input the plant applied, from `trajectories.csv` (columns u1, u2, u3).
+/// Every input the plant applied, from `trajectories.csv` (columns X, Y, N).
 fn max_applied_input(out: &Path) -> f64 {
     csv(&out.join("trajectories.csv"))
         .iter()
-        .flat_map(|r| ["u1", "u2", "u3"].map(|k| number(r, k).abs()))
+        .flat_map(|r| ["X", "Y", "N"].map(|k| number(r, k).abs()))
         .fold(0.0, f64::max)
 }
 
@@ -279,6 +279,6 @@ fn a_diverging_run_stops_cleanly_with_diverged_true() {
     assert!(!rows.is_empty());
     assert!(rows
         .iter()
-        .all(|r| ["u1", "u2", "u3"].iter().all(|k| number(r, k).is_finite())));
+        .all(|r| ["X", "Y", "N"].iter().all(|k| number(r, k).is_finite())));
     assert_no_leftovers(&prefix);
 }

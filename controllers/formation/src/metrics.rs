@@ -5,7 +5,6 @@
 //! mean square over the vessels of `|v_i(t) - v_ref|`.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::Path;
 
 use kind::{KindError, RunView};
@@ -115,16 +114,11 @@ pub fn write_results(
     dir: &Path,
 ) -> Result<(), KindError> {
     let series = samples(params, run);
-    let mut csv = String::from("tick,time_s,formation_error_m,velocity_error_m_s\n");
-    for s in &series {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{}",
-            s.tick, s.time_s, s.formation_error, s.velocity_error
-        );
-    }
-    let path = dir.join("formation.csv");
-    std::fs::write(&path, csv).map_err(|e| KindError::io(&path, e))?;
+    let rows = series
+        .iter()
+        .map(|s| (s.tick, s.time_s, s.formation_error, s.velocity_error));
+    let header = ["tick", "time_s", "formation_error_m", "velocity_error_m_s"];
+    kind::write_csv(&dir.join("formation.csv"), &header, rows)?;
     let figure = dir.join("figures").join("formation_error.png");
     let line = |label: &str, value: fn(&FormationSample) -> f64| figures::Series {
         label: label.to_string(),

@@ -178,13 +178,11 @@ pub fn metrics_json(
     })
 }
 
-/// `mu_psi.csv`: `tick,time_s,mu,psi`.
-pub fn mu_psi_csv(series: &[MuPsi]) -> String {
-    let mut out = String::from("tick,time_s,mu,psi\n");
-    for p in series {
-        out.push_str(&format!("{},{},{},{}\n", p.tick, p.time_s, p.mu, p.psi));
-    }
-    out
+/// `mu_psi.csv`'s columns and the rows of `series`.
+pub const MU_PSI_HEADER: [&str; 4] = ["tick", "time_s", "mu", "psi"];
+
+pub fn mu_psi_rows(series: &[MuPsi]) -> impl Iterator<Item = (u64, f64, f64, f64)> + '_ {
+    series.iter().map(|p| (p.tick, p.time_s, p.mu, p.psi))
 }
 
 #[cfg(test)]
@@ -289,10 +287,9 @@ mod tests {
         // J_1 = (3 + 1 + 1) + (0.15 + 0.125 + 0) = 5.275; J_2 = (0.6 + 4) + (0 + 0.25) = 4.85;
         // J_bar = 10.125 / 2.
         close(performance_index(&series), 5.0625);
-        assert_eq!(
-            mu_psi_csv(&series).lines().nth(2),
-            Some("1,0.3,0.075,0.0625")
-        );
+        let rows: Vec<_> = mu_psi_rows(&series).collect();
+        assert_eq!(rows[1].0, 1);
+        close(rows[1].2, 0.075);
     }
 
     #[test]

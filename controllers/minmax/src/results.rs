@@ -48,7 +48,11 @@ pub fn state_violations(section: &MinMaxSection, run: &RunView<'_>) -> usize {
 pub fn write(section: &MinMaxSection, run: &RunView<'_>, dir: &Path) -> Result<(), KindError> {
     let series = series(section, run).unwrap_or_default();
     let path = dir.join("mu_psi.csv");
-    std::fs::write(&path, metrics::mu_psi_csv(&series)).map_err(|e| KindError::io(&path, e))?;
+    kind::write_csv(
+        &path,
+        &metrics::MU_PSI_HEADER,
+        metrics::mu_psi_rows(&series),
+    )?;
     draw_figures(run, &dir.join("figures"), &series);
     Ok(())
 }

@@ -165,7 +165,7 @@ fn input_and_position_bounds_hold_at_every_tick_of_the_plant_log() {
         let rows = csv(&get(name).out.join("trajectories.csv"));
         assert_eq!(rows.len(), 5 * 50, "{name}: 5 vessels x 50 ticks logged");
         for row in &rows {
-            let (tick, u, x1) = (number(row, "tick"), number(row, "u1"), number(row, "x1"));
+            let (tick, u, x1) = (number(row, "tick"), number(row, "u"), number(row, "x1"));
             assert!(
                 u.abs() <= U_MAX + BOUND_TOLERANCE,
                 "{name}: |u| = {} at tick {tick}, vessel {}",
@@ -277,7 +277,7 @@ fn performance_index_and_mu_psi_agree_with_the_plant_log() {
                 .or_default()
                 .insert(
                     number(&row, "vessel") as u64,
-                    (number(&row, "x1"), number(&row, "x2"), number(&row, "u1")),
+                    (number(&row, "x1"), number(&row, "x2"), number(&row, "u")),
                 );
         }
         let mut j_bar = 0.0;

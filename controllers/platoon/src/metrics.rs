@@ -2,7 +2,6 @@
 //! errors, and the nominal error at the end (from the nominal states the agents handed the
 //! plant, measured against the reference every process knows); `tube.csv` and the figures.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use kind::{KindError, RunView, TrajectoryRecord};
@@ -52,7 +51,7 @@ pub fn write_files(
     dir: &Path,
 ) -> Result<(), KindError> {
     let path = dir.join("tube.csv");
-    std::fs::write(&path, tube_csv(section, run)).map_err(|e| KindError::io(&path, e))?;
+    kind::write_csv(&path, &TUBE_HEADER, tube_rows(section, run))?;
     crate::figures::draw(dir, run, &figure_series(section, run));
     Ok(())
 }
@@ -154,22 +153,52 @@ fn max_abs(values: &[f64]) -> f64 {
     values.iter().map(|v| v.abs()).fold(0.0, f64::max)
 }
 
+/// `tube.csv`'s columns.
+const TUBE_HEADER: [&str; 13] = [
+    "tick",
+    "time_s",
+    "vessel",
+    "x_bar",
+    "v_bar",
+    "z_bar_x",
+    "z_bar_v",
+    "u_bar",
+    "u_mean",
+    "max_abs_u",
+    "max_abs_ancillary",
+    "max_abs_e_x",
+    "max_abs_e_v",
+];
+
+/// One row of `tube.csv`, by [`TUBE_HEADER`].
+type TubeRow = (
+    u64,
+    f64,
+    u16,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+);
+
 /// `tube.csv`: per tick and vessel, the nominal state, the nominal error `z_bar`, the largest
 /// tube errors and inputs seen over the tick.
-pub fn tube_csv(section: &PlatoonSection, run: &RunView<'_>) -> String {
+fn tube_rows(section: &PlatoonSection, run: &RunView<'_>) -> Vec<TubeRow> {
     let profile = SpeedProfile::of(&section.reference_speed);
-    let mut out = String::from(
-        "tick,time_s,vessel,x_bar,v_bar,z_bar_x,z_bar_v,u_bar,u_mean,max_abs_u,max_abs_ancillary,max_abs_e_x,max_abs_e_v\n",
-    );
+    let mut rows = Vec::new();
     for row in run.trajectories {
         let (Some(s), Some(index)) = (&row.substeps, index_of(run, row.vessel)) else {
             continue;
         };
         let d = desired(&profile, section.spacing_m, index, row.time_s);
         let n = &s.nominal_start;
-        let _ = writeln!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        rows.push((
             row.tick,
             row.time_s,
             row.vessel,
@@ -183,9 +212,9 @@ pub fn tube_csv(section: &PlatoonSection, run: &RunView<'_>) -> String {
             s.max_abs_feedback,
             s.max_abs_deviation[0],
             s.max_abs_deviation[1],
-        );
+        ));
     }
-    out
+    rows
 }
 
 /// The per-vessel series of Figures 6.2-6.4 (vessels in id order, ticks in order).

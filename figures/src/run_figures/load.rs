@@ -11,8 +11,8 @@ use super::RunFigureError;
 
 pub(crate) const SUMMARY: &str = "summary.json";
 pub(crate) const TRAJECTORIES: &str = "trajectories.csv";
-/// The newest `summary.json` layout this reads.
-pub const SCHEMA_VERSION: u64 = 1;
+/// The newest `summary.json` layout this reads: the one this build writes.
+pub const SCHEMA_VERSION: u64 = kind::RESULTS_SCHEMA_VERSION as u64;
 /// The columns in front of the model's in `trajectories.csv`.
 const LEADING: [&str; 3] = ["tick", "time_s", "vessel"];
 
@@ -163,7 +163,9 @@ fn folder_label(dir: &Path) -> String {
 }
 
 fn read_summary(path: &Path) -> Result<Summary, RunFigureError> {
-    let text = std::fs::read_to_string(path).map_err(|source| read_error(path, source))?;
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut open_regular(path)?, &mut text)
+        .map_err(|source| read_error(path, source))?;
     let summary: Summary =
         serde_json::from_str(&text).map_err(|source| RunFigureError::Summary {
             path: path.to_path_buf(),
@@ -191,8 +193,21 @@ fn read_error(path: &Path, source: std::io::Error) -> RunFigureError {
     }
 }
 
-fn open_csv(path: &Path) -> Result<csv::Reader<std::fs::File>, RunFigureError> {
+/// `path` opened if it is a regular file: a device behind a results file's name (`/dev/full`
+/// in the full-disk tests) would be read without end.
+fn open_regular(path: &Path) -> Result<std::fs::File, RunFigureError> {
     let file = std::fs::File::open(path).map_err(|source| read_error(path, source))?;
+    let metadata = file.metadata().map_err(|source| read_error(path, source))?;
+    if !metadata.is_file() {
+        return Err(RunFigureError::NotAFile {
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(file)
+}
+
+fn open_csv(path: &Path) -> Result<csv::Reader<std::fs::File>, RunFigureError> {
+    let file = open_regular(path)?;
     Ok(csv::ReaderBuilder::new()
         .has_headers(true)
         .from_reader(file))

@@ -35,6 +35,8 @@ pub enum RunFigureError {
     NotARun { dir: PathBuf },
     #[error("{path} is missing")]
     MissingFile { path: PathBuf },
+    #[error("{path} is not a regular file")]
+    NotAFile { path: PathBuf },
     #[error("cannot read {path}: {source}")]
     Read {
         path: PathBuf,
