@@ -74,7 +74,7 @@ fn superscript(exponent: i64) -> String {
 }
 
 /// Whole decades `10^a..10^b` of a log axis whose range is already snapped to decades: every
-/// one of them (every k-th, starting at the bottom, beyond [`MAX_DECADE_LABELS`]).
+/// one of them (every k-th, starting at the bottom, beyond `MAX_DECADE_LABELS`).
 pub fn decades(range: &Range<f64>) -> Vec<f64> {
     let (lo, hi) = exponents(range);
     let count = usize::try_from(hi - lo + 1).unwrap_or(1);
