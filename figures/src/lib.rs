@@ -316,9 +316,16 @@ fn component_points(
         .filter_map(|r| pick(r).get(k).map(|&v| (r.time_s, v)))
         .filter(|(t, v)| t.is_finite() && v.is_finite())
         .collect();
-    if !zero_order_hold {
-        return samples;
+    if zero_order_hold {
+        staircase(&samples)
+    } else {
+        samples
     }
+}
+
+/// `samples` with each value held until the next sample's time: an input applied over
+/// `[tick, tick+1)` drawn as it acted, not as a ramp between samples.
+pub(crate) fn staircase(samples: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let mut steps = Vec::with_capacity(samples.len() * 2);
     for (i, &(t, v)) in samples.iter().enumerate() {
         steps.push((t, v));

@@ -90,27 +90,23 @@ fn push_agent_aggregates(out: &mut String, agents: &[Value]) {
         ("infeasible", &["infeasible"], true),
     ];
     for (label, path, counted) in columns {
-        let mut values: Vec<(u64, &Value)> = agents
+        let values: Vec<(u64, &Value)> = agents
             .iter()
             .filter_map(|a| Some((path.iter().fold(a, |v, key| &v[key]).as_u64()?, &a["id"])))
             .collect();
-        values.sort_by_key(|&(value, _)| value);
-        let Some(&(worst, _)) = values.last() else {
+        let numbers: Vec<u64> = values.iter().map(|&(value, _)| value).collect();
+        // Nearest-rank, as summary.json's own per-agent statistics.
+        let stats = kind::run::solve_time_stats(&numbers);
+        // Of the agents tied for the worst, the first by id.
+        let Some(&(_, worst_id)) = values.iter().find(|&&(value, _)| value == stats.max) else {
             continue;
         };
-        // Of the agents tied for the worst, the first by id.
-        let worst_id = values
-            .iter()
-            .find(|&&(value, _)| value == worst)
-            .map_or(&Value::Null, |&(_, id)| id);
-        let rank = |percent: usize| values[(percent * values.len()).div_ceil(100).max(1) - 1].0;
         let mut line = format!(
-            "  {label:<10} median {}, p99 {}, worst {worst} (agent {worst_id})",
-            rank(50),
-            rank(99)
+            "  {label:<10} median {}, p99 {}, worst {} (agent {worst_id})",
+            stats.median, stats.p99, stats.max
         );
         if counted {
-            let total: u64 = values.iter().map(|&(value, _)| value).sum();
+            let total: u64 = numbers.iter().sum();
             line.push_str(&format!(", total {total}"));
         }
         out.push_str(&line);

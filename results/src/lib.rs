@@ -5,42 +5,36 @@
 
 use models::Quantity;
 use scenario::Scenario;
-use serde_json::{json, Map, Value};
+use serde_json::{json, Value};
 
 pub use kind::RESULTS_SCHEMA_VERSION as SCHEMA_VERSION;
 
 /// The keys every `summary.json` starts with: `schema_version`, `scenario`, `seed`, `model`
 /// (its kind and its components' names and units, the columns of `trajectories.csv`) and
 /// `controller` (its kind; the coordinator adds the kind's `metrics`).
-pub fn summary_head(scenario: &Scenario) -> Map<String, Value> {
+fn summary_head(scenario: &Scenario) -> Value {
     let shape = &scenario.model.shape;
-    let mut head = Map::new();
-    head.insert("schema_version".into(), json!(SCHEMA_VERSION));
-    head.insert("scenario".into(), json!(scenario.name));
-    head.insert("seed".into(), json!(scenario.seed));
-    head.insert(
-        "model".into(),
-        json!({
+    json!({
+        "schema_version": SCHEMA_VERSION,
+        "scenario": scenario.name,
+        "seed": scenario.seed,
+        "model": {
             "kind": scenario.model.kind_name(),
             "states": quantities(&shape.states),
             "inputs": quantities(&shape.inputs),
             "disturbances": quantities(&shape.disturbances()),
-        }),
-    );
-    head.insert(
-        "controller".into(),
-        json!({ "kind": scenario.controller.kind.name() }),
-    );
-    head
+        },
+        "controller": { "kind": scenario.controller.kind.name() },
+    })
 }
 
-/// A whole `summary.json`: [`summary_head`] and then the keys of `rest` (an object).
+/// A whole `summary.json`: the head (`summary_head`) and then the keys of `rest` (an object).
 pub fn summary(scenario: &Scenario, rest: Value) -> Value {
     let mut all = summary_head(scenario);
-    if let Value::Object(rest) = rest {
-        all.extend(rest);
+    if let (Some(head), Value::Object(rest)) = (all.as_object_mut(), rest) {
+        head.extend(rest);
     }
-    Value::Object(all)
+    all
 }
 
 /// `[{"name": .., "unit": ..}]`; a unit the model does not state is `null`.

@@ -349,17 +349,11 @@ fn points(times: &[f64], values: &[f64], figure: Figure) -> Vec<(f64, f64)> {
         .map(|(&t, &v)| (t, v))
         .filter(|(t, v)| t.is_finite() && v.is_finite())
         .collect();
-    if !figure.holds() {
-        return samples;
+    if figure.holds() {
+        crate::staircase(&samples)
+    } else {
+        samples
     }
-    let mut steps = Vec::with_capacity(samples.len() * 2);
-    for (i, &(t, v)) in samples.iter().enumerate() {
-        steps.push((t, v));
-        if let Some(&(t_next, _)) = samples.get(i + 1) {
-            steps.push((t_next, v));
-        }
-    }
-    steps
 }
 
 /// The input bound, for the inputs figure only.
